@@ -1,0 +1,36 @@
+# balancectl — every target that needs Python depends on `setup`, so each works first on a fresh machine.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.DEFAULT_GOAL := help
+.PHONY: help setup test demo lint bench clean
+
+help: ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --upgrade --quiet pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP) ## make .venv and install balancectl with its dev extras
+
+test: setup ## run the whole test suite
+	$(BIN)/pytest -q
+
+demo: setup ## the main job: reproduce the papers' figures into results/demo/
+	$(BIN)/python -m balancectl.demo
+
+lint: setup ## ruff check + format check, mypy on the package
+	$(BIN)/ruff check balancectl tests benchmarks
+	$(BIN)/ruff format --check balancectl tests benchmarks
+	$(BIN)/mypy balancectl
+
+bench: setup ## performance figures -> results/bench.json
+	$(BIN)/python -m benchmarks.bench
+
+clean: ## remove the venv and generated results
+	rm -rf $(VENV) results/*/ results/bench.json

@@ -1,0 +1,148 @@
+"""``models/<robot>.yaml``: what balancectl needs to know of a humanoid beyond its URDF.
+
+The code is robot-agnostic: a second humanoid is one more YAML file. Angles in the file are in
+degrees; :class:`RobotConfig` exposes them in radians.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from balancectl.errors import ModelError, UnknownNameError
+from balancectl.paths import available_robots, models_dir
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class UrdfSource(_Strict):
+    package: str = Field(description="Python package shipping the URDF (e.g. icub_models)")
+    model: str = Field(description="model name passed to <package>.get_model_file()")
+
+
+class Rectangle(_Strict):
+    """Support rectangle of a foot in its sole frame [m]."""
+
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Rectangle:
+        if not (self.x_min < self.x_max and self.y_min < self.y_max):
+            raise ValueError("expected x_min < x_max and y_min < y_max")
+        return self
+
+    @property
+    def corners(self) -> np.ndarray:
+        """(4, 2) corners in the sole frame, counter-clockwise [m]."""
+        return np.array(
+            [
+                [self.x_min, self.y_min],
+                [self.x_max, self.y_min],
+                [self.x_max, self.y_max],
+                [self.x_min, self.y_max],
+            ]
+        )
+
+
+class FootConfig(_Strict):
+    link: str = Field(description="URDF link the sole frame is attached to")
+    sole_frame: str = Field(description="name given to the sole contact frame")
+    position: tuple[float, float, float] = Field(description="sole origin in the link frame [m]")
+    rpy_deg: tuple[float, float, float] = Field(description="sole orientation in the link [deg]")
+    rectangle: Rectangle
+
+
+class RobotConfig(_Strict):
+    name: str
+    urdf: UrdfSource
+    root_link: str
+    joints: list[str] = Field(min_length=1)
+    locked_joints: dict[str, float] = Field(default_factory=dict, description="[deg]")
+    home_posture: dict[str, float] = Field(description="[deg] per controlled joint")
+    torque_limits: dict[str, float] = Field(description="[N m] per controlled joint")
+    feet: dict[str, FootConfig] = Field(description="'left' and/or 'right'")
+    allowed_contact_links: list[str] = Field(default_factory=list)
+    defaults: dict[str, dict[str, Any]] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> RobotConfig:
+        if len(set(self.joints)) != len(self.joints):
+            raise ValueError("joints: a joint is listed twice")
+        for key in ("home_posture", "torque_limits"):
+            given = getattr(self, key)
+            missing = [j for j in self.joints if j not in given]
+            extra = [j for j in given if j not in self.joints]
+            if missing or extra:
+                raise ValueError(f"{key}: missing joints {missing}, unknown joints {extra}")
+        if any(v <= 0 for v in self.torque_limits.values()):
+            raise ValueError("torque_limits: expected positive numbers")
+        if not set(self.feet) <= {"left", "right"} or not self.feet:
+            raise ValueError("feet: expected keys 'left' and/or 'right'")
+        return self
+
+    @property
+    def n(self) -> int:
+        """Number of controlled joints."""
+        return len(self.joints)
+
+    @cached_property
+    def q_home(self) -> np.ndarray:
+        """Home posture [rad], in joint order."""
+        return np.radians([self.home_posture[j] for j in self.joints])
+
+    @cached_property
+    def tau_max(self) -> np.ndarray:
+        """Torque limits [N m], in joint order."""
+        return np.array([self.torque_limits[j] for j in self.joints], dtype=float)
+
+    def joint_index(self, name: str) -> int:
+        """Index of a controlled joint in balancectl's joint order."""
+        try:
+            return self.joints.index(name)
+        except ValueError:
+            raise UnknownNameError("joint", name, self.joints, where=f"robot {self.name}") from None
+
+    def foot(self, side: str) -> FootConfig:
+        try:
+            return self.feet[side]
+        except KeyError:
+            raise UnknownNameError("foot", side, self.feet, where=f"robot {self.name}") from None
+
+    def locked_radians(self) -> dict[str, float]:
+        return {k: math.radians(v) for k, v in self.locked_joints.items()}
+
+    def gains(self, controller: str) -> dict[str, Any]:
+        """This robot's default gains of a controller (empty when none are given)."""
+        return dict(self.defaults.get(controller, {}))
+
+
+def load_robot_config(robot: str | Path) -> RobotConfig:
+    """Read ``models/<robot>.yaml`` (or a path to such a file)."""
+    path = Path(robot)
+    if path.suffix not in (".yaml", ".yml"):
+        path = models_dir() / f"{robot}.yaml"
+        if not path.exists():
+            raise UnknownNameError("robot", str(robot), available_robots(), where=str(models_dir()))
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ModelError(f"{path}: cannot read robot description: {exc}") from exc
+    try:
+        return RobotConfig.model_validate(data)
+    except ValidationError as exc:
+        lines = [
+            f"{path}: {'.'.join(str(p) for p in err['loc']) or '<root>'}: {err['msg']}"
+            for err in exc.errors()
+        ]
+        raise ModelError("\n".join(lines)) from exc

@@ -1,0 +1,247 @@
+"""The plant: a PyBullet world with a ground plane and the robot (DESIGN.md, sim/).
+
+Conventions handled here, in one place:
+
+* PyBullet's base pose and velocity are those of the base *inertial* frame; balancectl's are those
+  of the URDF root frame B with a mixed velocity. :meth:`World.set_state` / :meth:`World.get_state`
+  convert.
+* PyBullet's joint order differs from balancectl's: joints are mapped by name.
+* Default velocity motors are disabled (VELOCITY_CONTROL with zero force), and link linear/angular
+  damping and joint damping are set to zero: the defaults were measured to make one-step
+  accelerations 23% off the rigid-body model.
+* The robot is loaded with ``URDF_USE_INERTIA_FROM_FILE`` (PyBullet otherwise recomputes inertia
+  from collision shapes) and without ``URDF_MERGE_FIXED_LINKS`` (see model/urdf.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from balancectl.sim.quiet import c_output_silenced
+
+with c_output_silenced():  # PyBullet prints its build time at import
+    import pybullet
+    from pybullet_utils.bullet_client import BulletClient
+
+from balancectl.errors import SimulationError, UnknownNameError
+from balancectl.model.robot import Robot
+from balancectl.model.rotations import matrix_to_quat, quat_to_matrix
+from balancectl.model.state import RobotState
+
+
+@dataclass(frozen=True)
+class ContactWrench:
+    """Ground-on-robot wrench of one foot at its sole origin, world axes (DESIGN.md)."""
+
+    wrench: np.ndarray  # (6,) [N; N m]
+    cop: np.ndarray  # (2,) [m] centre of pressure in the sole frame (nan when not in contact)
+    in_contact: bool
+    n_points: int
+
+
+class World:
+    """PyBullet world, DIRECT mode (no display), one robot on a ground plane."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float = 1e-3,
+        gravity: float = -9.81,
+        ground: bool = True,
+        mu: float = 1.0,
+        restitution: float = 0.0,
+        rolling_friction: float = 0.0,
+        spinning_friction: float = 0.0,
+        contact_stiffness: float | None = None,
+        contact_damping: float | None = None,
+        solver_iterations: int = 50,
+    ) -> None:
+        self.robot = robot
+        self.dt = dt
+        with c_output_silenced():  # PyBullet prints 'argv[0]=' at connect
+            self.p = BulletClient(connection_mode=pybullet.DIRECT)
+        p = self.p
+        p.setPhysicsEngineParameter(fixedTimeStep=dt, numSubSteps=0, numSolverIterations=solver_iterations, deterministicOverlappingPairs=1)
+        p.setGravity(0.0, 0.0, gravity)
+        self.plane = -1
+        if ground:
+            shape = p.createCollisionShape(pybullet.GEOM_PLANE)
+            self.plane = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape)
+            p.changeDynamics(self.plane, -1, lateralFriction=mu, restitution=restitution,
+                             rollingFriction=rolling_friction, spinningFriction=spinning_friction)
+        flags = pybullet.URDF_USE_INERTIA_FROM_FILE
+        self.body = p.loadURDF(str(robot.urdf.path), basePosition=[0, 0, 1], useFixedBase=False, flags=flags)
+
+        cfg = robot.config
+        name_to_index: dict[str, int] = {}
+        self.link_index: dict[str, int] = {p.getBodyInfo(self.body)[0].decode(): -1}
+        for i in range(p.getNumJoints(self.body)):
+            info = p.getJointInfo(self.body, i)
+            self.link_index[info[12].decode()] = i
+            if info[2] != pybullet.JOINT_FIXED:
+                name_to_index[info[1].decode()] = i
+        missing = [j for j in cfg.joints if j not in name_to_index]
+        if missing or len(name_to_index) != cfg.n:
+            raise SimulationError(
+                f"PyBullet's movable joints {sorted(name_to_index)} differ from the robot's {cfg.joints}"
+            )
+        self.joint_indices = [name_to_index[j] for j in cfg.joints]
+        self.foot_link = {side: self.link_index[f.link] for side, f in cfg.feet.items()}
+        self._sole_in_link = {}
+        for side, f in cfg.feet.items():
+            from balancectl.model.rotations import rpy_to_matrix
+
+            self._sole_in_link[side] = (np.array(f.position, dtype=float), rpy_to_matrix(np.radians(f.rpy_deg)))
+
+        # Base inertial frame in the root frame B: PyBullet's base pose is that frame's pose.
+        dyn = p.getDynamicsInfo(self.body, -1)
+        self._p_B_inertial = np.array(dyn[3])
+        self._R_B_inertial = quat_to_matrix(dyn[4])
+        # Links' inertial frames in their URDF link frames (for link frame poses).
+        for link in [-1, *range(p.getNumJoints(self.body))]:
+            p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                             lateralFriction=mu, restitution=restitution,
+                             rollingFriction=rolling_friction, spinningFriction=spinning_friction)
+            if contact_stiffness is not None and contact_damping is not None:
+                p.changeDynamics(self.body, link, contactStiffness=contact_stiffness, contactDamping=contact_damping)
+        p.changeDynamics(self.body, -1, maxJointVelocity=1000.0)
+        self.disable_motors()
+        self._constraints: list[int] = []
+
+    # -- actuation ---------------------------------------------------------------------------
+    def disable_motors(self) -> None:
+        """Turn PyBullet's default velocity motors off, so that torques act alone."""
+        self.p.setJointMotorControlArray(
+            self.body, self.joint_indices, pybullet.VELOCITY_CONTROL, forces=[0.0] * len(self.joint_indices)
+        )
+
+    def apply_torques(self, tau: np.ndarray) -> None:
+        """Joint torques [N m] in balancectl's joint order, held until changed."""
+        self.p.setJointMotorControlArray(self.body, self.joint_indices, pybullet.TORQUE_CONTROL, forces=list(map(float, tau)))
+
+    def apply_servo(self, q_ref: np.ndarray, dq_ref: np.ndarray, kp: float, kd: float, tau_max: np.ndarray) -> None:
+        """Stiff joint servo (PyBullet POSITION_CONTROL): position/velocity targets, force-limited."""
+        n = len(self.joint_indices)
+        self.p.setJointMotorControlArray(
+            self.body, self.joint_indices, pybullet.POSITION_CONTROL,
+            targetPositions=list(map(float, q_ref)), targetVelocities=list(map(float, dq_ref)),
+            positionGains=[kp] * n, velocityGains=[kd] * n, forces=list(map(float, tau_max)),
+        )
+
+    def step(self) -> None:
+        self.p.stepSimulation()
+
+    # -- state -------------------------------------------------------------------------------
+    def set_state(self, s: RobotState) -> None:
+        """Put the robot in state ``s`` (balancectl conventions)."""
+        R = s.R_world_base
+        p_inertial = s.p_base + R @ self._p_B_inertial
+        R_inertial = R @ self._R_B_inertial
+        self.p.resetBasePositionAndOrientation(self.body, p_inertial.tolist(), matrix_to_quat(R_inertial).tolist())
+        v_inertial = s.v_base + np.cross(s.omega_base, R @ self._p_B_inertial)
+        self.p.resetBaseVelocity(self.body, v_inertial.tolist(), s.omega_base.tolist())
+        for idx, q, dq in zip(self.joint_indices, s.q_j, s.dq_j, strict=True):
+            self.p.resetJointState(self.body, idx, float(q), float(dq))
+
+    def get_state(self) -> RobotState:
+        """The robot's state in balancectl's conventions."""
+        p = self.p
+        pos, orn = p.getBasePositionAndOrientation(self.body)
+        lin, ang = p.getBaseVelocity(self.body)
+        R_inertial = quat_to_matrix(orn)
+        R = R_inertial @ self._R_B_inertial.T
+        r = R @ self._p_B_inertial
+        p_base = np.asarray(pos) - r
+        omega = np.asarray(ang)
+        v_base = np.asarray(lin) - np.cross(omega, r)
+        js = p.getJointStates(self.body, self.joint_indices)
+        q_j = np.array([j[0] for j in js])
+        dq_j = np.array([j[1] for j in js])
+        return RobotState(p_base, matrix_to_quat(R), q_j, v_base, omega, dq_j)
+
+    def joint_torques_applied(self) -> np.ndarray:
+        """Motor torques PyBullet applied in the last step [N m] (servo mode)."""
+        return np.array([j[3] for j in self.p.getJointStates(self.body, self.joint_indices)])
+
+    # -- links, frames, contacts -------------------------------------------------------------
+    def link_id(self, name: str) -> int:
+        try:
+            return self.link_index[name]
+        except KeyError:
+            raise UnknownNameError("link", name, self.link_index) from None
+
+    def link_frame_pose(self, link: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation of a link's URDF frame."""
+        if link == -1:
+            s = self.get_state()
+            return s.p_base, s.R_world_base
+        ls = self.p.getLinkState(self.body, link, computeForwardKinematics=True)
+        return np.asarray(ls[4]), quat_to_matrix(ls[5])
+
+    def sole_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation (world <- sole) of a sole frame."""
+        p_link, R_link = self.link_frame_pose(self.foot_link[side])
+        p_off, R_off = self._sole_in_link[side]
+        return p_link + R_link @ p_off, R_link @ R_off
+
+    def foot_wrench(self, side: str) -> ContactWrench:
+        """Measured ground-on-foot wrench at the sole origin, world axes, and the CoP."""
+        p_sole, R_sole = self.sole_pose(side)
+        pts = self.p.getContactPoints(bodyA=self.body, bodyB=self.plane, linkIndexA=self.foot_link[side]) if self.plane >= 0 else ()
+        f = np.zeros(3)
+        m = np.zeros(3)
+        for c in pts:
+            # contactNormalOnB points from the ground (B) to the robot (A); friction directions as given.
+            force = c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11]) + c[12] * np.asarray(c[13])
+            r = np.asarray(c[6]) - p_sole
+            f += force
+            m += np.cross(r, force)
+        wrench = np.concatenate([f, m])
+        cop = np.full(2, np.nan)
+        fz_sole = (R_sole.T @ f)[2]
+        if len(pts) and fz_sole > 1e-6:
+            m_sole = R_sole.T @ m
+            cop = np.array([-m_sole[1] / fz_sole, m_sole[0] / fz_sole])
+        return ContactWrench(wrench, cop, bool(len(pts)), len(pts))
+
+    def ground_contact_links(self) -> set[int]:
+        """Links of the robot touching the ground now."""
+        if self.plane < 0:
+            return set()
+        return {c[3] for c in self.p.getContactPoints(bodyA=self.body, bodyB=self.plane)}
+
+    def apply_external_force(self, link: int, force: np.ndarray, point_in_link: np.ndarray) -> None:
+        """A force [N] in the world frame at a point given in the link's URDF frame; lasts one step."""
+        p_link, R_link = self.link_frame_pose(link)
+        pos = p_link + R_link @ np.asarray(point_in_link, dtype=float)
+        self.p.applyExternalForce(self.body, link, list(map(float, force)), pos.tolist(), pybullet.WORLD_FRAME)
+
+    def weld_foot(self, side: str) -> int:
+        """Fix a foot to the world where it is (Assumption 1 of Nava et al. 2016)."""
+        link = self.foot_link[side]
+        p_link, R_link = self.link_frame_pose(link)
+        ls = self.p.getLinkState(self.body, link)
+        # Constraint frames are relative to the link's inertial frame (PyBullet's link frame).
+        p_in, R_in = np.asarray(ls[0]), quat_to_matrix(ls[1])
+        child_pos = R_in.T @ (p_link - p_in)
+        child_orn = matrix_to_quat(R_in.T @ R_link)
+        cid = self.p.createConstraint(
+            self.body, link, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0],
+            parentFramePosition=child_pos.tolist(), childFramePosition=p_link.tolist(),
+            parentFrameOrientation=child_orn.tolist(), childFrameOrientation=matrix_to_quat(R_link).tolist(),
+        )
+        self.p.changeConstraint(cid, maxForce=1e7)
+        self._constraints.append(cid)
+        return cid
+
+    def constraint_wrench(self, cid: int) -> np.ndarray:
+        """Reaction of a weld constraint (PyBullet's getConstraintState), as given by PyBullet."""
+        return np.asarray(self.p.getConstraintState(cid))
+
+    def close(self) -> None:
+        try:
+            self.p.disconnect()
+        except pybullet.error:
+            pass

@@ -1,0 +1,121 @@
+# iCub (iCubGazeboV2_5 from the icub-models package), the 23-DoF configuration of
+# Nava et al. 2016 ("Stability Analysis and Design of Momentum-based Controllers for Humanoid
+# Robots", Sec. III-A: "we simulate the humanoid robot iCub with 23 DoFs").
+# Units: angles in degrees in this file (converted on load), lengths in metres, torques in N m.
+name: icub
+urdf:
+  package: icub_models          # Python package that ships the URDF
+  model: iCubGazeboV2_5         # icub_models.get_model_file(model)
+root_link: root_link            # the floating base frame B (DESIGN.md: never PyBullet's inertial frame)
+
+# Controlled joints, in THE joint order of balancectl (both engines and the log use it).
+# Gains given per joint below follow this order.
+joints:
+  - torso_pitch
+  - torso_roll
+  - torso_yaw
+  - l_shoulder_pitch
+  - l_shoulder_roll
+  - l_shoulder_yaw
+  - l_elbow
+  - r_shoulder_pitch
+  - r_shoulder_roll
+  - r_shoulder_yaw
+  - r_elbow
+  - l_hip_pitch
+  - l_hip_roll
+  - l_hip_yaw
+  - l_knee
+  - l_ankle_pitch
+  - l_ankle_roll
+  - r_hip_pitch
+  - r_hip_roll
+  - r_hip_yaw
+  - r_knee
+  - r_ankle_pitch
+  - r_ankle_roll
+
+# Every other movable joint is made fixed in the prepared URDF, at this angle [deg] (default 0).
+locked_joints: {}
+
+# Known-good home posture [deg] with both soles flat on the ground (the base pose is computed
+# from the feet at load time).
+home_posture:
+  torso_pitch: 0.0
+  torso_roll: 0.0
+  torso_yaw: 0.0
+  l_shoulder_pitch: -35.97
+  l_shoulder_roll: 29.97
+  l_shoulder_yaw: 0.06
+  l_elbow: 50.0
+  r_shoulder_pitch: -35.97
+  r_shoulder_roll: 29.97
+  r_shoulder_yaw: 0.06
+  r_elbow: 50.0
+  l_hip_pitch: 10.0
+  l_hip_roll: 0.0
+  l_hip_yaw: 0.0
+  l_knee: -20.0
+  l_ankle_pitch: -10.0
+  l_ankle_roll: 0.0
+  r_hip_pitch: 10.0
+  r_hip_roll: 0.0
+  r_hip_yaw: 0.0
+  r_knee: -20.0
+  r_ankle_pitch: -10.0
+  r_ankle_roll: 0.0
+
+# Joint torque limits [N m]. Legs: the URDF's effort limits. Torso and arms: the URDF says
+# 50000 (no limit); we use 60 N m, the saturation of the public iCub torque-balancing code.
+torque_limits:
+  torso_pitch: 60.0
+  torso_roll: 60.0
+  torso_yaw: 60.0
+  l_shoulder_pitch: 60.0
+  l_shoulder_roll: 60.0
+  l_shoulder_yaw: 60.0
+  l_elbow: 60.0
+  r_shoulder_pitch: 60.0
+  r_shoulder_roll: 60.0
+  r_shoulder_yaw: 60.0
+  r_elbow: 60.0
+  l_hip_pitch: 55.5
+  l_hip_roll: 37.0
+  l_hip_yaw: 37.0
+  l_knee: 37.0
+  l_ankle_pitch: 37.0
+  l_ankle_roll: 37.0
+  r_hip_pitch: 55.5
+  r_hip_roll: 37.0
+  r_hip_yaw: 37.0
+  r_knee: 37.0
+  r_ankle_pitch: 37.0
+  r_ankle_roll: 37.0
+
+# Feet. The sole frame is at the centre of the bottom face of the foot's collision box
+# (iCubGazeboV2_5: box 0.16 x 0.072 x 0.001 m at xyz (0.03, +-0.005, 0.014) in the foot link frame,
+# whose z axis points down), with z up and x along the foot. The support rectangle is given in the
+# sole frame: x in [x_min, x_max], y in [y_min, y_max] [m].
+feet:
+  left:
+    link: l_foot
+    sole_frame: l_sole_contact
+    position: [0.03, -0.005, 0.0145]
+    rpy_deg: [180.0, 0.0, 0.0]
+    rectangle: {x_min: -0.08, x_max: 0.08, y_min: -0.036, y_max: 0.036}
+  right:
+    link: r_foot
+    sole_frame: r_sole_contact
+    position: [0.03, 0.005, 0.0145]
+    rpy_deg: [180.0, 0.0, 0.0]
+    rectangle: {x_min: -0.08, x_max: 0.08, y_min: -0.036, y_max: 0.036}
+
+# Links that may touch the ground without counting as a fall (besides the feet).
+allowed_contact_links: []
+
+# Default gains of each controller for this robot (a scenario may override any of them).
+defaults:
+  posture_pd:
+    # Joint PD about the home posture, with gravity compensation [N m/rad], [N m s/rad].
+    kp: [60, 60, 60,  20, 20, 20, 20,  20, 20, 20, 20,  200, 200, 100, 200, 200, 200,  200, 200, 100, 200, 200, 200]
+    kd: [3, 3, 3,  1, 1, 1, 1,  1, 1, 1, 1,  6, 6, 3, 6, 6, 6,  6, 6, 3, 6, 6, 6]
