@@ -58,6 +58,48 @@ def model_info(
         typer.echo(format_report(report))
 
 
+def _parse_sets(sets: list[str] | None) -> list[str]:
+    return list(sets or [])
+
+
+@app.command("run")
+def run_cmd(
+    scenario: Annotated[Path, typer.Argument(help="scenario YAML file")],
+    out: Annotated[Path | None, typer.Option("--out", help="output folder (or .h5 path)")] = None,
+    sets: Annotated[list[str] | None, typer.Option("--set", help="override KEY=VALUE (YAML value)")] = None,
+    force: Annotated[bool, typer.Option("--force", help="overwrite an existing log")] = False,
+    fail_on_fall: Annotated[bool, typer.Option("--fail-on-fall", help="exit 1 on a fall or divergence")] = False,
+) -> None:
+    """Simulate one scenario and write its HDF5 log (results/<name>/<stamp>/run.h5 by default)."""
+    from balancectl.cli_run import run_and_report
+
+    code = run_and_report(scenario, out, _parse_sets(sets), force, fail_on_fall)
+    raise typer.Exit(code)
+
+
+@app.command("validate")
+def validate_cmd(files: Annotated[list[Path], typer.Argument(help="scenario YAML files")]) -> None:
+    """Check scenario files; print every error as file:line key: message. Exit 0 (valid) or 2."""
+    from balancectl.scenario import validate_files
+
+    issues = validate_files(files)
+    for issue in issues:
+        typer.echo(str(issue))
+    if issues:
+        raise typer.Exit(EXIT_BAD_INPUT)
+    typer.echo(f"{len(files)} file(s) valid")
+
+
+@app.command("schema")
+def schema_cmd() -> None:
+    """Print the JSON schema of scenario files (for editors)."""
+    import json
+
+    from balancectl.scenario import json_schema
+
+    typer.echo(json.dumps(json_schema(), indent=2))
+
+
 @app.callback()
 def _root(
     version: Annotated[bool, typer.Option("--version", help="print the version and exit")] = False,
@@ -78,3 +120,7 @@ def main() -> None:
 
 
 __all__ = ["app", "main", "Path"]
+
+
+if __name__ == "__main__":
+    main()

@@ -119,3 +119,9 @@ defaults:
     # Joint PD about the home posture, with gravity compensation [N m/rad], [N m s/rad].
     kp: [60, 60, 60,  20, 20, 20, 20,  20, 20, 20, 20,  200, 200, 100, 200, 200, 200,  200, 200, 100, 200, 200, 200]
     kd: [3, 3, 3,  1, 1, 1, 1,  1, 1, 1, 1,  6, 6, 3, 6, 6, 6,  6, 6, 3, 6, 6, 6]
+
+# Short names a scenario may use for links (pushes.*.link).
+link_aliases:
+  torso: chest
+  pelvis: root_link
+  base: root_link

@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from balancectl.errors import ModelError
 from balancectl.model.config import RobotConfig
-from balancectl.model.rotations import rpy_to_matrix, skew
+from balancectl.model.rotations import cross3, rpy_to_matrix, skew
 from balancectl.model.state import RobotState
 from balancectl.model.urdf import PreparedUrdf
 
@@ -217,7 +217,7 @@ class PinocchioModel:
         nu = s.nu
         # nu_dot_pin = S nu_dot + S_dot nu; with nu_dot = 0 the Pinocchio acceleration is S_dot nu.
         a0 = np.zeros(model.nv)
-        a0[:3] = -s.R_world_base.T @ np.cross(s.omega_base, s.v_base)
+        a0[:3] = -s.R_world_base.T @ cross3(s.omega_base, s.v_base)
 
         M_pin = pin.crba(model, data, q)
         M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T

@@ -92,3 +92,8 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
         q = np.array([(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s])
     q = q / np.linalg.norm(q)
     return q if q[3] >= 0 else -q
+
+
+def cross3(a, b) -> np.ndarray:
+    """a × b for 3-vectors (np.cross costs ~30 µs of argument handling per call; this ~1 µs)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])

@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import importlib
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -162,7 +161,9 @@ def prepare_urdf_text(config: RobotConfig, source: Path) -> tuple[str, list[str]
 
 
 def _cache_dir() -> Path:
-    base = os.environ.get("BALANCECTL_CACHE") or os.path.join(tempfile.gettempdir(), "balancectl")
+    base = os.environ.get("BALANCECTL_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "balancectl"
+    )
     path = Path(base) / "urdf"
     path.mkdir(parents=True, exist_ok=True)
     return path

@@ -27,7 +27,7 @@ with c_output_silenced():  # PyBullet prints its build time at import
 
 from balancectl.errors import SimulationError, UnknownNameError
 from balancectl.model.robot import Robot
-from balancectl.model.rotations import matrix_to_quat, quat_to_matrix
+from balancectl.model.rotations import cross3, matrix_to_quat, quat_to_matrix
 from balancectl.model.state import RobotState
 
 
@@ -140,7 +140,7 @@ class World:
         p_inertial = s.p_base + R @ self._p_B_inertial
         R_inertial = R @ self._R_B_inertial
         self.p.resetBasePositionAndOrientation(self.body, p_inertial.tolist(), matrix_to_quat(R_inertial).tolist())
-        v_inertial = s.v_base + np.cross(s.omega_base, R @ self._p_B_inertial)
+        v_inertial = s.v_base + cross3(s.omega_base, R @ self._p_B_inertial)
         self.p.resetBaseVelocity(self.body, v_inertial.tolist(), s.omega_base.tolist())
         for idx, q, dq in zip(self.joint_indices, s.q_j, s.dq_j, strict=True):
             self.p.resetJointState(self.body, idx, float(q), float(dq))
@@ -155,7 +155,7 @@ class World:
         r = R @ self._p_B_inertial
         p_base = np.asarray(pos) - r
         omega = np.asarray(ang)
-        v_base = np.asarray(lin) - np.cross(omega, r)
+        v_base = np.asarray(lin) - cross3(omega, r)
         js = p.getJointStates(self.body, self.joint_indices)
         q_j = np.array([j[0] for j in js])
         dq_j = np.array([j[1] for j in js])
@@ -197,7 +197,7 @@ class World:
             force = c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11]) + c[12] * np.asarray(c[13])
             r = np.asarray(c[6]) - p_sole
             f += force
-            m += np.cross(r, force)
+            m += cross3(r, force)
         wrench = np.concatenate([f, m])
         cop = np.full(2, np.nan)
         fz_sole = (R_sole.T @ f)[2]

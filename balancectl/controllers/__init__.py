@@ -1,0 +1,3 @@
+"""Controllers; importing this package registers every controller type."""
+
+from balancectl.controllers import posture_pd  # noqa: F401

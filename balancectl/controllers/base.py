@@ -1,0 +1,111 @@
+"""The controller interface the runner drives (DESIGN.md: controllers are pure functions of the
+model and the state; they never import pybullet).
+
+A controller declares its actuation: ``torque`` (PyBullet TORQUE_CONTROL, the torque-controlled
+robot of Nava et al. 2016) or ``servo`` (a stiff joint position/velocity servo force-limited by the
+model's torque limits, the position-controlled robot of Kanamiya 2018). Each control tick the runner
+calls :meth:`Controller.step` with the measured state and the model quantities computed once for
+that state, and holds the returned :class:`Command` until the next tick (zero-order hold).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from balancectl.model.pinocchio_model import ModelQuantities
+from balancectl.model.robot import Robot
+from balancectl.model.state import RobotState
+
+Actuation = Literal["torque", "servo"]
+
+
+@dataclass
+class Command:
+    """What a controller asks for at one tick, and the desired values the log compares against."""
+
+    tau: np.ndarray | None = None  # (n,) [N m] joint torques (torque actuation)
+    q_ref: np.ndarray | None = None  # (n,) [rad] servo position targets (servo actuation)
+    dq_ref: np.ndarray | None = None  # (n,) [rad/s] servo velocity targets
+    q_j_desired: np.ndarray | None = None  # (n,) [rad] the postural reference q_j^d
+    com_desired: np.ndarray | None = None  # (3,) [m]
+    momentum_desired: np.ndarray | None = None  # (6,) H^d [kg m/s; kg m^2/s]
+    wrench_desired: dict[str, np.ndarray] = field(default_factory=dict)  # foot -> (6,) [N; N m]
+    signals: dict[str, Any] = field(default_factory=dict)  # logged under /controller/<key>
+
+
+@dataclass(frozen=True)
+class ControlContext:
+    """What a controller knows of the experiment at reset."""
+
+    robot: Robot
+    contact_feet: tuple[str, ...]  # feet in contact with the ground (or welded)
+    welded: bool  # Assumption 1 of Nava et al. 2016: the (single) stance foot is fixed to the world
+    dt_control: float  # [s]
+    references: Any  # balancectl.controllers.references.References
+    gains: dict[str, Any]  # the resolved gain block (robot defaults + scenario)
+    options: dict[str, Any]  # the rest of the scenario's controller block
+
+
+class Controller(ABC):
+    """One balance controller. Subclasses register with :func:`register`."""
+
+    type_name: ClassVar[str]
+    actuation: ClassVar[Actuation] = "torque"
+
+    def __init__(self, ctx: ControlContext) -> None:
+        self.ctx = ctx
+        self.robot = ctx.robot
+        self.n = ctx.robot.n
+
+    @abstractmethod
+    def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
+        """Called once, at the first tick, before :meth:`step`."""
+
+    @abstractmethod
+    def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
+        """The command for the tick at time ``t`` [s]."""
+
+
+_REGISTRY: dict[str, type[Controller]] = {}
+
+
+def register(cls: type[Controller]) -> type[Controller]:
+    _REGISTRY[cls.type_name] = cls
+    return cls
+
+
+def controller_class(type_name: str) -> type[Controller]:
+    from balancectl.errors import UnknownNameError
+
+    import balancectl.controllers  # noqa: F401  (fills the registry)
+
+    try:
+        return _REGISTRY[type_name]
+    except KeyError:
+        raise UnknownNameError("controller type", type_name, _REGISTRY) from None
+
+
+def broadcast_gain(value: Any, n: int, names: list[str] | None = None, what: str = "gain") -> np.ndarray:
+    """A scalar, a list of length ``n`` or (with ``names``) a name -> value mapping, as (n,) floats."""
+    from balancectl.errors import ScenarioError
+
+    if isinstance(value, dict):
+        if names is None:
+            raise ScenarioError(f"{what}: a per-joint mapping is not allowed here")
+        unknown = [k for k in value if k not in names]
+        if unknown:
+            raise ScenarioError(f"{what}: unknown joints {unknown}; valid: {names}")
+        missing = [k for k in names if k not in value]
+        if missing:
+            raise ScenarioError(f"{what}: joints {missing} have no value")
+        return np.array([float(value[k]) for k in names])
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.size == 1:
+        return np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ScenarioError(f"{what}: expected 1 or {n} numbers, got {arr.size}")
+    return arr

@@ -1,0 +1,116 @@
+"""Reference trajectories of a scenario's ``references`` block: CoM, base orientation, swing foot.
+
+Each is a function of time returning position, velocity and acceleration, anchored at the value the
+robot has at the first control tick (so a "constant" reference holds the initial value, and a
+sinusoid oscillates about it, as in Nava et al. 2016, Sec. III-B: "a sinusoidal reference along the
+y coordinate with amplitude 0.05 m and frequency 0.3 Hz").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from balancectl.model.rotations import exp_so3
+
+_AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclass(frozen=True)
+class Sample:
+    p: np.ndarray  # position [m] (or rotation vector offset [rad])
+    v: np.ndarray  # [m/s] ([rad/s])
+    a: np.ndarray  # [m/s^2] ([rad/s^2])
+
+
+def _get(spec: Any, key: str, default: Any = None) -> Any:
+    if spec is None:
+        return default
+    if isinstance(spec, dict):
+        return spec.get(key, default)
+    return getattr(spec, key, default)
+
+
+class Trajectory3:
+    """Constant or sinusoidal offset along one axis, added to an anchor set at reset."""
+
+    def __init__(self, spec: Any, scale: float = 1.0) -> None:
+        self.kind = _get(spec, "type", "constant")
+        self.axis = _AXIS[_get(spec, "axis", "x")] if self.kind == "sinusoid" else 0
+        amp = _get(spec, "amplitude", None)
+        if amp is None:
+            amp = np.radians(_get(spec, "amplitude_deg", 0.0))
+        self.amplitude = float(amp) * scale
+        self.frequency = float(_get(spec, "frequency", 0.0) or 0.0)
+        self.phase = float(_get(spec, "phase", 0.0) or 0.0)
+        self.anchor = np.zeros(3)
+        self.t0 = 0.0
+
+    def reset(self, t0: float, anchor: np.ndarray) -> None:
+        self.t0 = t0
+        self.anchor = np.asarray(anchor, dtype=float).copy()
+
+    def offset(self, t: float) -> Sample:
+        p, v, a = np.zeros(3), np.zeros(3), np.zeros(3)
+        if self.kind == "sinusoid":
+            w = 2.0 * np.pi * self.frequency
+            ph = w * (t - self.t0) + self.phase
+            # sin(ph) - sin(phase): the reference starts at the anchor whatever the phase
+            p[self.axis] = self.amplitude * (np.sin(ph) - np.sin(self.phase))
+            v[self.axis] = self.amplitude * w * np.cos(ph)
+            a[self.axis] = -self.amplitude * w * w * np.sin(ph)
+        return Sample(p, v, a)
+
+    def __call__(self, t: float) -> Sample:
+        o = self.offset(t)
+        return Sample(self.anchor + o.p, o.v, o.a)
+
+
+class OrientationTrajectory:
+    """Base orientation reference R_des(t) = exp(S(offset(t))) R_0, angular velocity in the world."""
+
+    def __init__(self, spec: Any) -> None:
+        self.offset = Trajectory3(spec)
+        self.R0 = np.eye(3)
+
+    def reset(self, t0: float, R0: np.ndarray) -> None:
+        self.offset.reset(t0, np.zeros(3))
+        self.R0 = np.asarray(R0, dtype=float).copy()
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(R_des, omega_des, omega_dot_des): a rotation about a fixed world axis."""
+        o = self.offset.offset(t)
+        return exp_so3(o.p) @ self.R0, o.v, o.a
+
+
+class References:
+    """All references of a scenario; :meth:`reset` anchors them at the initial state."""
+
+    def __init__(self, spec: Any) -> None:
+        self.com = Trajectory3(_get(spec, "com"))
+        self.base_orientation = OrientationTrajectory(_get(spec, "base_orientation"))
+        swing = _get(spec, "swing_foot")
+        self.swing_kind = _get(swing, "type", None)
+        self.swing_lift = (float(_get(swing, "height", 0.0) or 0.0), float(_get(swing, "duration", 1.0) or 1.0))
+        self.swing = Trajectory3(swing if self.swing_kind == "sinusoid" else None)
+
+    def reset(self, t0: float, p_com: np.ndarray, R_base: np.ndarray, p_swing: np.ndarray | None = None) -> None:
+        self.com.reset(t0, p_com)
+        self.base_orientation.reset(t0, R_base)
+        self.swing.reset(t0, p_swing if p_swing is not None else np.zeros(3))
+        self._t0 = t0
+
+    def swing_foot(self, t: float) -> Sample:
+        """Swing-sole position reference (lift: a smooth raise by ``height`` over ``duration``)."""
+        if self.swing_kind == "lift":
+            h, T = self.swing_lift
+            s = np.clip((t - self._t0) / T, 0.0, 1.0)
+            # quintic smoothstep: zero velocity and acceleration at both ends
+            f = 10 * s**3 - 15 * s**4 + 6 * s**5
+            df = (30 * s**2 - 60 * s**3 + 30 * s**4) / T if 0 < s < 1 else 0.0
+            ddf = (60 * s - 180 * s**2 + 120 * s**3) / T**2 if 0 < s < 1 else 0.0
+            e3 = np.array([0.0, 0.0, 1.0])
+            return Sample(self.swing.anchor + h * f * e3, h * df * e3, h * ddf * e3)
+        return self.swing(t)

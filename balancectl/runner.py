@@ -1,0 +1,350 @@
+"""The loop: read state from PyBullet -> controller -> actuate -> step -> log (DESIGN.md).
+
+The physics runs at ``dt_sim``; the controller at ``control_rate`` with a zero-order hold between
+its ticks; the log at ``log.rate``. A run always ends with a valid log whose ``/status`` says how it
+ended: ``completed``, ``fell`` (base too low, or a link other than a foot on the ground),
+``diverged`` (a non-finite value, or |q_j - q_j^d| beyond ``stop.max_joint_error``), ``interrupted``
+(Ctrl-C; ``kill -9`` leaves ``interrupted`` too, written by the log writer in advance) or ``error``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from balancectl.controllers.base import Command, ControlContext, Controller, controller_class
+from balancectl.controllers.references import References
+from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.log import LogWriter
+from balancectl.model.robot import Robot, load_robot
+from balancectl.model.state import RobotState
+from balancectl.paths import results_dir
+from balancectl.scenario import LoadedScenario
+from balancectl.sim.initial import initial_state
+from balancectl.sim.world import World
+
+ProgressFn = Callable[[float, float], None]
+
+# A torque command beyond this multiple of a joint's limit is taken as a diverged controller: the
+# plant saturates it anyway, and no sane controller asks for 100x what a motor can give.
+TORQUE_DIVERGENCE_RATIO = 100.0
+
+
+@dataclass
+class RunResult:
+    path: Path
+    status: str
+    reason: str
+    t_end: float  # [s] simulated
+    wall_time: float  # [s]
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+class LogExistsError(BalancectlError):
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        super().__init__(f"{path} exists; pass --force to overwrite it, or --out another folder")
+
+
+def default_log_path(name: str) -> Path:
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S-%f")
+    return results_dir() / name / stamp / "run.h5"
+
+
+def resolve_log_path(loaded: LoadedScenario, out: Path | None) -> Path:
+    if out is not None:
+        out = Path(out)
+        return out if out.suffix in (".h5", ".hdf5") else out / "run.h5"
+    if loaded.scenario.log.path:
+        return Path(loaded.scenario.log.path)
+    return default_log_path(loaded.scenario.name)
+
+
+def _gains(robot: Robot, sc: Any) -> dict[str, Any]:
+    """Robot defaults, overridden by the scenario's non-null gains."""
+    gains = robot.config.gains(sc.controller.type)
+    block = getattr(sc.controller, "gains", None)
+    if block is not None:
+        gains.update({k: v for k, v in block.model_dump().items() if v is not None})
+    return gains
+
+
+def _versions() -> dict[str, str]:
+    """Versions of the engines (the log writer adds python, numpy and h5py itself)."""
+    import pinocchio
+
+    from balancectl.sim.world import pybullet
+
+    return {"pinocchio_version": pinocchio.__version__, "pybullet_version": str(pybullet.getAPIVersion())}
+
+
+class Simulation:
+    """One scenario, built and ready to step (the runner's state, reusable by benchmarks)."""
+
+    def __init__(self, loaded: LoadedScenario) -> None:
+        sc = loaded.scenario
+        self.loaded = loaded
+        self.sc = sc
+        self.robot = robot = load_robot(sc.robot)
+        cfg = robot.config
+        self.dt = float(sc.dt_sim)
+        self.steps_per_control = sc.steps_per_control
+        self.steps_per_log = sc.steps_per_log
+        self.n_steps = int(round(sc.duration / self.dt))
+        c = sc.contact
+        self.world = World(
+            robot, dt=self.dt, mu=c.mu, restitution=c.restitution, rolling_friction=c.rolling_friction,
+            spinning_friction=c.spinning_friction, contact_stiffness=c.contact_stiffness,
+            contact_damping=c.contact_damping,
+        )
+        self.s0 = initial_state(robot, sc)
+        self.world.set_state(self.s0)
+        feet = sc.stance.feet
+        self.contact_feet: tuple[str, ...] = ("left", "right") if feet == "both" else (feet,)
+        self.welded = sc.stance.stance_contact == "welded" and feet != "both"
+        if self.welded:
+            self.world.weld_foot(feet)
+        self.world.p.performCollisionDetection()  # so that t = 0 already has its contact points
+        self.pushes = []
+        for i, p in enumerate(sc.pushes):
+            link = cfg.link_aliases.get(p.link, p.link)
+            if link not in self.world.link_index:
+                raise ScenarioError(
+                    f"pushes.{i}.link: unknown link {p.link!r}; valid: aliases {sorted(cfg.link_aliases)} "
+                    f"or links {sorted(self.world.link_index)}"
+                )
+            self.pushes.append((self.world.link_index[link], float(p.t_start), float(p.t_start + p.duration),
+                                np.asarray(p.force, float), np.asarray(p.point, float)))
+        self.references = References(sc.references)
+        options = sc.controller.model_dump(exclude={"type", "gains"})
+        self.ctx = ControlContext(robot, self.contact_feet, self.welded, self.dt * self.steps_per_control,
+                                  self.references, _gains(robot, sc), options)
+        self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
+        self.allowed_links = {self.world.foot_link[k] for k in robot.config.feet}
+        self.allowed_links |= {self.world.link_index[name] for name in cfg.allowed_contact_links}
+        self.tau_max = cfg.tau_max
+        self.servo = getattr(sc.controller, "servo", None)
+
+    def close(self) -> None:
+        self.world.close()
+
+    # -- one control tick ------------------------------------------------------------------
+    def control(self, t: float, s: RobotState, first: bool) -> tuple[Command, Any, float]:
+        mq = self.robot.model.compute(s)
+        t0 = time.perf_counter()
+        if first:
+            swing = None
+            if len(self.contact_feet) == 1:
+                other = "right" if self.contact_feet[0] == "left" else "left"
+                swing = mq.feet[other].p
+            self.references.reset(t, mq.p_com, s.R_world_base, swing)
+            self.controller.reset(t, s, mq)
+        cmd = self.controller.step(t, s, mq)
+        return cmd, mq, time.perf_counter() - t0
+
+    def actuate(self, cmd: Command) -> np.ndarray | None:
+        """Send the command to the plant; returns the saturated torques (torque actuation)."""
+        if self.controller.actuation == "torque":
+            if cmd.tau is None:
+                raise BalancectlError(f"controller {self.controller.type_name} returned no torques")
+            tau = np.clip(cmd.tau, -self.tau_max, self.tau_max)
+            self.world.apply_torques(tau)
+            return tau
+        kp = getattr(self.servo, "kp", 0.5)
+        kd = getattr(self.servo, "kd", 1.0)
+        self.world.apply_servo(cmd.q_ref, cmd.dq_ref if cmd.dq_ref is not None else np.zeros(self.robot.n), kp, kd, self.tau_max)
+        return None
+
+    def apply_pushes(self, t: float) -> None:
+        for link, t_start, t_stop, force, point in self.pushes:
+            if t_start - 1e-12 <= t < t_stop - 1e-12:
+                self.world.apply_external_force(link, force, point)
+
+    def check_stop(self, s: RobotState, cmd: Command, q_d: np.ndarray) -> tuple[str, str] | None:
+        stop = self.sc.stop
+        values = [s.p_base, s.q_j, s.nu] + ([cmd.tau] if cmd.tau is not None else [])
+        if stop.nonfinite and not all(np.all(np.isfinite(v)) for v in values):
+            return "diverged", "a non-finite value in the state or the command"
+        if cmd.tau is not None:
+            ratio = float(np.max(np.abs(cmd.tau) / self.tau_max))
+            if ratio > TORQUE_DIVERGENCE_RATIO:
+                return "diverged", (
+                    f"the controller asks for {ratio:.3g} times a joint's torque limit "
+                    f"(more than {TORQUE_DIVERGENCE_RATIO:g}x: its output has diverged)"
+                )
+        err = float(np.linalg.norm(s.q_j - q_d))
+        if err > stop.max_joint_error:
+            return "diverged", f"|q_j - q_j^d| = {err:.3f} rad > stop.max_joint_error = {stop.max_joint_error}"
+        if not self.welded and s.p_base[2] < stop.min_base_height:
+            return "fell", f"base height {s.p_base[2]:.3f} m < stop.min_base_height = {stop.min_base_height}"
+        if stop.non_foot_contact:
+            bad = self.world.ground_contact_links() - self.allowed_links
+            if bad:
+                names = {v: k for k, v in self.world.link_index.items()}
+                return "fell", f"non-foot link(s) on the ground: {sorted(names[b] for b in bad)}"
+        return None
+
+    # -- logging ---------------------------------------------------------------------------
+    def log_row(self, s: RobotState, mq: Any, cmd: Command, tau: np.ndarray, solve_time: float, q_d: np.ndarray) -> dict[str, Any]:
+        n = self.robot.n
+        row: dict[str, Any] = {
+            "state/base_position": s.p_base,
+            "state/base_orientation": s.quat_world_base,
+            "state/base_linear_velocity": s.v_base,
+            "state/base_angular_velocity": s.omega_base,
+            "state/joint_positions": s.q_j,
+            "state/joint_velocities": s.dq_j,
+            "com/position": mq.p_com,
+            "com/position_desired": cmd.com_desired if cmd.com_desired is not None else np.full(3, np.nan),
+            "momentum/centroidal": mq.H,
+            "momentum/desired": cmd.momentum_desired if cmd.momentum_desired is not None else np.full(6, np.nan),
+            "control/joint_torques": tau,
+            "control/joint_positions_desired": q_d,
+            "control/solve_time": solve_time,
+        }
+        for side in self.robot.config.feet:
+            cw = self.world.foot_wrench(side)
+            p_sole, R_sole = self.world.sole_pose(side)
+            from balancectl.model.rotations import matrix_to_quat
+
+            row[f"contacts/{side}/wrench"] = cw.wrench
+            row[f"contacts/{side}/wrench_desired"] = cmd.wrench_desired.get(side, np.full(6, np.nan))
+            row[f"contacts/{side}/cop"] = cw.cop
+            row[f"contacts/{side}/in_contact"] = cw.in_contact
+            row[f"contacts/{side}/sole_pose"] = np.concatenate([p_sole, matrix_to_quat(R_sole)])
+        for key, value in cmd.signals.items():
+            row[f"controller/{key}"] = value
+        del n
+        return row
+
+
+def run(loaded: LoadedScenario, out: Path | None = None, force: bool = False, progress: ProgressFn | None = None) -> RunResult:
+    """Simulate one scenario and write its log. Fall and divergence are results, not errors."""
+    path = resolve_log_path(loaded, out)
+    if path.exists() and not force:
+        raise LogExistsError(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sim = Simulation(loaded)
+    sc, robot = sim.sc, sim.robot
+    attrs = {
+        "robot": robot.config.name, "controller": sc.controller.type, "scenario_name": sc.name,
+        "dt_sim": sim.dt, "dt_control": sim.dt * sim.steps_per_control, "seed": int(sc.seed),
+        "actuation": sim.controller.actuation, **_versions(),
+    }
+    pushes = [{"link": p.link, "t_start": p.t_start, "duration": p.duration, "force": list(p.force), "point": list(p.point)} for p in sc.pushes]
+    writer = LogWriter(
+        path, attrs=attrs, joint_names=robot.config.joints, foot_names=list(robot.config.feet),
+        scenario_resolved_yaml=loaded.resolved_yaml(), scenario_source_yaml=loaded.source_yaml,
+        urdf=robot.urdf.text, pushes=pushes,
+    )
+    np.random.seed(int(sc.seed))
+    status, reason = "completed", ""
+    wall0 = time.perf_counter()
+    t = 0.0
+    acc = _MetricAccumulator(robot)
+    try:
+        cmd: Command | None = None
+        tau = np.zeros(robot.n)
+        solve_time = 0.0
+        q_d = robot.config.q_home
+        mq = None
+        for k in range(sim.n_steps + 1):
+            t = k * sim.dt
+            control_tick = k % sim.steps_per_control == 0
+            log_tick = k % sim.steps_per_log == 0
+            if control_tick or log_tick or cmd is None:
+                s = sim.world.get_state()
+            if control_tick or cmd is None:
+                cmd, mq, solve_time = sim.control(t, s, first=cmd is None)
+                q_d = cmd.q_j_desired if cmd.q_j_desired is not None else q_d
+                stop = sim.check_stop(s, cmd, q_d)
+            elif log_tick:
+                mq = robot.model.compute(s)
+                stop = None
+            else:
+                stop = None
+            if log_tick or stop:
+                row = sim.log_row(s, mq, cmd, tau, solve_time, q_d)
+                writer.append(t, row)
+                acc.add(t, row, sim)
+            if stop:
+                status, reason = stop
+                break
+            if k == sim.n_steps:
+                break
+            applied = sim.actuate(cmd)
+            tau = applied if applied is not None else tau
+            sim.apply_pushes(t)
+            sim.world.step()
+            if sim.controller.actuation == "servo":
+                tau = sim.world.joint_torques_applied()
+            if progress is not None and k % 100 == 0:
+                progress(t, float(sc.duration))
+    except KeyboardInterrupt:
+        status, reason = "interrupted", "interrupted by the user (Ctrl-C)"
+    except BalancectlError as exc:
+        status, reason = "error", str(exc)
+    except Exception as exc:  # the log must still close with a status
+        status, reason = "error", f"{type(exc).__name__}: {exc}"
+    finally:
+        wall = time.perf_counter() - wall0
+        metrics = acc.metrics(status, t, wall)
+        try:
+            writer.set_metrics(metrics)
+        finally:
+            writer.close(status, reason)
+            sim.close()
+    return RunResult(path, status, reason, t, wall, metrics)
+
+
+class _MetricAccumulator:
+    """The summary numbers of /metrics, accumulated row by row (no second pass over the log)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.joint_err: list[float] = []
+        self.com_err: list[float] = []
+        self.mom_err: list[np.ndarray] = []
+        self.cop_margin = np.inf
+        self.t0 = None
+
+    def add(self, t: float, row: dict[str, Any], sim: Simulation) -> None:
+        self.joint_err.append(float(np.linalg.norm(row["state/joint_positions"] - row["control/joint_positions_desired"])))
+        dc = row["com/position"] - row["com/position_desired"]
+        if np.all(np.isfinite(dc)):
+            self.com_err.append(float(np.linalg.norm(dc)))
+        dH = row["momentum/centroidal"] - row["momentum/desired"]
+        if np.all(np.isfinite(dH)):
+            self.mom_err.append(dH)
+        for side, foot in self.robot.config.feet.items():
+            if row[f"contacts/{side}/in_contact"] and np.all(np.isfinite(row[f"contacts/{side}/cop"])):
+                x, y = row[f"contacts/{side}/cop"]
+                r = foot.rectangle
+                self.cop_margin = min(self.cop_margin, x - r.x_min, r.x_max - x, y - r.y_min, r.y_max - y)
+
+    def metrics(self, status: str, t_end: float, wall: float) -> dict[str, Any]:
+        je = np.array(self.joint_err) if self.joint_err else np.array([np.nan])
+        ce = np.array(self.com_err) if self.com_err else np.array([np.nan])
+        me = np.array(self.mom_err) if self.mom_err else np.full((1, 6), np.nan)
+        return {
+            "status": status,
+            "t_end": float(t_end),
+            "fell": status == "fell",
+            "fall_time": float(t_end) if status == "fell" else float("nan"),
+            "joint_error_norm_end": float(je[-1]),
+            "joint_error_norm_max": float(np.max(je)),
+            "com_error_rms": float(np.sqrt(np.mean(ce**2))),
+            "com_error_max": float(np.max(ce)),
+            "momentum_error_rms": float(np.sqrt(np.mean(np.sum(me**2, axis=1)))),
+            "momentum_linear_error_rms": float(np.sqrt(np.mean(np.sum(me[:, :3] ** 2, axis=1)))),
+            "momentum_angular_error_rms": float(np.sqrt(np.mean(np.sum(me[:, 3:] ** 2, axis=1)))),
+            "cop_margin_min": float(self.cop_margin) if np.isfinite(self.cop_margin) else float("nan"),
+            "real_time_factor": float(t_end / wall) if wall > 0 else float("nan"),
+            "wall_time": float(wall),
+        }
