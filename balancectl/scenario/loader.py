@@ -1,0 +1,387 @@
+"""Read scenario files: strict YAML with a line map, ``extends``, ``--set`` overrides, validation.
+
+Every problem becomes a ``ScenarioIssue`` (``file:line key: message``); all problems of a file are
+raised together as one ``InvalidScenarioError``. The line map is a dict from a data path
+(``("pushes", 0, "force")``) to ``(file, line)``, kept beside the data, never inside it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+import types
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
+
+import yaml
+from pydantic import BaseModel, ValidationError
+from pydantic_core import ErrorDetails
+
+from balancectl.scenario.overrides import OVERRIDE_FILE, apply_overrides
+from balancectl.scenario.schema import InvalidScenarioError, Scenario, ScenarioIssue, show
+
+DataPath = tuple[Any, ...]
+Location = tuple[str, int | None]
+LineMap = dict[DataPath, Location]
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+# YAML 1.1 (PyYAML) reads 1e-6 as a string; YAML 1.2 reads it as a float, which is what people mean.
+_FLOAT_WITHOUT_DOT = re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$")
+
+
+class StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads ``1e-6`` as a float. Duplicate keys are found by
+    ``parse_yaml``, which knows the dotted path of each key."""
+
+
+StrictLoader.add_implicit_resolver(  # copies the resolver table: SafeLoader is left untouched
+    "tag:yaml.org,2002:float", _FLOAT_WITHOUT_DOT, list("-+0123456789")
+)
+
+
+def display_path(path: Path | str) -> str:
+    """``path`` relative to the working directory when it is inside it, else as given."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def dotted(path: DataPath) -> str:
+    """``("pushes", 0, "force")`` -> ``"pushes.0.force"``."""
+    return ".".join(str(part) for part in path)
+
+
+def parse_yaml(text: str, file: str) -> tuple[Any, LineMap]:
+    """Parse one YAML document; return the data and the line of every mapping key and sequence
+    item. Raises InvalidScenarioError for syntax errors and duplicate keys (all of them)."""
+    loader = StrictLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None, {(): (file, 1)}
+        lines: LineMap = {(): (file, node.start_mark.line + 1)}
+        issues: list[ScenarioIssue] = []
+        _record(loader, node, (), file, lines, issues, set())
+        if issues:
+            raise InvalidScenarioError(issues)
+        return loader.construct_document(node), lines
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        # An error at the end of the stream is reported on the last line, not one past it.
+        line = min(mark.line + 1, len(text.splitlines()) or 1) if mark else None
+        detail = "; ".join(str(p) for p in (exc.context, exc.problem) if p)
+        raise InvalidScenarioError(
+            [ScenarioIssue(file, line, "", f"invalid YAML: {detail}")]
+        ) from exc
+    except yaml.YAMLError as exc:
+        raise InvalidScenarioError([ScenarioIssue(file, None, "", f"invalid YAML: {exc}")]) from exc
+    finally:
+        loader.dispose()
+
+
+def _record(
+    loader: StrictLoader,
+    node: yaml.Node,
+    path: DataPath,
+    file: str,
+    lines: LineMap,
+    issues: list[ScenarioIssue],
+    active: set[int],
+) -> None:
+    """Fill ``lines`` below ``path`` from ``node``; report duplicate keys into ``issues``."""
+    if id(node) in active:  # a recursive alias: the constructor reports it if it matters
+        return
+    active.add(id(node))
+    if isinstance(node, yaml.MappingNode):
+        first_line: dict[Any, int] = {}
+        merged: LineMap = {}
+        for key_node, value_node in node.value:
+            if key_node.tag == _MERGE_TAG:  # "<<: *anchor": its keys yield to the mapping's own
+                sources = (
+                    value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node]
+                )
+                for source in sources:
+                    _record(loader, source, path, file, merged, issues, active)
+                continue
+            key = loader.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                duplicate = key in first_line
+            except TypeError:  # an unhashable key: the constructor reports it
+                continue
+            if duplicate:
+                message = f"duplicate key (first at line {first_line[key]})"
+                issues.append(ScenarioIssue(file, line, dotted((*path, key)), message))
+                continue
+            first_line[key] = line
+            lines[(*path, key)] = (file, line)
+            _record(loader, value_node, (*path, key), file, lines, issues, active)
+        for sub_path, location in merged.items():
+            lines.setdefault(sub_path, location)
+    elif isinstance(node, yaml.SequenceNode):
+        for index, item in enumerate(node.value):
+            lines[(*path, index)] = (file, item.start_mark.line + 1)
+            _record(loader, item, (*path, index), file, lines, issues, active)
+    active.discard(id(node))
+
+
+def _read_mapping(path: Path, chain: tuple[Path, ...]) -> tuple[str, dict[str, Any], LineMap]:
+    """Read ``path`` and what it extends: its text, the merged data and its line map."""
+    file = display_path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
+        raise InvalidScenarioError(
+            [ScenarioIssue(file, None, "", f"cannot read: {reason}")]
+        ) from exc
+    data, lines = parse_yaml(text, file)
+    if not isinstance(data, dict):
+        got = "an empty file" if data is None else f"{show(data)}"
+        raise InvalidScenarioError(
+            [ScenarioIssue(file, lines[()][1], "", f"expected a mapping, got {got}")]
+        )
+    if "extends" not in data:
+        return text, data, lines
+    extends = data.pop("extends")
+    where = lines.pop(("extends",))
+    if not isinstance(extends, str) or not extends:
+        message = f"expected the name of a scenario file, got {show(extends)}"
+        raise InvalidScenarioError([ScenarioIssue(*where, "extends", message)])
+    base_path = (path.parent / extends).resolve()
+    if base_path in chain:
+        cycle = " -> ".join(display_path(p) for p in (*chain[chain.index(base_path) :], base_path))
+        raise InvalidScenarioError([ScenarioIssue(*where, "extends", f"extends cycle: {cycle}")])
+    if not base_path.is_file():
+        message = f"cannot read {extends!r}: no such file ({display_path(base_path)})"
+        raise InvalidScenarioError([ScenarioIssue(*where, "extends", message)])
+    _, base, base_lines = _read_mapping(base_path, (*chain, base_path))
+    return text, *merge_with_lines(base, base_lines, data, lines)
+
+
+def deep_merge(base: Any, over: Any) -> Any:
+    """``over`` on top of ``base``: mappings merge key by key; anything else (lists) replaces."""
+    if not (isinstance(base, dict) and isinstance(over, dict)):
+        return over
+    merged = dict(base)
+    for key, value in over.items():
+        merged[key] = deep_merge(merged[key], value) if key in merged else value
+    return merged
+
+
+def _replaced_paths(base: Any, over: Any, path: DataPath = ()) -> list[DataPath]:
+    """The paths where ``deep_merge(base, over)`` replaces rather than merges."""
+    if not (isinstance(base, dict) and isinstance(over, dict)):
+        return [path]
+    return [
+        p
+        for key, value in over.items()
+        if key in base
+        for p in _replaced_paths(base[key], value, (*path, key))
+    ]
+
+
+def merge_with_lines(
+    base: dict[str, Any], base_lines: LineMap, over: dict[str, Any], over_lines: LineMap
+) -> tuple[dict[str, Any], LineMap]:
+    """``deep_merge`` and the matching line map: each key's line comes from the file that
+    supplied it (keys present in both files take the line of ``over``)."""
+    replaced = _replaced_paths(base, over)
+    lines = {
+        p: loc for p, loc in base_lines.items() if not any(p[: len(r)] == r for r in replaced if r)
+    }
+    lines.update(over_lines)
+    return deep_merge(base, over), lines
+
+
+def locate(lines: LineMap, path: DataPath) -> Location:
+    """Where ``path`` was written: its own line, or that of its nearest written parent (so a
+    missing key points at the mapping that lacks it)."""
+    for end in range(len(path), -1, -1):
+        if path[:end] in lines:
+            return lines[path[:end]]
+    return lines.get((), ("<scenario>", None))
+
+
+@dataclass(frozen=True)
+class LoadedScenario:
+    """A validated scenario with what it came from."""
+
+    scenario: Scenario
+    source_path: Path  # absolute
+    source_yaml: str  # the file text as given (not the files it extends)
+    merged: dict[str, Any]  # the data after extends and overrides, before defaults
+    overrides: tuple[str, ...] = ()
+
+    def resolved_yaml(self) -> str:
+        """The validated scenario, defaults included, as YAML (keys in schema order)."""
+        data = self.scenario.model_dump(mode="json")
+        return yaml.dump(data, Dumper=yaml.SafeDumper, sort_keys=False, default_flow_style=None)
+
+
+def load_scenario(path: Path | str, overrides: Sequence[str] = ()) -> LoadedScenario:
+    """Read, merge (``extends``), override (``--set KEY=VALUE``) and validate a scenario file.
+    Raises InvalidScenarioError listing every problem found."""
+    path = Path(path)
+    text, data, lines = _read_mapping(path.resolve(), (path.resolve(),))
+    data, set_paths = apply_overrides(data, overrides)
+    for set_path in set_paths:
+        lines = {p: loc for p, loc in lines.items() if p[: len(set_path)] != set_path}
+        lines[set_path] = (OVERRIDE_FILE, None)
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise InvalidScenarioError(issues_from_validation_error(exc, data, lines)) from exc
+    return LoadedScenario(scenario, path.resolve(), text, data, tuple(overrides))
+
+
+def validate_files(paths: Iterable[Path | str]) -> list[ScenarioIssue]:
+    """Every issue of every file (empty when all are valid); for ``balancectl validate``."""
+    issues: list[ScenarioIssue] = []
+    for path in paths:
+        try:
+            load_scenario(path)
+        except InvalidScenarioError as exc:
+            issues.extend(exc.issues)
+    return issues
+
+
+# --- pydantic errors -> human messages -------------------------------------------------------
+
+_BOUNDS = {
+    "greater_than": ">",
+    "greater_than_equal": ">=",
+    "less_than": "<",
+    "less_than_equal": "<=",
+}
+_BOUND_KEYS = {
+    "greater_than": "gt",
+    "greater_than_equal": "ge",
+    "less_than": "lt",
+    "less_than_equal": "le",
+}
+_KINDS = {
+    "model_type": "a mapping",
+    "model_attributes_type": "a mapping",
+    "dict_type": "a mapping",
+    "list_type": "a list",
+    "string_type": "a string",
+}
+
+
+def _unwrap(tp: Any) -> Any:
+    """Strip ``Annotated`` and ``Optional`` from a type."""
+    while True:
+        if get_origin(tp) is Annotated:
+            tp = get_args(tp)[0]
+        elif _is_union(tp) and sum(a is not type(None) for a in get_args(tp)) == 1:
+            tp = next(a for a in get_args(tp) if a is not type(None))
+        else:
+            return tp
+
+
+def _is_union(tp: Any) -> bool:
+    return get_origin(tp) in (Union, types.UnionType)
+
+
+def _tagged_members(tp: Any) -> dict[str, type[BaseModel]]:
+    """The members of a discriminated union by their ``type`` value."""
+    members = {}
+    for member in map(_unwrap, get_args(tp)):
+        if isinstance(member, type) and issubclass(member, BaseModel):
+            if "type" in member.model_fields:
+                members[get_args(member.model_fields["type"].annotation)[0]] = member
+    return members
+
+
+def _tags(tp: Any) -> list[str]:
+    """The ``type`` values of a discriminated union, in schema order."""
+    return list(_tagged_members(tp))
+
+
+def _resolve(loc: tuple[Any, ...]) -> tuple[DataPath, Any]:
+    """A pydantic error location -> (the data path, the schema type there, or None). Union tags
+    (``controller.momentum.gains`` -> ``controller.gains``) and ``[key]`` are not data."""
+    tp: Any = Scenario
+    path: list[Any] = []
+    for part in loc:
+        tp = _unwrap(tp)
+        if _is_union(tp) and part in _tagged_members(tp):
+            tp = _tagged_members(tp)[part]
+            continue
+        if part == "[key]":
+            continue
+        path.append(part)
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            field = tp.model_fields.get(part)
+            tp = field.annotation if field else None
+        elif get_origin(tp) in (list, dict):
+            tp = get_args(tp)[-1]
+        else:
+            tp = None
+    return tuple(path), _unwrap(tp)
+
+
+def _value_at(data: Any, path: DataPath) -> Any:
+    for part in path:
+        data = data[part]
+    return data
+
+
+def _message(error: ErrorDetails, path: DataPath, tp: Any, data: Any) -> tuple[DataPath, str]:
+    """The data path and the human message of one pydantic error."""
+    kind, ctx = error["type"], error.get("ctx", {})
+    try:
+        got = show(_value_at(data, path))
+    except (KeyError, IndexError, TypeError):
+        got = show(error.get("input"))
+    if "[key]" in error["loc"]:
+        return path, f"expected a string key, got {show(path[-1])}"
+    if kind == "scenario":
+        key = ctx.get("key")
+        return (*path, *key.split(".")) if key else path, ctx["message"]
+    if kind == "missing":
+        return path, "required key missing"
+    if kind == "extra_forbidden":
+        parent = _resolve(tuple(error["loc"][:-1]))[1]
+        is_model = isinstance(parent, type) and issubclass(parent, BaseModel)
+        valid = sorted(parent.model_fields) if is_model else []
+        close = difflib.get_close_matches(str(path[-1]), valid, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        return path, f"unknown key {path[-1]!r}{hint}; valid keys: {valid}"
+    if kind == "literal_error":
+        options = (
+            ", ".join(map(repr, get_args(tp))) if get_origin(tp) is Literal else ctx["expected"]
+        )
+        return path, f"expected one of {options}, got {got}"
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        valid = _tags(tp) if _is_union(tp) else ctx.get("expected_tags", "")
+        if kind == "union_tag_not_found":
+            return (*path, "type"), f"required key missing; valid types: {valid}"
+        return (*path, "type"), f"unknown type {ctx['tag']!r}; valid types: {valid}"
+    if kind in _BOUNDS:
+        bound = ctx[_BOUND_KEYS[kind]]
+        return path, f"expected a number {_BOUNDS[kind]} {bound:g}, got {got}"
+    if kind in _KINDS:
+        return path, f"expected {_KINDS[kind]}, got {got}"
+    if kind == "string_too_short":
+        return path, "expected a non-empty string"
+    return path, error["msg"]
+
+
+def issues_from_validation_error(
+    exc: ValidationError, data: Any, lines: LineMap
+) -> list[ScenarioIssue]:
+    """One issue per pydantic error, located through ``lines``, in file and line order."""
+    issues = []
+    for error in exc.errors():
+        path, tp = _resolve(tuple(error["loc"]))
+        path, message = _message(error, path, tp, data)
+        file, line = locate(lines, path)
+        issues.append(ScenarioIssue(file, line, dotted(path), message))
+    return sorted(issues, key=lambda i: (i.file == OVERRIDE_FILE, i.file or "", i.line or 0))
