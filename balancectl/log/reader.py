@@ -1,0 +1,294 @@
+"""``RunLog``: reads a ``run.h5`` written by ``LogWriter``, finished, crashed or still running.
+
+A log whose writer was killed keeps HDF5's "SWMR writer" flag, and so does a log being written:
+both open only in SWMR-read mode, which ``RunLog`` falls back to. After a crash the series may
+differ in length by up to a block; every series is cut to the rows that all of them hold and
+whose time is at most ``/status`` ``t_end`` (the writer's commit mark, see ``writer.py``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import h5py
+import numpy as np
+
+from balancectl.errors import BalancectlError, LogFormatError
+from balancectl.log import schema
+
+
+class RunLog:
+    """A read-only view of one run log; every series is truncated to a common length."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self._file = _open(self.path)
+        try:
+            self._check_format()
+            self._read_status()
+            self._signals = self._find_signals()
+            self._n = self._common_length()
+        except BaseException:
+            self._file.close()
+            raise
+        self._time: np.ndarray = self._file[schema.TIME][: self._n] if self._n else np.zeros(0)
+
+    # --------------------------------------------------------------- content
+    @property
+    def t_end(self) -> float:
+        """[s] Time of the last row on disk (``/status`` ``t_end``); NaN for a log without rows."""
+        if math.isfinite(self._t_end_mark) or not self._n:
+            return self._t_end_mark
+        return float(self._time[-1])
+
+    @property
+    def attrs(self) -> dict[str, Any]:
+        """Root attributes: format, versions, robot, controller, dt_sim, ..."""
+        return {k: _py(v) for k, v in self._file.attrs.items()}
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """The summary numbers (``/metrics`` attributes); empty for a crashed run."""
+        g = self._file.get(schema.METRICS_GROUP)
+        return {} if g is None else {k: _py(v) for k, v in g.attrs.items()}
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Controlled joints, in the order of every (T, n) signal."""
+        return [str(s) for s in self._file[schema.MODEL_JOINT_NAMES].asstr()[()]]
+
+    @property
+    def feet(self) -> list[str]:
+        """Contact names: the groups of ``/contacts``, in the writer's order."""
+        if schema.MODEL_FOOT_NAMES in self._file:
+            return [str(s) for s in self._file[schema.MODEL_FOOT_NAMES].asstr()[()]]
+        g = self._file.get(schema.CONTACTS_GROUP)
+        return [] if g is None else list(g.keys())
+
+    @property
+    def time(self) -> np.ndarray:
+        """(T,) [s] simulation time of each row."""
+        return self._time
+
+    @property
+    def pushes(self) -> list[dict[str, Any]]:
+        """The ``/disturbances/pushes`` table as dicts: link, t_start, duration, force, point."""
+        out = []
+        for row in self._file[schema.DISTURBANCES_PUSHES][()]:
+            link = row["link"]
+            out.append(
+                {
+                    "link": link.decode() if isinstance(link, bytes) else str(link),
+                    "t_start": float(row["t_start"]),
+                    "duration": float(row["duration"]),
+                    "force": np.array(row["force"], dtype=np.float64),
+                    "point": np.array(row["point"], dtype=np.float64),
+                }
+            )
+        return out
+
+    @property
+    def resolved_yaml(self) -> str:
+        """The full scenario after defaults and overrides."""
+        return self._text(schema.SCENARIO_RESOLVED_YAML)
+
+    @property
+    def source_yaml(self) -> str:
+        """The scenario file as given."""
+        return self._text(schema.SCENARIO_SOURCE_YAML)
+
+    @property
+    def urdf(self) -> str:
+        """The exact URDF text both engines loaded."""
+        return self._text(schema.MODEL_URDF)
+
+    def signals(self) -> list[str]:
+        """Dataset paths of every time series except ``time`` (sorted)."""
+        return list(self._signals)
+
+    def units(self, key: str) -> str:
+        """The ``units`` attribute of a dataset."""
+        return str(_py(self._dataset(key).attrs.get("units", schema.UNSPECIFIED_UNITS)))
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        """A time series, (T, ...) with T = ``len(self.time)``."""
+        ds = self._dataset(key)
+        return ds[: self._n] if self._n else np.zeros((0, *ds.shape[1:]), dtype=ds.dtype)
+
+    def __contains__(self, key: object) -> bool:
+        return isinstance(key, str) and (key.strip("/") in self._signals or key == schema.TIME)
+
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def closed(self) -> bool:
+        return not self._file.id.valid
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> RunLog:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"RunLog({str(self.path)!r}, status={self.status!r}, rows={self._n})"
+
+    # ------------------------------------------------------------- internals
+    def _check_format(self) -> None:
+        fmt = _py(self._file.attrs.get(schema.ATTR_FORMAT))
+        if fmt != schema.FORMAT:
+            found = "missing" if fmt is None else f"is {fmt!r}"
+            raise LogFormatError(
+                f"{self.path}: not a balancectl log (format attribute {found},"
+                f" expected {schema.FORMAT!r})"
+            )
+        version = _py(self._file.attrs.get(schema.ATTR_FORMAT_VERSION))
+        if not isinstance(version, int) or version > schema.FORMAT_VERSION:
+            raise LogFormatError(
+                f"{self.path}: format_version {version!r}; this balancectl reads versions up to"
+                f" {schema.FORMAT_VERSION}"
+            )
+
+    def _read_status(self) -> None:
+        g = self._file.get(schema.STATUS_GROUP)
+        if g is None:
+            raise LogFormatError(f"{self.path}: no /status group")
+        try:
+            status = str(_py(g.attrs[schema.STATUS_ATTR_STATUS]))
+            reason = str(_py(g.attrs[schema.STATUS_ATTR_REASON]))
+        except (KeyError, OSError, ValueError) as exc:  # killed while close() wrote them
+            status = schema.RunStatus.INTERRUPTED.value
+            reason = f"{schema.REASON_NO_FINAL_STATUS}; /status unreadable: {exc}"
+        try:
+            t_end = float(g.attrs[schema.STATUS_ATTR_T_END])
+        except (KeyError, OSError, ValueError, TypeError):
+            t_end = math.nan
+        if status not in schema.STATUSES:
+            raise LogFormatError(
+                f"{self.path}: /status status is {status!r}, expected one of {schema.STATUSES}"
+            )
+        self.status: str = status
+        self.reason: str = reason
+        self._t_end_mark = t_end
+
+    def _find_signals(self) -> tuple[str, ...]:
+        found: list[str] = []
+
+        def visit(name: str, obj: object) -> None:
+            top = name.split("/", 1)[0]
+            if isinstance(obj, h5py.Dataset) and name != schema.TIME:
+                if top not in schema.STATIC_GROUPS:
+                    found.append(name)
+
+        self._file.visititems(visit)
+        return tuple(sorted(found))
+
+    def _common_length(self) -> int:
+        if schema.TIME not in self._file:
+            return 0
+        time_ds = self._file[schema.TIME]
+        n = min([time_ds.shape[0], *(self._file[k].shape[0] for k in self._signals)])
+        if n and math.isfinite(self._t_end_mark):
+            n = int(np.searchsorted(time_ds[:n], self._t_end_mark, side="right"))
+        return n
+
+    def _dataset(self, key: str) -> h5py.Dataset:
+        key = key.strip("/")
+        if key == schema.TIME:
+            return self._file[schema.TIME]
+        if key not in self._signals:
+            raise LogFormatError(
+                f"{self.path}: no signal {key!r}. Available signals: {list(self._signals)}"
+            )
+        return self._file[key]
+
+    def _text(self, path: str) -> str:
+        if path not in self._file:
+            raise LogFormatError(f"{self.path}: no /{path} dataset")
+        return str(self._file[path].asstr()[()])
+
+
+def _open(path: Path) -> h5py.File:
+    """Open read-only; in SWMR-read mode for a log being written or whose writer was killed."""
+    if not path.is_file():
+        raise BalancectlError(f"{path}: no such file")
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        first = exc
+    try:
+        return h5py.File(path, "r", swmr=True)
+    except OSError as exc:
+        text = str(first)
+        if "signature" in text:
+            raise LogFormatError(f"{path}: not a balancectl log (not an HDF5 file)") from exc
+        hint = ""
+        if "already open for write" in text:
+            hint = (
+                "; its writer stopped before the file was consistent (h5clear -s"
+                f" {path} clears the flag)"
+            )
+        raise LogFormatError(f"{path}: cannot open the log: {first}{hint}") from exc
+
+
+def _py(value: Any) -> Any:
+    """An attribute value as plain Python: str, int, float, bool (arrays stay arrays)."""
+    if isinstance(value, bytes):
+        return value.decode("utf-8")
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def dataset_digest(
+    path: str | os.PathLike[str], exclude: Iterable[str] = schema.WALL_CLOCK_SIGNALS
+) -> dict[str, str]:
+    """sha256 of the stored bytes (with dtype and shape) of every dataset but ``exclude``.
+
+    Two runs of the same scenario and seed must give the same digests; wall-clock signals
+    (``control/solve_time``) are excluded by default.
+    """
+    skip = {e.strip("/") for e in exclude}
+    with RunLog(path) as log:
+        names: list[str] = []
+        log._file.visititems(
+            lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None
+        )
+        return {
+            name: hashlib.sha256(_dataset_bytes(log._file[name])).hexdigest()
+            for name in sorted(names)
+            if name not in skip
+        }
+
+
+def _dataset_bytes(ds: h5py.Dataset) -> bytes:
+    data = np.asarray(ds[()])
+    head = f"{data.dtype.descr}{data.shape}".encode()
+    if data.dtype.names is None:
+        return head + _array_bytes(data)
+    return head + b"".join(_array_bytes(np.asarray(data[name])) for name in data.dtype.names)
+
+
+def _array_bytes(a: np.ndarray) -> bytes:
+    if a.dtype != object:
+        return np.ascontiguousarray(a).tobytes()
+    parts = []
+    for item in a.reshape(-1):
+        raw = item if isinstance(item, bytes) else str(item).encode("utf-8")
+        parts.append(len(raw).to_bytes(8, "little") + raw)
+    return b"".join(parts)

@@ -1,0 +1,184 @@
+"""The names, units and shapes of the HDF5 run log (``run.h5``), as laid out in DESIGN.md.
+
+One place for every name the writer writes and the reader reads. Signals may be added to the
+table; a name is never reused for another meaning. Per-tick shapes use ``"n"`` for the number of
+controlled joints (the order of ``models/<robot>.yaml``); ``<foot>`` stands for a contact name.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import NamedTuple
+
+FORMAT = "balancectl-log"
+FORMAT_VERSION = 1
+
+
+class RunStatus(str, Enum):
+    """How a run ended: the value of the ``status`` attribute of ``/status``."""
+
+    COMPLETED = "completed"
+    FELL = "fell"
+    DIVERGED = "diverged"
+    INTERRUPTED = "interrupted"
+    ERROR = "error"
+
+
+STATUSES: tuple[str, ...] = tuple(s.value for s in RunStatus)
+
+# What ``/status`` says from the moment the file exists until ``LogWriter.close`` overwrites it.
+REASON_NO_FINAL_STATUS = "the run ended without writing a final status (killed or crashed)"
+REASON_CTRL_C = "interrupted by the user (Ctrl-C)"
+
+# Root attributes the writer fills in itself.
+ATTR_FORMAT = "format"
+ATTR_FORMAT_VERSION = "format_version"
+ATTR_CREATED_UTC = "created_utc"
+ATTR_BALANCECTL_VERSION = "balancectl_version"
+ATTR_GIT_COMMIT = "git_commit"  # only when the package sits in a git checkout with a commit
+ATTR_PYTHON_VERSION = "python_version"
+ATTR_NUMPY_VERSION = "numpy_version"
+ATTR_H5PY_VERSION = "h5py_version"
+ATTR_HDF5_VERSION = "hdf5_version"
+WRITER_ATTRS: tuple[str, ...] = (
+    ATTR_FORMAT,
+    ATTR_FORMAT_VERSION,
+    ATTR_CREATED_UTC,
+    ATTR_BALANCECTL_VERSION,
+    ATTR_PYTHON_VERSION,
+    ATTR_NUMPY_VERSION,
+    ATTR_H5PY_VERSION,
+    ATTR_HDF5_VERSION,
+)
+
+# Root attributes the caller passes in ``attrs`` (the writer never imports pinocchio or pybullet).
+ATTR_PINOCCHIO_VERSION = "pinocchio_version"
+ATTR_PYBULLET_VERSION = "pybullet_version"
+RUN_ATTRS: tuple[str, ...] = (
+    "robot",
+    "controller",
+    "scenario_name",
+    "dt_sim",
+    "dt_control",
+    "seed",
+)
+
+# ``/status`` attributes.
+STATUS_GROUP = "status"
+STATUS_ATTR_STATUS = "status"
+STATUS_ATTR_REASON = "reason"
+STATUS_ATTR_T_END = "t_end"  # [s] time of the last row known to be on disk
+
+METRICS_GROUP = "metrics"
+CONTACTS_GROUP = "contacts"
+
+# Datasets written once, when the file is created.
+SCENARIO_RESOLVED_YAML = "scenario/resolved_yaml"
+SCENARIO_SOURCE_YAML = "scenario/source_yaml"
+MODEL_URDF = "model/urdf"
+MODEL_JOINT_NAMES = "model/joint_names"
+MODEL_FOOT_NAMES = "model/foot_names"  # added to DESIGN.md's layout: the contact names, in order
+DISTURBANCES_PUSHES = "disturbances/pushes"
+TIME = "time"
+
+# Groups whose datasets are not time series.
+STATIC_GROUPS: tuple[str, ...] = ("scenario", "model", "disturbances", STATUS_GROUP, METRICS_GROUP)
+
+# Signals measured with the wall clock: they differ between two otherwise identical runs.
+WALL_CLOCK_SIGNALS: tuple[str, ...] = ("control/solve_time",)
+
+# Fields of the ``/disturbances/pushes`` table: (name, units).
+PUSH_FIELDS: tuple[tuple[str, str], ...] = (
+    ("link", "-"),
+    ("t_start", "s"),
+    ("duration", "s"),
+    ("force", "N"),
+    ("point", "m"),
+)
+
+
+class SignalSpec(NamedTuple):
+    """What one dataset holds: units, per-tick shape (``"n"`` = joints), dtype and meaning."""
+
+    units: str
+    shape: tuple[int | str, ...]
+    description: str
+    dtype: str = "float64"
+
+
+STATIC_SPECS: dict[str, SignalSpec] = {
+    SCENARIO_RESOLVED_YAML: SignalSpec(
+        "-", (), "the full scenario after defaults and overrides (YAML text)", "str"
+    ),
+    SCENARIO_SOURCE_YAML: SignalSpec("-", (), "the scenario file as given (YAML text)", "str"),
+    MODEL_URDF: SignalSpec("-", (), "the exact URDF text both engines loaded", "str"),
+    MODEL_JOINT_NAMES: SignalSpec(
+        "-", ("n",), "controlled joints, in the order of every (T, n) signal", "str"
+    ),
+    MODEL_FOOT_NAMES: SignalSpec("-", ("feet",), "contact names, the groups of /contacts", "str"),
+    DISTURBANCES_PUSHES: SignalSpec(
+        "; ".join(f"{name}: {units}" for name, units in PUSH_FIELDS),
+        ("pushes",),
+        "external pushes: link, t_start, duration, force (3,), point (3,)",
+        "compound",
+    ),
+}
+
+TIME_SPEC = SignalSpec("s", (), "simulation time of each log row")
+
+# Time series: the per-tick part of the shape; every dataset is (T, *shape).
+SIGNAL_SPECS: dict[str, SignalSpec] = {
+    "state/base_position": SignalSpec("m", (3,), "base frame origin, world"),
+    "state/base_orientation": SignalSpec("-", (4,), "quaternion xyzw, world <- base"),
+    "state/base_linear_velocity": SignalSpec(
+        "m/s", (3,), "mixed: world velocity of the base frame origin"
+    ),
+    "state/base_angular_velocity": SignalSpec("rad/s", (3,), "base angular velocity, world"),
+    "state/joint_positions": SignalSpec("rad", ("n",), "joint positions"),
+    "state/joint_velocities": SignalSpec("rad/s", ("n",), "joint velocities"),
+    "com/position": SignalSpec("m", (3,), "centre of mass, world"),
+    "com/position_desired": SignalSpec("m", (3,), "desired centre of mass, world"),
+    "momentum/centroidal": SignalSpec(
+        "kg m/s; kg m^2/s", (6,), "centroidal momentum [linear; angular] about the CoM, world axes"
+    ),
+    "momentum/desired": SignalSpec(
+        "kg m/s; kg m^2/s", (6,), "desired centroidal momentum [linear; angular], world axes"
+    ),
+    "control/joint_torques": SignalSpec("N m", ("n",), "joint torques applied"),
+    "control/joint_positions_desired": SignalSpec(
+        "rad", ("n",), "desired joint positions (posture reference)"
+    ),
+    "control/solve_time": SignalSpec("s", (), "controller wall time per tick (wall clock)"),
+    "contacts/<foot>/wrench": SignalSpec(
+        "N; N m",
+        (6,),
+        "[force; moment] exerted by the ground, measured in simulation, at the sole origin,"
+        " world axes",
+    ),
+    "contacts/<foot>/wrench_desired": SignalSpec(
+        "N; N m", (6,), "desired [force; moment] at the sole origin, world axes"
+    ),
+    "contacts/<foot>/cop": SignalSpec("m", (2,), "centre of pressure in the sole frame"),
+    "contacts/<foot>/in_contact": SignalSpec("-", (), "the foot touches the ground", "bool"),
+    "contacts/<foot>/sole_pose": SignalSpec(
+        "m; -", (7,), "sole frame position and xyzw orientation, world"
+    ),
+}
+
+UNSPECIFIED_UNITS = "unspecified"
+
+
+def signal_spec(path: str) -> SignalSpec | None:
+    """The standard spec of a time series ``path`` (a contact path matches any foot), or None."""
+    spec = SIGNAL_SPECS.get(path)
+    if spec is not None:
+        return spec
+    parts = path.split("/")
+    if len(parts) == 3 and parts[0] == CONTACTS_GROUP:
+        return SIGNAL_SPECS.get(f"{CONTACTS_GROUP}/<foot>/{parts[2]}")
+    return None
+
+
+def resolve_shape(shape: tuple[int | str, ...], n_joints: int) -> tuple[int, ...]:
+    """A spec shape with ``"n"`` replaced by the number of joints."""
+    return tuple(n_joints if dim == "n" else int(dim) for dim in shape)

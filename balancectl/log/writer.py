@@ -1,0 +1,570 @@
+"""``LogWriter``: writes one run to ``run.h5`` in blocks, so that a crash leaves a readable log.
+
+Crash safety, and why it is done this way
+-----------------------------------------
+The requirement: ``kill -9`` of the writing process at any moment leaves a file that h5py opens,
+that holds every block flushed so far and whose ``/status`` says ``interrupted``. Measured with
+h5py 3.16 / HDF5 2.0 and h5py 3.12 / HDF5 1.14.4:
+
+* A file written with ``libver="latest"`` but without SWMR cannot be opened at all after a kill
+  (``file is already open for write (may use <h5clear file> ...)``): its superblock keeps the
+  "open for write" flag. ``HDF5_USE_FILE_LOCKING=FALSE`` or ``locking=False`` do not help.
+* A file in SWMR-write mode keeps a "SWMR writer" flag instead, and a reader that opens it with
+  ``swmr=True`` reads it; SWMR also orders HDF5's own metadata writes and never reuses freed file
+  space, so the last consistent state survives a kill in the middle of a write. A non-SWMR file
+  (old superblock) survived our kills too, but HDF5 promises nothing there (a metadata cache
+  eviction between flushes may overwrite what a flush had made consistent). So: SWMR.
+
+SWMR forbids creating datasets once it is on, and the datasets are created lazily on the first
+``append``. Three steps therefore keep the file at ``path`` readable at every moment:
+
+1. ``__init__`` writes the static content (root attributes, ``/scenario``, ``/model``,
+   ``/disturbances``, ``/status`` = interrupted) to ``<path>.part``, closes it (clean file) and
+   renames it to ``path``.
+2. The first ``append`` writes the static content again to ``<path>.part``, creates every time
+   series (shape ``(0, ...)``), switches SWMR on and only then renames the file over ``path``.
+   A kill before the rename leaves the clean file of step 1 (plus a stale ``.part``).
+3. Each flush writes the block to every dataset (``/time`` last), calls ``file.flush()``, *then*
+   sets ``/status`` ``t_end`` to the block's last time and flushes again. ``t_end`` is thus a
+   commit mark that never runs ahead of the data on disk; the reader truncates every series to
+   the rows with ``time <= t_end`` and to their common length.
+
+``tests/test_log_crash.py`` kills a writer of 25 realistic datasets (blocks of 50 rows, so that it
+spends most of its time inside HDF5 writes) at five moments, and once right at file creation;
+``BALANCECTL_CRASH_KILLS=120`` ran 120 moments on HDF5 2.0 and 30 on HDF5 1.14.4: every log
+opened, said ``interrupted``, and held whole blocks with exactly the values written.
+
+Attributes stay attributes, as DESIGN.md says: HDF5 1.14.4 and 2.0 both let a SWMR writer modify
+and create attributes (checked: the ``t_end`` float, the status strings, 60 metrics, which moves
+them to dense storage). Should an HDF5 build refuse, ``close`` closes the file and writes the
+final attributes after reopening it without SWMR.
+
+Write cost (2 cores, realistic 30-dataset rows, block of 500 rows): ``lzf`` + shuffle takes about
+half the flush time of ``gzip`` level 1 + shuffle (7.8 ms against 14.4 ms per block) for a file
+5 % larger, so the default is ``lzf``. lzf ships with h5py; a reader without h5py (MATLAB, C++)
+needs the lzf filter plugin, and ``compression="gzip"`` is there for such users.
+
+Determinism: nothing random or wall-clock is stored in a dataset (``track_times=False``); only
+the ``created_utc`` attribute and wall-clock signals (``control/solve_time``) differ between two
+identical runs. Block boundaries depend on the wall clock (``flush_seconds``) but data do not.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import platform
+import subprocess
+import time
+from collections.abc import Mapping, Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import h5py
+import numpy as np
+
+import balancectl
+from balancectl.errors import BalancectlError, LogFormatError, UnknownNameError
+from balancectl.log import schema
+from balancectl.log.schema import RunStatus, SignalSpec
+from balancectl.paths import REPO_ROOT
+
+# SWMR needs the HDF5 1.10 file format at least; a low bound of v110 keeps files readable by
+# HDF5 1.10 and later instead of requiring the newest library.
+LIBVER = ("v110", "latest")
+COMPRESSIONS = ("lzf", "gzip")
+GZIP_LEVEL = 1
+
+AttrValue = str | int | float | bool | np.generic
+
+
+class LogWriter:
+    """Writes one run log. See the module docstring for the crash-safety design.
+
+    ``signals`` passed to :meth:`append` are keyed by dataset path (``"state/joint_positions"``,
+    ``"contacts/l_sole/wrench"``, ``"controller/I_H"``). The first row fixes the set of keys and
+    each per-tick shape; standard signals of ``schema.SIGNAL_SPECS`` must have their documented
+    shape. ``signal_specs`` gives units and a description for signals outside that table.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        attrs: Mapping[str, AttrValue],
+        joint_names: Sequence[str],
+        foot_names: Sequence[str],
+        scenario_resolved_yaml: str,
+        scenario_source_yaml: str,
+        urdf: str,
+        pushes: Sequence[Mapping[str, Any]],
+        block_rows: int = 500,
+        flush_seconds: float = 1.0,
+        compression: str = "lzf",
+        signal_specs: Mapping[str, SignalSpec] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self._part = self.path.with_name(self.path.name + ".part")
+        if isinstance(block_rows, bool) or not isinstance(block_rows, int) or block_rows < 1:
+            raise BalancectlError(f"block_rows must be a positive integer, got {block_rows!r}")
+        if not flush_seconds > 0:
+            raise BalancectlError(f"flush_seconds must be positive, got {flush_seconds!r}")
+        if compression not in COMPRESSIONS:
+            raise BalancectlError(f"unknown compression {compression!r}; use one of {COMPRESSIONS}")
+        self._block_rows = block_rows
+        self._flush_seconds = float(flush_seconds)
+        self._compression = compression
+        self._joint_names = _check_names("joint_names", joint_names)
+        self._foot_names = _check_names("foot_names", foot_names)
+        self._texts = {
+            schema.SCENARIO_RESOLVED_YAML: _check_text(
+                "scenario_resolved_yaml", scenario_resolved_yaml
+            ),
+            schema.SCENARIO_SOURCE_YAML: _check_text("scenario_source_yaml", scenario_source_yaml),
+            schema.MODEL_URDF: _check_text("urdf", urdf),
+        }
+        self._pushes = _pushes_table(pushes)
+        self._root_attrs = _root_attrs(attrs)
+        self._extra_specs = dict(signal_specs or {})
+        self._metrics: dict[str, AttrValue] = {}
+
+        self._file: h5py.File | None = None
+        self._status: h5py.Group | None = None
+        self._series: list[tuple[h5py.Dataset, np.ndarray]] = []  # /time last
+        self._buf_items: list[tuple[str, np.ndarray]] = []
+        self._vector_rows: list[tuple[str, list[np.ndarray]]] = []  # (key, views of each row)
+        self._scalar_bufs: list[tuple[str, np.ndarray]] = []  # (T,) signals
+        self._keys: tuple[str, ...] = ()
+        self._time_buf = np.empty(block_rows, dtype=np.float64)
+        self._n_buf = 0  # rows buffered, not yet written
+        self._n_rows = 0  # rows on disk
+        self._last_t = -np.inf  # [s] time of the last appended row
+        self._t_end = np.nan  # [s] time of the last row on disk
+        self._flush_deadline = np.inf
+        self._closed = False
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        f = self._create_part()
+        try:
+            self._write_static(f, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
+        finally:
+            f.close()
+        os.replace(self._part, self.path)
+
+    # ------------------------------------------------------------------ rows
+    def append(self, t: float, signals: Mapping[str, Any]) -> None:
+        """Add one log row at time ``t`` [s]; written to disk every block or ``flush_seconds``."""
+        if self._closed:
+            raise BalancectlError(f"{self.path}: the log is closed")
+        if not t > self._last_t:  # also rejects NaN
+            raise LogFormatError(
+                f"{self.path}: time must increase strictly, got t={t!r} after t={self._last_t!r}"
+            )
+        if self._file is None:
+            self._start_series(signals)
+        elif len(signals) != len(self._keys):
+            raise self._key_error(signals)
+        i = self._n_buf
+        try:
+            # Assigning through a prepared row view costs half of ``buf[i] = value``.
+            for key, rows in self._vector_rows:
+                rows[i][...] = signals[key]
+            for key, buf in self._scalar_bufs:
+                buf[i] = signals[key]
+        except KeyError:
+            raise self._key_error(signals) from None
+        except (ValueError, TypeError) as exc:
+            raise self._value_error(t, signals, exc) from exc
+        self._time_buf[i] = t
+        self._last_t = t
+        self._n_buf = i + 1
+        if self._n_buf == self._block_rows or time.monotonic() >= self._flush_deadline:
+            self._flush()
+
+    def set_metrics(self, metrics: Mapping[str, AttrValue]) -> None:
+        """Record summary numbers; written as ``/metrics`` attributes by :meth:`close`."""
+        self._check_open()
+        for key, value in metrics.items():
+            self._metrics[key] = _attr_value("metrics", key, value)
+
+    def flush(self) -> None:
+        """Write the buffered rows now (normally done every block or ``flush_seconds``)."""
+        self._check_open()
+        if self._file is not None:
+            self._flush()
+
+    def close(self, status: str, reason: str = "") -> None:
+        """Write the remaining rows, the final ``/status`` and ``/metrics``; close. Idempotent."""
+        if self._closed:
+            return
+        if status not in schema.STATUSES:
+            raise UnknownNameError("status", str(status), schema.STATUSES, where=str(self.path))
+        status = RunStatus(status).value
+        if self._file is None:
+            # No time series: rewrite the small static file, atomically.
+            f = self._create_part()
+            try:
+                self._write_static(f, status, reason, self._metrics)
+            finally:
+                f.close()
+            os.replace(self._part, self.path)
+            self._closed = True
+            return
+        flush_error: Exception | None = None
+        try:
+            self._flush()
+        except Exception as exc:  # recorded in /status, then raised
+            flush_error = exc
+            status = RunStatus.ERROR.value
+            reason = f"the last rows could not be written: {exc}; {reason}".rstrip("; ")
+        try:
+            self._write_final(status, reason)
+        finally:
+            self._closed = True
+            if flush_error is not None:
+                raise BalancectlError(f"{self.path}: writing the log failed") from flush_error
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        """Close with ``completed`` (unless closed already), ``error`` or ``interrupted``."""
+        if self._closed:
+            return
+        if exc is None:
+            self.close(RunStatus.COMPLETED.value)
+        elif isinstance(exc, KeyboardInterrupt):
+            self.close(RunStatus.INTERRUPTED.value, schema.REASON_CTRL_C)
+        elif isinstance(exc, Exception):
+            self.close(RunStatus.ERROR.value, f"{type(exc).__name__}: {exc}")
+        else:  # SystemExit, GeneratorExit
+            self.close(RunStatus.INTERRUPTED.value, f"{type(exc).__name__}: {exc}")
+
+    # ------------------------------------------------------------- internals
+    def _check_open(self) -> None:
+        if self._closed:
+            raise BalancectlError(f"{self.path}: the log is closed")
+
+    def _create_part(self) -> h5py.File:
+        try:
+            return h5py.File(self._part, "w", libver=LIBVER)
+        except OSError as exc:
+            raise BalancectlError(f"{self._part}: cannot create the log file: {exc}") from exc
+
+    def _write_static(
+        self,
+        f: h5py.File,
+        status: str,
+        reason: str,
+        metrics: Mapping[str, AttrValue] | None = None,
+    ) -> None:
+        for key, value in self._root_attrs.items():
+            f.attrs[key] = value
+        g = f.create_group(schema.STATUS_GROUP)
+        g.attrs[schema.STATUS_ATTR_STATUS] = status
+        g.attrs[schema.STATUS_ATTR_REASON] = reason
+        g.attrs[schema.STATUS_ATTR_T_END] = np.float64(self._t_end)
+        m = f.create_group(schema.METRICS_GROUP)
+        for key, value in (metrics or {}).items():
+            m.attrs[key] = value
+        str_dt = h5py.string_dtype()
+        for path, text in self._texts.items():
+            _describe(f.create_dataset(path, data=text, dtype=str_dt), schema.STATIC_SPECS[path])
+        for path, names in (
+            (schema.MODEL_JOINT_NAMES, self._joint_names),
+            (schema.MODEL_FOOT_NAMES, self._foot_names),
+        ):
+            ds = f.create_dataset(path, data=np.array(names, dtype=object), dtype=str_dt)
+            _describe(ds, schema.STATIC_SPECS[path])
+        ds = f.create_dataset(schema.DISTURBANCES_PUSHES, data=self._pushes)
+        _describe(ds, schema.STATIC_SPECS[schema.DISTURBANCES_PUSHES])
+
+    def _start_series(self, signals: Mapping[str, Any]) -> None:
+        """First row: fix keys and shapes, create every dataset, switch SWMR on."""
+        self._check_open()
+        layout = [self._series_layout(key, value) for key, value in signals.items()]
+        filters: dict[str, Any] = {"compression": self._compression, "shuffle": True}
+        if self._compression == "gzip":
+            filters["compression_opts"] = GZIP_LEVEL
+        B = self._block_rows
+        f = self._create_part()
+        try:
+            self._write_static(f, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
+            series: list[tuple[h5py.Dataset, np.ndarray]] = []
+            buf_items: list[tuple[str, np.ndarray]] = []
+            for key, shape, dtype, spec in [*layout, ("time", (), np.float64, schema.TIME_SPEC)]:
+                ds = f.create_dataset(
+                    key,
+                    shape=(0, *shape),
+                    maxshape=(None, *shape),
+                    chunks=(B, *shape),
+                    dtype=dtype,
+                    fillvalue=False if dtype is np.bool_ else np.nan,
+                    track_times=False,
+                    **filters,
+                )
+                _describe(ds, spec)
+                buf = self._time_buf if key == "time" else np.zeros((B, *shape), dtype=dtype)
+                series.append((ds, buf))
+                if key != "time":
+                    buf_items.append((key, buf))
+            f.swmr_mode = True
+        except BaseException:
+            f.close()
+            raise
+        os.replace(self._part, self.path)
+        self._file = f
+        self._status = f[schema.STATUS_GROUP]
+        self._series = series
+        self._buf_items = buf_items
+        self._vector_rows = [(key, list(buf)) for key, buf in buf_items if buf.ndim > 1]
+        self._scalar_bufs = [(key, buf) for key, buf in buf_items if buf.ndim == 1]
+        self._keys = tuple(signals)
+        self._flush_deadline = time.monotonic() + self._flush_seconds
+
+    def _series_layout(self, key: str, value: Any) -> tuple[str, tuple[int, ...], type, SignalSpec]:
+        where = f"{self.path}: signal {key!r}"
+        parts = key.split("/")
+        if not key or key.startswith("/") or "" in parts:
+            raise LogFormatError(f"{where}: a signal is a relative dataset path like 'state/x'")
+        if key == schema.TIME or parts[0] in schema.STATIC_GROUPS:
+            raise LogFormatError(
+                f"{where}: the name is reserved (time, and the groups {list(schema.STATIC_GROUPS)})"
+            )
+        if parts[0] == schema.CONTACTS_GROUP and len(parts) == 3:
+            if parts[1] not in self._foot_names:
+                raise UnknownNameError("foot", parts[1], self._foot_names, where=where)
+        arr = np.asarray(value)
+        if arr.dtype.kind == "b":
+            dtype: type = np.bool_
+        elif arr.dtype.kind in "iuf":
+            dtype = np.float64
+        else:
+            raise LogFormatError(f"{where}: value of dtype {arr.dtype} is not a number or a bool")
+        if 0 in arr.shape:
+            raise LogFormatError(f"{where}: value has an empty shape {arr.shape}")
+        spec = schema.signal_spec(key)
+        if spec is not None:
+            expected = schema.resolve_shape(spec.shape, len(self._joint_names))
+            if arr.shape != expected:
+                raise LogFormatError(
+                    f"{where}: per-tick shape {arr.shape}, but DESIGN.md says {expected}"
+                    f" [{spec.units}]"
+                )
+            expected_dtype = np.bool_ if spec.dtype == "bool" else np.float64
+            if dtype is not expected_dtype:
+                raise LogFormatError(f"{where}: value of dtype {arr.dtype}, expected {spec.dtype}")
+        else:
+            spec = self._extra_specs.get(
+                key, SignalSpec(schema.UNSPECIFIED_UNITS, arr.shape, "", arr.dtype.name)
+            )
+        return key, arr.shape, dtype, spec
+
+    def _flush(self) -> None:
+        """Write the buffered rows, flush, then advance the ``t_end`` commit mark and flush.
+
+        Re-running it after an interruption (Ctrl-C between two datasets) redoes the same writes:
+        the row counters change only once every dataset holds the block.
+        """
+        k = self._n_buf
+        if k and self._file is not None and self._status is not None:
+            n0 = self._n_rows
+            for ds, buf in self._series:
+                _write_block(ds, n0, buf[:k])
+            self._file.flush()
+            t_end = float(self._time_buf[k - 1])
+            self._status.attrs[schema.STATUS_ATTR_T_END] = t_end
+            self._file.flush()
+            self._n_rows, self._n_buf, self._t_end = n0 + k, 0, t_end
+        self._flush_deadline = time.monotonic() + self._flush_seconds
+
+    def _write_final(self, status: str, reason: str) -> None:
+        if self._file is None or self._status is None:
+            raise BalancectlError(f"{self.path}: internal error, the log file is not open")
+        try:
+            _set_final_attrs(self._status, self._file, status, reason, self._t_end, self._metrics)
+        except Exception:  # an HDF5 build that forbids attributes under SWMR
+            self._file.close()
+            with h5py.File(self.path, "r+", libver=LIBVER) as f:
+                _set_final_attrs(
+                    f[schema.STATUS_GROUP], f, status, reason, self._t_end, self._metrics
+                )
+        else:
+            self._file.close()
+
+    def _key_error(self, signals: Mapping[str, Any]) -> LogFormatError:
+        missing = [k for k in self._keys if k not in signals]
+        unexpected = [k for k in signals if k not in self._keys]
+        return LogFormatError(
+            f"{self.path}: the signals of a row must be those of the first row;"
+            f" missing: {missing}, unexpected: {unexpected}"
+        )
+
+    def _value_error(self, t: float, signals: Mapping[str, Any], exc: Exception) -> LogFormatError:
+        for key, buf in self._buf_items:
+            if key not in signals:
+                return self._key_error(signals)
+            shape = np.shape(signals[key])
+            if shape != buf.shape[1:]:
+                return LogFormatError(
+                    f"{self.path}: signal {key!r} at t={t}: value of shape {shape} does not fit"
+                    f" the per-tick shape {buf.shape[1:]} of the first row"
+                )
+        for key, buf in self._buf_items:
+            try:
+                np.asarray(signals[key], dtype=buf.dtype)
+            except (ValueError, TypeError) as err:
+                return LogFormatError(f"{self.path}: signal {key!r} at t={t}: {err}")
+        return LogFormatError(f"{self.path}: a signal at t={t} cannot be stored: {exc}")
+
+
+def _write_block(ds: h5py.Dataset, start: int, block: np.ndarray) -> None:
+    """Set the extent to ``start + len(block)`` rows and write ``block`` there.
+
+    The low-level calls take a third of the time of ``ds.resize`` + ``ds[a:b] = block``.
+    """
+    ds.id.set_extent((start + block.shape[0], *block.shape[1:]))
+    fspace = ds.id.get_space()
+    fspace.select_hyperslab((start,) + (0,) * (block.ndim - 1), block.shape)
+    ds.id.write(h5py.h5s.create_simple(block.shape), fspace, block)
+
+
+def _set_final_attrs(
+    status_group: h5py.Group,
+    f: h5py.File,
+    status: str,
+    reason: str,
+    t_end: float,
+    metrics: Mapping[str, AttrValue],
+) -> None:
+    m = f[schema.METRICS_GROUP]
+    for key, value in metrics.items():
+        m.attrs[key] = value
+    status_group.attrs[schema.STATUS_ATTR_T_END] = np.float64(t_end)
+    status_group.attrs[schema.STATUS_ATTR_REASON] = reason
+    status_group.attrs[schema.STATUS_ATTR_STATUS] = status
+    f.flush()
+
+
+def _describe(ds: h5py.Dataset, spec: SignalSpec) -> None:
+    ds.attrs["units"] = spec.units
+    ds.attrs["description"] = spec.description
+
+
+def _check_names(what: str, names: Sequence[str]) -> list[str]:
+    names = list(names)
+    bad = [n for n in names if not isinstance(n, str) or not n or "/" in n]
+    if bad:
+        raise LogFormatError(f"{what}: names must be non-empty strings without '/', got {bad}")
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise LogFormatError(f"{what}: duplicate names {dupes}")
+    return names
+
+
+def _check_text(what: str, text: str) -> str:
+    if not isinstance(text, str):
+        raise LogFormatError(f"{what}: expected text (str), got {type(text).__name__}")
+    return text
+
+
+_PUSH_DTYPE = np.dtype(
+    [
+        ("link", h5py.string_dtype()),
+        ("t_start", np.float64),
+        ("duration", np.float64),
+        ("force", np.float64, (3,)),
+        ("point", np.float64, (3,)),
+    ]
+)
+
+
+def _pushes_table(pushes: Sequence[Mapping[str, Any]]) -> np.ndarray:
+    table = np.zeros(len(pushes), dtype=_PUSH_DTYPE)
+    fields = [name for name, _ in schema.PUSH_FIELDS]
+    for i, push in enumerate(pushes):
+        missing = [k for k in fields if k not in push]
+        unexpected = [k for k in push if k not in fields]
+        if missing or unexpected:
+            raise LogFormatError(
+                f"pushes[{i}]: missing keys {missing}, unexpected keys {unexpected}"
+            )
+        if not isinstance(push["link"], str):
+            raise LogFormatError(f"pushes[{i}].link: expected a link name, got {push['link']!r}")
+        table[i]["link"] = push["link"]
+        for key in ("t_start", "duration"):
+            table[i][key] = float(push[key])
+        for key in ("force", "point"):
+            vec = np.asarray(push[key], dtype=np.float64)
+            if vec.shape != (3,):
+                raise LogFormatError(
+                    f"pushes[{i}].{key}: expected 3 numbers, got shape {vec.shape}"
+                )
+            table[i][key] = vec
+    return table
+
+
+def _attr_value(where: str, key: str, value: Any) -> AttrValue:
+    """An attribute value as stored: text as variable-length UTF-8, numbers as 64-bit."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (bool, np.bool_)):
+        return np.bool_(value)
+    if isinstance(value, (int, np.integer)):
+        return np.int64(value)
+    if isinstance(value, (float, np.floating)):
+        return np.float64(value)
+    raise LogFormatError(
+        f"{where}[{key!r}] = {value!r}: an attribute must be a str, float, int or bool"
+    )
+
+
+def _root_attrs(attrs: Mapping[str, AttrValue]) -> dict[str, AttrValue]:
+    owned = [k for k in attrs if k in (*schema.WRITER_ATTRS, schema.ATTR_GIT_COMMIT)]
+    if owned:
+        raise LogFormatError(f"attrs: {owned} are written by LogWriter itself; do not pass them")
+    missing = [k for k in schema.RUN_ATTRS if k not in attrs]
+    if missing:
+        raise LogFormatError(f"attrs: missing the run attributes {missing} (DESIGN.md)")
+    out: dict[str, AttrValue] = {
+        schema.ATTR_FORMAT: schema.FORMAT,
+        schema.ATTR_FORMAT_VERSION: np.int64(schema.FORMAT_VERSION),
+        schema.ATTR_CREATED_UTC: datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        schema.ATTR_BALANCECTL_VERSION: balancectl.__version__,
+        schema.ATTR_PYTHON_VERSION: platform.python_version(),
+        schema.ATTR_NUMPY_VERSION: np.__version__,
+        schema.ATTR_H5PY_VERSION: h5py.__version__,
+        schema.ATTR_HDF5_VERSION: h5py.version.hdf5_version,
+    }
+    commit = git_commit()
+    if commit is not None:
+        out[schema.ATTR_GIT_COMMIT] = commit
+    for key, value in attrs.items():
+        out[key] = _attr_value("attrs", key, value)
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str | None:
+    """``git rev-parse HEAD`` of the checkout holding balancectl, or None; never fails."""
+    if not (REPO_ROOT / ".git").exists():  # an installed package: not our repository
+        return None
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), "rev-parse", "--verify", "--quiet", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    commit = out.stdout.strip()
+    return commit if out.returncode == 0 and commit else None
