@@ -10,6 +10,8 @@ ended: ``completed``, ``fell`` (base too low, or a link other than a foot on the
 from __future__ import annotations
 
 import datetime as _dt
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -245,6 +247,7 @@ def run(loaded: LoadedScenario, out: Path | None = None, force: bool = False, pr
     )
     np.random.seed(int(sc.seed))
     status, reason = "completed", ""
+    interrupt = _InterruptFlag()
     wall0 = time.perf_counter()
     t = 0.0
     acc = _MetricAccumulator(robot)
@@ -278,6 +281,8 @@ def run(loaded: LoadedScenario, out: Path | None = None, force: bool = False, pr
                 break
             if k == sim.n_steps:
                 break
+            if interrupt.raised:
+                raise KeyboardInterrupt
             applied = sim.actuate(cmd)
             tau = applied if applied is not None else tau
             sim.apply_pushes(t)
@@ -293,6 +298,7 @@ def run(loaded: LoadedScenario, out: Path | None = None, force: bool = False, pr
     except Exception as exc:  # the log must still close with a status
         status, reason = "error", f"{type(exc).__name__}: {exc}"
     finally:
+        interrupt.restore()
         wall = time.perf_counter() - wall0
         metrics = acc.metrics(status, t, wall)
         try:
@@ -301,6 +307,25 @@ def run(loaded: LoadedScenario, out: Path | None = None, force: bool = False, pr
             writer.close(status, reason)
             sim.close()
     return RunResult(path, status, reason, t, wall, metrics)
+
+
+class _InterruptFlag:
+    """Ctrl-C as a flag checked once per physics step, so that it never lands inside an HDF5 write
+    (a KeyboardInterrupt raised in h5py's internals can be lost or leave a block half written)."""
+
+    def __init__(self) -> None:
+        self.raised = False
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.raised = True
+
+    def restore(self) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
 
 
 class _MetricAccumulator:
