@@ -66,9 +66,13 @@ def _parse_sets(sets: list[str] | None) -> list[str]:
 def run_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario YAML file")],
     out: Annotated[Path | None, typer.Option("--out", help="output folder (or .h5 path)")] = None,
-    sets: Annotated[list[str] | None, typer.Option("--set", help="override KEY=VALUE (YAML value)")] = None,
+    sets: Annotated[
+        list[str] | None, typer.Option("--set", help="override KEY=VALUE (YAML value)")
+    ] = None,
     force: Annotated[bool, typer.Option("--force", help="overwrite an existing log")] = False,
-    fail_on_fall: Annotated[bool, typer.Option("--fail-on-fall", help="exit 1 on a fall or divergence")] = False,
+    fail_on_fall: Annotated[
+        bool, typer.Option("--fail-on-fall", help="exit 1 on a fall or divergence")
+    ] = False,
 ) -> None:
     """Simulate one scenario and write its HDF5 log (results/<name>/<stamp>/run.h5 by default)."""
     from balancectl.cli_run import run_and_report

@@ -15,7 +15,9 @@ from balancectl.errors import BalancectlError
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
-def run_and_report(scenario: Path, out: Path | None, sets: list[str], force: bool, fail_on_fall: bool) -> int:
+def run_and_report(
+    scenario: Path, out: Path | None, sets: list[str], force: bool, fail_on_fall: bool
+) -> int:
     console = Console(stderr=True)
     try:
         from balancectl.runner import run
@@ -29,9 +31,16 @@ def run_and_report(scenario: Path, out: Path | None, sets: list[str], force: boo
         if sys.stderr.isatty():
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-            with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[t]:.2f} s"),
-                          TimeRemainingColumn(), console=console) as bar:
-                task = bar.add_task(loaded.scenario.name, total=float(loaded.scenario.duration), t=0.0)
+            with Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TextColumn("{task.fields[t]:.2f} s"),
+                TimeRemainingColumn(),
+                console=console,
+            ) as bar:
+                task = bar.add_task(
+                    loaded.scenario.name, total=float(loaded.scenario.duration), t=0.0
+                )
                 result = run(loaded, out, force, lambda t, d: bar.update(task, completed=t, t=t))
         else:
             last = [-1]
@@ -40,7 +49,11 @@ def run_and_report(scenario: Path, out: Path | None, sets: list[str], force: boo
                 decile = int(10 * t / duration)
                 if decile > last[0]:
                     last[0] = decile
-                    print(f"{loaded.scenario.name}: t = {t:.2f} / {duration:.2f} s", file=sys.stderr, flush=True)
+                    print(
+                        f"{loaded.scenario.name}: t = {t:.2f} / {duration:.2f} s",
+                        file=sys.stderr,
+                        flush=True,
+                    )
 
             result = run(loaded, out, force, quiet)
     except BalancectlError as exc:
@@ -48,8 +61,16 @@ def run_and_report(scenario: Path, out: Path | None, sets: list[str], force: boo
         return EXIT_BAD_INPUT
     m = result.metrics
     print(f"status      {result.status}" + (f" ({result.reason})" if result.reason else ""))
-    print(f"t_end       {result.t_end:.3f} s   real-time factor {m.get('real_time_factor', float('nan')):.2f}")
-    for key in ("joint_error_norm_end", "joint_error_norm_max", "com_error_rms", "momentum_error_rms", "cop_margin_min"):
+    print(
+        f"t_end       {result.t_end:.3f} s   real-time factor {m.get('real_time_factor', float('nan')):.2f}"
+    )
+    for key in (
+        "joint_error_norm_end",
+        "joint_error_norm_max",
+        "com_error_rms",
+        "momentum_error_rms",
+        "cop_margin_min",
+    ):
         print(f"{key:<22}{m.get(key, float('nan')):.4g}")
     print(f"log         {result.path}")
     if result.status == "interrupted":

@@ -32,9 +32,11 @@ def main() -> int:
         loaded = load_scenario(scenarios_dir() / name)
         result = run(loaded, out / Path(name).stem, force=True)
         m = result.metrics
-        print(f"{loaded.scenario.name}: {result.status} at t = {result.t_end:.2f} s, "
-              f"|q_j - q_j^d| end {m['joint_error_norm_end']:.4f} rad, max {m['joint_error_norm_max']:.4f} rad, "
-              f"min CoP margin {m['cop_margin_min'] * 1e3:.1f} mm, RTF {m['real_time_factor']:.2f}")
+        print(
+            f"{loaded.scenario.name}: {result.status} at t = {result.t_end:.2f} s, "
+            f"|q_j - q_j^d| end {m['joint_error_norm_end']:.4f} rad, max {m['joint_error_norm_max']:.4f} rad, "
+            f"min CoP margin {m['cop_margin_min'] * 1e3:.1f} mm, RTF {m['real_time_factor']:.2f}"
+        )
         rows.append((loaded.scenario.name, result, m))
     lines = [
         "# balancectl demo",
@@ -57,7 +59,10 @@ def main() -> int:
             f"| {name} | {result.status} | {result.t_end:.2f} | {m['joint_error_norm_end']:.4f} | "
             f"{m['joint_error_norm_max']:.4f} | {m['cop_margin_min'] * 1e3:.1f} | {m['real_time_factor']:.2f} |"
         )
-    lines += ["", "The papers' comparisons (Nava et al. 2016; Kanamiya 2018) are added as their controllers land."]
+    lines += [
+        "",
+        "The papers' comparisons (Nava et al. 2016; Kanamiya 2018) are added as their controllers land.",
+    ]
     (out / "index.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {out / 'index.md'}")
     return 0

@@ -26,9 +26,7 @@ class UnknownNameError(BalancectlError):
         self.valid = sorted(valid)
         self.where = where
         prefix = f"{where}: " if where else ""
-        super().__init__(
-            f"{prefix}unknown {kind} {name!r}. Available {kind} names: {self.valid}"
-        )
+        super().__init__(f"{prefix}unknown {kind} {name!r}. Available {kind} names: {self.valid}")
 
 
 class ScenarioError(BalancectlError):

@@ -83,7 +83,10 @@ def _versions() -> dict[str, str]:
 
     from balancectl.sim.world import pybullet
 
-    return {"pinocchio_version": pinocchio.__version__, "pybullet_version": str(pybullet.getAPIVersion())}
+    return {
+        "pinocchio_version": pinocchio.__version__,
+        "pybullet_version": str(pybullet.getAPIVersion()),
+    }
 
 
 class Simulation:
@@ -101,8 +104,13 @@ class Simulation:
         self.n_steps = int(round(sc.duration / self.dt))
         c = sc.contact
         self.world = World(
-            robot, dt=self.dt, mu=c.mu, restitution=c.restitution, rolling_friction=c.rolling_friction,
-            spinning_friction=c.spinning_friction, contact_stiffness=c.contact_stiffness,
+            robot,
+            dt=self.dt,
+            mu=c.mu,
+            restitution=c.restitution,
+            rolling_friction=c.rolling_friction,
+            spinning_friction=c.spinning_friction,
+            contact_stiffness=c.contact_stiffness,
             contact_damping=c.contact_damping,
         )
         self.s0 = initial_state(robot, sc)
@@ -121,12 +129,26 @@ class Simulation:
                     f"pushes.{i}.link: unknown link {p.link!r}; valid: aliases {sorted(cfg.link_aliases)} "
                     f"or links {sorted(self.world.link_index)}"
                 )
-            self.pushes.append((self.world.link_index[link], float(p.t_start), float(p.t_start + p.duration),
-                                np.asarray(p.force, float), np.asarray(p.point, float)))
+            self.pushes.append(
+                (
+                    self.world.link_index[link],
+                    float(p.t_start),
+                    float(p.t_start + p.duration),
+                    np.asarray(p.force, float),
+                    np.asarray(p.point, float),
+                )
+            )
         self.references = References(sc.references)
         options = sc.controller.model_dump(exclude={"type", "gains"})
-        self.ctx = ControlContext(robot, self.contact_feet, self.welded, self.dt * self.steps_per_control,
-                                  self.references, _gains(robot, sc), options)
+        self.ctx = ControlContext(
+            robot,
+            self.contact_feet,
+            self.welded,
+            self.dt * self.steps_per_control,
+            self.references,
+            _gains(robot, sc),
+            options,
+        )
         self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
         self.allowed_links = {self.world.foot_link[k] for k in robot.config.feet}
         self.allowed_links |= {self.world.link_index[name] for name in cfg.allowed_contact_links}
@@ -160,7 +182,13 @@ class Simulation:
             return tau
         kp = getattr(self.servo, "kp", 0.5)
         kd = getattr(self.servo, "kd", 1.0)
-        self.world.apply_servo(cmd.q_ref, cmd.dq_ref if cmd.dq_ref is not None else np.zeros(self.robot.n), kp, kd, self.tau_max)
+        self.world.apply_servo(
+            cmd.q_ref,
+            cmd.dq_ref if cmd.dq_ref is not None else np.zeros(self.robot.n),
+            kp,
+            kd,
+            self.tau_max,
+        )
         return None
 
     def apply_pushes(self, t: float) -> None:
@@ -182,9 +210,15 @@ class Simulation:
                 )
         err = float(np.linalg.norm(s.q_j - q_d))
         if err > stop.max_joint_error:
-            return "diverged", f"|q_j - q_j^d| = {err:.3f} rad > stop.max_joint_error = {stop.max_joint_error}"
+            return (
+                "diverged",
+                f"|q_j - q_j^d| = {err:.3f} rad > stop.max_joint_error = {stop.max_joint_error}",
+            )
         if not self.welded and s.p_base[2] < stop.min_base_height:
-            return "fell", f"base height {s.p_base[2]:.3f} m < stop.min_base_height = {stop.min_base_height}"
+            return (
+                "fell",
+                f"base height {s.p_base[2]:.3f} m < stop.min_base_height = {stop.min_base_height}",
+            )
         if stop.non_foot_contact:
             bad = self.world.ground_contact_links() - self.allowed_links
             if bad:
@@ -193,7 +227,15 @@ class Simulation:
         return None
 
     # -- logging ---------------------------------------------------------------------------
-    def log_row(self, s: RobotState, mq: Any, cmd: Command, tau: np.ndarray, solve_time: float, q_d: np.ndarray) -> dict[str, Any]:
+    def log_row(
+        self,
+        s: RobotState,
+        mq: Any,
+        cmd: Command,
+        tau: np.ndarray,
+        solve_time: float,
+        q_d: np.ndarray,
+    ) -> dict[str, Any]:
         n = self.robot.n
         row: dict[str, Any] = {
             "state/base_position": s.p_base,
@@ -203,9 +245,13 @@ class Simulation:
             "state/joint_positions": s.q_j,
             "state/joint_velocities": s.dq_j,
             "com/position": mq.p_com,
-            "com/position_desired": cmd.com_desired if cmd.com_desired is not None else np.full(3, np.nan),
+            "com/position_desired": cmd.com_desired
+            if cmd.com_desired is not None
+            else np.full(3, np.nan),
             "momentum/centroidal": mq.H,
-            "momentum/desired": cmd.momentum_desired if cmd.momentum_desired is not None else np.full(6, np.nan),
+            "momentum/desired": cmd.momentum_desired
+            if cmd.momentum_desired is not None
+            else np.full(6, np.nan),
             "control/joint_torques": tau,
             "control/joint_positions_desired": q_d,
             "control/solve_time": solve_time,
@@ -216,7 +262,9 @@ class Simulation:
             from balancectl.model.rotations import matrix_to_quat
 
             row[f"contacts/{side}/wrench"] = cw.wrench
-            row[f"contacts/{side}/wrench_desired"] = cmd.wrench_desired.get(side, np.full(6, np.nan))
+            row[f"contacts/{side}/wrench_desired"] = cmd.wrench_desired.get(
+                side, np.full(6, np.nan)
+            )
             row[f"contacts/{side}/cop"] = cw.cop
             row[f"contacts/{side}/in_contact"] = cw.in_contact
             row[f"contacts/{side}/sole_pose"] = np.concatenate([p_sole, matrix_to_quat(R_sole)])
@@ -226,7 +274,12 @@ class Simulation:
         return row
 
 
-def run(loaded: LoadedScenario, out: Path | None = None, force: bool = False, progress: ProgressFn | None = None) -> RunResult:
+def run(
+    loaded: LoadedScenario,
+    out: Path | None = None,
+    force: bool = False,
+    progress: ProgressFn | None = None,
+) -> RunResult:
     """Simulate one scenario and write its log. Fall and divergence are results, not errors."""
     path = resolve_log_path(loaded, out)
     if path.exists() and not force:
@@ -235,17 +288,35 @@ def run(loaded: LoadedScenario, out: Path | None = None, force: bool = False, pr
     sim = Simulation(loaded)
     sc, robot = sim.sc, sim.robot
     attrs = {
-        "robot": robot.config.name, "controller": sc.controller.type, "scenario_name": sc.name,
-        "dt_sim": sim.dt, "dt_control": sim.dt * sim.steps_per_control, "seed": int(sc.seed),
-        "actuation": sim.controller.actuation, **_versions(),
+        "robot": robot.config.name,
+        "controller": sc.controller.type,
+        "scenario_name": sc.name,
+        "dt_sim": sim.dt,
+        "dt_control": sim.dt * sim.steps_per_control,
+        "seed": int(sc.seed),
+        "actuation": sim.controller.actuation,
+        **_versions(),
     }
-    pushes = [{"link": p.link, "t_start": p.t_start, "duration": p.duration, "force": list(p.force), "point": list(p.point)} for p in sc.pushes]
+    pushes = [
+        {
+            "link": p.link,
+            "t_start": p.t_start,
+            "duration": p.duration,
+            "force": list(p.force),
+            "point": list(p.point),
+        }
+        for p in sc.pushes
+    ]
     writer = LogWriter(
-        path, attrs=attrs, joint_names=robot.config.joints, foot_names=list(robot.config.feet),
-        scenario_resolved_yaml=loaded.resolved_yaml(), scenario_source_yaml=loaded.source_yaml,
-        urdf=robot.urdf.text, pushes=pushes,
+        path,
+        attrs=attrs,
+        joint_names=robot.config.joints,
+        foot_names=list(robot.config.feet),
+        scenario_resolved_yaml=loaded.resolved_yaml(),
+        scenario_source_yaml=loaded.source_yaml,
+        urdf=robot.urdf.text,
+        pushes=pushes,
     )
-    np.random.seed(int(sc.seed))
     status, reason = "completed", ""
     interrupt = _InterruptFlag()
     wall0 = time.perf_counter()
@@ -340,7 +411,13 @@ class _MetricAccumulator:
         self.t0 = None
 
     def add(self, t: float, row: dict[str, Any], sim: Simulation) -> None:
-        self.joint_err.append(float(np.linalg.norm(row["state/joint_positions"] - row["control/joint_positions_desired"])))
+        self.joint_err.append(
+            float(
+                np.linalg.norm(
+                    row["state/joint_positions"] - row["control/joint_positions_desired"]
+                )
+            )
+        )
         dc = row["com/position"] - row["com/position_desired"]
         if np.all(np.isfinite(dc)):
             self.com_err.append(float(np.linalg.norm(dc)))
@@ -348,10 +425,14 @@ class _MetricAccumulator:
         if np.all(np.isfinite(dH)):
             self.mom_err.append(dH)
         for side, foot in self.robot.config.feet.items():
-            if row[f"contacts/{side}/in_contact"] and np.all(np.isfinite(row[f"contacts/{side}/cop"])):
+            if row[f"contacts/{side}/in_contact"] and np.all(
+                np.isfinite(row[f"contacts/{side}/cop"])
+            ):
                 x, y = row[f"contacts/{side}/cop"]
                 r = foot.rectangle
-                self.cop_margin = min(self.cop_margin, x - r.x_min, r.x_max - x, y - r.y_min, r.y_max - y)
+                self.cop_margin = min(
+                    self.cop_margin, x - r.x_min, r.x_max - x, y - r.y_min, r.y_max - y
+                )
 
     def metrics(self, status: str, t_end: float, wall: float) -> dict[str, Any]:
         je = np.array(self.joint_err) if self.joint_err else np.array([np.nan])
@@ -369,7 +450,9 @@ class _MetricAccumulator:
             "momentum_error_rms": float(np.sqrt(np.mean(np.sum(me**2, axis=1)))),
             "momentum_linear_error_rms": float(np.sqrt(np.mean(np.sum(me[:, :3] ** 2, axis=1)))),
             "momentum_angular_error_rms": float(np.sqrt(np.mean(np.sum(me[:, 3:] ** 2, axis=1)))),
-            "cop_margin_min": float(self.cop_margin) if np.isfinite(self.cop_margin) else float("nan"),
+            "cop_margin_min": float(self.cop_margin)
+            if np.isfinite(self.cop_margin)
+            else float("nan"),
             "real_time_factor": float(t_end / wall) if wall > 0 else float("nan"),
             "wall_time": float(wall),
         }

@@ -55,7 +55,9 @@ def loop_ms(scenario: str, overrides: list[str], tmp: Path) -> tuple[float, floa
     loaded = load_scenario(ROOT / scenario, [f"duration={SIM_SECONDS}", *overrides])
     result = run(loaded, tmp, force=True)
     if result.status != "completed":
-        print(f"  note: {scenario} ended {result.status} ({result.reason}) at t = {result.t_end:.2f} s")
+        print(
+            f"  note: {scenario} ended {result.status} ({result.reason}) at t = {result.t_end:.2f} s"
+        )
     steps = max(1, int(round(result.t_end / loaded.scenario.dt_sim)))
     return 1e3 * result.wall_time / steps, result.metrics["real_time_factor"]
 
@@ -75,7 +77,9 @@ def main() -> None:
         figures["loop_ms"][name] = ms
         figures["loop_ratio"][name] = ms / bare
         figures["real_time_factor"][name] = rtf
-        print(f"{name:<20} full loop {ms:.3f} ms/step   ratio to bare {ms / bare:.2f}   real-time factor {rtf:.2f}")
+        print(
+            f"{name:<20} full loop {ms:.3f} ms/step   ratio to bare {ms / bare:.2f}   real-time factor {rtf:.2f}"
+        )
     (out / "bench.json").write_text(json.dumps(figures, indent=2))
     print(f"wrote {out / 'bench.json'}")
 

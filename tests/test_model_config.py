@@ -16,7 +16,14 @@ def test_icub_has_the_23_joints_of_nava_et_al(icub):
     cfg = icub.config
     assert cfg.n == 23
     assert cfg.joints[:3] == ["torso_pitch", "torso_roll", "torso_yaw"]
-    assert cfg.joints[11:17] == ["l_hip_pitch", "l_hip_roll", "l_hip_yaw", "l_knee", "l_ankle_pitch", "l_ankle_roll"]
+    assert cfg.joints[11:17] == [
+        "l_hip_pitch",
+        "l_hip_roll",
+        "l_hip_yaw",
+        "l_knee",
+        "l_ankle_pitch",
+        "l_ankle_roll",
+    ]
     assert cfg.q_home[cfg.joint_index("l_elbow")] == pytest.approx(np.radians(50.0))
 
 
@@ -36,7 +43,7 @@ def test_prepared_urdf_locks_removes_and_resolves(icub):
 
 def test_a_second_robot_is_one_more_yaml_file(tmp_path, monkeypatch):
     """A robot YAML with a joint the URDF lacks is rejected with the joint named."""
-    src = (load_robot_config("icub").model_dump(mode="json"))
+    src = load_robot_config("icub").model_dump(mode="json")
     src["name"] = "icub_bad"
     src["joints"] = [*src["joints"][:-1], "r_ankle_twist"]
     src["home_posture"] = {j: 0.0 for j in src["joints"]}
@@ -61,5 +68,7 @@ def test_bad_robot_yaml_names_file_and_key(tmp_path):
 
     path = tmp_path / "broken.yaml"
     path.write_text(yaml.safe_dump(src))
-    with pytest.raises(ModelError, match=r"broken.yaml.*torque_limits: missing joints \['l_knee'\]"):
+    with pytest.raises(
+        ModelError, match=r"broken.yaml.*torque_limits: missing joints \['l_knee'\]"
+    ):
         load_robot_config(path)

@@ -35,10 +35,16 @@ def test_sole_jacobians_match_finite_differences(icub, rng):
         s = random_state(icub, rng)
         mq = icub.model.compute(s)
         for side, foot in icub.config.feet.items():
+
             def fd(sp, sm, name=foot.sole_frame):
                 Tp, Tm = icub.model.frame_pose(sp, name), icub.model.frame_pose(sm, name)
-                return np.concatenate([(Tp.translation - Tm.translation) / (2 * EPS),
-                                       log_so3(Tp.rotation @ Tm.rotation.T) / (2 * EPS)])
+                return np.concatenate(
+                    [
+                        (Tp.translation - Tm.translation) / (2 * EPS),
+                        log_so3(Tp.rotation @ Tm.rotation.T) / (2 * EPS),
+                    ]
+                )
+
             assert np.abs(_columns(s, fd) - mq.feet[side].J).max() < 1e-6, side
 
 
@@ -62,7 +68,10 @@ def test_jdot_nu_matches_finite_differences(icub, rng, what):
         mq = icub.model.compute(s)
         mp, mm = icub.model.compute(s.integrate(nu, EPS)), icub.model.compute(s.integrate(nu, -EPS))
         if what == "feet":
-            pairs = [((mp.feet[k].J - mm.feet[k].J) @ nu / (2 * EPS), mq.feet[k].Jdot_nu) for k in mq.feet]
+            pairs = [
+                ((mp.feet[k].J - mm.feet[k].J) @ nu / (2 * EPS), mq.feet[k].Jdot_nu)
+                for k in mq.feet
+            ]
         elif what == "com":
             pairs = [((mp.J_com - mm.J_com) @ nu / (2 * EPS), mq.Jdot_nu_com)]
         else:
@@ -149,9 +158,8 @@ def test_lemma1_dynamics_h_bar_predicts_nu_bar_dot(icub, rng):
         pred = np.linalg.solve(L.M_bar, B_tau - L.h_bar)
         nu_dot = aba_mixed(icub, s, tau)
 
-        def moved(eps):
-            sp = s.integrate(s.nu, eps)
-            return sp.with_velocity(s.nu + eps * nu_dot)
+        def moved(eps, s=s, nu_dot=nu_dot):
+            return s.integrate(s.nu, eps).with_velocity(s.nu + eps * nu_dot)
 
         mp, mm = icub.model.compute(moved(EPS)), icub.model.compute(moved(-EPS))
         fd = (mp.lemma1.nu_bar - mm.lemma1.nu_bar) / (2 * EPS)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -59,17 +58,40 @@ def test_log_has_the_design_layout(stand_log):
     n = 23
     T = len(stand_log.time)
     shapes = {
-        "state/base_position": (T, 3), "state/base_orientation": (T, 4), "state/joint_positions": (T, n),
-        "state/base_linear_velocity": (T, 3), "state/base_angular_velocity": (T, 3),
-        "state/joint_velocities": (T, n), "com/position": (T, 3), "com/position_desired": (T, 3),
-        "momentum/centroidal": (T, 6), "momentum/desired": (T, 6), "control/joint_torques": (T, n),
-        "control/solve_time": (T,), "contacts/left/wrench": (T, 6), "contacts/left/cop": (T, 2),
-        "contacts/left/in_contact": (T,), "contacts/left/sole_pose": (T, 7), "contacts/right/wrench_desired": (T, 6),
+        "state/base_position": (T, 3),
+        "state/base_orientation": (T, 4),
+        "state/joint_positions": (T, n),
+        "state/base_linear_velocity": (T, 3),
+        "state/base_angular_velocity": (T, 3),
+        "state/joint_velocities": (T, n),
+        "com/position": (T, 3),
+        "com/position_desired": (T, 3),
+        "momentum/centroidal": (T, 6),
+        "momentum/desired": (T, 6),
+        "control/joint_torques": (T, n),
+        "control/solve_time": (T,),
+        "contacts/left/wrench": (T, 6),
+        "contacts/left/cop": (T, 2),
+        "contacts/left/in_contact": (T,),
+        "contacts/left/sole_pose": (T, 7),
+        "contacts/right/wrench_desired": (T, 6),
     }
     for key, shape in shapes.items():
         assert stand_log[key].shape == shape, key
-    for attr in ("format", "format_version", "created_utc", "balancectl_version", "robot", "controller",
-                 "scenario_name", "dt_sim", "dt_control", "seed", "pinocchio_version", "pybullet_version"):
+    for attr in (
+        "format",
+        "format_version",
+        "created_utc",
+        "balancectl_version",
+        "robot",
+        "controller",
+        "scenario_name",
+        "dt_sim",
+        "dt_control",
+        "seed",
+        "pinocchio_version",
+        "pybullet_version",
+    ):
         assert attr in stand_log.attrs, attr
     assert stand_log.attrs["robot"] == "icub" and stand_log.attrs["controller"] == "posture_pd"
     assert "<robot" in stand_log.urdf and "package://" not in stand_log.urdf
@@ -100,7 +122,9 @@ def test_rerun_is_bit_identical(tmp_path):
 
 def test_absurd_gains_end_diverged_with_a_valid_log(tmp_path):
     """posture_pd with kp = 1e9 blows up: status diverged, and the log opens with its rows."""
-    result = run(load_scenario(SCENARIOS / "stand.yaml", ["duration=2", "controller.gains.kp=1e9"]), tmp_path)
+    result = run(
+        load_scenario(SCENARIOS / "stand.yaml", ["duration=2", "controller.gains.kp=1e9"]), tmp_path
+    )
     assert result.status == "diverged", (result.status, result.reason)
     log = RunLog(result.path)
     assert log.status == "diverged" and len(log.time) >= 1
@@ -129,13 +153,25 @@ def test_foot_roll_start_rests_on_the_toe_edges(tmp_path):
         heel = T.translation + T.rotation @ np.array([-0.08, 0.0, 0.0])
         assert abs(toe[2]) < 1e-4
         assert heel[2] == pytest.approx(0.16 * np.sin(np.radians(3.0)), abs=1e-4)
-    assert run(load_scenario(SCENARIOS / "foot_roll_toes.yaml", ["duration=0.5"]), tmp_path).status in ("completed", "fell")
+    assert run(
+        load_scenario(SCENARIOS / "foot_roll_toes.yaml", ["duration=0.5"]), tmp_path
+    ).status in ("completed", "fell")
 
 
 def _start_run(tmp_path: Path, extra: list[str]) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "balancectl.cli", "run", str(SCENARIOS / "stand.yaml"), "--out", str(out),
-           "--set", "duration=60", *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "balancectl.cli",
+        "run",
+        str(SCENARIOS / "stand.yaml"),
+        "--out",
+        str(out),
+        "--set",
+        "duration=60",
+        *extra,
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = out / "run.h5"
     deadline = time.time() + 60

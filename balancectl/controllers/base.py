@@ -79,9 +79,8 @@ def register(cls: type[Controller]) -> type[Controller]:
 
 
 def controller_class(type_name: str) -> type[Controller]:
-    from balancectl.errors import UnknownNameError
-
     import balancectl.controllers  # noqa: F401  (fills the registry)
+    from balancectl.errors import UnknownNameError
 
     try:
         return _REGISTRY[type_name]
@@ -89,7 +88,9 @@ def controller_class(type_name: str) -> type[Controller]:
         raise UnknownNameError("controller type", type_name, _REGISTRY) from None
 
 
-def broadcast_gain(value: Any, n: int, names: list[str] | None = None, what: str = "gain") -> np.ndarray:
+def broadcast_gain(
+    value: Any, n: int, names: list[str] | None = None, what: str = "gain"
+) -> np.ndarray:
     """A scalar, a list of length ``n`` or (with ``names``) a name -> value mapping, as (n,) floats."""
     from balancectl.errors import ScenarioError
 

@@ -11,7 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from balancectl.controllers.base import Command, ControlContext, Controller, broadcast_gain, register
+from balancectl.controllers.base import (
+    Command,
+    ControlContext,
+    Controller,
+    broadcast_gain,
+    register,
+)
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.state import RobotState
 

@@ -93,10 +93,15 @@ class References:
         self.base_orientation = OrientationTrajectory(_get(spec, "base_orientation"))
         swing = _get(spec, "swing_foot")
         self.swing_kind = _get(swing, "type", None)
-        self.swing_lift = (float(_get(swing, "height", 0.0) or 0.0), float(_get(swing, "duration", 1.0) or 1.0))
+        self.swing_lift = (
+            float(_get(swing, "height", 0.0) or 0.0),
+            float(_get(swing, "duration", 1.0) or 1.0),
+        )
         self.swing = Trajectory3(swing if self.swing_kind == "sinusoid" else None)
 
-    def reset(self, t0: float, p_com: np.ndarray, R_base: np.ndarray, p_swing: np.ndarray | None = None) -> None:
+    def reset(
+        self, t0: float, p_com: np.ndarray, R_base: np.ndarray, p_swing: np.ndarray | None = None
+    ) -> None:
         self.com.reset(t0, p_com)
         self.base_orientation.reset(t0, R_base)
         self.swing.reset(t0, p_swing if p_swing is not None else np.zeros(3))

@@ -73,7 +73,9 @@ class RobotConfig(_Strict):
     torque_limits: dict[str, float] = Field(description="[N m] per controlled joint")
     feet: dict[str, FootConfig] = Field(description="'left' and/or 'right'")
     allowed_contact_links: list[str] = Field(default_factory=list)
-    link_aliases: dict[str, str] = Field(default_factory=dict, description="short names for links, e.g. torso: chest")
+    link_aliases: dict[str, str] = Field(
+        default_factory=dict, description="short names for links, e.g. torso: chest"
+    )
     defaults: dict[str, dict[str, Any]] = Field(default_factory=dict)
 
     @model_validator(mode="after")

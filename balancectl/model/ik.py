@@ -23,7 +23,9 @@ class PostureTargets:
     com_over_support: bool = False  # put the CoM's ground projection at the support centre
 
 
-def _residual(robot: Robot, q: np.ndarray, q0: np.ndarray, t: PostureTargets, ref: dict) -> np.ndarray:
+def _residual(
+    robot: Robot, q: np.ndarray, q0: np.ndarray, t: PostureTargets, ref: dict
+) -> np.ndarray:
     s = robot.standing_state(q, support=t.support)
     model, cfg = robot.model, robot.config
     res = []
@@ -46,7 +48,9 @@ def _residual(robot: Robot, q: np.ndarray, q0: np.ndarray, t: PostureTargets, re
     return np.concatenate(res)
 
 
-def adjust_posture(robot: Robot, q0: np.ndarray, targets: PostureTargets, iterations: int = 30) -> np.ndarray:
+def adjust_posture(
+    robot: Robot, q0: np.ndarray, targets: PostureTargets, iterations: int = 30
+) -> np.ndarray:
     """Joint angles near ``q0`` that meet ``targets`` (within joint limits)."""
     m = robot.model.model
     lo, hi = m.lowerPositionLimit[robot.model.idx_q], m.upperPositionLimit[robot.model.idx_q]
@@ -76,6 +80,6 @@ def adjust_posture(robot: Robot, q0: np.ndarray, targets: PostureTargets, iterat
     r = _residual(robot, q, q0, targets, ref)
     if np.abs(r[: r.size - q.size]).max() > 1e-4:
         raise BalancectlError(
-            f"cannot reach the initial posture targets {targets} (residual {np.abs(r[:-q.size]).max():.2e})"
+            f"cannot reach the initial posture targets {targets} (residual {np.abs(r[: -q.size]).max():.2e})"
         )
     return q

@@ -161,16 +161,28 @@ class PinocchioModel:
             raise ModelError(
                 f"robot {config.name}: Pinocchio sees {self.model.nv - 6} joints, the YAML lists {self.n}"
             )
-        self.idx_v = np.array([self.model.joints[self.model.getJointId(j)].idx_v for j in config.joints])
-        self.idx_q = np.array([self.model.joints[self.model.getJointId(j)].idx_q for j in config.joints])
+        self.idx_v = np.array(
+            [self.model.joints[self.model.getJointId(j)].idx_v for j in config.joints]
+        )
+        self.idx_q = np.array(
+            [self.model.joints[self.model.getJointId(j)].idx_q for j in config.joints]
+        )
         self.sole_frame_ids: dict[str, int] = {}
         for side, foot in config.feet.items():
             parent = self.model.getFrameId(foot.link)
             if parent >= self.model.nframes:
                 raise ModelError(f"robot {config.name}: no frame {foot.link} in the URDF")
             pf = self.model.frames[parent]
-            offset = pin.SE3(rpy_to_matrix(np.radians(foot.rpy_deg)), np.array(foot.position, dtype=float))
-            frame = pin.Frame(foot.sole_frame, pf.parentJoint, parent, pf.placement * offset, pin.FrameType.OP_FRAME)
+            offset = pin.SE3(
+                rpy_to_matrix(np.radians(foot.rpy_deg)), np.array(foot.position, dtype=float)
+            )
+            frame = pin.Frame(
+                foot.sole_frame,
+                pf.parentJoint,
+                parent,
+                pf.placement * offset,
+                pin.FrameType.OP_FRAME,
+            )
             self.sole_frame_ids[side] = self.model.addFrame(frame)
         self.data = self.model.createData()
         self.mass = float(pin.computeTotalMass(self.model))
@@ -234,10 +246,15 @@ class PinocchioModel:
         feet = {}
         for side, fid in self.sole_frame_ids.items():
             J_lwa = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            acc = pin.getFrameClassicalAcceleration(
+                model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
             oMf = data.oMf[fid]
             feet[side] = FootQuantities(
-                oMf.translation.copy(), oMf.rotation.copy(), J_lwa @ S, np.concatenate([acc.linear, acc.angular])
+                oMf.translation.copy(),
+                oMf.rotation.copy(),
+                J_lwa @ S,
+                np.concatenate([acc.linear, acc.angular]),
             )
 
         pin.centerOfMass(model, data, q, v, a0)

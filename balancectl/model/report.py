@@ -20,7 +20,12 @@ def model_report(robot_name: str, n_states: int = 5, seed: int = 0) -> dict:
             "link": f.link,
             "frame": f.sole_frame,
             "position_home": mq.feet[side].p.round(6).tolist(),
-            "rectangle": [f.rectangle.x_min, f.rectangle.x_max, f.rectangle.y_min, f.rectangle.y_max],
+            "rectangle": [
+                f.rectangle.x_min,
+                f.rectangle.x_max,
+                f.rectangle.y_min,
+                f.rectangle.y_max,
+            ],
         }
         for side, f in cfg.feet.items()
     }
@@ -35,7 +40,10 @@ def model_report(robot_name: str, n_states: int = 5, seed: int = 0) -> dict:
         "torque_limits": cfg.tau_max.tolist(),
         "mass": robot.model.mass,
         "com_home": mq.p_com.round(6).tolist(),
-        "base_home": {"position": s.p_base.round(6).tolist(), "quat_xyzw": s.quat_world_base.round(6).tolist()},
+        "base_home": {
+            "position": s.p_base.round(6).tolist(),
+            "quat_xyzw": s.quat_world_base.round(6).tolist(),
+        },
         "feet": feet,
         "agreement": agreement_report(robot, n_states=n_states, seed=seed).as_dict(),
     }

@@ -49,7 +49,14 @@ class RobotState:
     @classmethod
     def at_rest(cls, p_base, R_world_base, q_j) -> RobotState:
         n = len(q_j)
-        return cls(p_base, matrix_to_quat(np.asarray(R_world_base)), q_j, np.zeros(3), np.zeros(3), np.zeros(n))
+        return cls(
+            p_base,
+            matrix_to_quat(np.asarray(R_world_base)),
+            q_j,
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros(n),
+        )
 
     def with_velocity(self, nu: np.ndarray) -> RobotState:
         return RobotState(self.p_base, self.quat_world_base, self.q_j, nu[:3], nu[3:6], nu[6:])
@@ -60,8 +67,15 @@ class RobotState:
         with the velocity kept equal to ``nu``. Used by finite-difference tests."""
         R = exp_so3(eps * nu[3:6]) @ self.R_world_base
         return RobotState(
-            self.p_base + eps * nu[:3], matrix_to_quat(R), self.q_j + eps * nu[6:], nu[:3], nu[3:6], nu[6:]
+            self.p_base + eps * nu[:3],
+            matrix_to_quat(R),
+            self.q_j + eps * nu[6:],
+            nu[:3],
+            nu[3:6],
+            nu[6:],
         )
 
     def copy(self) -> RobotState:
-        return RobotState(self.p_base, self.quat_world_base, self.q_j, self.v_base, self.omega_base, self.dq_j)
+        return RobotState(
+            self.p_base, self.quat_world_base, self.q_j, self.v_base, self.omega_base, self.dq_j
+        )

@@ -55,7 +55,9 @@ def packaged_urdf(config: RobotConfig) -> Path:
         path = Path(module.get_model_file(config.urdf.model))
     except Exception as exc:  # the package's own error for an unknown model
         names = getattr(module, "get_robot_names", lambda: [])()
-        raise UnknownNameError("model", config.urdf.model, names, where=config.urdf.package) from exc
+        raise UnknownNameError(
+            "model", config.urdf.model, names, where=config.urdf.package
+        ) from exc
     if not path.exists():
         raise ModelError(f"robot {config.name}: URDF {path} does not exist")
     return path
@@ -80,7 +82,11 @@ def _fold_lock_angle(joint: ET.Element, angle: float) -> None:
         origin = ET.SubElement(joint, "origin", {"xyz": "0 0 0", "rpy": "0 0 0"})
     if angle != 0.0:
         axis_el = joint.find("axis")
-        axis = np.array([float(v) for v in (axis_el.get("xyz", "1 0 0").split())]) if axis_el is not None else np.array([1.0, 0, 0])
+        axis = (
+            np.array([float(v) for v in (axis_el.get("xyz", "1 0 0").split())])
+            if axis_el is not None
+            else np.array([1.0, 0, 0])
+        )
         if joint.get("type") == "prismatic":
             xyz = np.array([float(v) for v in origin.get("xyz", "0 0 0").split()])
             R0 = rpy_to_matrix([float(v) for v in origin.get("rpy", "0 0 0").split()])
@@ -162,7 +168,8 @@ def prepare_urdf_text(config: RobotConfig, source: Path) -> tuple[str, list[str]
 
 def _cache_dir() -> Path:
     base = os.environ.get("BALANCECTL_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "balancectl"
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "balancectl",
     )
     path = Path(base) / "urdf"
     path.mkdir(parents=True, exist_ok=True)

@@ -10,22 +10,28 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import pinocchio as pin
-from balancectl.sim.world import pybullet  # imported quietly there
 
 from balancectl.model.robot import Robot
 from balancectl.model.rotations import exp_so3, matrix_to_quat
 from balancectl.model.state import RobotState
 from balancectl.sim.quiet import c_output_silenced
-from balancectl.sim.world import World
+from balancectl.sim.world import (
+    World,
+    pybullet,  # imported quietly there
+)
 
 
-def random_state(robot: Robot, rng: np.random.Generator, velocity: float = 1.0, spread: float = 0.4) -> RobotState:
+def random_state(
+    robot: Robot, rng: np.random.Generator, velocity: float = 1.0, spread: float = 0.4
+) -> RobotState:
     """A random state: posture within the joint limits (10% margin: PyBullet enforces limits as
     constraints), random base pose around standing height, random mixed velocity of scale ``velocity``."""
     m = robot.model.model
     lo, hi = m.lowerPositionLimit[robot.model.idx_q], m.upperPositionLimit[robot.model.idx_q]
     margin = 0.1 * (hi - lo)
-    q = np.clip(robot.config.q_home + rng.uniform(-spread, spread, robot.n), lo + margin, hi - margin)
+    q = np.clip(
+        robot.config.q_home + rng.uniform(-spread, spread, robot.n), lo + margin, hi - margin
+    )
     R = exp_so3(rng.normal(size=3) * 0.5)
     p = rng.normal(size=3) * 0.2 + np.array([0.0, 0.0, 0.8])
     nu = rng.normal(size=6 + robot.n) * velocity
@@ -41,7 +47,9 @@ def pybullet_mass_and_com(world: World) -> tuple[float, np.ndarray]:
     for i in range(p.getNumJoints(world.body)):
         m = p.getDynamicsInfo(world.body, i)[0]
         total += m
-        moment = moment + m * np.asarray(p.getLinkState(world.body, i, computeForwardKinematics=True)[0])
+        moment = moment + m * np.asarray(
+            p.getLinkState(world.body, i, computeForwardKinematics=True)[0]
+        )
     return total, moment / total
 
 
@@ -54,7 +62,9 @@ def com_error(world: World, s: RobotState) -> float:
 def pybullet_joint_mass_matrix(world: World, body: int, n_base: int) -> np.ndarray:
     """PyBullet's joint-space mass matrix block in balancectl's joint order."""
     p = world.p
-    order = [i for i in range(p.getNumJoints(body)) if p.getJointInfo(body, i)[2] != pybullet.JOINT_FIXED]
+    order = [
+        i for i in range(p.getNumJoints(body)) if p.getJointInfo(body, i)[2] != pybullet.JOINT_FIXED
+    ]
     q = [p.getJointState(body, i)[0] for i in order]
     with c_output_silenced():  # b3Warning lines about non-unit (normalised) joint axes
         M = np.array(p.calculateMassMatrix(body, q))
@@ -83,7 +93,9 @@ def kinetic_energy_error(world: World, s: RobotState) -> float:
             _, orn = p.getBasePositionAndOrientation(world.body)
             v, w = map(np.asarray, p.getBaseVelocity(world.body))
         else:
-            ls = p.getLinkState(world.body, link, computeLinkVelocity=True, computeForwardKinematics=True)
+            ls = p.getLinkState(
+                world.body, link, computeLinkVelocity=True, computeForwardKinematics=True
+            )
             orn, v, w = ls[1], np.asarray(ls[6]), np.asarray(ls[7])
         R = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         w_local = R.T @ w  # PyBullet's inertial frames are principal: diagonal inertia
@@ -103,15 +115,20 @@ def gravity_error(world: World, s: RobotState) -> float:
     p = world.p
     g_pin = world.robot.model.compute(s).g[6:]
     fb = p.loadURDF(
-        str(world.robot.urdf.path), basePosition=s.p_base.tolist(), baseOrientation=s.quat_world_base.tolist(),
-        useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+        str(world.robot.urdf.path),
+        basePosition=s.p_base.tolist(),
+        baseOrientation=s.quat_world_base.tolist(),
+        useFixedBase=True,
+        flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
     )
     try:
         for i in range(-1, p.getNumJoints(fb)):
             p.changeDynamics(fb, i, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
         for j, q in zip(world.joint_indices, s.q_j, strict=True):
             p.resetJointState(fb, j, float(q), 0.0)
-        p.setJointMotorControlArray(fb, world.joint_indices, pybullet.TORQUE_CONTROL, forces=g_pin.tolist())
+        p.setJointMotorControlArray(
+            fb, world.joint_indices, pybullet.TORQUE_CONTROL, forces=g_pin.tolist()
+        )
         p.resetBasePositionAndOrientation(world.body, [0, 0, 50], [0, 0, 0, 1])  # out of the way
         world.apply_torques(np.zeros(world.robot.n))
         p.stepSimulation()
@@ -151,8 +168,14 @@ def round_trip_error(world: World, s: RobotState) -> float:
     """state -> PyBullet -> state, max abs difference (quaternion sign-invariant)."""
     world.set_state(s)
     s2 = world.get_state()
-    errs = [np.abs(getattr(s2, a) - getattr(s, a)).max() for a in ("p_base", "q_j", "v_base", "omega_base", "dq_j")]
-    dq = min(np.abs(s2.quat_world_base - s.quat_world_base).max(), np.abs(s2.quat_world_base + s.quat_world_base).max())
+    errs = [
+        np.abs(getattr(s2, a) - getattr(s, a)).max()
+        for a in ("p_base", "q_j", "v_base", "omega_base", "dq_j")
+    ]
+    dq = min(
+        np.abs(s2.quat_world_base - s.quat_world_base).max(),
+        np.abs(s2.quat_world_base + s.quat_world_base).max(),
+    )
     return float(max(*errs, dq))
 
 
@@ -200,9 +223,13 @@ def agreement_report(robot: Robot, n_states: int = 5, seed: int = 0) -> Agreemen
         com = max(com_error(world, s) for s in states)
         mj = max(joint_mass_matrix_error(world, s) for s in states)
         ke = max(kinetic_energy_error(world, s) for s in states)
-        fd_joint = max(forward_dynamics_error(world, s, rng.uniform(-5, 5, robot.n))[0] for s in states)
+        fd_joint = max(
+            forward_dynamics_error(world, s, rng.uniform(-5, 5, robot.n))[0] for s in states
+        )
         rest = [s.with_velocity(np.zeros(6 + robot.n)) for s in states]
-        fd_full = max(forward_dynamics_error(world, s, rng.uniform(-5, 5, robot.n))[1] for s in rest)
+        fd_full = max(
+            forward_dynamics_error(world, s, rng.uniform(-5, 5, robot.n))[1] for s in rest
+        )
         grav = max(gravity_error(world, s) for s in rest)
         rt = max(round_trip_error(world, s) for s in states)
     finally:
@@ -210,4 +237,6 @@ def agreement_report(robot: Robot, n_states: int = 5, seed: int = 0) -> Agreemen
     s0 = random_state(robot, rng, velocity=0.5)
     d1 = free_flight_drift(robot, s0, 1e-3, 0.5)
     d2 = free_flight_drift(robot, s0, 5e-4, 0.5)
-    return AgreementReport(n_states, robot.model.mass, mass_pb, com, mj, ke, grav, fd_joint, fd_full, rt, d1, d2)
+    return AgreementReport(
+        n_states, robot.model.mass, mass_pb, com, mj, ke, grav, fd_joint, fd_full, rt, d1, d2
+    )

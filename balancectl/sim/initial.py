@@ -37,13 +37,20 @@ def initial_posture(robot: Robot, scenario: Any) -> np.ndarray:
     else:
         welded = scenario.stance.stance_contact == "welded"
         q = adjust_posture(
-            robot, q,
-            PostureTargets(feet, swing_lift=float(scenario.stance.swing_clearance), com_over_support=recentre or not welded),
+            robot,
+            q,
+            PostureTargets(
+                feet,
+                swing_lift=float(scenario.stance.swing_clearance),
+                com_over_support=recentre or not welded,
+            ),
         )
     return q
 
 
-def foot_roll_pivot(robot: Robot, s: RobotState, feet: str, edge: str) -> tuple[np.ndarray, np.ndarray, float]:
+def foot_roll_pivot(
+    robot: Robot, s: RobotState, feet: str, edge: str
+) -> tuple[np.ndarray, np.ndarray, float]:
     """(point on the edge line, unit axis, sign) of the roll: rotating by +angle*sign about the axis
     through the point lifts the foot off everything but that edge."""
     cfg = robot.config

@@ -63,16 +63,29 @@ class World:
         with c_output_silenced():  # PyBullet prints 'argv[0]=' at connect
             self.p = BulletClient(connection_mode=pybullet.DIRECT)
         p = self.p
-        p.setPhysicsEngineParameter(fixedTimeStep=dt, numSubSteps=0, numSolverIterations=solver_iterations, deterministicOverlappingPairs=1)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=dt,
+            numSubSteps=0,
+            numSolverIterations=solver_iterations,
+            deterministicOverlappingPairs=1,
+        )
         p.setGravity(0.0, 0.0, gravity)
         self.plane = -1
         if ground:
             shape = p.createCollisionShape(pybullet.GEOM_PLANE)
             self.plane = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape)
-            p.changeDynamics(self.plane, -1, lateralFriction=mu, restitution=restitution,
-                             rollingFriction=rolling_friction, spinningFriction=spinning_friction)
+            p.changeDynamics(
+                self.plane,
+                -1,
+                lateralFriction=mu,
+                restitution=restitution,
+                rollingFriction=rolling_friction,
+                spinningFriction=spinning_friction,
+            )
         flags = pybullet.URDF_USE_INERTIA_FROM_FILE
-        self.body = p.loadURDF(str(robot.urdf.path), basePosition=[0, 0, 1], useFixedBase=False, flags=flags)
+        self.body = p.loadURDF(
+            str(robot.urdf.path), basePosition=[0, 0, 1], useFixedBase=False, flags=flags
+        )
 
         cfg = robot.config
         name_to_index: dict[str, int] = {}
@@ -93,7 +106,10 @@ class World:
         for side, f in cfg.feet.items():
             from balancectl.model.rotations import rpy_to_matrix
 
-            self._sole_in_link[side] = (np.array(f.position, dtype=float), rpy_to_matrix(np.radians(f.rpy_deg)))
+            self._sole_in_link[side] = (
+                np.array(f.position, dtype=float),
+                rpy_to_matrix(np.radians(f.rpy_deg)),
+            )
 
         # Base inertial frame in the root frame B: PyBullet's base pose is that frame's pose.
         dyn = p.getDynamicsInfo(self.body, -1)
@@ -101,11 +117,24 @@ class World:
         self._R_B_inertial = quat_to_matrix(dyn[4])
         # Links' inertial frames in their URDF link frames (for link frame poses).
         for link in [-1, *range(p.getNumJoints(self.body))]:
-            p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
-                             lateralFriction=mu, restitution=restitution,
-                             rollingFriction=rolling_friction, spinningFriction=spinning_friction)
+            p.changeDynamics(
+                self.body,
+                link,
+                linearDamping=0.0,
+                angularDamping=0.0,
+                jointDamping=0.0,
+                lateralFriction=mu,
+                restitution=restitution,
+                rollingFriction=rolling_friction,
+                spinningFriction=spinning_friction,
+            )
             if contact_stiffness is not None and contact_damping is not None:
-                p.changeDynamics(self.body, link, contactStiffness=contact_stiffness, contactDamping=contact_damping)
+                p.changeDynamics(
+                    self.body,
+                    link,
+                    contactStiffness=contact_stiffness,
+                    contactDamping=contact_damping,
+                )
         p.changeDynamics(self.body, -1, maxJointVelocity=1000.0)
         self.disable_motors()
         self._constraints: list[int] = []
@@ -114,20 +143,32 @@ class World:
     def disable_motors(self) -> None:
         """Turn PyBullet's default velocity motors off, so that torques act alone."""
         self.p.setJointMotorControlArray(
-            self.body, self.joint_indices, pybullet.VELOCITY_CONTROL, forces=[0.0] * len(self.joint_indices)
+            self.body,
+            self.joint_indices,
+            pybullet.VELOCITY_CONTROL,
+            forces=[0.0] * len(self.joint_indices),
         )
 
     def apply_torques(self, tau: np.ndarray) -> None:
         """Joint torques [N m] in balancectl's joint order, held until changed."""
-        self.p.setJointMotorControlArray(self.body, self.joint_indices, pybullet.TORQUE_CONTROL, forces=list(map(float, tau)))
+        self.p.setJointMotorControlArray(
+            self.body, self.joint_indices, pybullet.TORQUE_CONTROL, forces=list(map(float, tau))
+        )
 
-    def apply_servo(self, q_ref: np.ndarray, dq_ref: np.ndarray, kp: float, kd: float, tau_max: np.ndarray) -> None:
+    def apply_servo(
+        self, q_ref: np.ndarray, dq_ref: np.ndarray, kp: float, kd: float, tau_max: np.ndarray
+    ) -> None:
         """Stiff joint servo (PyBullet POSITION_CONTROL): position/velocity targets, force-limited."""
         n = len(self.joint_indices)
         self.p.setJointMotorControlArray(
-            self.body, self.joint_indices, pybullet.POSITION_CONTROL,
-            targetPositions=list(map(float, q_ref)), targetVelocities=list(map(float, dq_ref)),
-            positionGains=[kp] * n, velocityGains=[kd] * n, forces=list(map(float, tau_max)),
+            self.body,
+            self.joint_indices,
+            pybullet.POSITION_CONTROL,
+            targetPositions=list(map(float, q_ref)),
+            targetVelocities=list(map(float, dq_ref)),
+            positionGains=[kp] * n,
+            velocityGains=[kd] * n,
+            forces=list(map(float, tau_max)),
         )
 
     def step(self) -> None:
@@ -139,7 +180,9 @@ class World:
         R = s.R_world_base
         p_inertial = s.p_base + R @ self._p_B_inertial
         R_inertial = R @ self._R_B_inertial
-        self.p.resetBasePositionAndOrientation(self.body, p_inertial.tolist(), matrix_to_quat(R_inertial).tolist())
+        self.p.resetBasePositionAndOrientation(
+            self.body, p_inertial.tolist(), matrix_to_quat(R_inertial).tolist()
+        )
         v_inertial = s.v_base + cross3(s.omega_base, R @ self._p_B_inertial)
         self.p.resetBaseVelocity(self.body, v_inertial.tolist(), s.omega_base.tolist())
         for idx, q, dq in zip(self.joint_indices, s.q_j, s.dq_j, strict=True):
@@ -189,7 +232,13 @@ class World:
     def foot_wrench(self, side: str) -> ContactWrench:
         """Measured ground-on-foot wrench at the sole origin, world axes, and the CoP."""
         p_sole, R_sole = self.sole_pose(side)
-        pts = self.p.getContactPoints(bodyA=self.body, bodyB=self.plane, linkIndexA=self.foot_link[side]) if self.plane >= 0 else ()
+        pts = (
+            self.p.getContactPoints(
+                bodyA=self.body, bodyB=self.plane, linkIndexA=self.foot_link[side]
+            )
+            if self.plane >= 0
+            else ()
+        )
         f = np.zeros(3)
         m = np.zeros(3)
         for c in pts:
@@ -216,7 +265,9 @@ class World:
         """A force [N] in the world frame at a point given in the link's URDF frame; lasts one step."""
         p_link, R_link = self.link_frame_pose(link)
         pos = p_link + R_link @ np.asarray(point_in_link, dtype=float)
-        self.p.applyExternalForce(self.body, link, list(map(float, force)), pos.tolist(), pybullet.WORLD_FRAME)
+        self.p.applyExternalForce(
+            self.body, link, list(map(float, force)), pos.tolist(), pybullet.WORLD_FRAME
+        )
 
     def weld_foot(self, side: str) -> int:
         """Fix a foot to the world where it is (Assumption 1 of Nava et al. 2016)."""
@@ -228,9 +279,16 @@ class World:
         child_pos = R_in.T @ (p_link - p_in)
         child_orn = matrix_to_quat(R_in.T @ R_link)
         cid = self.p.createConstraint(
-            self.body, link, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0],
-            parentFramePosition=child_pos.tolist(), childFramePosition=p_link.tolist(),
-            parentFrameOrientation=child_orn.tolist(), childFrameOrientation=matrix_to_quat(R_link).tolist(),
+            self.body,
+            link,
+            -1,
+            -1,
+            pybullet.JOINT_FIXED,
+            [0, 0, 0],
+            parentFramePosition=child_pos.tolist(),
+            childFramePosition=p_link.tolist(),
+            parentFrameOrientation=child_orn.tolist(),
+            childFrameOrientation=matrix_to_quat(R_link).tolist(),
         )
         self.p.changeConstraint(cid, maxForce=1e7)
         self._constraints.append(cid)
