@@ -186,6 +186,10 @@ class PinocchioModel:
             self.sole_frame_ids[side] = self.model.addFrame(frame)
         self.data = self.model.createData()
         self.mass = float(pin.computeTotalMass(self.model))
+        nv = self.model.nv
+        self._triu = np.triu(np.ones((nv, nv), dtype=bool))
+        self._S_template = np.zeros((nv, nv))
+        self._S_template[self.idx_v, np.arange(6, 6 + self.n)] = 1.0
 
     # -- coordinates -------------------------------------------------------------------------
     def to_pinocchio(self, s: RobotState) -> tuple[np.ndarray, np.ndarray]:
@@ -203,10 +207,9 @@ class PinocchioModel:
 
     def selection(self, R: np.ndarray) -> np.ndarray:
         """S with nu_pin = S nu (mixed, balancectl order)."""
-        S = np.zeros((self.model.nv, self.model.nv))
+        S = self._S_template.copy()
         S[:3, :3] = R.T
         S[3:6, 3:6] = R.T
-        S[self.idx_v, np.arange(6, 6 + self.n)] = 1.0
         return S
 
     def frame_pose(self, s: RobotState, name: str) -> pin.SE3:
@@ -231,8 +234,9 @@ class PinocchioModel:
         a0 = np.zeros(model.nv)
         a0[:3] = -s.R_world_base.T @ cross3(s.omega_base, s.v_base)
 
-        M_pin = pin.crba(model, data, q)
-        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
+        U = np.where(self._triu, pin.crba(model, data, q), 0.0)  # crba fills the upper triangle
+        M_pin = U + U.T
+        M_pin[np.diag_indices_from(M_pin)] *= 0.5
         h_pin = pin.rnea(model, data, q, v, np.zeros(model.nv))
         g_pin = pin.computeGeneralizedGravity(model, data, q)
         M = S.T @ M_pin @ S
