@@ -25,6 +25,7 @@ from balancectl.controllers.references import References
 from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.log import LogWriter
 from balancectl.model.robot import Robot, load_robot
+from balancectl.model.rotations import matrix_to_quat
 from balancectl.model.state import RobotState
 from balancectl.paths import results_dir
 from balancectl.scenario import LoadedScenario
@@ -236,7 +237,6 @@ class Simulation:
         solve_time: float,
         q_d: np.ndarray,
     ) -> dict[str, Any]:
-        n = self.robot.n
         row: dict[str, Any] = {
             "state/base_position": s.p_base,
             "state/base_orientation": s.quat_world_base,
@@ -259,8 +259,6 @@ class Simulation:
         for side in self.robot.config.feet:
             cw = self.world.foot_wrench(side)
             p_sole, R_sole = self.world.sole_pose(side)
-            from balancectl.model.rotations import matrix_to_quat
-
             row[f"contacts/{side}/wrench"] = cw.wrench
             row[f"contacts/{side}/wrench_desired"] = cmd.wrench_desired.get(
                 side, np.full(6, np.nan)
@@ -270,7 +268,6 @@ class Simulation:
             row[f"contacts/{side}/sole_pose"] = np.concatenate([p_sole, matrix_to_quat(R_sole)])
         for key, value in cmd.signals.items():
             row[f"controller/{key}"] = value
-        del n
         return row
 
 
