@@ -27,7 +27,7 @@ with c_output_silenced():  # PyBullet prints its build time at import
 
 from balancectl.errors import SimulationError, UnknownNameError
 from balancectl.model.robot import Robot
-from balancectl.model.rotations import cross3, matrix_to_quat, quat_to_matrix
+from balancectl.model.rotations import cross3, matrix_to_quat, quat_to_matrix, rpy_to_matrix
 from balancectl.model.state import RobotState
 
 
@@ -104,8 +104,6 @@ class World:
         self.foot_link = {side: self.link_index[f.link] for side, f in cfg.feet.items()}
         self._sole_in_link = {}
         for side, f in cfg.feet.items():
-            from balancectl.model.rotations import rpy_to_matrix
-
             self._sole_in_link[side] = (
                 np.array(f.position, dtype=float),
                 rpy_to_matrix(np.radians(f.rpy_deg)),
@@ -115,7 +113,7 @@ class World:
         dyn = p.getDynamicsInfo(self.body, -1)
         self._p_B_inertial = np.array(dyn[3])
         self._R_B_inertial = quat_to_matrix(dyn[4])
-        # Links' inertial frames in their URDF link frames (for link frame poses).
+        # No damping anywhere, the ground's friction on every link.
         for link in [-1, *range(p.getNumJoints(self.body))]:
             p.changeDynamics(
                 self.body,
