@@ -119,6 +119,27 @@ defaults:
     # Joint PD about the home posture, with gravity compensation [N m/rad], [N m s/rad].
     kp: [60, 60, 60,  20, 20, 20, 20,  20, 20, 20, 20,  200, 200, 100, 200, 200, 200,  200, 200, 100, 200, 200, 200]
     kd: [3, 3, 3,  1, 1, 1, 1,  1, 1, 1, 1,  6, 6, 3, 6, 6, 6,  6, 6, 3, 6, 6, 6]
+  momentum:
+    # Nava et al. 2016 momentum-based control (balancectl/controllers/momentum.py), with the
+    # known-good iCub values of the public robotology torque-balancing code.
+    # CoM: kp_com is the CoM *position* gain (K_i^L of eq. 11 acting on m (x_com - x_com^d))
+    # [1/s^2]; kd_com (the velocity gain K_p^L) is left out: 2 sqrt(kp_com), critical damping.
+    kp_com: [50, 50, 10]
+    kp_ang: 1                 # [1/s]   angular momentum gain K_p^w
+    ki_ang: 0.25              # [1/s^2] angular integral gain K_i^w (corrected only; eq. 12 zeroes it for classical)
+    # Classical postural stiffness K_p^j of eq. (15c) [N m/rad]: torso, left arm, right arm,
+    # left leg, right leg. kd_postural is left out: 2 sqrt(kp_postural * diag M_bar_j(q_j^d)),
+    # critical damping of each joint alone. (2 sqrt(kp) in N m s/rad, the public MATLAB code's rule,
+    # puts a closed-loop pole near -2700 1/s on the light joints: at 1 kHz the torques were measured
+    # to chatter at their limits.)
+    kp_postural: [10, 30, 20,  10, 10, 10, 8,  10, 10, 10, 8,  30, 30, 20, 20, 100, 100,  30, 50, 30, 60, 100, 100]
+    # Corrected postural gains Kbar_p of eq. (23) [1/s^2]: K_p^j = Kbar_p N_Lambda M_bar_j.
+    # With Kbar_p = kp_postural the corrected loop is ~20x softer than the classical one (median
+    # postural closed-loop omega^2 on the left foot at home: 12 vs 270 1/s^2). So Kbar_p is
+    # kp_postural / diag M_bar_j(q_home) (2 significant digits): each joint gets the classical
+    # stiffness on the diagonal of K_p^j and closed-loop postural frequencies of the same range.
+    # kbar_d is left out: 2 sqrt(kbar_p), critical damping.
+    kbar_p: [37, 110, 190,  88, 94, 220, 180,  88, 94, 220, 180,  100, 96, 1100, 290, 7400, 8600,  100, 160, 1600, 870, 7400, 8600]
 
 # Short names a scenario may use for links (pushes.*.link).
 link_aliases:

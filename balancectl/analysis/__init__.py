@@ -1,0 +1,1 @@
+"""Analysis of runs and of controllers: metrics, plots, compare tables, linearised stability."""

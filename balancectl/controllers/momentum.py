@@ -1,0 +1,530 @@
+"""Momentum-based balance control of Nava et al. 2016 ("Stability Analysis and Design of
+Momentum-based Controllers for Humanoid Robots"), variants ``classical`` and ``corrected``.
+
+Every quantity of eqs. (13)-(19) lives in the block-diagonal coordinates of Lemma 1 (Remark 1 of
+the paper: the overline is dropped there "as an abuse of notation"). Here the overline stays in
+the names: ``M_bar_j``, ``h_bar_j``, ``J_bar_j``, ``J_bar_b``. Mixing in the ordinary mixed-coordinate
+M_j, h_j, J_j (for instance Lambda = J_j M_j^-1 with the ordinary M) breaks eq. (15a), which
+relies on M_bar^-1 B = [0; M_bar_j^-1], and was measured to make the corrected controller fall.
+
+One tick (:meth:`MomentumController.evaluate`):
+
+* momentum rate reference, eq. (11a): Hdot* = Hdot^d - K_p H~ - K_i I_H~, H~ = H - H^d, with
+  H^d = [m xdot_com^d; 0], Hdot^d = [m xddot_com^d; 0], K_p = diag(kd_com, kp_ang) and
+  K_i = diag(kp_com, ki_ang). The linear part of the integral is m (x_com - x_com^d) (eq. 11b
+  and eq. 22 agree there: J_G^L(q_j) qdot_j = m xdot_com is integrable), so kp_com is the CoM
+  *position* gain and kd_com the CoM *velocity* gain;
+* ``classical``: K_i as eq. (12) (angular integral gain 0, whatever ``ki_ang`` says), the angular
+  integral I_w of eq. (11b) integrated with the control period, postural gains diagonal (eq. 15c);
+* ``corrected`` (Lemma 2): the integral of eq. (22), whose angular part is J_G^w(q_j^d) qdot_j
+  with a constant matrix, hence I_w = J_G^w(q_j^d) (q_j - q_j^d) in closed form (the initial value
+  that makes (q_j^d, 0) the equilibrium); postural gains K_p^j = Kbar_p N_Lambda M_bar_j and
+  K_d^j = Kbar_d N_Lambda M_bar_j (eq. 23);
+* one welded foot (Assumption 1): f = J_bar_b^-T (Hdot* + m g e_3), eq. (13);
+  otherwise the wrench QP of eqs. (16)-(19) (:mod:`balancectl.controllers.wrench_qp`);
+* torques, eq. (15a) with (15c): tau = Lambda^+ (J_bar M_bar^-1 (h_bar - J_bar^T f) - J_bar_dot nu_bar)
+  + N_Lambda tau_0, tau_0 = h_bar_j - J_bar_j^T f - u_0, u_0 = K_p^j (q_j - q_j^d) + K_d^j qdot_j.
+  With Lambda^+ Lambda + N_Lambda = 1 and M_bar block diagonal this is
+      tau = h_bar_j - u_0 - J_bar_j^T f + Lambda^+ (Lambda u_0 + a(G f)),
+      a(w) = J_bar_b M_bar_b^-1 (h_bar_b - w) - J_bar_dot nu_bar,   G = J_bar_b^T (eq. 10),
+  and on the momentum constraint (16c) G f = Hdot* + m g e_3 it is tau_c - J_bar_j^T f with tau_c
+  independent of f: the torque map of the QP (:class:`balancectl.controllers.wrench_qp.TorqueMap`).
+
+Lambda^+ is the exact right pseudo-inverse Lambda^T (Lambda Lambda^T)^-1, with no damping: a
+Tikhonov term of only 1e-10 x the mean eigenvalue of Lambda Lambda^T (cond 1.1e4 on the left foot at
+home) was measured to leave |Lambda Lambda^+ - 1| = 3e-7, enough to break the constraint (15a) relies
+on and to move the classical loop's zero eigenvalues to ~1e-5. Only if the Cholesky factorisation of
+Lambda Lambda^T fails (a singular stance) is the damped inverse with delta = PINV_FALLBACK_DAMPING x
+trace / rows used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.linalg import lapack
+
+from balancectl.controllers.base import (
+    Command,
+    ControlContext,
+    Controller,
+    broadcast_gain,
+    register,
+)
+from balancectl.controllers.wrench_qp import (
+    Friction,
+    QPStatus,
+    TorqueMap,
+    WrenchQPBuilder,
+    WrenchSolution,
+    check_solver,
+    sole_constraints,
+    solve_wrench_qp,
+    world_constraints,
+)
+from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities
+from balancectl.model.robot import Robot
+from balancectl.model.rotations import skew
+from balancectl.model.state import RobotState
+
+G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
+PINV_FALLBACK_DAMPING = 1e-6  # [-] relative Tikhonov term of Lambda^+ at a singular stance only
+VARIANTS = ("classical", "corrected")
+DEFAULT_QP_SOLVER = "daqp"  # measured fastest with quadprog (see the note in the report/README)
+
+
+def _exceeds(tau: float, limit: float) -> bool:
+    return abs(tau) > limit
+
+
+def _spd_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A^-1 B for a symmetric positive definite A (one LAPACK dposv call: numpy's solve costs ~3x)."""
+    _, x, info = lapack.dposv(A, B, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(
+            f"dposv failed (LAPACK info {info}): matrix not positive definite"
+        )
+    return x
+
+
+class ControllerSetupError(ScenarioError):
+    """The momentum controller cannot be built from the scenario's controller block."""
+
+
+# -- Lemma 1 coordinates ----------------------------------------------------------------------
+@dataclass(slots=True)
+class BarQuantities:
+    """Lemma 1 of Nava et al. 2016 (eqs. 3-6) at one state, for the feet in contact.
+
+    Computed from the mixed-coordinate model by closed forms (cheaper than forming T^-T M T^-1 and
+    checked against :attr:`ModelQuantities.lemma1` in tests/test_momentum_controller.py). With
+    cX_B of eq. (4b), r_B = p_com - p_B, M_bar_b = diag(m 1_3, I) and the centroidal momentum
+    matrix A = J_G = M_bar_b [T_b T_bj] (Sec. IV: J_G T^-1 = [M_bar_b 0]):
+
+        M_b^-1 M_bj = cX_B^-1 M_bar_b^-1 A_j
+        M_bar_j = M_j - A_j^T M_bar_b^-1 A_j                           (6a, Schur complement)
+        h_bar_j = h_j - A_j^T M_bar_b^-1 cX_B^-T h_b                   (T_dot terms cancel)
+        J_bar_b = [1, -S(p_C - p_com); 0, 1],  J_bar_j = J_j - J_bar_b M_bar_b^-1 A_j    (6d)
+        J_bar_b M_bar_b^-1 h_bar_b - J_bar_dot nu_bar = J_bar_b M_bar_b^-1 cX_B^-T h_b - J_dot nu
+    """
+
+    mass: float  # [kg]
+    I_com_inv: np.ndarray  # (3, 3) inverse of the locked inertia I(q) of eq. (6a)
+    M_bar_j: np.ndarray  # (n, n)
+    h_bar_j: np.ndarray  # (n,)
+    J_bar_b: np.ndarray  # (6k, 6) stacked per foot
+    J_bar_j: np.ndarray  # (6k, n)
+    a_drift: np.ndarray  # (6k,) J_bar_b M_bar_b^-1 h_bar_b - J_bar_dot nu_bar
+    G: np.ndarray  # (6, 6k) = J_bar_b^T: the wrenches' net wrench at the CoM (eq. 10)
+    r_feet: np.ndarray  # (k, 3) p_C - p_com [m]
+
+    def Mb_inv_vec(self, x: np.ndarray) -> np.ndarray:
+        """M_bar_b^-1 x for a 6-vector x = [linear; angular]."""
+        out = np.empty(6)
+        np.divide(x[:3], self.mass, out=out[:3])
+        np.matmul(self.I_com_inv, x[3:], out=out[3:])
+        return out
+
+
+_J_BAR_B_TEMPLATE = {k: np.tile(np.eye(6), (k, 1)) for k in (1, 2)}
+
+
+def _inv3(I: np.ndarray) -> np.ndarray:
+    """Inverse of a 3x3 matrix by cofactors on Python floats (np.linalg.inv costs ~12 us here)."""
+    (a, b, c), (d, e, f), (g, h, i) = I.tolist()
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    k = 1.0 / (a * A + b * B + c * C)
+    return np.array(
+        [
+            [A * k, (c * h - b * i) * k, (b * f - c * e) * k],
+            [B * k, (a * i - c * g) * k, (c * d - a * f) * k],
+            [C * k, (b * g - a * h) * k, (a * e - b * d) * k],
+        ]
+    )
+
+
+def bar_quantities(
+    mq: ModelQuantities, feet: tuple[str, ...], wrench_at_com: np.ndarray | None = None
+) -> BarQuantities:
+    """:class:`BarQuantities` of ``mq`` for the contact ``feet`` (in that order). With
+    ``wrench_at_com`` = w (6,), ``a_drift`` is J_bar_b M_bar_b^-1 (h_bar_b - w) - J_bar_dot nu_bar
+    instead (the drift of eq. 15a once the contact wrenches give J_bar_b^T f = w). Written for speed
+    (each numpy call costs 1-4 us at this size): small vectors go through Python floats."""
+    m = mq.mass
+    n = mq.n
+    A_j = mq.A[:, 6:]
+    I_inv = _inv3(mq.I_com)
+    # cX_B^-T h_b: the base rows' bias as a wrench about the CoM, r_B = p_com - p_B
+    hx, hy, hz, mx, my, mz = mq.h[:6].tolist()
+    rx, ry, rz = (mq.p_com - mq.state.p_base).tolist()
+    w_w = np.array([mx - (ry * hz - rz * hy), my - (rz * hx - rx * hz), mz - (rx * hy - ry * hx)])
+    w_b = np.array([hx, hy, hz, *w_w.tolist()])
+    MbinvA = np.empty((6, n))  # M_bar_b^-1 A_j
+    np.divide(A_j[:3], m, out=MbinvA[:3])
+    np.matmul(I_inv, A_j[3:], out=MbinvA[3:])
+    if wrench_at_com is not None:
+        fx, fy, fz, tx, ty, tz = wrench_at_com.tolist()
+        hx, hy, hz = hx - fx, hy - fy, hz - fz
+        w_w_f = w_w - wrench_at_com[3:]
+    else:
+        w_w_f = w_w
+    Mbinv_wb = np.array([hx / m, hy / m, hz / m, *(I_inv @ w_w_f).tolist()])
+    M_bar_j = A_j.T @ MbinvA
+    np.subtract(mq.M[6:, 6:], M_bar_j, out=M_bar_j)
+    h_bar_j = mq.h[6:] - MbinvA.T @ w_b
+    k = len(feet)
+    J_bar_b = _J_BAR_B_TEMPLATE[k].copy()
+    r_feet = np.empty((k, 3))
+    cx, cy, cz = mq.p_com.tolist()
+    for i, side in enumerate(feet):
+        px, py, pz = mq.feet[side].p.tolist()
+        x, y, z = px - cx, py - cy, pz - cz
+        r_feet[i] = (x, y, z)
+        o = 6 * i
+        J_bar_b[o, 4], J_bar_b[o, 5], J_bar_b[o + 1, 3] = z, -y, -z  # -S(r)
+        J_bar_b[o + 1, 5], J_bar_b[o + 2, 3], J_bar_b[o + 2, 4] = x, y, -x
+    if k == 1:
+        foot = mq.feet[feet[0]]
+        J_j, Jdot_nu = foot.J[:, 6:], foot.Jdot_nu
+    else:
+        J_j = np.vstack([mq.feet[side].J[:, 6:] for side in feet])
+        Jdot_nu = np.concatenate([mq.feet[side].Jdot_nu for side in feet])
+    J_bar_j = J_bar_b @ MbinvA
+    np.subtract(J_j, J_bar_j, out=J_bar_j)
+    a_drift = J_bar_b @ Mbinv_wb
+    a_drift -= Jdot_nu
+    return BarQuantities(m, I_inv, M_bar_j, h_bar_j, J_bar_b, J_bar_j, a_drift, J_bar_b.T, r_feet)
+
+
+def centroidal_joint_map(robot: Robot, q_j: np.ndarray, side: str) -> np.ndarray:
+    """J_bar_G(q_j) of eq. (20): H = J_bar_G qdot_j when the sole ``side`` is fixed, at posture
+    ``q_j`` with that sole at the world origin, world-aligned (Robot.standing_state). (6, n)."""
+    s = robot.standing_state(np.asarray(q_j, dtype=float), support=side)
+    mq = robot.model.compute(s)
+    bar = bar_quantities(mq, (side,))
+    # J_bar_b^-1 = [1, S(r); 0, 1]; J_bar_G = -M_bar_b J_bar_b^-1 J_bar_j
+    Jb_inv = np.eye(6)
+    Jb_inv[:3, 3:] = skew(bar.r_feet[0])
+    M_bar_b = np.zeros((6, 6))
+    M_bar_b[:3, :3] = bar.mass * np.eye(3)
+    M_bar_b[3:, 3:] = mq.I_com
+    return -M_bar_b @ Jb_inv @ bar.J_bar_j
+
+
+def _chol(A: np.ndarray) -> np.ndarray:
+    c, info = lapack.dpotrf(A, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"Cholesky factorisation failed (LAPACK dpotrf info {info})")
+    return c
+
+
+def _chol_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
+    x, info = lapack.dpotrs(c, b, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"Cholesky solve failed (LAPACK dpotrs info {info})")
+    return x
+
+
+def lambda_and_pinv(M_bar_j: np.ndarray, J_bar_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Lambda, Lambda^+): Lambda = J_bar_j M_bar_j^-1 (eq. 14), Lambda^+ its exact right
+    pseudo-inverse (damped only at a singular stance; module docstring)."""
+    Lambda_T = _chol_solve(_chol(M_bar_j), J_bar_j.T)  # (n, 6k) = M_bar_j^-1 J_bar_j^T
+    Lambda = Lambda_T.T
+    LLt = Lambda @ Lambda_T
+    c, info = lapack.dpotrf(LLt, lower=1)
+    if info != 0:
+        rows = LLt.shape[0]
+        LLt.flat[:: rows + 1] += PINV_FALLBACK_DAMPING * np.trace(LLt) / rows
+        c = _chol(LLt)
+    Lambda_pinv = _chol_solve(c, Lambda).T  # (n, 6k)
+    return np.ascontiguousarray(Lambda), np.ascontiguousarray(Lambda_pinv)
+
+
+# -- gains -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MomentumGains:
+    """Gains of eqs. (11), (15c) and (23), as diagonals."""
+
+    K_p: np.ndarray  # (6,) [kd_com (1/s); kp_ang (1/s)]
+    K_i: np.ndarray  # (6,) [kp_com (1/s^2); ki_ang (1/s^2)] (eq. 12 zeroes the angular part)
+    ki_com: np.ndarray  # (3,) [1/s^3] extra integral of the CoM error (0: none, as in the paper)
+    kp_postural: np.ndarray  # (n,) [N m/rad]   classical K_p^j
+    kd_postural: np.ndarray | None  # (n,) [N m s/rad] classical K_d^j; None: critical (reset)
+    kbar_p: np.ndarray  # (n,) [1/s^2] corrected Kbar_p
+    kbar_d: np.ndarray  # (n,) [1/s]   corrected Kbar_d
+
+
+def resolve_gains(robot: Robot, gains: dict[str, Any], variant: str) -> MomentumGains:
+    """The gain block (robot defaults + scenario, each a scalar, list or joint-name mapping) as
+    arrays. Absent dampings: kd_com = 2 sqrt(kp_com), kbar_d = 2 sqrt(kbar_p) (critical damping),
+    kd_postural = 2 sqrt(kp_postural * diag M_bar_j(q_j^d)) set at reset (critical per joint)."""
+    n, names = robot.n, robot.config.joints
+
+    def optional(key: str, size: int) -> np.ndarray | None:
+        value = gains.get(key)
+        if value is None:
+            return None
+        return broadcast_gain(
+            value, size, names if size == n else None, what=f"controller.gains.{key}"
+        )
+
+    def required(key: str, size: int) -> np.ndarray:
+        value = optional(key, size)
+        if value is None:
+            raise ScenarioError(
+                f"controller.gains.{key}: no value, and robot {robot.config.name} has no default "
+                f"(models/{robot.config.name}.yaml defaults.momentum.{key})"
+            )
+        return value
+
+    kp_com = required("kp_com", 3)
+    kbar_p = required("kbar_p", n)
+    kd_com = optional("kd_com", 3)
+    ki_com = optional("ki_com", 3)
+    ki_ang = optional("ki_ang", 3)
+    kbar_d = optional("kbar_d", n)
+    return MomentumGains(
+        K_p=np.concatenate(
+            [2.0 * np.sqrt(kp_com) if kd_com is None else kd_com, required("kp_ang", 3)]
+        ),
+        K_i=np.concatenate(
+            [kp_com, np.zeros(3) if (ki_ang is None or variant == "classical") else ki_ang]
+        ),
+        ki_com=np.zeros(3) if ki_com is None else ki_com,
+        kp_postural=required("kp_postural", n),
+        kd_postural=optional("kd_postural", n),
+        kbar_p=kbar_p,
+        kbar_d=2.0 * np.sqrt(kbar_p) if kbar_d is None else kbar_d,
+    )
+
+
+# -- the controller ----------------------------------------------------------------------------
+@dataclass(slots=True)
+class MomentumTerms:
+    """Everything one tick computes (what :meth:`MomentumController.evaluate` returns)."""
+
+    tau: np.ndarray  # (n,) [N m] eq. (15a), not saturated
+    f: np.ndarray  # (6k,) [N; N m] the contact wrenches, per foot in ctx.contact_feet order
+    H_tilde: np.ndarray  # (6,)
+    I_H: np.ndarray  # (6,) [kg m; kg m^2]
+    Hdot_star: np.ndarray  # (6,)
+    H_d: np.ndarray  # (6,)
+    tau_0: np.ndarray  # (n,) eq. (15c)
+    com_desired: np.ndarray  # (3,)
+    torque_map: TorqueMap
+    solution: WrenchSolution
+    bar: BarQuantities = field(repr=False)
+
+
+@register
+class MomentumController(Controller):
+    """Nava et al. 2016, eqs. (11)-(19) (``classical``) and Lemma 2, eqs. (22)-(23) (``corrected``).
+
+    ``ctx.options``: ``variant`` (classical | corrected), ``qp_solver`` (a qpsolvers name),
+    ``friction`` {mu, torsional_mu, f_min}, ``regularization`` (Tikhonov weight on the wrenches in
+    the QP cost), and, for programmatic use, ``q_j_desired`` (n,) [rad]: the postural reference
+    (default: the posture at reset, as in Sec. III-B of the paper).
+    """
+
+    type_name = "momentum"
+    actuation = "torque"
+
+    def __init__(self, ctx: ControlContext) -> None:
+        super().__init__(ctx)
+        opts = ctx.options or {}
+        self.variant = str(opts.get("variant") or "classical")
+        if self.variant not in VARIANTS:
+            raise ControllerSetupError(
+                f"controller.variant: unknown variant {self.variant!r}; valid: {list(VARIANTS)}"
+            )
+        self.corrected = self.variant == "corrected"
+        self.qp_solver = check_solver(str(opts.get("qp_solver") or DEFAULT_QP_SOLVER))
+        fr = opts.get("friction") or {}
+        self.friction = Friction(
+            mu=float(fr.get("mu", 1.0 / 3.0)),
+            torsional_mu=float(fr.get("torsional_mu", 1.0 / 75.0)),
+            f_min=float(fr.get("f_min", 10.0)),
+        )
+        reg = opts.get("regularization")
+        self.regularization = 1e-6 if reg is None else float(reg)
+        self.feet = tuple(ctx.contact_feet)
+        if not self.feet or any(side not in self.robot.config.feet for side in self.feet):
+            raise ControllerSetupError(
+                f"contact feet {self.feet}: expected one or two of {sorted(self.robot.config.feet)}"
+            )
+        self.welded = bool(ctx.welded)
+        if self.welded and len(self.feet) != 1:
+            raise ControllerSetupError(
+                "a welded stance (Assumption 1) needs exactly one contact foot"
+            )
+        self.gains = resolve_gains(self.robot, ctx.gains or {}, self.variant)
+        self._q_d_option = opts.get("q_j_desired")
+        self.tau_max = self.robot.config.tau_max
+        self._tau_max_list = self.tau_max.tolist()
+        self._has_ki_com = bool(np.any(self.gains.ki_com))
+        cfg = self.robot.config
+        self._sole = {
+            side: sole_constraints(cfg.feet[side].rectangle, self.friction) for side in self.feet
+        }
+        rows = sum(C.shape[0] for C, _ in self._sole.values())
+        self._C = np.zeros((rows, 6 * len(self.feet)))
+        self._d = np.concatenate([self._sole[side][1] for side in self.feet])
+        self._builder = WrenchQPBuilder(6 * len(self.feet), rows, self.tau_max, self.regularization)
+        self._gravity_wrench = np.zeros(6)
+        self._gravity_wrench[2] = self.robot.model.mass * G0  # m g e_3
+        self.q_j_desired = cfg.q_home.copy()
+        self.kd_postural = (
+            self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
+        )
+        self.JG_omega_d = np.zeros((3, self.n))
+        self._I_omega = np.zeros(3)
+        self._I_com = np.zeros(3)
+        self._reset_done = False
+
+    # -- set-up at the first tick ------------------------------------------------------------
+    def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
+        """q_j^d (the option, else the posture now), J_G^w(q_j^d) of eq. (22) rotated to the stance
+        sole's orientation now, the critical default K_d^j, zero integrals (eq. 11b's angular part
+        starts at 0; eq. 22's is in closed form)."""
+        q_d = state.q_j if self._q_d_option is None else self._q_d_option
+        self.q_j_desired = np.array(q_d, dtype=float).reshape(self.n)
+        side = self.feet[0]
+        JG = centroidal_joint_map(self.robot, self.q_j_desired, side)
+        self.JG_omega_d = mq.feet[side].R @ JG[3:]
+        if self.gains.kd_postural is None:
+            s_d = self.robot.standing_state(self.q_j_desired, support=side)
+            M_bar_j_d = bar_quantities(self.robot.model.compute(s_d), (side,)).M_bar_j
+            self.kd_postural = 2.0 * np.sqrt(self.gains.kp_postural * np.diag(M_bar_j_d))
+        self._I_omega = np.zeros(3)
+        self._I_com = np.zeros(3)
+        self._reset_done = True
+
+    def integrals(
+        self, state: RobotState, mq: ModelQuantities, p_com_desired: np.ndarray
+    ) -> np.ndarray:
+        """I_H~ (6,): [m (x_com - x_com^d); I_w] with I_w of eq. (22) (corrected, closed form) or the
+        running integral of eq. (11b) (classical)."""
+        I_H = np.empty(6)
+        I_H[:3] = mq.mass * (mq.p_com - p_com_desired)
+        I_H[3:] = (
+            self.JG_omega_d @ (state.q_j - self.q_j_desired) if self.corrected else self._I_omega
+        )
+        return I_H
+
+    # -- one tick ---------------------------------------------------------------------------
+    def evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> MomentumTerms:
+        """The tick's terms without advancing any integrator (the linearisation calls this)."""
+        if not self._reset_done:
+            raise BalancectlError("MomentumController.evaluate before reset")
+        g = self.gains
+        ref = self.ctx.references.com(t)
+        m = mq.mass
+        E = np.empty((self.n, 2))  # [q_j - q_j^d, qdot_j]
+        np.subtract(state.q_j, self.q_j_desired, out=E[:, 0])
+        E[:, 1] = state.dq_j
+        vx, vy, vz = ref.v.tolist()
+        H_d = np.array([m * vx, m * vy, m * vz, 0.0, 0.0, 0.0])
+        H_tilde = mq.H - H_d
+        I_H = np.empty(6)
+        np.subtract(mq.p_com, ref.p, out=I_H[:3])
+        I_H[:3] *= m
+        I_H[3:] = self.JG_omega_d @ E[:, 0] if self.corrected else self._I_omega
+        Hdot_star = -g.K_p * H_tilde  # eq. (11a), with Hdot^d = [m xddot^d; 0]
+        Hdot_star -= g.K_i * I_H
+        Hdot_star[:3] += m * ref.a
+        if self._has_ki_com:
+            Hdot_star[:3] -= g.ki_com * (m * self._I_com)
+        wrench_target = Hdot_star + self._gravity_wrench  # eq. (10): G f = Hdot + m g e_3
+
+        # a_drift here is J_bar_b M_bar_b^-1 (h_bar_b - wrench_target) - J_bar_dot nu_bar
+        bar = bar_quantities(mq, self.feet, wrench_target)
+        Lambda, Lambda_pinv = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
+        if self.corrected:  # eq. (23): K^j = Kbar N_Lambda M_bar_j
+            Y = bar.M_bar_j @ E
+            Y -= Lambda_pinv @ (Lambda @ Y)  # N_Lambda M_bar_j [e, qdot]
+            u_0 = g.kbar_p * Y[:, 0]
+            u_0 += g.kbar_d * Y[:, 1]
+        else:
+            u_0 = g.kp_postural * E[:, 0]
+            u_0 += self.kd_postural * E[:, 1]
+        # eq. (15a) with (15c), using Lambda^+ Lambda + N_Lambda = 1 (module docstring):
+        #   tau = h_bar_j - u_0 - J_bar_j^T f + Lambda^+ (Lambda u_0 + a(G f)),
+        # on (16c), G f = wrench_target, so tau(f) = tau_c - J_bar_j^T f with tau_c below.
+        Lu = Lambda @ u_0
+        Lu += bar.a_drift
+        tau_c = bar.h_bar_j - u_0
+        tau_c += Lambda_pinv @ Lu
+        torque_map = TorqueMap(tau_c, bar.J_bar_j.T * -1.0)
+
+        if self.welded:  # eq. (13): f = J_bar_b^-T (Hdot* + m g e_3), J_bar_b^-T = [1, 0; -S(r), 1]
+            fx, fy, fz, mx, my, mz = wrench_target.tolist()
+            rx, ry, rz = bar.r_feet[0].tolist()
+            f = np.array(
+                [
+                    fx,
+                    fy,
+                    fz,
+                    mx - (ry * fz - rz * fy),
+                    my - (rz * fx - rx * fz),
+                    mz - (rx * fy - ry * fx),
+                ]
+            )
+            solution = WrenchSolution(f, QPStatus.NOT_USED, 0.0, 0.0, -np.inf)
+        else:
+            C = self._C
+            for i, side in enumerate(self.feet):
+                C_sole = self._sole[side][0]
+                r0 = i * C_sole.shape[0]
+                world_constraints(
+                    C_sole, mq.feet[side].R, out=C[r0 : r0 + C_sole.shape[0], 6 * i : 6 * i + 6]
+                )
+            qp = self._builder.build(torque_map, bar.G, wrench_target, C, self._d)
+            solution = solve_wrench_qp(qp, self.qp_solver)
+            f = solution.f
+        if solution.status in (QPStatus.OK, QPStatus.NOT_USED):
+            tau = tau_c - bar.J_bar_j.T @ f  # G f = wrench_target (to CHECK_TOLERANCE)
+        else:  # the relaxation misses (16c): eq. (15a) with the wrenches actually chosen
+            Lu = (
+                Lambda @ u_0 + bar.a_drift + bar.J_bar_b @ bar.Mb_inv_vec(wrench_target - bar.G @ f)
+            )
+            tau = bar.h_bar_j - u_0 - bar.J_bar_j.T @ f + Lambda_pinv @ Lu
+        tau_0 = bar.h_bar_j - u_0  # eq. (15c)
+        tau_0 -= bar.J_bar_j.T @ f
+        return MomentumTerms(
+            tau, f, H_tilde, I_H, Hdot_star, H_d, tau_0, ref.p, torque_map, solution, bar
+        )
+
+    def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
+        terms = self.evaluate(t, state, mq)
+        dt = self.ctx.dt_control
+        if not self.corrected:  # eq. (11b), angular part (explicit Euler over the control period)
+            self._I_omega = self._I_omega + dt * terms.H_tilde[3:]
+        if self._has_ki_com:
+            self._I_com = self._I_com + dt * (mq.p_com - terms.com_desired)
+        sol = terms.solution
+        f = terms.f
+        wrench = {side: f[6 * i : 6 * i + 6] for i, side in enumerate(self.feet)}
+        Hdot_residual = terms.bar.G @ f  # G f - m g e_3 - Hdot*: what (16c) misses
+        Hdot_residual -= self._gravity_wrench
+        Hdot_residual -= terms.Hdot_star
+        signals = {
+            "H_tilde": terms.H_tilde,
+            "I_H": terms.I_H,
+            "Hdot_star": terms.Hdot_star,
+            "Hdot_residual": Hdot_residual,
+            "tau_0": terms.tau_0,
+            "qp_status": int(sol.status),
+            "qp_solve_time": float(sol.solve_time),
+            "tau_saturated": sum(map(_exceeds, terms.tau.tolist(), self._tau_max_list)),
+        }
+        return Command(
+            tau=terms.tau,
+            q_j_desired=self.q_j_desired,
+            com_desired=terms.com_desired,
+            momentum_desired=terms.H_d,
+            wrench_desired=wrench,
+            signals=signals,
+        )
