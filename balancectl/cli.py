@@ -81,6 +81,46 @@ def run_cmd(
     raise typer.Exit(code)
 
 
+@app.command("analyze")
+def analyze_cmd(
+    scenario: Annotated[Path, typer.Argument(help="scenario YAML file (one foot, welded)")],
+    controllers: Annotated[
+        str, typer.Option(help="variants, comma separated")
+    ] = "classical,corrected",
+    sweep: Annotated[
+        str | None, typer.Option(help="KEY=v1,v2,...: spectral abscissa over a gain")
+    ] = None,
+    sets: Annotated[list[str] | None, typer.Option("--set", help="override KEY=VALUE")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout")] = False,
+    plot: Annotated[
+        Path | None, typer.Option(help="with --sweep: write the sweep plot here (.png)")
+    ] = None,
+) -> None:
+    """Linearise the closed loop about (q_j^d, 0) (Nava et al. 2016, appendix, eq. 30)."""
+    try:
+        from balancectl.analysis.linearize import analyze, format_analysis, parse_sweep, plot_sweep
+        from balancectl.scenario import load_scenario
+
+        loaded = load_scenario(scenario, _parse_sets(sets))
+        result = analyze(
+            loaded.scenario,
+            [c.strip() for c in controllers.split(",") if c.strip()],
+            parse_sweep(sweep) if sweep else None,
+        )
+    except BalancectlError as exc:
+        _fail(exc, EXIT_BAD_INPUT)
+        return
+    if json_out:
+        import json
+
+        typer.echo(json.dumps(result))
+    else:
+        typer.echo(format_analysis(result))
+    if sweep and plot is not None:
+        written = plot_sweep(result, plot)
+        typer.echo(f"wrote {written}", err=True)
+
+
 @app.command("validate")
 def validate_cmd(files: Annotated[list[Path], typer.Argument(help="scenario YAML files")]) -> None:
     """Check scenario files; print every error as file:line key: message. Exit 0 (valid) or 2."""

@@ -82,3 +82,26 @@ def test_run_fail_on_fall_exits_1(tmp_path):
     assert r0.exit_code == 0 and "status      diverged" in r0.output
     r1 = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "b"), "--fail-on-fall"])
     assert r1.exit_code == 1
+
+
+def test_analyze_json_reports_eigenvalues_per_variant():
+    """`balancectl analyze nava_one_foot.yaml --json`: per variant, eigenvalues as [re, im] pairs
+    and the spectral abscissa; classical has 3 zero eigenvalues at the public gains, corrected is
+    Hurwitz."""
+    r = CliRunner().invoke(app, ["analyze", str(SCENARIOS / "nava_one_foot.yaml"), "--json"])
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    classical, corrected = data["controllers"]["classical"], data["controllers"]["corrected"]
+    ev = classical["eigenvalues"]
+    assert len(ev) == 46 and all(len(z) == 2 for z in ev)
+    assert sum(1 for re, im in ev if abs(re) < 1e-6 and abs(im) < 1e-6) == 3
+    assert abs(classical["spectral_abscissa"]) < 1e-6
+    assert corrected["spectral_abscissa"] < -0.4
+
+
+def test_analyze_rejects_an_unknown_variant():
+    """An unknown controller variant exits 2 and lists the valid ones."""
+    r = CliRunner().invoke(
+        app, ["analyze", str(SCENARIOS / "nava_one_foot.yaml"), "--controllers", "fancy"]
+    )
+    assert r.exit_code == 2 and "classical" in r.output

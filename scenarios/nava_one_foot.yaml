@@ -1,0 +1,27 @@
+name: nava_one_foot
+description: >
+  Nava et al. 2016, Sec. III-B and V-A, Figs. 1, 2, 4: iCub on its left foot, the foot welded to
+  the world (Assumption 1), the right foot lifted; the CoM follows a sinusoid along y of 0.05 m at
+  0.3 Hz; q_j^d = q_j(0); the public iCub gains. Run each variant with
+  --set controller.variant=classical|corrected.
+robot: icub
+duration: 60.0
+dt_sim: 0.001
+control_rate: 1000
+stance:
+  feet: left
+  stance_contact: welded
+  swing_clearance: 0.05
+references:
+  com:
+    type: sinusoid
+    axis: y
+    amplitude: 0.05
+    frequency: 0.3
+controller:
+  type: momentum
+  variant: classical
+stop:
+  max_joint_error: 3.0
+log:
+  rate: 100
