@@ -16,6 +16,10 @@ references:
     axis: y
     amplitude: 0.05
     frequency: 0.3
+    # The amplitude grows over one period (quintic smoothstep) so that the reference starts at
+    # rest like the robot: a sinusoid at full speed from t = 0 asks for m A omega = 3.1 kg m/s of
+    # momentum at once (not in the paper, which does not say how its reference starts).
+    ramp: 3.33
 controller:
   type: momentum
   variant: classical

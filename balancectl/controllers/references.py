@@ -33,6 +33,21 @@ def _get(spec: Any, key: str, default: Any = None) -> Any:
     return getattr(spec, key, default)
 
 
+def smoothstep(t: float, T: float) -> tuple[float, float, float]:
+    """Quintic smoothstep 10s^3 - 15s^4 + 6s^5 of s = t/T and its first two time derivatives:
+    0 -> 1 over [0, T] with zero velocity and acceleration at both ends (T = 0: a step at 0)."""
+    if T <= 0.0 or t >= T:
+        return 1.0, 0.0, 0.0
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    s = t / T
+    return (
+        10 * s**3 - 15 * s**4 + 6 * s**5,
+        (30 * s**2 - 60 * s**3 + 30 * s**4) / T,
+        (60 * s - 180 * s**2 + 120 * s**3) / T**2,
+    )
+
+
 class Trajectory3:
     """Constant or sinusoidal offset along one axis, added to an anchor set at reset."""
 
@@ -45,6 +60,7 @@ class Trajectory3:
         self.amplitude = float(amp) * scale
         self.frequency = float(_get(spec, "frequency", 0.0) or 0.0)
         self.phase = float(_get(spec, "phase", 0.0) or 0.0)
+        self.ramp = float(_get(spec, "ramp", 0.0) or 0.0)
         self.anchor = np.zeros(3)
         self.t0 = 0.0
 
@@ -58,9 +74,11 @@ class Trajectory3:
             w = 2.0 * np.pi * self.frequency
             ph = w * (t - self.t0) + self.phase
             # sin(ph) - sin(phase): the reference starts at the anchor whatever the phase
-            p[self.axis] = self.amplitude * (np.sin(ph) - np.sin(self.phase))
-            v[self.axis] = self.amplitude * w * np.cos(ph)
-            a[self.axis] = -self.amplitude * w * w * np.sin(ph)
+            y, dy, ddy = np.sin(ph) - np.sin(self.phase), w * np.cos(ph), -w * w * np.sin(ph)
+            f, df, ddf = smoothstep(t - self.t0, self.ramp)
+            p[self.axis] = self.amplitude * f * y
+            v[self.axis] = self.amplitude * (df * y + f * dy)
+            a[self.axis] = self.amplitude * (ddf * y + 2.0 * df * dy + f * ddy)
         return Sample(p, v, a)
 
     def __call__(self, t: float) -> Sample:
@@ -111,11 +129,7 @@ class References:
         """Swing-sole position reference (lift: a smooth raise by ``height`` over ``duration``)."""
         if self.swing_kind == "lift":
             h, T = self.swing_lift
-            s = np.clip((t - self._t0) / T, 0.0, 1.0)
-            # quintic smoothstep: zero velocity and acceleration at both ends
-            f = 10 * s**3 - 15 * s**4 + 6 * s**5
-            df = (30 * s**2 - 60 * s**3 + 30 * s**4) / T if 0 < s < 1 else 0.0
-            ddf = (60 * s - 180 * s**2 + 120 * s**3) / T**2 if 0 < s < 1 else 0.0
+            f, df, ddf = smoothstep(t - self._t0, T)
             e3 = np.array([0.0, 0.0, 1.0])
             return Sample(self.swing.anchor + h * f * e3, h * df * e3, h * ddf * e3)
         return self.swing(t)

@@ -253,6 +253,12 @@ class ComSinusoid(_Model):
     amplitude: Number = Field(description="Amplitude [m].")
     frequency: Number = Field(gt=0, description="Frequency [Hz].")
     phase: Number = Field(default=0.0, description="Phase [rad].")
+    ramp: Number = Field(
+        default=0.0,
+        ge=0,
+        description="Amplitude ramp-in time [s]: the amplitude grows by a quintic smoothstep, so the "
+        "reference starts at rest (0 = none: the sinusoid starts at full speed).",
+    )
 
 
 class OrientationSinusoid(_Model):
@@ -262,6 +268,12 @@ class OrientationSinusoid(_Model):
     axis: Axis = Field(description="World axis of rotation.")
     amplitude_deg: Number = Field(description="Amplitude [deg].")
     frequency: Number = Field(gt=0, description="Frequency [Hz].")
+    ramp: Number = Field(
+        default=0.0,
+        ge=0,
+        description="Amplitude ramp-in time [s]: the amplitude grows by a quintic smoothstep, so the "
+        "reference starts at rest (0 = none: the sinusoid starts at full speed).",
+    )
 
 
 class SwingSinusoid(_Model):
