@@ -144,6 +144,66 @@ def schema_cmd() -> None:
     typer.echo(json.dumps(json_schema(), indent=2))
 
 
+@app.command("plot")
+def plot_cmd(
+    log: Annotated[Path, typer.Argument(help="run log (run.h5)")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="folder (default <log folder>/plots)")
+    ] = None,
+    formats: Annotated[
+        str, typer.Option("--format", help="comma separated: png,pdf,svg")
+    ] = "png,pdf",
+) -> None:
+    """The standard figures of a run, from its log alone (summary, momentum, joints, CoM, ...)."""
+    from balancectl.cli_analysis import plot_and_report
+
+    raise typer.Exit(plot_and_report(log, out, formats))
+
+
+@app.command("compare")
+def compare_cmd(
+    inputs: Annotated[
+        list[Path], typer.Argument(help="one scenario YAML with --vary, or run logs (.h5)")
+    ],
+    vary: Annotated[
+        list[str] | None,
+        typer.Option("--vary", help="KEY=v1,v2,...: one run per value (repeatable)"),
+    ] = None,
+    sets: Annotated[
+        list[str] | None, typer.Option("--set", help="override KEY=VALUE for every run")
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="output folder for logs, table, figures")
+    ] = None,
+    workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
+    force: Annotated[bool, typer.Option("--force", help="overwrite existing logs")] = False,
+    formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
+) -> None:
+    """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays."""
+    from balancectl.cli_analysis import compare_and_report
+
+    raise typer.Exit(
+        compare_and_report(
+            inputs, _parse_sets(vary), _parse_sets(sets), out, workers, force, formats
+        )
+    )
+
+
+@app.command("render")
+def render_cmd(
+    log: Annotated[Path, typer.Argument(help="run log (run.h5)")],
+    out: Annotated[Path, typer.Option("--out", help="video file: .gif, or .mp4 (extra 'video')")],
+    fps: Annotated[float, typer.Option(help="video frames per second")] = 15.0,
+    size: Annotated[str, typer.Option(help="WIDTHxHEIGHT in pixels")] = "320x240",
+    speed: Annotated[float, typer.Option(help="simulated seconds per video second")] = 1.0,
+    workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
+) -> None:
+    """Replay a run from its log, rendered offscreen (PyBullet's software renderer)."""
+    from balancectl.cli_analysis import render_and_report
+
+    raise typer.Exit(render_and_report(log, out, fps, size, speed, workers))
+
+
 @app.callback()
 def _root(
     version: Annotated[bool, typer.Option("--version", help="print the version and exit")] = False,

@@ -1,0 +1,183 @@
+"""``balancectl plot``, ``compare`` and ``render``: messages, progress and exit codes around
+:mod:`balancectl.analysis.plots`, :mod:`~balancectl.analysis.compare` and
+:mod:`~balancectl.analysis.render`.
+
+Kept apart from cli.py so that ``balancectl --help`` imports nothing heavy. Exit codes as in
+cli.py: 0 done, 2 bad input (a missing or invalid log or scenario, a bad option), 3 internal
+error (an unexpected exception, or a compare variant that ended in ``error`` or left no log),
+130 interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+from pathlib import Path
+
+from rich.console import Console
+
+from balancectl.errors import BalancectlError
+
+EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+LOG_SUFFIXES = (".h5", ".hdf5")
+SCENARIO_SUFFIXES = (".yaml", ".yml")
+
+
+def _console() -> Console:
+    return Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+def _internal(console: Console, exc: BaseException) -> int:
+    console.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc}")
+    if os.environ.get("BALANCECTL_DEBUG"):
+        console.print(traceback.format_exc())
+    return EXIT_INTERNAL
+
+
+def plot_and_report(log: Path, out: Path | None, formats: str) -> int:
+    console = _console()
+    try:
+        from balancectl.analysis.plots import default_plot_dir, parse_formats, plot_log
+
+        fmts = parse_formats(formats)
+        written = plot_log(log, out, fmts)
+    except BalancectlError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return EXIT_BAD_INPUT
+    except Exception as exc:
+        return _internal(console, exc)
+    stems = sorted({p.stem for p in written})
+    folder = out or default_plot_dir(log)
+    print(f"{len(stems)} figure(s) ({', '.join(fmts)}) in {folder}: {', '.join(stems)}")
+    return EXIT_OK
+
+
+def _table_width(n_runs: int) -> int | None:
+    """Console width for the table: the terminal's, or wide enough when not a terminal."""
+    return None if sys.stdout.isatty() else max(80, 30 + 24 * n_runs)
+
+
+def compare_and_report(
+    inputs: list[Path],
+    varies: list[str],
+    sets: list[str],
+    out: Path | None,
+    workers: int | None,
+    force: bool,
+    formats: str,
+) -> int:
+    console = _console()
+    if not inputs:
+        console.print("[red]error:[/red] give one scenario with --vary, or two or more logs")
+        return EXIT_BAD_INPUT
+    kinds = {p.suffix.lower() for p in inputs}
+    is_logs = kinds <= set(LOG_SUFFIXES)
+    is_scenario = len(inputs) == 1 and kinds <= set(SCENARIO_SUFFIXES)
+    if not (is_logs or is_scenario):
+        console.print(
+            "[red]error:[/red] expected one scenario (.yaml) with --vary, or logs (.h5);"
+            f" got {[str(p) for p in inputs]}"
+        )
+        return EXIT_BAD_INPUT
+    if is_logs and (varies or sets):
+        console.print("[red]error:[/red] --vary and --set apply to a scenario, not to logs")
+        return EXIT_BAD_INPUT
+    if workers is not None and workers < 1:
+        console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
+        return EXIT_BAD_INPUT
+    try:
+        from balancectl.analysis.compare import compare_logs, compare_scenario
+
+        if is_logs:
+            result = compare_logs(inputs, out, formats)
+        else:
+
+            def progress(outcome, done: int, total: int) -> None:
+                what = outcome.status or f"no log: {outcome.error}"
+                console.print(f"[{done}/{total}] {outcome.variant.label}: {what}")
+
+            def announce(variants, processes: int) -> None:
+                console.print(
+                    f"running {len(variants)} variant(s) of {inputs[0]} on {processes} process(es)"
+                )
+
+            result = compare_scenario(
+                inputs[0], varies, sets, out, workers, force, formats, progress, on_plan=announce
+            )
+    except BalancectlError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        console.print("interrupted")
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        return _internal(console, exc)
+    Console(width=_table_width(len(result.table.runs))).print(result.table.to_rich())
+    for path in result.written:
+        console.print(f"wrote {path}")
+    statuses = [r.status for r in result.table.runs]
+    if result.failed:
+        for o in result.failed:
+            console.print(f"[red]error:[/red] {o.variant.label}: {o.error}")
+        return EXIT_INTERNAL
+    if "interrupted" in statuses:
+        return EXIT_INTERRUPTED
+    if not is_logs and "error" in statuses:
+        return EXIT_INTERNAL
+    return EXIT_OK
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"320x240"`` -> (320, 240)."""
+    w, sep, h = text.lower().partition("x")
+    try:
+        if not sep:
+            raise ValueError
+        return int(w), int(h)
+    except ValueError:
+        raise BalancectlError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 320x240") from None
+
+
+def render_and_report(
+    log: Path, out: Path, fps: float, size: str, speed: float, workers: int | None = None
+) -> int:
+    console = _console()
+    if workers is not None and workers < 1:
+        console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
+        return EXIT_BAD_INPUT
+    try:
+        from balancectl.analysis.render import render_log
+
+        width_height = parse_size(size)
+        if sys.stderr.isatty():
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+            with Progress(
+                "render", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=console
+            ) as bar:
+                task = bar.add_task("render", total=None)
+                result = render_log(
+                    log,
+                    out,
+                    fps,
+                    width_height,
+                    speed,
+                    lambda k, n: bar.update(task, completed=k, total=n),
+                    workers,
+                )
+        else:
+            result = render_log(log, out, fps, width_height, speed, workers=workers)
+    except BalancectlError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return EXIT_BAD_INPUT
+    except Exception as exc:
+        return _internal(console, exc)
+    for line in result.notes:
+        console.print(f"note: {line}")
+    w, h = result.size
+    print(
+        f"wrote {result.path}: {result.frames} frames, {w}x{h} px, {result.fps:g} fps,"
+        f" in {result.wall_time:.1f} s"
+    )
+    return EXIT_OK

@@ -1,0 +1,276 @@
+"""`balancectl plot`: the standard figures of real (short) runs, inspected as matplotlib figures."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from matplotlib.patches import Rectangle
+from PIL import Image
+from typer.testing import CliRunner
+
+from balancectl.analysis import plots
+from balancectl.cli import app
+from balancectl.errors import BalancectlError
+from balancectl.log import RunLog
+from balancectl.runner import run
+from balancectl.scenario import load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+PUSH = "pushes.0={link: torso, t_start: 0.2, duration: 0.1, force: [30, 0, 0], point: [0, 0, 0]}"
+STANDARD = {
+    "summary",
+    "momentum_error",
+    "joint_error",
+    "com",
+    "contact_wrenches",
+    "cop_zmp",
+    "joint_torques",
+}
+
+
+@pytest.fixture(scope="module")
+def two_feet(tmp_path_factory) -> Path:
+    """The momentum controller on two feet (desired momentum, CoM and wrenches), pushed at
+    0.2-0.3 s; its scenario file was a copy, deleted after the run."""
+    folder = tmp_path_factory.mktemp("two_feet")
+    scenario = folder / "two.yaml"
+    shutil.copy(SCENARIOS / "nava_two_feet.yaml", scenario)
+    result = run(load_scenario(scenario, ["duration=0.6", PUSH]), folder / "run")
+    scenario.unlink()
+    assert result.status == "completed", result.reason
+    return result.path
+
+
+@pytest.fixture(scope="module")
+def fall(tmp_path_factory) -> Path:
+    """The posture baseline pushed hard enough to fall (at about 0.8 s)."""
+    overrides = [
+        "duration=1.5",
+        "pushes.0.t_start=0.3",
+        "pushes.0.duration=0.15",
+        "pushes.0.force=[300,0,0]",
+    ]
+    out = tmp_path_factory.mktemp("fall") / "run"
+    result = run(load_scenario(SCENARIOS / "push_forward.yaml", overrides), out)
+    assert result.status == "fell", result.status
+    return result.path
+
+
+def _figures(path: Path) -> dict:
+    with RunLog(path) as log:
+        return plots.figures(log)
+
+
+@pytest.fixture(scope="module")
+def two_figs(two_feet):
+    return _figures(two_feet)
+
+
+def test_a_momentum_run_gets_the_standard_figures_and_no_ramv(two_figs):
+    """A momentum-controller log gives the seven standard figures; no RAM/V figure without
+    RAM/V signals, no foot-tilt figure while the soles stay flat."""
+    assert set(two_figs) == STANDARD
+
+
+def test_titles_name_the_scenario_controller_and_status(two_figs):
+    """Every title carries the scenario name, the controller and the status."""
+    for name, fig in two_figs.items():
+        title = fig.get_suptitle()
+        assert "nava_two_feet" in title and "momentum/classical" in title, name
+        assert "completed" in title, name
+
+
+def test_momentum_error_panels_plot_H_minus_Hd_with_units(two_feet, two_figs):
+    """Fig. 1 of Nava et al.: two panels, linear [kg m/s] and angular [kg m²/s], whose x/y/z
+    lines are H - H^d read from the log."""
+    fig = two_figs["momentum_error"]
+    lin, ang = fig.axes[:2]
+    assert "[kg m/s]" in lin.get_ylabel() and "[kg m²/s]" in ang.get_ylabel()
+    with RunLog(two_feet) as log:
+        err = log["momentum/centroidal"] - log["momentum/desired"]
+    for k, ax in enumerate((lin, ang)):
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        for i, axis in enumerate("xyz"):
+            label = next(lbl for lbl in lines if lbl.endswith(f" {axis}"))
+            np.testing.assert_allclose(lines[label].get_ydata(), err[:, 3 * k + i])
+        assert ax.get_legend() is not None
+
+
+def test_joint_error_line_is_the_norm_of_the_logged_error(two_feet, two_figs):
+    """The |q_j - q_j^d| line equals the norm of state/joint_positions minus
+    control/joint_positions_desired; the per-limb panel has one line per limb, labelled."""
+    top, limbs = two_figs["joint_error"].axes[:2]
+    with RunLog(two_feet) as log:
+        expected = np.linalg.norm(
+            log["state/joint_positions"] - log["control/joint_positions_desired"], axis=1
+        )
+    np.testing.assert_allclose(top.get_lines()[0].get_ydata(), expected)
+    assert top.get_ylabel() == "|q_j − q_j^d| [rad]"
+    labels = [line.get_label() for line in limbs.get_lines()]
+    assert labels == ["torso (3)", "left arm (4)", "right arm (4)", "left leg (6)", "right leg (6)"]
+
+
+def test_com_figure_has_desired_and_actual_per_axis_and_the_error(two_figs):
+    """Fig. 7 of Nava et al.: x, y, z panels each with x_G and x_G^d, then an error panel in mm."""
+    axes = two_figs["com"].axes
+    assert [ax.get_ylabel() for ax in axes[:3]] == ["CoM x [m]", "CoM y [m]", "CoM z [m]"]
+    for ax in axes[:3]:
+        assert {line.get_label() for line in ax.get_lines()} >= {"desired x_G^d"}
+        assert len(ax.get_lines()) >= 2
+    assert "[mm]" in axes[3].get_ylabel()
+    assert [line.get_label() for line in axes[3].get_lines()] == ["x", "y", "z"]
+
+
+def test_push_window_is_shaded_on_every_time_axis(two_figs):
+    """The push (0.2-0.3 s) is a shaded span on every time-series panel of every figure."""
+    for name, fig in two_figs.items():
+        for ax in fig.axes:
+            if ax.get_xlabel() != "time [s]":
+                continue
+            spans = [p for p in ax.patches if isinstance(p, Rectangle)]
+            assert any(
+                np.isclose(p.get_x(), 0.2) and np.isclose(p.get_width(), 0.1) for p in spans
+            ), f"{name}: {ax.get_ylabel()}"
+
+
+def test_contact_wrenches_overlay_measured_and_desired_per_foot(two_feet, two_figs):
+    """Per foot, a force and a moment panel with 3 measured and 3 desired lines; the dashed
+    lines are the logged desired wrench."""
+    fig = two_figs["contact_wrenches"]
+    with RunLog(two_feet) as log:
+        desired = {f: log[f"contacts/{f}/wrench_desired"] for f in log.feet}
+    titles = [ax.get_title() for ax in fig.axes]
+    assert "left foot" in titles and "right foot" in titles
+    left_force = fig.axes[titles.index("left foot")]
+    dashed = [ln for ln in left_force.get_lines() if ln.get_linestyle() == "--"]
+    assert len(dashed) == 3 and len(left_force.get_lines()) == 6
+    np.testing.assert_allclose(dashed[2].get_ydata(), desired["left"][:, 2])
+    assert left_force.get_ylabel() == "force f [N]"
+
+
+def test_top_view_shows_cops_zmp_and_the_support_polygon(two_figs):
+    """The top view has equal axes in world metres, each foot's CoP, the measured and desired
+    ZMP, and the support polygon from the feet rectangles."""
+    top = two_figs["cop_zmp"].axes[0]
+    assert top.get_xlabel() == "world x [m]" and top.get_ylabel() == "world y [m]"
+    assert top.get_aspect() == 1.0
+    labels = {line.get_label() for line in top.get_lines()}
+    assert {"CoP left", "CoP right", "ZMP", "ZMP desired"} <= labels
+    assert "robot YAML rectangles" in top.get_title()
+    assert any(p.get_label() == "support polygon" for p in top.patches)
+
+
+def test_zmp_is_the_force_weighted_mean_of_the_cops_on_flat_feet(two_feet):
+    """Physics check of the ZMP computation: with both soles flat on the ground the ZMP of the
+    total wrench is the f_z-weighted mean of the feet's CoPs mapped to the world."""
+    with RunLog(two_feet) as log:
+        run_data = plots.RunData(log)
+        z = plots.zmp(run_data)
+        c = {f: plots.cop_world(run_data, f) for f in ("left", "right")}
+        fz = {f: log[f"contacts/{f}/wrench"][:, 2] for f in ("left", "right")}
+    both = np.isfinite(c["left"]).all(1) & np.isfinite(c["right"]).all(1)
+    assert both.sum() > 10
+    mean = (c["left"] * fz["left"][:, None] + c["right"] * fz["right"][:, None]) / (
+        fz["left"] + fz["right"]
+    )[:, None]
+    np.testing.assert_allclose(z[both], mean[both, :2], atol=1e-5)
+
+
+def test_a_fall_is_marked_in_the_title_and_by_a_red_line(fall):
+    """A fall: 'fell at t = ...' in every title and a red dashed line at the fall time on the
+    time axes; the foot-tilt figure appears as the feet roll onto their toes."""
+    figs = _figures(fall)
+    with RunLog(fall) as log:
+        t_end = log.t_end
+    assert "foot_tilt" in figs and "momentum_error" in figs
+    for fig in figs.values():
+        assert "fell at t =" in fig.get_suptitle()
+    ax = figs["joint_error"].axes[0]
+    vlines = [ln for ln in ax.get_lines() if np.allclose(ln.get_xdata(), t_end)]
+    assert vlines and vlines[0].get_color() == plots.FALL_COLOR
+    legend_texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(t.startswith("fell at") for t in legend_texts)
+    # no H^d in a posture log: the momentum figure says it shows H itself
+    assert "no H^d" in figs["momentum_error"].get_suptitle()
+
+
+def test_plot_log_works_on_a_copied_log_without_scenario_or_robot_yaml(
+    two_feet, tmp_path, monkeypatch
+):
+    """The scenario file is gone and models/ is empty: plot_log still writes every PNG from
+    the copied log, and the top view draws the CoP hull instead of the feet, saying so."""
+    copy = tmp_path / "elsewhere" / "copied.h5"
+    copy.parent.mkdir()
+    shutil.copy(two_feet, copy)
+    monkeypatch.setenv("BALANCECTL_MODELS", str(tmp_path / "no_models"))
+    written = plots.plot_log(copy, tmp_path / "figs", "png")
+    assert {p.stem for p in written} == STANDARD
+    for path in written:
+        with Image.open(path) as im:
+            assert im.size[0] > 800 and im.size[1] > 400
+    top = _figures(copy)["cop_zmp"].axes[0]
+    assert "hull of the logged CoPs" in top.get_title()
+    assert "models/icub.yaml not found" in top.get_title()
+
+
+def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(two_feet, tmp_path):
+    """RAM/V signals added to a copy of a real log, under varied spellings, are found through
+    RAMV_SIGNALS and give the 'ramv' figure: momentum split, Delta-omega vs its reference,
+    omega_C vs omega_B, foot tilt."""
+    copy = tmp_path / "ramv.h5"
+    shutil.copy(two_feet, copy)
+    with h5py.File(copy, "a") as f:
+        T = f["time"].shape[0]
+        t = f["time"][()]
+        wave = np.stack([np.sin(t), np.cos(t), 0 * t], axis=1)
+        spelled = {
+            "controller/ramv/Omega_C": wave,
+            "controller/omega_B": 0.5 * wave,
+            "controller/Delta_Omega": 0.5 * wave,
+            "controller/delta-omega-ref": 0.4 * wave,
+            "controller/L_CRB": wave[:, :3] * 2,
+            "controller/L_coupling": wave[:, :3] * -1,
+        }
+        for key, data in spelled.items():
+            assert data.shape[0] == T
+            f.create_dataset(key, data=data)
+    with RunLog(copy) as log:
+        data = plots.RunData(log)
+        assert data.ramv_keys == {
+            "omega_C": "controller/ramv/Omega_C",
+            "omega_B": "controller/omega_B",
+            "delta_omega": "controller/Delta_Omega",
+            "delta_omega_ref": "controller/delta-omega-ref",
+            "L_crb": "controller/L_CRB",
+            "L_coupling": "controller/L_coupling",
+        }
+        figs = plots.figures(log, only=["ramv"])
+    axes = figs["ramv"].axes
+    assert len(axes) == 12  # 4 rows (split, delta, omega, tilt) x 3 columns
+    assert {ln.get_label() for ln in axes[0].get_lines()} == {
+        "l_C (momentum/centroidal)",
+        "L_CRB",
+        "L_coupling",
+    }
+    assert {ln.get_label() for ln in axes[3].get_lines()} == {"Δω", "Δω^ref"}
+    np.testing.assert_allclose(axes[4].get_lines()[0].get_ydata(), 0.5 * np.cos(t))
+    assert axes[6].get_ylabel() == "ω x [rad/s]"
+    assert axes[9].get_ylabel() == "sole roll [deg]"
+
+
+def test_unknown_format_lists_the_available_ones():
+    """A bad --format names the valid formats."""
+    with pytest.raises(BalancectlError, match=r"available formats: \['png', 'pdf', 'svg'\]"):
+        plots.parse_formats("png,jpeg")
+
+
+def test_cli_plot_missing_log_exits_2(tmp_path):
+    """`balancectl plot` on a missing file: exit 2 and the path in the message, no traceback."""
+    r = CliRunner().invoke(app, ["plot", str(tmp_path / "nope.h5")])
+    assert r.exit_code == 2
+    assert "nope.h5: no such file" in r.output
+    assert "Traceback" not in r.output
