@@ -575,3 +575,14 @@ def test_shipped_fixture_loads_and_paths_show_relative_to_cwd(monkeypatch):
     assert display_path(DATA / "minimal.yaml") == str(DATA / "minimal.yaml")
     monkeypatch.chdir(DATA.parents[1])
     assert display_path(DATA / "minimal.yaml") == "data/scenarios/minimal.yaml"
+
+
+def test_off_yes_no_are_strings_not_booleans(tmp_path):
+    """YAML 1.2 booleans only: `rav: off` stays the string 'off' (YAML 1.1 would read False), in a
+    file and in --set; true/false are still booleans."""
+    from balancectl.scenario.loader import parse_yaml
+    from balancectl.scenario.overrides import parse_override
+
+    data, _ = parse_yaml("a: off\nb: yes\nc: true\nd: False\n", "x.yaml")
+    assert data == {"a": "off", "b": "yes", "c": True, "d": False}
+    assert parse_override("controller.rav=off").value == "off"

@@ -33,10 +33,19 @@ _FLOAT_WITHOUT_DOT = re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$")
 
 
 class StrictLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that also reads ``1e-6`` as a float. Duplicate keys are found by
-    ``parse_yaml``, which knows the dotted path of each key."""
+    """``yaml.SafeLoader`` with YAML 1.2 scalars: ``1e-6`` is a float, and only true/false are
+    booleans (YAML 1.1 also reads on/off/yes/no as booleans, which turned ``rav: off`` into
+    ``False``). Duplicate keys are found by ``parse_yaml``, which knows the dotted path of each key."""
 
 
+_BOOL = "tag:yaml.org,2002:bool"
+StrictLoader.yaml_implicit_resolvers = {  # a copy: SafeLoader is left untouched
+    first: [(tag, rx) for tag, rx in resolvers if tag != _BOOL]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+StrictLoader.add_implicit_resolver(
+    _BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+)
 StrictLoader.add_implicit_resolver(  # copies the resolver table: SafeLoader is left untouched
     "tag:yaml.org,2002:float", _FLOAT_WITHOUT_DOT, list("-+0123456789")
 )
