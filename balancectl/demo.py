@@ -1,70 +1,383 @@
-"""``make demo``: the main job. Runs what balancectl can reproduce so far into results/demo/.
+"""``make demo``: the main job. Reproduces both papers' results from a fresh clone into
+results/demo/, with ``index.md`` and ``index.html`` showing each figure beside the paper figure it
+reproduces, the key numbers and, for each claim, whether the simulation agrees (rules in
+:mod:`balancectl.analysis.claims`, fixed before the runs).
 
-Now: the model report (both engines agree) and the posture-baseline scenarios (stand, push,
-foot roll), with their metrics in results/demo/index.md. Each paper's comparisons join here as their
-controllers land (issues 4-6).
+Sections: the model report; Nava et al. 2016 one foot (Figs. 1, 2, 4, with the appendix's
+eigenvalues), uneven postural gains, two feet (Figs. 3, 5); Kanamiya 2018 RAV modes (Sec. 6) and
+foot-roll recovery (Sec. 7); a rendered replay. Every run goes through ``balancectl compare``'s
+engine, one process per core. ``BALANCECTL_DEMO_SCALE`` (default 1) scales the simulated durations
+(the tests run the demo at a small scale).
 """
 
 from __future__ import annotations
 
+import html
 import json
+import os
 import sys
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from balancectl.paths import results_dir, scenarios_dir
 
-SCENARIOS = ["stand.yaml", "push_forward.yaml", "foot_roll_toes.yaml"]
+
+@dataclass
+class Section:
+    title: str
+    paper: str  # which paper figure(s) this reproduces
+    text: list[str] = field(default_factory=list)  # markdown paragraphs / tables
+    figures: list[tuple[str, Path]] = field(default_factory=list)  # (caption, file)
+    claims: list = field(default_factory=list)
+
+
+def _scale() -> float:
+    return float(os.environ.get("BALANCECTL_DEMO_SCALE", "1"))
+
+
+def _compare(
+    name: str, scenario: str, vary: str, out: Path, duration: float, extra: list[str] = ()
+):
+    from balancectl.analysis.compare import compare_scenario
+
+    sets = [f"duration={duration * _scale():.6g}", *extra]
+    result = compare_scenario(
+        scenarios_dir() / scenario, [vary], sets, out / name, force=True, formats=("png",)
+    )
+    logs = {o.variant.label.split("=", 1)[-1]: o.variant.log_path for o in result.outcomes}
+    return result, logs
+
+
+def _summary_figure(log_path: Path, out: Path, stem: str) -> Path:
+    from balancectl.analysis.plots import figures, save_figures
+    from balancectl.log import RunLog
+
+    with RunLog(log_path) as log:
+        figs = figures(log, only=["summary"])
+        return save_figures({stem: figs["summary"]}, out, ["png"])[0]
+
+
+def _table(result) -> str:
+    keys = [
+        "status",
+        "t_end",
+        "joint_error_norm_end",
+        "joint_error_norm_max",
+        "com_error_rms",
+        "momentum_error_rms",
+    ]
+    rows = ["| run | " + " | ".join(keys) + " |", "|" + " --- |" * (len(keys) + 1)]
+    for i, run in enumerate(result.table.runs):
+        cells = []
+        for k in keys:
+            v = result.table.value(i, k)
+            cells.append(f"{v:.4g}" if isinstance(v, float) else str(v))
+        rows.append(f"| {run.label} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def _eigen_text(res: dict) -> str:
+    lines = [
+        "| variant | spectral abscissa [1/s] | zero eigenvalues (abs < 1e-6) | Hurwitz |",
+        "| --- | --- | --- | --- |",
+    ]
+    for name, c in res["controllers"].items():
+        zeros = sum(1 for re, im in c["eigenvalues"] if abs(re) < 1e-6 and abs(im) < 1e-6)
+        lines.append(
+            f"| {name} | {c['spectral_abscissa']:+.4f} | {zeros} | {'yes' if c['spectral_abscissa'] < 0 else 'no'} |"
+        )
+    return "\n".join(lines)
+
+
+def nava_sections(out: Path) -> list[Section]:
+    from balancectl.analysis import claims as C
+    from balancectl.analysis.linearize import analyze
+    from balancectl.log import RunLog
+    from balancectl.scenario import load_scenario
+
+    period, ramp = 1.0 / 0.3, 3.33
+    t_from = ramp + period
+    sections = []
+    vary = "controller.variant=classical,corrected"
+    for name, scenario, duration, figs in (
+        ("nava_one_foot", "nava_one_foot.yaml", 60.0, "Figs. 1, 2, 4"),
+        (
+            "nava_one_foot_uneven",
+            "nava_one_foot_uneven.yaml",
+            20.0,
+            "Sec. III (unstable zero dynamics)",
+        ),
+        ("nava_two_feet", "nava_two_feet.yaml", 60.0, "Figs. 3, 5"),
+    ):
+        print(f"[demo] {name}: classical vs corrected, {duration * _scale():g} s each", flush=True)
+        sec = Section(f"Nava et al. 2016 — {name}", figs)
+        if "two_feet" not in name:
+            res = analyze(load_scenario(scenarios_dir() / scenario).scenario)
+            sec.text.append(
+                "Linearisation about (q_j^d, 0), left foot welded (`balancectl analyze scenarios/"
+                f"{scenario}`):\n\n" + _eigen_text(res)
+            )
+        result, logs = _compare(name, scenario, vary, out, duration)
+        sec.text.append(
+            f"`balancectl compare scenarios/{scenario} --vary {vary}`:\n\n" + _table(result)
+        )
+        for f in result.written:
+            if f.suffix == ".png" and f.stem in ("compare_errors", "compare_com"):
+                sec.figures.append(
+                    (f"{name}: {f.stem.replace('_', ' ')} (classical vs corrected)", f)
+                )
+        samples = {}
+        for variant, path in logs.items():
+            sec.figures.append(
+                (
+                    f"{name}, {variant}: summary",
+                    _summary_figure(path, out / name, f"summary_{variant}"),
+                )
+            )
+            with RunLog(path) as log:
+                samples[variant] = C.per_period(log, C.joint_error(log), period, t_from)
+                ok, rms, scale = C.momentum_to_zero(log)
+                if name != "nava_one_foot_uneven":
+                    sec.claims.append(
+                        C.Claim(
+                            f"Nava Fig. {'1' if 'one' in name else '3/5'}",
+                            f"{variant}: the momentum error goes to zero",
+                            f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
+                            f"(rule < {C.MOMENTUM_ZERO:.0%})",
+                            ok,
+                        )
+                    )
+                status = log.status
+            s = samples[variant]
+            fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
+            if variant == "classical":
+                claim = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
+                if name == "nava_one_foot_uneven":
+                    ok = status == "diverged" or C.grows(s)
+                    claim = "diverges (gains beyond the instability threshold)"
+                else:
+                    ok = C.grows(s)
+                fig = {"nava_one_foot": "Fig. 2", "nava_two_feet": "Fig. 3"}.get(name, "Sec. III")
+            else:
+                claim = "|q_j - q_j^d| settles (Lemma 2)"
+                ok = status == "completed" and C.settles(s)
+                fig = {"nava_one_foot": "Fig. 4", "nava_two_feet": "Fig. 5"}.get(name, "Lemma 2")
+            sec.claims.append(
+                C.Claim(
+                    f"Nava {fig}",
+                    f"{variant}: {claim}",
+                    f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}",
+                    ok,
+                )
+            )
+        sections.append(sec)
+    return sections
+
+
+def kanamiya_sections(out: Path) -> list[Section]:
+    from balancectl.analysis import claims as C
+    from balancectl.log import RunLog
+
+    sections = []
+    vary = "controller.rav=zero_angular_momentum,reaction_null_space"
+    print("[demo] ramv_rav_modes", flush=True)
+    sec = Section("Kanamiya 2018 — RAV modes, eq. (19) vs eq. (20)", "Sec. 6")
+    result, logs = _compare("ramv_rav_modes", "ramv_rav_modes.yaml", vary, out, 6.0)
+    sec.text.append(
+        f"`balancectl compare scenarios/ramv_rav_modes.yaml --vary {vary}`:\n\n" + _table(result)
+    )
+    rms = {}
+    for mode, path in logs.items():
+        with RunLog(path) as log:
+            rms[mode] = (
+                C.rms_after(log, log["momentum/centroidal"][:, 3:]),
+                C.rms_after(log, log["controller/l_coupling"]),
+            )
+        sec.figures.append(
+            (
+                f"ramv_rav_modes, {mode}: summary",
+                _summary_figure(path, out / "ramv_rav_modes", f"summary_{mode}"),
+            )
+        )
+    for f in result.written:
+        if f.suffix == ".png" and f.stem.startswith("compare_ramv"):
+            sec.figures.append(("RAV modes: angular momentum split, overlaid", f))
+    zam, rns = rms["zero_angular_momentum"], rms["reaction_null_space"]
+    sec.claims.append(
+        C.Claim(
+            "Kanamiya eq. (19)",
+            "zero_angular_momentum keeps the centroidal angular momentum near zero",
+            f"RMS |l_C| {zam[0]:.3g} vs {rns[0]:.3g} kg m^2/s "
+            f"(ratio {rns[0] / max(zam[0], 1e-12):.0f}, rule >= {C.FACTOR:g})",
+            rns[0] >= C.FACTOR * zam[0],
+        )
+    )
+    sec.claims.append(
+        C.Claim(
+            "Kanamiya eq. (20)",
+            "reaction_null_space keeps the coupling angular momentum near zero",
+            f"RMS |H_C dtheta| {rns[1]:.3g} vs {zam[1]:.3g} kg m^2/s "
+            f"(ratio {zam[1] / max(rns[1], 1e-12):.0f}, rule >= {C.FACTOR:g})",
+            zam[1] >= C.FACTOR * rns[1],
+        )
+    )
+    sections.append(sec)
+
+    vary = "controller.rav=off,roll_noncollocated,roll_collocated"
+    print("[demo] ramv_foot_roll", flush=True)
+    sec = Section("Kanamiya 2018 — foot-roll recovery", "Sec. 7, Fig. 1")
+    result, logs = _compare("ramv_foot_roll", "ramv_foot_roll.yaml", vary, out, 8.0)
+    sec.text.append(
+        f"`balancectl compare scenarios/ramv_foot_roll.yaml --vary {vary}`:\n\n" + _table(result)
+    )
+    rows = [
+        "| RAV input | status | time to flat [s] | lift-offs (left, right) | final tilt [deg] |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    outcome = {}
+    for mode, path in logs.items():
+        with RunLog(path) as log:
+            flat = C.time_to_flat(log, ["left", "right"])
+            lifts = (C.lift_offs(log, "left"), C.lift_offs(log, "right"))
+            tilt = max(C.sole_tilt_deg(log, s)[-1] for s in ("left", "right"))
+            outcome[mode] = (log.status, flat)
+            rows.append(
+                f"| {mode} | {log.status} | {flat:.2f} | {lifts[0]}, {lifts[1]} | {tilt:.2f} |"
+            )
+        sec.figures.append(
+            (
+                f"ramv_foot_roll, {mode}: summary",
+                _summary_figure(path, out / "ramv_foot_roll", f"summary_{mode}"),
+            )
+        )
+    sec.text.append("\n".join(rows))
+    off, col, non = outcome["off"], outcome["roll_collocated"], outcome["roll_noncollocated"]
+    sec.claims.append(
+        C.Claim(
+            "Kanamiya Sec. 7",
+            "without the RAV term the roll persists or the robot falls",
+            f"status {off[0]}, time to flat {off[1]:.2f} s",
+            off[0] == "fell" or not np.isfinite(off[1]),
+        )
+    )
+    sec.claims.append(
+        C.Claim(
+            "Kanamiya eq. (22)",
+            "collocated RAV input: the foot returns flat and the robot stands",
+            f"status {col[0]}, time to flat {col[1]:.2f} s",
+            col[0] == "completed" and np.isfinite(col[1]),
+        )
+    )
+    sec.claims.append(
+        C.Claim(
+            "Kanamiya eq. (21)",
+            "non-collocated RAV input: rocking that does not converge",
+            f"status {non[0]}, time to flat {non[1]:.2f} s",
+            not (non[0] == "completed" and np.isfinite(non[1])),
+        )
+    )
+    for f in result.written:
+        if f.suffix == ".png" and f.stem.startswith("compare_"):
+            sec.figures.append((f"foot roll: {f.stem.replace('_', ' ')}", f))
+    sections.append(sec)
+    return sections
+
+
+def replay_section(out: Path, log_path: Path) -> Section:
+    from balancectl.analysis.render import render_log
+
+    print("[demo] rendering a replay", flush=True)
+    gif = out / "replay_foot_roll_collocated.gif"
+    render_log(log_path, gif, fps=12.0, size=(320, 240))
+    return Section(
+        "Replay",
+        "—",
+        [f"`balancectl render {log_path.relative_to(out)} --out {gif.name}`"],
+        [("foot roll, roll_collocated", gif)],
+    )
+
+
+def model_section(out: Path) -> Section:
+    from balancectl.model.report import format_report, model_report
+
+    report = model_report("icub")
+    (out / "model_report.json").write_text(json.dumps(report, indent=2))
+    return Section(
+        "The model (`balancectl model info icub`)", "—", ["```\n" + format_report(report) + "\n```"]
+    )
+
+
+def _cell(text: str) -> str:
+    """Text for a markdown table cell: its pipes escaped (|H~| would split the cell)."""
+    return text.replace("|", "\\|")
+
+
+def write_index(out: Path, sections: list[Section], wall: float) -> None:
+    md = [
+        "# balancectl demo",
+        "",
+        f"Made by `make demo` in {wall / 60:.1f} min. Logs and figures under `results/demo/`.",
+        "",
+    ]
+    all_claims = [c for s in sections for c in s.claims]
+    md += ["## Claims", "", "| source | claim | measured | verdict |", "| --- | --- | --- | --- |"]
+    md += [
+        f"| {_cell(c.source)} | {_cell(c.statement)} | {_cell(c.measured)} | **{c.verdict}** |"
+        for c in all_claims
+    ]
+    for s in sections:
+        md += ["", f"## {s.title}", "", f"Reproduces: {s.paper}", ""]
+        md += [t + "\n" for t in s.text]
+        for caption, path in s.figures:
+            md += [f"![{caption}]({path.relative_to(out)})", f"*{caption}*", ""]
+    (out / "index.md").write_text("\n".join(md) + "\n")
+
+    h = [
+        "<!doctype html><meta charset='utf-8'><title>balancectl demo</title>",
+        "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}pre{background:#f4f4f4}</style>",
+        f"<h1>balancectl demo</h1><p>Made by <code>make demo</code> in {wall / 60:.1f} min.</p><h2>Claims</h2>",
+        "<table><tr><th>source</th><th>claim</th><th>measured</th><th>verdict</th></tr>",
+    ]
+    for c in all_claims:
+        h.append(
+            f"<tr><td>{html.escape(c.source)}</td><td>{html.escape(c.statement)}</td><td>{html.escape(c.measured)}</td>"
+            f"<td><b>{c.verdict}</b></td></tr>"
+        )
+    h.append("</table>")
+    for s in sections:
+        h.append(f"<h2>{html.escape(s.title)}</h2><p>Reproduces: {html.escape(s.paper)}</p>")
+        for t in s.text:
+            h.append(f"<pre>{html.escape(t)}</pre>")
+        for caption, path in s.figures:
+            h.append(
+                f"<figure><img src='{path.relative_to(out)}'><figcaption>{html.escape(caption)}</figcaption></figure>"
+            )
+    (out / "index.html").write_text("\n".join(h) + "\n")
 
 
 def main() -> int:
-    from balancectl.model.report import format_report, model_report
-    from balancectl.runner import run
-    from balancectl.scenario import load_scenario
-
+    t0 = time.perf_counter()
     out = results_dir() / "demo"
     out.mkdir(parents=True, exist_ok=True)
-    report = model_report("icub")
-    text = format_report(report)
-    print(text)
-    (out / "model_report.json").write_text(json.dumps(report, indent=2))
-    rows = []
-    for name in SCENARIOS:
-        loaded = load_scenario(scenarios_dir() / name)
-        result = run(loaded, out / Path(name).stem, force=True)
-        m = result.metrics
-        print(
-            f"{loaded.scenario.name}: {result.status} at t = {result.t_end:.2f} s, "
-            f"|q_j - q_j^d| end {m['joint_error_norm_end']:.4f} rad, max {m['joint_error_norm_max']:.4f} rad, "
-            f"min CoP margin {m['cop_margin_min'] * 1e3:.1f} mm, RTF {m['real_time_factor']:.2f}"
-        )
-        rows.append((loaded.scenario.name, result, m))
-    lines = [
-        "# balancectl demo",
-        "",
-        "Made by `make demo`. Each run's log is `results/demo/<scenario>/run.h5`.",
-        "",
-        "## The model (`balancectl model info icub`)",
-        "",
-        "```",
-        text,
-        "```",
-        "",
-        "## Posture baseline (gravity compensation on the contacts + joint PD)",
-        "",
-        "| scenario | status | t_end [s] | joint error end [rad] | joint error max [rad] | min CoP margin [mm] | RTF |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for name, result, m in rows:
-        lines.append(
-            f"| {name} | {result.status} | {result.t_end:.2f} | {m['joint_error_norm_end']:.4f} | "
-            f"{m['joint_error_norm_max']:.4f} | {m['cop_margin_min'] * 1e3:.1f} | {m['real_time_factor']:.2f} |"
-        )
-    lines += [
-        "",
-        "The papers' comparisons (Nava et al. 2016; Kanamiya 2018) are added as their controllers land.",
-    ]
-    (out / "index.md").write_text("\n".join(lines) + "\n")
-    print(f"wrote {out / 'index.md'}")
+    sections = [model_section(out)]
+    sections += nava_sections(out)
+    kanamiya = kanamiya_sections(out)
+    sections += kanamiya
+    roll_log = out / "ramv_foot_roll"
+    logs = sorted(roll_log.rglob("run.h5"))
+    collocated = [p for p in logs if "collocated" in str(p) and "noncollocated" not in str(p)]
+    if collocated:
+        sections.append(replay_section(out, collocated[0]))
+    wall = time.perf_counter() - t0
+    write_index(out, sections, wall)
+    for s in sections:
+        for c in s.claims:
+            print(f"{c.verdict:>9}  {c.source}: {c.statement} — {c.measured}")
+    print(f"wrote {out / 'index.md'} and index.html in {wall / 60:.1f} min")
     return 0
 
 
