@@ -140,6 +140,22 @@ defaults:
     # stiffness on the diagonal of K_p^j and closed-loop postural frequencies of the same range.
     # kbar_d is left out: 2 sqrt(kbar_p), critical damping.
     kbar_p: [37, 110, 190,  88, 94, 220, 180,  88, 94, 220, 180,  100, 96, 1100, 290, 7400, 8600,  100, 160, 1600, 870, 7400, 8600]
+  ramv:
+    # Kanamiya 2018 RAM/V controller (balancectl/controllers/ramv.py): velocity-resolved, so every
+    # gain is a rate [1/s], the inverse of the time constant of its error (the joint servo tracks
+    # the joint rates within ~2 ms, far faster than any of these).
+    k_pc: 10                  # K_pC of eq. (11): CoM errors decay with a 0.1 s time constant
+    k_ob: 10                  # K_oB of eq. (12): base-orientation errors, also 0.1 s
+    # Separate RAV gain of eq. (21). null: Delta omega^ref = -K_oB e_oB exactly as written; a
+    # scenario may set one (the feasibility study found eq. (21) recovers a foot roll only with a
+    # RAV gain above K_oB).
+    k_rav: null
+    # K_oF of eq. (22). With stiff joints a rolling sole turns at about omega_C + (K_oF - K_oB) e_oF
+    # (omega_C: the locked-body pendulum), so the RAV input recovers actively only for K_oF > K_oB;
+    # 2 K_oB gives an active recovery rate of K_oB.
+    k_of: 20
+    k_sw: 10                  # K_SW of eq. (14): swing-foot twist errors, 0.1 s
+    k_limits: 5               # joint-limit gradient projection: 5 1/s out of the outer 10% of a range
 
 # Short names a scenario may use for links (pushes.*.link).
 link_aliases:

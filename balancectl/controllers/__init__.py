@@ -1,3 +1,3 @@
 """Controllers; importing this package registers every controller type."""
 
-from balancectl.controllers import momentum, posture_pd  # noqa: F401
+from balancectl.controllers import momentum, posture_pd, ramv  # noqa: F401

@@ -1,0 +1,520 @@
+"""The relative angular momentum/velocity (RAM/V) balance controller of Kanamiya 2018 ("Balance
+Control With Relative Angular Momentum/Velocity"), eqs. (10)-(22), on a position-controlled robot.
+
+One tick (:meth:`RamvController.evaluate`), every quantity in world axes:
+
+* CRB twist reference, eqs. (11)-(12): V_M^ref = [v_C^ref; omega_B^ref],
+  v_C^ref = v_C^des + K_pC e_pC, e_pC = r_C^des - r_C, and omega_B^ref = omega_B^des + K_oB e_oB,
+  e_oB = log(R_B^des R_B^T) (desired minus actual, a world rotation vector);
+* swing-foot twist reference, eq. (14) (single stance with a ``references.swing_foot``):
+  V_SW^ref = V_SW^des + K_SW E_SW, E_SW = [p^des - p; log(R^des R^T)], the orientation held;
+* the RAV input Delta omega^ref of Sec. 6-7 (option ``rav``, :data:`RAV_MODES`):
+    - ``zero_angular_momentum``: omega_C^ref = 0, eq. (19). With Delta omega = omega_C - omega_B
+      (eq. 9) this needs Delta omega^ref = -omega_B^ref: eq. (19) as printed drops the minus
+      (a test pins the sign: with the printed sign the centroidal angular momentum doubles);
+    - ``reaction_null_space``: Delta omega^ref = 0, eq. (20): the coupling angular momentum
+      H_C theta_dot is conserved at zero (the joint rates stay in the reaction null space);
+    - ``roll_noncollocated``: Delta omega^ref = -K e_oB, eq. (21), K = K_oB as written, or the
+      separate gain ``k_rav`` when the scenario sets one (the robot default is null: K_oB);
+    - ``roll_collocated``: Delta omega^ref = -K_oF e_oF, eq. (22), e_oF the tilt of the stance
+      sole(s) (the rotation taking the mean sole normal to the world z: an IMU on the foot);
+    - ``off``: theta_dot^am omitted; the law is then eq. (13) with theta_dot_u of the joint limits.
+* the joint rates, eq. (15), by :func:`resolve_joint_rates`:
+      theta_dot = -J_c^+ C_c^T V_M^ref + J_bar_m^+ V~^m_ref + J_bar_omega^+ (Delta omega^ref - omega~)
+                  + N(J_c) N(J_bar_m) N(J_bar_omega) theta_dot_u
+  with J_bar_m = J_m N(J_c), V~^m = V_bar^m_ref + (J_m J_c^+ C_c^T - C_m^T) V_M^ref,
+  J_bar_omega = J_omega N(J_c) N(J_bar_m), omega~ = J_omega (theta_dot^c + theta_dot^m);
+* theta_dot_u = -k_limits grad U(theta): gradient projection (Liegeois 1977) of the joint-limit
+  potential U = 1/2 sum_i d_i^2, d_i the depth by which joint i is inside the outer
+  :data:`JOINT_LIMIT_MARGIN` of its range (0 elsewhere). Liegeois's own potential, a quadratic
+  about mid-range, would pull iCub's torso to 25 deg pitch and its shoulders to 80 deg roll (the
+  middles of their ranges) with no joint near a limit: here only the joints near a limit move.
+* the servo command: q_ref(k+1) = q_ref(k) + theta_dot dt_control from the measured q at reset,
+  dq_ref = theta_dot (the runner's stiff joint servo tracks them).
+
+Pseudo-inverses (``damping`` = delta [-], the scenario option): every (.)^+ is the
+singular-value-filtered inverse J^+ = V diag(sigma_i / max(sigma_i^2, delta)) U^T. It is exact for
+sigma_i >= sqrt(delta) (0.01 with the default delta = 1e-4; iCub's J_c has sigma_min = 0.030 at
+home, so the contact task is inverted exactly and the priority property holds to rounding), and
+near a singularity it is continuous and bounded by 1/sqrt(delta). The null-space projectors are
+exact, N = 1 - W W^T with W an orthonormal basis of the row space, so the lower levels never
+disturb the higher ones, whatever they ask (:func:`filtered_pinv`).
+
+Which joints the RAV level moves: as written, J_bar_omega = J_omega N(J_c) N(J_bar_m) leaves it every
+joint motion that keeps the feet and V_M. On iCub, whose base link is the pelvis, that includes the
+three torso joints (with the legs compensating their CoM shift), while Sec. 5 has "the legs and the
+upper body controlled by the first two components" on the paper's robot. The programmatic option
+``hold_upper_body`` (``ctx.options``, default False) adds the torso joints to the mobility task of
+eq. (5) as joint-space directions (C_m rows 0, J_m rows the torso selection) with the reference
+V_bar = K_oB (theta_torso(0) - theta_torso), leaving the RAV level the arms only. Measured at home:
+the singular values of J_bar_omega are 0.81, 0.25, 0.24 with the torso and 0.27 (yaw), 0.06 (pitch),
+0.034 (roll) with the arms alone; with the arms alone the collocated recovery of a 4 deg toe roll
+(K_oF = 20 1/s) diverged within 0.15 s, the arms asked for tens of rad/s. Hence the default.
+
+References: the runner anchors the CoM and base references at the first tick. Two choices, both
+the identity while the stance soles stay flat and still (every case of the paper but Sec. 7):
+
+* the base-orientation reference is re-anchored at the *levelled* base orientation
+  exp(S(e_oF)) R_B, the orientation the base would have with the stance soles flat. From a
+  foot-roll start e_oB is then the roll itself, as Sec. 7 needs; anchored at the rolled orientation
+  the base task would hold the roll;
+* the CoM reference is carried by the support frame S (origin: the mean stance-sole origin;
+  orientation: the tilt of the stance soles, exp(-S(e_oF))): r_C^des(t) = p_S + R_S R_S0^T
+  (r_ref(t) - p_S0), v_C^des = R_S R_S0^T v_ref(t). Eq. (10) moves the CoM relative to feet it
+  takes as fixed; a reference fixed in the world instead turns a foot rotation into a CoM error
+  (4 deg about the toe edge: 35 mm) that the legs then chase, and chasing it drives the next roll
+  (measured from a 4 deg toe roll on both feet with a world-fixed CoM reference: rocking that grew
+  to a fall or a divergence within 1.3 s with rav off, roll_noncollocated and roll_collocated).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy.linalg import lapack
+
+from balancectl.controllers.base import (
+    Command,
+    ControlContext,
+    Controller,
+    broadcast_gain,
+    register,
+)
+from balancectl.controllers.quasi_velocity import (
+    TwistMaps,
+    contact_maps,
+    coupling_angular_velocity_jacobian,
+    mobility_maps,
+    quasi_velocity,
+    system_angular_velocity,
+)
+from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.model.pinocchio_model import ModelQuantities
+from balancectl.model.robot import Robot
+from balancectl.model.rotations import exp_so3, log_so3
+from balancectl.model.state import RobotState
+
+RAV_MODES = (
+    "zero_angular_momentum",
+    "reaction_null_space",
+    "roll_noncollocated",
+    "roll_collocated",
+    "off",
+)
+# Fraction of each joint's range, at either end, where the joint-limit potential acts. [-]
+JOINT_LIMIT_MARGIN = 0.1
+# Singular values below RANK_TOL * sigma_max are taken as zero in the projectors' bases. [-]
+RANK_TOL = 1e-6
+
+
+# -- linear algebra ----------------------------------------------------------------------------
+class FilteredInverse(NamedTuple):
+    """A pseudo-inverse and the orthogonal projector onto the row space of the matrix inverted."""
+
+    pinv: np.ndarray  # (cols, rows) J^+ (module docstring: exact for sigma >= sqrt(delta))
+    row_projector: np.ndarray  # (cols, cols) W W^T = 1 - N(J), W an orthonormal row-space basis
+    filtered: bool  # some sigma_i < sqrt(delta): the filter acted
+
+
+def filtered_pinv(J: np.ndarray, damping: float) -> FilteredInverse:
+    """J^+ = V diag(sigma / max(sigma^2, damping)) U^T and W W^T (module docstring).
+
+    With G = J J^T = U diag(sigma^2) U^T, J^+ = J^T U diag(1 / max(sigma^2, delta)) U^T. When
+    G - delta 1 is positive definite (a Cholesky factorisation succeeds) no sigma is filtered and
+    J^+ = J^T G^-1 exactly; otherwise the eigen-decomposition of G is used. (Two Cholesky
+    factorisations of a 12x12 cost a tenth of an SVD here.) The projector W W^T = J^+_exact J is
+    formed from the unfiltered inverse on the numerical row space (sigma > RANK_TOL sigma_max)."""
+    rows, cols = J.shape
+    if rows == 0:
+        return FilteredInverse(np.zeros((cols, 0)), np.zeros((cols, cols)), False)
+    G = J @ J.T
+    _, info = lapack.dpotrf(G - damping * np.eye(rows), lower=1)
+    if info == 0:
+        c, info = lapack.dpotrf(G, lower=1)
+        if info == 0:
+            X, info = lapack.dpotrs(c, J, lower=1)  # G^-1 J
+            if info == 0:
+                return FilteredInverse(np.ascontiguousarray(X.T), J.T @ X, False)
+    lam, U = np.linalg.eigh(G)
+    lam = np.maximum(lam, 0.0)
+    JtU = J.T @ U
+    pinv = (JtU / np.maximum(lam, damping)) @ U.T
+    keep = lam > (RANK_TOL**2) * max(float(lam[-1]), 1e-300)
+    W = JtU[:, keep] / np.sqrt(lam[keep])
+    return FilteredInverse(pinv, W @ W.T, bool(np.any(lam < damping)))
+
+
+def _project_out(N: np.ndarray, P_row: np.ndarray) -> np.ndarray:
+    """N - P_row: for P_row the projector onto a row space inside range(N) (that of J N), the
+    projector N(J_c) N(J_bar) of eq. (15) as one symmetric matrix."""
+    return N - P_row
+
+
+# -- eq. (15) ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class JointRates:
+    """The four levels of eq. (15) and what they were built from."""
+
+    c: np.ndarray  # (n,) theta_dot^c = -J_c^+ C_c^T V_M^ref            [rad/s]
+    m: np.ndarray  # (n,) theta_dot^m = J_bar_m^+ V~^m_ref
+    am: np.ndarray  # (n,) theta_dot^am = J_bar_omega^+ (Delta omega^ref - omega~)
+    n: np.ndarray  # (n,) theta_dot^n = N(J_c) N(J_bar_m) N(J_bar_omega) theta_dot_u
+    omega_tilde: np.ndarray  # (3,) omega~ = J_omega (theta_dot^c + theta_dot^m) [rad/s]
+    N_c: np.ndarray  # (n, n) N(J_c)
+    N_cm: np.ndarray  # (n, n) N(J_c) N(J_bar_m)
+    N_cmw: np.ndarray  # (n, n) N(J_c) N(J_bar_m) N(J_bar_omega) (= N_cm when theta_dot^am is off)
+    filtered_c: bool  # the filter of J_c^+ acted (a near-singular stance): (4) is then inexact
+
+    @property
+    def total(self) -> np.ndarray:
+        return self.c + self.m + self.am + self.n
+
+
+def resolve_joint_rates(
+    contact: TwistMaps,
+    V_M_ref: np.ndarray,
+    J_omega: np.ndarray,
+    damping: float,
+    mobility: TwistMaps | None = None,
+    V_bar_m_ref: np.ndarray | None = None,
+    delta_omega_ref: np.ndarray | None = None,
+    theta_dot_u: np.ndarray | None = None,
+) -> JointRates:
+    """Eq. (15) of Kanamiya 2018 (eq. 13 when ``delta_omega_ref`` is None: no theta_dot^am).
+
+    ``contact``: (C_c, J_c) of eq. (4); ``mobility``: (C_m, J_m) of eq. (5) with the reference
+    ``V_bar_m_ref`` (eta,) of eq. (14), or None (no mobility task: theta_dot^m = 0);
+    ``J_omega`` (3, n) of eq. (9); ``theta_dot_u`` (n,) the null-space input (None: 0)."""
+    n = contact.J.shape[1]
+    Jc = filtered_pinv(contact.J, damping)
+    Cc_T_V = contact.C.T @ V_M_ref
+    theta_c = -Jc.pinv @ Cc_T_V  # eq. (10)
+    N_c = _project_out(np.eye(n), Jc.row_projector)
+    theta_m = np.zeros(n)
+    N_cm = N_c
+    if mobility is not None and mobility.J.shape[0]:
+        if V_bar_m_ref is None:
+            raise BalancectlError("resolve_joint_rates: a mobility task needs V_bar_m_ref")
+        J_m = mobility.J
+        V_tilde = V_bar_m_ref + J_m @ (Jc.pinv @ Cc_T_V) - mobility.C.T @ V_M_ref  # after eq. (13)
+        Jm_bar = filtered_pinv(J_m @ N_c, damping)
+        theta_m = Jm_bar.pinv @ V_tilde
+        N_cm = _project_out(N_c, Jm_bar.row_projector)
+    omega_tilde = J_omega @ (theta_c + theta_m)
+    theta_am = np.zeros(n)
+    N_cmw = N_cm
+    if delta_omega_ref is not None:
+        Jw_bar = filtered_pinv(J_omega @ N_cm, damping)
+        theta_am = Jw_bar.pinv @ (delta_omega_ref - omega_tilde)
+        N_cmw = _project_out(N_cm, Jw_bar.row_projector)
+    theta_n = N_cmw @ theta_dot_u if theta_dot_u is not None else np.zeros(n)
+    return JointRates(
+        theta_c, theta_m, theta_am, theta_n, omega_tilde, N_c, N_cm, N_cmw, Jc.filtered
+    )
+
+
+def joint_limit_gradient(
+    q: np.ndarray, lower: np.ndarray, upper: np.ndarray, margin: float = JOINT_LIMIT_MARGIN
+) -> np.ndarray:
+    """grad U (n,) [rad] of U = 1/2 sum d_i^2, d_i = how far joint i is inside the outer ``margin``
+    fraction of its range [lower, upper] (positive near the upper limit, negative near the lower)."""
+    band = margin * (upper - lower)
+    return np.maximum(q - (upper - band), 0.0) + np.minimum(q - (lower + band), 0.0)
+
+
+def sole_tilt(R_sole: np.ndarray) -> np.ndarray:
+    """e_oF (3,) [rad]: the world rotation vector of the smallest rotation taking the sole normal
+    R_sole e_z to the world e_z, i.e. log(R^des R^T) with R^des the sole levelled (yaw kept)."""
+    zx, zy, zz = R_sole[:, 2].tolist()
+    s = math.hypot(zx, zy)  # |z x e_z|, with z x e_z = (zy, -zx, 0)
+    if s < 1e-12:
+        return np.zeros(3)
+    k = math.atan2(s, zz) / s
+    return np.array([zy * k, -zx * k, 0.0])
+
+
+def mean_tilt(mq: ModelQuantities, feet: tuple[str, ...]) -> np.ndarray:
+    """e_oF of the mean normal of the soles ``feet`` (both stance feet of a double stance)."""
+    R = np.zeros((3, 3))
+    for k in feet:
+        R[:, 2] += mq.feet[k].R[:, 2]
+    return sole_tilt(R)  # sole_tilt needs only the direction of the summed normals
+
+
+def upper_body_joints(robot: Robot) -> np.ndarray:
+    """Indices (balancectl order) of the controlled joints between the base and the link the
+    robot calls ``torso`` (``link_aliases``): iCub's torso_pitch, torso_roll, torso_yaw."""
+    cfg = robot.config
+    link = cfg.link_aliases.get("torso")
+    if link is None:
+        return np.zeros(0, dtype=int)
+    m = robot.model.model
+    fid = m.getFrameId(link)
+    if fid >= m.nframes:
+        raise BalancectlError(f"robot {cfg.name}: no link {link!r} (link_aliases.torso)")
+    names, j = [], m.frames[fid].parentJoint
+    while j > 0:
+        names.append(m.names[j])
+        j = m.parents[j]
+    return np.array(sorted(cfg.joints.index(k) for k in names if k in cfg.joints), dtype=int)
+
+
+# -- gains -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RamvGains:
+    """Diagonal gains [1/s] of eqs. (11), (12), (14), (21), (22) and of the joint limits."""
+
+    k_pc: np.ndarray  # (3,) K_pC
+    k_ob: np.ndarray  # (3,) K_oB
+    k_rav: np.ndarray | None  # (3,) the separate RAV gain of eq. (21); None: K_oB, as written
+    k_of: np.ndarray  # (3,) K_oF
+    k_sw: np.ndarray  # (6,) K_SW [linear; angular]
+    k_limits: float  # gradient-projection gain
+
+
+def resolve_gains(gains: dict[str, Any], robot_name: str) -> RamvGains:
+    """The merged gain block (robot defaults + scenario) as arrays."""
+
+    def required(key: str, size: int) -> np.ndarray:
+        value = gains.get(key)
+        if value is None:
+            raise ScenarioError(
+                f"controller.gains.{key}: no value, and robot {robot_name} has no default "
+                f"(models/{robot_name}.yaml defaults.ramv.{key})"
+            )
+        return broadcast_gain(value, size, what=f"controller.gains.{key}")
+
+    k_rav = gains.get("k_rav")
+    k_limits = gains.get("k_limits")
+    if k_limits is None:
+        raise ScenarioError(
+            f"controller.gains.k_limits: no value, and robot {robot_name} has no default "
+            f"(models/{robot_name}.yaml defaults.ramv.k_limits)"
+        )
+    return RamvGains(
+        k_pc=required("k_pc", 3),
+        k_ob=required("k_ob", 3),
+        k_rav=None if k_rav is None else broadcast_gain(k_rav, 3, what="controller.gains.k_rav"),
+        k_of=required("k_of", 3),
+        k_sw=required("k_sw", 6),
+        k_limits=float(k_limits),
+    )
+
+
+# -- the controller ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RamvTerms:
+    """Everything one tick computes (what :meth:`RamvController.evaluate` returns)."""
+
+    rates: JointRates
+    V_M_ref: np.ndarray  # (6,) [v_C^ref; omega_B^ref]
+    V_M: np.ndarray  # (6,) measured [v_C; omega_B]
+    p_com_desired: np.ndarray  # (3,)
+    e_pC: np.ndarray  # (3,) [m]
+    e_oB: np.ndarray  # (3,) [rad]
+    e_oF: dict[str, np.ndarray]  # per foot (3,) [rad], the sole tilt
+    e_oF_stance: np.ndarray  # (3,) the tilt of the mean stance sole (eq. 22's e_oF)
+    delta_omega_ref: np.ndarray  # (3,) (NaN with rav = off)
+    omega_C: np.ndarray  # (3,) measured
+    E_SW: np.ndarray  # (6,) swing error twist (NaN without a swing task)
+    V_SW_ref: np.ndarray  # (6,) (NaN without a swing task)
+    contact_residual: float  # max |C_c^T V_M^ref + J_c theta_dot| [m/s, rad/s]
+
+
+@register
+class RamvController(Controller):
+    """Kanamiya 2018, eq. (15), with the RAV inputs of eqs. (19)-(22) (module docstring).
+
+    ``ctx.options``: ``rav`` (one of :data:`RAV_MODES`), ``damping`` (delta of the pseudo-inverses),
+    ``servo`` (read by the runner) and, programmatically only, ``hold_upper_body`` (module
+    docstring). ``ctx.gains``: k_pc, k_ob, k_rav, k_of, k_sw, k_limits.
+    """
+
+    type_name = "ramv"
+    actuation = "servo"
+    hold_upper_body = False  # True: the torso joints join the mobility task (module docstring)
+
+    def __init__(self, ctx: ControlContext) -> None:
+        super().__init__(ctx)
+        self.rav = str(ctx.options.get("rav", "reaction_null_space"))
+        if self.rav not in RAV_MODES:
+            raise ScenarioError(f"controller.rav: unknown mode {self.rav!r}; valid: {RAV_MODES}")
+        self.damping = float(ctx.options.get("damping", 1e-4))
+        if not self.damping > 0:
+            raise ScenarioError(f"controller.damping: expected > 0, got {self.damping}")
+        self.gains = resolve_gains(ctx.gains, ctx.robot.config.name)
+        self.feet = tuple(ctx.contact_feet)
+        if not self.feet:
+            raise ScenarioError("controller ramv: needs at least one foot in contact")
+        sides = tuple(ctx.robot.config.feet)
+        self.swing = tuple(k for k in sides if k not in self.feet)
+        refs = ctx.references
+        self.swing_task = bool(self.swing) and getattr(refs, "swing_kind", None) is not None
+        model = ctx.robot.model
+        self.q_lower = model.model.lowerPositionLimit[model.idx_q].copy()
+        self.q_upper = model.model.upperPositionLimit[model.idx_q].copy()
+        self.q_ref = ctx.robot.config.q_home.copy()
+        self.q_j_desired = ctx.robot.config.q_home.copy()
+        self.upper_body = (
+            upper_body_joints(ctx.robot)
+            if ctx.options.get("hold_upper_body", self.hold_upper_body)
+            else np.zeros(0, dtype=int)
+        )
+        self._S_upper = np.eye(self.n)[self.upper_body]
+        self.R_swing_desired: dict[str, np.ndarray] = {}
+        self._support0 = (np.zeros(3), np.eye(3))
+        self._reset_done = False
+
+    def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
+        """q_ref = measured q; the base-orientation reference re-anchored at the levelled base
+        orientation (module docstring); the swing-sole orientation held as it is."""
+        self.q_ref = state.q_j.copy()
+        self.q_j_desired = state.q_j.copy()
+        e_oF = mean_tilt(mq, self.feet)
+        self.ctx.references.base_orientation.reset(t, exp_so3(e_oF) @ state.R_world_base)
+        self._support0 = self.support_frame(mq)
+        self.R_swing_desired = {k: mq.feet[k].R.copy() for k in self.swing}
+        self._reset_done = True
+
+    def support_frame(self, mq: ModelQuantities) -> tuple[np.ndarray, np.ndarray]:
+        """(p_S, R_S): the mean stance-sole origin and the stance soles' tilt exp(-S(e_oF))."""
+        p = np.mean([mq.feet[k].p for k in self.feet], axis=0)
+        return p, exp_so3(-mean_tilt(mq, self.feet))
+
+    def com_reference(self, t: float, mq: ModelQuantities) -> tuple[np.ndarray, np.ndarray]:
+        """(r_C^des, v_C^des) at ``t``: the runner's CoM reference carried by the support frame
+        (module docstring)."""
+        com = self.ctx.references.com(t)
+        p_S0, R_S0 = self._support0
+        p_S, R_S = self.support_frame(mq)
+        R = R_S @ R_S0.T
+        return p_S + R @ (com.p - p_S0), R @ com.v
+
+    def delta_omega_ref(
+        self, omega_B_ref: np.ndarray, e_oB: np.ndarray, e_oF: np.ndarray
+    ) -> np.ndarray | None:
+        """Delta omega^ref of the RAV mode (Sec. 6-7); None for ``off``."""
+        g = self.gains
+        if self.rav == "zero_angular_momentum":  # eq. (19), sign corrected (module docstring)
+            return -omega_B_ref
+        if self.rav == "reaction_null_space":  # eq. (20)
+            return np.zeros(3)
+        if self.rav == "roll_noncollocated":  # eq. (21)
+            return -(g.k_ob if g.k_rav is None else g.k_rav) * e_oB
+        if self.rav == "roll_collocated":  # eq. (22)
+            return -g.k_of * e_oF
+        return None
+
+    def evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> RamvTerms:
+        """The tick's terms, without advancing q_ref."""
+        if not self._reset_done:
+            raise BalancectlError("RamvController.evaluate before reset")
+        g = self.gains
+        refs = self.ctx.references
+        p_C_des, v_C_des = self.com_reference(t, mq)
+        R_des, omega_des, _ = refs.base_orientation(t)
+        e_pC = p_C_des - mq.p_com
+        e_oB = log_so3(R_des @ state.R_world_base.T)
+        V_M_ref = np.concatenate([v_C_des + g.k_pc * e_pC, omega_des + g.k_ob * e_oB])  # (11), (12)
+        e_oF = {k: sole_tilt(f.R) for k, f in mq.feet.items()}
+        e_oF_stance = mean_tilt(mq, self.feet)
+        dw_ref = self.delta_omega_ref(V_M_ref[3:], e_oB, e_oF_stance)
+
+        C_rows, J_rows, V_rows = [], [], []
+        V_SW_ref = np.full(6, np.nan)
+        E_SW = np.full(6, np.nan)
+        if self.swing_task:
+            side = self.swing[0]
+            foot = mq.feet[side]
+            sw = refs.swing_foot(t)
+            E_SW = np.concatenate([sw.p - foot.p, log_so3(self.R_swing_desired[side] @ foot.R.T)])
+            V_SW_ref = np.concatenate([sw.v, np.zeros(3)]) + g.k_sw * E_SW  # eq. (14)
+            maps = mobility_maps(mq, (side,))
+            C_rows.append(maps.C)
+            J_rows.append(maps.J)
+            V_rows.append(V_SW_ref)
+        if self.upper_body.size:  # the upper body moves with the base (module docstring)
+            k = self.upper_body.size
+            C_rows.append(np.zeros((6, k)))
+            J_rows.append(self._S_upper)
+            V_rows.append(
+                g.k_ob[0] * (self.q_j_desired[self.upper_body] - state.q_j[self.upper_body])
+            )
+        mobility = None
+        if J_rows:
+            mobility = TwistMaps(np.hstack(C_rows), np.vstack(J_rows))
+            V_bar_m_ref = np.concatenate(V_rows)
+        contact = contact_maps(mq, self.feet)
+        J_omega = coupling_angular_velocity_jacobian(mq)
+        theta_u = -g.k_limits * joint_limit_gradient(state.q_j, self.q_lower, self.q_upper)
+        rates = resolve_joint_rates(
+            contact,
+            V_M_ref,
+            J_omega,
+            self.damping,
+            mobility=mobility,
+            V_bar_m_ref=V_bar_m_ref if mobility is not None else None,
+            delta_omega_ref=dw_ref,
+            theta_dot_u=theta_u,
+        )
+        residual = contact.C.T @ V_M_ref + contact.J @ rates.total
+        return RamvTerms(
+            rates=rates,
+            V_M_ref=V_M_ref,
+            V_M=quasi_velocity(mq),
+            p_com_desired=p_C_des,
+            e_pC=e_pC,
+            e_oB=e_oB,
+            e_oF=e_oF,
+            e_oF_stance=e_oF_stance,
+            delta_omega_ref=np.full(3, np.nan) if dw_ref is None else dw_ref,
+            omega_C=system_angular_velocity(mq),
+            E_SW=E_SW,
+            V_SW_ref=V_SW_ref,
+            contact_residual=float(np.abs(residual).max()),
+        )
+
+    def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
+        terms = self.evaluate(t, state, mq)
+        rates = terms.rates
+        theta_dot = rates.total
+        self.q_ref = self.q_ref + theta_dot * self.ctx.dt_control
+        omega_B = state.omega_base
+        omega_C_ref = terms.V_M_ref[3:] + terms.delta_omega_ref
+        H_des = np.concatenate([mq.mass * terms.V_M_ref[:3], mq.I_com @ omega_C_ref])
+        signals = {
+            "V_M_ref": terms.V_M_ref,
+            "V_M": terms.V_M,
+            "omega_C": terms.omega_C,
+            "omega_B": omega_B,
+            "delta_omega": terms.omega_C - omega_B,
+            "delta_omega_ref": terms.delta_omega_ref,
+            "l_crb": mq.I_com @ omega_B,  # eq. (2): I_C omega_B
+            "l_coupling": mq.H_C @ state.dq_j,  # eq. (2): H_C theta_dot (the CAM)
+            "theta_dot_c": rates.c,
+            "theta_dot_m": rates.m,
+            "theta_dot_am": rates.am,
+            "theta_dot_n": rates.n,
+            "theta_dot": theta_dot,
+            "q_ref": self.q_ref,
+            "e_pC": terms.e_pC,
+            "e_oB": terms.e_oB,
+            "e_oF": terms.e_oF_stance,
+            **{f"e_oF_{k}": v for k, v in terms.e_oF.items()},
+            "E_SW": terms.E_SW,
+            "V_SW_ref": terms.V_SW_ref,
+            "omega_tilde": rates.omega_tilde,
+            "contact_residual": terms.contact_residual,
+            "Jc_filtered": rates.filtered_c,
+        }
+        return Command(
+            q_ref=self.q_ref.copy(),
+            dq_ref=theta_dot,
+            q_j_desired=self.q_j_desired,
+            com_desired=terms.p_com_desired,
+            momentum_desired=H_des,
+            signals=signals,
+        )

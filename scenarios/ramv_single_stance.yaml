@@ -1,0 +1,26 @@
+name: ramv_single_stance
+description: >
+  Kanamiya 2018, Sec. 4-5: the RAM/V controller (eq. 15) on the left foot (ground contact, the CoM
+  over it), the right (swing) foot raised by a further 0.05 m over 2 s by the swing-leg task of
+  eq. (14) (orientation held), the CoM held. Swing-foot and CoM errors converge; the stance foot
+  stays flat.
+robot: icub
+duration: 5.0
+dt_sim: 0.001
+control_rate: 1000
+stance:
+  feet: left
+  stance_contact: ground
+  swing_clearance: 0.05
+references:
+  swing_foot:
+    type: lift
+    height: 0.05
+    duration: 2.0
+controller:
+  type: ramv
+  rav: reaction_null_space
+stop:
+  max_joint_error: 3.0
+log:
+  rate: 200
