@@ -68,6 +68,7 @@ def _table(result) -> str:
         "joint_error_norm_max",
         "com_error_rms",
         "momentum_error_rms",
+        "joint_limit_fraction",
     ]
     rows = ["| run | " + " | ".join(keys) + " |", "|" + " --- |" * (len(keys) + 1)]
     for i, run in enumerate(result.table.runs):

@@ -37,6 +37,9 @@ ProgressFn = Callable[[float, float], None]
 # A torque command beyond this multiple of a joint's limit is taken as a diverged controller: the
 # plant saturates it anyway, and no sane controller asks for 100x what a motor can give.
 TORQUE_DIVERGENCE_RATIO = 100.0
+# A joint within this distance of its URDF limit counts as on the limit (PyBullet enforces the
+# limits as constraints; the controllers' models do not know them) [rad].
+JOINT_LIMIT_MARGIN = 1e-3
 
 
 @dataclass
@@ -406,8 +409,22 @@ class _MetricAccumulator:
         self.mom_err: list[np.ndarray] = []
         self.cop_margin = np.inf
         self.t0 = None
+        m = robot.model.model
+        self.q_lo = m.lowerPositionLimit[robot.model.idx_q]
+        self.q_hi = m.upperPositionLimit[robot.model.idx_q]
+        self.rows = 0
+        self.rows_at_limit = 0
+        self.joints_at_limit: set[str] = set()
 
     def add(self, t: float, row: dict[str, Any], sim: Simulation) -> None:
+        # The controllers' models do not know the URDF joint limits that PyBullet enforces:
+        # count the rows where a joint sits on one (within JOINT_LIMIT_MARGIN).
+        q = row["state/joint_positions"]
+        at = (q <= self.q_lo + JOINT_LIMIT_MARGIN) | (q >= self.q_hi - JOINT_LIMIT_MARGIN)
+        self.rows += 1
+        if at.any():
+            self.rows_at_limit += 1
+            self.joints_at_limit.update(self.robot.config.joints[i] for i in np.nonzero(at)[0])
         self.joint_err.append(
             float(
                 np.linalg.norm(
@@ -450,6 +467,8 @@ class _MetricAccumulator:
             "cop_margin_min": float(self.cop_margin)
             if np.isfinite(self.cop_margin)
             else float("nan"),
+            "joint_limit_fraction": self.rows_at_limit / max(self.rows, 1),
+            "joints_at_limit": ",".join(sorted(self.joints_at_limit)),
             "real_time_factor": float(t_end / wall) if wall > 0 else float("nan"),
             "wall_time": float(wall),
         }

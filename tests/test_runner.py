@@ -208,3 +208,9 @@ def test_ctrl_c_leaves_a_complete_log_and_exits_130(tmp_path):
         assert lg.status == "interrupted"
         assert "Ctrl-C" in lg.reason
         assert "joint_error_norm_end" in lg.metrics
+
+
+def test_metrics_report_joint_limit_contact(stand_log):
+    """/metrics says how often a joint sat on its URDF limit (never, while standing at home)."""
+    assert stand_log.metrics["joint_limit_fraction"] == 0.0
+    assert stand_log.metrics["joints_at_limit"] == ""
