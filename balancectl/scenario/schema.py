@@ -386,11 +386,16 @@ class RamvGains(_Model):
 
 
 class Servo(_Model):
-    """Joint position servo that tracks the RAMV joint velocities."""
+    """Joint position servo that tracks the RAMV joint rates: PyBullet POSITION_CONTROL, force-limited
+    by the model's torque limits. Its stiffness is ``kp``: a smaller ``kp`` is a more compliant
+    servo (Kanamiya 2018, Sec. 7: the collocated/non-collocated comparison across stiffness)."""
 
-    kp: Number = Field(default=0.5, gt=0, description="Servo position gain [-].")
-    kd: Number = Field(default=1.0, ge=0, description="Servo velocity gain [-].")
-    compliance: Number = Field(default=0.0, ge=0, description="Servo compliance [rad/(N m)].")
+    kp: Number = Field(
+        default=0.5,
+        gt=0,
+        description="Servo position gain [-] (PyBullet positionGain): its stiffness; smaller = more compliant.",
+    )
+    kd: Number = Field(default=1.0, ge=0, description="Servo velocity gain [-] (PyBullet velocityGain).")
 
 
 class RamvController(_Model):
