@@ -60,6 +60,58 @@ def _summary_figure(log_path: Path, out: Path, stem: str) -> Path:
         return save_figures({stem: figs["summary"]}, out, ["png"])[0]
 
 
+def tilt_overlay(logs: dict[str, Path], path: Path, title: str) -> Path:
+    """Max sole tilt of the two feet over time, one line per run (Kanamiya Sec. 7's measure)."""
+    from matplotlib.figure import Figure
+
+    from balancectl.analysis import claims as C
+    from balancectl.log import RunLog
+
+    fig = Figure(figsize=(8, 3.6), layout="constrained")
+    ax = fig.add_subplot()
+    for label, log_path in logs.items():
+        with RunLog(log_path) as log:
+            tilt = np.max([C.sole_tilt_deg(log, s) for s in ("left", "right")], axis=0)
+            ax.plot(log.time, tilt, lw=1.2, label=f"{label} ({log.status})")
+    ax.axhline(C.FLAT_DEG, color="k", lw=0.8, ls=":", label=f"flat ({C.FLAT_DEG} deg)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("max sole tilt [deg]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def momentum_split_overlay(logs: dict[str, Path], path: Path) -> Path:
+    """|l_C| (centroidal angular momentum) and |H_C dtheta| (coupling part, eq. 2) per RAV mode."""
+    from matplotlib.figure import Figure
+
+    from balancectl.log import RunLog
+
+    fig = Figure(figsize=(8, 4.4), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    for label, log_path in logs.items():
+        with RunLog(log_path) as log:
+            axes[0].semilogy(
+                log.time,
+                np.linalg.norm(log["momentum/centroidal"][:, 3:], axis=1) + 1e-9,
+                label=label,
+            )
+            axes[1].semilogy(
+                log.time, np.linalg.norm(log["controller/l_coupling"], axis=1) + 1e-9, label=label
+            )
+    axes[0].set_ylabel("|l_C| [kg m^2/s]")
+    axes[1].set_ylabel("|H_C dtheta| [kg m^2/s]")
+    axes[1].set_xlabel("time [s]")
+    axes[0].set_title("ramv_rav_modes: centroidal (top) and coupling (bottom) angular momentum")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    return path
+
+
 def _table(result) -> str:
     keys = [
         "status",
@@ -203,9 +255,11 @@ def kanamiya_sections(out: Path) -> list[Section]:
                 _summary_figure(path, out / "ramv_rav_modes", f"summary_{mode}"),
             )
         )
+    split_png = momentum_split_overlay(logs, out / "ramv_rav_modes" / "momentum_split.png")
+    sec.figures.insert(0, ("RAV modes: centroidal vs coupling angular momentum (eq. 2)", split_png))
     for f in result.written:
         if f.suffix == ".png" and f.stem.startswith("compare_ramv"):
-            sec.figures.append(("RAV modes: angular momentum split, overlaid", f))
+            sec.figures.append(("RAV modes: relative angular velocity, reference dashed", f))
     zam, rns = rms["zero_angular_momentum"], rms["reaction_null_space"]
     sec.claims.append(
         C.Claim(
@@ -280,6 +334,10 @@ def kanamiya_sections(out: Path) -> list[Section]:
             not (non[0] == "completed" and np.isfinite(non[1])),
         )
     )
+    tilt_png = tilt_overlay(
+        logs, out / "ramv_foot_roll" / "foot_tilt.png", "ramv_foot_roll: sole tilt by RAV input"
+    )
+    sec.figures.insert(0, ("foot roll: max sole tilt over time, per RAV input", tilt_png))
     for f in result.written:
         if f.suffix == ".png" and f.stem.startswith("compare_"):
             sec.figures.append((f"foot roll: {f.stem.replace('_', ' ')}", f))
