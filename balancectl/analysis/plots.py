@@ -863,6 +863,9 @@ def foot_tilt_figure(run: RunData) -> Figure | None:
     return fig
 
 
+METRIC_TEXT_CHARS = 34  # a longer text metric would run off the summary sheet
+
+
 def _metrics_text(run: RunData) -> str:
     metrics = run.log.metrics
     if not metrics:
@@ -874,6 +877,8 @@ def _metrics_text(run: RunData) -> str:
             text = f"{value:.4g}"
         else:
             text = str(value)
+            if len(text) > METRIC_TEXT_CHARS:  # e.g. the list of joints that met a limit
+                text = text[: METRIC_TEXT_CHARS - 3] + "..."
         lines.append(f"{key:<27}{text}")
     return "\n".join(lines)
 
