@@ -204,6 +204,118 @@ def render_cmd(
     raise typer.Exit(render_and_report(log, out, fps, size, speed, workers))
 
 
+@app.command("sweep")
+def sweep_cmd(
+    scenario: Annotated[
+        Path, typer.Argument(help="scenario YAML, or a sweep file (YAML with scenario and grid)")
+    ],
+    grid: Annotated[
+        list[str] | None,
+        typer.Option("--grid", help="KEY=v1,v2,... or KEY=start:stop:step (repeatable)"),
+    ] = None,
+    sets: Annotated[
+        list[str] | None, typer.Option("--set", help="override KEY=VALUE for every point")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="local Dask workers (default: one per core)")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="folder (default results/<name>/sweep)")
+    ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="rerun points whose logs are complete")
+    ] = False,
+    plot: Annotated[
+        list[str] | None, typer.Option("--plot", help="metric to plot over the grid (repeatable)")
+    ] = None,
+    x: Annotated[str | None, typer.Option("--x", help="grid key on the x axis")] = None,
+    y: Annotated[str | None, typer.Option("--y", help="grid key on the y axis (heatmap)")] = None,
+    formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
+) -> None:
+    """Run the Cartesian product of --grid values on Dask, one log per point; table and plots."""
+    from balancectl.cli_analysis import sweep_and_report
+
+    raise typer.Exit(
+        sweep_and_report(
+            scenario,
+            _parse_sets(grid),
+            _parse_sets(sets),
+            workers,
+            scheduler,
+            out,
+            force,
+            _parse_sets(plot),
+            x,
+            y,
+            formats,
+        )
+    )
+
+
+@app.command("max-push")
+def max_push_cmd(
+    scenario: Annotated[Path, typer.Argument(help="scenario YAML (its pushes are replaced)")],
+    link: Annotated[str, typer.Option("--link", help="link pushed (alias or URDF name)")],
+    direction: Annotated[
+        str, typer.Option("--direction", help="x, -y, ... or a,b,c (world axes)")
+    ] = "x",
+    duration: Annotated[float, typer.Option("--duration", help="push duration [s]")] = 0.1,
+    t_start: Annotated[
+        float | None, typer.Option("--t-start", help="push start [s] (default: the scenario's)")
+    ] = None,
+    variant: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--variant",
+            help="classical, corrected, ramv, or [LABEL:] KEY=VALUE[; ...] (repeatable)",
+        ),
+    ] = None,
+    sets: Annotated[
+        list[str] | None, typer.Option("--set", help="override KEY=VALUE for every run")
+    ] = None,
+    low: Annotated[float, typer.Option(help="lowest force tried [N]")] = 0.0,
+    high: Annotated[float, typer.Option(help="first upper force tried [N]")] = 400.0,
+    tol: Annotated[float, typer.Option(help="bracket width to stop at [N]")] = 2.0,
+    max_force: Annotated[float, typer.Option(help="largest force tried [N]")] = 3200.0,
+    workers: Annotated[
+        int | None, typer.Option(help="local Dask workers (default: one per core)")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="folder (default results/<name>/max-push)")
+    ] = None,
+    force: Annotated[bool, typer.Option("--force", help="rerun trials already run")] = False,
+    verify: Annotated[
+        int, typer.Option(help="trials 5%, 10%, ... above each failure (monotonicity check)")
+    ] = 3,
+) -> None:
+    """Bisect the largest push (force and impulse) each controller variant survives."""
+    from balancectl.cli_analysis import max_push_and_report
+
+    raise typer.Exit(
+        max_push_and_report(
+            scenario,
+            link,
+            direction,
+            duration,
+            t_start,
+            _parse_sets(variant),
+            _parse_sets(sets),
+            (low, high, tol, max_force),
+            workers,
+            scheduler,
+            out,
+            force,
+            verify,
+        )
+    )
+
+
 @app.callback()
 def _root(
     version: Annotated[bool, typer.Option("--version", help="print the version and exit")] = False,

@@ -181,3 +181,200 @@ def render_and_report(
         f" in {result.wall_time:.1f} s"
     )
     return EXIT_OK
+
+
+def _point_progress(console: Console, total_hint: str = "points") -> tuple[object, object]:
+    """(context manager, callback(outcome, done, total)): a progress bar across points on a
+    terminal (each point's end printed above it), else one line per point."""
+    import contextlib
+
+    if not sys.stderr.isatty():
+
+        def line(outcome, done: int, total: int) -> None:
+            what = "skipped (done)" if outcome.skipped else outcome.table_status
+            if outcome.error:
+                what += f": {outcome.error}"
+            console.print(f"[{done}/{total}] {outcome.point.label}: {what}")
+
+        return contextlib.nullcontext(), line
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    bar = Progress(
+        total_hint, BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=console
+    )
+    task = bar.add_task(total_hint, total=None)
+
+    def update(outcome, done: int, total: int) -> None:
+        if outcome.error or (not outcome.skipped and outcome.status != "completed"):
+            what = outcome.error or outcome.table_status
+            bar.console.print(f"{outcome.point.label}: {what}")
+        bar.update(task, completed=done, total=total)
+
+    return bar, update
+
+
+def sweep_and_report(
+    scenario: Path,
+    grid: list[str],
+    sets: list[str],
+    workers: int | None,
+    scheduler: str | None,
+    out: Path | None,
+    force: bool,
+    plots: list[str],
+    x: str | None,
+    y: str | None,
+    formats: str,
+) -> int:
+    """``balancectl sweep``: exit 0 when every point has a finished log (a fall is a result),
+    2 for bad input or an invalid point (the others still run), 3 for a point whose task failed
+    or whose worker died, 130 interrupted (re-run the same command to resume)."""
+    console = _console()
+    if workers is not None and workers < 1:
+        console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
+        return EXIT_BAD_INPUT
+    try:
+        from balancectl.analysis.sweep import (
+            DEFAULT_PLOTS,
+            is_sweep_file,
+            load_sweep_file,
+            parse_grid,
+            run_sweep,
+        )
+
+        axes = [parse_grid(g) for g in grid]
+        if is_sweep_file(scenario):
+            spec = load_sweep_file(scenario)
+            cli_keys = {a.key for a in axes}
+            axes = [a for a in spec.grid if a.key not in cli_keys] + axes
+            scenario = spec.scenario
+            sets = [*spec.sets, *sets]
+            workers = workers or spec.workers
+            scheduler = scheduler or spec.scheduler
+            out = out or spec.out
+            plots = plots or list(spec.plots)
+            x, y = x or spec.x, y or spec.y
+        bar, progress = _point_progress(console)
+
+        def announce(plan, engine) -> None:
+            console.print(
+                f"sweep of {scenario}: {len(plan.points)} point(s)"
+                f" ({len(plan.invalid)} invalid) on {engine.description}; logs in"
+                f" {plan.out_dir / 'runs'}"
+            )
+
+        with bar:  # type: ignore[attr-defined]
+            result = run_sweep(
+                scenario,
+                axes,
+                sets,
+                out,
+                workers,
+                scheduler,
+                force,
+                plots or DEFAULT_PLOTS,
+                formats,
+                x,
+                y,
+                progress,  # type: ignore[arg-type]
+                announce,
+            )
+    except BalancectlError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        console.print("interrupted: re-run the same command to resume (finished points are kept)")
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        return _internal(console, exc)
+    Console(width=None if sys.stdout.isatty() else 160).print(result.table.to_rich())
+    for path in result.written:
+        console.print(f"wrote {path}")
+    n, skipped = len(result.outcomes), len(result.skipped)
+    console.print(f"{n} point(s): {skipped} already done, {n - skipped} run or reported")
+    for o in result.invalid:
+        console.print(f"[red]invalid point[/red] {o.point.label}: {o.error}")
+    for o in result.failed:
+        console.print(f"[red]failed point[/red] {o.point.label}: {o.error or o.status}")
+    if any(o.status == "interrupted" for o in result.outcomes):
+        return EXIT_INTERRUPTED
+    if result.failed:
+        return EXIT_INTERNAL
+    if result.invalid:
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def max_push_and_report(
+    scenario: Path,
+    link: str,
+    direction: str,
+    duration: float,
+    t_start: float | None,
+    variants: list[str],
+    sets: list[str],
+    bounds: tuple[float, float, float, float],
+    workers: int | None,
+    scheduler: str | None,
+    out: Path | None,
+    force: bool,
+    verify: int = 3,
+) -> int:
+    """``balancectl max-push``: exit 0 when every variant is bracketed, 2 for bad input (or an
+    invalid variant), 3 for a variant whose trial failed, 130 interrupted."""
+    console = _console()
+    if workers is not None and workers < 1:
+        console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
+        return EXIT_BAD_INPUT
+    if verify < 0:
+        console.print(f"[red]error:[/red] --verify must be >= 0, got {verify}")
+        return EXIT_BAD_INPUT
+    low, high, tol, max_force = bounds
+    try:
+        from balancectl.analysis.maxpush import max_push
+
+        def progress(round_: int, label: str, force_n: float, outcome) -> None:
+            what = "done before" if outcome.skipped else outcome.table_status
+            if outcome.error:
+                what += f": {outcome.error}"
+            console.print(f"round {round_}  {label:<16} F = {force_n:8.3f} N  {what}")
+
+        report = max_push(
+            scenario,
+            link,
+            direction,
+            duration,
+            variants,
+            sets,
+            t_start,
+            low,
+            high,
+            tol,
+            max_force,
+            out,
+            workers,
+            scheduler,
+            force,
+            progress,
+            verify=verify,
+        )
+    except BalancectlError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        console.print("interrupted: re-run the same command to resume (finished runs are kept)")
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        return _internal(console, exc)
+    Console(width=None if sys.stdout.isatty() else 140).print(report.to_rich())
+    for path in report.written:
+        console.print(f"wrote {path}")
+    for r in report.rows:
+        if r.survived_log or r.failed_log:
+            console.print(f"{r.label}: survived {r.survived_log}; failed {r.failed_log}")
+    if report.failed:
+        invalid = all((r.error or "").startswith("invalid variant") for r in report.failed)
+        for r in report.failed:
+            console.print(f"[red]error:[/red] {r.label}: {r.error}")
+        return EXIT_BAD_INPUT if invalid else EXIT_INTERNAL
+    return EXIT_OK

@@ -1,17 +1,40 @@
 """``make bench``: performance figures from one run on this machine, printed and written to
 results/bench.json. Timings are measured here, never asserted in unit tests.
 
-Figures: bare PyBullet step [ms] (the iCub world with torque control, nothing else); the full loop
-per physics step [ms] of each available controller's scenario (state read, model, controller,
-actuation, step, logging at the scenario's rate); each loop's ratio to the bare step; the
-real-time factor.
+Figures:
+
+* ``bare_step_ms`` (per controller): the mean PyBullet ``stepSimulation`` of that controller's own
+  run, timed inside the loop: the same world, contacts, states and actuation mode (torque, or the
+  joint servo of RAM/V), so ``loop_ratio`` = ``loop_ms`` / ``bare_step_ms`` is the cost of
+  everything around the physics. ``bare_step_ms_idle`` is the older figure: the iCub world alone,
+  torque control with zero torques (the robot sinks to the ground).
+* ``loop_ms`` (per controller): the full loop per physics step of each controller's scenario
+  (state read, model, controller, actuation, step, logging at the scenario's rate), over
+  SIM_SECONDS; ``loop_breakdown_ms``: the same per step, split by phase; ``real_time_factor``.
+* ``qp_solve_ms`` (per backend): the median wall time of :func:`solve_wrench_qp` (solve, check,
+  fallback) on QP_PROBLEMS contact-wrench QPs recorded from the two-feet momentum controller's
+  own run (Nava et al. 2016, eq. 16); ``qp_solve_ms_p90`` and ``qp_ok_fraction`` beside it.
+* ``sweep_runs_per_minute`` (per worker count, 1 and all cores) over the same SWEEP_POINTS runs of
+  the two-feet momentum scenario on a Dask LocalCluster, workers warmed up (imports) and cluster
+  start-up excluded; ``sweep_speedup`` = all cores over one worker. ``sweep_run_wall_s`` (one
+  task's wall time inside its worker) and ``sweep_engine_share`` (the part of the sweep's wall time
+  not spent in runs) tell contention for the cores from the engine's own overhead.
+
+``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import statistics
+import tempfile
 import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -25,9 +48,18 @@ LOOPS = {
     "ramv": ("scenarios/ramv_rav_modes.yaml", []),
 }
 SIM_SECONDS = 3.0
+QP_SCENARIO = "scenarios/nava_two_feet.yaml"  # the two-feet momentum controller's real QPs
+QP_PROBLEMS = 300  # recorded over QP_SECONDS, one every QP_SECONDS / QP_PROBLEMS
+QP_SECONDS = 3.0
+QP_REPEATS = 5  # each problem solved this many times per backend (the median is kept)
+SWEEP_SCENARIO = "scenarios/max_push_two_feet.yaml"
+SWEEP_POINTS = 8  # runs per worker count, all alike in length (every push is survived)
+SWEEP_SETS = ["duration=1.5", "pushes.0.t_start=0.5"]
+SWEEP_GRID = "pushes.0.force.0=" + ",".join(str(5 * i) for i in range(SWEEP_POINTS))
 
 
 def bare_step_ms(steps: int = 3000) -> float:
+    """The iCub world alone, torque control with zero torques [ms per step]."""
     from balancectl.model.robot import load_robot
     from balancectl.sim.world import World
 
@@ -47,39 +79,245 @@ def bare_step_ms(steps: int = 3000) -> float:
     return 1e3 * dt
 
 
-def loop_ms(scenario: str, overrides: list[str], tmp: Path) -> tuple[float, float]:
-    """(ms per physics step of the whole loop, real-time factor) over SIM_SECONDS."""
+# Phases of the loop timed by wrapping these methods (class attribute -> phase name).
+_PHASES = {
+    ("balancectl.sim.world", "World", "step"): "physics step",
+    ("balancectl.sim.world", "World", "get_state"): "state read",
+    ("balancectl.runner", "Simulation", "control"): "model + controller",
+    ("balancectl.runner", "Simulation", "check_stop"): "stop checks",
+    ("balancectl.runner", "Simulation", "actuate"): "actuation",
+    ("balancectl.runner", "Simulation", "log_row"): "log row",
+    ("balancectl.log.writer", "LogWriter", "append"): "log write",
+}
+
+
+@contextmanager
+def _timed_phases() -> Iterator[dict[str, float]]:
+    """Wrap the loop's methods to add their wall time [s] per phase into the yielded dict."""
+    import importlib
+
+    totals: dict[str, float] = defaultdict(float)
+    saved = []
+    for (module, cls_name, attr), phase in _PHASES.items():
+        cls = getattr(importlib.import_module(module), cls_name)
+        original = cls.__dict__[attr]
+        saved.append((cls, attr, original))
+
+        def wrapper(
+            *args: Any, _f: Callable[..., Any] = original, _p: str = phase, **kw: Any
+        ) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return _f(*args, **kw)
+            finally:
+                totals[_p] += time.perf_counter() - t0
+
+        setattr(cls, attr, wrapper)
+    try:
+        yield totals
+    finally:
+        for cls, attr, original in saved:
+            setattr(cls, attr, original)
+
+
+def loop_ms(
+    scenario: str, overrides: list[str], tmp: Path
+) -> tuple[float, float, float, dict[str, float]]:
+    """(ms per physics step of the whole loop, ms per bare physics step inside it, real-time
+    factor, ms per physics step by phase) over SIM_SECONDS."""
     from balancectl.runner import run
     from balancectl.scenario import load_scenario
 
     loaded = load_scenario(ROOT / scenario, [f"duration={SIM_SECONDS}", *overrides])
-    result = run(loaded, tmp, force=True)
+    with _timed_phases() as phases:
+        result = run(loaded, tmp, force=True)
     if result.status != "completed":
         print(
             f"  note: {scenario} ended {result.status} ({result.reason}) at t = {result.t_end:.2f} s"
         )
     steps = max(1, int(round(result.t_end / loaded.scenario.dt_sim)))
-    return 1e3 * result.wall_time / steps, result.metrics["real_time_factor"]
+    breakdown = {k: 1e3 * v / steps for k, v in phases.items()}
+    breakdown["other"] = 1e3 * result.wall_time / steps - sum(breakdown.values())
+    return (
+        1e3 * result.wall_time / steps,
+        breakdown["physics step"],
+        result.metrics["real_time_factor"],
+        breakdown,
+    )
+
+
+def record_qps() -> list[Any]:
+    """QP_PROBLEMS wrench QPs of the two-feet momentum controller, copied as it builds them."""
+    from balancectl.controllers.wrench_qp import TorqueMap, build_wrench_qp
+    from balancectl.runner import Simulation
+    from balancectl.scenario import load_scenario
+
+    sim = Simulation(load_scenario(ROOT / QP_SCENARIO, [f"duration={QP_SECONDS}"]))
+    builder = sim.controller._builder  # the controller's own QP builder
+    build = builder.build
+    every = max(1, int(round(QP_SECONDS / sim.dt / sim.steps_per_control / QP_PROBLEMS)))
+    recorded: list[Any] = []
+    ticks = [0]
+
+    def capture(torque_map: Any, G: Any, wrench_target: Any, C: Any, d: Any) -> Any:
+        qp = build(torque_map, G, wrench_target, C, d)
+        if ticks[0] % every == 0:
+            copy = TorqueMap(torque_map.tau_c.copy(), torque_map.T_f.copy())
+            recorded.append(
+                build_wrench_qp(
+                    copy,
+                    G.copy(),
+                    wrench_target.copy(),
+                    C.copy(),
+                    d.copy(),
+                    builder.tau_max,
+                    builder.regularization,
+                )
+            )
+        ticks[0] += 1
+        return qp
+
+    builder.build = capture  # type: ignore[method-assign]
+    try:
+        cmd = None
+        for k in range(sim.n_steps):
+            t = k * sim.dt
+            if k % sim.steps_per_control == 0:
+                s = sim.world.get_state()
+                cmd, _, _ = sim.control(t, s, first=cmd is None)
+            sim.actuate(cmd)
+            sim.world.step()
+    finally:
+        sim.close()
+    return recorded
+
+
+def qp_solve_ms(problems: list[Any]) -> dict[str, dict[str, float]]:
+    """Per installed backend: median and p90 [ms] and the fraction solved without fallback."""
+    import qpsolvers
+
+    from balancectl.controllers.wrench_qp import QPStatus, solve_wrench_qp
+
+    out = {}
+    for solver in sorted(qpsolvers.available_solvers):
+        try:
+            solve_wrench_qp(problems[0], solver)
+        except Exception as exc:  # a backend that cannot take this problem at all
+            print(f"  {solver}: skipped ({type(exc).__name__}: {exc})")
+            continue
+        times, ok = [], 0
+        for qp in problems:
+            runs = []
+            for _ in range(QP_REPEATS):
+                sol = solve_wrench_qp(qp, solver)
+                runs.append(sol.solve_time)
+            times.append(statistics.median(runs))
+            ok += sol.status == QPStatus.OK
+        out[solver] = {
+            "median": 1e3 * statistics.median(times),
+            "p90": 1e3 * float(np.percentile(times, 90)),
+            "ok": ok / len(problems),
+        }
+    return out
+
+
+def sweep_throughput(worker_counts: list[int]) -> dict[int, dict[str, float]]:
+    """Per LocalCluster size: runs per minute of the same SWEEP_POINTS runs, the mean wall time
+    of one task inside its worker [s] (set-up, loop, log; longer with more workers when the runs
+    compete for the cores or the machine is shared) and the engine's share of the sweep's wall
+    time (1 - the tasks' total over workers x the sweep's: Dask's own overhead and idle
+    workers)."""
+    from balancectl.analysis.sweep import DaskEngine, plan_sweep, run_points
+
+    rates = {}
+    for n in worker_counts:
+        with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
+            plan = plan_sweep(ROOT / SWEEP_SCENARIO, [SWEEP_GRID], SWEEP_SETS, tmp)
+            t0 = time.perf_counter()
+            with DaskEngine(workers=n) as engine:
+                engine.warm_up()
+                started = time.perf_counter()
+                outcomes = run_points(engine, plan.points, force=True)
+                wall = time.perf_counter() - started
+            statuses = sorted({o.status or f"error: {o.error}" for o in outcomes})
+            task_wall = [o.task_time for o in outcomes]
+            rates[n] = {
+                "runs_per_minute": 60.0 * len(plan.points) / wall,
+                "run_wall_s": statistics.mean(task_wall),
+                "engine_share": 1.0 - sum(task_wall) / (n * wall),
+            }
+            setup = statistics.mean(o.task_time - o.wall_time for o in outcomes)
+            print(
+                f"sweep on {n} worker(s): {len(plan.points)} runs in {wall:.1f} s"
+                f" = {rates[n]['runs_per_minute']:.1f} runs/min; one run"
+                f" {rates[n]['run_wall_s']:.2f} s in its worker ({setup:.2f} s of it set-up);"
+                f" engine share {100 * rates[n]['engine_share']:.1f}% (cluster start + warm-up"
+                f" {started - t0:.1f} s; statuses {statuses})"
+            )
+    return rates
+
+
+def _load() -> float:
+    return os.getloadavg()[0]
 
 
 def main() -> None:
     out = results_dir()
     out.mkdir(parents=True, exist_ok=True)
-    figures: dict = {"bare_step_ms": None, "loop_ms": {}, "loop_ratio": {}, "real_time_factor": {}}
-    bare = bare_step_ms()
-    figures["bare_step_ms"] = bare
-    print(f"bare PyBullet step (iCub, torque control): {bare:.3f} ms")
+    cores = os.cpu_count() or 1
+    figures: dict = {
+        "bare_step_ms": {},
+        "bare_step_ms_idle": None,
+        "loop_ms": {},
+        "loop_ratio": {},
+        "loop_breakdown_ms": {},
+        "real_time_factor": {},
+        "qp_solve_ms": {},
+        "qp_solve_ms_p90": {},
+        "qp_ok_fraction": {},
+        "sweep_runs_per_minute": {},
+        "sweep_speedup": None,
+        "cpu_count": cores,
+        "load_average": {"start": _load()},
+    }
+    print(f"{cores} core(s), load average (1 min) {_load():.2f}")
+    idle = bare_step_ms()
+    figures["bare_step_ms_idle"] = idle
+    print(f"bare PyBullet step (iCub alone, zero torques): {idle:.3f} ms")
     for name, (scenario, overrides) in LOOPS.items():
         if not (ROOT / scenario).exists():
             print(f"{name:<20} skipped: {scenario} does not exist yet")
             continue
-        ms, rtf = loop_ms(scenario, overrides, out / "bench_runs" / name)
+        ms, bare, rtf, breakdown = loop_ms(scenario, overrides, out / "bench_runs" / name)
         figures["loop_ms"][name] = ms
+        figures["bare_step_ms"][name] = bare
         figures["loop_ratio"][name] = ms / bare
         figures["real_time_factor"][name] = rtf
+        figures["loop_breakdown_ms"][name] = breakdown
+        parts = ", ".join(f"{k} {v:.3f}" for k, v in sorted(breakdown.items(), key=lambda x: -x[1]))
         print(
-            f"{name:<20} full loop {ms:.3f} ms/step   ratio to bare {ms / bare:.2f}   real-time factor {rtf:.2f}"
+            f"{name:<20} full loop {ms:.3f} ms/step   bare step {bare:.3f} ms   ratio {ms / bare:.2f}"
+            f"   real-time factor {rtf:.2f}\n{'':<20} per step [ms]: {parts}"
         )
+    problems = record_qps()
+    for solver, fig in qp_solve_ms(problems).items():
+        figures["qp_solve_ms"][solver] = fig["median"]
+        figures["qp_solve_ms_p90"][solver] = fig["p90"]
+        figures["qp_ok_fraction"][solver] = fig["ok"]
+        print(
+            f"QP {solver:<10} median {fig['median']:.3f} ms   p90 {fig['p90']:.3f} ms"
+            f"   solved without fallback {100 * fig['ok']:.0f}%  ({len(problems)} real problems)"
+        )
+    counts = sorted({1, cores})
+    rates = sweep_throughput(counts)
+    figures["sweep_runs_per_minute"] = {str(n): r["runs_per_minute"] for n, r in rates.items()}
+    figures["sweep_run_wall_s"] = {str(n): r["run_wall_s"] for n, r in rates.items()}
+    figures["sweep_engine_share"] = {str(n): r["engine_share"] for n, r in rates.items()}
+    rate = figures["sweep_runs_per_minute"]
+    figures["sweep_speedup"] = rate[str(cores)] / rate["1"]
+    print(f"sweep speedup, {cores} workers over 1: {figures['sweep_speedup']:.2f}x")
+    figures["load_average"]["end"] = _load()
+    print(f"load average (1 min) at the end {_load():.2f}")
     (out / "bench.json").write_text(json.dumps(figures, indent=2))
     print(f"wrote {out / 'bench.json'}")
 

@@ -85,7 +85,10 @@ TIME = "time"
 STATIC_GROUPS: tuple[str, ...] = ("scenario", "model", "disturbances", STATUS_GROUP, METRICS_GROUP)
 
 # Signals measured with the wall clock: they differ between two otherwise identical runs.
-WALL_CLOCK_SIGNALS: tuple[str, ...] = ("control/solve_time",)
+WALL_CLOCK_SIGNALS: tuple[str, ...] = (
+    "control/solve_time",
+    "controller/qp_solve_time",  # the momentum controller's wrench QP (controllers/momentum.py)
+)
 
 # Fields of the ``/disturbances/pushes`` table: (name, units).
 PUSH_FIELDS: tuple[tuple[str, str], ...] = (
