@@ -245,6 +245,16 @@ class ConstantReference(_Model):
     type: Literal["constant"] = Field(default="constant", description="Hold the initial value.")
 
 
+def _ramp_field() -> Any:
+    """The ``ramp`` option of the sinusoidal references (see controllers/references.py)."""
+    return Field(
+        default=0.0,
+        ge=0,
+        description="Amplitude ramp-in time [s]: the amplitude grows by a quintic smoothstep, so the "
+        "reference starts at rest (0 = none: the sinusoid starts at full speed).",
+    )
+
+
 class ComSinusoid(_Model):
     """CoM reference: initial position + amplitude * sin(2 pi frequency t + phase) on one axis."""
 
@@ -253,12 +263,7 @@ class ComSinusoid(_Model):
     amplitude: Number = Field(description="Amplitude [m].")
     frequency: Number = Field(gt=0, description="Frequency [Hz].")
     phase: Number = Field(default=0.0, description="Phase [rad].")
-    ramp: Number = Field(
-        default=0.0,
-        ge=0,
-        description="Amplitude ramp-in time [s]: the amplitude grows by a quintic smoothstep, so the "
-        "reference starts at rest (0 = none: the sinusoid starts at full speed).",
-    )
+    ramp: Number = _ramp_field()
 
 
 class OrientationSinusoid(_Model):
@@ -268,12 +273,7 @@ class OrientationSinusoid(_Model):
     axis: Axis = Field(description="World axis of rotation.")
     amplitude_deg: Number = Field(description="Amplitude [deg].")
     frequency: Number = Field(gt=0, description="Frequency [Hz].")
-    ramp: Number = Field(
-        default=0.0,
-        ge=0,
-        description="Amplitude ramp-in time [s]: the amplitude grows by a quintic smoothstep, so the "
-        "reference starts at rest (0 = none: the sinusoid starts at full speed).",
-    )
+    ramp: Number = _ramp_field()
 
 
 class SwingSinusoid(_Model):
