@@ -10,6 +10,8 @@ ended: ``completed``, ``fell`` (base too low, or a link other than a foot on the
 from __future__ import annotations
 
 import datetime as _dt
+import math
+import operator
 import signal
 import threading
 import time
@@ -25,8 +27,7 @@ from balancectl.controllers.references import References
 from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.log import LogWriter
 from balancectl.model.robot import Robot, load_robot
-from balancectl.model.rotations import matrix_to_quat
-from balancectl.model.state import RobotState
+from balancectl.model.state import RobotState, rows_quat
 from balancectl.paths import results_dir
 from balancectl.scenario import LoadedScenario
 from balancectl.sim.initial import initial_state
@@ -157,6 +158,9 @@ class Simulation:
         self.allowed_links = {self.world.foot_link[k] for k in robot.config.feet}
         self.allowed_links |= {self.world.link_index[name] for name in cfg.allowed_contact_links}
         self.tau_max = cfg.tau_max
+        self._tau_max_list = np.asarray(cfg.tau_max, dtype=float).tolist()
+        self._tau_max_positive = all(t > 0 for t in self._tau_max_list)
+        self._tau_min = -self.tau_max
         self.servo = getattr(sc.controller, "servo", None)
 
     def close(self) -> None:
@@ -181,7 +185,7 @@ class Simulation:
         if self.controller.actuation == "torque":
             if cmd.tau is None:
                 raise BalancectlError(f"controller {self.controller.type_name} returned no torques")
-            tau = np.clip(cmd.tau, -self.tau_max, self.tau_max)
+            tau = np.minimum(np.maximum(cmd.tau, self._tau_min), self.tau_max)  # np.clip, cheaper
             self.world.apply_torques(tau)
             return tau
         kp = getattr(self.servo, "kp", 0.5)
@@ -202,17 +206,29 @@ class Simulation:
 
     def check_stop(self, s: RobotState, cmd: Command, q_d: np.ndarray) -> tuple[str, str] | None:
         stop = self.sc.stop
-        values = [s.p_base, s.q_j, s.nu] + ([cmd.tau] if cmd.tau is not None else [])
-        if stop.nonfinite and not all(np.all(np.isfinite(v)) for v in values):
+        tau = cmd.tau
+        arrays = [s.p_base, s.v_base, s.omega_base, s.q_j, s.dq_j] + (
+            [tau] if tau is not None else []
+        )
+        # Finite iff each sum is (a sum may also overflow: then the elementwise test decides); on
+        # Python floats, as numpy's reductions cost more at this size.
+        finite = math.isfinite(sum([sum(a.tolist()) for a in arrays])) or all(
+            np.all(np.isfinite(a)) for a in arrays
+        )
+        if stop.nonfinite and not finite:
             return "diverged", "a non-finite value in the state or the command"
-        if cmd.tau is not None:
-            ratio = float(np.max(np.abs(cmd.tau) / self.tau_max))
+        if tau is not None:
+            if finite and self._tau_max_positive:
+                ratio = max(map(operator.truediv, map(abs, tau.tolist()), self._tau_max_list))
+            else:  # NaN (and x / 0) propagate through numpy, not through Python's max
+                ratio = float(np.max(np.abs(tau) / self.tau_max))
             if ratio > TORQUE_DIVERGENCE_RATIO:
                 return "diverged", (
                     f"the controller asks for {ratio:.3g} times a joint's torque limit "
                     f"(more than {TORQUE_DIVERGENCE_RATIO:g}x: its output has diverged)"
                 )
-        err = float(np.linalg.norm(s.q_j - q_d))
+        d = s.q_j - q_d
+        err = math.sqrt(d.dot(d))  # np.linalg.norm(d), without its argument handling
         if err > stop.max_joint_error:
             return (
                 "diverged",
@@ -268,7 +284,10 @@ class Simulation:
             )
             row[f"contacts/{side}/cop"] = cw.cop
             row[f"contacts/{side}/in_contact"] = cw.in_contact
-            row[f"contacts/{side}/sole_pose"] = np.concatenate([p_sole, matrix_to_quat(R_sole)])
+            # rotations.matrix_to_quat on Python floats (the same bits)
+            row[f"contacts/{side}/sole_pose"] = np.array(
+                [*p_sole.tolist(), *rows_quat(R_sole.tolist())]
+            )
         for key, value in cmd.signals.items():
             row[f"controller/{key}"] = value
         return row
@@ -328,18 +347,21 @@ def run(
         solve_time = 0.0
         q_d = robot.config.q_home
         mq = None
+        world, model = sim.world, robot.model
+        steps_per_control, steps_per_log = sim.steps_per_control, sim.steps_per_log
+        servo = sim.controller.actuation == "servo"
         for k in range(sim.n_steps + 1):
             t = k * sim.dt
-            control_tick = k % sim.steps_per_control == 0
-            log_tick = k % sim.steps_per_log == 0
+            control_tick = k % steps_per_control == 0
+            log_tick = k % steps_per_log == 0
             if control_tick or log_tick or cmd is None:
-                s = sim.world.get_state()
+                s = world.get_state()
             if control_tick or cmd is None:
                 cmd, mq, solve_time = sim.control(t, s, first=cmd is None)
                 q_d = cmd.q_j_desired if cmd.q_j_desired is not None else q_d
                 stop = sim.check_stop(s, cmd, q_d)
             elif log_tick:
-                mq = robot.model.compute(s)
+                mq = model.compute(s)
                 stop = None
             else:
                 stop = None
@@ -356,10 +378,11 @@ def run(
                 raise KeyboardInterrupt
             applied = sim.actuate(cmd)
             tau = applied if applied is not None else tau
-            sim.apply_pushes(t)
-            sim.world.step()
-            if sim.controller.actuation == "servo":
-                tau = sim.world.joint_torques_applied()
+            if sim.pushes:
+                sim.apply_pushes(t)
+            world.step()
+            if servo:
+                tau = world.joint_torques_applied()
             if progress is not None and k % 100 == 0:
                 progress(t, float(sc.duration))
     except KeyboardInterrupt:

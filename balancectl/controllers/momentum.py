@@ -40,6 +40,7 @@ trace / rows used.
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -62,7 +63,6 @@ from balancectl.controllers.wrench_qp import (
     check_solver,
     sole_constraints,
     solve_wrench_qp,
-    world_constraints,
 )
 from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities
@@ -74,10 +74,6 @@ G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
 PINV_FALLBACK_DAMPING = 1e-6  # [-] relative Tikhonov term of Lambda^+ at a singular stance only
 VARIANTS = ("classical", "corrected")
 DEFAULT_QP_SOLVER = "daqp"  # measured fastest with quadprog (see the note in the report/README)
-
-
-def _exceeds(tau: float, limit: float) -> bool:
-    return abs(tau) > limit
 
 
 def _spd_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -130,6 +126,18 @@ class BarQuantities:
 
 
 _J_BAR_B_TEMPLATE = {k: np.tile(np.eye(6), (k, 1)) for k in (1, 2)}
+# Flat indices in J_bar_b (6k x 6) of the entries of -S(r) of each foot, in the order of the values
+# (z, -y, -z, x, y, -x) that bar_quantities puts there.
+_J_BAR_B_SKEW = {
+    k: np.array(
+        [
+            6 * (6 * i + row) + col
+            for i in range(k)
+            for row, col in ((0, 4), (0, 5), (1, 3), (1, 5), (2, 3), (2, 4))
+        ]
+    )
+    for k in (1, 2)
+}
 
 
 def _inv3(I: np.ndarray) -> np.ndarray:
@@ -152,51 +160,54 @@ def bar_quantities(
     """:class:`BarQuantities` of ``mq`` for the contact ``feet`` (in that order). With
     ``wrench_at_com`` = w (6,), ``a_drift`` is J_bar_b M_bar_b^-1 (h_bar_b - w) - J_bar_dot nu_bar
     instead (the drift of eq. 15a once the contact wrenches give J_bar_b^T f = w). Written for speed
-    (each numpy call costs 1-4 us at this size): small vectors go through Python floats."""
+    (each numpy call costs 1-4 us at this size): small vectors go through Python floats, matrix
+    products stay numpy's (whose sums BLAS orders its own way)."""
     m = mq.mass
-    n = mq.n
     A_j = mq.A[:, 6:]
     I_inv = _inv3(mq.I_com)
     # cX_B^-T h_b: the base rows' bias as a wrench about the CoM, r_B = p_com - p_B
-    hx, hy, hz, mx, my, mz = mq.h[:6].tolist()
-    rx, ry, rz = (mq.p_com - mq.state.p_base).tolist()
-    w_w = np.array([mx - (ry * hz - rz * hy), my - (rz * hx - rx * hz), mz - (rx * hy - ry * hx)])
-    w_b = np.array([hx, hy, hz, *w_w.tolist()])
-    MbinvA = np.empty((6, n))  # M_bar_b^-1 A_j
+    h = mq.h
+    hx, hy, hz, mx, my, mz = h[:6].tolist()
+    cx, cy, cz = mq.p_com.tolist()
+    bx, by, bz = mq.state.p_base.tolist()
+    rx, ry, rz = cx - bx, cy - by, cz - bz
+    wx, wy, wz = mx - (ry * hz - rz * hy), my - (rz * hx - rx * hz), mz - (rx * hy - ry * hx)
+    w_b = np.array([hx, hy, hz, wx, wy, wz])
+    MbinvA = np.empty((6, A_j.shape[1]))  # M_bar_b^-1 A_j
     np.divide(A_j[:3], m, out=MbinvA[:3])
     np.matmul(I_inv, A_j[3:], out=MbinvA[3:])
     if wrench_at_com is not None:
         fx, fy, fz, tx, ty, tz = wrench_at_com.tolist()
         hx, hy, hz = hx - fx, hy - fy, hz - fz
-        w_w_f = w_w - wrench_at_com[3:]
-    else:
-        w_w_f = w_w
-    Mbinv_wb = np.array([hx / m, hy / m, hz / m, *(I_inv @ w_w_f).tolist()])
+        wx, wy, wz = wx - tx, wy - ty, wz - tz
+    ax, ay, az = (I_inv @ np.array([wx, wy, wz])).tolist()
+    Mbinv_wb = np.array([hx / m, hy / m, hz / m, ax, ay, az])
     M_bar_j = A_j.T @ MbinvA
-    np.subtract(mq.M[6:, 6:], M_bar_j, out=M_bar_j)
-    h_bar_j = mq.h[6:] - MbinvA.T @ w_b
+    np.subtract(mq.M_j, M_bar_j, out=M_bar_j)
+    h_bar_j = h[6:] - MbinvA.T @ w_b
     k = len(feet)
-    J_bar_b = _J_BAR_B_TEMPLATE[k].copy()
-    r_feet = np.empty((k, 3))
-    cx, cy, cz = mq.p_com.tolist()
-    for i, side in enumerate(feet):
+    r = []
+    skew_values: list[float] = []
+    for side in feet:
         px, py, pz = mq.feet[side].p.tolist()
         x, y, z = px - cx, py - cy, pz - cz
-        r_feet[i] = (x, y, z)
-        o = 6 * i
-        J_bar_b[o, 4], J_bar_b[o, 5], J_bar_b[o + 1, 3] = z, -y, -z  # -S(r)
-        J_bar_b[o + 1, 5], J_bar_b[o + 2, 3], J_bar_b[o + 2, 4] = x, y, -x
+        r.append((x, y, z))
+        skew_values += (z, -y, -z, x, y, -x)  # -S(r)
+    J_bar_b = _J_BAR_B_TEMPLATE[k].copy()
+    J_bar_b.put(_J_BAR_B_SKEW[k], skew_values)
     if k == 1:
         foot = mq.feet[feet[0]]
-        J_j, Jdot_nu = foot.J[:, 6:], foot.Jdot_nu
+        J, Jdot_nu = foot.J, foot.Jdot_nu
     else:
-        J_j = np.vstack([mq.feet[side].J[:, 6:] for side in feet])
-        Jdot_nu = np.concatenate([mq.feet[side].Jdot_nu for side in feet])
+        J, Jdot_nu = mq.stacked_feet(feet)
+    J_j = J[:, 6:]
     J_bar_j = J_bar_b @ MbinvA
     np.subtract(J_j, J_bar_j, out=J_bar_j)
     a_drift = J_bar_b @ Mbinv_wb
     a_drift -= Jdot_nu
-    return BarQuantities(m, I_inv, M_bar_j, h_bar_j, J_bar_b, J_bar_j, a_drift, J_bar_b.T, r_feet)
+    return BarQuantities(
+        m, I_inv, M_bar_j, h_bar_j, J_bar_b, J_bar_j, a_drift, J_bar_b.T, np.array(r)
+    )
 
 
 def centroidal_joint_map(robot: Robot, q_j: np.ndarray, side: str) -> np.ndarray:
@@ -370,11 +381,21 @@ class MomentumController(Controller):
             side: sole_constraints(cfg.feet[side].rectangle, self.friction) for side in self.feet
         }
         rows = sum(C.shape[0] for C, _ in self._sole.values())
-        self._C = np.zeros((rows, 6 * len(self.feet)))
+        # world_constraints of every foot as one product C_sole_blkdiag @ blkdiag(R_k^T, R_k^T, ...)
+        # (the same bits: the other blocks add exact zeros)
+        k = len(self.feet)
+        self._C_sole_blkdiag = np.zeros((rows, 6 * k))
+        r0 = 0
+        for i, side in enumerate(self.feet):
+            C_sole = self._sole[side][0]
+            self._C_sole_blkdiag[r0 : r0 + C_sole.shape[0], 6 * i : 6 * i + 6] = C_sole
+            r0 += C_sole.shape[0]
+        self._R_T_blkdiag = np.zeros((6 * k, 6 * k))
         self._d = np.concatenate([self._sole[side][1] for side in self.feet])
         self._builder = WrenchQPBuilder(6 * len(self.feet), rows, self.tau_max, self.regularization)
         self._gravity_wrench = np.zeros(6)
         self._gravity_wrench[2] = self.robot.model.mass * G0  # m g e_3
+        self._gravity_wrench_list = self._gravity_wrench.tolist()
         self.q_j_desired = cfg.q_home.copy()
         self.kd_postural = (
             self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
@@ -422,22 +443,36 @@ class MomentumController(Controller):
         g = self.gains
         ref = self.ctx.references.com(t)
         m = mq.mass
-        E = np.empty((self.n, 2))  # [q_j - q_j^d, qdot_j]
-        np.subtract(state.q_j, self.q_j_desired, out=E[:, 0])
-        E[:, 1] = state.dq_j
+        if self.corrected:
+            E = np.empty((self.n, 2))  # [q_j - q_j^d, qdot_j]
+            np.subtract(state.q_j, self.q_j_desired, out=E[:, 0])
+            E[:, 1] = state.dq_j
+            I_w = (self.JG_omega_d @ E[:, 0]).tolist()
+        else:
+            e = state.q_j - self.q_j_desired
+            I_w = self._I_omega.tolist()
+        # The 6-vectors on Python floats (each numpy call costs 1-4 us here; elementwise
+        # arithmetic gives the same bits either way).
         vx, vy, vz = ref.v.tolist()
-        H_d = np.array([m * vx, m * vy, m * vz, 0.0, 0.0, 0.0])
-        H_tilde = mq.H - H_d
-        I_H = np.empty(6)
-        np.subtract(mq.p_com, ref.p, out=I_H[:3])
-        I_H[:3] *= m
-        I_H[3:] = self.JG_omega_d @ E[:, 0] if self.corrected else self._I_omega
-        Hdot_star = -g.K_p * H_tilde  # eq. (11a), with Hdot^d = [m xddot^d; 0]
-        Hdot_star -= g.K_i * I_H
-        Hdot_star[:3] += m * ref.a
+        H_d = [m * vx, m * vy, m * vz, 0.0, 0.0, 0.0]
+        H_tilde = [a - b for a, b in zip(mq.H.tolist(), H_d, strict=True)]
+        I_H = [(a - b) * m for a, b in zip(mq.p_com.tolist(), ref.p.tolist(), strict=True)] + I_w
+        # eq. (11a), with Hdot^d = [m xddot^d; 0]
+        Hdot_star = [
+            -kp * ht - ki * ih
+            for kp, ht, ki, ih in zip(g.K_p.tolist(), H_tilde, g.K_i.tolist(), I_H, strict=True)
+        ]
+        for i, a in enumerate(ref.a.tolist()):
+            Hdot_star[i] += m * a
         if self._has_ki_com:
-            Hdot_star[:3] -= g.ki_com * (m * self._I_com)
-        wrench_target = Hdot_star + self._gravity_wrench  # eq. (10): G f = Hdot + m g e_3
+            for i, (k_i, I_i) in enumerate(
+                zip(g.ki_com.tolist(), self._I_com.tolist(), strict=True)
+            ):
+                Hdot_star[i] -= k_i * (m * I_i)
+        # eq. (10): G f = Hdot + m g e_3
+        wrench_target = np.array(
+            [a + b for a, b in zip(Hdot_star, self._gravity_wrench_list, strict=True)]
+        )
 
         # a_drift here is J_bar_b M_bar_b^-1 (h_bar_b - wrench_target) - J_bar_dot nu_bar
         bar = bar_quantities(mq, self.feet, wrench_target)
@@ -448,15 +483,15 @@ class MomentumController(Controller):
             u_0 = g.kbar_p * Y[:, 0]
             u_0 += g.kbar_d * Y[:, 1]
         else:
-            u_0 = g.kp_postural * E[:, 0]
-            u_0 += self.kd_postural * E[:, 1]
+            u_0 = g.kp_postural * e
+            u_0 += self.kd_postural * state.dq_j
         # eq. (15a) with (15c), using Lambda^+ Lambda + N_Lambda = 1 (module docstring):
         #   tau = h_bar_j - u_0 - J_bar_j^T f + Lambda^+ (Lambda u_0 + a(G f)),
         # on (16c), G f = wrench_target, so tau(f) = tau_c - J_bar_j^T f with tau_c below.
         Lu = Lambda @ u_0
         Lu += bar.a_drift
-        tau_c = bar.h_bar_j - u_0
-        tau_c += Lambda_pinv @ Lu
+        h_u = bar.h_bar_j - u_0
+        tau_c = h_u + Lambda_pinv @ Lu
         torque_map = TorqueMap(tau_c, bar.J_bar_j.T * -1.0)
 
         if self.welded:  # eq. (13): f = J_bar_b^-T (Hdot* + m g e_3), J_bar_b^-T = [1, 0; -S(r), 1]
@@ -474,34 +509,51 @@ class MomentumController(Controller):
             )
             solution = WrenchSolution(f, QPStatus.NOT_USED, 0.0, 0.0, -np.inf)
         else:
-            C = self._C
+            R_T = self._R_T_blkdiag
             for i, side in enumerate(self.feet):
-                C_sole = self._sole[side][0]
-                r0 = i * C_sole.shape[0]
-                world_constraints(
-                    C_sole, mq.feet[side].R, out=C[r0 : r0 + C_sole.shape[0], 6 * i : 6 * i + 6]
-                )
+                RT = mq.feet[side].R.T
+                R_T[6 * i : 6 * i + 3, 6 * i : 6 * i + 3] = RT
+                R_T[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6] = RT
+            C = self._builder.contact_rows  # the contact rows, written in place
+            np.matmul(self._C_sole_blkdiag, R_T, out=C)
             qp = self._builder.build(torque_map, bar.G, wrench_target, C, self._d)
             solution = solve_wrench_qp(qp, self.qp_solver)
             f = solution.f
+        Jf = bar.J_bar_j.T @ f
         if solution.status in (QPStatus.OK, QPStatus.NOT_USED):
-            tau = tau_c - bar.J_bar_j.T @ f  # G f = wrench_target (to CHECK_TOLERANCE)
+            tau = tau_c - Jf  # G f = wrench_target (to CHECK_TOLERANCE)
         else:  # the relaxation misses (16c): eq. (15a) with the wrenches actually chosen
             Lu = (
                 Lambda @ u_0 + bar.a_drift + bar.J_bar_b @ bar.Mb_inv_vec(wrench_target - bar.G @ f)
             )
-            tau = bar.h_bar_j - u_0 - bar.J_bar_j.T @ f + Lambda_pinv @ Lu
-        tau_0 = bar.h_bar_j - u_0  # eq. (15c)
-        tau_0 -= bar.J_bar_j.T @ f
+            tau = h_u - Jf + Lambda_pinv @ Lu
+        tau_0 = h_u - Jf  # eq. (15c)
         return MomentumTerms(
-            tau, f, H_tilde, I_H, Hdot_star, H_d, tau_0, ref.p, torque_map, solution, bar
+            tau,
+            f,
+            np.array(H_tilde),
+            np.array(I_H),
+            np.array(Hdot_star),
+            np.array(H_d),
+            tau_0,
+            ref.p,
+            torque_map,
+            solution,
+            bar,
         )
 
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
         terms = self.evaluate(t, state, mq)
         dt = self.ctx.dt_control
         if not self.corrected:  # eq. (11b), angular part (explicit Euler over the control period)
-            self._I_omega = self._I_omega + dt * terms.H_tilde[3:]
+            self._I_omega = np.array(
+                [
+                    I_w + dt * h
+                    for I_w, h in zip(
+                        self._I_omega.tolist(), terms.H_tilde[3:].tolist(), strict=True
+                    )
+                ]
+            )
         if self._has_ki_com:
             self._I_com = self._I_com + dt * (mq.p_com - terms.com_desired)
         sol = terms.solution
@@ -518,7 +570,9 @@ class MomentumController(Controller):
             "tau_0": terms.tau_0,
             "qp_status": int(sol.status),
             "qp_solve_time": float(sol.solve_time),
-            "tau_saturated": sum(map(_exceeds, terms.tau.tolist(), self._tau_max_list)),
+            "tau_saturated": sum(
+                map(operator.gt, map(abs, terms.tau.tolist()), self._tau_max_list)
+            ),
         }
         return Command(
             tau=terms.tau,

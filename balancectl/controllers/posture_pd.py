@@ -41,7 +41,7 @@ class PosturePD(Controller):
         feet = self.ctx.contact_feet
         tau = mq.g[6:] + self.kp * (self.q_d - state.q_j) - self.kd * state.dq_j
         if feet:
-            J = np.vstack([mq.feet[k].J for k in feet])  # (6c, 6+n)
+            J = mq.stacked_feet(feet)[0]  # (6c, 6+n)
             f_g = np.linalg.lstsq(J[:, :6].T, mq.g[:6], rcond=None)[0]
             tau = tau - J[:, 6:].T @ f_g
-        return Command(tau=tau, q_j_desired=self.q_d, com_desired=mq.p_com.copy() * np.nan)
+        return Command(tau=tau, q_j_desired=self.q_d, com_desired=np.full(3, np.nan))

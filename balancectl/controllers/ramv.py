@@ -69,6 +69,7 @@ the identity while the stance soles stay flat and still (every case of the paper
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -131,7 +132,7 @@ def filtered_pinv(J: np.ndarray, damping: float) -> FilteredInverse:
     if rows == 0:
         return FilteredInverse(np.zeros((cols, 0)), np.zeros((cols, cols)), False)
     G = J @ J.T
-    _, info = lapack.dpotrf(G - damping * np.eye(rows), lower=1)
+    _, info = lapack.dpotrf(G - _scaled_eye(rows, damping), lower=1)
     if info == 0:
         c, info = lapack.dpotrf(G, lower=1)
         if info == 0:
@@ -145,6 +146,14 @@ def filtered_pinv(J: np.ndarray, damping: float) -> FilteredInverse:
     keep = lam > (RANK_TOL**2) * max(float(lam[-1]), 1e-300)
     W = JtU[:, keep] / np.sqrt(lam[keep])
     return FilteredInverse(pinv, W @ W.T, bool(np.any(lam < damping)))
+
+
+@functools.lru_cache(maxsize=32)
+def _scaled_eye(n: int, scale: float) -> np.ndarray:
+    """scale * np.eye(n), made once per (n, scale) and read-only (shared)."""
+    out = scale * np.eye(n)
+    out.flags.writeable = False
+    return out
 
 
 def _project_out(N: np.ndarray, P_row: np.ndarray) -> np.ndarray:
@@ -192,7 +201,7 @@ def resolve_joint_rates(
     Jc = filtered_pinv(contact.J, damping)
     Cc_T_V = contact.C.T @ V_M_ref
     theta_c = -Jc.pinv @ Cc_T_V  # eq. (10)
-    N_c = _project_out(np.eye(n), Jc.row_projector)
+    N_c = _project_out(_scaled_eye(n, 1.0), Jc.row_projector)
     theta_m = np.zeros(n)
     N_cm = N_c
     if mobility is not None and mobility.J.shape[0]:
@@ -228,7 +237,11 @@ def joint_limit_gradient(
 def sole_tilt(R_sole: np.ndarray) -> np.ndarray:
     """e_oF (3,) [rad]: the world rotation vector of the smallest rotation taking the sole normal
     R_sole e_z to the world e_z, i.e. log(R^des R^T) with R^des the sole levelled (yaw kept)."""
-    zx, zy, zz = R_sole[:, 2].tolist()
+    return _tilt(*R_sole[:, 2].tolist())
+
+
+def _tilt(zx: float, zy: float, zz: float) -> np.ndarray:
+    """:func:`sole_tilt` of the normal (zx, zy, zz) (any length)."""
     s = math.hypot(zx, zy)  # |z x e_z|, with z x e_z = (zy, -zx, 0)
     if s < 1e-12:
         return np.zeros(3)
@@ -238,10 +251,11 @@ def sole_tilt(R_sole: np.ndarray) -> np.ndarray:
 
 def mean_tilt(mq: ModelQuantities, feet: tuple[str, ...]) -> np.ndarray:
     """e_oF of the mean normal of the soles ``feet`` (both stance feet of a double stance)."""
-    R = np.zeros((3, 3))
+    zx = zy = zz = 0.0  # the normals summed on Python floats, from 0 as before
     for k in feet:
-        R[:, 2] += mq.feet[k].R[:, 2]
-    return sole_tilt(R)  # sole_tilt needs only the direction of the summed normals
+        x, y, z = mq.feet[k].R[:, 2].tolist()
+        zx, zy, zz = zx + x, zy + y, zz + z
+    return _tilt(zx, zy, zz)  # _tilt needs only the direction of the summed normals
 
 
 def upper_body_joints(robot: Robot) -> np.ndarray:
@@ -379,17 +393,28 @@ class RamvController(Controller):
         self.R_swing_desired = {k: mq.feet[k].R.copy() for k in self.swing}
         self._reset_done = True
 
-    def support_frame(self, mq: ModelQuantities) -> tuple[np.ndarray, np.ndarray]:
-        """(p_S, R_S): the mean stance-sole origin and the stance soles' tilt exp(-S(e_oF))."""
-        p = np.mean([mq.feet[k].p for k in self.feet], axis=0)
-        return p, exp_so3(-mean_tilt(mq, self.feet))
+    def support_frame(
+        self, mq: ModelQuantities, e_oF: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(p_S, R_S): the mean stance-sole origin and the stance soles' tilt exp(-S(e_oF))
+        (``e_oF``: :func:`mean_tilt` of the stance feet, if already computed)."""
+        # the mean as np.mean([...], axis=0) computes it: summed in order, divided by the count
+        x, y, z = mq.feet[self.feet[0]].p.tolist()
+        for side in self.feet[1:]:
+            a, b, c = mq.feet[side].p.tolist()
+            x, y, z = x + a, y + b, z + c
+        k = len(self.feet)
+        p = np.array([x / k, y / k, z / k])
+        return p, exp_so3(-(mean_tilt(mq, self.feet) if e_oF is None else e_oF))
 
-    def com_reference(self, t: float, mq: ModelQuantities) -> tuple[np.ndarray, np.ndarray]:
+    def com_reference(
+        self, t: float, mq: ModelQuantities, e_oF: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(r_C^des, v_C^des) at ``t``: the runner's CoM reference carried by the support frame
         (module docstring)."""
         com = self.ctx.references.com(t)
         p_S0, R_S0 = self._support0
-        p_S, R_S = self.support_frame(mq)
+        p_S, R_S = self.support_frame(mq, e_oF)
         R = R_S @ R_S0.T
         return p_S + R @ (com.p - p_S0), R @ com.v
 
@@ -414,13 +439,13 @@ class RamvController(Controller):
             raise BalancectlError("RamvController.evaluate before reset")
         g = self.gains
         refs = self.ctx.references
-        p_C_des, v_C_des = self.com_reference(t, mq)
+        e_oF_stance = mean_tilt(mq, self.feet)
+        p_C_des, v_C_des = self.com_reference(t, mq, e_oF_stance)
         R_des, omega_des, _ = refs.base_orientation(t)
         e_pC = p_C_des - mq.p_com
         e_oB = log_so3(R_des @ state.R_world_base.T)
         V_M_ref = np.concatenate([v_C_des + g.k_pc * e_pC, omega_des + g.k_ob * e_oB])  # (11), (12)
         e_oF = {k: sole_tilt(f.R) for k, f in mq.feet.items()}
-        e_oF_stance = mean_tilt(mq, self.feet)
         dw_ref = self.delta_omega_ref(V_M_ref[3:], e_oB, e_oF_stance)
 
         C_rows, J_rows, V_rows = [], [], []

@@ -179,7 +179,9 @@ class WrenchQPBuilder:
     """Builds :class:`WrenchQP` for a fixed size into buffers it keeps (the control loop builds one
     per tick; allocating and stacking the rows each time costs several numpy calls, ~3 us each on
     the 2-core test machine). The inequality rows G and the equality rows A of the problem are
-    views of one buffer, so that :func:`solve_wrench_qp` checks both with one product."""
+    views of one buffer, so that :func:`solve_wrench_qp` checks both with one product; the
+    ``qpsolvers.Problem`` is made once, on these buffers. A caller may write the contact rows
+    straight into :attr:`contact_rows` and pass that view as ``C_contact`` (no copy then)."""
 
     def __init__(
         self, n_wrench: int, n_contact_rows: int, tau_max: np.ndarray | None, regularization: float
@@ -193,6 +195,12 @@ class WrenchQPBuilder:
         self._nc = n_contact_rows
         self._m = m
         self._reg_eye = regularization * np.eye(n_wrench)
+        self._P = np.empty((n_wrench, n_wrench))
+        self._q = np.empty(n_wrench)
+        self.contact_rows = self._rows[:n_contact_rows]
+        self._problem = qpsolvers.Problem(
+            self._P, self._q, self._rows[:m], self._rhs[:m], self._rows[m:], self._rhs[m:]
+        )
 
     def build(
         self,
@@ -202,15 +210,16 @@ class WrenchQPBuilder:
         C_contact: np.ndarray,
         d_contact: np.ndarray,
     ) -> WrenchQP:
-        """The QP of eq. (16) as a ``qpsolvers.Problem`` (module docstring). The problem's matrices
-        are this builder's buffers: valid until the next call."""
+        """The QP of eq. (16) as a ``qpsolvers.Problem`` (module docstring). The problem and its
+        matrices are this builder's: valid until the next call."""
         tau_c, T_f = torque_map
-        P = T_f.T @ T_f
+        P = np.matmul(T_f.T, T_f, out=self._P)
         P += self._reg_eye
-        q = T_f.T @ tau_c
+        np.matmul(T_f.T, tau_c, out=self._q)
         nc, m = self._nc, self._m
         rows, rhs = self._rows, self._rhs
-        rows[:nc] = C_contact
+        if C_contact is not self.contact_rows:
+            rows[:nc] = C_contact
         rhs[:nc] = d_contact
         if self.tau_max is not None:
             n = len(self.tau_max)
@@ -220,13 +229,12 @@ class WrenchQPBuilder:
             np.add(self.tau_max, tau_c, out=rhs[nc + n : m])
         rows[m:] = G
         rhs[m:] = wrench_target
-        problem = qpsolvers.Problem(P, q, rows[:m], rhs[:m], rows[m:], rhs[m:])
         return WrenchQP(
-            problem,
+            self._problem,
             torque_map,
             G,
             wrench_target,
-            C_contact,
+            self.contact_rows,
             d_contact,
             self.regularization,
             rows,

@@ -15,6 +15,7 @@ Conventions handled here, in one place:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +29,7 @@ with c_output_silenced():  # PyBullet prints its build time at import
 from balancectl.errors import SimulationError, UnknownNameError
 from balancectl.model.robot import Robot
 from balancectl.model.rotations import cross3, matrix_to_quat, quat_to_matrix, rpy_to_matrix
-from balancectl.model.state import RobotState
+from balancectl.model.state import RobotState, quat_rows
 
 
 @dataclass(frozen=True)
@@ -149,8 +150,12 @@ class World:
 
     def apply_torques(self, tau: np.ndarray) -> None:
         """Joint torques [N m] in balancectl's joint order, held until changed."""
-        self.p.setJointMotorControlArray(
-            self.body, self.joint_indices, pybullet.TORQUE_CONTROL, forces=list(map(float, tau))
+        pybullet.setJointMotorControlArray(
+            self.body,
+            self.joint_indices,
+            pybullet.TORQUE_CONTROL,
+            forces=np.asarray(tau, dtype=float).tolist(),
+            physicsClientId=self.p._client,
         )
 
     def apply_servo(
@@ -188,18 +193,48 @@ class World:
 
     def get_state(self) -> RobotState:
         """The robot's state in balancectl's conventions."""
-        p = self.p
-        pos, orn = p.getBasePositionAndOrientation(self.body)
-        lin, ang = p.getBaseVelocity(self.body)
+        # pybullet directly: the BulletClient wrapper builds a functools.partial per call
+        cid = self.p._client
+        pos, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=cid)
+        lin, ang = pybullet.getBaseVelocity(self.body, physicsClientId=cid)
+        js = pybullet.getJointStates(self.body, self.joint_indices, physicsClientId=cid)
+        q_j = np.array([j[0] for j in js])
+        dq_j = np.array([j[1] for j in js])
+        if not math.isfinite(sum(pos) + sum(orn) + sum(lin) + sum(ang)):
+            return self._state_from(pos, orn, lin, ang, q_j, dq_j)
+        # As _state_from, with the small vectors on Python floats (the same operations in the same
+        # order, hence the same bits; the 3x3 products stay numpy's).
+        try:
+            R_inertial = np.array(quat_rows(orn))
+        except ZeroDivisionError:  # a zero quaternion (numpy gives NaN)
+            return self._state_from(pos, orn, lin, ang, q_j, dq_j)
+        R = R_inertial @ self._R_B_inertial.T
+        rx, ry, rz = (R @ self._p_B_inertial).tolist()
+        wx, wy, wz = ang
+        return RobotState.from_rotation(
+            np.array([pos[0] - rx, pos[1] - ry, pos[2] - rz]),
+            R.tolist(),
+            q_j,
+            # v_B = v_inertial - omega x r
+            np.array(
+                [
+                    lin[0] - (wy * rz - wz * ry),
+                    lin[1] - (wz * rx - wx * rz),
+                    lin[2] - (wx * ry - wy * rx),
+                ]
+            ),
+            np.array(ang),
+            dq_j,
+        )
+
+    def _state_from(self, pos, orn, lin, ang, q_j: np.ndarray, dq_j: np.ndarray) -> RobotState:
+        """get_state from PyBullet's base pose and velocity (the numpy path: any input)."""
         R_inertial = quat_to_matrix(orn)
         R = R_inertial @ self._R_B_inertial.T
         r = R @ self._p_B_inertial
         p_base = np.asarray(pos) - r
         omega = np.asarray(ang)
         v_base = np.asarray(lin) - cross3(omega, r)
-        js = p.getJointStates(self.body, self.joint_indices)
-        q_j = np.array([j[0] for j in js])
-        dq_j = np.array([j[1] for j in js])
         return RobotState(p_base, matrix_to_quat(R), q_j, v_base, omega, dq_j)
 
     def joint_torques_applied(self) -> np.ndarray:
