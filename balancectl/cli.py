@@ -28,6 +28,13 @@ model_app = typer.Typer(help="Inspect robot models (models/<robot>.yaml).", no_a
 app.add_typer(model_app, name="model")
 
 
+# Options shared by the commands that run on Dask (sweep, max-push).
+DaskWorkers = Annotated[int | None, typer.Option(help="local Dask workers (default: one per core)")]
+DaskScheduler = Annotated[
+    str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
+]
+
+
 def _fail(exc: BaseException, code: int) -> None:
     typer.echo(f"error: {exc}", err=True)
     raise typer.Exit(code)
@@ -216,12 +223,8 @@ def sweep_cmd(
     sets: Annotated[
         list[str] | None, typer.Option("--set", help="override KEY=VALUE for every point")
     ] = None,
-    workers: Annotated[
-        int | None, typer.Option(help="local Dask workers (default: one per core)")
-    ] = None,
-    scheduler: Annotated[
-        str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
-    ] = None,
+    workers: DaskWorkers = None,
+    scheduler: DaskScheduler = None,
     out: Annotated[
         Path | None, typer.Option("--out", help="folder (default results/<name>/sweep)")
     ] = None,
@@ -280,12 +283,8 @@ def max_push_cmd(
     high: Annotated[float, typer.Option(help="first upper force tried [N]")] = 400.0,
     tol: Annotated[float, typer.Option(help="bracket width to stop at [N]")] = 2.0,
     max_force: Annotated[float, typer.Option(help="largest force tried [N]")] = 3200.0,
-    workers: Annotated[
-        int | None, typer.Option(help="local Dask workers (default: one per core)")
-    ] = None,
-    scheduler: Annotated[
-        str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
-    ] = None,
+    workers: DaskWorkers = None,
+    scheduler: DaskScheduler = None,
     out: Annotated[
         Path | None, typer.Option("--out", help="folder (default results/<name>/max-push)")
     ] = None,

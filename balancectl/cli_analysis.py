@@ -35,6 +35,20 @@ def _internal(console: Console, exc: BaseException) -> int:
     return EXIT_INTERNAL
 
 
+def _failure(console: Console, exc: BaseException, interrupted: str = "interrupted") -> int:
+    """The exit code (and message) of a command that raised ``exc``: bad input, interrupted or
+    internal error. Anything else (SystemExit, ...) propagates."""
+    if isinstance(exc, BalancectlError):
+        console.print(f"[red]error:[/red] {exc}")
+        return EXIT_BAD_INPUT
+    if isinstance(exc, KeyboardInterrupt):
+        console.print(interrupted)
+        return EXIT_INTERRUPTED
+    if isinstance(exc, Exception):
+        return _internal(console, exc)
+    raise exc
+
+
 def plot_and_report(log: Path, out: Path | None, formats: str) -> int:
     console = _console()
     try:
@@ -42,11 +56,8 @@ def plot_and_report(log: Path, out: Path | None, formats: str) -> int:
 
         fmts = parse_formats(formats)
         written = plot_log(log, out, fmts)
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return EXIT_BAD_INPUT
     except Exception as exc:
-        return _internal(console, exc)
+        return _failure(console, exc)
     stems = sorted({p.stem for p in written})
     folder = out or default_plot_dir(log)
     print(f"{len(stems)} figure(s) ({', '.join(fmts)}) in {folder}: {', '.join(stems)}")
@@ -105,14 +116,8 @@ def compare_and_report(
             result = compare_scenario(
                 inputs[0], varies, sets, out, workers, force, formats, progress, on_plan=announce
             )
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        console.print("interrupted")
-        return EXIT_INTERRUPTED
-    except Exception as exc:
-        return _internal(console, exc)
+    except BaseException as exc:  # mapped to an exit code, or re-raised
+        return _failure(console, exc)
     Console(width=_table_width(len(result.table.runs))).print(result.table.to_rich())
     for path in result.written:
         console.print(f"wrote {path}")
@@ -168,11 +173,8 @@ def render_and_report(
                 )
         else:
             result = render_log(log, out, fps, width_height, speed, workers=workers)
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return EXIT_BAD_INPUT
     except Exception as exc:
-        return _internal(console, exc)
+        return _failure(console, exc)
     for line in result.notes:
         console.print(f"note: {line}")
     w, h = result.size
@@ -279,14 +281,12 @@ def sweep_and_report(
                 progress,  # type: ignore[arg-type]
                 announce,
             )
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        console.print("interrupted: re-run the same command to resume (finished points are kept)")
-        return EXIT_INTERRUPTED
-    except Exception as exc:
-        return _internal(console, exc)
+    except BaseException as exc:  # mapped to an exit code, or re-raised
+        return _failure(
+            console,
+            exc,
+            "interrupted: re-run the same command to resume (finished points are kept)",
+        )
     Console(width=None if sys.stdout.isatty() else 160).print(result.table.to_rich())
     for path in result.written:
         console.print(f"wrote {path}")
@@ -358,14 +358,10 @@ def max_push_and_report(
             progress,
             verify=verify,
         )
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        console.print("interrupted: re-run the same command to resume (finished runs are kept)")
-        return EXIT_INTERRUPTED
-    except Exception as exc:
-        return _internal(console, exc)
+    except BaseException as exc:  # mapped to an exit code, or re-raised
+        return _failure(
+            console, exc, "interrupted: re-run the same command to resume (finished runs are kept)"
+        )
     Console(width=None if sys.stdout.isatty() else 140).print(report.to_rich())
     for path in report.written:
         console.print(f"wrote {path}")

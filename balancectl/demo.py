@@ -230,6 +230,20 @@ def nava_sections(out: Path) -> list[Section]:
     return sections
 
 
+def _factor_claim(source: str, statement: str, quantity: str, own: float, other: float):
+    """A RAV mode keeps ``quantity`` near zero: its RMS ``own`` beats the other mode's ``other``
+    by claims.FACTOR or more."""
+    from balancectl.analysis import claims as C
+
+    return C.Claim(
+        source,
+        statement,
+        f"RMS {quantity} {own:.3g} vs {other:.3g} kg m^2/s "
+        f"(ratio {other / max(own, 1e-12):.0f}, rule >= {C.FACTOR:g})",
+        other >= C.FACTOR * own,
+    )
+
+
 def kanamiya_sections(out: Path) -> list[Section]:
     from balancectl.analysis import claims as C
     from balancectl.log import RunLog
@@ -262,21 +276,21 @@ def kanamiya_sections(out: Path) -> list[Section]:
             sec.figures.append(("RAV modes: relative angular velocity, reference dashed", f))
     zam, rns = rms["zero_angular_momentum"], rms["reaction_null_space"]
     sec.claims.append(
-        C.Claim(
+        _factor_claim(
             "Kanamiya eq. (19)",
             "zero_angular_momentum keeps the centroidal angular momentum near zero",
-            f"RMS |l_C| {zam[0]:.3g} vs {rns[0]:.3g} kg m^2/s "
-            f"(ratio {rns[0] / max(zam[0], 1e-12):.0f}, rule >= {C.FACTOR:g})",
-            rns[0] >= C.FACTOR * zam[0],
+            "|l_C|",
+            zam[0],
+            rns[0],
         )
     )
     sec.claims.append(
-        C.Claim(
+        _factor_claim(
             "Kanamiya eq. (20)",
             "reaction_null_space keeps the coupling angular momentum near zero",
-            f"RMS |H_C dtheta| {rns[1]:.3g} vs {zam[1]:.3g} kg m^2/s "
-            f"(ratio {zam[1] / max(rns[1], 1e-12):.0f}, rule >= {C.FACTOR:g})",
-            zam[1] >= C.FACTOR * rns[1],
+            "|H_C dtheta|",
+            rns[1],
+            zam[1],
         )
     )
     sections.append(sec)
