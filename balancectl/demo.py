@@ -164,10 +164,17 @@ def nava_sections(out: Path) -> list[Section]:
             "Sec. III (unstable zero dynamics)",
         ),
         ("nava_two_feet", "nava_two_feet.yaml", 60.0, "Figs. 3, 5"),
+        (
+            "nava_one_foot_follow_com",
+            "nava_one_foot_follow_com.yaml",
+            60.0,
+            "not in the paper: q_j^d follows the CoM reference (the README's explanation of Figs. 1, 4)",
+        ),
     ):
+        beyond = name == "nava_one_foot_follow_com"
         print(f"[demo] {name}: classical vs corrected, {duration * _scale():g} s each", flush=True)
         sec = Section(f"Nava et al. 2016 — {name}", figs)
-        if "two_feet" not in name:
+        if "two_feet" not in name and not beyond:
             res = analyze(load_scenario(scenarios_dir() / scenario).scenario)
             sec.text.append(
                 "Linearisation about (q_j^d, 0), left foot welded (`balancectl analyze scenarios/"
@@ -194,9 +201,10 @@ def nava_sections(out: Path) -> list[Section]:
                 samples[variant] = C.per_period(log, C.joint_error(log), period, t_from)
                 ok, rms, scale = C.momentum_to_zero(log)
                 if name != "nava_one_foot_uneven":
+                    source = f"Nava Fig. {'1' if 'one' in name else '3/5'}"
                     sec.claims.append(
                         C.Claim(
-                            f"Nava Fig. {'1' if 'one' in name else '3/5'}",
+                            "README (explanation), q_j^d follows the CoM" if beyond else source,
                             f"{variant}: the momentum error goes to zero",
                             f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
                             f"(rule < {C.MOMENTUM_ZERO:.0%})",
@@ -206,7 +214,11 @@ def nava_sections(out: Path) -> list[Section]:
                 status = log.status
             s = samples[variant]
             fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
-            if variant == "classical":
+            if beyond:  # the explanation's prediction: with a consistent q_j^d(t) both settle
+                claim = "|q_j - q_j^d(t)| settles"
+                ok = status == "completed" and C.settles(s)
+                fig = "README (explanation), q_j^d follows the CoM"
+            elif variant == "classical":
                 claim = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
                 if name == "nava_one_foot_uneven":
                     ok = status == "diverged" or C.grows(s)
@@ -220,7 +232,7 @@ def nava_sections(out: Path) -> list[Section]:
                 fig = {"nava_one_foot": "Fig. 4", "nava_two_feet": "Fig. 5"}.get(name, "Lemma 2")
             sec.claims.append(
                 C.Claim(
-                    f"Nava {fig}",
+                    fig if beyond else f"Nava {fig}",
                     f"{variant}: {claim}",
                     f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}",
                     ok,

@@ -18,7 +18,7 @@ def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
     out = tmp_path / "demo"
     md = (out / "index.md").read_text()
     assert (out / "index.html").read_text().startswith("<!doctype html>")
-    rows = [line for line in md.splitlines() if re.match(r"^\| (Nava|Kanamiya)", line)]
+    rows = [line for line in md.splitlines() if re.match(r"^\| (Nava|Kanamiya|README)", line)]
     cells = [re.split(r"(?<!\\)\|", row)[1:-1] for row in rows]  # split on unescaped pipes
     assert len(rows) >= 12 and all(len(c) == 4 for c in cells)
     assert all(c[2].strip() and c[3].strip() in ("**agrees**", "**disagrees**") for c in cells)

@@ -293,3 +293,34 @@ def test_sweep_errors_name_the_problem(icub):
         lin.parse_sweep("ki_ang=a,b")
     with pytest.raises(UnknownNameError, match="postural_spread"):
         lin.apply_sweep_value(icub, lin.public_gains(icub), "bogus", 1.0)
+
+
+@pytest.mark.parametrize("variant", ["classical", "corrected"])
+def test_equilibrium_shift_with_the_com_reference(icub, gains, variant):
+    """Where the equilibrium goes when the CoM reference moves by dx with q_j^d held (the README's
+    explanation of the corrected runs): D from A_1 D = -dF/dx^d is an equilibrium to first order
+    (the closed-loop acceleration at q_j^d + D dx falls as dx^2, against dx at q_j^d), for
+    corrected it equals the closed form of Lemma 2's conditions, and it is ~25x larger along y
+    than the classical loop's least-norm equilibrium."""
+    ctrl, A = _A(icub, variant, gains)
+    loop = lin.WeldedClosedLoop(icub, LEFT, ctrl)
+    D = lin.equilibrium_shift(loop, A)
+    traj = ctrl.ctx.references.com
+    anchor = traj.anchor.copy()
+    zero = np.zeros(icub.n)
+    residual = {}
+    for h in (1e-5, 1e-6):
+        dx = np.array([0.0, h, 0.0])
+        traj.anchor = anchor + dx
+        at_q_d = np.abs(loop.acceleration(ctrl.q_j_desired, zero)).max()
+        residual[h] = np.abs(loop.acceleration(ctrl.q_j_desired + D @ dx, zero)).max()
+        assert residual[h] < 0.05 * at_q_d, (h, residual[h], at_q_d)
+    traj.anchor = anchor
+    assert residual[1e-5] > 50 * residual[1e-6], residual  # second order: the first is gone
+    per_cm_y = 0.01 * np.linalg.norm(D[:, 1])
+    if variant == "corrected":
+        D_cf = lin.equilibrium_shift_closed_form(ctrl)
+        assert np.abs(D - D_cf).max() < 1e-4 * np.abs(D_cf).max()
+        assert 0.4 < per_cm_y < 0.7, per_cm_y  # rad per cm of CoM offset
+    else:
+        assert per_cm_y < 0.05, per_cm_y

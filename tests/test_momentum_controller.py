@@ -275,3 +275,58 @@ def test_two_feet_quiet_standing_measured_wrenches_match_desired(icub):
     assert set(status) == {int(QPStatus.OK)}
     assert max(errors) < 0.05, max(errors)
     assert np.linalg.norm(s.q_j - s0.q_j) < 0.02
+
+
+@pytest.mark.parametrize("feet", [("left",), ("left", "right")])
+def test_com_following_map(icub, feet):
+    """Q of posture_reference: follow_com, against central differences of the kinematics with the
+    left sole held at the origin: q_j^d + Q dx moves the CoM by dx, keeps the right sole (two feet)
+    in place and makes no angular momentum (J_G^w(q_j^d) Q = 0, so eq. 22's integral is unchanged)."""
+    from balancectl.controllers.momentum import centroidal_joint_map, com_following_map
+
+    q_d = icub.config.q_home
+    s_d = icub.standing_state(q_d, support="both" if len(feet) == 2 else "left")
+    Q = com_following_map(bar_quantities(icub.model.compute(s_d), feet))
+    assert Q.shape == (icub.n, 3)
+    JG = centroidal_joint_map(icub, q_d, "left")
+    assert np.abs(JG[3:] @ Q).max() < 1e-9 * np.abs(JG[3:]).max() * np.abs(Q).max()
+    eps = 1e-4
+    right = icub.config.feet["right"].sole_frame
+    for i in range(3):
+        dx = np.zeros(3)
+        dx[i] = eps
+        plus, minus = (icub.standing_state(q_d + sgn * Q @ dx, support="left") for sgn in (1, -1))
+        dcom = (icub.model.com(plus) - icub.model.com(minus)) / (2 * eps)
+        assert np.allclose(dcom, np.eye(3)[i], atol=1e-5), (i, dcom)
+        if len(feet) == 2:
+            Tp, Tm = (icub.model.frame_pose(s, right) for s in (plus, minus))
+            assert np.abs(Tp.translation - Tm.translation).max() / (2 * eps) < 1e-5
+            assert np.abs(Tp.rotation - Tm.rotation).max() / (2 * eps) < 1e-5
+
+
+def test_follow_com_posture_reference_in_pybullet(tmp_path):
+    """posture_reference: follow_com (not in the paper) on nava_one_foot, corrected, 8 s in
+    PyBullet: with q_j^d(t) consistent with the CoM reference the momentum error stays at the
+    classical loop's level, while with q_j^d = q_j(0) it does not (README, Nava: the equilibrium of
+    Lemma 2 for a displaced CoM lies far from q_j^d). The logged q_j^d moves with the CoM."""
+    from pathlib import Path
+
+    from balancectl.log import RunLog
+    from balancectl.runner import run
+    from balancectl.scenario import load_scenario
+
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "nava_one_foot.yaml"
+    rms = {}
+    for ref in ("fixed", "follow_com"):
+        loaded = load_scenario(
+            scenario,
+            ["duration=8", "controller.variant=corrected", f"controller.posture_reference={ref}"],
+        )
+        result = run(loaded, tmp_path / ref)
+        assert result.status == "completed", result.reason
+        rms[ref] = result.metrics["momentum_error_rms"]
+        with RunLog(result.path) as log:
+            q_d = log["control/joint_positions_desired"]
+            moved = float(np.abs(q_d - q_d[0]).max())
+        assert (moved > 0.05) if ref == "follow_com" else (moved == 0.0), (ref, moved)
+    assert rms["follow_com"] < 0.01 and rms["fixed"] > 10 * rms["follow_com"], rms

@@ -138,6 +138,49 @@ def numerical_A(loop: WeldedClosedLoop, eps: float = FD_STEP) -> np.ndarray:
     return A
 
 
+# -- where the equilibrium goes when the CoM reference moves -------------------------------------
+def equilibrium_shift(loop: WeldedClosedLoop, A: np.ndarray, eps: float = FD_STEP) -> np.ndarray:
+    """D (n, 3): to first order, the joint offset q_j* - q_j^d of the closed loop's equilibrium when
+    the CoM reference moves by dx_com (q_j^d held, as in the paper): F(q_d + D dx, 0; x^d + dx) = 0,
+    so A_1 D = -B with A_1 = dF/dq_j (the lower-left block of eq. 30's A) and B = dF/dx^d by central
+    differences of the same closed loop. Where A_1 is singular (classical: its 3 zero modes leave a
+    3-dimensional family of equilibria) this is the least-norm member (lstsq)."""
+    n = loop.robot.n
+    ctrl = loop.controller
+    q_d, zero = ctrl.q_j_desired, np.zeros(n)
+    traj = ctrl.ctx.references.com
+    anchor = traj.anchor.copy()
+    B = np.zeros((n, 3))
+    try:
+        for i in range(3):
+            acc = []
+            for sgn in (1.0, -1.0):
+                traj.anchor = anchor.copy()
+                traj.anchor[i] += sgn * eps
+                acc.append(loop.acceleration(q_d, zero))
+            B[:, i] = (acc[0] - acc[1]) / (2 * eps)
+    finally:
+        traj.anchor = anchor
+    return -np.linalg.lstsq(A[n:, :n], B, rcond=1e-9)[0]
+
+
+def equilibrium_shift_closed_form(ctrl: MomentumController) -> np.ndarray:
+    """:func:`equilibrium_shift` of ``corrected`` in closed form (welded foot). At rest the momentum
+    channels need I_H~ = 0: J_G^L dq = m dx (the CoM on its reference) and J_G^w(q_j^d) dq = 0 (eq.
+    22); the postural block needs N_Lambda Kbar_p N_Lambda M_bar_j dq = 0, i.e. M_bar_j dq in the
+    range of Lambda^T: dq = M_bar_j^-1 Lambda^T mu. Six equations for mu (6,), hence
+    D = M_bar_j^-1 Lambda^T (J_G M_bar_j^-1 Lambda^T)^-1 [m 1_3; 0]."""
+    robot, side = ctrl.robot, ctrl.feet[0]
+    s_d = robot.standing_state(ctrl.q_j_desired, support=side)
+    bar = bar_quantities(robot.model.compute(s_d), (side,))
+    Lambda, _ = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
+    W = np.linalg.solve(bar.M_bar_j, Lambda.T)  # (n, 6)
+    JG = centroidal_joint_map(robot, ctrl.q_j_desired, side)
+    rhs = np.zeros((6, 3))
+    rhs[:3] = bar.mass * np.eye(3)
+    return W @ np.linalg.solve(JG @ W, rhs)
+
+
 # -- the closed forms of the appendix ----------------------------------------------------------
 @dataclass(frozen=True)
 class AppendixTerms:
@@ -334,6 +377,11 @@ def linearize(
         "equilibrium_residual": float(np.abs(loop.acceleration(q_d, np.zeros(robot.n))).max()),
         "modes": modes(ctrl, A, n_modes),
     }
+    D = equilibrium_shift(loop, A)
+    res["equilibrium_shift"] = {  # [rad of joint motion per cm of CoM reference offset], x y z
+        "rad_per_cm": [float(0.01 * np.linalg.norm(D[:, i])) for i in range(3)],
+        "unique": res["zero_eigenvalues"] == 0,
+    }
     if cross_check:
         A_cf = closed_form_A(ctrl)
         ev_cf = np.linalg.eigvals(A_cf)
@@ -347,6 +395,11 @@ def linearize(
             "eigenvalue_distance": spectrum_distance(ev, ev_cf)[1],
             "eigenvalue_distance_raw": spectrum_distance(ev, ev_cf)[0],
         }
+        if variant == "corrected":
+            D_cf = equilibrium_shift_closed_form(ctrl)
+            res["closed_form"]["equilibrium_shift_rel_diff"] = float(
+                np.abs(D - D_cf).max() / np.abs(D_cf).max()
+            )
         res["split"] = {
             "channels": [
                 {
@@ -556,6 +609,11 @@ def format_analysis(result: dict[str, Any], n_eigenvalues: int = 12) -> str:
             lambda r: (
                 f"{r['closed_form']['eigenvalue_distance']:.2e}" if "closed_form" in r else "-"
             ),
+        ),
+        (
+            "q* shift [rad/cm] x,y,z",
+            lambda r: "/".join(f"{v:.3f}" for v in r["equilibrium_shift"]["rad_per_cm"])
+            + ("" if r["equilibrium_shift"]["unique"] else " (min)"),
         ),
         (
             "closed vs split",

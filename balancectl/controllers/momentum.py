@@ -73,6 +73,7 @@ from balancectl.model.state import RobotState
 G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
 PINV_FALLBACK_DAMPING = 1e-6  # [-] relative Tikhonov term of Lambda^+ at a singular stance only
 VARIANTS = ("classical", "corrected")
+POSTURE_REFERENCES = ("fixed", "follow_com")
 DEFAULT_QP_SOLVER = "daqp"  # measured fastest with quadprog (see the note in the report/README)
 
 
@@ -225,6 +226,19 @@ def centroidal_joint_map(robot: Robot, q_j: np.ndarray, side: str) -> np.ndarray
     return -M_bar_b @ Jb_inv @ bar.J_bar_j
 
 
+def com_following_map(bar: BarQuantities) -> np.ndarray:
+    """Q (n, 3): the joint motion dq_j = Q dx_com of least M_bar_j-norm that moves the CoM by dx_com
+    at zero centroidal angular momentum with every contact foot of ``bar`` fixed.
+
+    In Lemma 1's coordinates nu_bar_b = M_bar_b^-1 H = [xdot_com; I^-1 H_w], so the feet stay fixed
+    (J_bar nu_bar = 0) at H_w = 0 iff J_bar_j qdot_j = -J_bar_b[:, :3] xdot_com; the least-norm
+    solution is qdot_j = -M_bar_j^-1 J_bar_j^T (J_bar_j M_bar_j^-1 J_bar_j^T)^-1 J_bar_b[:, :3] xdot_com.
+    Its angular momentum is zero, so J_G^w(q_j^d) Q = 0 and eq. (22)'s integral is unchanged
+    along q_j^d(t) (tests/test_momentum_controller.py)."""
+    Lambda_T = _spd_solve(bar.M_bar_j, bar.J_bar_j.T)  # M_bar_j^-1 J_bar_j^T (n, 6k)
+    return -Lambda_T @ _spd_solve(bar.J_bar_j @ Lambda_T, bar.J_bar_b[:, :3])
+
+
 def _chol(A: np.ndarray) -> np.ndarray:
     c, info = lapack.dpotrf(A, lower=1)
     if info != 0:
@@ -325,6 +339,7 @@ class MomentumTerms:
     H_d: np.ndarray  # (6,)
     tau_0: np.ndarray  # (n,) eq. (15c)
     com_desired: np.ndarray  # (3,)
+    q_j_desired: np.ndarray  # (n,) [rad] q_j^d(t) (posture_target)
     torque_map: TorqueMap
     solution: WrenchSolution
     bar: BarQuantities = field(repr=False)
@@ -336,8 +351,9 @@ class MomentumController(Controller):
 
     ``ctx.options``: ``variant`` (classical | corrected), ``qp_solver`` (a qpsolvers name),
     ``friction`` {mu, torsional_mu, f_min}, ``regularization`` (Tikhonov weight on the wrenches in
-    the QP cost), and, for programmatic use, ``q_j_desired`` (n,) [rad]: the postural reference
-    (default: the posture at reset, as in Sec. III-B of the paper).
+    the QP cost), ``posture_reference`` (fixed | follow_com: :meth:`posture_target`), and, for
+    programmatic use, ``q_j_desired`` (n,) [rad]: the postural reference q_j^d(0) (default: the
+    posture at reset, as in Sec. III-B of the paper).
     """
 
     type_name = "momentum"
@@ -373,6 +389,13 @@ class MomentumController(Controller):
             )
         self.gains = resolve_gains(self.robot, ctx.gains or {}, self.variant)
         self._q_d_option = opts.get("q_j_desired")
+        self.posture_reference = str(opts.get("posture_reference") or "fixed")
+        if self.posture_reference not in POSTURE_REFERENCES:
+            raise ControllerSetupError(
+                f"controller.posture_reference: unknown value {self.posture_reference!r}; "
+                f"valid: {list(POSTURE_REFERENCES)}"
+            )
+        self.follow_com = self.posture_reference == "follow_com"
         self.tau_max = self.robot.config.tau_max
         self._tau_max_list = self.tau_max.tolist()
         self._has_ki_com = bool(np.any(self.gains.ki_com))
@@ -401,20 +424,30 @@ class MomentumController(Controller):
             self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
         )
         self.JG_omega_d = np.zeros((3, self.n))
+        self.Q_com = np.zeros((self.n, 3))  # follow_com: q_j^d(t) - q_j^d(0) = Q_com dx_com^d
+        self._x_com_d0 = np.zeros(3)
         self._I_omega = np.zeros(3)
         self._I_com = np.zeros(3)
         self._reset_done = False
+        self._zero_n = np.zeros(self.n)
 
     # -- set-up at the first tick ------------------------------------------------------------
     def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
         """q_j^d (the option, else the posture now), J_G^w(q_j^d) of eq. (22) rotated to the stance
         sole's orientation now, the critical default K_d^j, zero integrals (eq. 11b's angular part
-        starts at 0; eq. 22's is in closed form)."""
+        starts at 0; eq. 22's is in closed form), and for ``follow_com`` the map Q_com."""
         q_d = state.q_j if self._q_d_option is None else self._q_d_option
         self.q_j_desired = np.array(q_d, dtype=float).reshape(self.n)
         side = self.feet[0]
         JG = centroidal_joint_map(self.robot, self.q_j_desired, side)
         self.JG_omega_d = mq.feet[side].R @ JG[3:]
+        if self.follow_com:
+            mq_d = mq
+            if self._q_d_option is not None:  # q_j^d is not the posture now: stand at q_j^d
+                s_d = self.robot.standing_state(self.q_j_desired, support=side)
+                mq_d = self.robot.model.compute(s_d)
+            self.Q_com = com_following_map(bar_quantities(mq_d, self.feet))
+            self._x_com_d0 = self.ctx.references.com(t).p.copy()
         if self.gains.kd_postural is None:
             s_d = self.robot.standing_state(self.q_j_desired, support=side)
             M_bar_j_d = bar_quantities(self.robot.model.compute(s_d), (side,)).M_bar_j
@@ -422,6 +455,19 @@ class MomentumController(Controller):
         self._I_omega = np.zeros(3)
         self._I_com = np.zeros(3)
         self._reset_done = True
+
+    def posture_target(self, ref_p: np.ndarray, ref_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q_j^d(t), qdot_j^d(t)) for the CoM reference (x_com^d(t), xdot_com^d(t)).
+
+        ``fixed`` (the paper, Sec. III-B): (q_j(0), 0). ``follow_com``: q_j^d(0) + Q (x^d(t) -
+        x^d(0)) and Q xdot^d(t), with Q of :func:`com_following_map`, so that the posture reference
+        is (to first order) a posture whose CoM is the CoM reference. Not in the paper: with q_j^d
+        fixed, the equilibrium of Lemma 2 for a displaced CoM lies far from q_j^d (README, Nava).
+        """
+        if not self.follow_com:
+            return self.q_j_desired, self._zero_n
+        dx = ref_p - self._x_com_d0
+        return self.q_j_desired + self.Q_com @ dx, self.Q_com @ ref_v
 
     def integrals(
         self, state: RobotState, mq: ModelQuantities, p_com_desired: np.ndarray
@@ -443,13 +489,20 @@ class MomentumController(Controller):
         g = self.gains
         ref = self.ctx.references.com(t)
         m = mq.mass
+        q_d, dq_d = self.posture_target(ref.p, ref.v)
         if self.corrected:
-            E = np.empty((self.n, 2))  # [q_j - q_j^d, qdot_j]
-            np.subtract(state.q_j, self.q_j_desired, out=E[:, 0])
-            E[:, 1] = state.dq_j
-            I_w = (self.JG_omega_d @ E[:, 0]).tolist()
+            E = np.empty((self.n, 2))  # [q_j - q_j^d, qdot_j - qdot_j^d]
+            np.subtract(state.q_j, q_d, out=E[:, 0])
+            if self.follow_com:
+                np.subtract(state.dq_j, dq_d, out=E[:, 1])
+                # eq. (22) with its constant matrix: J_G^w(q_j^d(0)) (q_j - q_j^d(0))
+                I_w = (self.JG_omega_d @ (state.q_j - self.q_j_desired)).tolist()
+            else:
+                E[:, 1] = state.dq_j
+                I_w = (self.JG_omega_d @ E[:, 0]).tolist()
         else:
-            e = state.q_j - self.q_j_desired
+            e = state.q_j - q_d
+            de = state.dq_j - dq_d if self.follow_com else state.dq_j
             I_w = self._I_omega.tolist()
         # The 6-vectors on Python floats (each numpy call costs 1-4 us here; elementwise
         # arithmetic gives the same bits either way).
@@ -484,7 +537,7 @@ class MomentumController(Controller):
             u_0 += g.kbar_d * Y[:, 1]
         else:
             u_0 = g.kp_postural * e
-            u_0 += self.kd_postural * state.dq_j
+            u_0 += self.kd_postural * de
         # eq. (15a) with (15c), using Lambda^+ Lambda + N_Lambda = 1 (module docstring):
         #   tau = h_bar_j - u_0 - J_bar_j^T f + Lambda^+ (Lambda u_0 + a(G f)),
         # on (16c), G f = wrench_target, so tau(f) = tau_c - J_bar_j^T f with tau_c below.
@@ -537,6 +590,7 @@ class MomentumController(Controller):
             np.array(H_d),
             tau_0,
             ref.p,
+            q_d,
             torque_map,
             solution,
             bar,
@@ -576,7 +630,7 @@ class MomentumController(Controller):
         }
         return Command(
             tau=terms.tau,
-            q_j_desired=self.q_j_desired,
+            q_j_desired=terms.q_j_desired,
             com_desired=terms.com_desired,
             momentum_desired=terms.H_d,
             wrench_desired=wrench,

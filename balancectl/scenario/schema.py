@@ -370,6 +370,14 @@ class MomentumController(_Model):
     gains: MomentumGains = Field(default_factory=MomentumGains, description="Gains.")
     friction: Friction = Field(default_factory=Friction, description="QP contact constraints.")
     regularization: Number = Field(default=1e-6, ge=0, description="QP wrench regularization [-].")
+    posture_reference: Literal["fixed", "follow_com"] = Field(
+        default="fixed",
+        description=(
+            "q_j^d: 'fixed' = q_j(0), as in the paper; 'follow_com' = q_j(0) + Q (x_com^d(t) - "
+            "x_com^d(0)), the least-inertia posture change that moves the CoM with its reference "
+            "at zero angular momentum with the feet fixed (not in the paper)."
+        ),
+    )
 
 
 class RamvGains(_Model):
@@ -395,7 +403,9 @@ class Servo(_Model):
         gt=0,
         description="Servo position gain [-] (PyBullet positionGain): its stiffness; smaller = more compliant.",
     )
-    kd: Number = Field(default=1.0, ge=0, description="Servo velocity gain [-] (PyBullet velocityGain).")
+    kd: Number = Field(
+        default=1.0, ge=0, description="Servo velocity gain [-] (PyBullet velocityGain)."
+    )
 
 
 class RamvController(_Model):
