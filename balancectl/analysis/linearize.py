@@ -612,8 +612,10 @@ def format_analysis(result: dict[str, Any], n_eigenvalues: int = 12) -> str:
         ),
         (
             "q* shift [rad/cm] x,y,z",
-            lambda r: "/".join(f"{v:.3f}" for v in r["equilibrium_shift"]["rad_per_cm"])
-            + ("" if r["equilibrium_shift"]["unique"] else " (min)"),
+            lambda r: (
+                "/".join(f"{v:.3f}" for v in r["equilibrium_shift"]["rad_per_cm"])
+                + ("" if r["equilibrium_shift"]["unique"] else " (min)")
+            ),
         ),
         (
             "closed vs split",
