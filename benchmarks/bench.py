@@ -159,8 +159,10 @@ def record_qps() -> list[Any]:
     recorded: list[Any] = []
     ticks = [0]
 
-    def capture(torque_map: Any, G: Any, wrench_target: Any, C: Any, d: Any) -> Any:
-        qp = build(torque_map, G, wrench_target, C, d)
+    def capture(
+        torque_map: Any, G: Any, wrench_target: Any, C: Any, d: Any, filled: bool = False
+    ) -> Any:
+        qp = build(torque_map, G, wrench_target, C, d, filled=filled)
         if ticks[0] % every == 0:
             copy = TorqueMap(torque_map.tau_c.copy(), torque_map.T_f.copy())
             recorded.append(

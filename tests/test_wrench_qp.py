@@ -35,8 +35,8 @@ def _captured_qp(robot, feet=("left", "right"), variant="corrected", setup=None)
     box = {}
     build = ctrl._builder.build
 
-    def spy(*args):
-        box["qp"] = build(*args)
+    def spy(*args, **kw):
+        box["qp"] = build(*args, **kw)
         return box["qp"]
 
     ctrl._builder.build = spy

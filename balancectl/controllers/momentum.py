@@ -65,11 +65,17 @@ from balancectl.controllers.wrench_qp import (
     solve_wrench_qp,
 )
 from balancectl.errors import BalancectlError, ScenarioError
-from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities
+from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities, MomentumRaw
 from balancectl.model.robot import Robot
 from balancectl.model.rotations import skew
 from balancectl.model.state import RobotState
 
+try:  # the C kernel of the per-tick linear algebra (setup.py builds it; the Python path is the reference)
+    from balancectl.controllers import _momentum_kernel
+except ImportError:  # pragma: no cover - a source tree without the built extension
+    _momentum_kernel = None
+
+KERNELS = ("c", "python")
 G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
 PINV_FALLBACK_DAMPING = 1e-6  # [-] relative Tikhonov term of Lambda^+ at a singular stance only
 VARIANTS = ("classical", "corrected")
@@ -328,6 +334,22 @@ def resolve_gains(robot: Robot, gains: dict[str, Any], variant: str) -> Momentum
 
 # -- the controller ----------------------------------------------------------------------------
 @dataclass(slots=True)
+class _Core:
+    """What the torque map of one tick needs (:meth:`MomentumController._core_python` or its C
+    kernel): tau = tau_c - J_bar_j^T f on (16c), tau_0 = h_u - J_bar_j^T f. The Python path keeps
+    its Lemma 1 quantities for the relaxed-QP case; the C path leaves them None."""
+
+    torque_map: TorqueMap  # (tau_c, T_f = -J_bar_j^T)
+    G: np.ndarray  # (6, 6k) J_bar_b^T
+    h_u: np.ndarray  # (n,) h_bar_j - u_0
+    r_feet: np.ndarray  # (k, 3) p_sole - p_com
+    bar: BarQuantities | None = None
+    Lambda: np.ndarray | None = None
+    Lambda_pinv: np.ndarray | None = None
+    u_0: np.ndarray | None = None
+
+
+@dataclass(slots=True)
 class MomentumTerms:
     """Everything one tick computes (what :meth:`MomentumController.evaluate` returns)."""
 
@@ -342,7 +364,7 @@ class MomentumTerms:
     q_j_desired: np.ndarray  # (n,) [rad] q_j^d(t) (posture_target)
     torque_map: TorqueMap
     solution: WrenchSolution
-    bar: BarQuantities = field(repr=False)
+    G: np.ndarray = field(repr=False)  # (6, 6k) J_bar_b^T (eq. 10)
 
 
 @register
@@ -350,6 +372,8 @@ class MomentumController(Controller):
     """Nava et al. 2016, eqs. (11)-(19) (``classical``) and Lemma 2, eqs. (22)-(23) (``corrected``).
 
     ``ctx.options``: ``variant`` (classical | corrected), ``qp_solver`` (a qpsolvers name),
+    ``kernel`` (``c``, the default when the extension is built, or ``python``: the same tick by
+    numpy, the reference the C kernel is tested against),
     ``friction`` {mu, torsional_mu, f_min}, ``regularization`` (Tikhonov weight on the wrenches in
     the QP cost), ``posture_reference`` (fixed | follow_com: :meth:`posture_target`), and, for
     programmatic use, ``q_j_desired`` (n,) [rad]: the postural reference q_j^d(0) (default: the
@@ -396,6 +420,17 @@ class MomentumController(Controller):
                 f"valid: {list(POSTURE_REFERENCES)}"
             )
         self.follow_com = self.posture_reference == "follow_com"
+        kernel = str(opts.get("kernel") or ("c" if _momentum_kernel is not None else "python"))
+        if kernel not in KERNELS:
+            raise ControllerSetupError(
+                f"controller.kernel: unknown value {kernel!r}; valid: {list(KERNELS)}"
+            )
+        if kernel == "c" and _momentum_kernel is None:
+            raise ControllerSetupError(
+                "controller.kernel: c, but balancectl.controllers._momentum_kernel is not built "
+                "(pip install -e . builds it; or set controller.kernel: python)"
+            )
+        self._kernel = _momentum_kernel if kernel == "c" else None
         self.tau_max = self.robot.config.tau_max
         self._tau_max_list = self.tau_max.tolist()
         self._has_ki_com = bool(np.any(self.gains.ki_com))
@@ -490,20 +525,15 @@ class MomentumController(Controller):
         ref = self.ctx.references.com(t)
         m = mq.mass
         q_d, dq_d = self.posture_target(ref.p, ref.v)
+        e = state.q_j - q_d  # [q_j - q_j^d, qdot_j - qdot_j^d]: the postural errors
+        de = state.dq_j - dq_d if self.follow_com else state.dq_j
         if self.corrected:
-            E = np.empty((self.n, 2))  # [q_j - q_j^d, qdot_j - qdot_j^d]
-            np.subtract(state.q_j, q_d, out=E[:, 0])
-            if self.follow_com:
-                np.subtract(state.dq_j, dq_d, out=E[:, 1])
-                # eq. (22) with its constant matrix: J_G^w(q_j^d(0)) (q_j - q_j^d(0))
-                I_w = (self.JG_omega_d @ (state.q_j - self.q_j_desired)).tolist()
-            else:
-                E[:, 1] = state.dq_j
-                I_w = (self.JG_omega_d @ E[:, 0]).tolist()
+            # eq. (22) with its constant matrix: J_G^w(q_j^d(0)) (q_j - q_j^d(0))
+            I_w = self.JG_omega_d @ (e if not self.follow_com else state.q_j - self.q_j_desired)
+            I_w = I_w.tolist()
         else:
-            e = state.q_j - q_d
-            de = state.dq_j - dq_d if self.follow_com else state.dq_j
             I_w = self._I_omega.tolist()
+        raw = mq.momentum_raw if self._kernel is not None else None  # also sets p_com and H
         # The 6-vectors on Python floats (each numpy call costs 1-4 us here; elementwise
         # arithmetic gives the same bits either way).
         vx, vy, vz = ref.v.tolist()
@@ -527,29 +557,15 @@ class MomentumController(Controller):
             [a + b for a, b in zip(Hdot_star, self._gravity_wrench_list, strict=True)]
         )
 
-        # a_drift here is J_bar_b M_bar_b^-1 (h_bar_b - wrench_target) - J_bar_dot nu_bar
-        bar = bar_quantities(mq, self.feet, wrench_target)
-        Lambda, Lambda_pinv = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
-        if self.corrected:  # eq. (23): K^j = Kbar N_Lambda M_bar_j
-            Y = bar.M_bar_j @ E
-            Y -= Lambda_pinv @ (Lambda @ Y)  # N_Lambda M_bar_j [e, qdot]
-            u_0 = g.kbar_p * Y[:, 0]
-            u_0 += g.kbar_d * Y[:, 1]
+        if raw is not None:
+            core = self._core_kernel(raw, mq, wrench_target, e, de)
         else:
-            u_0 = g.kp_postural * e
-            u_0 += self.kd_postural * de
-        # eq. (15a) with (15c), using Lambda^+ Lambda + N_Lambda = 1 (module docstring):
-        #   tau = h_bar_j - u_0 - J_bar_j^T f + Lambda^+ (Lambda u_0 + a(G f)),
-        # on (16c), G f = wrench_target, so tau(f) = tau_c - J_bar_j^T f with tau_c below.
-        Lu = Lambda @ u_0
-        Lu += bar.a_drift
-        h_u = bar.h_bar_j - u_0
-        tau_c = h_u + Lambda_pinv @ Lu
-        torque_map = TorqueMap(tau_c, bar.J_bar_j.T * -1.0)
+            core = self._core_python(mq, wrench_target, e, de)
+        tau_c, T_f = core.torque_map
 
         if self.welded:  # eq. (13): f = J_bar_b^-T (Hdot* + m g e_3), J_bar_b^-T = [1, 0; -S(r), 1]
             fx, fy, fz, mx, my, mz = wrench_target.tolist()
-            rx, ry, rz = bar.r_feet[0].tolist()
+            rx, ry, rz = core.r_feet[0].tolist()
             f = np.array(
                 [
                     fx,
@@ -564,22 +580,31 @@ class MomentumController(Controller):
         else:
             R_T = self._R_T_blkdiag
             for i, side in enumerate(self.feet):
-                RT = mq.feet[side].R.T
+                RT = mq.feet[side].R.T if raw is None else raw.R_T[side]
                 R_T[6 * i : 6 * i + 3, 6 * i : 6 * i + 3] = RT
                 R_T[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6] = RT
             C = self._builder.contact_rows  # the contact rows, written in place
             np.matmul(self._C_sole_blkdiag, R_T, out=C)
-            qp = self._builder.build(torque_map, bar.G, wrench_target, C, self._d)
+            qp = self._builder.build(
+                core.torque_map, core.G, wrench_target, C, self._d, filled=raw is not None
+            )
             solution = solve_wrench_qp(qp, self.qp_solver)
             f = solution.f
-        Jf = bar.J_bar_j.T @ f
+        Jf = T_f @ f
+        np.negative(Jf, out=Jf)  # J_bar_j^T f
         if solution.status in (QPStatus.OK, QPStatus.NOT_USED):
             tau = tau_c - Jf  # G f = wrench_target (to CHECK_TOLERANCE)
         else:  # the relaxation misses (16c): eq. (15a) with the wrenches actually chosen
+            if core.bar is None:  # the C path keeps no Lambda: the reference path, this tick only
+                core = self._core_python(mq, wrench_target, e, de)
+            bar, Lambda, Lambda_pinv = core.bar, core.Lambda, core.Lambda_pinv
             Lu = (
-                Lambda @ u_0 + bar.a_drift + bar.J_bar_b @ bar.Mb_inv_vec(wrench_target - bar.G @ f)
+                Lambda @ core.u_0
+                + bar.a_drift
+                + bar.J_bar_b @ bar.Mb_inv_vec(wrench_target - bar.G @ f)
             )
-            tau = h_u - Jf + Lambda_pinv @ Lu
+            tau = core.h_u - Jf + Lambda_pinv @ Lu
+        h_u = core.h_u
         tau_0 = h_u - Jf  # eq. (15c)
         return MomentumTerms(
             tau,
@@ -591,10 +616,106 @@ class MomentumController(Controller):
             tau_0,
             ref.p,
             q_d,
-            torque_map,
+            core.torque_map,
             solution,
-            bar,
+            core.G,
         )
+
+    def _postural_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        g = self.gains
+        return (g.kbar_p, g.kbar_d) if self.corrected else (g.kp_postural, self.kd_postural)
+
+    def _core_python(
+        self, mq: ModelQuantities, wrench_target: np.ndarray, e: np.ndarray, de: np.ndarray
+    ) -> _Core:
+        """Lemma 1, Lambda and Lambda^+, u_0 (eq. 15c, or eq. 23 for corrected) and the torque map,
+        by numpy: the reference path."""
+        # a_drift here is J_bar_b M_bar_b^-1 (h_bar_b - wrench_target) - J_bar_dot nu_bar
+        bar = bar_quantities(mq, self.feet, wrench_target)
+        Lambda, Lambda_pinv = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
+        gp, gd = self._postural_gains()
+        if self.corrected:  # eq. (23): K^j = Kbar N_Lambda M_bar_j
+            E = np.empty((self.n, 2))
+            E[:, 0] = e
+            E[:, 1] = de
+            Y = bar.M_bar_j @ E
+            Y -= Lambda_pinv @ (Lambda @ Y)  # N_Lambda M_bar_j [e, qdot]
+            u_0 = gp * Y[:, 0]
+            u_0 += gd * Y[:, 1]
+        else:
+            u_0 = gp * e
+            u_0 += gd * de
+        # eq. (15a) with (15c), using Lambda^+ Lambda + N_Lambda = 1 (module docstring):
+        #   tau = h_bar_j - u_0 - J_bar_j^T f + Lambda^+ (Lambda u_0 + a(G f)),
+        # on (16c), G f = wrench_target, so tau(f) = tau_c - J_bar_j^T f with tau_c below.
+        Lu = Lambda @ u_0
+        Lu += bar.a_drift
+        h_u = bar.h_bar_j - u_0
+        tau_c = h_u + Lambda_pinv @ Lu
+        return _Core(
+            TorqueMap(tau_c, bar.J_bar_j.T * -1.0),
+            bar.G,
+            h_u,
+            bar.r_feet,
+            bar,
+            Lambda,
+            Lambda_pinv,
+            u_0,
+        )
+
+    def _core_kernel(
+        self,
+        raw: MomentumRaw,
+        mq: ModelQuantities,
+        wrench_target: np.ndarray,
+        e: np.ndarray,
+        de: np.ndarray,
+    ) -> _Core:
+        """:meth:`_core_python` by the C kernel (balancectl/controllers/_momentum_kernel.c), from
+        Pinocchio's raw outputs; T_f and G are written straight into the QP builder's rows."""
+        n, k = self.n, len(self.feet)
+        b = self._builder
+        if self.welded or len(b.torque_rows) != n:
+            T_f, G = np.empty((n, 6 * k)), np.empty((6, 6 * k))
+        else:
+            T_f, G = b.torque_rows, b.momentum_rows
+        tau_c, h_u, r_feet = np.empty(n), np.empty(n), np.empty((k, 3))
+        J0, acc0, p0 = raw.feet[self.feet[0]]
+        J1, acc1, p1 = raw.feet[self.feet[-1]]
+        gp, gd = self._postural_gains()
+        status = self._kernel.core(  # type: ignore[union-attr]
+            raw.vidx,
+            raw.M_pin,
+            raw.x,
+            raw.Ag,
+            raw.R,
+            raw.p_com,
+            raw.p_base,
+            k,
+            J0,
+            J1,
+            acc0,
+            acc1,
+            p0,
+            p1,
+            wrench_target,
+            e,
+            de,
+            gp,
+            gd,
+            mq.mass,
+            self.corrected,
+            self.regularization,
+            tau_c,
+            T_f,
+            G,
+            h_u,
+            b.cost_P,
+            b.cost_q,
+            r_feet,
+        )
+        del status  # 1: the damped Lambda^+ of a singular stance (as lambda_and_pinv)
+        return _Core(TorqueMap(tau_c, T_f), G, h_u, r_feet)
 
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
         terms = self.evaluate(t, state, mq)
@@ -613,7 +734,7 @@ class MomentumController(Controller):
         sol = terms.solution
         f = terms.f
         wrench = {side: f[6 * i : 6 * i + 6] for i, side in enumerate(self.feet)}
-        Hdot_residual = terms.bar.G @ f  # G f - m g e_3 - Hdot*: what (16c) misses
+        Hdot_residual = terms.G @ f  # G f - m g e_3 - Hdot*: what (16c) misses
         Hdot_residual -= self._gravity_wrench
         Hdot_residual -= terms.Hdot_star
         signals = {

@@ -198,6 +198,11 @@ class WrenchQPBuilder:
         self._P = np.empty((n_wrench, n_wrench))
         self._q = np.empty(n_wrench)
         self.contact_rows = self._rows[:n_contact_rows]
+        # Views a caller (the C kernel of the momentum controller) may fill in place before
+        # build(..., filled=True): the cost P, q, the rows T_f of the torque limits and G.
+        self.cost_P, self.cost_q = self._P, self._q
+        self.torque_rows = self._rows[n_contact_rows : n_contact_rows + n_tau // 2]
+        self.momentum_rows = self._rows[m:]
         self._problem = qpsolvers.Problem(
             self._P, self._q, self._rows[:m], self._rhs[:m], self._rows[m:], self._rhs[m:]
         )
@@ -209,13 +214,17 @@ class WrenchQPBuilder:
         wrench_target: np.ndarray,
         C_contact: np.ndarray,
         d_contact: np.ndarray,
+        filled: bool = False,
     ) -> WrenchQP:
         """The QP of eq. (16) as a ``qpsolvers.Problem`` (module docstring). The problem and its
-        matrices are this builder's: valid until the next call."""
+        matrices are this builder's: valid until the next call. ``filled``: the caller has written
+        :attr:`cost_P` = T_f^T T_f + regularization 1, :attr:`cost_q` = T_f^T tau_c,
+        :attr:`torque_rows` = T_f (``torque_map.T_f`` is that view) and :attr:`momentum_rows` = G."""
         tau_c, T_f = torque_map
-        P = np.matmul(T_f.T, T_f, out=self._P)
-        P += self._reg_eye
-        np.matmul(T_f.T, tau_c, out=self._q)
+        if not filled:
+            P = np.matmul(T_f.T, T_f, out=self._P)
+            P += self._reg_eye
+            np.matmul(T_f.T, tau_c, out=self._q)
         nc, m = self._nc, self._m
         rows, rhs = self._rows, self._rhs
         if C_contact is not self.contact_rows:
@@ -223,11 +232,13 @@ class WrenchQPBuilder:
         rhs[:nc] = d_contact
         if self.tau_max is not None:
             n = len(self.tau_max)
-            rows[nc : nc + n] = T_f
+            if not filled:
+                rows[nc : nc + n] = T_f
             np.negative(T_f, out=rows[nc + n : m])
             np.subtract(self.tau_max, tau_c, out=rhs[nc : nc + n])
             np.add(self.tau_max, tau_c, out=rhs[nc + n : m])
-        rows[m:] = G
+        if not filled:
+            rows[m:] = G
         rhs[m:] = wrench_target
         return WrenchQP(
             self._problem,

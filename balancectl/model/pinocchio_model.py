@@ -44,6 +44,22 @@ class FootQuantities(NamedTuple):
     Jdot_nu: np.ndarray  # (6,) J_dot nu: [classical linear; angular] acceleration when nu_dot = 0
 
 
+class MomentumRaw(NamedTuple):
+    """Pinocchio's own outputs at one state, for the momentum controller's C kernel
+    (balancectl/controllers/_momentum_kernel.c says how each is read): no mixed-coordinate
+    products, no gathers, those happen in the kernel."""
+
+    vidx: np.ndarray  # (n,) int64 Pinocchio velocity index of each balancectl joint
+    M_pin: np.ndarray  # (nv, nv) crba (upper triangle)
+    x: np.ndarray  # (nv,) rnea(q, v, S_dot nu) = h_pin + M_pin S_dot nu
+    Ag: np.ndarray  # (6, nv) centroidal momentum matrix, Pinocchio's coordinates
+    R: np.ndarray  # (3, 3) R_world_base
+    p_com: np.ndarray  # (3,)
+    p_base: np.ndarray  # (3,)
+    feet: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]  # side -> (J_lwa, Jdot_nu, p)
+    R_T: dict[str, np.ndarray]  # side -> (3, 3) R_world_sole^T
+
+
 @dataclass(frozen=True)
 class Lemma1:
     """The change of coordinates of Lemma 1 of Nava et al. 2016, eqs. (3)-(6).
@@ -92,6 +108,7 @@ _GROUPS = {
     "A": "_centroidal",
     "H": "_centroidal",
     "Adot_nu": "_centroidal_rate",
+    "momentum_raw": "_momentum_raw",
     "_I_com_dot": "_centroidal_rate",
 }
 
@@ -122,6 +139,7 @@ class ModelQuantities:
     Adot_nu: np.ndarray  # (6,)
     H: np.ndarray  # (6,) centroidal momentum [kg m/s; kg m^2/s]
     feet: dict[str, FootQuantities]
+    momentum_raw: MomentumRaw  # Pinocchio's raw outputs for the momentum controller's C kernel
     _I_com_dot: np.ndarray  # (3, 3) d/dt I_com (Lemma 1 needs it)
     _feet_J: np.ndarray  # (6k, 6+n) the feet's J stacked in the model's order (feet[k].J are views)
     _feet_Jdot_nu: np.ndarray  # (6k,) their J_dot nu, likewise
@@ -279,6 +297,7 @@ class PinocchioModel:
         k = np.arange(nv * nv).reshape(nv, nv)
         self._sym_flat = np.where(self._triu, k, k.T)
         self._joint_flat = self.idx_v[:, None] * nv + self.idx_v[None, :]
+        self._vidx64 = np.ascontiguousarray(self.idx_v, dtype=np.int64)
 
     # -- coordinates -------------------------------------------------------------------------
     def to_pinocchio(self, s: RobotState) -> tuple[np.ndarray, np.ndarray]:
@@ -391,6 +410,31 @@ class PinocchioModel:
             )
         p_com = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION)  # (a copy)
         mq.__dict__.update(feet=feet, p_com=p_com, _feet_J=J_all, _feet_Jdot_nu=Jdot_nu_all)
+
+    def _momentum_raw(self, mq: ModelQuantities) -> None:
+        """:class:`MomentumRaw`, and p_com and H = A nu (= Ag v) with it, in one pass."""
+        model, data = self.model, self.data
+        q, v = mq._q, mq._v
+        pin.forwardKinematics(model, data, q, v, mq._a0)
+        pin.computeJointJacobians(model, data)
+        pin.updateFramePlacements(model, data)
+        feet, R_T = {}, {}
+        for side, fid in self.sole_frame_ids.items():
+            oMf = data.oMf[fid]
+            feet[side] = (
+                pin.getFrameJacobian(model, data, fid, _LWA),
+                pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector,
+                oMf.translation.copy(),
+            )
+            R_T[side] = oMf.rotation.T.copy()
+        p_com = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION)  # (a copy)
+        Ag = pin.computeCentroidalMap(model, data, q).copy()
+        M_pin = pin.crba(model, data, q).copy()
+        x = pin.rnea(model, data, q, v, mq._a0).copy()
+        raw = MomentumRaw(
+            self._vidx64, M_pin, x, Ag, mq.state.R_world_base, p_com, mq.state.p_base, feet, R_T
+        )
+        mq.__dict__.update(momentum_raw=raw, p_com=p_com, H=Ag @ v)
 
     def _com_rates(self, mq: ModelQuantities) -> None:
         data = self.data

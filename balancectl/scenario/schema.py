@@ -370,6 +370,13 @@ class MomentumController(_Model):
     gains: MomentumGains = Field(default_factory=MomentumGains, description="Gains.")
     friction: Friction = Field(default_factory=Friction, description="QP contact constraints.")
     regularization: Number = Field(default=1e-6, ge=0, description="QP wrench regularization [-].")
+    kernel: Literal["c", "python"] | None = Field(
+        default=None,
+        description=(
+            "The per-tick linear algebra: 'c' (the compiled kernel, the default when built) or "
+            "'python' (numpy, the reference it is tested against; same results to ~1e-12)."
+        ),
+    )
     posture_reference: Literal["fixed", "follow_com"] = Field(
         default="fixed",
         description=(

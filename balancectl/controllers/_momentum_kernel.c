@@ -1,0 +1,369 @@
+/* The per-tick linear algebra of the momentum controller (Nava et al. 2016) in C.
+ *
+ * balancectl/controllers/momentum.py is the reference: this file computes, from Pinocchio's raw
+ * outputs at one state, exactly what its Python path computes with numpy (bar_quantities,
+ * lambda_and_pinv, the postural term of eq. 15c or eq. 23, tau_c of the torque map, the QP's cost),
+ * in one call instead of ~80 numpy calls of 1-4 us each. tests/test_momentum_kernel.py checks the
+ * two paths against each other on random states. Row-major (C-contiguous) float64 buffers.
+ *
+ * core(vidx, M_pin, x, Ag, R, p_com, p_base, k, J0, J1, acc0, acc1, p0, p1, wrench_target,
+ *      e, de, gp, gd, mass, corrected, reg,                              -- inputs
+ *      tau_c, T_f, G, h_u, P, qv, r_feet)                                -- outputs, written
+ *
+ *   vidx (n,) int64      Pinocchio velocity index of each balancectl joint
+ *   M_pin (nv, nv)       pinocchio.crba's output (only its upper triangle is read)
+ *   x (nv,)              pinocchio.rnea(q, v, a0) = h_pin + M_pin S_dot nu (mixed-coordinate bias)
+ *   Ag (6, nv)           pinocchio's centroidal momentum matrix (base columns in the base frame)
+ *   R (3, 3)             R_world_base
+ *   J0, J1 (6, nv)       sole Jacobians, LOCAL_WORLD_ALIGNED (J1 unused when k = 1)
+ *   acc0, acc1 (6,)      their classical accelerations at nu_dot = 0 (J_dot nu)
+ *   p0, p1 (3,)          sole positions [m]
+ *   wrench_target (6,)   Hdot* + m g e_3 (eq. 10 / 16c)
+ *   e, de (n,)           q_j - q_j^d and qdot_j - qdot_j^d
+ *   gp, gd (n,)          classical: K_p^j, K_d^j; corrected: Kbar_p, Kbar_d (eq. 23)
+ *   tau_c (n,)           tau = tau_c - J_bar_j^T f on G f = wrench_target
+ *   T_f (n, 6k)          -J_bar_j^T
+ *   G (6, 6k)            J_bar_b^T
+ *   h_u (n,)             h_bar_j - u_0 (tau_0 = h_u - J_bar_j^T f, eq. 15c)
+ *   P (6k, 6k), qv (6k,) the QP cost T_f^T T_f + reg 1 and T_f^T tau_c
+ *   r_feet (k, 3)        p_sole - p_com
+ *
+ * Returns 0, or 1 when Lambda Lambda^T needed the damped fallback (a singular stance). Raises
+ * ValueError on bad arguments and numpy.linalg-style failures as RuntimeError("not positive
+ * definite") for M_bar_j.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#define NMAX 64 /* joints */
+#define KMAX 2  /* feet */
+#define RMAX (6 * KMAX)
+#define NARGS 29
+#define PINV_FALLBACK_DAMPING 1e-6 /* as momentum.PINV_FALLBACK_DAMPING */
+
+typedef struct {
+    Py_buffer view[NARGS];
+    int held[NARGS];
+} Buffers;
+
+static void release(Buffers *b) {
+    for (int i = 0; i < NARGS; i++)
+        if (b->held[i]) PyBuffer_Release(&b->view[i]);
+}
+
+/* A C-contiguous buffer of `count` items of `itemsize` bytes (count < 0: any). */
+static int get(Buffers *b, PyObject *const *args, int i, Py_ssize_t count, Py_ssize_t itemsize,
+               int writable) {
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(args[i], &b->view[i], flags) != 0) return -1;
+    b->held[i] = 1;
+    Py_buffer *v = &b->view[i];
+    const char *fmt = v->format ? v->format : "B";
+    char code = fmt[strlen(fmt) - 1];
+    int ok = i == 0 ? (code == 'q' || code == 'l') : code == 'd';
+    if (!ok) {
+        PyErr_Format(PyExc_TypeError, "argument %d: expected %s, got format '%s'", i,
+                     i == 0 ? "int64" : "float64", fmt);
+        return -1;
+    }
+    if (v->itemsize != itemsize || (count >= 0 && v->len != count * itemsize)) {
+        PyErr_Format(PyExc_ValueError, "argument %d: expected %zd items of %zd bytes, got %zd bytes",
+                     i, count, itemsize, v->len);
+        return -1;
+    }
+    return 0;
+}
+
+/* In-place lower Cholesky factor of the n x n SPD matrix a (row-major, leading dimension ld). */
+static int cholesky(double *a, int n, int ld) {
+    for (int j = 0; j < n; j++) {
+        double d = a[j * ld + j];
+        for (int p = 0; p < j; p++) d -= a[j * ld + p] * a[j * ld + p];
+        if (!(d > 0.0)) return -1;
+        d = sqrt(d);
+        a[j * ld + j] = d;
+        for (int i = j + 1; i < n; i++) {
+            double s = a[i * ld + j];
+            for (int p = 0; p < j; p++) s -= a[i * ld + p] * a[j * ld + p];
+            a[i * ld + j] = s / d;
+        }
+    }
+    return 0;
+}
+
+/* Solve (L L^T) y = b in place for the lower factor L (n x n, leading dimension ld). */
+static void chol_solve(const double *L, int n, int ld, double *b) {
+    for (int i = 0; i < n; i++) {
+        double s = b[i];
+        for (int p = 0; p < i; p++) s -= L[i * ld + p] * b[p];
+        b[i] = s / L[i * ld + i];
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int p = i + 1; p < n; p++) s -= L[p * ld + i] * b[p];
+        b[i] = s / L[i * ld + i];
+    }
+}
+
+static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != NARGS) {
+        PyErr_Format(PyExc_TypeError, "core() takes %d arguments (%zd given)", NARGS, nargs);
+        return NULL;
+    }
+    Buffers b;
+    memset(&b, 0, sizeof b);
+    PyObject *result = NULL;
+    int k = (int)PyLong_AsLong(args[7]);
+    double mass = PyFloat_AsDouble(args[19]);
+    int corrected = PyObject_IsTrue(args[20]);
+    double reg = PyFloat_AsDouble(args[21]);
+    if (PyErr_Occurred()) return NULL;
+    if (k < 1 || k > KMAX) {
+        PyErr_SetString(PyExc_ValueError, "k (feet) must be 1 or 2");
+        return NULL;
+    }
+    if (get(&b, args, 0, -1, 8, 0) < 0) goto done;
+    const int n = (int)(b.view[0].len / 8);
+    if (n < 1 || n > NMAX) {
+        PyErr_Format(PyExc_ValueError, "%d joints: 1 to %d supported", n, NMAX);
+        goto done;
+    }
+    if (get(&b, args, 2, -1, 8, 0) < 0) goto done;
+    const int nv = (int)(b.view[2].len / 8);
+    const int r = 6 * k;
+    const Py_ssize_t sizes[NARGS] = {n,  nv * nv, nv, 6 * nv, 9, 3, 3, 0, 6 * nv, 6 * nv,
+                                     6,  6,       3,  3,      6, n, n, n, n,      0,  0,
+                                     0,  n,       n * r,      6 * r, n, r * r, r, 3 * k};
+    for (int i = 1; i < NARGS; i++) {
+        if (i == 2 || i == 7 || (i >= 19 && i <= 21)) continue;
+        if (get(&b, args, i, sizes[i], 8, i >= 22) < 0) goto done;
+    }
+    const long long *vidx = (const long long *)b.view[0].buf;
+    for (int i = 0; i < n; i++)
+        if (vidx[i] < 6 || vidx[i] >= nv) {
+            PyErr_SetString(PyExc_ValueError, "vidx: a joint index outside 6..nv-1");
+            goto done;
+        }
+    const double *M_pin = b.view[1].buf, *x = b.view[2].buf, *Ag = b.view[3].buf;
+    const double *R = b.view[4].buf, *p_com = b.view[5].buf, *p_base = b.view[6].buf;
+    const double *Jf[KMAX] = {b.view[8].buf, b.view[9].buf};
+    const double *accf[KMAX] = {b.view[10].buf, b.view[11].buf};
+    const double *pf[KMAX] = {b.view[12].buf, b.view[13].buf};
+    const double *wt = b.view[14].buf, *e = b.view[15].buf, *de = b.view[16].buf;
+    const double *gp = b.view[17].buf, *gd = b.view[18].buf;
+    double *tau_c = b.view[22].buf, *T_f = b.view[23].buf, *G = b.view[24].buf;
+    double *h_u = b.view[25].buf, *P = b.view[26].buf, *qv = b.view[27].buf;
+    double *r_feet = b.view[28].buf;
+
+    /* -- Lemma 1 (bar_quantities) ---------------------------------------------------------- */
+    double A_j[6][NMAX], MbinvA[6][NMAX];
+    for (int a = 0; a < 6; a++)
+        for (int i = 0; i < n; i++) A_j[a][i] = Ag[a * nv + vidx[i]];
+    double I[3][3]; /* I_com = Ag[3:6, 3:6] R^T */
+    for (int a = 0; a < 3; a++)
+        for (int c = 0; c < 3; c++) {
+            double s = 0.0;
+            for (int d = 0; d < 3; d++) s += Ag[(3 + a) * nv + 3 + d] * R[c * 3 + d];
+            I[a][c] = s;
+        }
+    double Ii[3][3];
+    {
+        double A0 = I[1][1] * I[2][2] - I[1][2] * I[2][1], B0 = I[1][2] * I[2][0] - I[1][0] * I[2][2];
+        double C0 = I[1][0] * I[2][1] - I[1][1] * I[2][0];
+        double det = I[0][0] * A0 + I[0][1] * B0 + I[0][2] * C0;
+        double kd = 1.0 / det;
+        Ii[0][0] = A0 * kd;
+        Ii[0][1] = (I[0][2] * I[2][1] - I[0][1] * I[2][2]) * kd;
+        Ii[0][2] = (I[0][1] * I[1][2] - I[0][2] * I[1][1]) * kd;
+        Ii[1][0] = B0 * kd;
+        Ii[1][1] = (I[0][0] * I[2][2] - I[0][2] * I[2][0]) * kd;
+        Ii[1][2] = (I[0][2] * I[1][0] - I[0][0] * I[1][2]) * kd;
+        Ii[2][0] = C0 * kd;
+        Ii[2][1] = (I[0][1] * I[2][0] - I[0][0] * I[2][1]) * kd;
+        Ii[2][2] = (I[0][0] * I[1][1] - I[0][1] * I[1][0]) * kd;
+    }
+    double hl[3], ha[3], h_j[NMAX]; /* h = S^T x: base rows rotated to the world */
+    for (int a = 0; a < 3; a++) {
+        hl[a] = R[a * 3] * x[0] + R[a * 3 + 1] * x[1] + R[a * 3 + 2] * x[2];
+        ha[a] = R[a * 3] * x[3] + R[a * 3 + 1] * x[4] + R[a * 3 + 2] * x[5];
+    }
+    for (int i = 0; i < n; i++) h_j[i] = x[vidx[i]];
+    const double rx = p_com[0] - p_base[0], ry = p_com[1] - p_base[1], rz = p_com[2] - p_base[2];
+    double w_b[6] = {hl[0], hl[1], hl[2], ha[0] - (ry * hl[2] - rz * hl[1]),
+                     ha[1] - (rz * hl[0] - rx * hl[2]), ha[2] - (rx * hl[1] - ry * hl[0])};
+    for (int i = 0; i < n; i++) {
+        for (int a = 0; a < 3; a++) MbinvA[a][i] = A_j[a][i] / mass;
+        for (int a = 0; a < 3; a++)
+            MbinvA[3 + a][i] = Ii[a][0] * A_j[3][i] + Ii[a][1] * A_j[4][i] + Ii[a][2] * A_j[5][i];
+    }
+    double Mbinv_wb[6];
+    {
+        double wa[3] = {w_b[3] - wt[3], w_b[4] - wt[4], w_b[5] - wt[5]};
+        for (int a = 0; a < 3; a++) {
+            Mbinv_wb[a] = (w_b[a] - wt[a]) / mass;
+            Mbinv_wb[3 + a] = Ii[a][0] * wa[0] + Ii[a][1] * wa[1] + Ii[a][2] * wa[2];
+        }
+    }
+    static __thread double Mb[NMAX * NMAX], L[NMAX * NMAX];
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            long long p = vidx[i], q = vidx[j];
+            double s = p <= q ? M_pin[p * nv + q] : M_pin[q * nv + p];
+            for (int a = 0; a < 6; a++) s -= A_j[a][i] * MbinvA[a][j];
+            Mb[i * n + j] = s;
+        }
+    double hbar[NMAX];
+    for (int i = 0; i < n; i++) {
+        double s = h_j[i];
+        for (int a = 0; a < 6; a++) s -= MbinvA[a][i] * w_b[a];
+        hbar[i] = s;
+    }
+    double Jbar[RMAX][NMAX], a_drift[RMAX];
+    for (int f = 0; f < k; f++) {
+        double fx = pf[f][0] - p_com[0], fy = pf[f][1] - p_com[1], fz = pf[f][2] - p_com[2];
+        r_feet[3 * f] = fx;
+        r_feet[3 * f + 1] = fy;
+        r_feet[3 * f + 2] = fz;
+        double Jb[6][6];
+        memset(Jb, 0, sizeof Jb);
+        for (int a = 0; a < 6; a++) Jb[a][a] = 1.0;
+        /* -S(r) in the upper right block */
+        Jb[0][4] = fz;
+        Jb[0][5] = -fy;
+        Jb[1][3] = -fz;
+        Jb[1][5] = fx;
+        Jb[2][3] = fy;
+        Jb[2][4] = -fx;
+        for (int row = 0; row < 6; row++) {
+            const int R6 = 6 * f + row;
+            for (int i = 0; i < n; i++) {
+                double s = Jf[f][row * nv + vidx[i]];
+                for (int c = 0; c < 6; c++) s -= Jb[row][c] * MbinvA[c][i];
+                Jbar[R6][i] = s;
+            }
+            double s = -accf[f][row];
+            for (int c = 0; c < 6; c++) s += Jb[row][c] * Mbinv_wb[c];
+            a_drift[R6] = s;
+            for (int c = 0; c < 6; c++) G[c * r + R6] = Jb[row][c];
+        }
+    }
+
+    /* -- Lambda = J_bar_j M_bar_j^-1 and its right pseudo-inverse (lambda_and_pinv) ------------ */
+    memcpy(L, Mb, sizeof(double) * n * n);
+    if (cholesky(L, n, n) != 0) {
+        PyErr_SetString(PyExc_RuntimeError, "M_bar_j is not positive definite (Cholesky failed)");
+        goto done;
+    }
+    double LamT[NMAX][RMAX]; /* M_bar_j^-1 J_bar_j^T */
+    for (int c = 0; c < r; c++) {
+        double col[NMAX];
+        for (int i = 0; i < n; i++) col[i] = Jbar[c][i];
+        chol_solve(L, n, n, col);
+        for (int i = 0; i < n; i++) LamT[i][c] = col[i];
+    }
+    double LLt[RMAX * RMAX]; /* Lambda Lambda^T = J_bar_j M_bar_j^-2 J_bar_j^T */
+    for (int a = 0; a < r; a++)
+        for (int c = 0; c < r; c++) {
+            double s = 0.0;
+            for (int i = 0; i < n; i++) s += LamT[i][a] * LamT[i][c];
+            LLt[a * r + c] = s;
+        }
+    int status = 0;
+    double Lc[RMAX * RMAX];
+    memcpy(Lc, LLt, sizeof(double) * r * r);
+    if (cholesky(Lc, r, r) != 0) {
+        double tr = 0.0;
+        for (int a = 0; a < r; a++) tr += LLt[a * r + a];
+        memcpy(Lc, LLt, sizeof(double) * r * r);
+        for (int a = 0; a < r; a++) Lc[a * r + a] += PINV_FALLBACK_DAMPING * tr / r;
+        if (cholesky(Lc, r, r) != 0) {
+            PyErr_SetString(PyExc_RuntimeError, "Lambda Lambda^T is singular even when damped");
+            goto done;
+        }
+        status = 1;
+    }
+    double Lp[NMAX][RMAX]; /* Lambda^+ = Lambda^T (Lambda Lambda^T)^-1 */
+    for (int i = 0; i < n; i++) {
+        double row[RMAX];
+        for (int c = 0; c < r; c++) row[c] = LamT[i][c];
+        chol_solve(Lc, r, r, row);
+        for (int c = 0; c < r; c++) Lp[i][c] = row[c];
+    }
+
+    /* -- postural term u_0: eq. (15c) or, corrected, eq. (23) ------------------------------ */
+    double u0[NMAX];
+    if (corrected) { /* Kbar N_Lambda M_bar_j [e, de] */
+        double Y[2][NMAX];
+        for (int i = 0; i < n; i++) {
+            double s0 = 0.0, s1 = 0.0;
+            for (int j = 0; j < n; j++) {
+                s0 += Mb[i * n + j] * e[j];
+                s1 += Mb[i * n + j] * de[j];
+            }
+            Y[0][i] = s0;
+            Y[1][i] = s1;
+        }
+        for (int w = 0; w < 2; w++) {
+            double z[RMAX];
+            for (int c = 0; c < r; c++) {
+                double s = 0.0;
+                for (int i = 0; i < n; i++) s += LamT[i][c] * Y[w][i];
+                z[c] = s;
+            }
+            for (int i = 0; i < n; i++) {
+                double s = 0.0;
+                for (int c = 0; c < r; c++) s += Lp[i][c] * z[c];
+                Y[w][i] -= s;
+            }
+        }
+        for (int i = 0; i < n; i++) u0[i] = gp[i] * Y[0][i] + gd[i] * Y[1][i];
+    } else {
+        for (int i = 0; i < n; i++) u0[i] = gp[i] * e[i] + gd[i] * de[i];
+    }
+
+    /* -- tau_c = h_bar_j - u_0 + Lambda^+ (Lambda u_0 + a_drift) and the QP's cost ---------- */
+    double Lu[RMAX];
+    for (int c = 0; c < r; c++) {
+        double s = a_drift[c];
+        for (int i = 0; i < n; i++) s += LamT[i][c] * u0[i];
+        Lu[c] = s;
+    }
+    for (int i = 0; i < n; i++) {
+        h_u[i] = hbar[i] - u0[i];
+        double s = h_u[i];
+        for (int c = 0; c < r; c++) s += Lp[i][c] * Lu[c];
+        tau_c[i] = s;
+        for (int c = 0; c < r; c++) T_f[i * r + c] = -Jbar[c][i];
+    }
+    for (int a = 0; a < r; a++) {
+        double s = 0.0;
+        for (int i = 0; i < n; i++) s -= Jbar[a][i] * tau_c[i];
+        qv[a] = s;
+        for (int c = a; c < r; c++) {
+            double t = 0.0;
+            for (int i = 0; i < n; i++) t += Jbar[a][i] * Jbar[c][i];
+            P[a * r + c] = t + (a == c ? reg : 0.0);
+            P[c * r + a] = P[a * r + c];
+        }
+    }
+    result = PyLong_FromLong(status);
+done:
+    release(&b);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"core", (PyCFunction)(void (*)(void))core, METH_FASTCALL,
+     "The momentum controller's per-tick linear algebra (see the module source)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_momentum_kernel",
+    "C kernel of balancectl.controllers.momentum (the reference is its Python path).", -1, methods,
+};
+
+PyMODINIT_FUNC PyInit__momentum_kernel(void) { return PyModule_Create(&module); }

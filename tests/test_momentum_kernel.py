@@ -1,0 +1,93 @@
+"""The C kernel of the momentum controller (balancectl/controllers/_momentum_kernel.c) against its
+reference, the numpy path of balancectl/controllers/momentum.py: the same tick, term by term, on
+random states, for one welded foot and two feet, both variants, both posture references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from balancectl.controllers import momentum as mom
+from balancectl.controllers.base import ControlContext
+from balancectl.controllers.references import References
+from balancectl.sim.agreement import random_state
+
+CASES = [
+    (feet, variant, ref)
+    for feet in (("left",), ("left", "right"))
+    for variant in mom.VARIANTS
+    for ref in mom.POSTURE_REFERENCES
+]
+
+
+def test_kernel_is_built():
+    """CI builds the extension (pip install -e .): the default is the C kernel, not a fallback."""
+    assert mom._momentum_kernel is not None
+
+
+def _pair(robot, feet, variant, ref, s0):
+    spec = {"com": {"type": "sinusoid", "axis": "y", "amplitude": 0.05, "frequency": 0.3}}
+    out = []
+    for kernel in ("c", "python"):
+        refs = References(spec)
+        opts = {"variant": variant, "posture_reference": ref, "kernel": kernel}
+        ctx = ControlContext(
+            robot, feet, len(feet) == 1, 1e-3, refs, robot.config.gains("momentum"), opts
+        )
+        ctrl = mom.MomentumController(ctx)
+        mq = robot.model.compute(s0)
+        refs.reset(0.0, mq.p_com, s0.R_world_base)
+        ctrl.reset(0.0, s0, mq)
+        out.append(ctrl)
+    return out
+
+
+def _close(a, b, what, rtol=1e-9):
+    scale = max(1.0, float(np.abs(b).max()))
+    err = float(np.abs(np.asarray(a) - np.asarray(b)).max())
+    assert err <= rtol * scale, f"{what}: |c - python| = {err:.3g} (scale {scale:.3g})"
+
+
+@pytest.mark.parametrize("feet,variant,ref", CASES)
+def test_kernel_matches_the_python_path(icub, rng, feet, variant, ref):
+    s0 = icub.standing_state(support="both" if len(feet) == 2 else "left")
+    c, py = _pair(icub, feet, variant, ref, s0)
+    assert c._kernel is not None and py._kernel is None
+    for trial in range(4):
+        s = random_state(icub, rng, velocity=0.5, spread=0.2)
+        t = 0.37 * (trial + 1)
+        # fresh ModelQuantities for each path: the C path reads Pinocchio's raw outputs
+        a = c.evaluate(t, s, icub.model.compute(s))
+        b = py.evaluate(t, s, icub.model.compute(s))
+        for name in ("H_tilde", "I_H", "Hdot_star", "tau_0", "tau", "f", "q_j_desired"):
+            _close(getattr(a, name), getattr(b, name), f"{feet} {variant} {ref}: {name}")
+        _close(a.torque_map.tau_c, b.torque_map.tau_c, "tau_c")
+        _close(a.torque_map.T_f, b.torque_map.T_f, "T_f")
+        _close(a.G, b.G, "G")
+        assert a.solution.status == b.solution.status
+
+
+def test_kernel_rejects_bad_arguments(icub):
+    """Wrong sizes or dtypes raise (never a read past a buffer)."""
+    k = mom._momentum_kernel
+    n, nv = icub.n, icub.n + 6
+    z = np.zeros
+    args = [
+        np.arange(6, nv, dtype=np.int64), np.eye(nv), z(nv), z((6, nv)), np.eye(3), z(3), z(3), 1,
+        z((6, nv)), z((6, nv)), z(6), z(6), z(3), z(3), z(6), z(n), z(n), z(n), z(n),
+        1.0, False, 0.0, z(n), z((n, 6)), z((6, 6)), z(n), z((6, 6)), z(6), z((1, 3)),
+    ]  # fmt: skip
+    bad_size = list(args)
+    bad_size[15] = z(n - 1)
+    with pytest.raises(ValueError, match="argument 15"):
+        k.core(*bad_size)
+    bad_type = list(args)
+    bad_type[0] = np.arange(6, nv, dtype=float)
+    with pytest.raises(TypeError, match="int64"):
+        k.core(*bad_type)
+    with pytest.raises(TypeError, match="29 arguments"):
+        k.core(*args[:-1])
+    bad_k = list(args)
+    bad_k[7] = 3
+    with pytest.raises(ValueError, match="k"):
+        k.core(*bad_k)
