@@ -75,7 +75,7 @@ def test_kernel_rejects_bad_arguments(icub):
     args = [
         np.arange(6, nv, dtype=np.int64), np.eye(nv), z(nv), z((6, nv)), np.eye(3), z(3), z(3), 1,
         z((6, nv)), z((6, nv)), z(6), z(6), z(3), z(3), z(6), z(n), z(n), z(n), z(n),
-        1.0, False, 0.0, z(n), z((n, 6)), z((6, 6)), z(n), z((6, 6)), z(6), z((1, 3)),
+        1.0, False, 0.0, z(n), z((n, 6)), z((6, 6)), z(n), z((6, 6)), z(6), z((1, 3)), z(3),
     ]  # fmt: skip
     bad_size = list(args)
     bad_size[15] = z(n - 1)
@@ -85,7 +85,7 @@ def test_kernel_rejects_bad_arguments(icub):
     bad_type[0] = np.arange(6, nv, dtype=float)
     with pytest.raises(TypeError, match="int64"):
         k.core(*bad_type)
-    with pytest.raises(TypeError, match="29 arguments"):
+    with pytest.raises(TypeError, match="30 arguments"):
         k.core(*args[:-1])
     bad_k = list(args)
     bad_k[7] = 3

@@ -173,7 +173,10 @@ def test_failing_solver_never_crashes(icub, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("backend exploded")
 
+    import daqp
+
     monkeypatch.setattr(qpsolvers, "solve_problem", boom)
+    monkeypatch.setattr(daqp, "solve", boom)  # the direct call of _solve_daqp too
     sol = wq.solve_wrench_qp(qp, "daqp")
     assert sol.status == wq.QPStatus.FAILED
     assert "least squares" in sol.message
@@ -202,3 +205,28 @@ def test_every_supported_solver_gives_the_same_wrenches(icub, solver):
     sol = wq.solve_wrench_qp(qp, solver)
     assert sol.status == wq.QPStatus.OK
     assert np.abs(sol.f - terms.f).max() < 1e-3
+
+
+def test_direct_daqp_call_is_qpsolvers_daqp_bit_for_bit(icub):
+    """solve_wrench_qp calls daqp.solve itself with what qpsolvers' daqp backend would pass it
+    (module docstring): the same solution, bit for bit, on the controller's problems at perturbed
+    two-feet states (and on the one-foot problem), and the same status through solve_wrench_qp."""
+    rng = np.random.default_rng(7)
+
+    def perturb(s):
+        return s.with_velocity(rng.normal(size=6 + icub.n) * rng.choice([0.02, 0.3]))
+
+    cases = [_captured_qp(icub, setup=perturb) for _ in range(10)]
+    cases += [_captured_qp(icub, feet=("left",), setup=perturb)]
+    found = 0
+    for qp, _, _ in cases:
+        ref = qpsolvers.solve_problem(qp.problem, solver="daqp")
+        m = qp.rows.shape[0] - qp.G.shape[0]
+        x = wq._solve_daqp(qp.rows, qp.rhs, qp.problem.P, qp.problem.q, m)
+        if ref.found:
+            found += 1
+            assert x is not None and np.array_equal(x, ref.x)
+            assert wq.solve_wrench_qp(qp, "daqp").status == wq.QPStatus.OK
+        else:  # infeasible at that velocity (torque limits): both say so
+            assert x is None
+    assert found >= 3, found

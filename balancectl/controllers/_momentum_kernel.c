@@ -8,15 +8,16 @@
  *
  * core(vidx, M_pin, x, Ag, R, p_com, p_base, k, J0, J1, acc0, acc1, p0, p1, wrench_target,
  *      e, de, gp, gd, mass, corrected, reg,                              -- inputs
- *      tau_c, T_f, G, h_u, P, qv, r_feet)                                -- outputs, written
+ *      tau_c, T_f, G, h_u, P, qv, r_feet,                                -- outputs, written
+ *      a0)                                                               -- input
  *
  *   vidx (n,) int64      Pinocchio velocity index of each balancectl joint
  *   M_pin (nv, nv)       pinocchio.crba's output (only its upper triangle is read)
- *   x (nv,)              pinocchio.rnea(q, v, a0) = h_pin + M_pin S_dot nu (mixed-coordinate bias)
+ *   x (nv,)              pinocchio's nonlinear effects h_pin = rnea(q, v, 0) (computeAllTerms)
  *   Ag (6, nv)           pinocchio's centroidal momentum matrix (base columns in the base frame)
  *   R (3, 3)             R_world_base
  *   J0, J1 (6, nv)       sole Jacobians, LOCAL_WORLD_ALIGNED (J1 unused when k = 1)
- *   acc0, acc1 (6,)      their classical accelerations at nu_dot = 0 (J_dot nu)
+ *   acc0, acc1 (6,)      their classical accelerations at Pinocchio's acceleration 0
  *   p0, p1 (3,)          sole positions [m]
  *   wrench_target (6,)   Hdot* + m g e_3 (eq. 10 / 16c)
  *   e, de (n,)           q_j - q_j^d and qdot_j - qdot_j^d
@@ -27,6 +28,10 @@
  *   h_u (n,)             h_bar_j - u_0 (tau_0 = h_u - J_bar_j^T f, eq. 15c)
  *   P (6k, 6k), qv (6k,) the QP cost T_f^T T_f + reg 1 and T_f^T tau_c
  *   r_feet (k, 3)        p_sole - p_com
+ *   a0 (3,)              S_dot nu: Pinocchio's acceleration at nu_dot = 0 (only its 3 linear base
+ *                        components are nonzero: -R^T (omega x v_B)); the mixed-coordinate bias is
+ *                        h_pin + M_pin a0 and J_dot nu = acc + J a0 (the classical acceleration is
+ *                        affine in the acceleration with slope J)
  *
  * Returns 0, or 1 when Lambda Lambda^T needed the damped fallback (a singular stance). Raises
  * ValueError on bad arguments and numpy.linalg-style failures as RuntimeError("not positive
@@ -40,7 +45,7 @@
 #define NMAX 64 /* joints */
 #define KMAX 2  /* feet */
 #define RMAX (6 * KMAX)
-#define NARGS 29
+#define NARGS 30
 #define PINV_FALLBACK_DAMPING 1e-6 /* as momentum.PINV_FALLBACK_DAMPING */
 
 typedef struct {
@@ -109,7 +114,7 @@ static void chol_solve(const double *L, int n, int ld, double *b) {
 
 static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != NARGS) {
+    if (nargs != NARGS) { /* (checked before any buffer is taken) */
         PyErr_Format(PyExc_TypeError, "core() takes %d arguments (%zd given)", NARGS, nargs);
         return NULL;
     }
@@ -136,10 +141,10 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     const int r = 6 * k;
     const Py_ssize_t sizes[NARGS] = {n,  nv * nv, nv, 6 * nv, 9, 3, 3, 0, 6 * nv, 6 * nv,
                                      6,  6,       3,  3,      6, n, n, n, n,      0,  0,
-                                     0,  n,       n * r,      6 * r, n, r * r, r, 3 * k};
+                                     0,  n,       n * r,      6 * r, n, r * r, r, 3 * k, 3};
     for (int i = 1; i < NARGS; i++) {
         if (i == 2 || i == 7 || (i >= 19 && i <= 21)) continue;
-        if (get(&b, args, i, sizes[i], 8, i >= 22) < 0) goto done;
+        if (get(&b, args, i, sizes[i], 8, i >= 22 && i <= 28) < 0) goto done;
     }
     const long long *vidx = (const long long *)b.view[0].buf;
     for (int i = 0; i < n; i++)
@@ -147,7 +152,8 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
             PyErr_SetString(PyExc_ValueError, "vidx: a joint index outside 6..nv-1");
             goto done;
         }
-    const double *M_pin = b.view[1].buf, *x = b.view[2].buf, *Ag = b.view[3].buf;
+    const double *M_pin = b.view[1].buf, *nle = b.view[2].buf, *Ag = b.view[3].buf;
+    const double *a0 = b.view[29].buf;
     const double *R = b.view[4].buf, *p_com = b.view[5].buf, *p_base = b.view[6].buf;
     const double *Jf[KMAX] = {b.view[8].buf, b.view[9].buf};
     const double *accf[KMAX] = {b.view[10].buf, b.view[11].buf};
@@ -185,12 +191,23 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         Ii[2][1] = (I[0][1] * I[2][0] - I[0][0] * I[2][1]) * kd;
         Ii[2][2] = (I[0][0] * I[1][1] - I[0][1] * I[1][0]) * kd;
     }
+    double x[6]; /* the base rows of h_pin + M_pin a0 (joint rows below) */
+    for (int i = 0; i < 6; i++) {
+        double s = nle[i];
+        for (int c = 0; c < 3; c++) s += (c <= i ? M_pin[c * nv + i] : M_pin[i * nv + c]) * a0[c];
+        x[i] = s;
+    }
     double hl[3], ha[3], h_j[NMAX]; /* h = S^T x: base rows rotated to the world */
     for (int a = 0; a < 3; a++) {
         hl[a] = R[a * 3] * x[0] + R[a * 3 + 1] * x[1] + R[a * 3 + 2] * x[2];
         ha[a] = R[a * 3] * x[3] + R[a * 3 + 1] * x[4] + R[a * 3 + 2] * x[5];
     }
-    for (int i = 0; i < n; i++) h_j[i] = x[vidx[i]];
+    for (int i = 0; i < n; i++) {
+        long long p = vidx[i];
+        double s = nle[p];
+        for (int c = 0; c < 3; c++) s += M_pin[c * nv + p] * a0[c]; /* c < 6 <= p: upper */
+        h_j[i] = s;
+    }
     const double rx = p_com[0] - p_base[0], ry = p_com[1] - p_base[1], rz = p_com[2] - p_base[2];
     double w_b[6] = {hl[0], hl[1], hl[2], ha[0] - (ry * hl[2] - rz * hl[1]),
                      ha[1] - (rz * hl[0] - rx * hl[2]), ha[2] - (rx * hl[1] - ry * hl[0])};
@@ -244,7 +261,8 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
                 for (int c = 0; c < 6; c++) s -= Jb[row][c] * MbinvA[c][i];
                 Jbar[R6][i] = s;
             }
-            double s = -accf[f][row];
+            double s = -(accf[f][row] + Jf[f][row * nv] * a0[0] + Jf[f][row * nv + 1] * a0[1] +
+                         Jf[f][row * nv + 2] * a0[2]);
             for (int c = 0; c < 6; c++) s += Jb[row][c] * Mbinv_wb[c];
             a_drift[R6] = s;
             for (int c = 0; c < 6; c++) G[c * r + R6] = Jb[row][c];

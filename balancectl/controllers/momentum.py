@@ -686,7 +686,7 @@ class MomentumController(Controller):
         status = self._kernel.core(  # type: ignore[union-attr]
             raw.vidx,
             raw.M_pin,
-            raw.x,
+            raw.nle,
             raw.Ag,
             raw.R,
             raw.p_com,
@@ -713,6 +713,7 @@ class MomentumController(Controller):
             b.cost_P,
             b.cost_q,
             r_feet,
+            raw.a0,
         )
         del status  # 1: the damped Lambda^+ of a singular stance (as lambda_and_pinv)
         return _Core(TorqueMap(tau_c, T_f), G, h_u, r_feet)

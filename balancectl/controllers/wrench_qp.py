@@ -19,6 +19,13 @@ least-squares relaxation (:func:`relaxed_problem`): the momentum equation become
 weighted cost and the torque limits are dropped, leaving only the contact constraints, which
 always admit f_z = f_min with zero moments. If even that fails, the unconstrained least-squares
 wrench is returned with ``QPStatus.FAILED``. Nothing here raises on a bad tick.
+
+Every backend is called through ``qpsolvers.solve_problem``, except the default, daqp, on the
+full problem: :func:`_solve_daqp` makes the very ``daqp.solve`` call that qpsolvers' daqp backend
+makes (inequality rows, then equality rows with sense 5, lower bounds -1e30), from the builder's
+rows, which are already stacked that way, and skips qpsolvers' per-call unpacking and stacking:
+~95 of the ~115 us a tick spent in qpsolvers (``make bench``). tests/test_wrench_qp.py checks that
+both give the same solution, bit for bit, on the controller's recorded problems.
 """
 
 from __future__ import annotations
@@ -322,6 +329,30 @@ def _for_solver(problem: qpsolvers.Problem, solver: str) -> qpsolvers.Problem:
     )
 
 
+_DAQP_SENSE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _solve_daqp(
+    rows: np.ndarray, rhs: np.ndarray, P: np.ndarray, q: np.ndarray, m: int
+) -> np.ndarray | None:
+    """daqp.solve as qpsolvers' daqp backend calls it, on rows = [G; A], rhs = [h; b] (m rows G)."""
+    import daqp
+
+    key = (m, len(rhs) - m)
+    if key not in _DAQP_SENSE:
+        from ctypes import c_int
+
+        sense = np.zeros(len(rhs), dtype=c_int)
+        sense[m:] = 5  # equality rows
+        _DAQP_SENSE[key] = (np.full(len(rhs), -1e30), sense)
+    blower, sense = _DAQP_SENSE[key]
+    try:
+        x, _, exitflag, _ = daqp.solve(P, q, rows, rhs, blower, sense, primal_start=None)
+    except Exception:  # as _solve: a backend's failure is a result
+        return None
+    return x if exitflag > 0 else None
+
+
 def _solve(problem: qpsolvers.Problem, solver: str) -> np.ndarray | None:
     try:
         sol = qpsolvers.solve_problem(_for_solver(problem, solver), solver=solver)
@@ -336,7 +367,10 @@ def solve_wrench_qp(qp: WrenchQP, solver: str) -> WrenchSolution:
     t0 = time.perf_counter()
     tol = CHECK_TOLERANCE * max(1.0, max(map(abs, qp.wrench_target.tolist())))
     m = qp.rows.shape[0] - qp.G.shape[0]
-    x = _solve(qp.problem, solver)
+    if solver == "daqp":
+        x = _solve_daqp(qp.rows, qp.rhs, qp.problem.P, qp.problem.q, m)
+    else:
+        x = _solve(qp.problem, solver)
     if x is not None and _finite(x):
         ok, eq, ineq = _check(qp.rows @ x - qp.rhs, m, tol)
         if ok:

@@ -51,13 +51,14 @@ class MomentumRaw(NamedTuple):
 
     vidx: np.ndarray  # (n,) int64 Pinocchio velocity index of each balancectl joint
     M_pin: np.ndarray  # (nv, nv) crba (upper triangle)
-    x: np.ndarray  # (nv,) rnea(q, v, S_dot nu) = h_pin + M_pin S_dot nu
+    nle: np.ndarray  # (nv,) h_pin = rnea(q, v, 0)
     Ag: np.ndarray  # (6, nv) centroidal momentum matrix, Pinocchio's coordinates
     R: np.ndarray  # (3, 3) R_world_base
     p_com: np.ndarray  # (3,)
     p_base: np.ndarray  # (3,)
-    feet: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]  # side -> (J_lwa, Jdot_nu, p)
+    feet: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]  # side -> (J_lwa, acc at 0, p)
     R_T: dict[str, np.ndarray]  # side -> (3, 3) R_world_sole^T
+    a0: np.ndarray  # (3,) the nonzero part of Pinocchio's acceleration S_dot nu at nu_dot = 0
 
 
 @dataclass(frozen=True)
@@ -412,11 +413,12 @@ class PinocchioModel:
         mq.__dict__.update(feet=feet, p_com=p_com, _feet_J=J_all, _feet_Jdot_nu=Jdot_nu_all)
 
     def _momentum_raw(self, mq: ModelQuantities) -> None:
-        """:class:`MomentumRaw`, and p_com and H = A nu (= Ag v) with it, in one pass."""
+        """:class:`MomentumRaw`, and p_com and H = A nu (= Ag v) with it, in one pass: one
+        computeAllTerms (M, h, Ag, the joint Jacobians, the CoM) at Pinocchio's acceleration 0;
+        the kernel adds the S_dot nu terms (h_pin + M_pin a0, J_dot nu = acc + J a0)."""
         model, data = self.model, self.data
         q, v = mq._q, mq._v
-        pin.forwardKinematics(model, data, q, v, mq._a0)
-        pin.computeJointJacobians(model, data)
+        pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
         feet, R_T = {}, {}
         for side, fid in self.sole_frame_ids.items():
@@ -427,12 +429,19 @@ class PinocchioModel:
                 oMf.translation.copy(),
             )
             R_T[side] = oMf.rotation.T.copy()
-        p_com = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION)  # (a copy)
-        Ag = pin.computeCentroidalMap(model, data, q).copy()
-        M_pin = pin.crba(model, data, q).copy()
-        x = pin.rnea(model, data, q, v, mq._a0).copy()
+        p_com = data.com[0].copy()
+        Ag = data.Ag.copy()
         raw = MomentumRaw(
-            self._vidx64, M_pin, x, Ag, mq.state.R_world_base, p_com, mq.state.p_base, feet, R_T
+            self._vidx64,
+            data.M.copy(),
+            data.nle.copy(),
+            Ag,
+            mq.state.R_world_base,
+            p_com,
+            mq.state.p_base,
+            feet,
+            R_T,
+            mq._a0[:3].copy(),
         )
         mq.__dict__.update(momentum_raw=raw, p_com=p_com, H=Ag @ v)
 
