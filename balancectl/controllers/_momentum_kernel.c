@@ -373,7 +373,50 @@ done:
     return result;
 }
 
+/* matvec(A, x, out): out = A x for a C-contiguous (m, n) A (numpy's gemv costs ~6 us at 6 x 29). */
+static PyObject *matvec(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "matvec() takes 3 arguments (A, x, out)");
+        return NULL;
+    }
+    Py_buffer A, x, out;
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
+    if (PyObject_GetBuffer(args[0], &A, flags | PyBUF_ND) != 0) return NULL;
+    if (PyObject_GetBuffer(args[1], &x, flags) != 0) {
+        PyBuffer_Release(&A);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[2], &out, flags | PyBUF_WRITABLE) != 0) {
+        PyBuffer_Release(&A);
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    PyObject *result = NULL;
+    const Py_ssize_t n = x.len / 8, m = out.len / 8;
+    if (A.ndim != 2 || A.format[strlen(A.format) - 1] != 'd' || x.format[strlen(x.format) - 1] != 'd' ||
+        out.format[strlen(out.format) - 1] != 'd' || A.shape[0] != m || A.shape[1] != n) {
+        PyErr_SetString(PyExc_ValueError, "matvec: expected float64 A (m, n), x (n,), out (m,)");
+        goto done;
+    }
+    const double *a = A.buf, *xv = x.buf;
+    double *o = out.buf;
+    for (Py_ssize_t i = 0; i < m; i++) {
+        double s = 0.0;
+        for (Py_ssize_t j = 0; j < n; j++) s += a[i * n + j] * xv[j];
+        o[i] = s;
+    }
+    Py_INCREF(Py_None);
+    result = Py_None;
+done:
+    PyBuffer_Release(&A);
+    PyBuffer_Release(&x);
+    PyBuffer_Release(&out);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"matvec", (PyCFunction)(void (*)(void))matvec, METH_FASTCALL, "out = A x (float64)."},
     {"core", (PyCFunction)(void (*)(void))core, METH_FASTCALL,
      "The momentum controller's per-tick linear algebra (see the module source)."},
     {NULL, NULL, 0, NULL},

@@ -8,6 +8,7 @@ y coordinate with amplitude 0.05 m and frequency 0.3 Hz").
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -68,22 +69,32 @@ class Trajectory3:
         self.t0 = t0
         self.anchor = np.asarray(anchor, dtype=float).copy()
 
+    def _axis_offset(self, t: float) -> tuple[float, float, float]:
+        """(position, velocity, acceleration) of the offset along the axis, on Python floats."""
+        if self.kind != "sinusoid":
+            return 0.0, 0.0, 0.0
+        w = 2.0 * math.pi * self.frequency
+        ph = w * (t - self.t0) + self.phase
+        # sin(ph) - sin(phase): the reference starts at the anchor whatever the phase
+        sin_ph = math.sin(ph)
+        y, dy, ddy = sin_ph - math.sin(self.phase), w * math.cos(ph), -w * w * sin_ph
+        f, df, ddf = smoothstep(t - self.t0, self.ramp)
+        A = self.amplitude
+        return A * f * y, A * (df * y + f * dy), A * (ddf * y + 2.0 * df * dy + f * ddy)
+
     def offset(self, t: float) -> Sample:
         p, v, a = np.zeros(3), np.zeros(3), np.zeros(3)
-        if self.kind == "sinusoid":
-            w = 2.0 * np.pi * self.frequency
-            ph = w * (t - self.t0) + self.phase
-            # sin(ph) - sin(phase): the reference starts at the anchor whatever the phase
-            y, dy, ddy = np.sin(ph) - np.sin(self.phase), w * np.cos(ph), -w * w * np.sin(ph)
-            f, df, ddf = smoothstep(t - self.t0, self.ramp)
-            p[self.axis] = self.amplitude * f * y
-            v[self.axis] = self.amplitude * (df * y + f * dy)
-            a[self.axis] = self.amplitude * (ddf * y + 2.0 * df * dy + f * ddy)
+        p[self.axis], v[self.axis], a[self.axis] = self._axis_offset(t)
         return Sample(p, v, a)
 
     def __call__(self, t: float) -> Sample:
-        o = self.offset(t)
-        return Sample(self.anchor + o.p, o.v, o.a)
+        # offset() plus the anchor, without its three temporaries (this runs every control tick)
+        x, dx, ddx = self._axis_offset(t)
+        p = self.anchor.copy()
+        p[self.axis] += x
+        v, a = np.zeros(3), np.zeros(3)
+        v[self.axis], a[self.axis] = dx, ddx
+        return Sample(p, v, a)
 
 
 class OrientationTrajectory:

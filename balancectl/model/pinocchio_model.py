@@ -415,26 +415,31 @@ class PinocchioModel:
     def _momentum_raw(self, mq: ModelQuantities) -> None:
         """:class:`MomentumRaw`, and p_com and H = A nu (= Ag v) with it, in one pass: one
         computeAllTerms (M, h, Ag, the joint Jacobians, the CoM) at Pinocchio's acceleration 0;
-        the kernel adds the S_dot nu terms (h_pin + M_pin a0, J_dot nu = acc + J a0)."""
+        the kernel adds the S_dot nu terms (h_pin + M_pin a0, J_dot nu = acc + J a0). M_pin and
+        nle are views of ``pin.Data`` (valid until the next Pinocchio call on this model; the
+        controller uses them at once); the rest are copies."""
+        from balancectl.controllers import _momentum_kernel
+
         model, data = self.model, self.data
         q, v = mq._q, mq._v
         pin.computeAllTerms(model, data, q, v)
-        pin.updateFramePlacements(model, data)
         feet, R_T = {}, {}
         for side, fid in self.sole_frame_ids.items():
-            oMf = data.oMf[fid]
+            T = pin.updateFramePlacement(model, data, fid).homogeneous  # (a copy)
             feet[side] = (
                 pin.getFrameJacobian(model, data, fid, _LWA),
                 pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector,
-                oMf.translation.copy(),
+                T[:3, 3].copy(),
             )
-            R_T[side] = oMf.rotation.T.copy()
+            R_T[side] = T[:3, :3].T
         p_com = data.com[0].copy()
-        Ag = data.Ag.copy()
+        Ag = np.ascontiguousarray(data.Ag)  # Eigen's column-major storage: a C-ordered copy
+        H = np.empty(6)
+        _momentum_kernel.matvec(Ag, v, H)
         raw = MomentumRaw(
             self._vidx64,
-            data.M.copy(),
-            data.nle.copy(),
+            data.M.T,  # symmetric (computeAllTerms fills all of it): its transpose is C-ordered
+            data.nle,
             Ag,
             mq.state.R_world_base,
             p_com,
@@ -443,7 +448,7 @@ class PinocchioModel:
             R_T,
             mq._a0[:3].copy(),
         )
-        mq.__dict__.update(momentum_raw=raw, p_com=p_com, H=Ag @ v)
+        mq.__dict__.update(momentum_raw=raw, p_com=p_com, H=H)
 
     def _com_rates(self, mq: ModelQuantities) -> None:
         data = self.data
