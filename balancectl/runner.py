@@ -276,8 +276,8 @@ class Simulation:
             "control/solve_time": solve_time,
         }
         for side in self.robot.config.feet:
-            cw = self.world.foot_wrench(side)
             p_sole, R_sole = self.world.sole_pose(side)
+            cw = self.world.foot_wrench(side, (p_sole, R_sole))
             row[f"contacts/{side}/wrench"] = cw.wrench
             row[f"contacts/{side}/wrench_desired"] = cmd.wrench_desired.get(
                 side, np.full(6, np.nan)

@@ -262,9 +262,12 @@ class World:
         p_off, R_off = self._sole_in_link[side]
         return p_link + R_link @ p_off, R_link @ R_off
 
-    def foot_wrench(self, side: str) -> ContactWrench:
-        """Measured ground-on-foot wrench at the sole origin, world axes, and the CoP."""
-        p_sole, R_sole = self.sole_pose(side)
+    def foot_wrench(
+        self, side: str, pose: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> ContactWrench:
+        """Measured ground-on-foot wrench at the sole origin, world axes, and the CoP. ``pose``:
+        the sole's (position, rotation) now, if the caller has it (:meth:`sole_pose`)."""
+        p_sole, R_sole = self.sole_pose(side) if pose is None else pose
         pts = (
             self.p.getContactPoints(
                 bodyA=self.body, bodyB=self.plane, linkIndexA=self.foot_link[side]
@@ -272,15 +275,27 @@ class World:
             if self.plane >= 0
             else ()
         )
-        f = np.zeros(3)
-        m = np.zeros(3)
+        # On Python floats, component by component in numpy's order (the same bits as the
+        # vector form f += c9 n + c10 l1 + c12 l2, m += (p - p_sole) x force; ~10x cheaper).
+        sx, sy, sz = p_sole.tolist()
+        fx = fy = fz = mx = my = mz = 0.0
         for c in pts:
             # contactNormalOnB points from the ground (B) to the robot (A); friction directions as given.
-            force = c[9] * np.asarray(c[7]) + c[10] * np.asarray(c[11]) + c[12] * np.asarray(c[13])
-            r = np.asarray(c[6]) - p_sole
-            f += force
-            m += cross3(r, force)
-        wrench = np.concatenate([f, m])
+            n, l1, l2, a, b, d = c[7], c[11], c[13], c[9], c[10], c[12]
+            gx = a * n[0] + b * l1[0] + d * l2[0]
+            gy = a * n[1] + b * l1[1] + d * l2[1]
+            gz = a * n[2] + b * l1[2] + d * l2[2]
+            pc = c[6]
+            rx, ry, rz = pc[0] - sx, pc[1] - sy, pc[2] - sz
+            fx, fy, fz = fx + gx, fy + gy, fz + gz
+            mx, my, mz = (
+                mx + (ry * gz - rz * gy),
+                my + (rz * gx - rx * gz),
+                mz + (rx * gy - ry * gx),
+            )
+        f = np.array([fx, fy, fz])
+        m = np.array([mx, my, mz])
+        wrench = np.array([fx, fy, fz, mx, my, mz])
         cop = np.full(2, np.nan)
         fz_sole = (R_sole.T @ f)[2]
         if len(pts) and fz_sole > 1e-6:
