@@ -17,6 +17,7 @@ import json
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,7 +40,7 @@ def _scale() -> float:
 
 
 def _compare(
-    name: str, scenario: str, vary: str, out: Path, duration: float, extra: list[str] = ()
+    name: str, scenario: str, vary: str, out: Path, duration: float, extra: Sequence[str] = ()
 ):
     from balancectl.analysis.compare import compare_scenario
 

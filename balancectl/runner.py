@@ -190,6 +190,10 @@ class Simulation:
             return tau
         kp = getattr(self.servo, "kp", 0.5)
         kd = getattr(self.servo, "kd", 1.0)
+        if cmd.q_ref is None:
+            raise BalancectlError(
+                f"controller {self.controller.type_name} returned no joint position references"
+            )
         self.world.apply_servo(
             cmd.q_ref,
             cmd.dq_ref if cmd.dq_ref is not None else np.zeros(self.robot.n),
@@ -306,7 +310,7 @@ def run(
     path.parent.mkdir(parents=True, exist_ok=True)
     sim = Simulation(loaded)
     sc, robot = sim.sc, sim.robot
-    attrs = {
+    attrs: dict[str, Any] = {
         "robot": robot.config.name,
         "controller": sc.controller.type,
         "scenario_name": sc.name,

@@ -73,7 +73,7 @@ from balancectl.model.state import RobotState
 try:  # the C kernel of the per-tick linear algebra (setup.py builds it; the Python path is the reference)
     from balancectl.controllers import _momentum_kernel
 except ImportError:  # pragma: no cover - a source tree without the built extension
-    _momentum_kernel = None
+    _momentum_kernel = None  # type: ignore[assignment]
 
 KERNELS = ("c", "python")
 G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
@@ -598,6 +598,8 @@ class MomentumController(Controller):
             if core.bar is None:  # the C path keeps no Lambda: the reference path, this tick only
                 core = self._core_python(mq, wrench_target, e, de)
             bar, Lambda, Lambda_pinv = core.bar, core.Lambda, core.Lambda_pinv
+            assert bar is not None and Lambda is not None and Lambda_pinv is not None
+            assert core.u_0 is not None
             Lu = (
                 Lambda @ core.u_0
                 + bar.a_drift

@@ -54,7 +54,7 @@ def packaged_urdf(config: RobotConfig) -> Path:
     try:
         path = Path(module.get_model_file(config.urdf.model))
     except Exception as exc:  # the package's own error for an unknown model
-        names = getattr(module, "get_robot_names", lambda: [])()
+        names: list[str] = getattr(module, "get_robot_names", lambda: [])()
         raise UnknownNameError(
             "model", config.urdf.model, names, where=config.urdf.package
         ) from exc
@@ -112,7 +112,7 @@ def prepare_urdf_text(config: RobotConfig, source: Path) -> tuple[str, list[str]
         for el in root.findall(tag):
             root.remove(el)
 
-    joints = {j.get("name"): j for j in root.findall("joint")}
+    joints = {_attr(j, "name"): j for j in root.findall("joint")}
     movable = {n for n, j in joints.items() if j.get("type") not in ("fixed", "floating", "planar")}
     unknown = [j for j in config.joints if j not in movable]
     if unknown:
@@ -129,10 +129,10 @@ def prepare_urdf_text(config: RobotConfig, source: Path) -> tuple[str, list[str]
 
     # Remove inertia-less leaves on fixed joints until none is left.
     removed: list[str] = []
-    links = {link.get("name"): link for link in root.findall("link")}
+    links = {_attr(link, "name"): link for link in root.findall("link")}
     while True:
-        parents = {j.find("parent").get("link") for j in root.findall("joint")}
-        child_joint = {j.find("child").get("link"): j for j in root.findall("joint")}
+        parents = {_attr(_child(j, "parent"), "link") for j in root.findall("joint")}
+        child_joint = {_attr(_child(j, "child"), "link"): j for j in root.findall("joint")}
         victims = [
             n
             for n, link in links.items()
@@ -164,6 +164,21 @@ def prepare_urdf_text(config: RobotConfig, source: Path) -> tuple[str, list[str]
     ET.indent(root)
     text = '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
     return text, removed, locked
+
+
+def _attr(el: ET.Element, key: str) -> str:
+    """An attribute the URDF must have (a clear error, not a None, when it is missing)."""
+    value = el.get(key)
+    if value is None:
+        raise ModelError(f"URDF: <{el.tag}> without its '{key}' attribute")
+    return value
+
+
+def _child(el: ET.Element, tag: str) -> ET.Element:
+    found = el.find(tag)
+    if found is None:
+        raise ModelError(f"URDF: <{el.tag} name={el.get('name')!r}> without its <{tag}>")
+    return found
 
 
 def _cache_dir() -> Path:

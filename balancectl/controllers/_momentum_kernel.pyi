@@ -1,0 +1,6 @@
+"""Type stub of the C kernel (_momentum_kernel.c documents the arguments)."""
+
+import numpy as np
+
+def core(*args: object) -> int: ...
+def matvec(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None: ...
