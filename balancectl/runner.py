@@ -31,7 +31,7 @@ from balancectl.model.state import RobotState, rows_quat
 from balancectl.paths import results_dir
 from balancectl.scenario import LoadedScenario
 from balancectl.sim.initial import initial_state
-from balancectl.sim.world import World
+from balancectl.sim.world import World, _state_kernel
 
 ProgressFn = Callable[[float, float], None]
 
@@ -157,7 +157,7 @@ class Simulation:
         self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
         self.allowed_links = {self.world.foot_link[k] for k in robot.config.feet}
         self.allowed_links |= {self.world.link_index[name] for name in cfg.allowed_contact_links}
-        self.tau_max = cfg.tau_max
+        self.tau_max = np.ascontiguousarray(cfg.tau_max, dtype=float)
         self._tau_max_list = np.asarray(cfg.tau_max, dtype=float).tolist()
         self._tau_max_positive = all(t > 0 for t in self._tau_max_list)
         self._tau_min = -self.tau_max
@@ -208,9 +208,10 @@ class Simulation:
             if t_start - 1e-12 <= t < t_stop - 1e-12:
                 self.world.apply_external_force(link, force, point)
 
-    def check_stop(self, s: RobotState, cmd: Command, q_d: np.ndarray) -> tuple[str, str] | None:
-        stop = self.sc.stop
-        tau = cmd.tau
+    def _scan_python(
+        self, s: RobotState, tau: np.ndarray | None, q_d: np.ndarray
+    ) -> tuple[bool, float, float]:
+        """(finite, max |tau| / tau_max, |q_j - q_d|): the reference of _state_kernel.scan."""
         arrays = [s.p_base, s.v_base, s.omega_base, s.q_j, s.dq_j] + (
             [tau] if tau is not None else []
         )
@@ -219,20 +220,30 @@ class Simulation:
         finite = math.isfinite(sum([sum(a.tolist()) for a in arrays])) or all(
             np.all(np.isfinite(a)) for a in arrays
         )
-        if stop.nonfinite and not finite:
-            return "diverged", "a non-finite value in the state or the command"
+        ratio = 0.0
         if tau is not None:
             if finite and self._tau_max_positive:
                 ratio = max(map(operator.truediv, map(abs, tau.tolist()), self._tau_max_list))
             else:  # NaN (and x / 0) propagate through numpy, not through Python's max
                 ratio = float(np.max(np.abs(tau) / self.tau_max))
-            if ratio > TORQUE_DIVERGENCE_RATIO:
-                return "diverged", (
-                    f"the controller asks for {ratio:.3g} times a joint's torque limit "
-                    f"(more than {TORQUE_DIVERGENCE_RATIO:g}x: its output has diverged)"
-                )
         d = s.q_j - q_d
-        err = math.sqrt(d.dot(d))  # np.linalg.norm(d), without its argument handling
+        return finite, ratio, math.sqrt(d.dot(d))  # np.linalg.norm(d), without its overhead
+
+    def check_stop(self, s: RobotState, cmd: Command, q_d: np.ndarray) -> tuple[str, str] | None:
+        stop = self.sc.stop
+        tau = cmd.tau
+        if _state_kernel is not None and self._tau_max_positive:
+            arrays = (s.p_base, s.v_base, s.omega_base, s.q_j, s.dq_j)
+            finite, ratio, err = _state_kernel.scan(arrays, tau, self.tau_max, s.q_j, q_d)
+        else:
+            finite, ratio, err = self._scan_python(s, tau, q_d)
+        if stop.nonfinite and not finite:
+            return "diverged", "a non-finite value in the state or the command"
+        if tau is not None and ratio > TORQUE_DIVERGENCE_RATIO:
+            return "diverged", (
+                f"the controller asks for {ratio:.3g} times a joint's torque limit "
+                f"(more than {TORQUE_DIVERGENCE_RATIO:g}x: its output has diverged)"
+            )
         if err > stop.max_joint_error:
             return (
                 "diverged",

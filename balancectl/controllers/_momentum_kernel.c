@@ -98,17 +98,26 @@ static int cholesky(double *a, int n, int ld) {
     return 0;
 }
 
-/* Solve (L L^T) y = b in place for the lower factor L (n x n, leading dimension ld). */
-static void chol_solve(const double *L, int n, int ld, double *b) {
+/* X <- (L L^T)^-1 X for the lower factor L (n x n, leading dimension ld) and r right-hand sides
+ * stored as the rows of X (n x r, leading dimension ldx): one pass over L for all of them. */
+static void chol_solve_rows(const double *L, int n, int ld, double *X, int ldx, int r) {
+    double inv[NMAX > RMAX ? NMAX : RMAX];
+    for (int i = 0; i < n; i++) inv[i] = 1.0 / L[i * ld + i];
     for (int i = 0; i < n; i++) {
-        double s = b[i];
-        for (int p = 0; p < i; p++) s -= L[i * ld + p] * b[p];
-        b[i] = s / L[i * ld + i];
+        double *xi = X + i * ldx;
+        for (int p = 0; p < i; p++) {
+            const double l = L[i * ld + p], *xp = X + p * ldx;
+            for (int c = 0; c < r; c++) xi[c] -= l * xp[c];
+        }
+        for (int c = 0; c < r; c++) xi[c] *= inv[i];
     }
     for (int i = n - 1; i >= 0; i--) {
-        double s = b[i];
-        for (int p = i + 1; p < n; p++) s -= L[p * ld + i] * b[p];
-        b[i] = s / L[i * ld + i];
+        double *xi = X + i * ldx;
+        for (int p = i + 1; p < n; p++) {
+            const double l = L[p * ld + i], *xp = X + p * ldx;
+            for (int c = 0; c < r; c++) xi[c] -= l * xp[c];
+        }
+        for (int c = 0; c < r; c++) xi[c] *= inv[i];
     }
 }
 
@@ -276,18 +285,15 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         goto done;
     }
     double LamT[NMAX][RMAX]; /* M_bar_j^-1 J_bar_j^T */
-    for (int c = 0; c < r; c++) {
-        double col[NMAX];
-        for (int i = 0; i < n; i++) col[i] = Jbar[c][i];
-        chol_solve(L, n, n, col);
-        for (int i = 0; i < n; i++) LamT[i][c] = col[i];
-    }
-    double LLt[RMAX * RMAX]; /* Lambda Lambda^T = J_bar_j M_bar_j^-2 J_bar_j^T */
+    for (int i = 0; i < n; i++)
+        for (int c = 0; c < r; c++) LamT[i][c] = Jbar[c][i];
+    chol_solve_rows(L, n, n, &LamT[0][0], RMAX, r);
+    double LLt[RMAX * RMAX]; /* Lambda Lambda^T = J_bar_j M_bar_j^-2 J_bar_j^T (symmetric) */
     for (int a = 0; a < r; a++)
-        for (int c = 0; c < r; c++) {
+        for (int c = a; c < r; c++) {
             double s = 0.0;
             for (int i = 0; i < n; i++) s += LamT[i][a] * LamT[i][c];
-            LLt[a * r + c] = s;
+            LLt[a * r + c] = LLt[c * r + a] = s;
         }
     int status = 0;
     double Lc[RMAX * RMAX];
@@ -304,11 +310,13 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         status = 1;
     }
     double Lp[NMAX][RMAX]; /* Lambda^+ = Lambda^T (Lambda Lambda^T)^-1 */
-    for (int i = 0; i < n; i++) {
-        double row[RMAX];
-        for (int c = 0; c < r; c++) row[c] = LamT[i][c];
-        chol_solve(Lc, r, r, row);
-        for (int c = 0; c < r; c++) Lp[i][c] = row[c];
+    {
+        double Z[RMAX][NMAX]; /* (Lambda Lambda^T)^-1 Lambda, then transposed */
+        for (int c = 0; c < r; c++)
+            for (int i = 0; i < n; i++) Z[c][i] = LamT[i][c];
+        chol_solve_rows(Lc, r, r, &Z[0][0], NMAX, n);
+        for (int i = 0; i < n; i++)
+            for (int c = 0; c < r; c++) Lp[i][c] = Z[c][i];
     }
 
     /* -- postural term u_0: eq. (15c) or, corrected, eq. (23) ------------------------------ */

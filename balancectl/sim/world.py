@@ -31,6 +31,11 @@ from balancectl.model.robot import Robot
 from balancectl.model.rotations import cross3, matrix_to_quat, quat_to_matrix, rpy_to_matrix
 from balancectl.model.state import RobotState, quat_rows
 
+try:  # get_state's conversion in C (setup.py builds it; _get_state_python is the reference)
+    from balancectl.sim import _state_kernel
+except ImportError:  # pragma: no cover - a source tree without the built extension
+    _state_kernel = None  # type: ignore[assignment]
+
 
 @dataclass(frozen=True)
 class ContactWrench:
@@ -58,8 +63,12 @@ class World:
         contact_stiffness: float | None = None,
         contact_damping: float | None = None,
         solver_iterations: int = 50,
+        kernel: bool = True,
     ) -> None:
+        """``kernel``: get_state's conversion in C (balancectl/sim/_state_kernel.c) when built;
+        False takes the Python reference path."""
         self.robot = robot
+        self._state_kernel = _state_kernel if kernel else None
         self.dt = dt
         with c_output_silenced():  # PyBullet prints 'argv[0]=' at connect
             self.p = BulletClient(connection_mode=pybullet.DIRECT)
@@ -113,7 +122,7 @@ class World:
         # Base inertial frame in the root frame B: PyBullet's base pose is that frame's pose.
         dyn = p.getDynamicsInfo(self.body, -1)
         self._p_B_inertial = np.array(dyn[3])
-        self._R_B_inertial = quat_to_matrix(dyn[4])
+        self._R_B_inertial = np.ascontiguousarray(quat_to_matrix(dyn[4]))
         # No damping anywhere, the ground's friction on every link.
         for link in [-1, *range(p.getNumJoints(self.body))]:
             p.changeDynamics(
@@ -198,6 +207,23 @@ class World:
         pos, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=cid)
         lin, ang = pybullet.getBaseVelocity(self.body, physicsClientId=cid)
         js = pybullet.getJointStates(self.body, self.joint_indices, physicsClientId=cid)
+        if self._state_kernel is not None:
+            n = len(js)
+            buf = np.empty(25 + 2 * n)
+            args = (pos, orn, lin, ang, js, self._R_B_inertial, self._p_B_inertial, buf)
+            if self._state_kernel.state(*args):
+                s = RobotState.__new__(
+                    RobotState
+                )  # views of one fresh buffer (layout: the C source)
+                s.p_base, s.quat_world_base = buf[0:3], buf[3:7]
+                s.R_world_base = buf[7:16].reshape(3, 3)
+                s.v_base, s.omega_base = buf[16:19], buf[19:22]
+                s.q_j, s.dq_j = buf[25 : 25 + n], buf[25 + n :]
+                return s
+        return self._get_state_python(pos, orn, lin, ang, js)
+
+    def _get_state_python(self, pos, orn, lin, ang, js) -> RobotState:
+        """get_state's reference path (and the path of a non-finite state)."""
         q_j = np.array([j[0] for j in js])
         dq_j = np.array([j[1] for j in js])
         if not math.isfinite(sum(pos) + sum(orn) + sum(lin) + sum(ang)):

@@ -1,0 +1,254 @@
+/* World.get_state's conversion of PyBullet's raw state to balancectl's conventions, in C.
+ *
+ * balancectl/sim/world.py (World._state_from) is the reference: PyBullet reports the base's
+ * inertial frame; balancectl's base frame B sits at p_B_inertial, R_B_inertial from it. This does,
+ * on the tuples PyBullet returns, what the Python path does with numpy (tests/test_world.py checks
+ * both on random states), in ~3 us instead of ~35.
+ *
+ * state(pos, orn, lin, ang, joint_states, R_B_inertial, p_B_inertial, out) -> bool
+ *   pos, lin, ang: 3 floats; orn: 4 floats (x, y, z, w): getBasePositionAndOrientation and
+ *   getBaseVelocity of the inertial frame; joint_states: getJointStates (each item starts with
+ *   position, velocity); R_B_inertial (3, 3) and p_B_inertial (3,) float64; out (25 + 2n,)
+ *   float64, written with [p_base (3), quat_world_base (4, xyzw), R_world_base (9, rows),
+ *   v_base (3), omega_base (3), q_j (n), dq_j (n)].
+ *   Returns False (out unspecified) when a value is not finite or the quaternion is zero: the
+ *   caller then takes the numpy path, which propagates NaN as numpy does.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+static int doubles(PyObject *seq, double *out, Py_ssize_t n, const char *what) {
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (fast == NULL) return -1;
+    if (PySequence_Fast_GET_SIZE(fast) != n) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd values", what, n);
+        Py_DECREF(fast);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyFloat_AsDouble(items[i]);
+        if (out[i] == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return 0;
+}
+
+/* rows of rotations.quat_to_matrix(q / |q|) (state.quat_rows); 0 for a zero quaternion */
+static int quat_rows(const double *q, double R[3][3]) {
+    double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    if (!(n > 0.0)) return 0;
+    double x = q[0] / n, y = q[1] / n, z = q[2] / n, w = q[3] / n;
+    R[0][0] = 1 - 2 * (y * y + z * z);
+    R[0][1] = 2 * (x * y - z * w);
+    R[0][2] = 2 * (x * z + y * w);
+    R[1][0] = 2 * (x * y + z * w);
+    R[1][1] = 1 - 2 * (x * x + z * z);
+    R[1][2] = 2 * (y * z - x * w);
+    R[2][0] = 2 * (x * z - y * w);
+    R[2][1] = 2 * (y * z + x * w);
+    R[2][2] = 1 - 2 * (x * x + y * y);
+    return 1;
+}
+
+static void unit(double *q) {
+    double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int i = 0; i < 4; i++) q[i] /= n;
+}
+
+/* state.rows_quat: rotations.matrix_to_quat of a rotation given by its rows (w >= 0) */
+static void rows_quat(double R[3][3], double *q) {
+    double tr = R[0][0] + R[1][1] + R[2][2], s;
+    if (tr > 0) {
+        s = 2.0 * sqrt(tr + 1.0);
+        q[0] = (R[2][1] - R[1][2]) / s, q[1] = (R[0][2] - R[2][0]) / s;
+        q[2] = (R[1][0] - R[0][1]) / s, q[3] = s / 4;
+    } else if (R[0][0] > R[1][1] && R[0][0] > R[2][2]) {
+        s = 2.0 * sqrt(1.0 + R[0][0] - R[1][1] - R[2][2]);
+        q[0] = s / 4, q[1] = (R[0][1] + R[1][0]) / s;
+        q[2] = (R[0][2] + R[2][0]) / s, q[3] = (R[2][1] - R[1][2]) / s;
+    } else if (R[1][1] > R[2][2]) {
+        s = 2.0 * sqrt(1.0 + R[1][1] - R[0][0] - R[2][2]);
+        q[0] = (R[0][1] + R[1][0]) / s, q[1] = s / 4;
+        q[2] = (R[1][2] + R[2][1]) / s, q[3] = (R[0][2] - R[2][0]) / s;
+    } else {
+        s = 2.0 * sqrt(1.0 + R[2][2] - R[0][0] - R[1][1]);
+        q[0] = (R[0][2] + R[2][0]) / s, q[1] = (R[1][2] + R[2][1]) / s;
+        q[2] = s / 4, q[3] = (R[1][0] - R[0][1]) / s;
+    }
+    unit(q);
+    if (q[3] < 0)
+        for (int i = 0; i < 4; i++) q[i] = -q[i];
+}
+
+static PyObject *state(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "state() takes 8 arguments");
+        return NULL;
+    }
+    double pos[3], orn[4], lin[3], ang[3];
+    if (doubles(args[0], pos, 3, "pos") < 0 || doubles(args[1], orn, 4, "orn") < 0 ||
+        doubles(args[2], lin, 3, "lin") < 0 || doubles(args[3], ang, 3, "ang") < 0)
+        return NULL;
+    PyObject *js = PySequence_Fast(args[4], "joint_states");
+    if (js == NULL) return NULL;
+    const Py_ssize_t n = PySequence_Fast_GET_SIZE(js);
+    Py_buffer Rb, pb, ob;
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
+    int got = 0;
+    PyObject *result = NULL;
+    if (PyObject_GetBuffer(args[5], &Rb, flags) != 0) goto fail;
+    got = 1;
+    if (PyObject_GetBuffer(args[6], &pb, flags) != 0) goto fail;
+    got = 2;
+    if (PyObject_GetBuffer(args[7], &ob, flags | PyBUF_WRITABLE) != 0) goto fail;
+    got = 3;
+    if (Rb.len != 9 * 8 || pb.len != 3 * 8 || ob.len != (25 + 2 * n) * 8 ||
+        Rb.format[strlen(Rb.format) - 1] != 'd' || pb.format[strlen(pb.format) - 1] != 'd' ||
+        ob.format[strlen(ob.format) - 1] != 'd') {
+        PyErr_SetString(PyExc_ValueError,
+                        "state: expected float64 R_B_inertial (3, 3), p_B_inertial (3,), out (25 + 2n,)");
+        goto fail;
+    }
+    double *out = ob.buf;
+    const double *RBi = Rb.buf, *pBi = pb.buf;
+    PyObject **items = PySequence_Fast_ITEMS(js);
+    int finite = 1;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *item = items[i];
+        if (!PyTuple_Check(item) || PyTuple_GET_SIZE(item) < 2) {
+            PyErr_SetString(PyExc_ValueError, "joint_states: each item must be a tuple (pos, vel, ...)");
+            goto fail;
+        }
+        double q = PyFloat_AsDouble(PyTuple_GET_ITEM(item, 0));
+        double dq = PyFloat_AsDouble(PyTuple_GET_ITEM(item, 1));
+        if (PyErr_Occurred()) goto fail;
+        out[25 + i] = q;
+        out[25 + n + i] = dq;
+        finite &= isfinite(q) && isfinite(dq);
+    }
+    for (int i = 0; i < 3; i++) finite &= isfinite(pos[i]) && isfinite(lin[i]) && isfinite(ang[i]);
+    for (int i = 0; i < 4; i++) finite &= isfinite(orn[i]);
+    double Ri[3][3];
+    if (!finite || !quat_rows(orn, Ri)) {
+        result = Py_False;
+        Py_INCREF(result);
+        goto fail; /* (releases; returns result) */
+    }
+    double R[3][3], r[3]; /* R = R_inertial R_B_inertial^T, r = R p_B_inertial */
+    for (int a = 0; a < 3; a++)
+        for (int c = 0; c < 3; c++)
+            R[a][c] = Ri[a][0] * RBi[c * 3] + Ri[a][1] * RBi[c * 3 + 1] + Ri[a][2] * RBi[c * 3 + 2];
+    for (int a = 0; a < 3; a++) r[a] = R[a][0] * pBi[0] + R[a][1] * pBi[1] + R[a][2] * pBi[2];
+    double *quat = out + 3, Rq[3][3];
+    rows_quat(R, quat);
+    unit(quat); /* RobotState.from_rotation normalises once more */
+    quat_rows(quat, Rq);
+    for (int a = 0; a < 3; a++) {
+        out[a] = pos[a] - r[a];
+        for (int c = 0; c < 3; c++) out[7 + 3 * a + c] = Rq[a][c];
+    }
+    const double wx = ang[0], wy = ang[1], wz = ang[2];
+    out[16] = lin[0] - (wy * r[2] - wz * r[1]); /* v_B = v_inertial - omega x r */
+    out[17] = lin[1] - (wz * r[0] - wx * r[2]);
+    out[18] = lin[2] - (wx * r[1] - wy * r[0]);
+    out[19] = wx, out[20] = wy, out[21] = wz;
+    out[22] = out[23] = out[24] = 0.0; /* padding (keeps q_j at an offset of 25) */
+    result = Py_True;
+    Py_INCREF(result);
+fail:
+    if (got >= 3) PyBuffer_Release(&ob);
+    if (got >= 2) PyBuffer_Release(&pb);
+    if (got >= 1) PyBuffer_Release(&Rb);
+    Py_DECREF(js);
+    return result;
+}
+
+/* scan(arrays, tau, tau_max, q_j, q_d) -> (finite, ratio, err): the runner's stop checks in one
+ * pass. finite: every value of the float64 arrays in the tuple ``arrays`` and of tau is finite;
+ * ratio = max |tau_i| / tau_max_i (tau None: 0); err = |q_j - q_d| (Euclidean). With a non-finite
+ * value ratio and err are NaN (the caller's numpy path then decides, as before). */
+static PyObject *scan(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5 || !PyTuple_Check(args[0])) {
+        PyErr_SetString(PyExc_TypeError, "scan(arrays: tuple, tau, tau_max, q_j, q_d)");
+        return NULL;
+    }
+    int finite = 1;
+    const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
+    Py_buffer v;
+    for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(args[0]); k++) {
+        if (PyObject_GetBuffer(PyTuple_GET_ITEM(args[0], k), &v, flags) != 0) return NULL;
+        if (v.format[strlen(v.format) - 1] != 'd') {
+            PyBuffer_Release(&v);
+            PyErr_SetString(PyExc_TypeError, "scan: float64 arrays expected");
+            return NULL;
+        }
+        const double *x = v.buf;
+        for (Py_ssize_t i = 0; i < v.len / 8; i++) finite &= isfinite(x[i]) != 0;
+        PyBuffer_Release(&v);
+    }
+    double ratio = 0.0, err = 0.0;
+    Py_buffer t, tm, q, qd;
+    if (args[1] != Py_None) {
+        if (PyObject_GetBuffer(args[1], &t, flags) != 0) return NULL;
+        if (PyObject_GetBuffer(args[2], &tm, flags) != 0) {
+            PyBuffer_Release(&t);
+            return NULL;
+        }
+        if (t.len != tm.len || t.format[strlen(t.format) - 1] != 'd' ||
+            tm.format[strlen(tm.format) - 1] != 'd') {
+            PyBuffer_Release(&t);
+            PyBuffer_Release(&tm);
+            PyErr_SetString(PyExc_ValueError, "scan: tau and tau_max: float64 of one size");
+            return NULL;
+        }
+        const double *x = t.buf, *lim = tm.buf;
+        for (Py_ssize_t i = 0; i < t.len / 8; i++) {
+            finite &= isfinite(x[i]) != 0;
+            double r = fabs(x[i]) / lim[i];
+            if (r > ratio) ratio = r;
+        }
+        PyBuffer_Release(&t);
+        PyBuffer_Release(&tm);
+    }
+    if (PyObject_GetBuffer(args[3], &q, flags) != 0) return NULL;
+    if (PyObject_GetBuffer(args[4], &qd, flags) != 0) {
+        PyBuffer_Release(&q);
+        return NULL;
+    }
+    if (q.len != qd.len || q.format[strlen(q.format) - 1] != 'd' ||
+        qd.format[strlen(qd.format) - 1] != 'd') {
+        PyBuffer_Release(&q);
+        PyBuffer_Release(&qd);
+        PyErr_SetString(PyExc_ValueError, "scan: q_j and q_d: float64 of one size");
+        return NULL;
+    }
+    const double *a = q.buf, *b = qd.buf;
+    for (Py_ssize_t i = 0; i < q.len / 8; i++) err += (a[i] - b[i]) * (a[i] - b[i]);
+    PyBuffer_Release(&q);
+    PyBuffer_Release(&qd);
+    if (!finite) ratio = err = NAN;
+    return Py_BuildValue("(Odd)", finite ? Py_True : Py_False, ratio, sqrt(err));
+}
+
+static PyMethodDef methods[] = {
+    {"scan", (PyCFunction)(void (*)(void))scan, METH_FASTCALL,
+     "The runner's stop checks: (finite, max |tau|/tau_max, |q_j - q_d|) (see the source)."},
+    {"state", (PyCFunction)(void (*)(void))state, METH_FASTCALL,
+     "PyBullet's base (inertial frame) and joint states -> balancectl's state (see the source)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_state_kernel", "C path of balancectl.sim.world.World.get_state.", -1,
+    methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__state_kernel(void) { return PyModule_Create(&module); }
