@@ -215,9 +215,13 @@ def nava_sections(out: Path) -> list[Section]:
                 status = log.status
             s = samples[variant]
             fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
-            if beyond:  # the explanation's prediction: with a consistent q_j^d(t) both settle
-                claim = "|q_j - q_j^d(t)| settles"
-                ok = status == "completed" and C.settles(s)
+            if beyond:  # the paper's predictions again, with a q_j^d(t) consistent with the CoM
+                if variant == "classical":
+                    claim = "|q_j - q_j^d(t)| keeps growing (unstable zero dynamics, Fig. 2)"
+                    ok = C.grows(s)
+                else:
+                    claim = "|q_j - q_j^d(t)| settles (Lemma 2, Fig. 4)"
+                    ok = status == "completed" and C.settles(s) and not C.grows(s)
                 fig = "README (explanation), q_j^d follows the CoM"
             elif variant == "classical":
                 claim = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
