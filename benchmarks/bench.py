@@ -20,6 +20,10 @@ Figures:
   task's wall time inside its worker) and ``sweep_engine_share`` (the part of the sweep's wall time
   not spent in runs) tell contention for the cores from the engine's own overhead.
 
+* ``loop_floor_ms`` and ``loop_floor_ratio``: the same loop on the two-feet momentum world with
+  the model and the controller taken out (:func:`loop_floor`): the part of ``loop_ratio`` that no
+  controller can remove.
+
 ``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
 
@@ -48,6 +52,8 @@ LOOPS = {
     "ramv": ("scenarios/ramv_rav_modes.yaml", []),
 }
 SIM_SECONDS = 3.0
+FLOOR_SCENARIO = "scenarios/nava_two_feet.yaml"  # loop_floor: the momentum_two_feet world
+FLOOR_SECONDS = 2.0
 QP_SCENARIO = "scenarios/nava_two_feet.yaml"  # the two-feet momentum controller's real QPs
 QP_PROBLEMS = 300  # recorded over QP_SECONDS, one every QP_SECONDS / QP_PROBLEMS
 QP_SECONDS = 3.0
@@ -144,6 +150,50 @@ def loop_ms(
         result.metrics["real_time_factor"],
         breakdown,
     )
+
+
+def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
+    """The runner's loop on ``scenario`` with the model and the controller taken out: the scenario
+    is run once, recording what each control tick returned, then again with every control tick
+    replaying its recording (PyBullet is deterministic, so the replay follows the same states and
+    contacts). What is left is the state read, the stop checks, the logging, the actuation and the
+    physics. (ms per step of the replay, ms per physics step inside it, how it ended) over
+    FLOOR_SECONDS: the floor under any controller in this loop."""
+    from balancectl.runner import Simulation, run
+    from balancectl.scenario import load_scenario
+
+    loaded = load_scenario(ROOT / scenario, [f"duration={FLOOR_SECONDS}"])
+    original = Simulation.control
+    recorded: list[Any] = []
+
+    def record(self: Any, t: float, s: Any, first: bool) -> Any:
+        out = original(self, t, s, first)
+        _ = out[1].p_com, out[1].H  # what the log rows read, computed now
+        recorded.append(out)
+        return out
+
+    replayed = iter(recorded)
+
+    def replay(self: Any, t: float, s: Any, first: bool) -> Any:
+        return next(replayed)
+
+    try:
+        Simulation.control = record  # type: ignore[method-assign]
+        first = run(loaded, tmp / "record", force=True)
+        Simulation.control = replay  # type: ignore[method-assign]
+        with _timed_phases() as phases:
+            result = run(loaded, tmp / "replay", force=True)
+    finally:
+        Simulation.control = original  # type: ignore[method-assign]
+    from balancectl.log import RunLog
+
+    with RunLog(first.path) as a, RunLog(result.path) as b:
+        same = all(
+            np.array_equal(a[k], b[k]) for k in ("state/joint_positions", "state/base_position")
+        )
+    status = result.status + ("" if same else "; the replay left the recorded states")
+    steps = max(1, int(round(result.t_end / loaded.scenario.dt_sim)))
+    return 1e3 * result.wall_time / steps, 1e3 * phases["physics step"] / steps, status
 
 
 def record_qps() -> list[Any]:
@@ -279,6 +329,8 @@ def main() -> None:
         "qp_ok_fraction": {},
         "sweep_runs_per_minute": {},
         "sweep_speedup": None,
+        "loop_floor_ms": None,
+        "loop_floor_ratio": None,
         "cpu_count": cores,
         "load_average": {"start": _load()},
     }
@@ -301,6 +353,13 @@ def main() -> None:
             f"{name:<20} full loop {ms:.3f} ms/step   bare step {bare:.3f} ms   ratio {ms / bare:.2f}"
             f"   real-time factor {rtf:.2f}\n{'':<20} per step [ms]: {parts}"
         )
+    floor_ms, floor_bare, floor_status = loop_floor(FLOOR_SCENARIO, out / "bench_runs" / "floor")
+    figures["loop_floor_ms"] = floor_ms
+    figures["loop_floor_ratio"] = floor_ms / floor_bare
+    print(
+        f"{'loop floor':<20} {floor_ms:.3f} ms/step   bare step {floor_bare:.3f} ms"
+        f"   ratio {floor_ms / floor_bare:.2f}   (two feet, no model or controller; {floor_status})"
+    )
     problems = record_qps()
     for solver, fig in qp_solve_ms(problems).items():
         figures["qp_solve_ms"][solver] = fig["median"]
