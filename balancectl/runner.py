@@ -232,11 +232,14 @@ class Simulation:
     def check_stop(self, s: RobotState, cmd: Command, q_d: np.ndarray) -> tuple[str, str] | None:
         stop = self.sc.stop
         tau = cmd.tau
+        scanned = None
         if _state_kernel is not None and self._tau_max_positive:
             arrays = (s.p_base, s.v_base, s.omega_base, s.q_j, s.dq_j)
-            finite, ratio, err = _state_kernel.scan(arrays, tau, self.tau_max, s.q_j, q_d)
-        else:
-            finite, ratio, err = self._scan_python(s, tau, q_d)
+            try:
+                scanned = _state_kernel.scan(arrays, tau, self.tau_max, s.q_j, q_d)
+            except (TypeError, ValueError):  # arrays it does not take (not float64): numpy's path
+                pass
+        finite, ratio, err = scanned if scanned is not None else self._scan_python(s, tau, q_d)
         if stop.nonfinite and not finite:
             return "diverged", "a non-finite value in the state or the command"
         if tau is not None and ratio > TORQUE_DIVERGENCE_RATIO:

@@ -91,3 +91,24 @@ def test_kernel_rejects_bad_arguments(icub):
     bad_k[7] = 3
     with pytest.raises(ValueError, match="k"):
         k.core(*bad_k)
+
+
+def test_kernel_path_through_a_failed_qp(icub, rng, monkeypatch):
+    """When the QP fails (here: every backend raises), the C path takes the reference path for that
+    tick's relaxed torques (eq. 15a with the wrenches chosen): the same torques as the Python path."""
+    import daqp
+    import qpsolvers
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("backend exploded")
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", boom)
+    monkeypatch.setattr(daqp, "solve", boom)
+    s0 = icub.standing_state(support="both")
+    c, py = _pair(icub, ("left", "right"), "classical", "fixed", s0)
+    s = random_state(icub, rng, velocity=0.3, spread=0.1)
+    a = c.evaluate(0.5, s, icub.model.compute(s))
+    b = py.evaluate(0.5, s, icub.model.compute(s))
+    assert a.solution.status == b.solution.status == mom.QPStatus.FAILED
+    _close(a.tau, b.tau, "tau after a failed QP")
+    _close(a.tau_0, b.tau_0, "tau_0 after a failed QP")

@@ -351,7 +351,9 @@ class _Core:
 
 @dataclass(slots=True)
 class MomentumTerms:
-    """Everything one tick computes (what :meth:`MomentumController.evaluate` returns)."""
+    """Everything one tick computes (what :meth:`MomentumController.evaluate` returns). On the C
+    path ``torque_map.T_f`` and ``G`` are views of the QP builder's rows: valid until the next
+    tick of the same controller (copy them to keep them)."""
 
     tau: np.ndarray  # (n,) [N m] eq. (15a), not saturated
     f: np.ndarray  # (6k,) [N; N m] the contact wrenches, per foot in ctx.contact_feet order
