@@ -170,6 +170,24 @@ fail:
     return result;
 }
 
+/* Two float64 C-contiguous buffers of one size (both held on success, none on failure). */
+static int get_pair(PyObject *a, PyObject *b, Py_buffer *va, Py_buffer *vb, const char *what) {
+    const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
+    if (PyObject_GetBuffer(a, va, flags) != 0) return -1;
+    if (PyObject_GetBuffer(b, vb, flags) != 0) {
+        PyBuffer_Release(va);
+        return -1;
+    }
+    if (va->len != vb->len || va->format[strlen(va->format) - 1] != 'd' ||
+        vb->format[strlen(vb->format) - 1] != 'd') {
+        PyBuffer_Release(va);
+        PyBuffer_Release(vb);
+        PyErr_SetString(PyExc_ValueError, what);
+        return -1;
+    }
+    return 0;
+}
+
 /* scan(arrays, tau, tau_max, q_j, q_d) -> (finite, ratio, err): the runner's stop checks in one
  * pass. finite: every value of the float64 arrays in the tuple ``arrays`` and of tau is finite;
  * ratio = max |tau_i| / tau_max_i (tau None: 0); err = |q_j - q_d| (Euclidean). With a non-finite
@@ -197,18 +215,8 @@ static PyObject *scan(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     double ratio = 0.0, err = 0.0;
     Py_buffer t, tm, q, qd;
     if (args[1] != Py_None) {
-        if (PyObject_GetBuffer(args[1], &t, flags) != 0) return NULL;
-        if (PyObject_GetBuffer(args[2], &tm, flags) != 0) {
-            PyBuffer_Release(&t);
+        if (get_pair(args[1], args[2], &t, &tm, "scan: tau and tau_max: float64 of one size") < 0)
             return NULL;
-        }
-        if (t.len != tm.len || t.format[strlen(t.format) - 1] != 'd' ||
-            tm.format[strlen(tm.format) - 1] != 'd') {
-            PyBuffer_Release(&t);
-            PyBuffer_Release(&tm);
-            PyErr_SetString(PyExc_ValueError, "scan: tau and tau_max: float64 of one size");
-            return NULL;
-        }
         const double *x = t.buf, *lim = tm.buf;
         for (Py_ssize_t i = 0; i < t.len / 8; i++) {
             finite &= isfinite(x[i]) != 0;
@@ -218,18 +226,8 @@ static PyObject *scan(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         PyBuffer_Release(&t);
         PyBuffer_Release(&tm);
     }
-    if (PyObject_GetBuffer(args[3], &q, flags) != 0) return NULL;
-    if (PyObject_GetBuffer(args[4], &qd, flags) != 0) {
-        PyBuffer_Release(&q);
+    if (get_pair(args[3], args[4], &q, &qd, "scan: q_j and q_d: float64 of one size") < 0)
         return NULL;
-    }
-    if (q.len != qd.len || q.format[strlen(q.format) - 1] != 'd' ||
-        qd.format[strlen(qd.format) - 1] != 'd') {
-        PyBuffer_Release(&q);
-        PyBuffer_Release(&qd);
-        PyErr_SetString(PyExc_ValueError, "scan: q_j and q_d: float64 of one size");
-        return NULL;
-    }
     const double *a = q.buf, *b = qd.buf;
     for (Py_ssize_t i = 0; i < q.len / 8; i++) err += (a[i] - b[i]) * (a[i] - b[i]);
     PyBuffer_Release(&q);
