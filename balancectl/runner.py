@@ -239,7 +239,9 @@ class Simulation:
                 scanned = _state_kernel.scan(arrays, tau, self.tau_max, s.q_j, q_d)
             except (TypeError, ValueError):  # arrays it does not take (not float64): numpy's path
                 pass
-        finite, ratio, err = scanned if scanned is not None else self._scan_python(s, tau, q_d)
+        if scanned is None or not scanned[0]:  # a non-finite value: numpy's NaN rules decide
+            scanned = self._scan_python(s, tau, q_d)
+        finite, ratio, err = scanned
         if stop.nonfinite and not finite:
             return "diverged", "a non-finite value in the state or the command"
         if tau is not None and ratio > TORQUE_DIVERGENCE_RATIO:

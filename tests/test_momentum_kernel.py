@@ -14,7 +14,7 @@ from balancectl.sim.agreement import random_state
 
 CASES = [
     (feet, variant, ref)
-    for feet in (("left",), ("left", "right"))
+    for feet in (("left",), ("right",), ("left", "right"))
     for variant in mom.VARIANTS
     for ref in mom.POSTURE_REFERENCES
 ]
@@ -26,6 +26,7 @@ def test_kernel_is_built():
 
 
 def _pair(robot, feet, variant, ref, s0):
+    """The same controller twice, C kernel and Python path, reset at s0."""
     spec = {"com": {"type": "sinusoid", "axis": "y", "amplitude": 0.05, "frequency": 0.3}}
     out = []
     for kernel in ("c", "python"):
@@ -50,7 +51,7 @@ def _close(a, b, what, rtol=1e-9):
 
 @pytest.mark.parametrize("feet,variant,ref", CASES)
 def test_kernel_matches_the_python_path(icub, rng, feet, variant, ref):
-    s0 = icub.standing_state(support="both" if len(feet) == 2 else "left")
+    s0 = icub.standing_state(support="both" if len(feet) == 2 else feet[0])
     c, py = _pair(icub, feet, variant, ref, s0)
     assert c._kernel is not None and py._kernel is None
     for trial in range(4):
@@ -65,6 +66,9 @@ def test_kernel_matches_the_python_path(icub, rng, feet, variant, ref):
         _close(a.torque_map.T_f, b.torque_map.T_f, "T_f")
         _close(a.G, b.G, "G")
         assert a.solution.status == b.solution.status
+        if len(feet) == 2:  # the QP's cost, as the kernel wrote it and as build() forms it
+            _close(c._builder.cost_P, py._builder.cost_P, "QP P")
+            _close(c._builder.cost_q, py._builder.cost_q, "QP q")
 
 
 def test_kernel_rejects_bad_arguments(icub):
@@ -112,3 +116,28 @@ def test_kernel_path_through_a_failed_qp(icub, rng, monkeypatch):
     assert a.solution.status == b.solution.status == mom.QPStatus.FAILED
     _close(a.tau, b.tau, "tau after a failed QP")
     _close(a.tau_0, b.tau_0, "tau_0 after a failed QP")
+
+
+def test_cached_raw_quantities_survive_other_pinocchio_calls(icub, rng):
+    """momentum_raw is cached on its ModelQuantities: computing other states on the same model
+    (the same pin.Data) between two evaluations of one state changes nothing."""
+    s0 = icub.standing_state(support="both")
+    c, _ = _pair(icub, ("left", "right"), "corrected", "fixed", s0)
+    s = random_state(icub, rng, velocity=0.3, spread=0.1)
+    mq = icub.model.compute(s)
+    a = c.evaluate(0.2, s, mq).tau.copy()
+    for _ in range(3):
+        other = random_state(icub, rng)
+        _ = icub.model.compute(other).momentum_raw  # Pinocchio runs on the shared data again
+    b = c.evaluate(0.2, s, mq).tau
+    assert np.array_equal(a, b)
+
+
+def test_kernel_refuses_big_endian_arrays(icub):
+    k = mom._momentum_kernel
+    A, out = np.eye(2), np.zeros(2)
+    bad = np.array([1.0, 2.0], dtype=">f8" if np.little_endian else "<f8")
+    with pytest.raises(ValueError):
+        k.matvec(A, bad, out)
+    k.matvec(A, np.array([1.0, 2.0]), out)
+    assert out.tolist() == [1.0, 2.0]

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pybullet
+import pytest
 
 from balancectl.sim import world as world_module
 from balancectl.sim.agreement import random_state
@@ -96,3 +97,36 @@ def test_scan_equals_the_python_stop_checks(icub, rng, tmp_path):
                 assert math.isnan(c[1]) and math.isnan(c[2])
     finally:
         sim.close()
+
+
+def test_check_stop_with_a_non_finite_value_follows_numpy(icub):
+    """With stop.nonfinite off, a NaN in the state still lets the torque-ratio stop fire, as on the
+    numpy path (the C scan returns NaN there and check_stop hands over to _scan_python)."""
+    from pathlib import Path
+
+    from balancectl.controllers.base import Command
+    from balancectl.runner import Simulation
+    from balancectl.scenario import load_scenario
+
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "stand.yaml"
+    sim = Simulation(load_scenario(scenario, ["stop.nonfinite=false"]))
+    try:
+        s = icub.standing_state()
+        s.v_base[0] = math.nan
+        tau = np.full(icub.n, 1e6)
+        stop = sim.check_stop(s, Command(tau=tau), s.q_j.copy())
+        assert stop is not None and stop[0] == "diverged" and "torque limit" in stop[1], stop
+    finally:
+        sim.close()
+
+
+def test_big_endian_arrays_are_refused():
+    """Only float64 in this machine's byte order: a '>f8' array would be misread, so it raises."""
+    from balancectl.sim import _state_kernel
+
+    good = np.zeros(3)
+    bad = np.zeros(3, dtype=">f8") if np.little_endian else np.zeros(3, dtype="<f8")
+    with pytest.raises((TypeError, ValueError)):
+        _state_kernel.scan((bad,), None, good, good, good)
+    with pytest.raises((TypeError, ValueError)):
+        _state_kernel.scan((good,), None, good, bad, good)

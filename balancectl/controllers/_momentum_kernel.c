@@ -34,8 +34,9 @@
  *                        affine in the acceleration with slope J)
  *
  * Returns 0, or 1 when Lambda Lambda^T needed the damped fallback (a singular stance). Raises
- * ValueError on bad arguments and numpy.linalg-style failures as RuntimeError("not positive
- * definite") for M_bar_j.
+ * TypeError on a wrong argument count or dtype (float64 / int64 in this machine's byte order),
+ * ValueError on a wrong size or index, RuntimeError when M_bar_j is not positive definite (the
+ * Python path raises numpy.linalg.LinAlgError there).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -58,6 +59,14 @@ static void release(Buffers *b) {
         if (b->held[i]) PyBuffer_Release(&b->view[i]);
 }
 
+/* A struct format of one item of type `code` in this machine's byte order ("d", "@d", "=d", or
+ * "<d" on a little-endian machine): a big-endian array would be misread. */
+static int native(const char *fmt, char code) {
+    const int little = *(const char *)&(int){1} == 1;
+    if (*fmt == '@' || *fmt == '=' || (*fmt == '<' && little) || (*fmt == '>' && !little)) fmt++;
+    return fmt[0] == code && fmt[1] == '\0';
+}
+
 /* A C-contiguous buffer of `count` items of `itemsize` bytes (count < 0: any). */
 static int get(Buffers *b, PyObject *const *args, int i, Py_ssize_t count, Py_ssize_t itemsize,
                int writable) {
@@ -66,8 +75,7 @@ static int get(Buffers *b, PyObject *const *args, int i, Py_ssize_t count, Py_ss
     b->held[i] = 1;
     Py_buffer *v = &b->view[i];
     const char *fmt = v->format ? v->format : "B";
-    char code = fmt[strlen(fmt) - 1];
-    int ok = i == 0 ? (code == 'q' || code == 'l') : code == 'd';
+    int ok = i == 0 ? (native(fmt, 'q') || native(fmt, 'l')) : native(fmt, 'd');
     if (!ok) {
         PyErr_Format(PyExc_TypeError, "argument %d: expected %s, got format '%s'", i,
                      i == 0 ? "int64" : "float64", fmt);
@@ -402,8 +410,8 @@ static PyObject *matvec(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     }
     PyObject *result = NULL;
     const Py_ssize_t n = x.len / 8, m = out.len / 8;
-    if (A.ndim != 2 || A.format[strlen(A.format) - 1] != 'd' || x.format[strlen(x.format) - 1] != 'd' ||
-        out.format[strlen(out.format) - 1] != 'd' || A.shape[0] != m || A.shape[1] != n) {
+    if (A.ndim != 2 || !native(A.format, 'd') || !native(x.format, 'd') ||
+        !native(out.format, 'd') || A.shape[0] != m || A.shape[1] != n) {
         PyErr_SetString(PyExc_ValueError, "matvec: expected float64 A (m, n), x (n,), out (m,)");
         goto done;
     }

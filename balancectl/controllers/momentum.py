@@ -587,9 +587,9 @@ class MomentumController(Controller):
                 R_T[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6] = RT
             C = self._builder.contact_rows  # the contact rows, written in place
             np.matmul(self._C_sole_blkdiag, R_T, out=C)
-            qp = self._builder.build(
-                core.torque_map, core.G, wrench_target, C, self._d, filled=raw is not None
-            )
+            # filled: the kernel wrote the cost and the rows into the builder's own buffers
+            filled = raw is not None and core.torque_map.T_f is self._builder.torque_rows
+            qp = self._builder.build(core.torque_map, core.G, wrench_target, C, self._d, filled)
             solution = solve_wrench_qp(qp, self.qp_solver)
             f = solution.f
         Jf = T_f @ f

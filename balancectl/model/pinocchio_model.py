@@ -410,14 +410,14 @@ class PinocchioModel:
                 T[:3, 3].copy(), T[:3, :3].copy(), J_all[rows], Jdot_nu_all[rows]
             )
         p_com = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION)  # (a copy)
-        mq.__dict__.update(feet=feet, p_com=p_com, _feet_J=J_all, _feet_Jdot_nu=Jdot_nu_all)
+        mq.__dict__.update(feet=feet, _feet_J=J_all, _feet_Jdot_nu=Jdot_nu_all)
+        mq.__dict__.setdefault("p_com", p_com)  # (as computed first: _momentum_raw has it too)
 
     def _momentum_raw(self, mq: ModelQuantities) -> None:
         """:class:`MomentumRaw`, and p_com and H = A nu (= Ag v) with it, in one pass: one
         computeAllTerms (M, h, Ag, the joint Jacobians, the CoM) at Pinocchio's acceleration 0;
-        the kernel adds the S_dot nu terms (h_pin + M_pin a0, J_dot nu = acc + J a0). M_pin and
-        nle are views of ``pin.Data`` (valid until the next Pinocchio call on this model; the
-        controller uses them at once); the rest are copies."""
+        the kernel adds the S_dot nu terms (h_pin + M_pin a0, J_dot nu = acc + J a0). Every array
+        is a copy (the group is cached on ``mq``; views of ``pin.Data`` would change under it)."""
         from balancectl.controllers import _momentum_kernel
 
         model, data = self.model, self.data
@@ -426,9 +426,12 @@ class PinocchioModel:
         feet, R_T = {}, {}
         for side, fid in self.sole_frame_ids.items():
             T = pin.updateFramePlacement(model, data, fid).homogeneous  # (a copy)
+            # .vector is a view into the Motion that owns it (no reference kept): copy it while
+            # `acc` holds the Motion (a temporary's .vector was measured to change under us)
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
             feet[side] = (
                 pin.getFrameJacobian(model, data, fid, _LWA),
-                pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector,
+                acc.vector.copy(),
                 T[:3, 3].copy(),
             )
             R_T[side] = T[:3, :3].T
@@ -438,8 +441,8 @@ class PinocchioModel:
         _momentum_kernel.matvec(Ag, v, H)
         raw = MomentumRaw(
             self._vidx64,
-            data.M.T,  # symmetric (computeAllTerms fills all of it): its transpose is C-ordered
-            data.nle,
+            np.ascontiguousarray(data.M),  # a C-ordered copy; the kernel reads its upper triangle,
+            data.nle.copy(),  # the one Pinocchio's C++ writes
             Ag,
             mq.state.R_world_base,
             p_com,
@@ -448,7 +451,11 @@ class PinocchioModel:
             R_T,
             mq._a0[:3].copy(),
         )
-        mq.__dict__.update(momentum_raw=raw, p_com=p_com, H=H)
+        mq.__dict__["momentum_raw"] = raw
+        # p_com and H as computed first (_kinematics, _centroidal have them too, rounded otherwise):
+        # a quantity of ModelQuantities never changes once read
+        mq.__dict__.setdefault("p_com", p_com)
+        mq.__dict__.setdefault("H", H)
 
     def _com_rates(self, mq: ModelQuantities) -> None:
         data = self.data
@@ -487,7 +494,8 @@ class PinocchioModel:
         pin.computeCentroidalMap(self.model, self.data, mq._q)
         A = self.data.Ag @ self._selection_buffer(mq.state.R_world_base)
         # H = A nu (computeCentroidalMap fills no data.hg; dccrba not in every Pinocchio version)
-        mq.__dict__.update(A=A, H=A @ mq.state.nu)
+        mq.__dict__["A"] = A
+        mq.__dict__.setdefault("H", A @ mq.state.nu)  # (as computed first: see _momentum_raw)
 
     def _centroidal_rate(self, mq: ModelQuantities) -> None:
         data = self.data

@@ -19,6 +19,13 @@
 #include <math.h>
 #include <string.h>
 
+/* A struct format of one float64 in this machine's byte order (see _momentum_kernel.c). */
+static int native_d(const char *fmt) {
+    const int little = *(const char *)&(int){1} == 1;
+    if (*fmt == '@' || *fmt == '=' || (*fmt == '<' && little) || (*fmt == '>' && !little)) fmt++;
+    return fmt[0] == 'd' && fmt[1] == '\0';
+}
+
 static int doubles(PyObject *seq, double *out, Py_ssize_t n, const char *what) {
     PyObject *fast = PySequence_Fast(seq, what);
     if (fast == NULL) return -1;
@@ -110,8 +117,8 @@ static PyObject *state(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
     if (PyObject_GetBuffer(args[7], &ob, flags | PyBUF_WRITABLE) != 0) goto fail;
     got = 3;
     if (Rb.len != 9 * 8 || pb.len != 3 * 8 || ob.len != (25 + 2 * n) * 8 ||
-        Rb.format[strlen(Rb.format) - 1] != 'd' || pb.format[strlen(pb.format) - 1] != 'd' ||
-        ob.format[strlen(ob.format) - 1] != 'd') {
+        !native_d(Rb.format) || !native_d(pb.format) ||
+        !native_d(ob.format)) {
         PyErr_SetString(PyExc_ValueError,
                         "state: expected float64 R_B_inertial (3, 3), p_B_inertial (3,), out (25 + 2n,)");
         goto fail;
@@ -178,8 +185,7 @@ static int get_pair(PyObject *a, PyObject *b, Py_buffer *va, Py_buffer *vb, cons
         PyBuffer_Release(va);
         return -1;
     }
-    if (va->len != vb->len || va->format[strlen(va->format) - 1] != 'd' ||
-        vb->format[strlen(vb->format) - 1] != 'd') {
+    if (va->len != vb->len || !native_d(va->format) || !native_d(vb->format)) {
         PyBuffer_Release(va);
         PyBuffer_Release(vb);
         PyErr_SetString(PyExc_ValueError, what);
@@ -191,7 +197,8 @@ static int get_pair(PyObject *a, PyObject *b, Py_buffer *va, Py_buffer *vb, cons
 /* scan(arrays, tau, tau_max, q_j, q_d) -> (finite, ratio, err): the runner's stop checks in one
  * pass. finite: every value of the float64 arrays in the tuple ``arrays`` and of tau is finite;
  * ratio = max |tau_i| / tau_max_i (tau None: 0); err = |q_j - q_d| (Euclidean). With a non-finite
- * value ratio and err are NaN (the caller's numpy path then decides, as before). */
+ * value ratio and err are NaN: the caller (Simulation.check_stop) then takes its numpy path, whose
+ * NaN rules decide. */
 static PyObject *scan(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     if (nargs != 5 || !PyTuple_Check(args[0])) {
@@ -203,7 +210,7 @@ static PyObject *scan(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     Py_buffer v;
     for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(args[0]); k++) {
         if (PyObject_GetBuffer(PyTuple_GET_ITEM(args[0], k), &v, flags) != 0) return NULL;
-        if (v.format[strlen(v.format) - 1] != 'd') {
+        if (!native_d(v.format)) {
             PyBuffer_Release(&v);
             PyErr_SetString(PyExc_TypeError, "scan: float64 arrays expected");
             return NULL;
