@@ -62,7 +62,8 @@ def adjust_posture(
     if targets.support != "both":
         # swing sole target in the frame of the support sole (which standing_state puts at the origin)
         s1 = robot.standing_state(q0, support=targets.support)
-        ref["swing_p"] = robot.model.frame_pose(s1, cfg.feet[swing].sole_frame).translation.copy()
+        pose = robot.model.frame_pose(s1, cfg.feet[swing].sole_frame)  # held: .translation is a
+        ref["swing_p"] = pose.translation.copy()  # view into it, not an owner of its memory
     q = q0.copy()
     eps = 1e-6
     for _ in range(iterations):
