@@ -111,14 +111,7 @@ def test_lemma2_corrected_loop_is_hurwitz_for_random_gains(icub, gains):
     worst = -np.inf
     for _ in range(20):
         g = dict(gains)
-        for key, size in [
-            ("kd_com", 3),
-            ("kp_ang", 3),
-            ("kp_com", 3),
-            ("ki_ang", 3),
-            ("kbar_p", n),
-            ("kbar_d", n),
-        ]:
+        for key, size in lin.lemma2_gain_sizes(n):
             g[key] = (10.0 ** rng.uniform(-1, 2, size)).tolist()
         _, A = _A(icub, "corrected", g)
         worst = max(worst, float(np.linalg.eigvals(A).real.max()))

@@ -99,12 +99,9 @@ def test_bracket_ignores_a_survival_above_a_failure():
     assert "not monotone: survived 150 N above the failure at 100 N" in row.note
 
 
-@pytest.fixture(scope="module")
-def searched(tmp_path_factory):
-    """Classical vs RAM/V, 1 s runs pushed at 0.1 s, bracket of 200 N: three trials each."""
-    out = tmp_path_factory.mktemp("maxpush")
-    seen: list = []
-    report = maxpush.max_push(
+def _run_search(out_dir, seen: list, **kw):
+    """Classical vs RAM/V, 1 s runs pushed at 0.1 s, bracket of 200 N, into ``out_dir``."""
+    return maxpush.max_push(
         MAX_PUSH,
         "torso",
         "x",
@@ -114,12 +111,19 @@ def searched(tmp_path_factory):
         t_start=0.1,
         high=400,
         tol=200,
-        out_dir=out,
+        out_dir=out_dir,
         workers=2,
         progress=lambda *args: seen.append(args),
         verify=1,
+        **kw,
     )
-    return report, seen
+
+
+@pytest.fixture(scope="module")
+def searched(tmp_path_factory):
+    """The search of _run_search: three trials each."""
+    seen: list = []
+    return _run_search(tmp_path_factory.mktemp("maxpush"), seen), seen
 
 
 def test_search_brackets_each_variant_with_the_deciding_logs(searched):
@@ -152,22 +156,7 @@ def test_repeated_search_reuses_its_runs(searched):
     """The same search again: every trial is found done, nothing runs, the same table."""
     report, _ = searched
     seen: list = []
-    again = maxpush.max_push(
-        MAX_PUSH,
-        "torso",
-        "x",
-        0.1,
-        ["classical", "ramv"],
-        ["duration=1.0"],
-        t_start=0.1,
-        high=400,
-        tol=200,
-        out_dir=report.out_dir,
-        workers=2,
-        progress=lambda *args: seen.append(args),
-        figure=False,
-        verify=1,
-    )
+    again = _run_search(report.out_dir, seen, figure=False)
     assert all(outcome.skipped for *_, outcome in seen) and len(seen) == 8
     assert [r.max_force for r in again.rows] == [r.max_force for r in report.rows]
 

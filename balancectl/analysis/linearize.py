@@ -689,6 +689,18 @@ def plot_sweep(result: dict[str, Any], path: Path | str) -> Path:
 
 
 # -- studies over gains (the numbers of the report; closed forms, tied to the controller by tests) --
+def lemma2_gain_sizes(n: int) -> list[tuple[str, int]]:
+    """The gains Lemma 2 needs positive definite (K_p, K_i, Kbar_p, Kbar_d) and their sizes."""
+    return [
+        ("kd_com", 3),
+        ("kp_ang", 3),
+        ("kp_com", 3),
+        ("ki_ang", 3),
+        ("kbar_p", n),
+        ("kbar_d", n),
+    ]
+
+
 def random_gain_census(
     robot: Robot,
     variant: str,
@@ -705,19 +717,7 @@ def random_gain_census(
     rng = np.random.default_rng(seed)
     base = public_gains(robot)
     q_d = robot.config.q_home if q_j_desired is None else q_j_desired
-    n = robot.n
-    keys = (
-        [("kp_postural", n)]
-        if variant == "classical"
-        else [
-            ("kd_com", 3),
-            ("kp_ang", 3),
-            ("kp_com", 3),
-            ("ki_ang", 3),
-            ("kbar_p", n),
-            ("kbar_d", n),
-        ]
-    )
+    keys = lemma2_gain_sizes(robot.n) if variant == "corrected" else [("kp_postural", robot.n)]
     abscissae = []
     for _ in range(n_sets):
         g = dict(base)
