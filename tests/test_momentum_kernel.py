@@ -141,3 +141,27 @@ def test_kernel_refuses_big_endian_arrays(icub):
         k.matvec(A, bad, out)
     k.matvec(A, np.array([1.0, 2.0]), out)
     assert out.tolist() == [1.0, 2.0]
+
+
+@pytest.mark.parametrize("variant", mom.VARIANTS)
+def test_whole_runs_agree_between_the_c_and_the_python_paths(tmp_path, variant):
+    """End to end: 1.5 s of the two-feet scenario (the QP every tick) with controller.kernel c and
+    python: the logged joint trajectories stay within 1e-10 rad (rounding only, not a different
+    controller), and so do the torques relative to their size."""
+    from pathlib import Path
+
+    from balancectl.log import RunLog
+    from balancectl.runner import run
+    from balancectl.scenario import load_scenario
+
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "nava_two_feet.yaml"
+    logs = {}
+    for kernel in mom.KERNELS:
+        sets = ["duration=1.5", f"controller.variant={variant}", f"controller.kernel={kernel}"]
+        result = run(load_scenario(scenario, sets), tmp_path / kernel)
+        assert result.status == "completed", result.reason
+        with RunLog(result.path) as log:
+            logs[kernel] = (log["state/joint_positions"][:], log["control/joint_torques"][:])
+    (q_c, tau_c), (q_py, tau_py) = logs["c"], logs["python"]
+    assert np.abs(q_c - q_py).max() < 1e-10  # measured 7e-14 rad
+    assert np.abs(tau_c - tau_py).max() < 1e-9 * max(1.0, np.abs(tau_py).max())  # 5e-12 N m
