@@ -146,6 +146,14 @@ def _eigen_text(res: dict) -> str:
     return "\n".join(lines)
 
 
+# The runs that test the README's explanation of the corrected controller's disagreement, each with
+# what it removes of the cause (their claims are the paper's own predictions).
+BEYOND = {
+    "nava_one_foot_follow_com": "q_j^d follows the CoM",
+    "nava_one_foot_no_limits": "joint limits off",
+}
+
+
 def nava_sections(out: Path) -> list[Section]:
     from balancectl.analysis import claims as C
     from balancectl.analysis.linearize import analyze
@@ -171,8 +179,14 @@ def nava_sections(out: Path) -> list[Section]:
             60.0,
             "not in the paper: q_j^d follows the CoM reference (the README's explanation of Figs. 1, 4)",
         ),
+        (
+            "nava_one_foot_no_limits",
+            "nava_one_foot_no_limits.yaml",
+            60.0,
+            "not in the paper: PyBullet's joint limits off (the README's explanation of Figs. 1, 4)",
+        ),
     ):
-        beyond = name == "nava_one_foot_follow_com"
+        beyond = BEYOND.get(name)  # the explanation's tests: the paper's predictions again
         print(f"[demo] {name}: classical vs corrected, {duration * _scale():g} s each", flush=True)
         sec = Section(f"Nava et al. 2016 — {name}", figs)
         if "two_feet" not in name and not beyond:
@@ -205,7 +219,7 @@ def nava_sections(out: Path) -> list[Section]:
                     source = f"Nava Fig. {'1' if 'one' in name else '3/5'}"
                     sec.claims.append(
                         C.Claim(
-                            "README (explanation), q_j^d follows the CoM" if beyond else source,
+                            f"README (explanation), {beyond}" if beyond else source,
                             f"{variant}: the momentum error goes to zero",
                             f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
                             f"(rule < {C.MOMENTUM_ZERO:.0%})",
@@ -215,14 +229,14 @@ def nava_sections(out: Path) -> list[Section]:
                 status = log.status
             s = samples[variant]
             fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
-            if beyond:  # the paper's predictions again, with a q_j^d(t) consistent with the CoM
+            if beyond:  # the paper's predictions again, with the cause of the disagreement removed
                 if variant == "classical":
                     claim = "|q_j - q_j^d(t)| keeps growing (unstable zero dynamics, Fig. 2)"
                     ok = C.grows(s)
                 else:
                     claim = "|q_j - q_j^d(t)| settles (Lemma 2, Fig. 4)"
                     ok = status == "completed" and C.settles(s) and not C.grows(s)
-                fig = "README (explanation), q_j^d follows the CoM"
+                fig = f"README (explanation), {beyond}"
             elif variant == "classical":
                 claim = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
                 if name == "nava_one_foot_uneven":

@@ -117,6 +117,7 @@ class Simulation:
             spinning_friction=c.spinning_friction,
             contact_stiffness=c.contact_stiffness,
             contact_damping=c.contact_damping,
+            joint_limits=bool(sc.plant.joint_limits),
         )
         self.s0 = initial_state(robot, sc)
         self.world.set_state(self.s0)

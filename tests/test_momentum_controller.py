@@ -305,10 +305,11 @@ def test_com_following_map(icub, feet):
 
 
 def test_follow_com_posture_reference_in_pybullet(tmp_path):
-    """posture_reference: follow_com (not in the paper) on nava_one_foot, corrected, 8 s in
-    PyBullet: with q_j^d(t) consistent with the CoM reference the momentum error stays at the
-    classical loop's level, while with q_j^d = q_j(0) it does not (README, Nava: the equilibrium of
-    Lemma 2 for a displaced CoM lies far from q_j^d). The logged q_j^d moves with the CoM."""
+    """The README's explanation of the corrected runs, 8 s in PyBullet on nava_one_foot: with
+    q_j^d = q_j(0) and the URDF joint limits the momentum error is large; removing either cause,
+    by a q_j^d(t) consistent with the CoM reference (posture_reference: follow_com, not in the
+    paper) or by turning PyBullet's joint limits off, brings it to the classical loop's level.
+    The logged q_j^d moves with the CoM only with follow_com."""
     from pathlib import Path
 
     from balancectl.log import RunLog
@@ -316,17 +317,20 @@ def test_follow_com_posture_reference_in_pybullet(tmp_path):
     from balancectl.scenario import load_scenario
 
     scenario = Path(__file__).resolve().parents[1] / "scenarios" / "nava_one_foot.yaml"
+    cases = {
+        "fixed": ["controller.posture_reference=fixed"],
+        "follow_com": ["controller.posture_reference=follow_com"],
+        "no_limits": ["plant.joint_limits=false"],
+    }
     rms = {}
-    for ref in ("fixed", "follow_com"):
-        loaded = load_scenario(
-            scenario,
-            ["duration=8", "controller.variant=corrected", f"controller.posture_reference={ref}"],
-        )
-        result = run(loaded, tmp_path / ref)
+    for name, sets in cases.items():
+        loaded = load_scenario(scenario, ["duration=8", "controller.variant=corrected", *sets])
+        result = run(loaded, tmp_path / name)
         assert result.status == "completed", result.reason
-        rms[ref] = result.metrics["momentum_error_rms"]
+        rms[name] = result.metrics["momentum_error_rms"]
         with RunLog(result.path) as log:
             q_d = log["control/joint_positions_desired"]
             moved = float(np.abs(q_d - q_d[0]).max())
-        assert (moved > 0.05) if ref == "follow_com" else (moved == 0.0), (ref, moved)
-    assert rms["follow_com"] < 0.01 and rms["fixed"] > 10 * rms["follow_com"], rms
+        assert (moved > 0.05) if name == "follow_com" else (moved == 0.0), (name, moved)
+    assert rms["follow_com"] < 0.01 and rms["no_limits"] < 0.02, rms
+    assert rms["fixed"] > 10 * max(rms["follow_com"], rms["no_limits"]), rms

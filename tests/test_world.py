@@ -56,3 +56,28 @@ def test_welded_foot_stays_put_under_gravity(icub):
         assert np.abs(p1 - p0).max() < 1e-3 and np.abs(R1 - R0).max() < 1e-2
     finally:
         w.close()
+
+
+def test_joint_limits_can_be_turned_off(icub):
+    """plant.joint_limits: by default PyBullet stops a joint at its URDF limit; with the limits
+    off the same torque drives it far beyond (the measurement of what the limits do)."""
+    import pybullet
+
+    ends = {}
+    for limits in (True, False):
+        w = World(icub, ground=False, gravity=0.0, joint_limits=limits)
+        try:
+            w.set_state(icub.standing_state())
+            upper = pybullet.getJointInfo(w.body, w.joint_indices[0], physicsClientId=w.p._client)[
+                9
+            ]
+            tau = np.zeros(icub.n)
+            tau[0] = 20.0
+            for _ in range(1500):
+                w.apply_torques(tau)
+                w.step()
+            ends[limits] = float(w.get_state().q_j[0])
+        finally:
+            w.close()
+    assert abs(ends[True] - upper) < 0.02, (ends, upper)
+    assert ends[False] > upper + 1.0, (ends, upper)

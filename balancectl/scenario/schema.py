@@ -466,6 +466,18 @@ class Contact(_Model):
     )
 
 
+class Plant(_Model):
+    """Properties of the simulated robot that are not the model's."""
+
+    joint_limits: Boolean = Field(
+        default=True,
+        description=(
+            "PyBullet enforces the URDF joint limits (false: off, to measure what the limits do; "
+            "no controller here knows them either way)."
+        ),
+    )
+
+
 class Stop(_Model):
     """When a run ends early (a fall or a divergence)."""
 
@@ -520,6 +532,7 @@ class Scenario(_Model):
     controller: Controller = Field(description="Controller, chosen by 'type'.")
     pushes: list[Push] = Field(default_factory=list, description="External pushes.")
     contact: Contact = Field(default_factory=Contact, description="Simulated ground contact.")
+    plant: Plant = Field(default_factory=Plant, description="The simulated robot.")
     stop: Stop = Field(default_factory=Stop, description="Early-stop conditions.")
     log: Log = Field(default_factory=Log, description="Logging.")
 

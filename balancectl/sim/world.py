@@ -37,6 +37,9 @@ except ImportError:  # pragma: no cover - a source tree without the built extens
     _state_kernel = None  # type: ignore[assignment]
 
 
+JOINT_LIMIT_OFF = 100.0  # [rad] the limits of World(joint_limits=False): far beyond any motion
+
+
 @dataclass(frozen=True)
 class ContactWrench:
     """Ground-on-robot wrench of one foot at its sole origin, world axes (DESIGN.md)."""
@@ -64,9 +67,11 @@ class World:
         contact_damping: float | None = None,
         solver_iterations: int = 50,
         kernel: bool = True,
+        joint_limits: bool = True,
     ) -> None:
         """``kernel``: get_state's conversion in C (balancectl/sim/_state_kernel.c) when built;
-        False takes the Python reference path."""
+        False takes the Python reference path. ``joint_limits``: PyBullet enforces the URDF limits
+        of the controlled joints (False: they are widened to +-JOINT_LIMIT_OFF rad, i.e. off)."""
         self.robot = robot
         self._state_kernel = _state_kernel if kernel else None
         self.dt = dt
@@ -144,6 +149,14 @@ class World:
                     contactDamping=contact_damping,
                 )
         p.changeDynamics(self.body, -1, maxJointVelocity=1000.0)
+        if not joint_limits:
+            for idx in self.joint_indices:
+                p.changeDynamics(
+                    self.body,
+                    idx,
+                    jointLowerLimit=-JOINT_LIMIT_OFF,
+                    jointUpperLimit=JOINT_LIMIT_OFF,
+                )
         self.disable_motors()
         self._constraints: list[int] = []
 
