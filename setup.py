@@ -7,19 +7,23 @@ miss it)."""
 
 from setuptools import Extension, setup
 
+
+def _extension(module: str, source: str) -> Extension:
+    # optional: no C compiler gives a warning, and the Python paths run
+    return Extension(
+        module,
+        sources=[source],
+        depends=["balancectl/_buffers.h"],
+        extra_compile_args=["-O2"],
+        optional=True,
+    )
+
+
 setup(
     ext_modules=[
-        Extension(
-            "balancectl.controllers._momentum_kernel",
-            sources=["balancectl/controllers/_momentum_kernel.c"],
-            extra_compile_args=["-O2"],
-            optional=True,  # no C compiler: a warning, and the Python paths
+        _extension(
+            "balancectl.controllers._momentum_kernel", "balancectl/controllers/_momentum_kernel.c"
         ),
-        Extension(
-            "balancectl.sim._state_kernel",
-            sources=["balancectl/sim/_state_kernel.c"],
-            extra_compile_args=["-O2"],
-            optional=True,  # no C compiler: a warning, and the Python paths
-        ),
+        _extension("balancectl.sim._state_kernel", "balancectl/sim/_state_kernel.c"),
     ]
 )

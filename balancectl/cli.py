@@ -28,6 +28,11 @@ model_app = typer.Typer(help="Inspect robot models (models/<robot>.yaml).", no_a
 app.add_typer(model_app, name="model")
 
 
+# --set, shared by every command that takes overrides (a scenario's KEY=VALUE, YAML values).
+SetOverrides = Annotated[
+    list[str] | None, typer.Option("--set", help="override KEY=VALUE (a YAML value; repeatable)")
+]
+
 # Options shared by the commands that run on Dask (sweep, max-push).
 DaskWorkers = Annotated[int | None, typer.Option(help="local Dask workers (default: one per core)")]
 DaskScheduler = Annotated[
@@ -73,9 +78,7 @@ def _parse_sets(sets: list[str] | None) -> list[str]:
 def run_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario YAML file")],
     out: Annotated[Path | None, typer.Option("--out", help="output folder (or .h5 path)")] = None,
-    sets: Annotated[
-        list[str] | None, typer.Option("--set", help="override KEY=VALUE (YAML value)")
-    ] = None,
+    sets: SetOverrides = None,
     force: Annotated[bool, typer.Option("--force", help="overwrite an existing log")] = False,
     fail_on_fall: Annotated[
         bool, typer.Option("--fail-on-fall", help="exit 1 on a fall or divergence")
@@ -97,7 +100,7 @@ def analyze_cmd(
     sweep: Annotated[
         str | None, typer.Option(help="KEY=v1,v2,...: spectral abscissa over a gain")
     ] = None,
-    sets: Annotated[list[str] | None, typer.Option("--set", help="override KEY=VALUE")] = None,
+    sets: SetOverrides = None,
     json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout")] = False,
     plot: Annotated[
         Path | None, typer.Option(help="with --sweep: write the sweep plot here (.png)")
@@ -176,9 +179,7 @@ def compare_cmd(
         list[str] | None,
         typer.Option("--vary", help="KEY=v1,v2,...: one run per value (repeatable)"),
     ] = None,
-    sets: Annotated[
-        list[str] | None, typer.Option("--set", help="override KEY=VALUE for every run")
-    ] = None,
+    sets: SetOverrides = None,
     out: Annotated[
         Path | None, typer.Option("--out", help="output folder for logs, table, figures")
     ] = None,
@@ -220,9 +221,7 @@ def sweep_cmd(
         list[str] | None,
         typer.Option("--grid", help="KEY=v1,v2,... or KEY=start:stop:step (repeatable)"),
     ] = None,
-    sets: Annotated[
-        list[str] | None, typer.Option("--set", help="override KEY=VALUE for every point")
-    ] = None,
+    sets: SetOverrides = None,
     workers: DaskWorkers = None,
     scheduler: DaskScheduler = None,
     out: Annotated[
@@ -276,9 +275,7 @@ def max_push_cmd(
             help="classical, corrected, ramv, or [LABEL:] KEY=VALUE[; ...] (repeatable)",
         ),
     ] = None,
-    sets: Annotated[
-        list[str] | None, typer.Option("--set", help="override KEY=VALUE for every run")
-    ] = None,
+    sets: SetOverrides = None,
     low: Annotated[float, typer.Option(help="lowest force tried [N]")] = 0.0,
     high: Annotated[float, typer.Option(help="first upper force tried [N]")] = 400.0,
     tol: Annotated[float, typer.Option(help="bracket width to stop at [N]")] = 2.0,

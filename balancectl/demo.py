@@ -133,6 +133,15 @@ def _table(result) -> str:
     return "\n".join(rows)
 
 
+def _compared(sec: Section, name: str, scenario: str, vary: str, out: Path, duration: float):
+    """_compare, with its command and metrics table appended to the section's text."""
+    result, logs = _compare(name, scenario, vary, out, duration)
+    sec.text.append(
+        f"`balancectl compare scenarios/{scenario} --vary {vary}`:\n\n" + _table(result)
+    )
+    return result, logs
+
+
 def _eigen_text(res: dict) -> str:
     lines = [
         "| variant | spectral abscissa [1/s] | zero eigenvalues (abs < 1e-6) | Hurwitz |",
@@ -195,10 +204,7 @@ def nava_sections(out: Path) -> list[Section]:
                 "Linearisation about (q_j^d, 0), left foot welded (`balancectl analyze scenarios/"
                 f"{scenario}`):\n\n" + _eigen_text(res)
             )
-        result, logs = _compare(name, scenario, vary, out, duration)
-        sec.text.append(
-            f"`balancectl compare scenarios/{scenario} --vary {vary}`:\n\n" + _table(result)
-        )
+        result, logs = _compared(sec, name, scenario, vary, out, duration)
         for f in result.written:
             if f.suffix == ".png" and f.stem in ("compare_errors", "compare_com"):
                 sec.figures.append(
@@ -283,10 +289,7 @@ def kanamiya_sections(out: Path) -> list[Section]:
     vary = "controller.rav=zero_angular_momentum,reaction_null_space"
     print("[demo] ramv_rav_modes", flush=True)
     sec = Section("Kanamiya 2018 — RAV modes, eq. (19) vs eq. (20)", "Sec. 6")
-    result, logs = _compare("ramv_rav_modes", "ramv_rav_modes.yaml", vary, out, 6.0)
-    sec.text.append(
-        f"`balancectl compare scenarios/ramv_rav_modes.yaml --vary {vary}`:\n\n" + _table(result)
-    )
+    result, logs = _compared(sec, "ramv_rav_modes", "ramv_rav_modes.yaml", vary, out, 6.0)
     rms = {}
     for mode, path in logs.items():
         with RunLog(path) as log:
@@ -329,10 +332,7 @@ def kanamiya_sections(out: Path) -> list[Section]:
     vary = "controller.rav=off,roll_noncollocated,roll_collocated"
     print("[demo] ramv_foot_roll", flush=True)
     sec = Section("Kanamiya 2018 — foot-roll recovery", "Sec. 7, Fig. 1")
-    result, logs = _compare("ramv_foot_roll", "ramv_foot_roll.yaml", vary, out, 8.0)
-    sec.text.append(
-        f"`balancectl compare scenarios/ramv_foot_roll.yaml --vary {vary}`:\n\n" + _table(result)
-    )
+    result, logs = _compared(sec, "ramv_foot_roll", "ramv_foot_roll.yaml", vary, out, 8.0)
     rows = [
         "| RAV input | status | time to flat [s] | lift-offs (left, right) | final tilt [deg] |",
         "| --- | --- | --- | --- | --- |",

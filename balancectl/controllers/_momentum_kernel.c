@@ -43,6 +43,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "../_buffers.h"
+
 #define NMAX 64 /* joints */
 #define KMAX 2  /* feet */
 #define RMAX (6 * KMAX)
@@ -59,14 +61,6 @@ static void release(Buffers *b) {
         if (b->held[i]) PyBuffer_Release(&b->view[i]);
 }
 
-/* A struct format of one item of type `code` in this machine's byte order ("d", "@d", "=d", or
- * "<d" on a little-endian machine): a big-endian array would be misread. */
-static int native(const char *fmt, char code) {
-    const int little = *(const char *)&(int){1} == 1;
-    if (*fmt == '@' || *fmt == '=' || (*fmt == '<' && little) || (*fmt == '>' && !little)) fmt++;
-    return fmt[0] == code && fmt[1] == '\0';
-}
-
 /* A C-contiguous buffer of `count` items of `itemsize` bytes (count < 0: any). */
 static int get(Buffers *b, PyObject *const *args, int i, Py_ssize_t count, Py_ssize_t itemsize,
                int writable) {
@@ -75,7 +69,7 @@ static int get(Buffers *b, PyObject *const *args, int i, Py_ssize_t count, Py_ss
     b->held[i] = 1;
     Py_buffer *v = &b->view[i];
     const char *fmt = v->format ? v->format : "B";
-    int ok = i == 0 ? (native(fmt, 'q') || native(fmt, 'l')) : native(fmt, 'd');
+    int ok = i == 0 ? (native_format(fmt, 'q') || native_format(fmt, 'l')) : native_format(fmt, 'd');
     if (!ok) {
         PyErr_Format(PyExc_TypeError, "argument %d: expected %s, got format '%s'", i,
                      i == 0 ? "int64" : "float64", fmt);
@@ -410,8 +404,8 @@ static PyObject *matvec(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     }
     PyObject *result = NULL;
     const Py_ssize_t n = x.len / 8, m = out.len / 8;
-    if (A.ndim != 2 || !native(A.format, 'd') || !native(x.format, 'd') ||
-        !native(out.format, 'd') || A.shape[0] != m || A.shape[1] != n) {
+    if (A.ndim != 2 || !native_format(A.format, 'd') || !native_format(x.format, 'd') ||
+        !native_format(out.format, 'd') || A.shape[0] != m || A.shape[1] != n) {
         PyErr_SetString(PyExc_ValueError, "matvec: expected float64 A (m, n), x (n,), out (m,)");
         goto done;
     }

@@ -414,6 +414,7 @@ class MomentumController(Controller):
                 "a welded stance (Assumption 1) needs exactly one contact foot"
             )
         self.gains = resolve_gains(self.robot, ctx.gains or {}, self.variant)
+        self._K_p_list, self._K_i_list = self.gains.K_p.tolist(), self.gains.K_i.tolist()
         self._q_d_option = opts.get("q_j_desired")
         self.posture_reference = str(opts.get("posture_reference") or "fixed")
         if self.posture_reference not in POSTURE_REFERENCES:
@@ -545,7 +546,7 @@ class MomentumController(Controller):
         # eq. (11a), with Hdot^d = [m xddot^d; 0]
         Hdot_star = [
             -kp * ht - ki * ih
-            for kp, ht, ki, ih in zip(g.K_p.tolist(), H_tilde, g.K_i.tolist(), I_H, strict=True)
+            for kp, ht, ki, ih in zip(self._K_p_list, H_tilde, self._K_i_list, I_H, strict=True)
         ]
         for i, a in enumerate(ref.a.tolist()):
             Hdot_star[i] += m * a

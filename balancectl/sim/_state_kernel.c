@@ -19,12 +19,7 @@
 #include <math.h>
 #include <string.h>
 
-/* A struct format of one float64 in this machine's byte order (see _momentum_kernel.c). */
-static int native_d(const char *fmt) {
-    const int little = *(const char *)&(int){1} == 1;
-    if (*fmt == '@' || *fmt == '=' || (*fmt == '<' && little) || (*fmt == '>' && !little)) fmt++;
-    return fmt[0] == 'd' && fmt[1] == '\0';
-}
+#include "../_buffers.h"
 
 static int doubles(PyObject *seq, double *out, Py_ssize_t n, const char *what) {
     PyObject *fast = PySequence_Fast(seq, what);
@@ -117,8 +112,8 @@ static PyObject *state(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
     if (PyObject_GetBuffer(args[7], &ob, flags | PyBUF_WRITABLE) != 0) goto fail;
     got = 3;
     if (Rb.len != 9 * 8 || pb.len != 3 * 8 || ob.len != (25 + 2 * n) * 8 ||
-        !native_d(Rb.format) || !native_d(pb.format) ||
-        !native_d(ob.format)) {
+        !native_format(Rb.format, 'd') || !native_format(pb.format, 'd') ||
+        !native_format(ob.format, 'd')) {
         PyErr_SetString(PyExc_ValueError,
                         "state: expected float64 R_B_inertial (3, 3), p_B_inertial (3,), out (25 + 2n,)");
         goto fail;
@@ -185,7 +180,7 @@ static int get_pair(PyObject *a, PyObject *b, Py_buffer *va, Py_buffer *vb, cons
         PyBuffer_Release(va);
         return -1;
     }
-    if (va->len != vb->len || !native_d(va->format) || !native_d(vb->format)) {
+    if (va->len != vb->len || !native_format(va->format, 'd') || !native_format(vb->format, 'd')) {
         PyBuffer_Release(va);
         PyBuffer_Release(vb);
         PyErr_SetString(PyExc_ValueError, what);
@@ -210,7 +205,7 @@ static PyObject *scan(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     Py_buffer v;
     for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(args[0]); k++) {
         if (PyObject_GetBuffer(PyTuple_GET_ITEM(args[0], k), &v, flags) != 0) return NULL;
-        if (!native_d(v.format)) {
+        if (!native_format(v.format, 'd')) {
             PyBuffer_Release(&v);
             PyErr_SetString(PyExc_TypeError, "scan: float64 arrays expected");
             return NULL;
