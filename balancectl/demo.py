@@ -42,7 +42,7 @@ def _scale() -> float:
 def _compare(
     name: str, scenario: str, vary: str, out: Path, duration: float, extra: Sequence[str] = ()
 ):
-    from balancectl.analysis.compare import compare_scenario
+    from balancectl.experiments.compare import compare_scenario
 
     sets = [f"duration={duration * _scale():.6g}", *extra]
     result = compare_scenario(

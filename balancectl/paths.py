@@ -1,7 +1,8 @@
 """Where balancectl finds its robot descriptions and scenarios.
 
 ``models/`` and ``scenarios/`` live beside the package in the source tree (the Makefile installs the
-project in editable mode). ``BALANCECTL_MODELS`` overrides the models folder.
+project in editable mode). ``BALANCECTL_MODELS`` overrides the models folder, ``BALANCECTL_RESULTS``
+the default results folder (the tests point it into their ``tmp_path``).
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ def scenarios_dir() -> Path:
 
 def results_dir() -> Path:
     """Where runs go by default."""
-    return REPO_ROOT / "results"
+    env = os.environ.get("BALANCECTL_RESULTS")
+    return Path(env) if env else REPO_ROOT / "results"
 
 
 def available_robots() -> list[str]:

@@ -279,7 +279,7 @@ def sweep_throughput(worker_counts: list[int]) -> dict[int, dict[str, float]]:
     compete for the cores or the machine is shared) and the engine's share of the sweep's wall
     time (1 - the tasks' total over workers x the sweep's: Dask's own overhead and idle
     workers)."""
-    from balancectl.analysis.sweep import DaskEngine, plan_sweep, run_points
+    from balancectl.experiments.sweep import DaskEngine, plan_sweep, run_points
 
     rates = {}
     for n in worker_counts:

@@ -11,9 +11,9 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from balancectl.analysis import compare
 from balancectl.cli import app
 from balancectl.errors import ScenarioError
+from balancectl.experiments import compare
 from balancectl.log import RunLog
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

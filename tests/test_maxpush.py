@@ -10,10 +10,10 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from balancectl.analysis import maxpush
-from balancectl.analysis.sweep import PointOutcome, SweepPoint
 from balancectl.cli import app
 from balancectl.errors import ScenarioError
+from balancectl.experiments import maxpush
+from balancectl.experiments.sweep import PointOutcome, SweepPoint
 from balancectl.log import RunLog
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

@@ -13,9 +13,9 @@ import h5py
 import pytest
 from typer.testing import CliRunner
 
-from balancectl.analysis import sweep
 from balancectl.cli import app
 from balancectl.errors import ScenarioError
+from balancectl.experiments import sweep
 from balancectl.log import RunLog, dataset_digest
 from balancectl.log.schema import WALL_CLOCK_SIGNALS
 

@@ -85,7 +85,7 @@ def run_cmd(
     ] = False,
 ) -> None:
     """Simulate one scenario and write its HDF5 log (results/<name>/<stamp>/run.h5 by default)."""
-    from balancectl.cli_run import run_and_report
+    from balancectl.cli.run import run_and_report
 
     code = run_and_report(scenario, out, _parse_sets(sets), force, fail_on_fall)
     raise typer.Exit(code)
@@ -165,7 +165,7 @@ def plot_cmd(
     ] = "png,pdf",
 ) -> None:
     """The standard figures of a run, from its log alone (summary, momentum, joints, CoM, ...)."""
-    from balancectl.cli_analysis import plot_and_report
+    from balancectl.cli.analysis import plot_and_report
 
     raise typer.Exit(plot_and_report(log, out, formats))
 
@@ -188,7 +188,7 @@ def compare_cmd(
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
 ) -> None:
     """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays."""
-    from balancectl.cli_analysis import compare_and_report
+    from balancectl.cli.analysis import compare_and_report
 
     raise typer.Exit(
         compare_and_report(
@@ -207,7 +207,7 @@ def render_cmd(
     workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
 ) -> None:
     """Replay a run from its log, rendered offscreen (PyBullet's software renderer)."""
-    from balancectl.cli_analysis import render_and_report
+    from balancectl.cli.analysis import render_and_report
 
     raise typer.Exit(render_and_report(log, out, fps, size, speed, workers))
 
@@ -238,7 +238,7 @@ def sweep_cmd(
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
 ) -> None:
     """Run the Cartesian product of --grid values on Dask, one log per point; table and plots."""
-    from balancectl.cli_analysis import sweep_and_report
+    from balancectl.cli.analysis import sweep_and_report
 
     raise typer.Exit(
         sweep_and_report(
@@ -291,7 +291,7 @@ def max_push_cmd(
     ] = 3,
 ) -> None:
     """Bisect the largest push (force and impulse) each controller variant survives."""
-    from balancectl.cli_analysis import max_push_and_report
+    from balancectl.cli.analysis import max_push_and_report
 
     raise typer.Exit(
         max_push_and_report(
@@ -332,7 +332,3 @@ def main() -> None:
 
 
 __all__ = ["app", "main", "Path"]
-
-
-if __name__ == "__main__":
-    main()

@@ -1,7 +1,7 @@
 """``balancectl compare``: run variants of a scenario in parallel, or take finished logs, and put
 them side by side: one table of their ``/metrics`` and overlay figures.
 
-    from balancectl.analysis.compare import compare_logs, compare_scenario
+    from balancectl.experiments.compare import compare_logs, compare_scenario
     result = compare_scenario("scenarios/nava_one_foot.yaml", ["controller.variant=classical,corrected"],
                               out_dir="results/cmp")
     result.table.rows()          # [(metric, [value per run]), ...]  read from each log's /metrics

@@ -1,5 +1,5 @@
 """``balancectl plot``, ``compare`` and ``render``: messages, progress and exit codes around
-:mod:`balancectl.analysis.plots`, :mod:`~balancectl.analysis.compare` and
+:mod:`balancectl.analysis.plots`, :mod:`~balancectl.experiments.compare` and
 :mod:`~balancectl.analysis.render`.
 
 Kept apart from cli.py so that ``balancectl --help`` imports nothing heavy. Exit codes as in
@@ -98,7 +98,7 @@ def compare_and_report(
         console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
         return EXIT_BAD_INPUT
     try:
-        from balancectl.analysis.compare import compare_logs, compare_scenario
+        from balancectl.experiments.compare import compare_logs, compare_scenario
 
         if is_logs:
             result = compare_logs(inputs, out, formats)
@@ -236,7 +236,7 @@ def sweep_and_report(
         console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
         return EXIT_BAD_INPUT
     try:
-        from balancectl.analysis.sweep import (
+        from balancectl.experiments.sweep import (
             DEFAULT_PLOTS,
             is_sweep_file,
             load_sweep_file,
@@ -331,7 +331,7 @@ def max_push_and_report(
         return EXIT_BAD_INPUT
     low, high, tol, max_force = bounds
     try:
-        from balancectl.analysis.maxpush import max_push
+        from balancectl.experiments.maxpush import max_push
 
         def progress(round_: int, label: str, force_n: float, outcome) -> None:
             what = "done before" if outcome.skipped else outcome.table_status

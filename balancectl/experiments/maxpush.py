@@ -1,6 +1,6 @@
 """``balancectl max-push``: the largest push each controller variant survives, by bisection.
 
-    from balancectl.analysis.maxpush import max_push
+    from balancectl.experiments.maxpush import max_push
     report = max_push("scenarios/max_push_two_feet.yaml", link="torso", direction="x",
                       duration=0.1, variants=["classical", "corrected", "ramv"], workers=2)
     report.rows[0].max_force, report.rows[0].max_impulse   # [N], [N s] survived
@@ -37,8 +37,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from balancectl.analysis.compare import _csv_value, _json_value, key_label
-from balancectl.analysis.sweep import (
+from balancectl.errors import ScenarioError
+from balancectl.experiments.compare import _csv_value, _json_value, key_label
+from balancectl.experiments.sweep import (
     COMPLETE_STATUSES,
     DaskEngine,
     PointOutcome,
@@ -46,7 +47,6 @@ from balancectl.analysis.sweep import (
     make_point,
     run_points,
 )
-from balancectl.errors import ScenarioError
 
 # Controller variants by name: the overrides that make each one.
 PRESETS: dict[str, tuple[str, ...]] = {

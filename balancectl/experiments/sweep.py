@@ -1,6 +1,6 @@
 """``balancectl sweep``: the Cartesian product of scenario values, each point a full run, on Dask.
 
-    from balancectl.analysis.sweep import run_sweep
+    from balancectl.experiments.sweep import run_sweep
     result = run_sweep("scenarios/push_forward.yaml",
                        ["pushes.0.force.0=20,40,60", "pushes.0.force.1=0,30"],
                        sets=["duration=2"], out_dir="results/sw", workers=2)
@@ -62,8 +62,8 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
-from balancectl.analysis.compare import METRIC_ORDER, _csv_value, _json_value, parse_vary
 from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.experiments.compare import METRIC_ORDER, _csv_value, _json_value, parse_vary
 
 # A log whose /status is one of these is a finished run, and a re-run sweep skips its point.
 COMPLETE_STATUSES = ("completed", "fell", "diverged")
@@ -751,7 +751,7 @@ class SweepTable:
     def to_rich(self, max_rows: int = 60) -> Any:
         from rich.table import Table
 
-        from balancectl.analysis.compare import _cell
+        from balancectl.experiments.compare import _cell
 
         shown = ["joint_error_norm_max", "com_error_rms", "t_end"]
         shown = [m for m in shown if m in self.metric_names]
@@ -955,7 +955,7 @@ def _lines(table: SweepTable, metric: str, x: str) -> Any:
         groups.setdefault(tuple(r.values[k] for k in others), []).append(r)
     fig = plots.new_figure(8.0, 5.0)
     ax = fig.subplots()
-    from balancectl.analysis.compare import key_label
+    from balancectl.experiments.compare import key_label
 
     for n, (combo, rows) in enumerate(list(groups.items())[:20]):
         rows = sorted(rows, key=lambda r: pos[r.values[x]])  # type: ignore[arg-type,return-value]

@@ -1,0 +1,5 @@
+"""``python -m balancectl.cli``: the same as the ``balancectl`` command."""
+
+from balancectl.cli.main import main
+
+main()

@@ -1,0 +1,2 @@
+"""Things that run the runner: ``compare`` (several runs side by side), ``sweep`` (a grid of runs on
+Dask), ``maxpush`` (the largest push a scenario survives, by bisection on Dask)."""
