@@ -405,7 +405,7 @@ def replay_section(out: Path, log_path: Path) -> Section:
 
 
 def model_section(out: Path) -> Section:
-    from balancectl.model.report import format_report, model_report
+    from balancectl.sim.report import format_report, model_report
 
     report = model_report("icub")
     (out / "model_report.json").write_text(json.dumps(report, indent=2))

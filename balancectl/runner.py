@@ -1,4 +1,7 @@
-"""The loop: read state from PyBullet -> controller -> actuate -> step -> log (DESIGN.md).
+"""The loop: read state from the plant -> controller -> actuate -> step -> log (DESIGN.md).
+
+The plant is the engine that ``plant.engine`` names, behind sim/plant.py's interface; nothing here
+knows which engine it is.
 
 The physics runs at ``dt_sim``; the controller at ``control_rate`` with a zero-order hold between
 its ticks; the log at ``log.rate``. A run always ends with a valid log whose ``/status`` says how it
@@ -22,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from balancectl.controllers.base import Command, ControlContext, Controller, controller_class
+from balancectl.controllers import controller_class
+from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
 from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.log import LogWriter
@@ -31,14 +35,19 @@ from balancectl.model.state import RobotState, rows_quat
 from balancectl.paths import results_dir
 from balancectl.scenario import LoadedScenario
 from balancectl.sim.initial import initial_state
-from balancectl.sim.world import World, _state_kernel
+from balancectl.sim.plant import ContactParameters, Plant, PlantOptions, make_plant
+
+try:  # the stop checks' scan in C (setup.py builds it; Simulation._scan_python is the reference)
+    from balancectl.sim import _state_kernel
+except ImportError:  # pragma: no cover - a source tree without the built extension
+    _state_kernel = None  # type: ignore[assignment]
 
 ProgressFn = Callable[[float, float], None]
 
 # A torque command beyond this multiple of a joint's limit is taken as a diverged controller: the
 # plant saturates it anyway, and no sane controller asks for 100x what a motor can give.
 TORQUE_DIVERGENCE_RATIO = 100.0
-# A joint within this distance of its URDF limit counts as on the limit (PyBullet enforces the
+# A joint within this distance of its URDF limit counts as on the limit (the engines enforce the
 # limits as constraints; the controllers' models do not know them) [rad].
 JOINT_LIMIT_MARGIN = 1e-3
 
@@ -82,16 +91,28 @@ def _gains(robot: Robot, sc: Any) -> dict[str, Any]:
     return gains
 
 
-def _versions() -> dict[str, str]:
-    """Versions of the engines (the log writer adds python, numpy and h5py itself)."""
+def plant_options(sc: Any) -> PlantOptions:
+    """The scenario's ``dt_sim``, ``contact`` and ``plant`` blocks as the plant's options."""
+    c = sc.contact
+    return PlantOptions(
+        dt=float(sc.dt_sim),
+        contact=ContactParameters(
+            mu=c.mu,
+            restitution=c.restitution,
+            rolling_friction=c.rolling_friction,
+            spinning_friction=c.spinning_friction,
+            stiffness=c.contact_stiffness,
+            damping=c.contact_damping,
+        ),
+        joint_limits=bool(sc.plant.joint_limits),
+    )
+
+
+def _versions(plant: Plant) -> dict[str, str]:
+    """Versions of the model library and the engine (the log writer adds python, numpy, h5py)."""
     import pinocchio
 
-    from balancectl.sim.world import pybullet
-
-    return {
-        "pinocchio_version": pinocchio.__version__,
-        "pybullet_version": str(pybullet.getAPIVersion()),
-    }
+    return {"pinocchio_version": pinocchio.__version__, **plant.versions()}
 
 
 class Simulation:
@@ -107,37 +128,30 @@ class Simulation:
         self.steps_per_control = sc.steps_per_control
         self.steps_per_log = sc.steps_per_log
         self.n_steps = int(round(sc.duration / self.dt))
-        c = sc.contact
-        self.world = World(
-            robot,
-            dt=self.dt,
-            mu=c.mu,
-            restitution=c.restitution,
-            rolling_friction=c.rolling_friction,
-            spinning_friction=c.spinning_friction,
-            contact_stiffness=c.contact_stiffness,
-            contact_damping=c.contact_damping,
-            joint_limits=bool(sc.plant.joint_limits),
-        )
         self.s0 = initial_state(robot, sc)
-        self.world.set_state(self.s0)
+        # Checked before the plant exists, so that a bad link costs no engine start.
+        pushed = []
+        for i, p in enumerate(sc.pushes):
+            link = cfg.link_aliases.get(p.link, p.link)
+            if link not in robot.urdf_link_names:
+                raise ScenarioError(
+                    f"pushes.{i}.link: unknown link {p.link!r}; valid: aliases {sorted(cfg.link_aliases)} "
+                    f"or links {sorted(robot.urdf_link_names)}"
+                )
+            pushed.append(link)
+        self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc))
+        self.plant.reset(self.s0)
         feet = sc.stance.feet
         self.contact_feet: tuple[str, ...] = ("left", "right") if feet == "both" else (feet,)
         self.welded = sc.stance.stance_contact == "welded" and feet != "both"
         if self.welded:
-            self.world.weld_foot(feet)
-        self.world.p.performCollisionDetection()  # so that t = 0 already has its contact points
+            self.plant.weld_foot(feet)
+        self.plant.refresh_contacts()  # so that t = 0 already has its contact points
         self.pushes = []
-        for i, p in enumerate(sc.pushes):
-            link = cfg.link_aliases.get(p.link, p.link)
-            if link not in self.world.link_index:
-                raise ScenarioError(
-                    f"pushes.{i}.link: unknown link {p.link!r}; valid: aliases {sorted(cfg.link_aliases)} "
-                    f"or links {sorted(self.world.link_index)}"
-                )
+        for link, p in zip(pushed, sc.pushes, strict=True):
             self.pushes.append(
                 (
-                    self.world.link_index[link],
+                    link,
                     float(p.t_start),
                     float(p.t_start + p.duration),
                     np.asarray(p.force, float),
@@ -156,16 +170,23 @@ class Simulation:
             options,
         )
         self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
-        self.allowed_links = {self.world.foot_link[k] for k in robot.config.feet}
-        self.allowed_links |= {self.world.link_index[name] for name in cfg.allowed_contact_links}
+        self.allowed_links = {f.link for f in robot.config.feet.values()}
+        self.allowed_links |= set(cfg.allowed_contact_links)
         self.tau_max = np.ascontiguousarray(cfg.tau_max, dtype=float)
         self._tau_max_list = np.asarray(cfg.tau_max, dtype=float).tolist()
         self._tau_max_positive = all(t > 0 for t in self._tau_max_list)
         self._tau_min = -self.tau_max
         self.servo = getattr(sc.controller, "servo", None)
 
+    def kernel_path(self) -> str:
+        """Which per-tick code path produced the run: the controller's (``c`` or ``python``, see
+        controller.kernel) and the plant's state conversion, e.g. ``controller=c state=c``."""
+        controller = getattr(self.controller, "kernel_name", "python")
+        state = getattr(self.plant, "kernel_name", "python")
+        return f"controller={controller} state={state}"
+
     def close(self) -> None:
-        self.world.close()
+        self.plant.close()
 
     # -- one control tick ------------------------------------------------------------------
     def control(self, t: float, s: RobotState, first: bool) -> tuple[Command, Any, float]:
@@ -187,19 +208,21 @@ class Simulation:
             if cmd.tau is None:
                 raise BalancectlError(f"controller {self.controller.type_name} returned no torques")
             tau = np.minimum(np.maximum(cmd.tau, self._tau_min), self.tau_max)  # np.clip, cheaper
-            self.world.apply_torques(tau)
+            self.plant.apply_torques(tau)
             return tau
-        kp = getattr(self.servo, "kp", 0.5)
-        kd = getattr(self.servo, "kd", 1.0)
+        if self.servo is None:
+            raise BalancectlError(
+                f"controller {self.controller.type_name} actuates by servo but its settings have none"
+            )
         if cmd.q_ref is None:
             raise BalancectlError(
                 f"controller {self.controller.type_name} returned no joint position references"
             )
-        self.world.apply_servo(
+        self.plant.apply_position_servo(
             cmd.q_ref,
             cmd.dq_ref if cmd.dq_ref is not None else np.zeros(self.robot.n),
-            kp,
-            kd,
+            self.servo.kp,
+            self.servo.kd,
             self.tau_max,
         )
         return None
@@ -207,7 +230,7 @@ class Simulation:
     def apply_pushes(self, t: float) -> None:
         for link, t_start, t_stop, force, point in self.pushes:
             if t_start - 1e-12 <= t < t_stop - 1e-12:
-                self.world.apply_external_force(link, force, point)
+                self.plant.apply_wrench(link, force, point)
 
     def _scan_python(
         self, s: RobotState, tau: np.ndarray | None, q_d: np.ndarray
@@ -261,10 +284,9 @@ class Simulation:
                 f"base height {s.p_base[2]:.3f} m < stop.min_base_height = {stop.min_base_height}",
             )
         if stop.non_foot_contact:
-            bad = self.world.ground_contact_links() - self.allowed_links
+            bad = self.plant.ground_contact_links() - self.allowed_links
             if bad:
-                names = {v: k for k, v in self.world.link_index.items()}
-                return "fell", f"non-foot link(s) on the ground: {sorted(names[b] for b in bad)}"
+                return "fell", f"non-foot link(s) on the ground: {sorted(bad)}"
         return None
 
     # -- logging ---------------------------------------------------------------------------
@@ -297,8 +319,8 @@ class Simulation:
             "control/solve_time": solve_time,
         }
         for side in self.robot.config.feet:
-            p_sole, R_sole = self.world.sole_pose(side)
-            cw = self.world.foot_wrench(side, (p_sole, R_sole))
+            cw = self.plant.foot_contact(side)
+            p_sole, R_sole = cw.p_sole, cw.R_sole
             row[f"contacts/{side}/wrench"] = cw.wrench
             row[f"contacts/{side}/wrench_desired"] = cmd.wrench_desired.get(
                 side, np.full(6, np.nan)
@@ -335,7 +357,9 @@ def run(
         "dt_control": sim.dt * sim.steps_per_control,
         "seed": int(sc.seed),
         "actuation": sim.controller.actuation,
-        **_versions(),
+        "plant_engine": sim.plant.engine,
+        "kernel": sim.kernel_path(),
+        **_versions(sim.plant),
     }
     pushes = [
         {
@@ -368,7 +392,7 @@ def run(
         solve_time = 0.0
         q_d = robot.config.q_home
         mq = None
-        world, model = sim.world, robot.model
+        plant, model = sim.plant, robot.model
         steps_per_control, steps_per_log = sim.steps_per_control, sim.steps_per_log
         servo = sim.controller.actuation == "servo"
         for k in range(sim.n_steps + 1):
@@ -376,7 +400,7 @@ def run(
             control_tick = k % steps_per_control == 0
             log_tick = k % steps_per_log == 0
             if control_tick or log_tick or cmd is None:
-                s = world.get_state()
+                s = plant.read_state()
             if control_tick or cmd is None:
                 cmd, mq, solve_time = sim.control(t, s, first=cmd is None)
                 q_d = cmd.q_j_desired if cmd.q_j_desired is not None else q_d
@@ -401,9 +425,9 @@ def run(
             tau = applied if applied is not None else tau
             if sim.pushes:
                 sim.apply_pushes(t)
-            world.step()
+            plant.step()
             if servo:
-                tau = world.joint_torques_applied()
+                tau = plant.applied_torques()
             if progress is not None and k % 100 == 0:
                 progress(t, float(sc.duration))
     except KeyboardInterrupt:

@@ -67,11 +67,11 @@ SWEEP_GRID = "pushes.0.force.0=" + ",".join(str(5 * i) for i in range(SWEEP_POIN
 def bare_step_ms(steps: int = 3000) -> float:
     """The iCub world alone, torque control with zero torques [ms per step]."""
     from balancectl.model.robot import load_robot
-    from balancectl.sim.world import World
+    from balancectl.sim.pybullet_plant import PyBulletPlant
 
     robot = load_robot("icub")
-    world = World(robot)
-    world.set_state(robot.standing_state())
+    world = PyBulletPlant(robot)
+    world.reset(robot.standing_state())
     tau = np.zeros(robot.n)
     for _ in range(100):
         world.apply_torques(tau)
@@ -87,8 +87,8 @@ def bare_step_ms(steps: int = 3000) -> float:
 
 # Phases of the loop timed by wrapping these methods (class attribute -> phase name).
 _PHASES = {
-    ("balancectl.sim.world", "World", "step"): "physics step",
-    ("balancectl.sim.world", "World", "get_state"): "state read",
+    ("balancectl.sim.pybullet_plant", "PyBulletPlant", "step"): "physics step",
+    ("balancectl.sim.pybullet_plant", "PyBulletPlant", "read_state"): "state read",
     ("balancectl.runner", "Simulation", "control"): "model + controller",
     ("balancectl.runner", "Simulation", "check_stop"): "stop checks",
     ("balancectl.runner", "Simulation", "actuate"): "actuation",
@@ -235,10 +235,10 @@ def record_qps() -> list[Any]:
         for k in range(sim.n_steps):
             t = k * sim.dt
             if k % sim.steps_per_control == 0:
-                s = sim.world.get_state()
+                s = sim.plant.read_state()
                 cmd, _, _ = sim.control(t, s, first=cmd is None)
             sim.actuate(cmd)
-            sim.world.step()
+            sim.plant.step()
     finally:
         sim.close()
     return recorded

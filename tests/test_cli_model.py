@@ -33,7 +33,7 @@ def test_model_info_reports_joints_mass_and_agreement():
     data = json.loads(r.output)
     assert len(data["joints"]) == 23 and data["joints"][0] == "torso_pitch"
     assert abs(data["mass"] - 33.0617) < 1e-3
-    assert data["agreement"]["joint_mass_matrix_rel_error_max"] < 1e-6
+    assert data["agreement"]["pybullet"]["joint_mass_matrix_rel_error_max"] < 1e-6
     assert set(data["feet"]) == {"left", "right"}
 
 

@@ -12,21 +12,22 @@ import pytest
 
 from balancectl.model.urdf import packaged_urdf
 from balancectl.sim import agreement as ag
-from balancectl.sim.world import World
+from balancectl.sim.plant import PlantOptions
+from balancectl.sim.pybullet_plant import PyBulletPlant
 
 N_RANDOM = 10
 
 
 @pytest.fixture
 def world(icub):
-    w = World(icub, ground=False)
+    w = PyBulletPlant(icub, PlantOptions(ground=False))
     yield w
     w.close()
 
 
 def test_total_mass_is_33_06_kg_in_both_engines(icub, world):
     """Both engines load 33.06 kg."""
-    m_pb, _ = ag.pybullet_mass_and_com(world)
+    m_pb, _ = world.mass_and_com()
     assert icub.model.mass == pytest.approx(33.0617, abs=1e-4)
     assert m_pb == pytest.approx(icub.model.mass, rel=1e-12)
 

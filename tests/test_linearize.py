@@ -137,17 +137,17 @@ def test_lemma2_corrected_loop_is_hurwitz_for_random_gains(icub, gains):
 def _simulate(icub, variant, gains, q_d, x0, duration):
     """PyBullet, left foot welded, the controller built as the linearisation builds it (references at
     the equilibrium); |q_j - q_j^d| every 10 ms, and the same from the linear model x(t) = e^{At} x0."""
-    from balancectl.sim.world import World
+    from balancectl.sim.pybullet_plant import PyBulletPlant
 
     ctrl, A = _A(icub, variant, gains, q_d)
     n = icub.n
-    world = World(icub, dt=1e-3)
+    world = PyBulletPlant(icub)
     ts, sim = [], []
     try:
-        world.set_state(icub.standing_state(q_d + x0, support=LEFT))
+        world.reset(icub.standing_state(q_d + x0, support=LEFT))
         world.weld_foot(LEFT)
         for k in range(int(round(duration / 1e-3)) + 1):
-            s = world.get_state()
+            s = world.read_state()
             cmd = ctrl.step(k * 1e-3, s, icub.model.compute(s))
             if k % 10 == 0:
                 ts.append(k * 1e-3)

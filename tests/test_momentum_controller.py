@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from balancectl.analysis.linearize import WeldedClosedLoop
-from balancectl.controllers.base import ControlContext, controller_class
+from balancectl.controllers import controller_class
+from balancectl.controllers.base import ControlContext
 from balancectl.controllers.momentum import MomentumController, bar_quantities, lambda_and_pinv
 from balancectl.controllers.references import References
 from balancectl.controllers.wrench_qp import QPStatus
 from balancectl.errors import ScenarioError
-from balancectl.sim.agreement import random_state
+from balancectl.model.sampling import random_state
 
 SIGNALS = {
     "H_tilde",
@@ -249,27 +250,27 @@ def test_two_feet_quiet_standing_measured_wrenches_match_desired(icub):
     """Two feet on the PyBullet ground, corrected variant, public gains, 1 s: every tick's QP is
     solved (status OK), the robot stays put, and over the last 0.5 s PyBullet's measured contact
     wrench of each foot matches the controller's desired one within 5% (|f_meas - f_des| / |f_des|)."""
-    from balancectl.sim.world import World
+    from balancectl.sim.pybullet_plant import PyBulletPlant
 
     s0 = icub.standing_state()
-    world = World(icub, dt=1e-3)
+    world = PyBulletPlant(icub)
     try:
-        world.set_state(s0)
+        world.reset(s0)
         ctrl = _controller(icub, ("left", "right"), False, "corrected", s0)
         errors, status = [], []
         prev: dict[str, np.ndarray] = {}
         for k in range(1000):
-            s = world.get_state()
+            s = world.read_state()
             cmd = ctrl.step(k * 1e-3, s, icub.model.compute(s))
             status.append(cmd.signals["qp_status"])
             if k >= 500:  # the wrench measured after the previous step answers the previous command
                 for side in ("left", "right"):
-                    meas = world.foot_wrench(side).wrench
+                    meas = world.foot_contact(side).wrench
                     errors.append(np.linalg.norm(meas - prev[side]) / np.linalg.norm(prev[side]))
             prev = {k2: v.copy() for k2, v in cmd.wrench_desired.items()}
             world.apply_torques(np.clip(cmd.tau, -icub.config.tau_max, icub.config.tau_max))
             world.step()
-        s = world.get_state()
+        s = world.read_state()
     finally:
         world.close()
     assert set(status) == {int(QPStatus.OK)}

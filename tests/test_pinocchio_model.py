@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from balancectl.model.rotations import log_so3
-from balancectl.sim.agreement import aba_mixed, random_state
+from balancectl.model.sampling import aba_mixed, random_state
 
 N_RANDOM = 5
 EPS = 1e-6

@@ -17,7 +17,7 @@ from balancectl.controllers.quasi_velocity import (
     system_angular_velocity,
 )
 from balancectl.model.rotations import log_so3, skew
-from balancectl.sim.agreement import random_state
+from balancectl.model.sampling import random_state
 
 N_RANDOM = 5
 EPS = 1e-6

@@ -17,6 +17,7 @@ from balancectl.model.robot import load_robot
 from balancectl.model.state import RobotState
 from balancectl.runner import run
 from balancectl.scenario import load_scenario
+from balancectl.sim.pybullet_plant import PyBulletScene, _relocate_meshes
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SIZE = (160, 120)
@@ -42,10 +43,10 @@ def _arrow_pixels(frame: Image.Image) -> int:
 
 
 def test_one_frame_per_video_tick_through_the_world(frames):
-    """0.5 s at 10 fps: 6 frames of the requested size, posed through World.set_state (the
+    """0.5 s at 10 fps: 6 frames of the requested size, posed from the robot's prepared URDF (the
     log's URDF is the one the robot loads here), with the robot in view (not one flat colour)."""
     images, notes, kind = frames
-    assert len(images) == 6 and kind == "world" and notes == []
+    assert len(images) == 6 and kind == "robot" and notes == []
     for im in images:
         assert im.size == SIZE
         centre = np.asarray(im)[30:100, 50:110]
@@ -95,9 +96,10 @@ def test_render_mp4(pushed, tmp_path):
     assert n == 6 + 9
 
 
-def test_log_urdf_scene_poses_links_like_the_world(pushed, icub):
-    """The fallback scene (the log's URDF, a copy of World.set_state's base conversion) puts
-    every link where World.set_state does, for a logged state."""
+def test_log_urdf_scene_poses_links_like_the_model(pushed, icub):
+    """Both scenes (the log's URDF text, and the robot's prepared URDF) put every link where
+    Pinocchio's forward kinematics puts it, for a logged state: the renderer's one base conversion
+    (PyBullet's base pose is the inertial frame's) checked against an independent model."""
     with RunLog(pushed) as log:
         i = len(log) // 2
         s = RobotState(
@@ -108,26 +110,33 @@ def test_log_urdf_scene_poses_links_like_the_world(pushed, icub):
             np.zeros(3),
             np.zeros(icub.n),
         )
-        fallback = render._LogUrdfScene(log.urdf, log.joint_names, {})
-    world = render._WorldScene(load_robot("icub"))
+        fallback = PyBulletScene.for_urdf_text(log.urdf, log.joint_names, {})
+    own = PyBulletScene.for_robot(load_robot("icub"))
+    assert (fallback.kind, own.kind) == ("log-urdf", "robot")
     try:
-        world.pose(s)
+        own.pose(s)
         fallback.pose(s)
         for link in ("root_link", "chest", "l_foot", "r_hand", "head"):
-            p_w, R_w = world.link_pose(link)
-            p_f, R_f = fallback.link_pose(link)
-            np.testing.assert_allclose(p_f, p_w, atol=1e-9)
-            np.testing.assert_allclose(R_f, R_w, atol=1e-9)
+            T = icub.model.frame_pose(s, link)
+            p_own, R_own = own.link_pose(link)
+            p_log, R_log = fallback.link_pose(link)
+            np.testing.assert_allclose(p_log, p_own, atol=1e-12)
+            np.testing.assert_allclose(R_log, R_own, atol=1e-12)
+            # PyBullet's forward kinematics against Pinocchio's: measured ~7e-9 m and ~1.2e-7 in
+            # the rotation entries apart on this log's state (PyBullet's own link frames)
+            np.testing.assert_allclose(p_own, T.translation, atol=1e-7)
+            np.testing.assert_allclose(R_own, T.rotation, atol=1e-6)
         np.testing.assert_allclose(fallback.link_pose("root_link")[0], s.p_base, atol=1e-9)
+        assert own.link_pose("no_such_link") is None
     finally:
-        world.close()
+        own.close()
         fallback.close()
 
 
 def test_missing_meshes_become_spheres():
     """A mesh file that is not here (and not under this Python's share/) is drawn as a sphere."""
     text = '<geometry><mesh filename="/nowhere/share/x/y.stl" scale="1 1 1"/></geometry>'
-    fixed, missing = render._relocate_meshes(text)
+    fixed, missing = _relocate_meshes(text)
     assert missing == 1 and "<sphere" in fixed and "/nowhere" not in fixed
 
 

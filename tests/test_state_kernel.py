@@ -1,4 +1,4 @@
-"""World.get_state's C conversion (balancectl/sim/_state_kernel.c) against its Python reference
+"""PyBulletPlant.read_state's C conversion (balancectl/sim/_state_kernel.c) against its Python reference
 path, on random states of the iCub put into PyBullet, and its fallback on a non-finite state."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import numpy as np
 import pybullet
 import pytest
 
-from balancectl.sim import world as world_module
-from balancectl.sim.agreement import random_state
-from balancectl.sim.world import World
+from balancectl.model.sampling import random_state
+from balancectl.sim import pybullet_plant as world_module
+from balancectl.sim.pybullet_plant import PyBulletPlant
 
 FIELDS = ("p_base", "quat_world_base", "R_world_base", "v_base", "omega_base", "q_j", "dq_j")
 
@@ -29,12 +29,12 @@ def test_kernel_is_built():
 
 
 def test_c_state_equals_the_python_path(icub, rng):
-    w = World(icub)
+    w = PyBulletPlant(icub)
     try:
         assert w._state_kernel is not None
         for _ in range(20):
-            w.set_state(random_state(icub, rng, velocity=2.0))
-            c = w.get_state()
+            w.reset(random_state(icub, rng, velocity=2.0))
+            c = w.read_state()
             py = w._get_state_python(*_raw(w))
             for name in FIELDS:
                 a, b = getattr(c, name), getattr(py, name)
@@ -49,7 +49,7 @@ def test_non_finite_input_falls_back_to_numpy(icub):
     """A NaN from PyBullet: the C path declines (False) and the numpy path propagates the NaN."""
     from balancectl.sim import _state_kernel
 
-    w = World(icub)
+    w = PyBulletPlant(icub)
     try:
         pos, orn, lin, ang, js = _raw(w)
         buf = np.empty(25 + 2 * len(js))

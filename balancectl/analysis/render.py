@@ -9,14 +9,13 @@ row) in a DIRECT PyBullet client and renders it with PyBullet's software rendere
 red arrows pointing at the pushed link, and the time and the run's status are written on each
 frame. The last frame is held for a second.
 
-The robot model: the log's base pose is that of the URDF root frame, PyBullet's base pose that of
-the base inertial frame. When ``balancectl.model.robot.load_robot(<robot>)`` gives exactly the
-URDF the log holds (``/model/urdf``), the robot is a :class:`balancectl.sim.world.World` and each
-frame goes through ``World.set_state``, the one conversion of the simulator. Otherwise (the log
-comes from another version of the model, or ``models/<robot>.yaml`` is not here) the log's URDF
-text is loaded itself and posed with a copy of that conversion (:class:`_LogUrdfScene`); a mesh
-file it names that is missing here is looked up under this Python's ``share/`` folder, else drawn
-as a small sphere.
+The robot model: when ``balancectl.model.robot.load_robot(<robot>)`` gives exactly the URDF the
+log holds (``/model/urdf``), the scene loads the robot's prepared URDF; otherwise (the log comes
+from another version of the model, or ``models/<robot>.yaml`` is not here) it loads the log's URDF
+text itself, a mesh file it names that is missing here looked up under this Python's ``share/``
+folder, else drawn as a small sphere. Either way the scene is the PyBullet plant's
+(:class:`balancectl.sim.pybullet_plant.PyBulletScene`) and poses the base through the plant's one
+conversion (the log's base pose is the URDF root frame's, PyBullet's that of the base inertial frame).
 
 Frames of logs longer than a few seconds are drawn by several processes (``spawn``, one per
 core by default), each with its own PyBullet client.
@@ -29,9 +28,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
-import sys
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -42,8 +38,8 @@ import numpy as np
 
 from balancectl.errors import BalancectlError
 from balancectl.log.reader import RunLog
-from balancectl.model.rotations import matrix_to_quat, quat_to_matrix
 from balancectl.model.state import RobotState
+from balancectl.sim.pybullet_plant import PyBulletScene
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 PUSH_ARROW_MIN_SHOWN = 0.3  # [s] a push shorter than this is drawn this long, so a frame shows it
@@ -65,167 +61,14 @@ class RenderResult:
     size: tuple[int, int]  # (width, height) [px]
     fps: float
     wall_time: float  # [s]
-    scene: str  # "world" (World.set_state) or "log-urdf" (the log's URDF, copied conversion)
+    scene: str  # "robot" (the robot's prepared URDF) or "log-urdf" (the log's URDF text)
     notes: list[str] = field(default_factory=list)
 
 
 # ----------------------------------------------------------------------------------- scenes
-class _Scene:
-    """A robot in a DIRECT PyBullet client, posed from balancectl states."""
-
-    kind = ""
-    p: Any
-    notes: list[str]
-
-    def pose(self, state: RobotState) -> None:
-        raise NotImplementedError
-
-    def link_pose(self, link: str) -> tuple[np.ndarray, np.ndarray] | None:
-        """World position and rotation of a link's URDF frame, or None for an unknown link."""
-        raise NotImplementedError
-
-    def close(self) -> None:
-        try:
-            self.p.disconnect()
-        except Exception:  # an already closed client
-            pass
-
-    def add_ground(self) -> None:
-        """A checkered ground plane (pybullet_data's plane.urdf), if PyBullet ships it."""
-        try:
-            import pybullet_data
-        except ImportError:
-            self.notes.append("no pybullet_data: no ground drawn")
-            return
-        self.p.loadURDF(os.path.join(pybullet_data.getDataPath(), "plane.urdf"))
-
-
-class _WorldScene(_Scene):
-    """The simulator's own World: poses go through ``World.set_state``."""
-
-    kind = "world"
-
-    def __init__(self, robot: Any) -> None:
-        from balancectl.sim.world import World
-
-        self.notes = []
-        self.world = World(robot, ground=False)
-        self.p = self.world.p
-        self.aliases = dict(robot.config.link_aliases)
-        self.add_ground()
-
-    def pose(self, state: RobotState) -> None:
-        self.world.set_state(state)
-
-    def link_pose(self, link: str) -> tuple[np.ndarray, np.ndarray] | None:
-        name = self.aliases.get(link, link)
-        if name not in self.world.link_index:
-            return None
-        return self.world.link_frame_pose(self.world.link_index[name])
-
-    def close(self) -> None:
-        self.world.close()
-
-
-class _LogUrdfScene(_Scene):
-    """The log's own URDF text, posed with a copy of ``World.set_state``'s base conversion."""
-
-    kind = "log-urdf"
-
-    def __init__(self, urdf_text: str, joint_names: list[str], aliases: dict[str, str]) -> None:
-        from balancectl.sim.quiet import c_output_silenced
-
-        with c_output_silenced():  # PyBullet prints its build time at import
-            import pybullet
-            from pybullet_utils.bullet_client import BulletClient
-
-        self.notes = []
-        self.aliases = aliases
-        text, missing = _relocate_meshes(urdf_text)
-        if missing:
-            self.notes.append(f"{missing} mesh file(s) not found here: drawn as spheres")
-        with c_output_silenced():
-            self.p = BulletClient(connection_mode=pybullet.DIRECT)
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp, "model.urdf")
-            path.write_text(text, encoding="utf-8")
-            try:
-                with c_output_silenced():
-                    self.body = self.p.loadURDF(
-                        str(path), flags=pybullet.URDF_USE_INERTIA_FROM_FILE
-                    )
-            except pybullet.error as exc:
-                self.close()
-                raise BalancectlError(f"PyBullet cannot load the log's URDF: {exc}") from exc
-        p = self.p
-        by_name: dict[str, int] = {}
-        self.link_index = {p.getBodyInfo(self.body)[0].decode(): -1}
-        for i in range(p.getNumJoints(self.body)):
-            info = p.getJointInfo(self.body, i)
-            by_name[info[1].decode()] = i
-            self.link_index[info[12].decode()] = i
-        absent = [j for j in joint_names if j not in by_name]
-        if absent:
-            self.close()
-            raise BalancectlError(f"the log's URDF lacks the logged joints {absent}")
-        self.joint_indices = [by_name[j] for j in joint_names]
-        dyn = p.getDynamicsInfo(self.body, -1)
-        # Base inertial frame in the root frame B, as in World.__init__.
-        self._p_B_inertial = np.array(dyn[3])
-        self._R_B_inertial = quat_to_matrix(dyn[4])
-        self.add_ground()
-
-    def pose(self, state: RobotState) -> None:
-        # The pose part of World.set_state: PyBullet's base pose is the base inertial frame's.
-        R = state.R_world_base
-        p_inertial = state.p_base + R @ self._p_B_inertial
-        q_inertial = matrix_to_quat(R @ self._R_B_inertial)
-        self.p.resetBasePositionAndOrientation(self.body, p_inertial.tolist(), q_inertial.tolist())
-        for idx, q in zip(self.joint_indices, state.q_j, strict=True):
-            self.p.resetJointState(self.body, idx, float(q), 0.0)
-
-    def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """World position and rotation of the root frame B (the inverse conversion)."""
-        pos, orn = self.p.getBasePositionAndOrientation(self.body)
-        R = quat_to_matrix(orn) @ self._R_B_inertial.T
-        return np.asarray(pos) - R @ self._p_B_inertial, R
-
-    def link_pose(self, link: str) -> tuple[np.ndarray, np.ndarray] | None:
-        index = self.link_index.get(self.aliases.get(link, link))
-        if index is None:
-            return None
-        if index == -1:
-            return self.base_pose()
-        ls = self.p.getLinkState(self.body, index, computeForwardKinematics=True)
-        return np.asarray(ls[4]), quat_to_matrix(ls[5])
-
-
-_MESH = re.compile(r'<mesh\s+filename="([^"]+)"[^>]*/>')
-_MISSING_MESH_RADIUS = 0.03  # [m]
-
-
-def _relocate_meshes(urdf: str) -> tuple[str, int]:
-    """The URDF with each missing mesh file looked up under ``sys.prefix/share``, else replaced
-    by a small sphere; and the number replaced."""
-    missing = 0
-
-    def fix(match: re.Match[str]) -> str:
-        nonlocal missing
-        name = match.group(1)
-        if Path(name).is_file():
-            return match.group(0)
-        if "/share/" in name:
-            here = Path(sys.prefix, "share", name.split("/share/", 1)[1])
-            if here.is_file():
-                return match.group(0).replace(name, str(here))
-        missing += 1
-        return f'<sphere radius="{_MISSING_MESH_RADIUS}"/>'
-
-    return _MESH.sub(fix, urdf), missing
-
-
-def _make_scene(log: RunLog) -> _Scene:
-    """A World when the robot loads here with the very URDF of the log, else the log's URDF."""
+def _make_scene(log: RunLog) -> PyBulletScene:
+    """The robot's own prepared URDF when the robot loads here with the very URDF of the log,
+    else the log's URDF text; either posed by the PyBullet plant's one base conversion."""
     robot_name = str(log.attrs.get("robot", ""))
     urdf = log.urdf
     aliases: dict[str, str] = {}
@@ -236,11 +79,11 @@ def _make_scene(log: RunLog) -> _Scene:
         robot = load_robot(robot_name)
         aliases = dict(robot.config.link_aliases)
         if robot.urdf.text == urdf and list(robot.config.joints) == log.joint_names:
-            return _WorldScene(robot)
+            return PyBulletScene.for_robot(robot)
         reason = f"the log's URDF differs from the one {robot_name} gives now"
     except (BalancectlError, OSError, ValueError):
         pass
-    scene = _LogUrdfScene(urdf, log.joint_names, aliases)
+    scene = PyBulletScene.for_urdf_text(urdf, log.joint_names, aliases)
     scene.notes.insert(0, f"posed from the log's URDF ({reason})")
     return scene
 
@@ -379,10 +222,7 @@ class _Replay:
         w, h = size
         self.font, self.small = _font(max(10, h // 20)), _font(max(9, h // 24))
         self.scene = _make_scene(log)
-        self.pybullet = sys.modules["pybullet"]  # imported (quietly) by the scene
-        self.proj = self.scene.p.computeProjectionMatrixFOV(
-            fov=45.0, aspect=w / h, nearVal=0.05, farVal=30.0
-        )
+        self.proj = self.scene.projection(fov=45.0, aspect=w / h, near=0.05, far=30.0)
 
     def __len__(self) -> int:
         return len(self.times)
@@ -391,7 +231,6 @@ class _Replay:
         """Frame ``k`` as a PIL image."""
         from PIL import Image, ImageDraw
 
-        pybullet = self.pybullet
         tk, i = float(self.times[k]), int(self.rows[k])
         w, h = self.size
         n = self.q_j.shape[1]
@@ -399,32 +238,13 @@ class _Replay:
         self.scene.pose(
             RobotState(self.p_base[i], self.quat[i], self.q_j[i], zeros, zeros, np.zeros(n))
         )
-        p = self.scene.p
-        view = p.computeViewMatrixFromYawPitchRoll(
-            cameraTargetPosition=[
-                float(self.target[i, 0]),
-                float(self.target[i, 1]),
-                0.8 * self.height0,
-            ],
+        view = self.scene.view(
+            target=(float(self.target[i, 0]), float(self.target[i, 1]), 0.8 * self.height0),
             distance=4.0 * self.height0,
             yaw=CAMERA_YAW,
             pitch=CAMERA_PITCH,
-            roll=0.0,
-            upAxisIndex=2,
         )
-        img = p.getCameraImage(
-            w,
-            h,
-            view,
-            self.proj,
-            renderer=pybullet.ER_TINY_RENDERER,
-            flags=pybullet.ER_NO_SEGMENTATION_MASK,
-            lightDirection=[1.0, -0.5, 2.0],
-            lightAmbientCoeff=0.6,
-            lightDiffuseCoeff=0.5,
-            lightSpecularCoeff=0.1,
-        )
-        rgb = np.reshape(np.asarray(img[2], dtype=np.uint8), (h, w, 4))[:, :, :3]
+        rgb = self.scene.image(w, h, view, self.proj)
         frame = Image.fromarray(rgb)
         draw = ImageDraw.Draw(frame, "RGBA")
         for push in self.pushes:
@@ -464,7 +284,7 @@ def render_frames(
     progress: ProgressFn | None = None,
 ) -> tuple[list[Any], list[str], str]:
     """The frames (PIL images) of a replay, in this process; the notes on how it was made; the
-    scene kind ("world" or "log-urdf"). Frame k shows the first log row at or after
+    scene kind ("robot" or "log-urdf"). Frame k shows the first log row at or after
     t0 + k speed / fps."""
     replay = _Replay(log, fps, size, speed)
     try:

@@ -51,12 +51,17 @@ def model_info(
     states: Annotated[int, typer.Option(help="random states for the agreement figures")] = 5,
     seed: Annotated[int, typer.Option(help="seed of the random states")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="print JSON instead of text")] = False,
+    engine: Annotated[
+        list[str] | None,
+        typer.Option("--engine", help="plant engine(s) to check against Pinocchio (repeatable)"),
+    ] = None,
 ) -> None:
-    """Controlled joints, mass, CoM at home, sole frames, and Pinocchio-vs-PyBullet agreement."""
+    """Controlled joints, mass, CoM at home, sole frames, and Pinocchio-vs-engine agreement."""
     try:
-        from balancectl.model.report import model_report
+        from balancectl.sim.report import model_report
 
-        report = model_report(robot, n_states=states, seed=seed)
+        engines = tuple(engine) if engine else ("pybullet",)
+        report = model_report(robot, n_states=states, seed=seed, engines=engines)
     except BalancectlError as exc:
         _fail(exc, EXIT_BAD_INPUT)
         return
@@ -65,7 +70,7 @@ def model_info(
 
         typer.echo(json.dumps(report, indent=2))
     else:
-        from balancectl.model.report import format_report
+        from balancectl.sim.report import format_report
 
         typer.echo(format_report(report))
 

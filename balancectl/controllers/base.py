@@ -51,7 +51,8 @@ class ControlContext:
 
 
 class Controller(ABC):
-    """One balance controller. Subclasses register with :func:`register`."""
+    """One balance controller. Subclasses register with :func:`register`; the runner finds them with
+    :func:`balancectl.controllers.controller_class`."""
 
     type_name: ClassVar[str]
     actuation: ClassVar[Actuation] = "torque"
@@ -70,22 +71,13 @@ class Controller(ABC):
         """The command for the tick at time ``t`` [s]."""
 
 
-_REGISTRY: dict[str, type[Controller]] = {}
+REGISTRY: dict[str, type[Controller]] = {}  # type name -> class; balancectl.controllers fills it
 
 
 def register(cls: type[Controller]) -> type[Controller]:
-    _REGISTRY[cls.type_name] = cls
+    """Class decorator: make ``cls`` the controller of scenario type ``cls.type_name``."""
+    REGISTRY[cls.type_name] = cls
     return cls
-
-
-def controller_class(type_name: str) -> type[Controller]:
-    import balancectl.controllers  # noqa: F401  (fills the registry)
-    from balancectl.errors import UnknownNameError
-
-    try:
-        return _REGISTRY[type_name]
-    except KeyError:
-        raise UnknownNameError("controller type", type_name, _REGISTRY) from None
 
 
 def broadcast_gain(

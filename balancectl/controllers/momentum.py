@@ -54,6 +54,7 @@ from balancectl.controllers.base import (
     broadcast_gain,
     register,
 )
+from balancectl.controllers.momentum_raw import MomentumRaw
 from balancectl.controllers.wrench_qp import (
     Friction,
     QPStatus,
@@ -65,7 +66,7 @@ from balancectl.controllers.wrench_qp import (
     solve_wrench_qp,
 )
 from balancectl.errors import BalancectlError, ScenarioError
-from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities, MomentumRaw
+from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities
 from balancectl.model.robot import Robot
 from balancectl.model.rotations import skew
 from balancectl.model.state import RobotState
@@ -434,6 +435,7 @@ class MomentumController(Controller):
                 "(pip install -e . builds it; or set controller.kernel: python)"
             )
         self._kernel = _momentum_kernel if kernel == "c" else None
+        self.kernel_name = kernel
         self.tau_max = self.robot.config.tau_max
         self._tau_max_list = self.tau_max.tolist()
         self._has_ki_com = bool(np.any(self.gains.ki_com))

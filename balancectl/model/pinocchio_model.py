@@ -18,6 +18,7 @@ controller reads); Lemma 1 of Nava et al. 2016 (eqs. 3-6) is :meth:`ModelQuantit
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, NamedTuple
@@ -42,23 +43,6 @@ class FootQuantities(NamedTuple):
     R: np.ndarray  # (3,3) world <- sole
     J: np.ndarray  # (6, 6+n) twist [p_dot; omega] = J nu, world-aligned at the sole origin
     Jdot_nu: np.ndarray  # (6,) J_dot nu: [classical linear; angular] acceleration when nu_dot = 0
-
-
-class MomentumRaw(NamedTuple):
-    """Pinocchio's own outputs at one state, for the momentum controller's C kernel
-    (balancectl/controllers/_momentum_kernel.c says how each is read): no mixed-coordinate
-    products, no gathers, those happen in the kernel."""
-
-    vidx: np.ndarray  # (n,) int64 Pinocchio velocity index of each balancectl joint
-    M_pin: np.ndarray  # (nv, nv) crba (upper triangle)
-    nle: np.ndarray  # (nv,) h_pin = rnea(q, v, 0)
-    Ag: np.ndarray  # (6, nv) centroidal momentum matrix, Pinocchio's coordinates
-    R: np.ndarray  # (3, 3) R_world_base
-    p_com: np.ndarray  # (3,)
-    p_base: np.ndarray  # (3,)
-    feet: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]  # side -> (J_lwa, acc at 0, p)
-    R_T: dict[str, np.ndarray]  # side -> (3, 3) R_world_sole^T
-    a0: np.ndarray  # (3,) the nonzero part of Pinocchio's acceleration S_dot nu at nu_dot = 0
 
 
 @dataclass(frozen=True)
@@ -93,7 +77,7 @@ class Lemma1:
 
 # Which method of PinocchioModel computes each lazily computed quantity of ModelQuantities (the
 # quantities of one method share its Pinocchio calls).
-_GROUPS = {
+_GROUPS: dict[str, Any] = {  # name -> method of PinocchioModel, or a registered function
     "feet": "_kinematics",
     "p_com": "_kinematics",
     "_feet_J": "_kinematics",
@@ -109,9 +93,20 @@ _GROUPS = {
     "A": "_centroidal",
     "H": "_centroidal",
     "Adot_nu": "_centroidal_rate",
-    "momentum_raw": "_momentum_raw",
     "_I_com_dot": "_centroidal_rate",
 }
+
+
+def register_quantity(
+    name: str, compute: Callable[[PinocchioModel, ModelQuantities], None]
+) -> None:
+    """Add a lazily computed quantity ``name`` to every :class:`ModelQuantities`: ``compute(model,
+    mq)`` puts it (and may put others it computes on the way) into ``mq.__dict__``. For what one
+    controller needs and nothing else reads (the momentum controller's raw Pinocchio outputs), so
+    that the model layer imports no controller."""
+    if name in _GROUPS:
+        raise ModelError(f"model quantity {name!r} is already defined")
+    _GROUPS[name] = compute
 
 
 class ModelQuantities:
@@ -140,7 +135,6 @@ class ModelQuantities:
     Adot_nu: np.ndarray  # (6,)
     H: np.ndarray  # (6,) centroidal momentum [kg m/s; kg m^2/s]
     feet: dict[str, FootQuantities]
-    momentum_raw: MomentumRaw  # Pinocchio's raw outputs for the momentum controller's C kernel
     _I_com_dot: np.ndarray  # (3, 3) d/dt I_com (Lemma 1 needs it)
     _feet_J: np.ndarray  # (6k, 6+n) the feet's J stacked in the model's order (feet[k].J are views)
     _feet_Jdot_nu: np.ndarray  # (6k,) their J_dot nu, likewise
@@ -165,7 +159,10 @@ class ModelQuantities:
         group = _GROUPS.get(name)
         if group is None:
             raise AttributeError(f"'ModelQuantities' object has no attribute {name!r}")
-        getattr(self._model, group)(self)
+        if isinstance(group, str):
+            getattr(self._model, group)(self)
+        else:  # a group a controller registered (register_quantity)
+            group(self._model, self)
         return self.__dict__[name]
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -412,50 +409,6 @@ class PinocchioModel:
         p_com = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION)  # (a copy)
         mq.__dict__.update(feet=feet, _feet_J=J_all, _feet_Jdot_nu=Jdot_nu_all)
         mq.__dict__.setdefault("p_com", p_com)  # (as computed first: _momentum_raw has it too)
-
-    def _momentum_raw(self, mq: ModelQuantities) -> None:
-        """:class:`MomentumRaw`, and p_com and H = A nu (= Ag v) with it, in one pass: one
-        computeAllTerms (M, h, Ag, the joint Jacobians, the CoM) at Pinocchio's acceleration 0;
-        the kernel adds the S_dot nu terms (h_pin + M_pin a0, J_dot nu = acc + J a0). Every array
-        is a copy (the group is cached on ``mq``; views of ``pin.Data`` would change under it)."""
-        from balancectl.controllers import _momentum_kernel
-
-        model, data = self.model, self.data
-        q, v = mq._q, mq._v
-        pin.computeAllTerms(model, data, q, v)
-        feet, R_T = {}, {}
-        for side, fid in self.sole_frame_ids.items():
-            T = pin.updateFramePlacement(model, data, fid).homogeneous  # (a copy)
-            # .vector is a view into the Motion that owns it (no reference kept): copy it while
-            # `acc` holds the Motion (a temporary's .vector was measured to change under us)
-            acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
-            feet[side] = (
-                pin.getFrameJacobian(model, data, fid, _LWA),
-                acc.vector.copy(),
-                T[:3, 3].copy(),
-            )
-            R_T[side] = T[:3, :3].T
-        p_com = data.com[0].copy()
-        Ag = np.ascontiguousarray(data.Ag)  # Eigen's column-major storage: a C-ordered copy
-        H = np.empty(6)
-        _momentum_kernel.matvec(Ag, v, H)
-        raw = MomentumRaw(
-            self._vidx64,
-            np.ascontiguousarray(data.M),  # a C-ordered copy; the kernel reads its upper triangle,
-            data.nle.copy(),  # the one Pinocchio's C++ writes
-            Ag,
-            mq.state.R_world_base,
-            p_com,
-            mq.state.p_base,
-            feet,
-            R_T,
-            mq._a0[:3].copy(),
-        )
-        mq.__dict__["momentum_raw"] = raw
-        # p_com and H as computed first (_kinematics, _centroidal have them too, rounded otherwise):
-        # a quantity of ModelQuantities never changes once read
-        mq.__dict__.setdefault("p_com", p_com)
-        mq.__dict__.setdefault("H", H)
 
     def _com_rates(self, mq: ModelQuantities) -> None:
         data = self.data

@@ -4,7 +4,7 @@ configuration standing on the ground."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 import pinocchio as pin
@@ -20,6 +20,12 @@ class Robot:
     config: RobotConfig
     urdf: PreparedUrdf
     model: PinocchioModel
+
+    @cached_property
+    def urdf_link_names(self) -> frozenset[str]:
+        """The links of the prepared URDF (Pinocchio's BODY frames): what pushes and contacts name."""
+        m = self.model.model
+        return frozenset(f.name for f in m.frames if f.type == pin.FrameType.BODY)
 
     @property
     def n(self) -> int:

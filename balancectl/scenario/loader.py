@@ -128,14 +128,16 @@ def _record(
                 issues.append(ScenarioIssue(file, line, dotted((*path, key)), message))
                 continue
             first_line[key] = line
-            lines[(*path, key)] = (file, line)
-            _record(loader, value_node, (*path, key), file, lines, issues, active)
+            key_path = (*path, key)  # (a subscript with * needs Python 3.11)
+            lines[key_path] = (file, line)
+            _record(loader, value_node, key_path, file, lines, issues, active)
         for sub_path, location in merged.items():
             lines.setdefault(sub_path, location)
     elif isinstance(node, yaml.SequenceNode):
         for index, item in enumerate(node.value):
-            lines[(*path, index)] = (file, item.start_mark.line + 1)
-            _record(loader, item, (*path, index), file, lines, issues, active)
+            item_path = (*path, index)
+            lines[item_path] = (file, item.start_mark.line + 1)
+            _record(loader, item, item_path, file, lines, issues, active)
     active.discard(id(node))
 
 

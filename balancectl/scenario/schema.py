@@ -466,13 +466,24 @@ class Contact(_Model):
     )
 
 
-class Plant(_Model):
-    """Properties of the simulated robot that are not the model's."""
+# The engines of balancectl/sim/plant.py's registry (tests/test_plant.py pins the two lists equal).
+PlantEngine = Literal["pybullet", "mock"]
 
+
+class Plant(_Model):
+    """The simulated robot: which physics engine, and what it enforces that the model does not."""
+
+    engine: PlantEngine = Field(
+        default="pybullet",
+        description=(
+            "Physics engine: 'pybullet', or 'mock' (Pinocchio's forward dynamics with every foot "
+            "on the ground welded: no ground contact, no joint limits; for controller tests)."
+        ),
+    )
     joint_limits: Boolean = Field(
         default=True,
         description=(
-            "PyBullet enforces the URDF joint limits (false: off, to measure what the limits do; "
+            "The engine enforces the URDF joint limits (false: off, to measure what the limits do; "
             "no controller here knows them either way)."
         ),
     )

@@ -1,4 +1,5 @@
-"""``balancectl model info``: what the robot is, and how well the two engines agree on it."""
+"""``balancectl model info``: what the robot is, and how well Pinocchio and each engine agree on it
+(in sim/, as it builds plants)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,10 @@ import numpy as np
 from balancectl.model.robot import load_robot
 
 
-def model_report(robot_name: str, n_states: int = 5, seed: int = 0) -> dict:
-    """Joints, mass, home CoM, sole frames and the engine-agreement figures, as plain data."""
+def model_report(
+    robot_name: str, n_states: int = 5, seed: int = 0, engines: tuple[str, ...] = ("pybullet",)
+) -> dict:
+    """Joints, mass, home CoM, sole frames and the agreement figures of each engine, as plain data."""
     from balancectl.sim.agreement import agreement_report
 
     robot = load_robot(robot_name)
@@ -45,12 +48,14 @@ def model_report(robot_name: str, n_states: int = 5, seed: int = 0) -> dict:
             "quat_xyzw": s.quat_world_base.round(6).tolist(),
         },
         "feet": feet,
-        "agreement": agreement_report(robot, n_states=n_states, seed=seed).as_dict(),
+        "agreement": {
+            engine: agreement_report(robot, n_states=n_states, seed=seed, engine=engine).as_dict()
+            for engine in engines
+        },
     }
 
 
 def format_report(r: dict) -> str:
-    a = r["agreement"]
     lines = [
         f"robot {r['robot']}  (URDF {r['urdf_source']})",
         f"  prepared URDF {r['urdf_prepared']}: {r['removed_links']} inertia-less links removed, "
@@ -69,9 +74,15 @@ def format_report(r: dict) -> str:
             f"  {side} sole {f['frame']} on {f['link']} at {np.array(f['position_home'])} m, "
             f"rectangle x [{f['rectangle'][0]}, {f['rectangle'][1]}] y [{f['rectangle'][2]}, {f['rectangle'][3]}] m"
         )
-    lines += [
-        f"  Pinocchio vs PyBullet over {a['n_states']} random states:",
-        f"    mass                       {a['mass_pinocchio']:.6f} vs {a['mass_pybullet']:.6f} kg",
+    for engine, a in r["agreement"].items():
+        lines += _agreement_lines(engine, a)
+    return "\n".join(lines)
+
+
+def _agreement_lines(engine: str, a: dict) -> list[str]:
+    return [
+        f"  Pinocchio vs {engine} over {a['n_states']} random states:",
+        f"    mass                       {a['mass_pinocchio']:.6f} vs {a['mass_engine']:.6f} kg",
         f"    CoM                        max error {a['com_error_max']:.1e} m",
         f"    joint mass matrix          max rel. error {a['joint_mass_matrix_rel_error_max']:.1e}",
         f"    full M (kinetic energy)    max rel. error {a['kinetic_energy_rel_error_max']:.1e}",
@@ -82,4 +93,3 @@ def format_report(r: dict) -> str:
         f"    free-flight momentum drift over 0.5 s: {a['free_flight_drift_dt1ms']:.2e} (dt 1 ms), "
         f"{a['free_flight_drift_dt05ms']:.2e} (dt 0.5 ms)",
     ]
-    return "\n".join(lines)

@@ -1,0 +1,189 @@
+"""The plant interface (sim/plant.py): the registry, its errors, and the mock plant's physics
+checked against definitions that do not share its code (ABA, Newton's law, momentum conservation)."""
+
+from __future__ import annotations
+
+import typing
+
+import numpy as np
+import pytest
+
+from balancectl.model.sampling import random_state
+from balancectl.scenario import load_scenario
+from balancectl.scenario.schema import PlantEngine
+from balancectl.sim import plant as plant_module
+from balancectl.sim.agreement import forward_dynamics_error, round_trip_error
+from balancectl.sim.mock_plant import MockPlant
+from balancectl.sim.plant import (
+    ENGINES,
+    EngineNotInstalledError,
+    PlantOptions,
+    UnknownEngineError,
+    make_plant,
+    plant_class,
+)
+from tests.test_runner import SCENARIOS
+
+
+def test_schema_lists_the_registered_engines():
+    """plant.engine accepts exactly the engines of the registry."""
+    assert set(typing.get_args(PlantEngine)) == set(ENGINES)
+
+
+def test_unknown_engine_lists_the_available_ones():
+    with pytest.raises(UnknownEngineError) as err:
+        plant_class("gazebo")
+    assert "unknown engine 'gazebo'. Available engines: [" in str(err.value)
+    assert "'pybullet'" in str(err.value) and "'mock'" in str(err.value)
+
+
+def test_uninstalled_engine_says_how_to_install_it(monkeypatch):
+    monkeypatch.setitem(ENGINES, "nope", "balancectl_no_such_module:Plant")
+    monkeypatch.setitem(plant_module.INSTALL_HINTS, "nope", "pip install nope")
+    with pytest.raises(EngineNotInstalledError) as err:
+        plant_class("nope")
+    assert "engine 'nope' is not installed" in str(err.value)
+    assert "install it with: pip install nope" in str(err.value)
+
+
+def test_every_plant_implements_the_interface(icub):
+    """Each registered engine builds, resets and reads back a state exactly, by names."""
+    for engine in ENGINES:
+        with make_plant(engine, icub, PlantOptions(ground=False)) as p:
+            assert p.engine == engine
+            s = icub.standing_state()
+            p.reset(s)
+            assert round_trip_error(p, s) < 1e-12
+            assert "root_link" in p.link_names and "l_foot" in p.link_names
+            pos, R = p.link_pose("root_link")
+            np.testing.assert_allclose(pos, s.p_base, atol=1e-12)
+            np.testing.assert_allclose(R, s.R_world_base, atol=1e-12)
+
+
+def test_mock_step_is_pinocchio_forward_dynamics(icub, rng):
+    """No weld, no ground: one mock step's velocity change over dt is ABA's acceleration (the mock
+    solves M a = tau - h itself, ABA is Pinocchio's recursive algorithm: two computations)."""
+    p = MockPlant(icub, PlantOptions(ground=False))
+    for _ in range(5):
+        s = random_state(icub, rng, velocity=0.5)
+        joint_err, _ = forward_dynamics_error(p, s, rng.uniform(-5, 5, icub.n))
+        assert joint_err < 1e-9, joint_err
+        # the base's finite difference equals the mixed acceleration only from rest (first order)
+        _, full_err = forward_dynamics_error(
+            p, s.with_velocity(np.zeros(6 + icub.n)), rng.uniform(-5, 5, icub.n)
+        )
+        assert full_err < 1e-5, full_err  # as PyBullet's check: R(t + dt) v_B is first order
+
+
+def test_mock_push_is_the_generalised_force_of_the_wrench(icub, rng):
+    """A push at a point of the chest changes the mock's one-step acceleration by
+    M^-1 J^T [f; r x f] (Pinocchio's LOCAL_WORLD_ALIGNED frame Jacobian, r from the chest origin to
+    the point in world axes), mapped to mixed coordinates."""
+    import pinocchio as pin
+
+    s = random_state(icub, rng, velocity=0.0)  # from rest: the mixed base terms are second order
+    tau = rng.uniform(-2, 2, icub.n)
+    force, point = np.array([50.0, -20.0, 10.0]), np.array([0.05, 0.0, 0.1])
+    accelerations = []
+    for push in (False, True):
+        p = MockPlant(icub, PlantOptions(ground=False))
+        p.reset(s)
+        p.apply_torques(tau)
+        if push:
+            p.apply_wrench("chest", force, point)
+        p.step()
+        accelerations.append(p._v / p.dt)  # Pinocchio's velocity coordinates, from rest
+    m = icub.model
+    q, _ = m.to_pinocchio(s)
+    data = m.model.createData()
+    fid = m.model.getFrameId("chest")
+    pin.framesForwardKinematics(m.model, data, q)
+    r = data.oMf[fid].rotation @ point
+    J = pin.computeFrameJacobian(m.model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    M = pin.crba(m.model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    da_pin = np.linalg.solve(M, J.T @ np.concatenate([force, np.cross(r, force)]))
+    got = accelerations[1] - accelerations[0]
+    assert np.abs(got - da_pin).max() < 1e-10 * np.abs(da_pin).max(), np.abs(got - da_pin).max()
+
+
+def test_mock_welded_foot_holds_and_its_wrench_obeys_newton(icub):
+    """Left foot welded, zero torques, 0.3 s: the sole stays put (< 1 mm, < 1e-2 rad) while the
+    robot sags about it, and each step the weld's wrench is what changes the centroidal momentum:
+    dh_G/dt = A_G a + dA_G v (Pinocchio's computeCentroidalMomentumTimeVariation, an independent
+    definition) equals [m g + f; m_sole + (p_sole - c) x f]."""
+    import pinocchio as pin
+
+    p = MockPlant(icub)
+    s0 = icub.standing_state(support="left")
+    p.reset(s0)
+    p.weld_foot("left")
+    c0 = p.foot_contact("left")
+    model = icub.model.model
+    data = model.createData()
+    mass = icub.model.mass
+    worst = 0.0
+    for _ in range(300):
+        q0, v0 = p._q.copy(), p._v.copy()
+        p_sole = p.foot_contact("left").p_sole
+        p.apply_torques(np.zeros(icub.n))
+        p.step()
+        a = (p._v - v0) / p.dt  # semi-implicit Euler: exactly the step's acceleration
+        dh = pin.computeCentroidalMomentumTimeVariation(model, data, q0, v0, a)
+        c = data.com[0]
+        w = p.foot_contact("left").wrench
+        expected_lin = mass * model.gravity.linear + w[:3]
+        expected_ang = w[3:] + np.cross(p_sole - c, w[:3])
+        err = max(np.abs(dh.linear - expected_lin).max(), np.abs(dh.angular - expected_ang).max())
+        worst = max(worst, float(err / (mass * 9.81)))
+    c1 = p.foot_contact("left")
+    # the bound of the PyBullet weld's test (tests/test_pybullet_plant.py), while the robot collapses
+    assert np.abs(c1.p_sole - c0.p_sole).max() < 1e-3
+    assert np.abs(c1.R_sole - c0.R_sole).max() < 1e-2
+    assert p.read_state().p_base[2] < s0.p_base[2] - 0.01  # it does sag about the weld
+    assert worst < 1e-9, worst
+
+
+def test_mock_free_flight_conserves_momentum(icub, rng):
+    """No gravity, no welds, zero torque, 0.5 s: the centroidal momentum drifts less than 1% of it."""
+    s0 = random_state(icub, rng, velocity=0.5)
+    p = MockPlant(icub, PlantOptions(ground=False, gravity=0.0))
+    p.reset(s0)
+    H0 = icub.model.compute(s0).H
+    drift = 0.0
+    for _ in range(500):
+        p.apply_torques(np.zeros(icub.n))
+        p.step()
+        drift = max(drift, float(np.abs(icub.model.compute(p.read_state()).H - H0).max()))
+    assert np.abs(H0).max() > 1.0
+    assert drift < 1e-2 * np.abs(H0).max()
+
+
+def test_mock_welds_the_feet_resting_on_the_ground(icub):
+    """refresh_contacts welds each foot that rests flat on z = 0, and only those."""
+    p = MockPlant(icub)
+    p.reset(icub.standing_state())
+    p.refresh_contacts()
+    assert p.ground_contact_links() == {"l_foot", "r_foot"}
+    q = p.read_state()
+    lifted = icub.standing_state(support="left")
+    p2 = MockPlant(icub)
+    p2.reset(lifted)
+    p2.refresh_contacts()
+    assert q is not None and p2.foot_contact("left").in_contact
+
+
+def test_controller_runs_on_the_mock_plant(tmp_path):
+    """The Nava one-foot scenario (welded foot) on plant.engine=mock, 1 s: the run completes and
+    the momentum controller tracks its momentum reference (no engine involved)."""
+    from balancectl.runner import run
+
+    loaded = load_scenario(SCENARIOS / "nava_one_foot.yaml", ["duration=1.0", "plant.engine=mock"])
+    result = run(loaded, tmp_path / "mock")
+    assert result.status == "completed", result.reason
+    assert result.metrics["momentum_error_rms"] < 0.05
+    from balancectl.log import RunLog
+
+    with RunLog(result.path) as log:
+        assert log.attrs["plant_engine"] == "mock"
+        assert "controller=" in log.attrs["kernel"]
