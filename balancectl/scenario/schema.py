@@ -467,7 +467,7 @@ class Contact(_Model):
 
 
 # The engines of balancectl/sim/plant.py's registry (tests/test_plant.py pins the two lists equal).
-PlantEngine = Literal["pybullet", "mock"]
+PlantEngine = Literal["pybullet", "mujoco", "mock"]
 
 
 class Plant(_Model):
@@ -476,7 +476,8 @@ class Plant(_Model):
     engine: PlantEngine = Field(
         default="pybullet",
         description=(
-            "Physics engine: 'pybullet', or 'mock' (Pinocchio's forward dynamics with every foot "
+            "Physics engine: 'pybullet', 'mujoco' (the same URDF in MuJoCo, sim/mujoco_plant.py), "
+            "or 'mock' (Pinocchio's forward dynamics with every foot "
             "on the ground welded: no ground contact, no joint limits; for controller tests)."
         ),
     )

@@ -216,10 +216,12 @@ class Plant(ABC):
 ENGINES: dict[str, str] = {
     "pybullet": "balancectl.sim.pybullet_plant:PyBulletPlant",
     "mock": "balancectl.sim.mock_plant:MockPlant",
+    "mujoco": "balancectl.sim.mujoco_plant:MuJoCoPlant",
 }
 INSTALL_HINTS: dict[str, str] = {
     "pybullet": "pip install pybullet",
     "mock": "pip install pin (the mock plant is Pinocchio's forward dynamics)",
+    "mujoco": "pip install mujoco",
 }
 
 

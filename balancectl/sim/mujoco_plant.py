@@ -1,0 +1,397 @@
+"""The MuJoCo plant: the same prepared URDF in MuJoCo (sim/plant.py's interface).
+
+The only module of balancectl that imports mujoco. MuJoCo loads the prepared URDF (robot.urdf.path,
+the file PyBullet and Pinocchio load) through ``MjSpec.from_file``; what its URDF import does
+differently from the other two libraries is fixed here, in code:
+
+* MuJoCo welds the URDF root to the world (and would fuse ``root_link`` into it: 27.97 kg instead
+  of 33.06): a free joint is added to the root body, which makes the robot floating as in PyBullet
+  and Pinocchio (nq/nv = 7 + n / 6 + n).
+* Links on fixed joints (feet, hands, head...) are fused into their parent by default: ``fusestatic``
+  is turned off so that every URDF link is a MuJoCo body, addressed by its URDF name (the dynamics
+  are the same: a fixed body adds its inertia to its parent's composite inertia either way).
+* The URDF's ``<dynamics damping="1.0">`` becomes MuJoCo joint damping; PyBullet runs with none
+  (pybullet_plant.py sets it to 0) and Pinocchio's model has none: set to 0.
+* The timestep is ``options.dt`` (MuJoCo's default is 2 ms), the integrator MuJoCo's semi-implicit
+  Euler (as PyBullet's), gravity along world z.
+* A ground plane z = 0 is added (the URDF has none). Self-collision is off as in PyBullet: robot
+  geoms have contype 1 / conaffinity 0 and the ground contype 0 / conaffinity 1, so only
+  robot-ground pairs collide. Collision geometry is the URDF's collision geometry (MuJoCo discards
+  the visual meshes of a URDF by default; meshes become convex hulls; the soles are boxes).
+
+State conventions (checked in tests/test_mujoco_plant.py against ``mj_integratePos`` and against
+Pinocchio's kinetic energy): the free joint's ``qpos`` is the world position of the root body
+origin (= the URDF root frame B, whose MuJoCo body frame is the URDF link frame) and the
+quaternion world <- B as ``[w, x, y, z]``; ``qvel[0:3]`` is the world linear velocity of the body
+origin, ``qvel[3:6]`` the angular velocity *in the body frame*. balancectl's mixed velocity is
+therefore v_B = qvel[0:3], omega_B = R qvel[3:6]: :meth:`MuJoCoPlant.read_state` and
+:meth:`MuJoCoPlant.reset` convert, once.
+
+Contact (see :class:`MuJoCoPlant` for the parameters and where they differ from PyBullet).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from balancectl.errors import SimulationError, UnknownNameError
+from balancectl.model.robot import Robot
+from balancectl.model.rotations import rpy_to_matrix
+from balancectl.model.state import RobotState, quat_rows, unit_quat
+from balancectl.sim.plant import FootContact, Plant, PlantError, PlantOptions
+
+# Contact and constraint softness. MuJoCo's constraints are soft by design: each one is a
+# mass-spring-damper with time constant timeconst and damping ratio dampratio (solref), and an
+# impedance d in (0, 1) (solimp: the fraction of the constraint force that is "rigid"). PyBullet's
+# contact is an inelastic constraint corrected by ERP; the closest MuJoCo allows is the stiffest
+# stable setting: timeconst = 2 dt (MuJoCo's documented floor: below 2 dt the reference
+# acceleration is not resolved by the integrator), critical damping, and an impedance of 0.99 to
+# 0.999 over the first 1 mm of penetration.
+SOLREF_TIMECONST_DT = 2.0  # [dt] solref[0] = this * dt
+SOLREF_DAMPRATIO = 1.0  # [-] solref[1]
+SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)  # (d0, d_width, width [m], midpoint, power)
+# MuJoCo's elliptic cone is the Coulomb cone |f_t| <= mu f_n. PyBullet clamps two tangent
+# directions independently (a square cone, |f_1|, |f_2| <= mu f_n, the first direction along the
+# sliding velocity, so the two agree while sliding); MuJoCo's pyramidal cone is the inscribed
+# square |f_1| + |f_2| <= mu f_n, further from it. impratio > 1 makes the friction rows stiffer than
+# the normal row (less creep in stiction, which PyBullet's rigid friction does not have).
+CONE = mujoco.mjtCone.mjCONE_ELLIPTIC
+IMPRATIO = 10.0
+SOLVER_ITERATIONS = 100  # MuJoCo's Newton solver; it converges in a few (tolerance 1e-8)
+JOINT_LIMIT_OFF = 100.0  # [rad] not used: the limits are switched off outright (limited=false)
+
+
+class MuJoCoPlant(Plant):
+    """MuJoCo model of the robot on a ground plane (see the module docstring).
+
+    Contact parameters: ``mu`` is the sliding friction of the ground and of every robot geom
+    (MuJoCo combines a pair by the maximum: the same mu). ``spinning_friction`` /
+    ``rolling_friction`` [m] are MuJoCo's torsional / rolling friction (condim 4 / 6; 3, sliding
+    only, when both are 0, as PyBullet's defaults). ``restitution`` must be 0 (MuJoCo's contact has
+    no restitution coefficient; a bounce comes only from an underdamped solref). ``stiffness`` /
+    ``damping`` (PyBullet's compliant contact, per contact point in N/m, N s/m) have no MuJoCo
+    equivalent in those units (MuJoCo's direct stiffness is mass-normalised, per constraint row):
+    refused with a PlantError rather than mapped to something else. Joint limits are MuJoCo limit
+    constraints with the contact's solref/solimp; ``joint_limits`` False removes them.
+    """
+
+    engine = "mujoco"
+
+    def __init__(self, robot: Robot, options: PlantOptions | None = None) -> None:
+        options = PlantOptions() if options is None else options
+        super().__init__(robot, options)
+        c = options.contact
+        if c.stiffness is not None or c.damping is not None:
+            raise PlantError(
+                "contact.contact_stiffness / contact_damping: PyBullet's compliant contact has no "
+                "MuJoCo equivalent in those units; the MuJoCo plant has one rigid-as-possible "
+                "contact (sim/mujoco_plant.py). Use plant.engine: pybullet, or null stiffness"
+            )
+        if c.restitution != 0.0:
+            raise PlantError(
+                f"contact.restitution = {c.restitution}: MuJoCo's contact has no restitution "
+                "coefficient (sim/mujoco_plant.py); use 0 with plant.engine: mujoco"
+            )
+        cfg = robot.config
+        solref = [SOLREF_TIMECONST_DT * self.dt, SOLREF_DAMPRATIO]
+        spec = mujoco.MjSpec.from_file(str(robot.urdf.path))
+        spec.compiler.fusestatic = False  # every URDF link a body, by its URDF name
+        spec.option.timestep = self.dt
+        spec.option.gravity = [0.0, 0.0, float(options.gravity)]
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        spec.option.cone = CONE
+        spec.option.impratio = IMPRATIO
+        spec.option.iterations = SOLVER_ITERATIONS
+        root = spec.worldbody.first_body()
+        root.add_freejoint()  # the URDF root floats (MuJoCo would weld it to the world)
+        torsion, rolling = float(c.spinning_friction), float(c.rolling_friction)
+        condim = 6 if rolling > 0.0 else 4 if torsion > 0.0 else 3
+        friction = [float(c.mu), torsion, rolling]
+        for j in spec.joints:
+            j.damping = np.zeros_like(np.asarray(j.damping))  # PyBullet's and Pinocchio's: none
+            j.solref_limit = solref
+            j.solimp_limit = list(SOLIMP)
+            if not options.joint_limits and j.type == mujoco.mjtJoint.mjJNT_HINGE:
+                j.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+        for g in spec.geoms:  # every geom of the URDF is the robot's (collision geometry)
+            g.contype, g.conaffinity = 1, 0
+            g.friction, g.condim = friction, condim
+            g.solref, g.solimp = solref, list(SOLIMP)
+        if options.ground:
+            floor = spec.worldbody.add_geom(
+                name="balancectl_ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0]
+            )
+            floor.contype, floor.conaffinity = 0, 1
+            floor.friction, floor.condim = friction, condim
+            floor.solref, floor.solimp = solref, list(SOLIMP)
+        # One weld per foot (Assumption 1 of Nava et al. 2016), inactive until weld_foot sets its
+        # pose and turns it on. Stiffest stable softness, as the contact.
+        self._weld_eq: dict[str, int] = {}
+        for side, f in cfg.feet.items():
+            spec.add_equality(
+                name=f"balancectl_weld_{side}",
+                type=mujoco.mjtEq.mjEQ_WELD,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                name1="world",
+                name2=f.link,
+                active=0,
+                solref=solref,
+                solimp=list(SOLIMP),
+            )
+        try:
+            self.m = m = spec.compile()
+        except ValueError as exc:  # MuJoCo's compile errors
+            raise SimulationError(f"MuJoCo cannot compile {robot.urdf.path}: {exc}") from exc
+        self.d = mujoco.MjData(m)
+        self._spec = spec
+        for side in cfg.feet:
+            self._weld_eq[side] = m.equality(f"balancectl_weld_{side}").id
+
+        self.root_body = m.body(root.name).id
+        free = int(m.body_jntadr[self.root_body])
+        if m.jnt_type[free] != mujoco.mjtJoint.mjJNT_FREE:
+            raise SimulationError("MuJoCo's root body has no free joint")
+        self._qa, self._va = int(m.jnt_qposadr[free]), int(m.jnt_dofadr[free])
+        try:
+            jids = [m.joint(j).id for j in cfg.joints]
+        except KeyError as exc:
+            raise SimulationError(f"MuJoCo's model lacks a joint of the robot: {exc}") from None
+        if m.nv != 6 + cfg.n:
+            raise SimulationError(f"MuJoCo's model has nv = {m.nv}, the robot 6 + {cfg.n}")
+        self.idx_q = np.array([m.jnt_qposadr[i] for i in jids])
+        self.idx_v = np.array([m.jnt_dofadr[i] for i in jids])
+        self.body_index = {m.body(i).name: i for i in range(1, m.nbody)}
+        self.floor = m.geom("balancectl_ground").id if options.ground else -1
+        self.foot_body = {side: self.body_index[f.link] for side, f in cfg.feet.items()}
+        self._sole_in_link = {
+            side: (np.array(f.position, dtype=float), rpy_to_matrix(np.radians(f.rpy_deg)))
+            for side, f in cfg.feet.items()
+        }
+        self._kinematics_current = False  # d.xpos/xmat/xipos are those of d.qpos
+        self._force6 = np.zeros(6)
+        self._zeros6 = np.zeros(6)
+
+    # -- state -------------------------------------------------------------------------------
+    def reset(self, s: RobotState) -> None:
+        """qpos / qvel from ``s``: the base pose as is (B is the root body's frame), the angular
+        velocity to the body frame (MuJoCo's free joint), v_B as is."""
+        d, qa, va = self.d, self._qa, self._va
+        x, y, z, w = s.quat_world_base
+        d.qpos[qa : qa + 3] = s.p_base
+        d.qpos[qa + 3 : qa + 7] = (w, x, y, z)
+        d.qpos[self.idx_q] = s.q_j
+        d.qvel[va : va + 3] = s.v_base
+        d.qvel[va + 3 : va + 6] = s.R_world_base.T @ s.omega_base
+        d.qvel[self.idx_v] = s.dq_j
+        d.qacc_warmstart[:] = 0.0
+        self._kinematics_current = False
+
+    def read_state(self) -> RobotState:
+        """The state in balancectl's conventions: omega_B = R qvel[3:6] (body -> world axes)."""
+        qpos, qvel, qa, va = self.d.qpos, self.d.qvel, self._qa, self._va
+        w, x, y, z = qpos[qa + 3 : qa + 7].tolist()
+        if not math.isfinite(w + x + y + z) or w * w + x * x + y * y + z * z == 0.0:
+            return RobotState(  # the plain path: NaNs stay NaNs for the runner's stop check
+                qpos[qa : qa + 3],
+                np.array([x, y, z, w]),
+                qpos[self.idx_q],
+                qvel[va : va + 3],
+                np.full(3, np.nan),
+                qvel[self.idx_v],
+            )
+        quat = unit_quat(x, y, z, w)
+        R = np.array(quat_rows(quat))
+        s = RobotState.__new__(RobotState)  # fresh arrays, the quaternion already unit
+        s.p_base = qpos[qa : qa + 3].copy()
+        s.quat_world_base = np.array(quat)
+        s.R_world_base = R
+        s.q_j = qpos[self.idx_q]  # fancy indexing: a copy
+        s.v_base = qvel[va : va + 3].copy()
+        s.omega_base = R @ qvel[va + 3 : va + 6]
+        s.dq_j = qvel[self.idx_v]
+        return s
+
+    # -- inputs ------------------------------------------------------------------------------
+    def apply_torques(self, tau: np.ndarray) -> None:
+        """Joint torques as MuJoCo's qfrc_applied (held until changed, as PyBullet's motors)."""
+        self.d.qfrc_applied[self.idx_v] = tau
+
+    def applied_torques(self) -> np.ndarray:
+        return self.d.qfrc_applied[self.idx_v]
+
+    def apply_wrench(self, link: str, force: np.ndarray, point_in_link: np.ndarray) -> None:
+        """``xfrc_applied`` of the link's body: MuJoCo takes a world force and torque at the body's
+        CoM, so the torque is (p - c) x f with p the point and c the CoM in world (at the current
+        configuration, the one the next step starts from). Cleared after the step."""
+        b = self._body(link)
+        self._kinematics()
+        d = self.d
+        f = np.asarray(force, dtype=float)
+        p = d.xpos[b] + d.xmat[b].reshape(3, 3) @ np.asarray(point_in_link, dtype=float)
+        d.xfrc_applied[b, :3] += f
+        d.xfrc_applied[b, 3:] += np.cross(p - d.xipos[b], f)
+        self._pushed = True
+
+    _pushed = False
+
+    def weld_foot(self, side: str) -> None:
+        """Fix a foot to the world where it is: the foot's weld equality (world, foot body), its
+        relative pose set to the foot's pose now, turned on. MuJoCo's weld is a soft constraint
+        (the contact's solref/solimp): the foot drifts by micrometres under load, where PyBullet's
+        fixed constraint drifts by its ERP correction."""
+        eq = self._weld_eq[side]
+        b = self.foot_body[side]
+        self._kinematics()
+        d, m = self.d, self.m
+        # eq_data of a weld: anchor (3, in body2's frame), relpose of body2 in body1 (pos 3, quat
+        # wxyz 4), torquescale. body1 = world: relpose is the foot's world pose.
+        data = np.zeros(m.eq_data.shape[1])
+        data[3:6] = d.xpos[b]
+        data[6:10] = d.xquat[b]
+        data[10] = 1.0
+        m.eq_data[eq] = data
+        d.eq_active[eq] = 1
+
+    def step(self) -> None:
+        mujoco.mj_step(self.m, self.d)
+        if self._pushed:
+            self.d.xfrc_applied[:] = 0.0
+            self._pushed = False
+        self._kinematics_current = False
+
+    # -- contacts ----------------------------------------------------------------------------
+    def refresh_contacts(self) -> None:
+        """mj_forward: contacts (and their forces) at the current state, no step."""
+        mujoco.mj_forward(self.m, self.d)
+        self._kinematics_current = True
+
+    def _kinematics(self) -> None:
+        if not self._kinematics_current:
+            mujoco.mj_kinematics(self.m, self.d)
+            self._kinematics_current = True
+
+    def _ground_contacts(self):
+        """(contact index, robot body, sign) of the active robot-ground contacts: those of the last
+        step (or refresh), as PyBullet's contact points. sign turns the force on geom2 (MuJoCo's
+        contact force acts from geom1 on geom2 along the normal from geom1 to geom2) into the
+        force on the robot."""
+        m, d, floor = self.m, self.d, self.floor
+        out = []
+        if floor < 0:
+            return out
+        con = d.contact
+        for i in range(d.ncon):
+            g1, g2 = int(con.geom1[i]), int(con.geom2[i])
+            if con.efc_address[i] < 0 or (g1 != floor and g2 != floor):
+                continue
+            robot_geom, sign = (g2, 1.0) if g1 == floor else (g1, -1.0)
+            out.append((i, int(m.geom_bodyid[robot_geom]), sign))
+        return out
+
+    def sole_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        p_link, R_link = self.link_pose(self.robot.config.feet[side].link)
+        p_off, R_off = self._sole_in_link[side]
+        return p_link + R_link @ p_off, R_link @ R_off
+
+    def foot_contact(self, side: str) -> FootContact:
+        """Ground-on-foot wrench at the sole origin in world axes: each contact's force from
+        mj_contactForce (contact frame: normal, then the two tangents; torsional and rolling
+        moments with condim 4/6) rotated to world axes, moved from the contact point to the sole
+        origin, summed over the foot body's contacts with the ground."""
+        p_sole, R_sole = self.sole_pose(side)
+        b = self.foot_body[side]
+        d, f6 = self.d, self._force6
+        f = np.zeros(3)
+        mo = np.zeros(3)
+        n = 0
+        for i, body, sign in self._ground_contacts():
+            if body != b:
+                continue
+            mujoco.mj_contactForce(self.m, d, i, f6)
+            frame = d.contact.frame[i].reshape(3, 3)  # rows: normal, tangent 1, tangent 2
+            fw = sign * (frame.T @ f6[:3])
+            mw = sign * (frame.T @ f6[3:])
+            f += fw
+            mo += mw + np.cross(d.contact.pos[i] - p_sole, fw)
+            n += 1
+        wrench = np.concatenate([f, mo])
+        cop = FootContact.centre_of_pressure(f, mo, R_sole) if n else np.full(2, np.nan)
+        return FootContact(wrench, cop, n > 0, n, p_sole, R_sole)
+
+    def ground_contact_links(self) -> set[str]:
+        m = self.m
+        return {m.body(body).name for _, body, _ in self._ground_contacts()}
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        return tuple(self.body_index)
+
+    def _body(self, name: str) -> int:
+        try:
+            return self.body_index[name]
+        except KeyError:
+            raise UnknownNameError("link", name, self.body_index) from None
+
+    def link_pose(self, link: str) -> tuple[np.ndarray, np.ndarray]:
+        """World pose of the link's body frame (= its URDF frame: the import keeps link frames)."""
+        b = self._body(link)
+        self._kinematics()
+        return self.d.xpos[b].copy(), self.d.xmat[b].reshape(3, 3).copy()
+
+    # -- the engine's own view of the robot (sim/agreement.py) -------------------------------
+    def mass_and_com(self) -> tuple[float, np.ndarray]:
+        """MuJoCo's subtree mass and subtree CoM of the root body (mj_comPos)."""
+        self._kinematics()
+        mujoco.mj_comPos(self.m, self.d)
+        b = self.root_body
+        return float(self.m.body_subtreemass[b]), self.d.subtree_com[b].copy()
+
+    def _full_mass_matrix(self) -> np.ndarray:
+        m, d = self.m, self.d
+        self._kinematics()
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        return M
+
+    def joint_mass_matrix(self) -> np.ndarray:
+        """MuJoCo's joint block of M (mj_crb, mj_fullM), in the YAML's joint order."""
+        return self._full_mass_matrix()[np.ix_(self.idx_v, self.idx_v)]
+
+    def kinetic_energy(self) -> float:
+        """1/2 qvel^T M qvel with MuJoCo's own M and its own (free-joint) velocity coordinates."""
+        M = self._full_mass_matrix()
+        v = self.d.qvel
+        return float(0.5 * v @ M @ v)
+
+    def joint_gravity_torques(self, s: RobotState, tau_probe: np.ndarray) -> np.ndarray:
+        """MuJoCo's bias forces at rest (qfrc_bias = C v + g with v = 0, mj_forward): g's joint
+        part at the posture of ``s``. ``tau_probe`` is not needed."""
+        self.reset(s.with_velocity(np.zeros(6 + self.robot.n)))
+        mujoco.mj_forward(self.m, self.d)
+        self._kinematics_current = True
+        return self.d.qfrc_bias[self.idx_v].copy()
+
+    def mixed_acceleration(self, s: RobotState, tau: np.ndarray) -> np.ndarray:
+        """MuJoCo's forward dynamics (mj_forward's qacc) at ``s`` under joint torques ``tau``, as
+        balancectl's mixed acceleration [a_B; alpha_B; ddq_j]: d/dt v_B = qacc[0:3] (qvel[0:3] is
+        the world velocity of the origin), d/dt (R w_local) = R qacc[3:6] (R (w x w) = 0)."""
+        self.reset(s)
+        self.apply_torques(tau)
+        mujoco.mj_forward(self.m, self.d)
+        self._kinematics_current = True
+        qacc, va = self.d.qacc, self._va
+        return np.concatenate(
+            [qacc[va : va + 3], s.R_world_base @ qacc[va + 3 : va + 6], qacc[self.idx_v]]
+        )
+
+    # -- bookkeeping -------------------------------------------------------------------------
+    def versions(self) -> dict[str, str]:
+        return {"mujoco_version": mujoco.__version__}
+
+    def close(self) -> None:
+        pass  # MjModel / MjData are freed with the object
