@@ -1,0 +1,272 @@
+"""The MuJoCo plant (sim/mujoco_plant.py) against Pinocchio and against PyBullet.
+
+Pinocchio and MuJoCo are two rigid-body libraries reading the same prepared URDF: they agree to
+round-off (1e-12 here, measured 1e-14...1e-16), unlike PyBullet (1e-6...1e-8, its float32 paths and
+its own inertial frames). MuJoCo and PyBullet are two contact models: they agree on a standing run
+and a push within the contact models' difference (see test_standing_and_push_agree_with_pybullet).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from balancectl.model.sampling import aba_mixed, random_state
+from balancectl.model.state import RobotState
+from balancectl.scenario import load_scenario
+from balancectl.sim import agreement as ag
+from balancectl.sim.mujoco_plant import MuJoCoPlant
+from balancectl.sim.plant import ContactParameters, PlantError, PlantOptions
+from tests.test_runner import SCENARIOS
+
+N_RANDOM = 5
+TIGHT = 1e-12  # relative (or m): round-off of two double-precision rigid-body libraries
+
+
+@pytest.fixture(scope="module")
+def plant(icub):
+    p = MuJoCoPlant(icub, PlantOptions(ground=False))
+    yield p
+    p.close()
+
+
+def test_mass_and_dimensions_are_pinocchios(icub, plant):
+    """33.06 kg (not the 27.97 kg of a root welded to the world), nq/nv = 7 + n / 6 + n, no joint
+    damping left from the URDF, dt = options.dt."""
+    mass, _ = plant.mass_and_com()
+    assert mass == pytest.approx(icub.model.mass, rel=TIGHT)
+    assert (plant.m.nq, plant.m.nv) == (7 + icub.n, 6 + icub.n)
+    assert np.all(plant.m.dof_damping == 0.0)
+    assert plant.m.opt.timestep == plant.dt == 1e-3
+    assert set(plant.link_names) == set(icub.urdf_link_names)
+
+
+def test_free_joint_velocity_convention(icub, plant, rng):
+    """MuJoCo's own integrator (mj_integratePos) moves the root origin by v_B dt in world axes and
+    rotates it by omega_B dt in world axes for read_state's (v_B, omega_B): the conversion of the
+    free joint's [world linear; body angular] velocity is right (finite difference, eps 1e-7)."""
+    eps = 1e-7
+    for _ in range(N_RANDOM):
+        s = random_state(icub, rng, velocity=0.5)
+        plant.reset(s)
+        q1 = plant.d.qpos.copy()
+        mujoco.mj_integratePos(plant.m, q1, plant.d.qvel, eps)
+        plant.d.qpos[:] = q1
+        s1 = plant.read_state()
+        np.testing.assert_allclose((s1.p_base - s.p_base) / eps, s.v_base, atol=1e-6)
+        W = (s1.R_world_base - s.R_world_base) / eps @ s.R_world_base.T
+        np.testing.assert_allclose([W[2, 1], W[0, 2], W[1, 0]], s.omega_base, atol=1e-6)
+        np.testing.assert_allclose((s1.q_j - s.q_j) / eps, s.dq_j, atol=1e-6)
+
+
+def test_rigid_body_quantities_agree_with_pinocchio_to_round_off(icub, plant, rng):
+    """CoM, joint mass matrix, whole mass matrix (kinetic energy: base blocks and the velocity
+    conversion), gravity torques and the state round trip: <= 1e-12."""
+    for _ in range(N_RANDOM):
+        s = random_state(icub, rng, velocity=0.5)
+        assert ag.com_error(plant, s) < TIGHT
+        assert ag.joint_mass_matrix_error(plant, s) < TIGHT
+        assert ag.kinetic_energy_error(plant, s) < TIGHT
+        assert ag.round_trip_error(plant, s) < TIGHT
+        assert ag.gravity_error(plant, s.with_velocity(np.zeros(6 + icub.n))) < TIGHT
+
+
+def test_forward_dynamics_agrees_with_aba_to_round_off(icub, plant, rng):
+    """mj_forward's qacc as a mixed acceleration equals pinocchio.aba (random velocities, base
+    included), and so does one mj_step's finite difference: MuJoCo's semi-implicit Euler updates
+    qvel by dt qacc and omega = R w_local is unchanged by the rotation exp(dt w) itself."""
+    for _ in range(N_RANDOM):
+        s = random_state(icub, rng, velocity=0.5)
+        tau = rng.uniform(-5.0, 5.0, icub.n)
+        ref = aba_mixed(icub, s, tau)
+        acc = plant.mixed_acceleration(s, tau)
+        assert np.abs(acc - ref).max() < TIGHT * np.abs(ref).max()
+        joint_err, full_err = ag.forward_dynamics_error(plant, s, tau)
+        assert joint_err < 1e-11 and full_err < 1e-11, (joint_err, full_err)
+
+
+def test_free_flight_conserves_centroidal_momentum(icub, rng):
+    """No gravity, no ground, zero torque, 0.5 s: |H(t) - H(0)| (Pinocchio's H of MuJoCo's states)
+    stays below 1% of |H| and shrinks at least by half when dt halves (first-order integrator)."""
+    s0 = random_state(icub, rng, velocity=0.5)
+    d1 = ag.free_flight_drift(icub, s0, 1e-3, 0.5, "mujoco")
+    d2 = ag.free_flight_drift(icub, s0, 5e-4, 0.5, "mujoco")
+    H0 = np.abs(icub.model.compute(s0).H).max()
+    assert H0 > 1.0
+    assert 0.0 < d1 < 1e-2 * H0
+    assert d2 <= 0.55 * d1, (d1, d2)
+
+
+def _pinocchio_acceleration(icub, s, nu_dot):
+    """Pinocchio's a for a mixed acceleration (the inverse of aba_mixed's map)."""
+    S = icub.model.selection(s.R_world_base)
+    a0 = np.zeros(6 + icub.n)
+    a0[:3] = -s.R_world_base.T @ np.cross(s.omega_base, s.v_base)
+    return S @ nu_dot + a0
+
+
+def test_foot_wrenches_obey_newton_euler(icub):
+    """Standing on the ground with gravity-compensating torques, 100 steps: each step's change of
+    centroidal momentum (Pinocchio's computeCentroidalMomentumTimeVariation at the step's exact
+    acceleration) equals m g + the feet's measured ground-on-robot wrenches moved to the CoM:
+    the contact force of mj_contactForce, its frame, sign and point of application are right."""
+    p = MuJoCoPlant(icub, PlantOptions())
+    s = icub.standing_state()
+    p.reset(s)
+    p.refresh_contacts()
+    model = icub.model.model
+    data = model.createData()
+    mass = icub.model.mass
+    g = icub.model.compute(s).g[6:]
+    worst, in_contact = 0.0, 0
+    for _ in range(100):
+        s0 = p.read_state()
+        p.apply_torques(g + 300.0 * (s.q_j - s0.q_j) - 10.0 * s0.dq_j)  # a stiff posture PD
+        p.step()
+        s1 = p.read_state()
+        q, v = icub.model.to_pinocchio(s0)
+        a = _pinocchio_acceleration(icub, s0, (s1.nu - s0.nu) / p.dt)
+        dh = pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a)
+        c = data.com[0]
+        f, m = np.zeros(3), np.zeros(3)
+        for side in ("left", "right"):
+            fc = p.foot_contact(side)
+            in_contact += fc.n_points
+            f += fc.wrench[:3]
+            m += fc.wrench[3:] + np.cross(fc.p_sole - c, fc.wrench[:3])
+        # the sole pose is read after the step (as PyBullet's): its motion over one step is the
+        # only difference, O(dt |v_sole| |f|)
+        err = max(
+            np.abs(dh.linear - (f + np.array([0, 0, -9.81 * mass]))).max(),
+            np.abs(dh.angular - m).max(),
+        )
+        worst = max(worst, err / (mass * 9.81))
+    assert in_contact >= 0.95 * 100 * 2 * 4  # both soles down (box on plane: 4 points each)
+    assert worst < 1e-9, worst  # measured 7e-11
+    assert p.ground_contact_links() == {"l_foot", "r_foot"}
+
+
+def test_welded_foot_holds(icub):
+    """Left foot welded, no ground, zero torques, 0.3 s: the robot hangs from the weld (the base
+    drops), the sole stays within 1e-4 m and 1e-3 rad (MuJoCo's weld is a stiff soft constraint)."""
+    p = MuJoCoPlant(icub, PlantOptions(ground=False))
+    s0 = icub.standing_state(support="left")
+    p.reset(s0)
+    p.weld_foot("left")
+    p0, R0 = p.sole_pose("left")
+    for _ in range(300):
+        p.apply_torques(np.zeros(icub.n))
+        p.step()
+    p1, R1 = p.sole_pose("left")
+    assert np.abs(p1 - p0).max() < 1e-4
+    assert np.abs(R1 - R0).max() < 1e-3
+    assert p.read_state().p_base[2] < s0.p_base[2] - 0.01
+
+
+def test_push_is_the_generalised_force_of_the_wrench(icub, rng):
+    """One step with a push at a point of the chest changes the step's mixed acceleration by ABA's
+    response to J^T [f; r x f] (Pinocchio's LOCAL_WORLD_ALIGNED chest Jacobian): xfrc_applied at
+    the CoM with the moment (p - c) x f is the same force at the point. It lasts one step."""
+    s = random_state(icub, rng, velocity=0.0)
+    tau = rng.uniform(-2, 2, icub.n)
+    force, point = np.array([50.0, -20.0, 10.0]), np.array([0.05, 0.0, 0.1])
+    p = MuJoCoPlant(icub, PlantOptions(ground=False))
+    acc = []
+    for push in (False, True, False):
+        p.reset(s)
+        p.apply_torques(tau)
+        if push:
+            p.apply_wrench("chest", force, point)
+        p.step()
+        acc.append((p.read_state().nu - s.nu) / p.dt)
+    m = icub.model
+    q, _ = m.to_pinocchio(s)
+    data = m.model.createData()
+    fid = m.model.getFrameId("chest")
+    pin.framesForwardKinematics(m.model, data, q)
+    r = data.oMf[fid].rotation @ point
+    J = pin.computeFrameJacobian(m.model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    M = pin.crba(m.model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    da_pin = np.linalg.solve(M, J.T @ np.concatenate([force, np.cross(r, force)]))
+    da_mixed = icub.model.selection(s.R_world_base).T @ da_pin  # from rest: no S_dot term
+    assert np.abs(acc[1] - acc[0] - da_mixed).max() < 1e-10 * np.abs(da_mixed).max()
+    assert np.array_equal(acc[2], acc[0])  # the push is gone after its step
+
+
+def test_joint_limits_on_and_off(icub):
+    """joint_limits: MuJoCo limit constraints on the hinge joints, or none."""
+    on = MuJoCoPlant(icub, PlantOptions(ground=False))
+    off = MuJoCoPlant(icub, PlantOptions(ground=False, joint_limits=False))
+    assert on.m.jnt_limited[on.m.dof_jntid[on.idx_v]].all()
+    assert not off.m.jnt_limited[off.m.dof_jntid[off.idx_v]].any()
+
+
+def test_unsupported_contact_options_are_refused(icub):
+    with pytest.raises(PlantError, match="contact_stiffness"):
+        MuJoCoPlant(icub, PlantOptions(contact=ContactParameters(stiffness=1e5, damping=1e3)))
+    with pytest.raises(PlantError, match="restitution"):
+        MuJoCoPlant(icub, PlantOptions(contact=ContactParameters(restitution=0.5)))
+    with pytest.raises(PlantError, match="position servo"):
+        MuJoCoPlant(icub, PlantOptions()).apply_position_servo(
+            np.zeros(icub.n), np.zeros(icub.n), 1.0, 1.0, np.ones(icub.n)
+        )
+
+
+# MuJoCo against PyBullet: the posture baseline pushed forward (40 N for 0.1 s at t = 1 s),
+# 1.6 s. Measured: CoM and base trajectories differ by <= 2.1e-5 m. Tolerance 2e-4 m: the
+# difference of the two contact models' steady penetration (MuJoCo's solref 2 ms / solimp 0.99
+# sole sinks ~1 um, PyBullet's ERP contact ~10 um) and of their friction (elliptic vs two clamped
+# directions) acting through a 0.1 s push on a compliant posture loop; ten times the measured
+# difference, a tenth of the 2 mm CoM excursion of the push (so that an engine that loses the push
+# or doubles it fails).
+ENGINE_AGREEMENT_M = 2e-4
+
+
+@pytest.mark.slow
+def test_standing_and_push_agree_with_pybullet(tmp_path):
+    from balancectl.log import RunLog
+    from balancectl.runner import run
+
+    logs = {}
+    for engine in ("pybullet", "mujoco"):
+        loaded = load_scenario(
+            SCENARIOS / "push_forward.yaml", ["duration=1.6", f"plant.engine={engine}"]
+        )
+        result = run(loaded, tmp_path / engine)
+        assert result.status == "completed", result.reason
+        with RunLog(result.path) as log:
+            assert log.attrs["plant_engine"] == engine
+            keys = ("time", "com/position", "state/base_position", "momentum/centroidal")
+            logs[engine] = {k: log[k] for k in keys}
+            logs[engine]["state"] = [
+                RobotState(*row)
+                for row in zip(
+                    *(
+                        log[f"state/{k}"]
+                        for k in (
+                            "base_position",
+                            "base_orientation",
+                            "joint_positions",
+                            "base_linear_velocity",
+                            "base_angular_velocity",
+                            "joint_velocities",
+                        )
+                    ),
+                    strict=True,
+                )
+            ]
+    pb, mj = logs["pybullet"], logs["mujoco"]
+    np.testing.assert_array_equal(pb["time"], mj["time"])
+    excursion = np.abs(pb["com/position"][:, 0] - pb["com/position"][0, 0]).max()
+    assert excursion > 10 * ENGINE_AGREEMENT_M  # the push moves the robot
+    for key in ("com/position", "state/base_position"):
+        assert np.abs(pb[key] - mj[key]).max() < ENGINE_AGREEMENT_M, key
+    # the centroidal momentum in the MuJoCo log is Pinocchio's of the logged MuJoCo states
+    from balancectl.model.robot import load_robot
+
+    icub = load_robot("icub")
+    H = np.array([icub.model.compute(s).H for s in mj["state"]])
+    np.testing.assert_allclose(mj["momentum/centroidal"], H, rtol=0, atol=1e-9)
