@@ -3,6 +3,11 @@ results/bench.json. Timings are measured here, never asserted in unit tests.
 
 Figures:
 
+Per engine: the loop figures are keyed by controller for PyBullet (``posture_pd``) and by
+controller and engine for the others (``posture_pd@mujoco``); RAM/V's joint servo is PyBullet's
+own (the MuJoCo plant has none), so ``ramv`` runs on PyBullet only. ``bare_step_ms_idle`` and
+``sweep_runs_per_minute`` carry the engine in the same way.
+
 * ``bare_step_ms`` (per controller): the mean PyBullet ``stepSimulation`` of that controller's own
   run, timed inside the loop: the same world, contacts, states and actuation mode (torque, or the
   joint servo of RAM/V), so ``loop_ratio`` = ``loop_ms`` / ``bare_step_ms`` is the cost of
@@ -51,6 +56,9 @@ LOOPS = {
     "momentum_two_feet": ("scenarios/nava_two_feet.yaml", []),
     "ramv": ("scenarios/ramv_rav_modes.yaml", []),
 }
+ENGINES = ("pybullet", "mujoco")  # plant.engine of each loop figure
+SERVO_ENGINES = ("pybullet",)  # the engines with a joint position servo (RAM/V)
+SERVO_LOOPS = ("ramv",)
 SIM_SECONDS = 3.0
 FLOOR_SCENARIO = "scenarios/nava_two_feet.yaml"  # loop_floor: the momentum_two_feet world
 FLOOR_SECONDS = 2.0
@@ -64,13 +72,17 @@ SWEEP_SETS = ["duration=1.5", "pushes.0.t_start=0.5"]
 SWEEP_GRID = "pushes.0.force.0=" + ",".join(str(5 * i) for i in range(SWEEP_POINTS))
 
 
-def bare_step_ms(steps: int = 3000) -> float:
+def _key(name: str, engine: str) -> str:
+    return name if engine == "pybullet" else f"{name}@{engine}"
+
+
+def bare_step_ms(steps: int = 3000, engine: str = "pybullet") -> float:
     """The iCub world alone, torque control with zero torques [ms per step]."""
     from balancectl.model.robot import load_robot
-    from balancectl.sim.pybullet_plant import PyBulletPlant
+    from balancectl.sim.plant import PlantOptions, make_plant
 
     robot = load_robot("icub")
-    world = PyBulletPlant(robot)
+    world = make_plant(engine, robot, PlantOptions())
     world.reset(robot.standing_state())
     tau = np.zeros(robot.n)
     for _ in range(100):
@@ -89,6 +101,8 @@ def bare_step_ms(steps: int = 3000) -> float:
 _PHASES = {
     ("balancectl.sim.pybullet_plant", "PyBulletPlant", "step"): "physics step",
     ("balancectl.sim.pybullet_plant", "PyBulletPlant", "read_state"): "state read",
+    ("balancectl.sim.mujoco_plant", "MuJoCoPlant", "step"): "physics step",
+    ("balancectl.sim.mujoco_plant", "MuJoCoPlant", "read_state"): "state read",
     ("balancectl.runner", "Simulation", "control"): "model + controller",
     ("balancectl.runner", "Simulation", "check_stop"): "stop checks",
     ("balancectl.runner", "Simulation", "actuate"): "actuation",
@@ -273,7 +287,9 @@ def qp_solve_ms(problems: list[Any]) -> dict[str, dict[str, float]]:
     return out
 
 
-def sweep_throughput(worker_counts: list[int]) -> dict[int, dict[str, float]]:
+def sweep_throughput(
+    worker_counts: list[int], engine: str = "pybullet"
+) -> dict[int, dict[str, float]]:
     """Per LocalCluster size: runs per minute of the same SWEEP_POINTS runs, the mean wall time
     of one task inside its worker [s] (set-up, loop, log; longer with more workers when the runs
     compete for the cores or the machine is shared) and the engine's share of the sweep's wall
@@ -284,7 +300,8 @@ def sweep_throughput(worker_counts: list[int]) -> dict[int, dict[str, float]]:
     rates = {}
     for n in worker_counts:
         with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
-            plan = plan_sweep(ROOT / SWEEP_SCENARIO, [SWEEP_GRID], SWEEP_SETS, tmp)
+            sets = [*SWEEP_SETS, f"plant.engine={engine}"]
+            plan = plan_sweep(ROOT / SWEEP_SCENARIO, [SWEEP_GRID], sets, tmp)
             t0 = time.perf_counter()
             with DaskEngine(workers=n) as engine:
                 engine.warm_up()
@@ -300,13 +317,42 @@ def sweep_throughput(worker_counts: list[int]) -> dict[int, dict[str, float]]:
             }
             setup = statistics.mean(o.task_time - o.wall_time for o in outcomes)
             print(
-                f"sweep on {n} worker(s): {len(plan.points)} runs in {wall:.1f} s"
+                f"sweep ({engine}) on {n} worker(s): {len(plan.points)} runs in {wall:.1f} s"
                 f" = {rates[n]['runs_per_minute']:.1f} runs/min; one run"
                 f" {rates[n]['run_wall_s']:.2f} s in its worker ({setup:.2f} s of it set-up);"
                 f" engine share {100 * rates[n]['engine_share']:.1f}% (cluster start + warm-up"
                 f" {started - t0:.1f} s; statuses {statuses})"
             )
     return rates
+
+
+def loop_figures(figures: dict, out: Path, engines: tuple[str, ...] = ENGINES) -> None:
+    """The loop figures of every controller on every engine (see the module docstring)."""
+    for engine in engines:
+        for name, (scenario, overrides) in LOOPS.items():
+            key = _key(name, engine)
+            if not (ROOT / scenario).exists():
+                print(f"{key:<28} skipped: {scenario} does not exist yet")
+                continue
+            if name in SERVO_LOOPS and engine not in SERVO_ENGINES:
+                print(f"{key:<28} skipped: the {engine} plant has no joint position servo")
+                continue
+            ms, bare, rtf, breakdown = loop_ms(
+                scenario, [*overrides, f"plant.engine={engine}"], out / "bench_runs" / key
+            )
+            figures["loop_ms"][key] = ms
+            figures["bare_step_ms"][key] = bare
+            figures["loop_ratio"][key] = ms / bare
+            figures["real_time_factor"][key] = rtf
+            figures["loop_breakdown_ms"][key] = breakdown
+            parts = ", ".join(
+                f"{k} {v:.3f}" for k, v in sorted(breakdown.items(), key=lambda x: -x[1])
+            )
+            print(
+                f"{key:<28} full loop {ms:.3f} ms/step   bare step {bare:.3f} ms"
+                f"   ratio {ms / bare:.2f}   real-time factor {rtf:.2f}"
+                f"\n{'':<28} per step [ms]: {parts}"
+            )
 
 
 def _load() -> float:
@@ -335,24 +381,12 @@ def main() -> None:
         "load_average": {"start": _load()},
     }
     print(f"{cores} core(s), load average (1 min) {_load():.2f}")
-    idle = bare_step_ms()
-    figures["bare_step_ms_idle"] = idle
-    print(f"bare PyBullet step (iCub alone, zero torques): {idle:.3f} ms")
-    for name, (scenario, overrides) in LOOPS.items():
-        if not (ROOT / scenario).exists():
-            print(f"{name:<20} skipped: {scenario} does not exist yet")
-            continue
-        ms, bare, rtf, breakdown = loop_ms(scenario, overrides, out / "bench_runs" / name)
-        figures["loop_ms"][name] = ms
-        figures["bare_step_ms"][name] = bare
-        figures["loop_ratio"][name] = ms / bare
-        figures["real_time_factor"][name] = rtf
-        figures["loop_breakdown_ms"][name] = breakdown
-        parts = ", ".join(f"{k} {v:.3f}" for k, v in sorted(breakdown.items(), key=lambda x: -x[1]))
-        print(
-            f"{name:<20} full loop {ms:.3f} ms/step   bare step {bare:.3f} ms   ratio {ms / bare:.2f}"
-            f"   real-time factor {rtf:.2f}\n{'':<20} per step [ms]: {parts}"
-        )
+    figures["bare_step_ms_idle"] = {}
+    for engine in ENGINES:
+        idle = bare_step_ms(engine=engine)
+        figures["bare_step_ms_idle"][engine] = idle
+        print(f"bare {engine} step (iCub alone, zero torques): {idle:.3f} ms")
+    loop_figures(figures, out)
     floor_ms, floor_bare, floor_status = loop_floor(FLOOR_SCENARIO, out / "bench_runs" / "floor")
     figures["loop_floor_ms"] = floor_ms
     figures["loop_floor_ratio"] = floor_ms / floor_bare
@@ -377,6 +411,10 @@ def main() -> None:
     rate = figures["sweep_runs_per_minute"]
     figures["sweep_speedup"] = rate[str(cores)] / rate["1"]
     print(f"sweep speedup, {cores} workers over 1: {figures['sweep_speedup']:.2f}x")
+    for engine in ENGINES[1:]:  # the other engines on all cores only (the same runs)
+        for n, r in sweep_throughput([cores], engine).items():
+            figures["sweep_runs_per_minute"][_key(str(n), engine)] = r["runs_per_minute"]
+            figures["sweep_run_wall_s"][_key(str(n), engine)] = r["run_wall_s"]
     figures["load_average"]["end"] = _load()
     print(f"load average (1 min) at the end {_load():.2f}")
     (out / "bench.json").write_text(json.dumps(figures, indent=2))

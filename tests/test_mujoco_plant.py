@@ -143,6 +143,21 @@ def test_foot_wrenches_obey_newton_euler(icub):
             np.abs(dh.angular - m).max(),
         )
         worst = max(worst, err / (mass * 9.81))
+    # the plant's vectorised contact forces are MuJoCo's mj_contactForce, contact by contact
+    contacts = p._ground_contacts()
+    k = 0
+    f6 = np.zeros(6)
+    for i in range(p.d.ncon):
+        if p.d.contact.efc_address[i] < 0:
+            continue
+        mujoco.mj_contactForce(p.m, p.d, i, f6)
+        frame = p.d.contact.frame[i].reshape(3, 3)
+        sign = 1.0 if p.d.contact.geom1[i] == p.floor else -1.0
+        wrench = np.asarray(contacts[k][2])
+        np.testing.assert_allclose(wrench[:3], sign * frame.T @ f6[:3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(wrench[3:], sign * frame.T @ f6[3:], rtol=0, atol=1e-12)
+        k += 1
+    assert k == len(contacts) > 0
     assert in_contact >= 0.95 * 100 * 2 * 4  # both soles down (box on plane: 4 points each)
     assert worst < 1e-9, worst  # measured 7e-11
     assert p.ground_contact_links() == {"l_foot", "r_foot"}

@@ -170,9 +170,9 @@ class MuJoCoPlant(Plant):
             side: (np.array(f.position, dtype=float), rpy_to_matrix(np.radians(f.rpy_deg)))
             for side, f in cfg.feet.items()
         }
+        self._body_name = {i: name for name, i in self.body_index.items()}
+        self._geom_body = m.geom_bodyid.tolist()
         self._kinematics_current = False  # d.xpos/xmat/xipos are those of d.qpos
-        self._force6 = np.zeros(6)
-        self._zeros6 = np.zeros(6)
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, s: RobotState) -> None:
@@ -188,6 +188,7 @@ class MuJoCoPlant(Plant):
         d.qvel[self.idx_v] = s.dq_j
         d.qacc_warmstart[:] = 0.0
         self._kinematics_current = False
+        self._contacts = None
 
     def read_state(self) -> RobotState:
         """The state in balancectl's conventions: omega_B = R qvel[3:6] (body -> world axes)."""
@@ -257,6 +258,7 @@ class MuJoCoPlant(Plant):
 
     def step(self) -> None:
         mujoco.mj_step(self.m, self.d)
+        self._contacts = None
         if self._pushed:
             self.d.xfrc_applied[:] = 0.0
             self._pushed = False
@@ -266,6 +268,7 @@ class MuJoCoPlant(Plant):
     def refresh_contacts(self) -> None:
         """mj_forward: contacts (and their forces) at the current state, no step."""
         mujoco.mj_forward(self.m, self.d)
+        self._contacts = None
         self._kinematics_current = True
 
     def _kinematics(self) -> None:
@@ -273,23 +276,52 @@ class MuJoCoPlant(Plant):
             mujoco.mj_kinematics(self.m, self.d)
             self._kinematics_current = True
 
-    def _ground_contacts(self):
-        """(contact index, robot body, sign) of the active robot-ground contacts: those of the last
-        step (or refresh), as PyBullet's contact points. sign turns the force on geom2 (MuJoCo's
-        contact force acts from geom1 on geom2 along the normal from geom1 to geom2) into the
-        force on the robot."""
-        m, d, floor = self.m, self.d, self.floor
-        out = []
-        if floor < 0:
+    def _ground_contacts(self) -> list[tuple[int, tuple[float, ...], tuple[float, ...]]]:
+        """The active robot-ground contacts of the last step (or refresh), as PyBullet's contact
+        points: (robot body, world position, ground-on-robot force and moment in world axes
+        (fx, fy, fz, mx, my, mz)) each, computed once per step.
+
+        MuJoCo's contact force acts from geom1 on geom2, along the frame's first row (the normal,
+        from geom1 to geom2), then the two tangents (rows 2, 3) and, with condim 4/6, the
+        torsional and rolling moments about the same axes. With the elliptic cone (CONE) the force
+        in the contact frame is efc_force[efc_address : efc_address + condim] itself (what
+        mj_contactForce returns for it; tests/test_mujoco_plant.py checks one against the other
+        and the sums against Newton-Euler); sign turns the force on geom2 into the force on the
+        robot. On Python floats: a handful of contacts, where numpy's per-call cost dominates."""
+        if self._contacts is not None:
+            return self._contacts
+        out: list[tuple[int, tuple[float, ...], tuple[float, ...]]] = []
+        self._contacts = out
+        d, floor, n = self.d, self.floor, self.d.ncon
+        if floor < 0 or n == 0:
             return out
         con = d.contact
-        for i in range(d.ncon):
-            g1, g2 = int(con.geom1[i]), int(con.geom2[i])
-            if con.efc_address[i] < 0 or (g1 != floor and g2 != floor):
+        g1s, g2s = con.geom1[:n].tolist(), con.geom2[:n].tolist()
+        adrs, dims = con.efc_address[:n].tolist(), con.dim[:n].tolist()
+        efc = d.efc_force
+        bodyid = self._geom_body
+        for i in range(n):
+            g1, g2, adr = g1s[i], g2s[i], adrs[i]
+            if adr < 0 or (g1 != floor and g2 != floor):
                 continue
             robot_geom, sign = (g2, 1.0) if g1 == floor else (g1, -1.0)
-            out.append((i, int(m.geom_bodyid[robot_geom]), sign))
+            dim = dims[i]
+            f = efc[adr : adr + dim].tolist() + [0.0] * (6 - dim)
+            n0, n1, n2, t0, t1, t2, u0, u1, u2 = con.frame[i].tolist()
+            a, b, c = sign * f[0], sign * f[1], sign * f[2]
+            e, g, h = sign * f[3], sign * f[4], sign * f[5]
+            wrench = (
+                a * n0 + b * t0 + c * u0,
+                a * n1 + b * t1 + c * u1,
+                a * n2 + b * t2 + c * u2,
+                e * n0 + g * t0 + h * u0,
+                e * n1 + g * t1 + h * u1,
+                e * n2 + g * t2 + h * u2,
+            )
+            out.append((bodyid[robot_geom], tuple(con.pos[i].tolist()), wrench))
         return out
+
+    _contacts: list[tuple[int, tuple[float, ...], tuple[float, ...]]] | None = None
 
     def sole_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
         p_link, R_link = self.link_pose(self.robot.config.feet[side].link)
@@ -297,33 +329,31 @@ class MuJoCoPlant(Plant):
         return p_link + R_link @ p_off, R_link @ R_off
 
     def foot_contact(self, side: str) -> FootContact:
-        """Ground-on-foot wrench at the sole origin in world axes: each contact's force from
-        mj_contactForce (contact frame: normal, then the two tangents; torsional and rolling
-        moments with condim 4/6) rotated to world axes, moved from the contact point to the sole
-        origin, summed over the foot body's contacts with the ground."""
+        """Ground-on-foot wrench at the sole origin in world axes: the foot body's contact forces
+        with the ground (:meth:`_ground_contacts`), moved from their points to the sole origin."""
         p_sole, R_sole = self.sole_pose(side)
-        b = self.foot_body[side]
-        d, f6 = self.d, self._force6
-        f = np.zeros(3)
-        mo = np.zeros(3)
+        foot = self.foot_body[side]
+        sx, sy, sz = p_sole.tolist()
+        fx = fy = fz = mx = my = mz = 0.0
         n = 0
-        for i, body, sign in self._ground_contacts():
-            if body != b:
+        for body, (px, py, pz), (gx, gy, gz, ex, ey, ez) in self._ground_contacts():
+            if body != foot:
                 continue
-            mujoco.mj_contactForce(self.m, d, i, f6)
-            frame = d.contact.frame[i].reshape(3, 3)  # rows: normal, tangent 1, tangent 2
-            fw = sign * (frame.T @ f6[:3])
-            mw = sign * (frame.T @ f6[3:])
-            f += fw
-            mo += mw + np.cross(d.contact.pos[i] - p_sole, fw)
+            rx, ry, rz = px - sx, py - sy, pz - sz
+            fx, fy, fz = fx + gx, fy + gy, fz + gz
+            mx += ex + (ry * gz - rz * gy)
+            my += ey + (rz * gx - rx * gz)
+            mz += ez + (rx * gy - ry * gx)
             n += 1
-        wrench = np.concatenate([f, mo])
-        cop = FootContact.centre_of_pressure(f, mo, R_sole) if n else np.full(2, np.nan)
-        return FootContact(wrench, cop, n > 0, n, p_sole, R_sole)
+        wrench = np.array([fx, fy, fz, mx, my, mz])
+        if n == 0:
+            return FootContact(wrench, np.full(2, np.nan), False, 0, p_sole, R_sole)
+        cop = FootContact.centre_of_pressure(wrench[:3], wrench[3:], R_sole)
+        return FootContact(wrench, cop, True, n, p_sole, R_sole)
 
     def ground_contact_links(self) -> set[str]:
-        m = self.m
-        return {m.body(body).name for _, body, _ in self._ground_contacts()}
+        names = self._body_name
+        return {names[c[0]] for c in self._ground_contacts()}
 
     @property
     def link_names(self) -> tuple[str, ...]:
