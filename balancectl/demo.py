@@ -3,6 +3,12 @@ results/demo/, with ``index.md`` and ``index.html`` showing each figure beside t
 reproduces, the key numbers and, for each claim, whether the simulation agrees (rules in
 :mod:`balancectl.analysis.claims`, fixed before the runs).
 
+Every claim is checked on each engine of :data:`ENGINES` (``BALANCECTL_DEMO_ENGINES``, comma
+separated, overrides it): the sections run once per engine (the first engine's files in
+results/demo/, the others' in results/demo/<engine>/), and the claims table has one verdict column
+per engine and a column "engines agree". Sections that need a joint servo (RAM/V) run only on
+:data:`SERVO_ENGINES`.
+
 Sections: the model report; Nava et al. 2016 one foot (Figs. 1, 2, 4, with the appendix's
 eigenvalues), uneven postural gains, two feet (Figs. 3, 5); Kanamiya 2018 RAV modes (Sec. 6) and
 foot-roll recovery (Sec. 7); a rendered replay. Every run goes through ``balancectl compare``'s
@@ -33,6 +39,20 @@ class Section:
     text: list[str] = field(default_factory=list)  # markdown paragraphs / tables
     figures: list[tuple[str, Path]] = field(default_factory=list)  # (caption, file)
     claims: list = field(default_factory=list)
+    engine: str = ""  # the plant engine of its runs (set by main)
+
+
+# The engines every claim is checked on; Kanamiya's RAM/V needs a joint servo, which only the
+# PyBullet plant has (sim/mujoco_plant.py). ENGINE is the one the sections run on now: _compare
+# passes it as plant.engine.
+ENGINES = ("pybullet", "mujoco")
+SERVO_ENGINES = ("pybullet",)
+ENGINE: str | None = None
+
+
+def _engines() -> list[str]:
+    names = os.environ.get("BALANCECTL_DEMO_ENGINES", ",".join(ENGINES))
+    return [e.strip() for e in names.split(",") if e.strip()]
 
 
 def _scale() -> float:
@@ -45,6 +65,8 @@ def _compare(
     from balancectl.experiments.compare import compare_scenario
 
     sets = [f"duration={duration * _scale():.6g}", *extra]
+    if ENGINE is not None:
+        sets.append(f"plant.engine={ENGINE}")
     result = compare_scenario(
         scenarios_dir() / scenario, [vary], sets, out / name, force=True, formats=("png",)
     )
@@ -407,7 +429,7 @@ def replay_section(out: Path, log_path: Path) -> Section:
 def model_section(out: Path) -> Section:
     from balancectl.sim.report import format_report, model_report
 
-    report = model_report("icub")
+    report = model_report("icub", engines=tuple(_engines()))
     (out / "model_report.json").write_text(json.dumps(report, indent=2))
     return Section(
         "The model (`balancectl model info icub`)", "—", ["```\n" + format_report(report) + "\n```"]
@@ -419,6 +441,30 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def _claim_rows(sections: list[Section]) -> tuple[list[str], list[tuple[str, str, dict]]]:
+    """(engines, rows): the claims merged by (source, statement) over the engines, in the order
+    of first appearance; each row's dict maps an engine to its Claim."""
+    engines: list[str] = []
+    rows: dict[tuple[str, str], dict] = {}
+    for s in sections:
+        for c in s.claims:
+            if s.engine and s.engine not in engines:
+                engines.append(s.engine)
+            rows.setdefault((c.source, c.statement), {})[s.engine] = c
+    return engines, [(src, st, by) for (src, st), by in rows.items()]
+
+
+def _agree_cell(by: dict, engines: list[str]) -> str:
+    verdicts = {by[e].verdict for e in engines if e in by}
+    if len(engines) < 2 or len(verdicts) == 0 or any(e not in by for e in engines):
+        return "—"
+    return "yes" if len(verdicts) == 1 else "**no**"
+
+
+def _not_run(engine: str) -> str:
+    return f"not run on {engine} (no joint servo)" if engine not in SERVO_ENGINES else "not run"
+
+
 def write_index(out: Path, sections: list[Section], wall: float) -> None:
     md = [
         "# balancectl demo",
@@ -426,12 +472,19 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         f"Made by `make demo` in {wall / 60:.1f} min. Logs and figures under `results/demo/`.",
         "",
     ]
-    all_claims = [c for s in sections for c in s.claims]
-    md += ["## Claims", "", "| source | claim | measured | verdict |", "| --- | --- | --- | --- |"]
-    md += [
-        f"| {_cell(c.source)} | {_cell(c.statement)} | {_cell(c.measured)} | **{c.verdict}** |"
-        for c in all_claims
-    ]
+    engines, rows = _claim_rows(sections)
+    head = ["source", "claim"]
+    for e in engines:
+        head += [f"measured ({e})", e]
+    head += ["engines agree"]
+    md += ["## Claims", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for source, statement, by in rows:
+        cells = [_cell(source), _cell(statement)]
+        for e in engines:
+            c = by.get(e)
+            cells += [_cell(c.measured), f"**{c.verdict}**"] if c else [_not_run(e), "—"]
+        cells.append(_agree_cell(by, engines))
+        md.append("| " + " | ".join(cells) + " |")
     for s in sections:
         md += ["", f"## {s.title}", "", f"Reproduces: {s.paper}", ""]
         md += [t + "\n" for t in s.text]
@@ -444,13 +497,15 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}pre{background:#f4f4f4}</style>",
         f"<h1>balancectl demo</h1><p>Made by <code>make demo</code> in {wall / 60:.1f} min.</p><h2>Claims</h2>",
-        "<table><tr><th>source</th><th>claim</th><th>measured</th><th>verdict</th></tr>",
+        "<table><tr>" + "".join(f"<th>{html.escape(x)}</th>" for x in head) + "</tr>",
     ]
-    for c in all_claims:
-        h.append(
-            f"<tr><td>{html.escape(c.source)}</td><td>{html.escape(c.statement)}</td><td>{html.escape(c.measured)}</td>"
-            f"<td><b>{c.verdict}</b></td></tr>"
-        )
+    for source, statement, by in rows:
+        cells = [html.escape(source), html.escape(statement)]
+        for e in engines:
+            c = by.get(e)
+            cells += [html.escape(c.measured), f"<b>{c.verdict}</b>"] if c else [_not_run(e), "—"]
+        cells.append(html.escape(_agree_cell(by, engines)).replace("**", ""))
+        h.append("<tr>" + "".join(f"<td>{x}</td>" for x in cells) + "</tr>")
     h.append("</table>")
     for s in sections:
         h.append(f"<h2>{html.escape(s.title)}</h2><p>Reproduces: {html.escape(s.paper)}</p>")
@@ -464,13 +519,28 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
 
 
 def main() -> int:
+    global ENGINE
     t0 = time.perf_counter()
     out = results_dir() / "demo"
     out.mkdir(parents=True, exist_ok=True)
     sections = [model_section(out)]
-    sections += nava_sections(out)
-    kanamiya = kanamiya_sections(out)
-    sections += kanamiya
+    engines = _engines()
+    try:
+        for i, engine in enumerate(engines):
+            ENGINE = engine
+            where = out if i == 0 else out / engine
+            where.mkdir(parents=True, exist_ok=True)
+            print(f"[demo] engine {engine}", flush=True)
+            ran = nava_sections(where)
+            if engine in SERVO_ENGINES:
+                ran += kanamiya_sections(where)
+            for s in ran:
+                s.engine = engine
+                if i > 0:
+                    s.title += f" — {engine}"
+            sections += ran
+    finally:
+        ENGINE = None
     roll_log = out / "ramv_foot_roll"
     logs = sorted(roll_log.rglob("run.h5"))
     collocated = [p for p in logs if "collocated" in str(p) and "noncollocated" not in str(p)]
@@ -480,7 +550,7 @@ def main() -> int:
     write_index(out, sections, wall)
     for s in sections:
         for c in s.claims:
-            print(f"{c.verdict:>9}  {c.source}: {c.statement} — {c.measured}")
+            print(f"{c.verdict:>9}  [{s.engine}] {c.source}: {c.statement} — {c.measured}")
     print(f"wrote {out / 'index.md'} and index.html in {wall / 60:.1f} min")
     return 0
 

@@ -20,8 +20,17 @@ def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
     assert (out / "index.html").read_text().startswith("<!doctype html>")
     rows = [line for line in md.splitlines() if re.match(r"^\| (Nava|Kanamiya|README)", line)]
     cells = [re.split(r"(?<!\\)\|", row)[1:-1] for row in rows]  # split on unescaped pipes
-    assert len(rows) >= 12 and all(len(c) == 4 for c in cells)
-    assert all(c[2].strip() and c[3].strip() in ("**agrees**", "**disagrees**") for c in cells)
+    # source | claim | measured, verdict per engine (pybullet, mujoco) | engines agree
+    assert len(rows) >= 12 and all(len(c) == 7 for c in cells)
+    verdicts = ("**agrees**", "**disagrees**")
+    assert all(c[2].strip() and c[3].strip() in verdicts for c in cells)
+    # every claim that needs no joint servo (all but Kanamiya's RAM/V) has a MuJoCo verdict too
+    nava = [c for c in cells if not c[0].strip().startswith("Kanamiya")]
+    assert nava and all(c[4].strip() and c[5].strip() in verdicts for c in nava)
+    for c in cells:
+        both = c[5].strip() in verdicts
+        expected = ("yes" if c[3] == c[5] else "**no**") if both else "—"
+        assert c[6].strip() == expected
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
     assert len(images) >= 10
     assert all((out / p).exists() for p in images)
