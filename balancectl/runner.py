@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from balancectl.analysis.metrics import run_metrics
 from balancectl.controllers import controller_class
 from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
@@ -47,9 +48,6 @@ ProgressFn = Callable[[float, float], None]
 # A torque command beyond this multiple of a joint's limit is taken as a diverged controller: the
 # plant saturates it anyway, and no sane controller asks for 100x what a motor can give.
 TORQUE_DIVERGENCE_RATIO = 100.0
-# A joint within this distance of its URDF limit counts as on the limit (the engines enforce the
-# limits as constraints; the controllers' models do not know them) [rad].
-JOINT_LIMIT_MARGIN = 1e-3
 
 
 @dataclass
@@ -385,7 +383,6 @@ def run(
     interrupt = _InterruptFlag()
     wall0 = time.perf_counter()
     t = 0.0
-    acc = _MetricAccumulator(robot)
     try:
         cmd: Command | None = None
         tau = np.zeros(robot.n)
@@ -413,7 +410,6 @@ def run(
             if log_tick or stop:
                 row = sim.log_row(s, mq, cmd, tau, solve_time, q_d)
                 writer.append(t, row)
-                acc.add(t, row, sim)
             if stop:
                 status, reason = stop
                 break
@@ -439,9 +435,14 @@ def run(
     finally:
         interrupt.restore()
         wall = time.perf_counter() - wall0
-        metrics = acc.metrics(status, t, wall)
+        metrics: dict[str, Any] = {}
         try:
+            # from the rows as written (read back): the loop pays nothing per row for them
+            metrics = run_metrics(robot, writer.written, status, t, wall)
             writer.set_metrics(metrics)
+        except Exception as exc:  # a log that cannot be read back still closes with its status
+            if status == "completed":
+                status, reason = "error", f"the summary metrics failed: {type(exc).__name__}: {exc}"
         finally:
             writer.close(status, reason)
             sim.close()
@@ -465,78 +466,3 @@ class _InterruptFlag:
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
             self._previous = None
-
-
-class _MetricAccumulator:
-    """The summary numbers of /metrics, accumulated row by row (no second pass over the log)."""
-
-    def __init__(self, robot: Robot) -> None:
-        self.robot = robot
-        self.joint_err: list[float] = []
-        self.com_err: list[float] = []
-        self.mom_err: list[np.ndarray] = []
-        self.cop_margin = np.inf
-        self.t0 = None
-        m = robot.model.model
-        self.q_lo = m.lowerPositionLimit[robot.model.idx_q]
-        self.q_hi = m.upperPositionLimit[robot.model.idx_q]
-        self.rows = 0
-        self.rows_at_limit = 0
-        self.joints_at_limit: set[str] = set()
-
-    def add(self, t: float, row: dict[str, Any], sim: Simulation) -> None:
-        # The controllers' models do not know the URDF joint limits that PyBullet enforces:
-        # count the rows where a joint sits on one (within JOINT_LIMIT_MARGIN).
-        q = row["state/joint_positions"]
-        at = (q <= self.q_lo + JOINT_LIMIT_MARGIN) | (q >= self.q_hi - JOINT_LIMIT_MARGIN)
-        self.rows += 1
-        if at.any():
-            self.rows_at_limit += 1
-            self.joints_at_limit.update(self.robot.config.joints[i] for i in np.nonzero(at)[0])
-        self.joint_err.append(
-            float(
-                np.linalg.norm(
-                    row["state/joint_positions"] - row["control/joint_positions_desired"]
-                )
-            )
-        )
-        dc = row["com/position"] - row["com/position_desired"]
-        if np.all(np.isfinite(dc)):
-            self.com_err.append(float(np.linalg.norm(dc)))
-        dH = row["momentum/centroidal"] - row["momentum/desired"]
-        if np.all(np.isfinite(dH)):
-            self.mom_err.append(dH)
-        for side, foot in self.robot.config.feet.items():
-            if row[f"contacts/{side}/in_contact"] and np.all(
-                np.isfinite(row[f"contacts/{side}/cop"])
-            ):
-                x, y = row[f"contacts/{side}/cop"]
-                r = foot.rectangle
-                self.cop_margin = min(
-                    self.cop_margin, x - r.x_min, r.x_max - x, y - r.y_min, r.y_max - y
-                )
-
-    def metrics(self, status: str, t_end: float, wall: float) -> dict[str, Any]:
-        je = np.array(self.joint_err) if self.joint_err else np.array([np.nan])
-        ce = np.array(self.com_err) if self.com_err else np.array([np.nan])
-        me = np.array(self.mom_err) if self.mom_err else np.full((1, 6), np.nan)
-        return {
-            "status": status,
-            "t_end": float(t_end),
-            "fell": status == "fell",
-            "fall_time": float(t_end) if status == "fell" else float("nan"),
-            "joint_error_norm_end": float(je[-1]),
-            "joint_error_norm_max": float(np.max(je)),
-            "com_error_rms": float(np.sqrt(np.mean(ce**2))),
-            "com_error_max": float(np.max(ce)),
-            "momentum_error_rms": float(np.sqrt(np.mean(np.sum(me**2, axis=1)))),
-            "momentum_linear_error_rms": float(np.sqrt(np.mean(np.sum(me[:, :3] ** 2, axis=1)))),
-            "momentum_angular_error_rms": float(np.sqrt(np.mean(np.sum(me[:, 3:] ** 2, axis=1)))),
-            "cop_margin_min": float(self.cop_margin)
-            if np.isfinite(self.cop_margin)
-            else float("nan"),
-            "joint_limit_fraction": self.rows_at_limit / max(self.rows, 1),
-            "joints_at_limit": ",".join(sorted(self.joints_at_limit)),
-            "real_time_factor": float(t_end / wall) if wall > 0 else float("nan"),
-            "wall_time": float(wall),
-        }

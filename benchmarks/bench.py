@@ -23,6 +23,10 @@ Figures:
 * ``loop_floor_ms`` and ``loop_floor_ratio``: the same loop on the two-feet momentum world with
   the model and the controller taken out (:func:`loop_floor`): the part of ``loop_ratio`` that no
   controller can remove.
+* ``*_median`` beside the loop and floor figures: the median interval between two physics steps
+  of the loop and the median physics step (:func:`_step_ticks`), and their ratio. On a shared
+  machine the means above take in every preemption; the medians stay near the machine's
+  unshared figures (``load_average`` says which applies).
 
 ``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
@@ -98,6 +102,38 @@ _PHASES = {
 
 
 @contextmanager
+def _step_ticks() -> Iterator[dict[str, list[float]]]:
+    """Per call of the plant's step: its duration, and the interval since the previous call's start
+    (one whole physics step of the loop) [s]. Their medians are the loop's and the physics' typical
+    costs even on a shared machine, where means take in every preemption."""
+    from balancectl.sim.pybullet_plant import PyBulletPlant
+
+    out: dict[str, list[float]] = {"step": [], "tick": []}
+    original = PyBulletPlant.__dict__["step"]
+    last = [None]
+
+    def step(self: Any) -> None:
+        t0 = time.perf_counter()
+        original(self)
+        out["step"].append(time.perf_counter() - t0)
+        if last[0] is not None:
+            out["tick"].append(t0 - last[0])
+        last[0] = t0
+
+    PyBulletPlant.step = step  # type: ignore[method-assign]
+    try:
+        yield out
+    finally:
+        PyBulletPlant.step = original  # type: ignore[method-assign]
+
+
+def median_ratio(ticks: dict[str, list[float]]) -> tuple[float, float, float]:
+    """(median whole step [ms], median physics step [ms], their ratio) of :func:`_step_ticks`."""
+    tick, step = 1e3 * statistics.median(ticks["tick"]), 1e3 * statistics.median(ticks["step"])
+    return tick, step, tick / step
+
+
+@contextmanager
 def _timed_phases() -> Iterator[dict[str, float]]:
     """Wrap the loop's methods to add their wall time [s] per phase into the yielded dict."""
     import importlib
@@ -128,14 +164,14 @@ def _timed_phases() -> Iterator[dict[str, float]]:
 
 def loop_ms(
     scenario: str, overrides: list[str], tmp: Path
-) -> tuple[float, float, float, dict[str, float]]:
+) -> tuple[float, float, float, dict[str, float], tuple[float, float, float]]:
     """(ms per physics step of the whole loop, ms per bare physics step inside it, real-time
-    factor, ms per physics step by phase) over SIM_SECONDS."""
+    factor, ms per physics step by phase, the medians of :func:`median_ratio`) over SIM_SECONDS."""
     from balancectl.runner import run
     from balancectl.scenario import load_scenario
 
     loaded = load_scenario(ROOT / scenario, [f"duration={SIM_SECONDS}", *overrides])
-    with _timed_phases() as phases:
+    with _timed_phases() as phases, _step_ticks() as ticks:
         result = run(loaded, tmp, force=True)
     if result.status != "completed":
         print(
@@ -149,6 +185,7 @@ def loop_ms(
         breakdown["physics step"],
         result.metrics["real_time_factor"],
         breakdown,
+        median_ratio(ticks),
     )
 
 
@@ -181,7 +218,7 @@ def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
         Simulation.control = record  # type: ignore[method-assign]
         first = run(loaded, tmp / "record", force=True)
         Simulation.control = replay  # type: ignore[method-assign]
-        with _timed_phases() as phases:
+        with _timed_phases() as phases, _step_ticks() as ticks:
             result = run(loaded, tmp / "replay", force=True)
     finally:
         Simulation.control = original  # type: ignore[method-assign]
@@ -193,7 +230,8 @@ def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
         )
     status = result.status + ("" if same else "; the replay left the recorded states")
     steps = max(1, int(round(result.t_end / loaded.scenario.dt_sim)))
-    return 1e3 * result.wall_time / steps, 1e3 * phases["physics step"] / steps, status
+    mean = (1e3 * result.wall_time / steps, 1e3 * phases["physics step"] / steps)
+    return mean, median_ratio(ticks), status
 
 
 def record_qps() -> list[Any]:
@@ -322,6 +360,9 @@ def main() -> None:
         "bare_step_ms_idle": None,
         "loop_ms": {},
         "loop_ratio": {},
+        "loop_ms_median": {},
+        "bare_step_ms_median": {},
+        "loop_ratio_median": {},
         "loop_breakdown_ms": {},
         "real_time_factor": {},
         "qp_solve_ms": {},
@@ -331,6 +372,8 @@ def main() -> None:
         "sweep_speedup": None,
         "loop_floor_ms": None,
         "loop_floor_ratio": None,
+        "loop_floor_ms_median": None,
+        "loop_floor_ratio_median": None,
         "cpu_count": cores,
         "load_average": {"start": _load()},
     }
@@ -342,23 +385,31 @@ def main() -> None:
         if not (ROOT / scenario).exists():
             print(f"{name:<20} skipped: {scenario} does not exist yet")
             continue
-        ms, bare, rtf, breakdown = loop_ms(scenario, overrides, out / "bench_runs" / name)
+        ms, bare, rtf, breakdown, med = loop_ms(scenario, overrides, out / "bench_runs" / name)
         figures["loop_ms"][name] = ms
         figures["bare_step_ms"][name] = bare
         figures["loop_ratio"][name] = ms / bare
+        figures["loop_ms_median"][name] = med[0]
+        figures["bare_step_ms_median"][name] = med[1]
+        figures["loop_ratio_median"][name] = med[2]
         figures["real_time_factor"][name] = rtf
         figures["loop_breakdown_ms"][name] = breakdown
         parts = ", ".join(f"{k} {v:.3f}" for k, v in sorted(breakdown.items(), key=lambda x: -x[1]))
         print(
             f"{name:<20} full loop {ms:.3f} ms/step   bare step {bare:.3f} ms   ratio {ms / bare:.2f}"
-            f"   real-time factor {rtf:.2f}\n{'':<20} per step [ms]: {parts}"
+            f"   real-time factor {rtf:.2f}   medians: {med[0]:.3f} / {med[1]:.3f} ms,"
+            f" ratio {med[2]:.2f}\n{'':<20} per step [ms]: {parts}"
         )
-    floor_ms, floor_bare, floor_status = loop_floor(FLOOR_SCENARIO, out / "bench_runs" / "floor")
+    (floor_ms, floor_bare), med, floor_status = loop_floor(
+        FLOOR_SCENARIO, out / "bench_runs" / "floor"
+    )
     figures["loop_floor_ms"] = floor_ms
     figures["loop_floor_ratio"] = floor_ms / floor_bare
+    figures["loop_floor_ms_median"], _, figures["loop_floor_ratio_median"] = med
     print(
         f"{'loop floor':<20} {floor_ms:.3f} ms/step   bare step {floor_bare:.3f} ms"
-        f"   ratio {floor_ms / floor_bare:.2f}   (two feet, no model or controller; {floor_status})"
+        f"   ratio {floor_ms / floor_bare:.2f}   medians: {med[0]:.3f} / {med[1]:.3f} ms,"
+        f" ratio {med[2]:.2f}   (two feet, no model or controller; {floor_status})"
     )
     problems = record_qps()
     for solver, fig in qp_solve_ms(problems).items():

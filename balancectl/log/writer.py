@@ -183,6 +183,16 @@ class LogWriter:
         if self._n_buf == self._block_rows or time.monotonic() >= self._flush_deadline:
             self._flush()
 
+    def written(self, key: str) -> np.ndarray:
+        """Every row of signal ``key`` appended so far (flushed first), as read back from the file:
+        what the summary metrics are computed from (balancectl.analysis.metrics). A signal never
+        appended gives an empty array."""
+        self._check_open()
+        if self._file is None:
+            return np.empty(0)
+        self._flush()
+        return self._file[key][: self._n_rows]
+
     def set_metrics(self, metrics: Mapping[str, AttrValue]) -> None:
         """Record summary numbers; written as ``/metrics`` attributes by :meth:`close`."""
         self._check_open()

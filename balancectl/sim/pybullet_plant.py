@@ -95,6 +95,7 @@ class PyBulletPlant(Plant):
         self.kernel_name = "c" if self._state_kernel is not None else "python"
         with c_output_silenced():  # PyBullet prints 'argv[0]=' at connect
             self.p = BulletClient(connection_mode=pybullet.DIRECT)
+        self._cid = self.p._client  # for the per-tick calls, made on the module directly
         p = self.p
         p.setPhysicsEngineParameter(
             fixedTimeStep=dt,
@@ -199,7 +200,7 @@ class PyBulletPlant(Plant):
             self.joint_indices,
             pybullet.TORQUE_CONTROL,
             forces=np.asarray(tau, dtype=float).tolist(),
-            physicsClientId=self.p._client,
+            physicsClientId=self._cid,
         )
 
     def apply_position_servo(
@@ -220,7 +221,7 @@ class PyBulletPlant(Plant):
         )
 
     def step(self) -> None:
-        self.p.stepSimulation()
+        pybullet.stepSimulation(physicsClientId=self._cid)  # (the wrapper costs a partial per call)
         self._points = None
 
     def refresh_contacts(self) -> None:
@@ -232,7 +233,9 @@ class PyBulletPlant(Plant):
         in PyBullet's order, which a per-link query keeps: the same sums, bit for bit)."""
         if self._points is None:
             self._points = (
-                tuple(self.p.getContactPoints(bodyA=self.body, bodyB=self.plane))
+                pybullet.getContactPoints(
+                    bodyA=self.body, bodyB=self.plane, physicsClientId=self._cid
+                )
                 if self.plane >= 0
                 else ()
             )
@@ -254,7 +257,7 @@ class PyBulletPlant(Plant):
     def read_state(self) -> RobotState:
         """The robot's state in balancectl's conventions."""
         # pybullet directly: the BulletClient wrapper builds a functools.partial per call
-        cid = self.p._client
+        cid = self._cid
         pos, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=cid)
         lin, ang = pybullet.getBaseVelocity(self.body, physicsClientId=cid)
         js = pybullet.getJointStates(self.body, self.joint_indices, physicsClientId=cid)
@@ -337,7 +340,9 @@ class PyBulletPlant(Plant):
         if link == -1:
             s = self.read_state()
             return s.p_base, s.R_world_base
-        ls = self.p.getLinkState(self.body, link, computeForwardKinematics=True)
+        ls = pybullet.getLinkState(
+            self.body, link, computeForwardKinematics=True, physicsClientId=self._cid
+        )
         return np.asarray(ls[4]), quat_to_matrix(ls[5])
 
     def sole_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:

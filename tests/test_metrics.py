@@ -1,0 +1,86 @@
+"""/metrics from the logged signals alone (balancectl/analysis/metrics.py): hand-made rows with
+known answers, and a real log's /metrics recomputed from its datasets."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from balancectl.analysis.metrics import run_metrics
+from balancectl.log import RunLog
+
+
+def _rows(icub, n_rows: int = 3) -> dict[str, np.ndarray]:
+    n = icub.n
+    q_d = np.tile(icub.config.q_home, (n_rows, 1))
+    q = q_d.copy()
+    q[1, 0] += 0.3  # |q - q_d| = 0.3 on row 1
+    q[2, :2] += (0.3, 0.4)  # 0.5 on row 2
+    m = icub.model.model
+    q[2, 5] = m.upperPositionLimit[icub.model.idx_q[5]]  # row 2: a joint on its upper limit
+    com_d = np.zeros((n_rows, 3))
+    com = com_d + np.array([[0.0, 0.0, 0.0], [0.03, 0.04, 0.0], [np.nan, 0.0, 0.0]])
+    H = np.zeros((n_rows, 6))
+    H[:, 3] = [1.0, 2.0, 2.0]
+    rows = {
+        "state/joint_positions": q,
+        "control/joint_positions_desired": q_d,
+        "com/position": com,
+        "com/position_desired": com_d,
+        "momentum/centroidal": H,
+        "momentum/desired": np.zeros((n_rows, 6)),
+    }
+    for side, foot in icub.config.feet.items():
+        r = foot.rectangle
+        cop = np.array([[0.0, 0.0], [r.x_max - 0.01, 0.0], [r.x_max + 0.5, 0.0]])
+        rows[f"contacts/{side}/cop"] = cop
+        rows[f"contacts/{side}/in_contact"] = np.array([True, True, side == "left"])
+    return rows
+
+
+def test_metrics_of_hand_made_rows(icub):
+    """Each figure against its definition on three rows: joint error 0, 0.3, 0.5; CoM error 0 and
+    0.05 (the NaN row left out); |H - H^d| 1, 2, 2; the left CoP leaves its rectangle on row 2."""
+    rows = _rows(icub)
+    m = run_metrics(icub, rows.__getitem__, "completed", 0.002, 0.001)
+    je2 = math.sqrt(0.5**2 + (rows["state/joint_positions"][2, 5] - icub.config.q_home[5]) ** 2)
+    assert m["joint_error_norm_end"] == pytest.approx(je2)
+    assert m["joint_error_norm_max"] == pytest.approx(je2)
+    assert m["com_error_rms"] == pytest.approx(math.sqrt((0.0 + 0.05**2) / 2))
+    assert m["com_error_max"] == pytest.approx(0.05)
+    assert m["momentum_error_rms"] == pytest.approx(math.sqrt((1 + 4 + 4) / 3))
+    assert m["momentum_angular_error_rms"] == pytest.approx(m["momentum_error_rms"])
+    assert m["momentum_linear_error_rms"] == 0.0
+    assert m["joint_limit_fraction"] == pytest.approx(1 / 3)
+    assert m["joints_at_limit"] == icub.config.joints[5]
+    assert m["cop_margin_min"] == pytest.approx(-0.5)  # the left foot's row 2, 0.5 m outside
+    assert m["real_time_factor"] == pytest.approx(2.0) and m["fell"] is False
+
+
+def test_metrics_of_no_rows(icub):
+    """A run that wrote no row (it failed at once): every figure is NaN, nothing raises."""
+    empty = {k: v[:0] for k, v in _rows(icub).items()}
+    m = run_metrics(icub, empty.__getitem__, "error", 0.0, 0.1)
+    assert math.isnan(m["joint_error_norm_max"]) and math.isnan(m["com_error_rms"])
+    assert math.isnan(m["cop_margin_min"]) and m["joint_limit_fraction"] == 0.0
+
+
+def test_a_logs_metrics_are_its_datasets_summarised(icub, tmp_path):
+    """A real run's /metrics equal run_metrics over its own datasets, read back with RunLog."""
+    from balancectl.runner import run
+    from balancectl.scenario import load_scenario
+    from tests.test_runner import SCENARIOS
+
+    result = run(load_scenario(SCENARIOS / "push_forward.yaml", ["duration=1.2"]), tmp_path / "r")
+    with RunLog(result.path) as log:
+        again = run_metrics(icub, lambda k: np.asarray(log[k]), result.status, log.t_end, 1.0)
+        written = dict(log.metrics)
+    for key, value in again.items():
+        if key in ("wall_time", "real_time_factor"):
+            continue
+        if isinstance(value, float) and math.isnan(value):
+            assert math.isnan(written[key]), key
+        else:
+            assert written[key] == value, key
