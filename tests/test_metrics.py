@@ -13,7 +13,6 @@ from balancectl.log import RunLog
 
 
 def _rows(icub, n_rows: int = 3) -> dict[str, np.ndarray]:
-    n = icub.n
     q_d = np.tile(icub.config.q_home, (n_rows, 1))
     q = q_d.copy()
     q[1, 0] += 0.3  # |q - q_d| = 0.3 on row 1
