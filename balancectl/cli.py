@@ -312,6 +312,37 @@ def max_push_cmd(
     )
 
 
+@app.command("export")
+def export_cmd(
+    log: Annotated[Path, typer.Argument(help="run log (run.h5)")],
+    fmt: Annotated[
+        str, typer.Option("--format", help="rlv (robot-log-visualizer .mat) or csv")
+    ] = "rlv",
+    out: Annotated[
+        Path | None, typer.Option("--out", help="file (default: beside the log, .mat or .csv)")
+    ] = None,
+    signals: Annotated[
+        str | None,
+        typer.Option("--signals", help="csv: signals or globs, comma separated (or 'all')"),
+    ] = None,
+    robot_name: Annotated[
+        str | None, typer.Option("--robot-name", help="rlv: yarp_robot_name (model folder)")
+    ] = None,
+) -> None:
+    """Export a log for other tools: robot-log-visualizer's MAT v7.3 layout, or tidy CSV."""
+    try:
+        from balancectl.log.export import export_log
+
+        chosen = [s for s in signals.split(",") if s.strip()] if signals else None
+        result = export_log(log, fmt, out, signals=chosen, robot_name=robot_name)
+    except BalancectlError as exc:
+        _fail(exc, EXIT_BAD_INPUT)
+        return
+    for key, why in result.skipped.items():
+        typer.echo(f"left out {key}: {why}", err=True)
+    typer.echo(f"wrote {result.path} ({len(result.exported)} signal(s))")
+
+
 @app.callback()
 def _root(
     version: Annotated[bool, typer.Option("--version", help="print the version and exit")] = False,

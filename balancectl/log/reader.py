@@ -116,6 +116,77 @@ class RunLog:
         """The ``units`` attribute of a dataset."""
         return str(_py(self._dataset(key).attrs.get("units", schema.UNSPECIFIED_UNITS)))
 
+    def description(self, key: str) -> str:
+        """The ``description`` attribute of a dataset ('' if none)."""
+        return str(_py(self._dataset(key).attrs.get("description", "")))
+
+    def elements(self, key: str) -> list[tuple[str, str]]:
+        """(name, units) of each element of a time series, in C order (``schema.signal_elements``):
+        ``[("x", "m"), ("y", "m"), ("z", "m")]`` for ``com/position``, joint names for joints."""
+        ds = self._dataset(key)
+        return schema.signal_elements(
+            key.strip("/"), tuple(ds.shape[1:]), self.units(key), self.joint_names
+        )
+
+    def signals_under(self, group: str) -> list[str]:
+        """The time series at or under ``group`` (``"com"``, ``"contacts/l_sole"``, a dataset
+        path; ``""`` for all); an error naming the groups there are when there is none."""
+        group = group.strip("/")
+        found = [k for k in self._signals if not group or k == group or k.startswith(group + "/")]
+        if not found:
+            groups = sorted({k.rsplit("/", 1)[0] for k in self._signals} | set(self._signals))
+            raise LogFormatError(
+                f"{self.path}: no time series at or under {group!r}. Groups and signals: {groups}"
+            )
+        return found
+
+    def dataframe(self, group: str = "") -> Any:
+        """A pandas DataFrame of every time series at or under ``group``, indexed by ``time`` [s],
+        one column per element named ``<path>/<element>`` (``com/position/x``); the units of each
+        column in ``df.attrs["units"]``. Needs pandas (``pip install 'balancectl[pandas]'``)."""
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            raise BalancectlError(
+                "RunLog.dataframe needs pandas, which is not installed: pip install pandas"
+                " (or pip install 'balancectl[pandas]')"
+            ) from exc
+        columns: dict[str, np.ndarray] = {}
+        units: dict[str, str] = {}
+        for key in self.signals_under(group):
+            data = self[key]
+            values = data.reshape(self._n, int(np.prod(data.shape[1:], dtype=np.int64)))
+            for j, (name, unit) in enumerate(self.elements(key)):
+                columns[f"{key}/{name}"] = values[:, j]
+                units[f"{key}/{name}"] = unit
+        df = pd.DataFrame(columns, index=pd.Index(self._time, name=schema.TIME))
+        df.attrs["units"] = units
+        df.attrs["log"] = str(self.path)
+        return df
+
+    @property
+    def provenance(self) -> dict[str, Any]:
+        """What ``/provenance`` and the provenance root attributes hold (empty for older logs):
+        overrides, pip_freeze (lines), git_diff (bytes), git_untracked, git_dirty,
+        git_diff_sha256, hostname, cpu and the group's attributes (platform, argv, ...)."""
+        out: dict[str, Any] = {
+            k: _py(self._file.attrs[k]) for k in schema.PROVENANCE_ATTRS if k in self._file.attrs
+        }
+        g = self._file.get(schema.PROVENANCE_GROUP)
+        if g is None:
+            return out
+        out.update({k: _py(v) for k, v in g.attrs.items()})
+        f = self._file
+        if schema.PROVENANCE_OVERRIDES in f:
+            out["overrides"] = [str(s) for s in f[schema.PROVENANCE_OVERRIDES].asstr()[()]]
+        if schema.PROVENANCE_PIP_FREEZE in f:
+            out["pip_freeze"] = self._text(schema.PROVENANCE_PIP_FREEZE).splitlines()
+        if schema.PROVENANCE_GIT_DIFF in f:
+            out["git_diff"] = f[schema.PROVENANCE_GIT_DIFF][()].tobytes()
+        if schema.PROVENANCE_GIT_UNTRACKED in f:
+            out["git_untracked"] = [str(s) for s in f[schema.PROVENANCE_GIT_UNTRACKED].asstr()[()]]
+        return out
+
     def __getitem__(self, key: str) -> np.ndarray:
         """A time series, (T, ...) with T = ``len(self.time)``."""
         ds = self._dataset(key)
@@ -261,7 +332,8 @@ def dataset_digest(
     """sha256 of the stored bytes (with dtype and shape) of every dataset but ``exclude``.
 
     Two runs of the same scenario and seed must give the same digests; wall-clock signals
-    (``control/solve_time``) are excluded by default.
+    (``control/solve_time``) are excluded by default, and ``/provenance`` always (it describes
+    the machine and the code, not the run: another host gives another one).
     """
     skip = {e.strip("/") for e in exclude}
     with RunLog(path) as log:
@@ -272,7 +344,7 @@ def dataset_digest(
         return {
             name: hashlib.sha256(_dataset_bytes(log._file[name])).hexdigest()
             for name in sorted(names)
-            if name not in skip
+            if name not in skip and name.split("/", 1)[0] != schema.PROVENANCE_GROUP
         }
 
 

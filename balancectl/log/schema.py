@@ -7,6 +7,7 @@ controlled joints (the order of ``models/<robot>.yaml``); ``<foot>`` stands for 
 
 from __future__ import annotations
 
+import itertools
 from enum import Enum
 from typing import NamedTuple
 
@@ -81,8 +82,41 @@ MODEL_FOOT_NAMES = "model/foot_names"  # added to DESIGN.md's layout: the contac
 DISTURBANCES_PUSHES = "disturbances/pushes"
 TIME = "time"
 
+# Provenance (added in format_version 1 without a bump: readers of older logs find none of it).
+# Root attributes the writer fills in itself, beside ``git_commit``; the git ones only when the
+# package sits in a git checkout.
+ATTR_GIT_DIRTY = "git_dirty"  # bool: tracked files differ from HEAD, or untracked files exist
+ATTR_GIT_DIFF_SHA256 = "git_diff_sha256"  # sha256 of ``git diff --binary HEAD`` (tracked changes)
+ATTR_HOSTNAME = "hostname"
+ATTR_CPU = "cpu"  # the CPU model, as /proc/cpuinfo (or platform.processor()) names it
+PROVENANCE_ATTRS: tuple[str, ...] = (
+    ATTR_GIT_DIRTY,
+    ATTR_GIT_DIFF_SHA256,
+    ATTR_HOSTNAME,
+    ATTR_CPU,
+)
+PROVENANCE_GROUP = "provenance"
+PROVENANCE_OVERRIDES = "provenance/overrides"  # the ``--set KEY=VALUE`` texts, as given, in order
+PROVENANCE_PIP_FREEZE = "provenance/pip_freeze"  # installed distributions, ``name==version`` lines
+PROVENANCE_GIT_DIFF = "provenance/git_diff"  # the diff itself (empty past GIT_DIFF_MAX_BYTES)
+PROVENANCE_GIT_UNTRACKED = "provenance/git_untracked"  # untracked, not ignored, file names
+GIT_DIFF_MAX_BYTES = 1 << 20
+# ``/provenance`` attributes: platform, machine, cpu_count, python_executable, argv (JSON list),
+# git_diff_bytes (the diff's size, also when it was too large to store).
+
+# Written beside ``run.h5`` by ``LogWriter.close``: status, reason, t_end and ``/metrics`` as JSON
+# (non-finite numbers as null). A log named ``x.h5`` other than ``run.h5`` gets ``x.metrics.json``.
+METRICS_JSON = "metrics.json"
+
 # Groups whose datasets are not time series.
-STATIC_GROUPS: tuple[str, ...] = ("scenario", "model", "disturbances", STATUS_GROUP, METRICS_GROUP)
+STATIC_GROUPS: tuple[str, ...] = (
+    "scenario",
+    "model",
+    "disturbances",
+    STATUS_GROUP,
+    METRICS_GROUP,
+    PROVENANCE_GROUP,
+)
 
 # Signals measured with the wall clock: they differ between two otherwise identical runs.
 WALL_CLOCK_SIGNALS: tuple[str, ...] = (
@@ -124,6 +158,25 @@ STATIC_SPECS: dict[str, SignalSpec] = {
         ("pushes",),
         "external pushes: link, t_start, duration, force (3,), point (3,)",
         "compound",
+    ),
+    PROVENANCE_OVERRIDES: SignalSpec(
+        "-",
+        ("overrides",),
+        "the --set KEY=VALUE overrides as given, apart from the scenario",
+        "str",
+    ),
+    PROVENANCE_PIP_FREEZE: SignalSpec(
+        "-", (), "installed Python distributions, one name==version a line (pip freeze)", "str"
+    ),
+    PROVENANCE_GIT_DIFF: SignalSpec(
+        "-",
+        ("bytes",),
+        "git diff --binary HEAD of the checkout holding balancectl, its bytes (a diff may hold"
+        " any byte, HDF5 text may not)",
+        "uint8",
+    ),
+    PROVENANCE_GIT_UNTRACKED: SignalSpec(
+        "-", ("files",), "untracked files of that checkout that .gitignore does not hide", "str"
     ),
 }
 
@@ -185,3 +238,57 @@ def signal_spec(path: str) -> SignalSpec | None:
 def resolve_shape(shape: tuple[int | str, ...], n_joints: int) -> tuple[int, ...]:
     """A spec shape with ``"n"`` replaced by the number of joints."""
     return tuple(n_joints if dim == "n" else int(dim) for dim in shape)
+
+
+# Element names and units of each standard time series, for exports and data frames: one
+# (name, units) per element of the per-tick shape. Joint-shaped signals take the joint names.
+_XYZ = ("x", "y", "z")
+_QUAT = ("qx", "qy", "qz", "qw")  # xyzw, as every quaternion of the log
+
+
+def _named(names: tuple[str, ...], units: str) -> tuple[tuple[str, str], ...]:
+    return tuple((name, units) for name in names)
+
+
+_MOMENTUM = _named(tuple(f"linear_{a}" for a in _XYZ), "kg m/s") + _named(
+    tuple(f"angular_{a}" for a in _XYZ), "kg m^2/s"
+)
+_WRENCH = _named(("fx", "fy", "fz"), "N") + _named(("mx", "my", "mz"), "N m")
+SIGNAL_ELEMENTS: dict[str, tuple[tuple[str, str], ...]] = {
+    "state/base_position": _named(_XYZ, "m"),
+    "state/base_orientation": _named(_QUAT, "-"),
+    "state/base_linear_velocity": _named(_XYZ, "m/s"),
+    "state/base_angular_velocity": _named(_XYZ, "rad/s"),
+    "com/position": _named(_XYZ, "m"),
+    "com/position_desired": _named(_XYZ, "m"),
+    "momentum/centroidal": _MOMENTUM,
+    "momentum/desired": _MOMENTUM,
+    "contacts/<foot>/wrench": _WRENCH,
+    "contacts/<foot>/wrench_desired": _WRENCH,
+    "contacts/<foot>/cop": _named(("x", "y"), "m"),
+    "contacts/<foot>/sole_pose": _named(_XYZ, "m") + _named(_QUAT, "-"),
+}
+
+
+def signal_elements(
+    path: str, shape: tuple[int, ...], units: str, joint_names: list[str]
+) -> list[tuple[str, str]]:
+    """(name, units) of every element of a time series ``path`` of per-tick ``shape``, in C order.
+
+    Standard vectors name their components (``x``, ``qw``, ``fx``, ``linear_x``, ...); a signal
+    with one value per joint (standard or a controller's) takes the joint names; a scalar takes
+    the last part of its path; anything else is indexed (``2`` or ``1_0``). ``units`` (the
+    dataset's attribute) applies to every element not in :data:`SIGNAL_ELEMENTS`.
+    """
+    parts = path.split("/")
+    key = path
+    if len(parts) == 3 and parts[0] == CONTACTS_GROUP:
+        key = f"{CONTACTS_GROUP}/<foot>/{parts[2]}"
+    known = SIGNAL_ELEMENTS.get(key)
+    if known is not None and shape == (len(known),):
+        return list(known)
+    if shape == ():
+        return [(parts[-1], units)]
+    if len(shape) == 1 and shape[0] == len(joint_names):
+        return [(name, units) for name in joint_names]
+    return [("_".join(map(str, index)), units) for index in itertools.product(*map(range, shape))]

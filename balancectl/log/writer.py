@@ -52,6 +52,8 @@ identical runs. Block boundaries depend on the wall clock (``flush_seconds``) bu
 from __future__ import annotations
 
 import functools
+import json
+import math
 import os
 import platform
 import subprocess
@@ -67,7 +69,9 @@ import numpy as np
 
 import balancectl
 from balancectl.errors import BalancectlError, LogFormatError, UnknownNameError
+from balancectl.log import provenance as provenance_module
 from balancectl.log import schema
+from balancectl.log.provenance import Provenance
 from balancectl.log.schema import RunStatus, SignalSpec
 from balancectl.paths import REPO_ROOT
 
@@ -104,7 +108,11 @@ class LogWriter:
         flush_seconds: float = 1.0,
         compression: str = "lzf",
         signal_specs: Mapping[str, SignalSpec] | None = None,
+        overrides: Sequence[str] = (),
+        provenance: Provenance | None = None,
     ) -> None:
+        """``overrides``: the ``--set KEY=VALUE`` texts of the run, kept in ``/provenance``;
+        ``provenance``: given instead of collected now (``provenance.collect(overrides)``)."""
         self.path = Path(path)
         self._part = self.path.with_name(self.path.name + ".part")
         if isinstance(block_rows, bool) or not isinstance(block_rows, int) or block_rows < 1:
@@ -127,6 +135,9 @@ class LogWriter:
         }
         self._pushes = _pushes_table(pushes)
         self._root_attrs = _root_attrs(attrs)
+        self._provenance = provenance or provenance_module.collect(overrides)
+        for key, value in self._provenance.root_attrs().items():
+            self._root_attrs[key] = _attr_value("provenance", key, value)
         self._extra_specs = dict(signal_specs or {})
         self._metrics: dict[str, AttrValue] = {}
 
@@ -211,6 +222,7 @@ class LogWriter:
                 f.close()
             os.replace(self._part, self.path)
             self._closed = True
+            self._write_metrics_json(status, reason)
             return
         flush_error: Exception | None = None
         try:
@@ -221,10 +233,31 @@ class LogWriter:
             reason = f"the last rows could not be written: {exc}; {reason}".rstrip("; ")
         try:
             self._write_final(status, reason)
+            self._write_metrics_json(status, reason)
         finally:
             self._closed = True
             if flush_error is not None:
                 raise BalancectlError(f"{self.path}: writing the log failed") from flush_error
+
+    @property
+    def metrics_json_path(self) -> Path:
+        """Where :meth:`close` writes the metrics as JSON (``schema.METRICS_JSON``)."""
+        return metrics_json_path(self.path)
+
+    def _write_metrics_json(self, status: str, reason: str) -> None:
+        data = {
+            "log": self.path.name,
+            "status": status,
+            "reason": reason,
+            "t_end": self._t_end,
+            "rows": self._n_rows,
+            "metrics": self._metrics,
+        }
+        text = json.dumps(_json_safe(data), indent=2, allow_nan=False) + "\n"
+        target = self.metrics_json_path
+        tmp = target.with_name(target.name + ".part")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, target)
 
     def __enter__(self) -> LogWriter:
         return self
@@ -285,6 +318,7 @@ class LogWriter:
             _describe(ds, schema.STATIC_SPECS[path])
         ds = f.create_dataset(schema.DISTURBANCES_PUSHES, data=self._pushes)
         _describe(ds, schema.STATIC_SPECS[schema.DISTURBANCES_PUSHES])
+        _write_provenance(f, self._provenance)
 
     def _start_series(self, signals: Mapping[str, Any]) -> None:
         """First row: fix keys and shapes, create every dataset, switch SWMR on."""
@@ -527,7 +561,11 @@ def _attr_value(where: str, key: str, value: Any) -> AttrValue:
 
 
 def _root_attrs(attrs: Mapping[str, AttrValue]) -> dict[str, AttrValue]:
-    owned = [k for k in attrs if k in (*schema.WRITER_ATTRS, schema.ATTR_GIT_COMMIT)]
+    owned = [
+        k
+        for k in attrs
+        if k in (*schema.WRITER_ATTRS, schema.ATTR_GIT_COMMIT, *schema.PROVENANCE_ATTRS)
+    ]
     if owned:
         raise LogFormatError(f"attrs: {owned} are written by LogWriter itself; do not pass them")
     missing = [k for k in schema.RUN_ATTRS if k not in attrs]
@@ -568,3 +606,45 @@ def git_commit() -> str | None:
         return None
     commit = out.stdout.strip()
     return commit if out.returncode == 0 and commit else None
+
+
+def metrics_json_path(log_path: str | os.PathLike[str]) -> Path:
+    """``metrics.json`` beside ``run.h5``; ``<stem>.metrics.json`` beside any other log name."""
+    path = Path(log_path)
+    if path.name == "run.h5":
+        return path.with_name(schema.METRICS_JSON)
+    return path.with_name(f"{path.stem}.{schema.METRICS_JSON}")
+
+
+def _json_safe(value: Any) -> Any:
+    """Plain JSON values: numpy scalars as Python ones, NaN and infinities as null."""
+    if isinstance(value, Mapping):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _write_provenance(f: h5py.File, prov: Provenance) -> None:
+    """The ``/provenance`` group (see ``provenance.py``)."""
+    g = f.create_group(schema.PROVENANCE_GROUP)
+    for key, value in prov.host_attrs.items():
+        g.attrs[key] = _attr_value("provenance", key, value)
+    str_dt = h5py.string_dtype()
+    path = schema.PROVENANCE_OVERRIDES
+    ds = f.create_dataset(path, data=np.array(prov.overrides, dtype=object), dtype=str_dt)
+    _describe(ds, schema.STATIC_SPECS[path])
+    path = schema.PROVENANCE_PIP_FREEZE
+    ds = f.create_dataset(path, data="\n".join(prov.pip_freeze) + "\n", dtype=str_dt)
+    _describe(ds, schema.STATIC_SPECS[path])
+    if prov.git is None:
+        return
+    diff = prov.git.diff if len(prov.git.diff) <= schema.GIT_DIFF_MAX_BYTES else b""
+    path = schema.PROVENANCE_GIT_DIFF
+    ds = f.create_dataset(path, data=np.frombuffer(diff, dtype=np.uint8), dtype=np.uint8)
+    _describe(ds, schema.STATIC_SPECS[path])
+    path = schema.PROVENANCE_GIT_UNTRACKED
+    ds = f.create_dataset(path, data=np.array(prov.git.untracked, dtype=object), dtype=str_dt)
+    _describe(ds, schema.STATIC_SPECS[path])
