@@ -13,10 +13,10 @@ help: ## list the targets
 $(STAMP): pyproject.toml setup.py balancectl/controllers/_momentum_kernel.c balancectl/sim/_state_kernel.c balancectl/_buffers.h
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --upgrade --quiet pip
-	$(BIN)/pip install --quiet -e '.[dev,video]'
+	$(BIN)/pip install --quiet -e '.[dev,video,pandas,rlv]'
 	touch $(STAMP)
 
-setup: $(STAMP) ## make .venv and install balancectl with its dev extras
+setup: $(STAMP) ## make .venv and install balancectl with its dev and test extras
 
 test: setup ## run the whole test suite
 	$(BIN)/pytest -q

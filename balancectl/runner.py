@@ -356,6 +356,7 @@ def run(
         scenario_source_yaml=loaded.source_yaml,
         urdf=robot.urdf.text,
         pushes=pushes,
+        overrides=loaded.overrides,  # the --set texts, kept apart in /provenance
     )
     status, reason = "completed", ""
     interrupt = _InterruptFlag()

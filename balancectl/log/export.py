@@ -126,9 +126,9 @@ def select_signals(log: RunLog, patterns: Sequence[str] | None) -> list[str]:
     the order of the patterns; the defaults (:data:`DEFAULT_CSV_SIGNALS`) keep only those the log
     has. A given pattern that matches nothing is an error naming the available signals."""
     available = log.signals()
-    given = patterns is not None and len(patterns) > 0
+    given = bool(patterns)
     chosen: list[str] = []
-    for pattern in patterns if given else DEFAULT_CSV_SIGNALS:
+    for pattern in patterns if patterns else DEFAULT_CSV_SIGNALS:
         pattern = pattern.strip().strip("/")
         if pattern == "all":
             matches = available
