@@ -320,3 +320,33 @@ def test_cli_export_writes_beside_the_log_and_exits_2_on_bad_input(
         app, ["export", str(log), "--format", "csv", "--out", str(tmp_path / "c.csv")]
     )
     assert r.exit_code == 0 and (tmp_path / "c.csv").is_file()
+
+
+def test_known_controller_signals_get_units_and_element_names(icub_log: Path) -> None:
+    """A controller's own signals take their units from schema (N m for tau_0, per joint)."""
+    with RunLog(icub_log) as log:
+        assert log.units("controller/tau_0") == "N m"
+        assert log.elements("controller/tau_0") == [(j, "N m") for j in ICUB_JOINTS]
+        assert log.units("controller/qp_status") == "-"
+        assert log.units("controller/unused_reference") == "unspecified"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["nava_two_feet.yaml", "ramv_stand.yaml"])
+def test_every_signal_of_the_shipped_controllers_has_units(scenario: str, tmp_path: Path) -> None:
+    """A few ticks of the momentum-based and the RAM/V controller: no signal in the log, the
+    controller's own included, is left with unspecified units, and each vector's element units
+    agree with its dataset's units."""
+    from balancectl.paths import REPO_ROOT
+    from balancectl.runner import run
+    from balancectl.scenario import load_scenario
+
+    loaded = load_scenario(REPO_ROOT / "scenarios" / scenario, ["duration=0.02"])
+    result = run(loaded, tmp_path / "run.h5")
+    with RunLog(result.path) as log:
+        assert any(k.startswith("controller/") for k in log.signals())
+        unspecified = [k for k in log.signals() if log.units(k) == "unspecified"]
+        assert unspecified == []
+        for key in log.signals():
+            units = {u for _, u in log.elements(key)}
+            assert units <= set(log.units(key).split("; ")) | {log.units(key)}, key

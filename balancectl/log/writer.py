@@ -396,8 +396,10 @@ class LogWriter:
             if dtype is not expected_dtype:
                 raise LogFormatError(f"{where}: value of dtype {arr.dtype}, expected {spec.dtype}")
         else:
-            spec = self._extra_specs.get(
-                key, SignalSpec(schema.UNSPECIFIED_UNITS, arr.shape, "", arr.dtype.name)
+            spec = (
+                self._extra_specs.get(key)
+                or schema.controller_spec(key, arr.shape, arr.dtype.name)
+                or SignalSpec(schema.UNSPECIFIED_UNITS, arr.shape, "", arr.dtype.name)
             )
         return key, arr.shape, dtype, spec
 
