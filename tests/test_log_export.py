@@ -192,6 +192,14 @@ def test_the_export_is_a_mat_v73_file_that_mat73_reads(icub_log: Path, rlv_file:
     )
 
 
+def test_channel_names_are_matlab_field_names() -> None:
+    assert rlv_channel("state/joint_positions") == "joints_state/positions"
+    assert rlv_channel("contacts/l_sole/wrench") == "contacts/l_sole/wrench"
+    assert rlv_channel("contacts/left-foot.1/cop") == "contacts/left_foot_1/cop"
+    assert rlv_channel("controller/2nd") == "controller/x2nd"
+    assert len(rlv_channel("controller/" + "a" * 80).split("/")[1]) == 63
+
+
 def test_signals_nan_throughout_are_left_out_and_reported(icub_log: Path, tmp_path: Path) -> None:
     result = export_rlv(icub_log, tmp_path / "x.mat")
     assert result.skipped == {"controller/unused_reference": "NaN throughout"}

@@ -197,7 +197,8 @@ def test_metrics_json_beside_the_log_at_close(tmp_path: Path) -> None:
 def test_dataframe_of_a_group_equals_the_h5py_arrays(tmp_path: Path) -> None:
     """One column per element named <path>/<element>, indexed by time, units in attrs; a group,
     a nested group, a single dataset, and every series with ""."""
-    pd = pytest.importorskip("pandas")  # installed by make setup (extra 'pandas')
+    import pandas as pd  # installed by make setup (extra 'pandas')
+
     path = write_log(tmp_path / "run.h5")
     with h5py.File(path, "r") as f:
         time = f["time"][()]

@@ -36,6 +36,7 @@ import csv
 import fnmatch
 import os
 import platform
+import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -180,8 +181,19 @@ def _flat(log: RunLog, key: str) -> np.ndarray:
 
 # ---------------------------------------------------------------------------------------- rlv
 def rlv_channel(signal: str) -> str:
-    """The robot-log-visualizer channel path (under ``robot_logger_device``) of a log signal."""
-    return RLV_CHANNELS.get(signal, signal)
+    """The robot-log-visualizer channel path (under ``robot_logger_device``) of a log signal, each
+    part a MATLAB field name (letters, digits, ``_``, a letter first, at most 63 characters)."""
+    path = RLV_CHANNELS.get(signal, signal)
+    return "/".join(matlab_name(part) for part in path.split("/"))
+
+
+def matlab_name(name: str) -> str:
+    """``name`` as a valid MATLAB identifier: other characters become ``_``; ``x`` leads a name
+    that does not start with a letter; cut to 63 characters."""
+    out = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    if not out[:1].isalpha() or not out[:1].isascii():
+        out = "x" + out
+    return out[:63]
 
 
 def default_robot_name(robot: str) -> str:
@@ -225,6 +237,12 @@ def export_rlv(
                     result.skipped[key] = "NaN throughout"
                     continue
                 channel = rlv_channel(key)
+                clash = [k for k, c in result.exported.items() if c == channel]
+                if clash:
+                    raise LogFormatError(
+                        f"{log.path}: signals {clash[0]!r} and {key!r} would both be the channel"
+                        f" {channel!r} of the .mat file"
+                    )
                 group = root
                 for part in channel.split("/"):
                     group = group[part] if part in group else mat.struct(group, part)
