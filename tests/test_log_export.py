@@ -192,6 +192,25 @@ def test_the_export_is_a_mat_v73_file_that_mat73_reads(icub_log: Path, rlv_file:
     )
 
 
+def test_mat_text_cells_and_empty_text_read_back_with_mat73(tmp_path: Path) -> None:
+    """char as UTF-16 code units (non-ASCII survives), MATLAB's empty char, a cell of chars."""
+    from balancectl.log.export import _MatFile, _write_mat_header
+
+    path = tmp_path / "t.mat"
+    with h5py.File(path, "w", userblock_size=512) as f:
+        mat = _MatFile(f)
+        mat.char(f, "empty", "")
+        mat.char(f, "word", "café ω τ_0")
+        mat.cell_of_text(f, "cell", ["a", "bc", "N m"])
+        mat.finish()
+    _write_mat_header(path)
+    assert mat73.loadmat(str(path)) == {
+        "cell": [["a"], ["bc"], ["N m"]],
+        "empty": "",
+        "word": "café ω τ_0",
+    }
+
+
 def test_channel_names_are_matlab_field_names() -> None:
     assert rlv_channel("state/joint_positions") == "joints_state/positions"
     assert rlv_channel("contacts/l_sole/wrench") == "contacts/l_sole/wrench"

@@ -6,7 +6,8 @@ robot-log-visualizer 0.14.1 opens (``signal_provider/matfile_signal_provider.py`
 * a MAT v7.3 file, i.e. HDF5 behind a 512-byte MATLAB user block, every variable tagged with a
   ``MATLAB_class`` attribute (``struct`` groups with ``MATLAB_fields``, ``double`` data, ``char``
   text as uint16 with ``MATLAB_int_decode = 2``, ``cell`` arrays of object references into
-  ``/#refs#``), so that MATLAB's ``load`` reads it too;
+  ``/#refs#``), the conventions of MATLAB's own v7.3 files (checked here with mat73, a reader
+  that follows them; no MATLAB was at hand);
 * the top-level struct ``robot_logger_device`` (0.14.1 hard-codes the name) and the char
   ``version`` (``0.1.0``, BLF's format version), no other top-level group (the GUI takes the first
   group as the root);
@@ -15,7 +16,7 @@ robot-log-visualizer 0.14.1 opens (``signal_provider/matfile_signal_provider.py`
   ``GZ_SIM_RESOURCE_PATH``, ``ROS_PACKAGE_PATH`` or ``AMENT_PREFIX_PATH``/share holding the URDF;
   for iCub the icub-models model name, e.g. ``iCubGazeboV2_5``) and one struct per channel;
 * a channel is a struct holding ``data`` (MATLAB n x 1 x N doubles: h5py shape (N, 1, n)),
-  ``timestamps`` (MATLAB 1 x N: h5py (N, 1)), ``elements_names`` (cell 1 x n... h5py (1, n), each
+  ``timestamps`` (MATLAB 1 x N: h5py (N, 1)), ``elements_names`` (MATLAB n x 1 cell: h5py (1, n), each
   a char (len, 1)), plus balancectl's ``units`` (cell like ``elements_names``) and
   ``description`` (char), which the visualizer ignores.
 
