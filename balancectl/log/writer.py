@@ -46,7 +46,14 @@ needs the lzf filter plugin, and ``compression="gzip"`` is there for such users.
 
 Determinism: nothing random or wall-clock is stored in a dataset (``track_times=False``); only
 the ``created_utc`` attribute and wall-clock signals (``control/solve_time``) differ between two
-identical runs. Block boundaries depend on the wall clock (``flush_seconds``) but data do not.
+identical runs on one machine and checkout. Block boundaries depend on the wall clock
+(``flush_seconds``) but data do not.
+
+Provenance (``provenance.py``): the git dirty flag and diff hash, host name and CPU as root
+attributes, and ``/provenance`` (the ``--set`` overrides as given, ``pip freeze``, the diff, the
+untracked files, platform, argv), written with the static content; it describes the machine and
+the code, so ``dataset_digest`` leaves it out. ``close`` also writes ``metrics.json`` beside the log
+(``metrics_json_path``): status, reason, t_end, rows and ``/metrics``, NaN as null.
 """
 
 from __future__ import annotations
@@ -207,7 +214,8 @@ class LogWriter:
             self._flush()
 
     def close(self, status: str, reason: str = "") -> None:
-        """Write the remaining rows, the final ``/status`` and ``/metrics``; close. Idempotent."""
+        """Write the remaining rows, the final ``/status`` and ``/metrics``; close; then write
+        ``metrics.json`` beside the log. Idempotent."""
         if self._closed:
             return
         if status not in schema.STATUSES:
