@@ -2,6 +2,8 @@
 
 ``LogWriter`` appends rows in blocks during a run and leaves a readable log with a meaningful
 ``/status`` even when the process is killed; ``RunLog`` reads finished, crashed and running logs.
+``provenance`` collects what a reviewer needs beyond the scenario; ``export`` writes a log as
+robot-log-visualizer's ``.mat`` layout or as tidy CSV.
 """
 
 from balancectl.log.reader import RunLog, dataset_digest
