@@ -83,3 +83,35 @@ def test_joint_limits_can_be_turned_off(icub):
             w.close()
     assert abs(ends[True] - upper) < 0.02, (ends, upper)
     assert ends[False] > upper + 1.0, (ends, upper)
+
+
+def test_one_contact_query_per_step_gives_the_per_link_sums(icub):
+    """The plant queries the robot's ground contacts once per step and filters them per foot; the
+    foot wrench equals the sum over PyBullet's own per-link query (linkIndexA), bit for bit, and
+    the links in contact are those of that query."""
+    import pybullet
+
+    w = PyBulletPlant(icub)
+    try:
+        w.reset(icub.standing_state())
+        for _ in range(50):
+            w.apply_torques(np.zeros(icub.n))
+            w.step()
+        cid = w._cid
+        for side in ("left", "right"):
+            got = w.foot_contact(side)
+            pts = pybullet.getContactPoints(
+                bodyA=w.body, bodyB=w.plane, linkIndexA=w.foot_link[side], physicsClientId=cid
+            )
+            assert len(pts) == got.n_points > 0
+            f = np.zeros(3)
+            m = np.zeros(3)
+            for c in pts:
+                force = c[9] * np.array(c[7]) + c[10] * np.array(c[11]) + c[12] * np.array(c[13])
+                f += force
+                m += np.cross(np.array(c[6]) - got.p_sole, force)
+            np.testing.assert_allclose(got.wrench, np.concatenate([f, m]), rtol=1e-12, atol=1e-9)
+        every = pybullet.getContactPoints(bodyA=w.body, bodyB=w.plane, physicsClientId=cid)
+        assert w.ground_contact_links() == {w._link_name[c[3]] for c in every}
+    finally:
+        w.close()
