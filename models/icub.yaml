@@ -35,6 +35,14 @@ joints:
   - r_ankle_pitch
   - r_ankle_roll
 
+# Limbs, for the per-limb plots (joint error, torques): every controlled joint at most once.
+limbs:
+  torso: [torso_pitch, torso_roll, torso_yaw]
+  left arm: [l_shoulder_pitch, l_shoulder_roll, l_shoulder_yaw, l_elbow]
+  right arm: [r_shoulder_pitch, r_shoulder_roll, r_shoulder_yaw, r_elbow]
+  left leg: [l_hip_pitch, l_hip_roll, l_hip_yaw, l_knee, l_ankle_pitch, l_ankle_roll]
+  right leg: [r_hip_pitch, r_hip_roll, r_hip_yaw, r_knee, r_ankle_pitch, r_ankle_roll]
+
 # Every other movable joint is made fixed in the prepared URDF, at this angle [deg] (default 0).
 locked_joints: {}
 

@@ -24,8 +24,46 @@ class _Strict(BaseModel):
 
 
 class UrdfSource(_Strict):
-    package: str = Field(description="Python package shipping the URDF (e.g. icub_models)")
-    model: str = Field(description="model name passed to <package>.get_model_file()")
+    """Where the URDF comes from: exactly one of two installed-package sources.
+
+    * ``package`` + ``model``: a Python package exposing ``get_model_file(model)`` (icub-models);
+    * ``distribution`` + ``file``: a file shipped by an installed distribution, by its path in that
+      distribution's file list (``importlib.metadata``), e.g. example-robot-data, which ships no
+      Python module, only ``cmeel.prefix/share/example-robot-data/robots/...``.
+    """
+
+    package: str | None = Field(
+        default=None, description="Python package shipping the URDF (e.g. icub_models)"
+    )
+    model: str | None = Field(
+        default=None, description="model name passed to <package>.get_model_file()"
+    )
+    distribution: str | None = Field(
+        default=None, description="installed distribution shipping the URDF (pip name)"
+    )
+    file: str | None = Field(
+        default=None, description="the URDF's path inside that distribution (its RECORD)"
+    )
+
+    @model_validator(mode="after")
+    def _one_source(self) -> UrdfSource:
+        by_package = self.package is not None or self.model is not None
+        by_file = self.distribution is not None or self.file is not None
+        if by_package == by_file:
+            raise ValueError(
+                "expected either 'package' and 'model' or 'distribution' and 'file'"
+            )
+        if by_package and (self.package is None or self.model is None):
+            raise ValueError("expected both 'package' and 'model'")
+        if by_file and (self.distribution is None or self.file is None):
+            raise ValueError("expected both 'distribution' and 'file'")
+        return self
+
+    def describe(self) -> str:
+        """One line for reports: where the URDF was taken from."""
+        if self.package is not None:
+            return f"{self.package}.get_model_file({self.model!r})"
+        return f"{self.file} of the distribution {self.distribution}"
 
 
 class Rectangle(_Strict):
@@ -68,6 +106,10 @@ class RobotConfig(_Strict):
     urdf: UrdfSource
     root_link: str
     joints: list[str] = Field(min_length=1)
+    limbs: dict[str, list[str]] = Field(
+        default_factory=dict,
+        description="limb name -> its controlled joints (the plots' per-limb panels)",
+    )
     locked_joints: dict[str, float] = Field(default_factory=dict, description="[deg]")
     home_posture: dict[str, float] = Field(description="[deg] per controlled joint")
     torque_limits: dict[str, float] = Field(description="[N m] per controlled joint")
@@ -88,6 +130,11 @@ class RobotConfig(_Strict):
             extra = [j for j in given if j not in self.joints]
             if missing or extra:
                 raise ValueError(f"{key}: missing joints {missing}, unknown joints {extra}")
+        grouped = [j for limb in self.limbs.values() for j in limb]
+        unknown = [j for j in grouped if j not in self.joints]
+        twice = sorted({j for j in grouped if grouped.count(j) > 1})
+        if unknown or twice:
+            raise ValueError(f"limbs: unknown joints {unknown}, joints in two limbs {twice}")
         if any(v <= 0 for v in self.torque_limits.values()):
             raise ValueError("torque_limits: expected positive numbers")
         if not set(self.feet) <= {"left", "right"} or not self.feet:
@@ -108,6 +155,15 @@ class RobotConfig(_Strict):
     def tau_max(self) -> np.ndarray:
         """Torque limits [N m], in joint order."""
         return np.array([self.torque_limits[j] for j in self.joints], dtype=float)
+
+    def limb_indices(self) -> dict[str, list[int]]:
+        """Joint indices (balancectl's order) of each limb of ``limbs``, in the file's order; the
+        controlled joints of no limb are grouped as "other" (everything, with no ``limbs``)."""
+        groups = {name: [self.joints.index(j) for j in js] for name, js in self.limbs.items() if js}
+        rest = [i for i, j in enumerate(self.joints) if not any(j in js for js in self.limbs.values())]
+        if rest:
+            groups["other" if groups else "joints"] = rest
+        return groups
 
     def joint_index(self, name: str) -> int:
         """Index of a controlled joint in balancectl's joint order."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import importlib.metadata
 import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -43,24 +44,47 @@ class PreparedUrdf:
 
 
 def packaged_urdf(config: RobotConfig) -> Path:
-    """Path of the URDF shipped by the Python package named in the robot's YAML."""
-    try:
-        module = importlib.import_module(config.urdf.package)
-    except ImportError as exc:
-        raise ModelError(
-            f"robot {config.name}: the package {config.urdf.package!r} that ships its URDF is not "
-            f"installed (pip install {config.urdf.package.replace('_', '-')})"
-        ) from exc
-    try:
-        path = Path(module.get_model_file(config.urdf.model))
-    except Exception as exc:  # the package's own error for an unknown model
-        names: list[str] = getattr(module, "get_robot_names", lambda: [])()
-        raise UnknownNameError(
-            "model", config.urdf.model, names, where=config.urdf.package
-        ) from exc
+    """Path of the URDF shipped by the installed package named in the robot's YAML (``urdf:``
+    ``package`` + ``model``, or ``distribution`` + ``file``)."""
+    src = config.urdf
+    if src.distribution is not None:
+        path = _distribution_file(config.name, src.distribution, str(src.file))
+    else:
+        path = _get_model_file(config.name, str(src.package), str(src.model))
     if not path.exists():
         raise ModelError(f"robot {config.name}: URDF {path} does not exist")
     return path
+
+
+def _get_model_file(robot: str, package: str, model: str) -> Path:
+    try:
+        module = importlib.import_module(package)
+    except ImportError as exc:
+        raise ModelError(
+            f"robot {robot}: the package {package!r} that ships its URDF is not "
+            f"installed (pip install {package.replace('_', '-')})"
+        ) from exc
+    try:
+        return Path(module.get_model_file(model))
+    except Exception as exc:  # the package's own error for an unknown model
+        names: list[str] = getattr(module, "get_robot_names", lambda: [])()
+        raise UnknownNameError("model", model, names, where=package) from exc
+
+
+def _distribution_file(robot: str, distribution: str, file: str) -> Path:
+    """A file of an installed distribution, found through its RECORD (no import needed)."""
+    try:
+        dist = importlib.metadata.distribution(distribution)
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise ModelError(
+            f"robot {robot}: urdf.distribution: {distribution!r} (which ships its URDF) is not "
+            f"installed (pip install {distribution})"
+        ) from exc
+    listed = {str(f) for f in dist.files or ()}
+    if file not in listed:
+        urdfs = sorted(f for f in listed if f.endswith(".urdf"))
+        raise UnknownNameError("file", file, urdfs, where=f"distribution {distribution}")
+    return Path(str(dist.locate_file(file))).resolve()
 
 
 def _resolve_package_uri(uri: str, urdf_path: Path) -> str:
