@@ -1,11 +1,12 @@
-# TALOS (PAL Robotics), talos_reduced.urdf of the example-robot-data package (Gepetto/LAAS),
-# reduced to the 22 joints that balance: torso 2, arms 2x4, legs 2x6 (the wrists, grippers and
+# TALOS (PAL Robotics), talos_reduced_box.urdf of the example-robot-data package (Gepetto/LAAS):
+# talos_reduced.urdf with each foot's collision mesh replaced by the sole box, the same links,
+# joints and inertias (90.2722 kg). Reduced to the 22 joints that balance: torso 2, arms 2x4, legs 2x6 (the wrists, grippers and
 # head are locked). A second humanoid for balancectl, three times iCub's size: 90.27 kg.
 # Units: angles in degrees in this file (converted on load), lengths in metres, torques in N m.
 name: talos
 urdf:
   distribution: example-robot-data   # pip install example-robot-data (a cmeel wheel, no Python module)
-  file: cmeel.prefix/share/example-robot-data/robots/talos_data/robots/talos_reduced.urdf
+  file: cmeel.prefix/share/example-robot-data/robots/talos_data/robots/talos_reduced_box.urdf
 root_link: base_link                 # the pelvis, the root of talos_reduced's kinematic tree
 
 # Controlled joints, in THE joint order of balancectl (both engines and the log use it).
@@ -100,40 +101,57 @@ torque_limits:
   leg_right_5_joint: 160.0
   leg_right_6_joint: 100.0
 
-# Feet. The sole is the bottom of the ankle-roll link's collision mesh (ankle_X_collision.stl,
-# mirrored in y for the right foot): its lowest vertex is at z = -0.10740 m in the link frame
-# (the URDF's own left_sole_link is 0.4 mm higher, at -0.107), under the ankle (x = y = 0), z up,
-# x along the foot. The mesh's sole is a pad rounded at its edges; the support rectangle is the
-# largest axis-aligned rectangle (2.5 mm grid) inside the convex hull of the mesh vertices within
-# 1 mm of the lowest one (hull 0.0217 m^2, rectangle 84% of it; tests/test_talos_model.py
-# re-measures it from the STL). The right foot's is the left one mirrored (y -> -y).
+# Feet. Each ankle-roll link's collision is a box 0.21 x 0.13 x 0.02 m centred at (0, 0, -0.1)
+# in the link frame (z up, x along the foot): the sole frame is the centre of its bottom face,
+# z = -0.1 - 0.01 = -0.11 m (the URDF's own left_sole_link is 3 mm higher, at -0.107), with the
+# link's axes; the support rectangle is that face, x in [-0.105, 0.105], y in [-0.065, 0.065] m
+# (tests/test_talos_model.py re-reads it from the prepared URDF). (talos_reduced.urdf's foot
+# mesh, ankle_X_collision.stl, has a pad rounded by up to 7 mm at its edges: on it PyBullet's
+# feet rocked by 0.3 deg as soon as the CoP left the middle, 2-4 deg in the two-feet momentum
+# scenario.)
 feet:
   left:
     link: leg_left_6_link
     sole_frame: l_sole_contact
-    position: [0.0, 0.0, -0.1074]
+    position: [0.0, 0.0, -0.11]
     rpy_deg: [0.0, 0.0, 0.0]
-    rectangle: {x_min: -0.0975, x_max: 0.09, y_min: -0.0425, y_max: 0.055}
+    rectangle: {x_min: -0.105, x_max: 0.105, y_min: -0.065, y_max: 0.065}
   right:
     link: leg_right_6_link
     sole_frame: r_sole_contact
-    position: [0.0, 0.0, -0.1074]
+    position: [0.0, 0.0, -0.11]
     rpy_deg: [0.0, 0.0, 0.0]
-    rectangle: {x_min: -0.0975, x_max: 0.09, y_min: -0.055, y_max: 0.0425}
+    rectangle: {x_min: -0.105, x_max: 0.105, y_min: -0.065, y_max: 0.065}
 
 allowed_contact_links: []
 
+# Default gains of each controller for this robot (a scenario may override any of them).
+# Transferred from iCub's (models/icub.yaml) by closed-loop frequency, not by value: TALOS is 2.7x
+# heavier and about 1.9x taller, so equal N m/rad would make it ~10x softer.
 defaults:
   posture_pd:
+    # Joint PD about the home posture, with gravity compensation [N m/rad], [N m s/rad]: iCub's
+    # legs 200/6 became 1000/30 (hip yaw 500/15), the torso 60/3 -> 400/10, the arms 20/1 -> 50/2.
     kp: [400, 400,  50, 50, 50, 50,  50, 50, 50, 50,  500, 1000, 1000, 1000, 1000, 1000,  500, 1000, 1000, 1000, 1000, 1000]
     kd: [10, 10,  2, 2, 2, 2,  2, 2, 2, 2,  15, 30, 30, 30, 30, 30,  15, 30, 30, 30, 30, 30]
   momentum:
+    # Nava et al. 2016 (balancectl/controllers/momentum.py). kp_com [1/s^2] acts on
+    # m (x_com - x_com^d), so iCub's values carry over as they are (kd_com left out: critical);
+    # kp_ang [1/s] and ki_ang [1/s^2] likewise.
     kp_com: [50, 50, 10]
     kp_ang: 1
     ki_ang: 0.25
-    kp_postural: [80, 80,  20, 20, 20, 20,  20, 20, 20, 20,  50, 100, 100, 100, 200, 200,  50, 100, 100, 100, 200, 200]
-    kbar_p: [1, 1,  1, 1, 1, 1,  1, 1, 1, 1,  1, 1, 1, 1, 1, 1,  1, 1, 1, 1, 1, 1]
+    # Corrected postural gains Kbar_p of eq. (23) [1/s^2] (kbar_d left out: 2 sqrt(kbar_p)):
+    # iCub's, joint type by joint type (torso yaw 190, pitch 37; shoulder 88, 94, 220; elbow 180;
+    # hip yaw 1100, hip roll 96, hip pitch 100, knee 290, ankle pitch 7400, ankle roll 8600), the
+    # same for both legs (TALOS is symmetric; iCub's right-leg values follow its asymmetric kp).
+    kbar_p: [190, 37,  88, 94, 220, 180,  88, 94, 220, 180,  1100, 96, 100, 290, 7400, 8600,  1100, 96, 100, 290, 7400, 8600]
+    # Classical postural stiffness K_p^j of eq. (15c) [N m/rad] (kd_postural left out: critical per
+    # joint): kbar_p x diag M_bar_j(q_home) of TALOS (2 significant digits), so that both
+    # variants have iCub's closed-loop postural frequencies on the diagonal.
+    kp_postural: [130, 50,  23, 110, 18, 49,  23, 110, 18, 49,  170, 150, 140, 100, 190, 80,  170, 150, 140, 100, 190, 80]
   ramv:
+    # Kanamiya 2018 RAM/V: rates [1/s] (inverse time constants), robot-size independent; iCub's.
     k_pc: 10
     k_ob: 10
     k_rav: null
@@ -141,6 +159,7 @@ defaults:
     k_sw: 10
     k_limits: 5
 
+# Short names a scenario may use for links (pushes.*.link).
 link_aliases:
   torso: torso_2_link
   pelvis: base_link

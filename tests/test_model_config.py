@@ -46,6 +46,7 @@ def test_a_second_robot_is_one_more_yaml_file(tmp_path, monkeypatch):
     src = load_robot_config("icub").model_dump(mode="json")
     src["name"] = "icub_bad"
     src["joints"] = [*src["joints"][:-1], "r_ankle_twist"]
+    src["limbs"]["right leg"] = [*src["limbs"]["right leg"][:-1], "r_ankle_twist"]
     src["home_posture"] = {j: 0.0 for j in src["joints"]}
     src["torque_limits"] = {j: 10.0 for j in src["joints"]}
     import yaml
