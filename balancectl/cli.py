@@ -13,6 +13,7 @@ from typing import Annotated
 
 import typer
 
+from balancectl.cli_scenarios import scenarios_app
 from balancectl.errors import BalancectlError
 
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -26,6 +27,7 @@ app = typer.Typer(
 )
 model_app = typer.Typer(help="Inspect robot models (models/<robot>.yaml).", no_args_is_help=True)
 app.add_typer(model_app, name="model")
+app.add_typer(scenarios_app, name="scenarios")  # balancectl/cli_scenarios.py
 
 
 # --set, shared by every command that takes overrides (a scenario's KEY=VALUE, YAML values).

@@ -1,7 +1,14 @@
 """Where balancectl finds its robot descriptions and scenarios.
 
-``models/`` and ``scenarios/`` live beside the package in the source tree (the Makefile installs the
-project in editable mode). ``BALANCECTL_MODELS`` overrides the models folder.
+One source of truth, two places it is read from:
+
+* a source checkout (the Makefile installs it in editable mode): ``models/`` and ``scenarios/``
+  beside the package, ``results/`` there too;
+* an installed wheel: setup.py's ``build_py`` copies those two folders into the package, as
+  ``balancectl/models`` and ``balancectl/scenarios`` (they exist nowhere else), and runs go to
+  ``./results`` of the working folder (site-packages is no place for them).
+
+``BALANCECTL_MODELS`` overrides the models folder.
 """
 
 from __future__ import annotations
@@ -9,25 +16,46 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+PACKAGE_DIR = Path(__file__).resolve().parent
+REPO_ROOT = PACKAGE_DIR.parent
+
+
+def installed() -> bool:
+    """True when running from a built wheel (the data folders were copied into the package)."""
+    return (PACKAGE_DIR / "models").is_dir()
+
+
+def _data_dir(name: str) -> Path:
+    return PACKAGE_DIR / name if installed() else REPO_ROOT / name
 
 
 def models_dir() -> Path:
     """The folder of ``<robot>.yaml`` files."""
     env = os.environ.get("BALANCECTL_MODELS")
-    return Path(env) if env else REPO_ROOT / "models"
+    return Path(env) if env else _data_dir("models")
 
 
 def scenarios_dir() -> Path:
     """The folder of the shipped scenarios."""
-    return REPO_ROOT / "scenarios"
+    return _data_dir("scenarios")
 
 
 def results_dir() -> Path:
-    """Where runs go by default."""
-    return REPO_ROOT / "results"
+    """Where runs go by default: ``results/`` of the checkout, or of the working folder."""
+    return Path.cwd() / "results" if installed() else REPO_ROOT / "results"
 
 
 def available_robots() -> list[str]:
     """Robot names: the stems of the YAML files in ``models_dir()``."""
     return sorted(p.stem for p in models_dir().glob("*.yaml"))
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """The shipped scenarios by name (their path below ``scenarios_dir()`` without ``.yaml``:
+    ``stand``, ``sweeps/sweep_push``), sorted."""
+    root = scenarios_dir()
+    return {
+        p.relative_to(root).with_suffix("").as_posix(): p
+        for p in sorted(root.rglob("*.yaml"))
+        if p.is_file()
+    }

@@ -50,9 +50,7 @@ class UrdfSource(_Strict):
         by_package = self.package is not None or self.model is not None
         by_file = self.distribution is not None or self.file is not None
         if by_package == by_file:
-            raise ValueError(
-                "expected either 'package' and 'model' or 'distribution' and 'file'"
-            )
+            raise ValueError("expected either 'package' and 'model' or 'distribution' and 'file'")
         if by_package and (self.package is None or self.model is None):
             raise ValueError("expected both 'package' and 'model'")
         if by_file and (self.distribution is None or self.file is None):
@@ -160,7 +158,9 @@ class RobotConfig(_Strict):
         """Joint indices (balancectl's order) of each limb of ``limbs``, in the file's order; the
         controlled joints of no limb are grouped as "other" (everything, with no ``limbs``)."""
         groups = {name: [self.joints.index(j) for j in js] for name, js in self.limbs.items() if js}
-        rest = [i for i, j in enumerate(self.joints) if not any(j in js for js in self.limbs.values())]
+        rest = [
+            i for i, j in enumerate(self.joints) if not any(j in js for js in self.limbs.values())
+        ]
         if rest:
             groups["other" if groups else "joints"] = rest
         return groups
