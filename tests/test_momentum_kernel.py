@@ -51,15 +51,50 @@ def _close(a, b, what, rtol=1e-9):
 
 @pytest.mark.parametrize("feet,variant,ref", CASES)
 def test_kernel_matches_the_python_path(icub, rng, feet, variant, ref):
-    s0 = icub.standing_state(support="both" if len(feet) == 2 else feet[0])
-    c, py = _pair(icub, feet, variant, ref, s0)
+    _check_pair(icub, rng, feet, variant, ref)
+
+
+@pytest.mark.parametrize("variant", mom.VARIANTS)
+def test_kernel_matches_the_python_path_on_talos(rng, variant):
+    """The second humanoid (22 joints, another tree and base link), on two feet."""
+    from balancectl.model.robot import load_robot
+
+    _check_pair(load_robot("talos"), rng, ("left", "right"), variant, "fixed")
+
+
+def test_robots_above_the_kernels_buffers_take_the_python_path():
+    """NMAX/KMAX are the limits the C kernel enforces; above them the default is the Python
+    path and an explicit kernel: c is refused, naming the limits."""
+    k = mom._momentum_kernel
+    assert (k.NMAX, k.KMAX) == (64, 2)
+    n, nv = k.NMAX + 1, k.NMAX + 7
+    z = np.zeros
+    args = [
+        np.arange(6, nv, dtype=np.int64), np.eye(nv), z(nv), z((6, nv)), np.eye(3), z(3), z(3), 1,
+        z((6, nv)), z((6, nv)), z(6), z(6), z(3), z(3), z(6), z(n), z(n), z(n), z(n),
+        1.0, False, 0.0, z(n), z((n, 6)), z((6, 6)), z(n), z((6, 6)), z(6), z((1, 3)), z(3),
+    ]  # fmt: skip
+    with pytest.raises(ValueError, match=f"{n} joints: 1 to {k.NMAX} supported"):
+        k.core(*args)
+    assert mom.choose_kernel(None, k.NMAX, 2) is k
+    assert mom.choose_kernel(None, n, 2) is None
+    assert mom.choose_kernel("python", 23, 2) is None
+    with pytest.raises(mom.ControllerSetupError, match="at most 64 joints"):
+        mom.choose_kernel("c", n, 2)
+    with pytest.raises(mom.ControllerSetupError, match="not built"):
+        mom.choose_kernel("c", 23, 2, module=None)
+
+
+def _check_pair(robot, rng, feet, variant, ref):
+    s0 = robot.standing_state(support="both" if len(feet) == 2 else feet[0])
+    c, py = _pair(robot, feet, variant, ref, s0)
     assert c._kernel is not None and py._kernel is None
     for trial in range(4):
-        s = random_state(icub, rng, velocity=0.5, spread=0.2)
+        s = random_state(robot, rng, velocity=0.5, spread=0.2)
         t = 0.37 * (trial + 1)
         # fresh ModelQuantities for each path: the C path reads Pinocchio's raw outputs
-        a = c.evaluate(t, s, icub.model.compute(s))
-        b = py.evaluate(t, s, icub.model.compute(s))
+        a = c.evaluate(t, s, robot.model.compute(s))
+        b = py.evaluate(t, s, robot.model.compute(s))
         for name in ("H_tilde", "I_H", "Hdot_star", "tau_0", "tau", "f", "q_j_desired"):
             _close(getattr(a, name), getattr(b, name), f"{feet} {variant} {ref}: {name}")
         _close(a.torque_map.tau_c, b.torque_map.tau_c, "tau_c")

@@ -114,6 +114,22 @@ def test_joint_error_line_is_the_norm_of_the_logged_error(two_feet, two_figs):
     assert labels == ["torso (3)", "left arm (4)", "right arm (4)", "left leg (6)", "right leg (6)"]
 
 
+def test_limbs_come_from_the_robot_yaml_not_the_joint_names():
+    """Talos's joints (leg_left_4_joint, ...) say nothing an iCub-name rule could read: the groups
+    are models/talos.yaml's limbs, indexed into the log's joint order; a joint of no limb is
+    "other"; without a limbs map, one group."""
+    from balancectl.model.config import load_robot_config
+
+    cfg = load_robot_config("talos")
+    names = list(reversed(cfg.joints))  # a log whose order differs from the YAML's
+    groups = plots.joint_groups(names, cfg.limbs)
+    assert list(groups) == ["torso", "left arm", "right arm", "left leg", "right leg"]
+    assert [names[i] for i in groups["left leg"]] == [f"leg_left_{k}_joint" for k in range(1, 7)]
+    assert sorted(i for idx in groups.values() for i in idx) == list(range(len(names)))
+    assert plots.joint_groups([*names, "extra"], cfg.limbs)["other"] == [len(names)]
+    assert plots.joint_groups(names, {}) == {"joints": list(range(len(names)))}
+
+
 def test_com_figure_has_desired_and_actual_per_axis_and_the_error(two_figs):
     """Fig. 7 of Nava et al.: x, y, z panels each with x_G and x_G^d, then an error panel in mm."""
     axes = two_figs["com"].axes

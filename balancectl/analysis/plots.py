@@ -11,7 +11,8 @@ Figures (the file stems) and their panels:
   vertical contact forces, the top view of CoPs and ZMP, and the ``/metrics`` numbers.
 * ``momentum_error``: H - H^d, linear [kg m/s] and angular [kg m^2/s] per axis (Nava et al. 2016,
   Fig. 1). A log without H^d (posture baseline) shows H itself, and says so.
-* ``joint_error``: |q_j - q_j^d| (Nava et al. 2016, Figs. 2-5), and the same norm per limb.
+* ``joint_error``: |q_j - q_j^d| (Nava et al. 2016, Figs. 2-5), and the same norm per limb (the
+  limbs: the robot YAML's ``limbs:`` map).
 * ``com``: CoM desired vs actual per axis, and the error x_G - x_G^d (Nava et al. 2016, Fig. 7).
 * ``contact_wrenches``: per foot, force and moment at the sole origin (world axes), measured
   (solid) vs desired (dashed).
@@ -31,7 +32,8 @@ and a test can inspect the axes and lines.
 
 Reading the log alone: the scenario comes from ``/scenario/resolved_yaml``; the foot rectangles
 from ``models/<robot>.yaml`` when that file exists where the log is plotted. Without it the
-support polygon is the convex hull of the logged CoPs, and the panel says so.
+support polygon is the convex hull of the logged CoPs, and the panel says so, and the per-limb
+panels show all joints as one group.
 
 RAM/V signals are looked up under ``/controller/`` through :data:`RAMV_SIGNALS`: a canonical name
 and the spellings accepted for it, compared case-insensitively with ``_``, ``-`` and ``/``
@@ -44,7 +46,7 @@ from __future__ import annotations
 import math
 import os
 import textwrap
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -263,6 +265,12 @@ class RunData:
     def has_ramv(self) -> bool:
         return any(k != "foot_tilt" for k in self.ramv_keys)
 
+    @property
+    def limbs(self) -> dict[str, list[str]]:
+        """The robot YAML's ``limbs:`` (limb -> joint names), empty without the YAML."""
+        cfg = self.robot_config
+        return dict(cfg.limbs) if cfg is not None else {}
+
     @cached_property
     def robot_config(self) -> Any | None:
         """``models/<robot>.yaml`` if it can be read here, else None (the log still plots)."""
@@ -424,23 +432,22 @@ def support_polygon(run: RunData) -> SupportPolygon:
     return SupportPolygon(None, {}, f"no support polygon ({why}, too few CoPs)")
 
 
-def joint_groups(names: Sequence[str]) -> dict[str, list[int]]:
-    """Joint indices by limb ("torso", "left arm", "right leg", ...), from the joint names."""
+def joint_groups(
+    names: Sequence[str], limbs: Mapping[str, Sequence[str]] | None = None
+) -> dict[str, list[int]]:
+    """Indices into ``names`` (the log's joints) by limb, from the robot YAML's ``limbs:`` map
+    (limb -> joint names), in its order; the joints of no limb form "other". Without a map (no
+    ``limbs:``, or the YAML is not found where the log is plotted) one group, "joints"."""
+    position = {name: i for i, name in enumerate(names)}
     groups: dict[str, list[int]] = {}
-    for i, name in enumerate(names):
-        low = name.lower()
-        side = "left " if low.startswith("l_") else "right " if low.startswith("r_") else ""
-        if any(k in low for k in ("hip", "knee", "ankle", "leg")):
-            part = "leg"
-        elif any(k in low for k in ("shoulder", "elbow", "wrist", "arm")):
-            part = "arm"
-        elif any(k in low for k in ("torso", "waist")):
-            part = "torso"
-        elif any(k in low for k in ("neck", "head")):
-            part = "head"
-        else:
-            part = "other"
-        groups.setdefault(f"{side}{part}", []).append(i)
+    for limb, joints in (limbs or {}).items():
+        idx = [position[j] for j in joints if j in position]
+        if idx:
+            groups[limb] = idx
+    grouped = {i for idx in groups.values() for i in idx}
+    rest = [i for i in range(len(names)) if i not in grouped]
+    if rest:
+        groups["other" if groups else "joints"] = rest
     return groups
 
 
@@ -571,7 +578,7 @@ def joint_error_figure(run: RunData) -> Figure:
         note(axes[0], "no control/joint_positions_desired in this log")
     else:
         axes[0].plot(run.t, err, color="k", label="|q_j − q_j^d|")
-        for i, (group, idx) in enumerate(joint_groups(run.joint_names).items()):
+        for i, (group, idx) in enumerate(joint_groups(run.joint_names, run.limbs).items()):
             e = np.linalg.norm(q[:, idx] - q_d[:, idx], axis=1)
             axes[1].plot(run.t, e, color=f"C{i}", label=f"{group} ({len(idx)})")
     time_axis(axes[0], run, f"|q_j − q_j^d| [{units}]", last=False)
@@ -757,10 +764,10 @@ def cop_zmp_figure(run: RunData) -> Figure:
 
 def joint_torque_figure(run: RunData) -> Figure:
     """Applied joint torques, one panel per limb."""
-    groups = joint_groups(run.joint_names)
+    groups = joint_groups(run.joint_names, run.limbs)
     tau = run.get("control/joint_torques")
     units = run.units("control/joint_torques", "N m")
-    fig = new_figure(10.0, 1.9 * len(groups) + 1.0)
+    fig = new_figure(10.0, max(4.0, 1.9 * len(groups) + 1.0))  # one group: all joints
     axes = np.atleast_1d(fig.subplots(len(groups), 1, sharex=True))
     for k, (ax, (group, idx)) in enumerate(zip(axes, groups.items(), strict=True)):
         for n, i in enumerate(idx):

@@ -437,4 +437,13 @@ static struct PyModuleDef module = {
     "C kernel of balancectl.controllers.momentum (the reference is its Python path).", -1, methods,
 };
 
-PyMODINIT_FUNC PyInit__momentum_kernel(void) { return PyModule_Create(&module); }
+/* NMAX and KMAX are exported: momentum.py takes the Python path for a robot above them. */
+PyMODINIT_FUNC PyInit__momentum_kernel(void) {
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL) return NULL;
+    if (PyModule_AddIntConstant(m, "NMAX", NMAX) < 0 || PyModule_AddIntConstant(m, "KMAX", KMAX) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

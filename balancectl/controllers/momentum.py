@@ -83,6 +83,36 @@ POSTURE_REFERENCES = ("fixed", "follow_com")
 DEFAULT_QP_SOLVER = "daqp"  # measured fastest with quadprog (see the note in the report/README)
 
 
+def choose_kernel(requested: Any, n: int, k: int, module: Any = _momentum_kernel) -> Any | None:
+    """The C kernel module for a robot of ``n`` joints on ``k`` feet, or None for the Python path.
+
+    ``requested`` is ``controller.kernel``: None takes the C kernel when it is built and its stack
+    buffers hold the robot (``NMAX`` joints, ``KMAX`` feet, _momentum_kernel.c), the Python path
+    otherwise; ``c`` for a robot above those limits is an error naming them."""
+    kernel = str(requested or ("c" if module is not None else "python"))
+    if kernel not in KERNELS:
+        raise ControllerSetupError(
+            f"controller.kernel: unknown value {kernel!r}; valid: {list(KERNELS)}"
+        )
+    if kernel == "python":
+        return None
+    if module is None:
+        raise ControllerSetupError(
+            "controller.kernel: c, but balancectl.controllers._momentum_kernel is not built "
+            "(pip install -e . builds it; or set controller.kernel: python)"
+        )
+    n_max, k_max = int(module.NMAX), int(module.KMAX)
+    if n <= n_max and k <= k_max:
+        return module
+    if requested is None:
+        return None  # a robot the C kernel's buffers do not hold: the Python reference path
+    raise ControllerSetupError(
+        f"controller.kernel: c holds at most {n_max} joints and {k_max} feet "
+        f"(NMAX, KMAX of _momentum_kernel.c); this robot has {n} joints on {k} feet: "
+        "set controller.kernel: python"
+    )
+
+
 def _spd_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """A^-1 B for a symmetric positive definite A (one LAPACK dposv call: numpy's solve costs ~3x)."""
     _, x, info = lapack.dposv(A, B, lower=1)
@@ -423,17 +453,7 @@ class MomentumController(Controller):
                 f"valid: {list(POSTURE_REFERENCES)}"
             )
         self.follow_com = self.posture_reference == "follow_com"
-        kernel = str(opts.get("kernel") or ("c" if _momentum_kernel is not None else "python"))
-        if kernel not in KERNELS:
-            raise ControllerSetupError(
-                f"controller.kernel: unknown value {kernel!r}; valid: {list(KERNELS)}"
-            )
-        if kernel == "c" and _momentum_kernel is None:
-            raise ControllerSetupError(
-                "controller.kernel: c, but balancectl.controllers._momentum_kernel is not built "
-                "(pip install -e . builds it; or set controller.kernel: python)"
-            )
-        self._kernel = _momentum_kernel if kernel == "c" else None
+        self._kernel = choose_kernel(opts.get("kernel"), self.n, len(self.feet))
         self.tau_max = self.robot.config.tau_max
         self._tau_max_list = self.tau_max.tolist()
         self._has_ki_com = bool(np.any(self.gains.ki_com))
