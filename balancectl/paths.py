@@ -8,7 +8,8 @@ One source of truth, two places it is read from:
   ``balancectl/models`` and ``balancectl/scenarios`` (they exist nowhere else), and runs go to
   ``./results`` of the working folder (site-packages is no place for them).
 
-``BALANCECTL_MODELS`` overrides the models folder.
+``BALANCECTL_MODELS`` overrides the models folder, ``BALANCECTL_RESULTS`` the default results
+folder (the tests point it into their ``tmp_path``).
 """
 
 from __future__ import annotations
@@ -41,7 +42,11 @@ def scenarios_dir() -> Path:
 
 
 def results_dir() -> Path:
-    """Where runs go by default: ``results/`` of the checkout, or of the working folder."""
+    """Where runs go by default: ``BALANCECTL_RESULTS``, else ``results/`` of the checkout, or
+    of the working folder for an installed wheel."""
+    env = os.environ.get("BALANCECTL_RESULTS")
+    if env:
+        return Path(env)
     return Path.cwd() / "results" if installed() else REPO_ROOT / "results"
 
 
