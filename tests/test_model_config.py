@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -72,4 +73,53 @@ def test_bad_robot_yaml_names_file_and_key(tmp_path):
     with pytest.raises(
         ModelError, match=r"broken.yaml.*torque_limits: missing joints \['l_knee'\]"
     ):
+        load_robot_config(path)
+
+
+def _talos_with_urdf(tmp_path, urdf: dict) -> Path:
+    import yaml
+
+    src = load_robot_config("talos").model_dump(mode="json")
+    src["urdf"] = urdf
+    path = tmp_path / "talos_bad.yaml"
+    path.write_text(yaml.safe_dump(src))
+    return path
+
+
+def test_urdf_source_is_one_of_package_model_or_distribution_file(tmp_path):
+    """Both sources at once, or half of one, is rejected with the file and the key."""
+    both = {"package": "icub_models", "model": "iCubGazeboV2_5", "distribution": "x", "file": "y"}
+    with pytest.raises(ModelError, match=r"talos_bad.yaml: urdf: .*either 'package' and 'model'"):
+        load_robot_config(_talos_with_urdf(tmp_path, both))
+    with pytest.raises(ModelError, match=r"urdf: .*both 'distribution' and 'file'"):
+        load_robot_config(_talos_with_urdf(tmp_path, {"distribution": "example-robot-data"}))
+
+
+def test_distribution_source_errors_name_what_is_missing(tmp_path):
+    """An uninstalled distribution says how to install it; a file it does not ship lists the URDFs
+    it does ship."""
+    from balancectl.errors import UnknownNameError
+    from balancectl.model.urdf import packaged_urdf
+
+    cfg = load_robot_config(
+        _talos_with_urdf(tmp_path, {"distribution": "no-such-dist", "file": "a"})
+    )
+    with pytest.raises(ModelError, match="pip install no-such-dist"):
+        packaged_urdf(cfg)
+    cfg = load_robot_config(
+        _talos_with_urdf(tmp_path, {"distribution": "example-robot-data", "file": "talos.urdf"})
+    )
+    with pytest.raises(UnknownNameError, match="unknown file 'talos.urdf'.*talos_reduced_box.urdf"):
+        packaged_urdf(cfg)
+
+
+def test_limbs_must_name_controlled_joints_once(tmp_path):
+    """A joint in two limbs is rejected with the file, the key and the joint."""
+    import yaml
+
+    src = load_robot_config("talos").model_dump(mode="json")
+    src["limbs"]["torso"].append("leg_left_1_joint")
+    path = tmp_path / "limbs.yaml"
+    path.write_text(yaml.safe_dump(src))
+    with pytest.raises(ModelError, match=r"limbs: .*two limbs \['leg_left_1_joint'\]"):
         load_robot_config(path)

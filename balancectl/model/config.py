@@ -154,17 +154,6 @@ class RobotConfig(_Strict):
         """Torque limits [N m], in joint order."""
         return np.array([self.torque_limits[j] for j in self.joints], dtype=float)
 
-    def limb_indices(self) -> dict[str, list[int]]:
-        """Joint indices (balancectl's order) of each limb of ``limbs``, in the file's order; the
-        controlled joints of no limb are grouped as "other" (everything, with no ``limbs``)."""
-        groups = {name: [self.joints.index(j) for j in js] for name, js in self.limbs.items() if js}
-        rest = [
-            i for i, j in enumerate(self.joints) if not any(j in js for js in self.limbs.values())
-        ]
-        if rest:
-            groups["other" if groups else "joints"] = rest
-        return groups
-
     def joint_index(self, name: str) -> int:
         """Index of a controlled joint in balancectl's joint order."""
         try:
