@@ -43,6 +43,8 @@ def _run(args: list[str | Path], cwd: Path, env: dict[str, str]) -> str:
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> tuple[Path, Path, dict[str, str]]:
     """(the fresh venv's bin folder, a folder far from any checkout, the environment)."""
+    if not (REPO_ROOT / "pyproject.toml").exists():
+        pytest.skip("balancectl is not run from a source checkout: no sources to build")
     tmp = tmp_path_factory.mktemp("wheel")
     src = tmp / "src"
     src.mkdir()
