@@ -15,7 +15,8 @@ from balancectl.model.robot import load_robot
 from balancectl.model.urdf import packaged_urdf
 from balancectl.paths import available_robots
 from balancectl.sim import agreement as ag
-from balancectl.sim.world import World
+from balancectl.sim.plant import PlantOptions
+from balancectl.sim.pybullet_plant import PyBulletPlant
 
 # Sum of the URDF's <mass> values over the links both engines load (iCub: Nava et al.'s 23-DoF
 # iCubGazeboV2_5; TALOS: talos_reduced_box.urdf, every link of it). A robot not listed here is
@@ -34,7 +35,7 @@ def robot(request):
 
 @pytest.fixture
 def world(robot):
-    w = World(robot, ground=False)
+    w = PyBulletPlant(robot, PlantOptions(ground=False))
     yield w
     w.close()
 
@@ -46,7 +47,7 @@ def test_every_robot_is_checked():
 
 def test_total_mass_agrees_in_both_engines(robot, world):
     """Both engines load the URDF's mass (iCub 33.06 kg, TALOS 90.27 kg)."""
-    m_pb, _ = ag.pybullet_mass_and_com(world)
+    m_pb, _ = world.mass_and_com()
     if robot.config.name in URDF_MASS:
         assert robot.model.mass == pytest.approx(URDF_MASS[robot.config.name], abs=1e-4)
     assert m_pb == pytest.approx(robot.model.mass, rel=1e-12)
