@@ -11,7 +11,8 @@ Figures (the file stems) and their panels:
   vertical contact forces, the top view of CoPs and ZMP, and the ``/metrics`` numbers.
 * ``momentum_error``: H - H^d, linear [kg m/s] and angular [kg m^2/s] per axis (Nava et al. 2016,
   Fig. 1). A log without H^d (posture baseline) shows H itself, and says so.
-* ``joint_error``: |q_j - q_j^d| (Nava et al. 2016, Figs. 2-5), and the same norm per limb.
+* ``joint_error``: |q_j - q_j^d| (Nava et al. 2016, Figs. 2-5), and the same norm per limb (the
+  limbs: the robot YAML's ``limbs:`` map).
 * ``com``: CoM desired vs actual per axis, and the error x_G - x_G^d (Nava et al. 2016, Fig. 7).
 * ``contact_wrenches``: per foot, force and moment at the sole origin (world axes), measured
   (solid) vs desired (dashed).
@@ -31,7 +32,8 @@ and a test can inspect the axes and lines.
 
 Reading the log alone: the scenario comes from ``/scenario/resolved_yaml``; the foot rectangles
 from ``models/<robot>.yaml`` when that file exists where the log is plotted. Without it the
-support polygon is the convex hull of the logged CoPs, and the panel says so.
+support polygon is the convex hull of the logged CoPs, and the panel says so, and the per-limb
+panels show all joints as one group.
 
 RAM/V signals are looked up under ``/controller/`` through :data:`RAMV_SIGNALS`: a canonical name
 and the spellings accepted for it, compared case-insensitively with ``_``, ``-`` and ``/``

@@ -5,7 +5,7 @@ support polygon, limb groups, and the RAM/V signal names."""
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -202,6 +202,12 @@ class RunData:
     def has_ramv(self) -> bool:
         return any(k != "foot_tilt" for k in self.ramv_keys)
 
+    @property
+    def limbs(self) -> dict[str, list[str]]:
+        """The robot YAML's ``limbs:`` (limb -> joint names), empty without the YAML."""
+        cfg = self.robot_config
+        return dict(cfg.limbs) if cfg is not None else {}
+
     @cached_property
     def robot_config(self) -> Any | None:
         """``models/<robot>.yaml`` if it can be read here, else None (the log still plots)."""
@@ -363,23 +369,22 @@ def support_polygon(run: RunData) -> SupportPolygon:
     return SupportPolygon(None, {}, f"no support polygon ({why}, too few CoPs)")
 
 
-def joint_groups(names: Sequence[str]) -> dict[str, list[int]]:
-    """Joint indices by limb ("torso", "left arm", "right leg", ...), from the joint names."""
+def joint_groups(
+    names: Sequence[str], limbs: Mapping[str, Sequence[str]] | None = None
+) -> dict[str, list[int]]:
+    """Indices into ``names`` (the log's joints) by limb, from the robot YAML's ``limbs:`` map
+    (limb -> joint names), in its order; the joints of no limb form "other". Without a map (no
+    ``limbs:``, or the YAML is not found where the log is plotted) one group, "joints"."""
+    position = {name: i for i, name in enumerate(names)}
     groups: dict[str, list[int]] = {}
-    for i, name in enumerate(names):
-        low = name.lower()
-        side = "left " if low.startswith("l_") else "right " if low.startswith("r_") else ""
-        if any(k in low for k in ("hip", "knee", "ankle", "leg")):
-            part = "leg"
-        elif any(k in low for k in ("shoulder", "elbow", "wrist", "arm")):
-            part = "arm"
-        elif any(k in low for k in ("torso", "waist")):
-            part = "torso"
-        elif any(k in low for k in ("neck", "head")):
-            part = "head"
-        else:
-            part = "other"
-        groups.setdefault(f"{side}{part}", []).append(i)
+    for limb, joints in (limbs or {}).items():
+        idx = [position[j] for j in joints if j in position]
+        if idx:
+            groups[limb] = idx
+    grouped = {i for idx in groups.values() for i in idx}
+    rest = [i for i in range(len(names)) if i not in grouped]
+    if rest:
+        groups["other" if groups else "joints"] = rest
     return groups
 
 

@@ -63,7 +63,7 @@ def joint_error_figure(run: RunData) -> Figure:
         note(axes[0], "no control/joint_positions_desired in this log")
     else:
         axes[0].plot(run.t, err, color="k", label="|q_j − q_j^d|")
-        for i, (group, idx) in enumerate(joint_groups(run.joint_names).items()):
+        for i, (group, idx) in enumerate(joint_groups(run.joint_names, run.limbs).items()):
             e = np.linalg.norm(q[:, idx] - q_d[:, idx], axis=1)
             axes[1].plot(run.t, e, color=f"C{i}", label=f"{group} ({len(idx)})")
     time_axis(axes[0], run, f"|q_j − q_j^d| [{units}]", last=False)
@@ -108,10 +108,10 @@ def com_figure(run: RunData) -> Figure:
 
 def joint_torque_figure(run: RunData) -> Figure:
     """Applied joint torques, one panel per limb."""
-    groups = joint_groups(run.joint_names)
+    groups = joint_groups(run.joint_names, run.limbs)
     tau = run.get("control/joint_torques")
     units = run.units("control/joint_torques", "N m")
-    fig = new_figure(10.0, 1.9 * len(groups) + 1.0)
+    fig = new_figure(10.0, max(4.0, 1.9 * len(groups) + 1.0))  # one group: all joints
     axes = np.atleast_1d(fig.subplots(len(groups), 1, sharex=True))
     for k, (ax, (group, idx)) in enumerate(zip(axes, groups.items(), strict=True)):
         for n, i in enumerate(idx):
