@@ -28,6 +28,10 @@ own (the MuJoCo plant has none), so ``ramv`` runs on PyBullet only. ``bare_step_
 * ``loop_floor_ms`` and ``loop_floor_ratio``: the same loop on the two-feet momentum world with
   the model and the controller taken out (:func:`loop_floor`): the part of ``loop_ratio`` that no
   controller can remove.
+* ``*_median`` beside the loop and floor figures: the median interval between two physics steps
+  of the loop and the median physics step (:func:`_step_ticks`), and their ratio. On a shared
+  machine the means above take in every preemption; the medians stay near the machine's
+  unshared figures (``load_average`` says which applies).
 
 ``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
@@ -112,6 +116,43 @@ _PHASES = {
 
 
 @contextmanager
+def _step_ticks() -> Iterator[dict[str, list[float]]]:
+    """Per call of the plant's step: its duration, and the interval since the previous call's start
+    (one whole physics step of the loop) [s]. Their medians are the loop's and the physics' typical
+    costs even on a shared machine, where means take in every preemption."""
+    from balancectl.sim.mujoco_plant import MuJoCoPlant
+    from balancectl.sim.pybullet_plant import PyBulletPlant
+
+    out: dict[str, list[float]] = {"step": [], "tick": []}
+    last = [None]
+    saved = []
+    for cls in (PyBulletPlant, MuJoCoPlant):
+        original = cls.__dict__["step"]
+        saved.append((cls, original))
+
+        def step(self: Any, _f: Callable[..., Any] = original) -> None:
+            t0 = time.perf_counter()
+            _f(self)
+            out["step"].append(time.perf_counter() - t0)
+            if last[0] is not None:
+                out["tick"].append(t0 - last[0])
+            last[0] = t0
+
+        cls.step = step  # type: ignore[method-assign]
+    try:
+        yield out
+    finally:
+        for cls, original in saved:
+            cls.step = original  # type: ignore[method-assign]
+
+
+def median_ratio(ticks: dict[str, list[float]]) -> tuple[float, float, float]:
+    """(median whole step [ms], median physics step [ms], their ratio) of :func:`_step_ticks`."""
+    tick, step = 1e3 * statistics.median(ticks["tick"]), 1e3 * statistics.median(ticks["step"])
+    return tick, step, tick / step
+
+
+@contextmanager
 def _timed_phases() -> Iterator[dict[str, float]]:
     """Wrap the loop's methods to add their wall time [s] per phase into the yielded dict."""
     import importlib
@@ -142,14 +183,14 @@ def _timed_phases() -> Iterator[dict[str, float]]:
 
 def loop_ms(
     scenario: str, overrides: list[str], tmp: Path
-) -> tuple[float, float, float, dict[str, float]]:
+) -> tuple[float, float, float, dict[str, float], tuple[float, float, float]]:
     """(ms per physics step of the whole loop, ms per bare physics step inside it, real-time
-    factor, ms per physics step by phase) over SIM_SECONDS."""
+    factor, ms per physics step by phase, the medians of :func:`median_ratio`) over SIM_SECONDS."""
     from balancectl.runner import run
     from balancectl.scenario import load_scenario
 
     loaded = load_scenario(ROOT / scenario, [f"duration={SIM_SECONDS}", *overrides])
-    with _timed_phases() as phases:
+    with _timed_phases() as phases, _step_ticks() as ticks:
         result = run(loaded, tmp, force=True)
     if result.status != "completed":
         print(
@@ -163,6 +204,7 @@ def loop_ms(
         breakdown["physics step"],
         result.metrics["real_time_factor"],
         breakdown,
+        median_ratio(ticks),
     )
 
 
@@ -195,7 +237,7 @@ def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
         Simulation.control = record  # type: ignore[method-assign]
         first = run(loaded, tmp / "record", force=True)
         Simulation.control = replay  # type: ignore[method-assign]
-        with _timed_phases() as phases:
+        with _timed_phases() as phases, _step_ticks() as ticks:
             result = run(loaded, tmp / "replay", force=True)
     finally:
         Simulation.control = original  # type: ignore[method-assign]
@@ -207,7 +249,8 @@ def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
         )
     status = result.status + ("" if same else "; the replay left the recorded states")
     steps = max(1, int(round(result.t_end / loaded.scenario.dt_sim)))
-    return 1e3 * result.wall_time / steps, 1e3 * phases["physics step"] / steps, status
+    mean = (1e3 * result.wall_time / steps, 1e3 * phases["physics step"] / steps)
+    return mean, median_ratio(ticks), status
 
 
 def record_qps() -> list[Any]:
@@ -337,12 +380,15 @@ def loop_figures(figures: dict, out: Path, engines: tuple[str, ...] = ENGINES) -
             if name in SERVO_LOOPS and engine not in SERVO_ENGINES:
                 print(f"{key:<28} skipped: the {engine} plant has no joint position servo")
                 continue
-            ms, bare, rtf, breakdown = loop_ms(
+            ms, bare, rtf, breakdown, med = loop_ms(
                 scenario, [*overrides, f"plant.engine={engine}"], out / "bench_runs" / key
             )
             figures["loop_ms"][key] = ms
             figures["bare_step_ms"][key] = bare
             figures["loop_ratio"][key] = ms / bare
+            figures["loop_ms_median"][key] = med[0]
+            figures["bare_step_ms_median"][key] = med[1]
+            figures["loop_ratio_median"][key] = med[2]
             figures["real_time_factor"][key] = rtf
             figures["loop_breakdown_ms"][key] = breakdown
             parts = ", ".join(
@@ -350,7 +396,8 @@ def loop_figures(figures: dict, out: Path, engines: tuple[str, ...] = ENGINES) -
             )
             print(
                 f"{key:<28} full loop {ms:.3f} ms/step   bare step {bare:.3f} ms"
-                f"   ratio {ms / bare:.2f}   real-time factor {rtf:.2f}"
+                f"   ratio {ms / bare:.2f}   real-time factor {rtf:.2f}   medians:"
+                f" {med[0]:.3f} / {med[1]:.3f} ms, ratio {med[2]:.2f}"
                 f"\n{'':<28} per step [ms]: {parts}"
             )
 
@@ -368,6 +415,9 @@ def main() -> None:
         "bare_step_ms_idle": None,
         "loop_ms": {},
         "loop_ratio": {},
+        "loop_ms_median": {},
+        "bare_step_ms_median": {},
+        "loop_ratio_median": {},
         "loop_breakdown_ms": {},
         "real_time_factor": {},
         "qp_solve_ms": {},
@@ -377,6 +427,8 @@ def main() -> None:
         "sweep_speedup": None,
         "loop_floor_ms": None,
         "loop_floor_ratio": None,
+        "loop_floor_ms_median": None,
+        "loop_floor_ratio_median": None,
         "cpu_count": cores,
         "load_average": {"start": _load()},
     }
@@ -387,12 +439,16 @@ def main() -> None:
         figures["bare_step_ms_idle"][engine] = idle
         print(f"bare {engine} step (iCub alone, zero torques): {idle:.3f} ms")
     loop_figures(figures, out)
-    floor_ms, floor_bare, floor_status = loop_floor(FLOOR_SCENARIO, out / "bench_runs" / "floor")
+    (floor_ms, floor_bare), med, floor_status = loop_floor(
+        FLOOR_SCENARIO, out / "bench_runs" / "floor"
+    )
     figures["loop_floor_ms"] = floor_ms
     figures["loop_floor_ratio"] = floor_ms / floor_bare
+    figures["loop_floor_ms_median"], _, figures["loop_floor_ratio_median"] = med
     print(
         f"{'loop floor':<20} {floor_ms:.3f} ms/step   bare step {floor_bare:.3f} ms"
-        f"   ratio {floor_ms / floor_bare:.2f}   (two feet, no model or controller; {floor_status})"
+        f"   ratio {floor_ms / floor_bare:.2f}   medians: {med[0]:.3f} / {med[1]:.3f} ms,"
+        f" ratio {med[2]:.2f}   (two feet, no model or controller; {floor_status})"
     )
     problems = record_qps()
     for solver, fig in qp_solve_ms(problems).items():
