@@ -13,8 +13,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from balancectl.model.robot import load_robot
 from balancectl.model.sampling import aba_mixed, random_state
 from balancectl.model.state import RobotState
+from balancectl.paths import available_robots
 from balancectl.scenario import load_scenario
 from balancectl.sim import agreement as ag
 from balancectl.sim.mujoco_plant import MuJoCoPlant
@@ -85,6 +87,25 @@ def test_forward_dynamics_agrees_with_aba_to_round_off(icub, plant, rng):
         assert np.abs(acc - ref).max() < TIGHT * np.abs(ref).max()
         joint_err, full_err = ag.forward_dynamics_error(plant, s, tau)
         assert joint_err < 1e-11 and full_err < 1e-11, (joint_err, full_err)
+
+
+@pytest.mark.parametrize("name", [r for r in available_robots() if r != "icub"])
+def test_every_other_robot_agrees_with_pinocchio_to_round_off(name, rng):
+    """The robots of models/ beyond iCub (TALOS: its URDF's joint friction is taken out, as
+    PyBullet and Pinocchio have none), 2 random states: the same figures to 1e-12."""
+    robot = load_robot(name)
+    with MuJoCoPlant(robot, PlantOptions(ground=False)) as p:
+        assert p.mass_and_com()[0] == pytest.approx(robot.model.mass, rel=TIGHT)
+        for _ in range(2):
+            s = random_state(robot, rng, velocity=0.5)
+            assert ag.com_error(p, s) < TIGHT
+            assert ag.joint_mass_matrix_error(p, s) < TIGHT
+            assert ag.kinetic_energy_error(p, s) < TIGHT
+            assert ag.round_trip_error(p, s) < TIGHT
+            assert ag.gravity_error(p, s.with_velocity(np.zeros(6 + robot.n))) < TIGHT
+            tau = rng.uniform(-5.0, 5.0, robot.n)
+            ref = aba_mixed(robot, s, tau)
+            assert np.abs(p.mixed_acceleration(s, tau) - ref).max() < TIGHT * np.abs(ref).max()
 
 
 def test_free_flight_conserves_centroidal_momentum(icub, rng):
@@ -280,8 +301,6 @@ def test_standing_and_push_agree_with_pybullet(tmp_path):
     for key in ("com/position", "state/base_position"):
         assert np.abs(pb[key] - mj[key]).max() < ENGINE_AGREEMENT_M, key
     # the centroidal momentum in the MuJoCo log is Pinocchio's of the logged MuJoCo states
-    from balancectl.model.robot import load_robot
-
     icub = load_robot("icub")
     H = np.array([icub.model.compute(s).H for s in mj["state"]])
     np.testing.assert_allclose(mj["momentum/centroidal"], H, rtol=0, atol=1e-9)

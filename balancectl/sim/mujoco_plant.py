@@ -12,6 +12,8 @@ differently from the other two libraries is fixed here, in code:
   are the same: a fixed body adds its inertia to its parent's composite inertia either way).
 * The URDF's ``<dynamics damping="1.0">`` becomes MuJoCo joint damping; PyBullet runs with none
   (pybullet_plant.py sets it to 0) and Pinocchio's model has none: set to 0.
+* A URDF ``<dynamics friction>`` (TALOS has 1.0) becomes MuJoCo's dry joint friction
+  (``frictionloss``, a constraint); PyBullet does not apply it and Pinocchio's ABA has none: 0.
 * The timestep is ``options.dt`` (MuJoCo's default is 2 ms), the integrator MuJoCo's semi-implicit
   Euler (as PyBullet's), gravity along world z.
 * A ground plane z = 0 is added (the URDF has none). Self-collision is off as in PyBullet: robot
@@ -112,6 +114,7 @@ class MuJoCoPlant(Plant):
         friction = [float(c.mu), torsion, rolling]
         for j in spec.joints:
             j.damping = np.zeros_like(np.asarray(j.damping))  # PyBullet's and Pinocchio's: none
+            j.frictionloss = 0.0  # a URDF <dynamics friction> (TALOS): dry friction in MuJoCo only
             j.solref_limit = solref
             j.solimp_limit = list(SOLIMP)
             if not options.joint_limits and j.type == mujoco.mjtJoint.mjJNT_HINGE:
