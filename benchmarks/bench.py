@@ -331,7 +331,7 @@ def qp_solve_ms(problems: list[Any]) -> dict[str, dict[str, float]]:
 
 
 def sweep_throughput(
-    worker_counts: list[int], engine: str = "pybullet"
+    worker_counts: list[int], plant_engine: str = "pybullet"
 ) -> dict[int, dict[str, float]]:
     """Per LocalCluster size: runs per minute of the same SWEEP_POINTS runs, the mean wall time
     of one task inside its worker [s] (set-up, loop, log; longer with more workers when the runs
@@ -343,7 +343,7 @@ def sweep_throughput(
     rates = {}
     for n in worker_counts:
         with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
-            sets = [*SWEEP_SETS, f"plant.engine={engine}"]
+            sets = [*SWEEP_SETS, f"plant.engine={plant_engine}"]
             plan = plan_sweep(ROOT / SWEEP_SCENARIO, [SWEEP_GRID], sets, tmp)
             t0 = time.perf_counter()
             with DaskEngine(workers=n) as engine:
@@ -360,7 +360,7 @@ def sweep_throughput(
             }
             setup = statistics.mean(o.task_time - o.wall_time for o in outcomes)
             print(
-                f"sweep ({engine}) on {n} worker(s): {len(plan.points)} runs in {wall:.1f} s"
+                f"sweep ({plant_engine}) on {n} worker(s): {len(plan.points)} runs in {wall:.1f} s"
                 f" = {rates[n]['runs_per_minute']:.1f} runs/min; one run"
                 f" {rates[n]['run_wall_s']:.2f} s in its worker ({setup:.2f} s of it set-up);"
                 f" engine share {100 * rates[n]['engine_share']:.1f}% (cluster start + warm-up"

@@ -8,7 +8,6 @@ and a push within the contact models' difference (see test_standing_and_push_agr
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -19,7 +18,7 @@ from balancectl.model.state import RobotState
 from balancectl.paths import available_robots
 from balancectl.scenario import load_scenario
 from balancectl.sim import agreement as ag
-from balancectl.sim.mujoco_plant import MuJoCoPlant
+from balancectl.sim.mujoco_plant import MuJoCoPlant, mujoco  # mujoco as the plant imports it (EGL)
 from balancectl.sim.plant import ContactParameters, PlantError, PlantOptions
 from tests.test_runner import SCENARIOS
 
@@ -304,3 +303,48 @@ def test_standing_and_push_agree_with_pybullet(tmp_path):
     icub = load_robot("icub")
     H = np.array([icub.model.compute(s).H for s in mj["state"]])
     np.testing.assert_allclose(mj["momentum/centroidal"], H, rtol=0, atol=1e-9)
+
+
+def test_mujoco_scene_camera_is_pybullets(icub):
+    """The MuJoCo render scene's view and projection matrices equal PyBullet's for the same orbit
+    camera (the overlays are projected with them), and MuJoCo's own camera sits at that eye."""
+    from balancectl.sim.mujoco_plant import MuJoCoScene
+    from balancectl.sim.pybullet_plant import PyBulletScene
+
+    why = MuJoCoScene.available()
+    if why:
+        pytest.skip(why)
+    mj, pb = MuJoCoScene.for_robot(icub), PyBulletScene.for_robot(icub)
+    try:
+        s = icub.standing_state()
+        mj.pose(s)
+        args = dict(target=(0.1, -0.2, 0.5), distance=2.5, yaw=30.0, pitch=-12.0)
+        np.testing.assert_allclose(mj.view(**args), pb.view(**args), atol=1e-6)
+        proj = dict(fov=45.0, aspect=4 / 3, near=0.05, far=30.0)
+        np.testing.assert_allclose(mj.projection(**proj), pb.projection(**proj), atol=1e-6)
+        rgb = mj.image(64, 48, mj.view(**args), mj.projection(**proj))
+        assert rgb.shape == (48, 64, 3) and rgb.std() > 10
+        V = np.array(mj.view(**args)).reshape(4, 4).T
+        cam = mj._renderer.scene.camera
+        eye = (np.array(cam[0].pos) + np.array(cam[1].pos)) / 2
+        np.testing.assert_allclose(eye, -V[:3, :3].T @ V[:3, 3], atol=1e-5)
+        p_foot, _ = mj.link_pose("l_foot")
+        np.testing.assert_allclose(
+            p_foot, icub.model.frame_pose(s, "l_foot").translation, atol=1e-9
+        )
+    finally:
+        mj.close()
+        pb.close()
+
+
+def test_render_says_which_renderer_drew(tmp_path):
+    """render_log draws with MuJoCo where it can render offscreen, with PyBullet when asked."""
+    from balancectl.analysis.render import render_log
+    from balancectl.runner import run
+    from balancectl.sim.mujoco_plant import MuJoCoScene
+
+    log = run(load_scenario(SCENARIOS / "stand.yaml", ["duration=0.1"]), tmp_path / "run").path
+    pb = render_log(log, tmp_path / "pb.gif", fps=10.0, size=(64, 48), renderer="pybullet")
+    assert pb.renderer == "pybullet" and pb.frames == 2
+    auto = render_log(log, tmp_path / "auto.gif", fps=10.0, size=(64, 48))
+    assert auto.renderer == ("pybullet" if MuJoCoScene.available() else "mujoco")

@@ -4,8 +4,10 @@
     render_log("run.h5", "run.gif")        # or run.mp4 (needs the ``video`` extra)
 
 Each frame puts the robot in the logged state (base pose and joint positions of the nearest log
-row) in a DIRECT PyBullet client and renders it with PyBullet's software renderer
-(``ER_TINY_RENDERER``). The camera follows the base (smoothed over 1 s), push forces are drawn as
+row) in a scene and renders it offscreen: with MuJoCo's renderer (EGL or OSMesa; the robot's
+visual meshes, sim/mujoco_plant.MuJoCoScene) where the machine allows it, else in a DIRECT
+PyBullet client with PyBullet's software renderer (``ER_TINY_RENDERER``); ``RenderResult.renderer``
+says which. The camera follows the base (smoothed over 1 s), push forces are drawn as
 red arrows pointing at the pushed link, and the time and the run's status are written on each
 frame. The last frame is held for a second.
 
@@ -63,29 +65,69 @@ class RenderResult:
     wall_time: float  # [s]
     scene: str  # "robot" (the robot's prepared URDF) or "log-urdf" (the log's URDF text)
     notes: list[str] = field(default_factory=list)
+    renderer: str = "pybullet"  # who drew the frames: "mujoco" (offscreen, EGL) or "pybullet"
 
 
 # ----------------------------------------------------------------------------------- scenes
-def _make_scene(log: RunLog) -> PyBulletScene:
+RENDERERS = ("auto", "mujoco", "pybullet")
+
+
+def _make_scene(log: RunLog, renderer: str = "auto") -> Any:
     """The robot's own prepared URDF when the robot loads here with the very URDF of the log,
-    else the log's URDF text; either posed by the PyBullet plant's one base conversion."""
+    else the log's URDF text; either posed by the PyBullet plant's one base conversion.
+
+    ``renderer``: "auto" draws with MuJoCo's offscreen renderer (sim/mujoco_plant.MuJoCoScene)
+    where the machine allows it (EGL/OSMesa) and the scene is the robot's own URDF, else with
+    PyBullet's software renderer (a note says why); "mujoco" or "pybullet" ask for one."""
+    if renderer not in RENDERERS:
+        raise BalancectlError(f"unknown renderer {renderer!r}; expected one of {list(RENDERERS)}")
     robot_name = str(log.attrs.get("robot", ""))
     urdf = log.urdf
     aliases: dict[str, str] = {}
     reason = f"models/{robot_name}.yaml not found here"
+    why_not_mujoco = ""
     try:
         from balancectl.model.robot import load_robot
 
         robot = load_robot(robot_name)
         aliases = dict(robot.config.link_aliases)
         if robot.urdf.text == urdf and list(robot.config.joints) == log.joint_names:
-            return PyBulletScene.for_robot(robot)
+            if renderer != "pybullet":
+                why_not_mujoco = _mujoco_unavailable()
+                if not why_not_mujoco:
+                    from balancectl.sim.mujoco_plant import MuJoCoScene
+
+                    return MuJoCoScene.for_robot(robot)
+                if renderer == "mujoco":
+                    raise BalancectlError(why_not_mujoco)
+            scene = PyBulletScene.for_robot(robot)
+            if why_not_mujoco:
+                scene.notes.append(f"drawn by PyBullet: {why_not_mujoco}")
+            return scene
         reason = f"the log's URDF differs from the one {robot_name} gives now"
-    except (BalancectlError, OSError, ValueError):
-        pass
+    except (BalancectlError, OSError, ValueError) as exc:
+        if renderer == "mujoco" and why_not_mujoco:
+            raise exc
+    if renderer == "mujoco":
+        raise BalancectlError(f"MuJoCo draws the robot's own URDF only ({reason})")
     scene = PyBulletScene.for_urdf_text(urdf, log.joint_names, aliases)
     scene.notes.insert(0, f"posed from the log's URDF ({reason})")
     return scene
+
+
+def _mujoco_unavailable() -> str:
+    """ "" when MuJoCo renders offscreen here, else why not (checked once per process)."""
+    if "mujoco" not in _MUJOCO_CHECK:
+        try:
+            from balancectl.sim.mujoco_plant import MuJoCoScene
+
+            _MUJOCO_CHECK["mujoco"] = MuJoCoScene.available() or ""
+        except ImportError as exc:
+            _MUJOCO_CHECK["mujoco"] = f"mujoco is not installed ({exc})"
+    return _MUJOCO_CHECK["mujoco"]
+
+
+_MUJOCO_CHECK: dict[str, str] = {}
 
 
 # ---------------------------------------------------------------------------------- drawing
@@ -158,11 +200,12 @@ def render_log(
     speed: float = 1.0,
     progress: ProgressFn | None = None,
     workers: int | None = None,
+    renderer: str = "auto",
 ) -> RenderResult:
     """Render the log at ``path`` to ``out`` (.gif or .mp4) at ``fps`` frames per second of
     video, ``speed`` seconds of simulation per second of video. The frames are drawn by up to
     ``workers`` processes (default ``os.cpu_count()``; one for short logs, see
-    MIN_FRAMES_PER_PROCESS)."""
+    MIN_FRAMES_PER_PROCESS). ``renderer``: see :func:`_make_scene`; the result says which drew."""
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
@@ -184,16 +227,21 @@ def render_log(
     n_proc = max(1, min(workers or os.cpu_count() or 1, n_frames // MIN_FRAMES_PER_PROCESS))
     if n_proc == 1:
         with RunLog(path) as log:
-            frames, notes, kind = render_frames(log, fps, size, speed, progress)
+            frames, notes, kind, drawn_by = _render_frames(
+                log, fps, size, speed, progress, renderer
+            )
     else:
-        frames, notes, kind = _render_in_pool(Path(path), fps, size, speed, n_proc, progress)
+        frames, notes, kind, drawn_by = _render_in_pool(
+            Path(path), fps, size, speed, n_proc, progress, renderer
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     hold = max(1, int(round(HOLD_LAST * fps)))
     if suffix == ".gif":
         _write_gif(out, frames, fps, hold)
     else:
         _write_mp4(out, frames, fps, hold)
-    return RenderResult(out, len(frames), size, fps, time.perf_counter() - wall0, kind, notes)
+    wall = time.perf_counter() - wall0
+    return RenderResult(out, len(frames), size, fps, wall, kind, notes, drawn_by)
 
 
 def frame_times(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
@@ -205,7 +253,9 @@ def frame_times(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
 class _Replay:
     """Draws the frames of one log: the scene, the camera path, the overlays."""
 
-    def __init__(self, log: RunLog, fps: float, size: tuple[int, int], speed: float) -> None:
+    def __init__(
+        self, log: RunLog, fps: float, size: tuple[int, int], speed: float, renderer: str = "auto"
+    ) -> None:
         self.t = np.asarray(log.time, dtype=float)
         self.p_base = np.asarray(log["state/base_position"], dtype=float)
         self.quat = np.asarray(log["state/base_orientation"], dtype=float)
@@ -221,7 +271,8 @@ class _Replay:
         self.size = size
         w, h = size
         self.font, self.small = _font(max(10, h // 20)), _font(max(9, h // 24))
-        self.scene = _make_scene(log)
+        self.scene = _make_scene(log, renderer)
+        self.renderer = getattr(self.scene, "renderer", "pybullet")
         self.proj = self.scene.projection(fov=45.0, aspect=w / h, near=0.05, far=30.0)
 
     def __len__(self) -> int:
@@ -282,18 +333,31 @@ def render_frames(
     size: tuple[int, int] = (320, 240),
     speed: float = 1.0,
     progress: ProgressFn | None = None,
+    renderer: str = "auto",
 ) -> tuple[list[Any], list[str], str]:
     """The frames (PIL images) of a replay, in this process; the notes on how it was made; the
     scene kind ("robot" or "log-urdf"). Frame k shows the first log row at or after
     t0 + k speed / fps."""
-    replay = _Replay(log, fps, size, speed)
+    return _render_frames(log, fps, size, speed, progress, renderer)[:3]
+
+
+def _render_frames(
+    log: RunLog,
+    fps: float,
+    size: tuple[int, int],
+    speed: float,
+    progress: ProgressFn | None,
+    renderer: str,
+) -> tuple[list[Any], list[str], str, str]:
+    """render_frames, and which renderer drew."""
+    replay = _Replay(log, fps, size, speed, renderer)
     try:
         frames = []
         for k in range(len(replay)):
             frames.append(replay.frame(k))
             if progress is not None:
                 progress(k + 1, len(replay))
-        return frames, list(replay.scene.notes), replay.scene.kind
+        return frames, list(replay.scene.notes), replay.scene.kind, replay.renderer
     finally:
         replay.close()
 
@@ -304,15 +368,17 @@ CHUNK = 20  # frames per task (progress granularity)
 _worker: dict[str, Any] = {}
 
 
-def _worker_init(path: str, fps: float, size: tuple[int, int], speed: float) -> None:
+def _worker_init(
+    path: str, fps: float, size: tuple[int, int], speed: float, renderer: str = "auto"
+) -> None:
     with RunLog(path) as log:  # _Replay reads what it needs at construction
-        _worker["replay"] = _Replay(log, fps, size, speed)
+        _worker["replay"] = _Replay(log, fps, size, speed, renderer)
 
 
-def _worker_frames(start: int, stop: int) -> tuple[list[np.ndarray], list[str], str]:
+def _worker_frames(start: int, stop: int) -> tuple[list[np.ndarray], list[str], str, str]:
     replay = _worker["replay"]
     frames = [np.asarray(replay.frame(k)) for k in range(start, stop)]
-    return frames, list(replay.scene.notes), replay.scene.kind
+    return frames, list(replay.scene.notes), replay.scene.kind, replay.renderer
 
 
 def _render_in_pool(
@@ -322,7 +388,8 @@ def _render_in_pool(
     speed: float,
     n_proc: int,
     progress: ProgressFn | None,
-) -> tuple[list[Any], list[str], str]:
+    renderer: str = "auto",
+) -> tuple[list[Any], list[str], str, str]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from multiprocessing import get_context
 
@@ -332,24 +399,24 @@ def _render_in_pool(
         n = len(frame_times(np.asarray(log.time, dtype=float), fps, speed))
     frames: list[Any] = [None] * n
     notes: list[str] = []
-    kind = ""
+    kind = drawn_by = ""
     done = 0
     with ProcessPoolExecutor(
         max_workers=n_proc,
         mp_context=get_context("spawn"),
         initializer=_worker_init,
-        initargs=(str(path), fps, size, speed),
+        initargs=(str(path), fps, size, speed, renderer),
     ) as pool:
         futures = {pool.submit(_worker_frames, a, min(a + CHUNK, n)): a for a in range(0, n, CHUNK)}
         for future in as_completed(futures):
-            chunk, notes, kind = future.result()
+            chunk, notes, kind, drawn_by = future.result()
             start = futures[future]
             for j, array in enumerate(chunk):
                 frames[start + j] = Image.fromarray(array)
             done += len(chunk)
             if progress is not None:
                 progress(done, n)
-    return frames, notes, kind
+    return frames, notes, kind, drawn_by
 
 
 def _write_gif(out: Path, frames: list[Any], fps: float, hold: int) -> None:

@@ -180,7 +180,7 @@ def render_and_report(
     w, h = result.size
     print(
         f"wrote {result.path}: {result.frames} frames, {w}x{h} px, {result.fps:g} fps,"
-        f" in {result.wall_time:.1f} s"
+        f" in {result.wall_time:.1f} s (drawn by {result.renderer})"
     )
     return EXIT_OK
 

@@ -213,7 +213,8 @@ def render_cmd(
     speed: Annotated[float, typer.Option(help="simulated seconds per video second")] = 1.0,
     workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
 ) -> None:
-    """Replay a run from its log, rendered offscreen (PyBullet's software renderer)."""
+    """Replay a run from its log, rendered offscreen (MuJoCo's renderer where EGL/OSMesa allow it,
+    else PyBullet's software renderer)."""
     from balancectl.cli.analysis import render_and_report
 
     raise typer.Exit(render_and_report(log, out, fps, size, speed, workers))

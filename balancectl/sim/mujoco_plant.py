@@ -35,15 +35,21 @@ Contact (see :class:`MuJoCoPlant` for the parameters and where they differ from 
 from __future__ import annotations
 
 import math
+import os
 
-import mujoco
-import numpy as np
+# MuJoCo picks its OpenGL back end when imported: without a display, EGL (headless; MuJoCoScene's
+# renderer). The plant itself never renders.
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
-from balancectl.errors import SimulationError, UnknownNameError
-from balancectl.model.robot import Robot
-from balancectl.model.rotations import rpy_to_matrix
-from balancectl.model.state import RobotState, quat_rows, unit_quat
-from balancectl.sim.plant import FootContact, Plant, PlantError, PlantOptions
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from balancectl.errors import BalancectlError, SimulationError, UnknownNameError  # noqa: E402
+from balancectl.model.robot import Robot  # noqa: E402
+from balancectl.model.rotations import rpy_to_matrix  # noqa: E402
+from balancectl.model.state import RobotState, quat_rows, unit_quat  # noqa: E402
+from balancectl.sim.plant import FootContact, Plant, PlantError, PlantOptions  # noqa: E402
 
 # Contact and constraint softness. MuJoCo's constraints are soft by design: each one is a
 # mass-spring-damper with time constant timeconst and damping ratio dampratio (solref), and an
@@ -428,3 +434,151 @@ class MuJoCoPlant(Plant):
 
     def close(self) -> None:
         pass  # MjModel / MjData are freed with the object
+
+
+# ------------------------------------------------------------------------------ offscreen scene
+def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> list[float]:
+    """OpenGL's view matrix (gluLookAt) as a column-major 16-list, PyBullet's format."""
+    f = target - eye
+    f = f / np.linalg.norm(f)
+    s = np.cross(f, up)
+    s = s / np.linalg.norm(s)
+    u = np.cross(s, f)
+    V = np.eye(4)
+    V[0, :3], V[1, :3], V[2, :3] = s, u, -f
+    V[:3, 3] = -V[:3, :3] @ eye
+    return V.T.reshape(-1).tolist()
+
+
+class MuJoCoScene:
+    """A robot posed from balancectl states (no dynamics) in MuJoCo, drawn by MuJoCo's offscreen
+    renderer (EGL here): ``balancectl render``'s scene when the machine allows it (the interface
+    of pybullet_plant.PyBulletScene: pose, link_pose, projection, view, image, close).
+
+    The model is the plant's (the same URDF, free joint, no fused links), with the URDF's visual
+    meshes kept (the plant discards them), a checkered ground and a light. The camera is the
+    PyBullet scene's orbit camera: :meth:`view` returns the same OpenGL view matrix PyBullet's
+    computeViewMatrixFromYawPitchRoll gives (eye = target + distance (cos p sin y, -cos p cos y,
+    -sin p)), so the overlays projected with it (push arrows) land where MuJoCo draws; MuJoCo's
+    free camera is set to that eye: azimuth = yaw + 90 deg, elevation = pitch, fovy = the
+    projection's."""
+
+    kind = "robot"
+    renderer = "mujoco"
+
+    def __init__(self, robot: Robot) -> None:
+        self.notes: list[str] = []
+        self.aliases = dict(robot.config.link_aliases)
+        spec = mujoco.MjSpec.from_file(str(robot.urdf.path))
+        spec.compiler.fusestatic = False
+        spec.compiler.discardvisual = False
+        spec.worldbody.first_body().add_freejoint()
+        tex = spec.add_texture(
+            name="balancectl_checker",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            width=256,
+            height=256,
+            rgb1=[0.82, 0.84, 0.86],
+            rgb2=[0.62, 0.65, 0.68],
+        )
+        mat = spec.add_material(name="balancectl_ground", texrepeat=[8, 8])
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+        spec.worldbody.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_PLANE, size=[20.0, 20.0, 0.1], material=mat.name
+        )
+        spec.worldbody.add_light(pos=[1.0, -0.5, 4.0], dir=[-0.2, 0.1, -1.0], diffuse=[0.7] * 3)
+        spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
+        try:
+            self.m = spec.compile()
+        except ValueError as exc:
+            raise BalancectlError(f"MuJoCo cannot compile {robot.urdf.path}: {exc}") from exc
+        self.d = mujoco.MjData(self.m)
+        free = int(self.m.body_jntadr[1])
+        self._qa = int(self.m.jnt_qposadr[free])
+        self.idx_q = np.array([self.m.jnt_qposadr[self.m.joint(j).id] for j in robot.config.joints])
+        self.body_index = {self.m.body(i).name: i for i in range(1, self.m.nbody)}
+        self._renderer: mujoco.Renderer | None = None
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+
+    @classmethod
+    def for_robot(cls, robot: Robot) -> MuJoCoScene:
+        return cls(robot)
+
+    @staticmethod
+    def available() -> str | None:
+        """None when MuJoCo can render offscreen here, else why not. Without a display, GLFW (the
+        back end when mujoco was imported before this module set MUJOCO_GL=egl) aborts the
+        process instead of raising: it is not tried."""
+        try:
+            from mujoco.rendering.classic import gl_context
+
+            backend = gl_context.GLContext.__module__
+        except (ImportError, AttributeError):
+            backend = ""
+        if backend.endswith("glfw") and not os.environ.get("DISPLAY"):
+            return "MuJoCo's OpenGL back end is GLFW and there is no display (set MUJOCO_GL=egl)"
+        try:
+            m = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+            with mujoco.Renderer(m, 16, 16) as r:
+                r.update_scene(mujoco.MjData(m))
+                r.render()
+        except Exception as exc:  # no EGL/OSMesa/display: every back end fails differently
+            return f"MuJoCo cannot render offscreen here (MUJOCO_GL={os.environ.get('MUJOCO_GL')}: {exc})"
+        return None
+
+    def pose(self, state: RobotState) -> None:
+        x, y, z, w = state.quat_world_base
+        qa = self._qa
+        self.d.qpos[qa : qa + 3] = state.p_base
+        self.d.qpos[qa + 3 : qa + 7] = (w, x, y, z)
+        self.d.qpos[self.idx_q] = state.q_j
+        mujoco.mj_kinematics(self.m, self.d)
+
+    def link_pose(self, link: str) -> tuple[np.ndarray, np.ndarray] | None:
+        b = self.body_index.get(self.aliases.get(link, link))
+        if b is None:
+            return None
+        return self.d.xpos[b].copy(), self.d.xmat[b].reshape(3, 3).copy()
+
+    def projection(self, fov: float, aspect: float, near: float, far: float) -> list[float]:
+        """OpenGL's perspective matrix (vertical ``fov`` [deg]), column-major: PyBullet's
+        computeProjectionMatrixFOV. MuJoCo's fovy is set to ``fov``."""
+        self.m.vis.global_.fovy = fov
+        f = 1.0 / math.tan(math.radians(fov) / 2.0)
+        P = np.zeros((4, 4))
+        P[0, 0], P[1, 1] = f / aspect, f
+        P[2, 2], P[2, 3] = (far + near) / (near - far), 2.0 * far * near / (near - far)
+        P[3, 2] = -1.0
+        return P.T.reshape(-1).tolist()
+
+    def view(
+        self, target: tuple[float, float, float], distance: float, yaw: float, pitch: float
+    ) -> list[float]:
+        y, p = math.radians(yaw), math.radians(pitch)
+        t = np.asarray(target, dtype=float)
+        eye = t + distance * np.array(
+            [math.cos(p) * math.sin(y), -math.cos(p) * math.cos(y), -math.sin(p)]
+        )
+        cam = self._camera
+        cam.lookat[:] = t
+        cam.distance, cam.azimuth, cam.elevation = distance, yaw + 90.0, pitch
+        return _look_at(eye, t, np.array([0.0, 0.0, 1.0]))
+
+    def image(self, width: int, height: int, view: list[float], proj: list[float]) -> np.ndarray:
+        """The camera's RGB picture, (height, width, 3) uint8 (the camera set by :meth:`view`)."""
+        r = self._renderer
+        if r is None or (r.width, r.height) != (width, height):
+            if r is not None:
+                r.close()
+            self.m.vis.global_.offwidth = max(width, self.m.vis.global_.offwidth)
+            self.m.vis.global_.offheight = max(height, self.m.vis.global_.offheight)
+            r = self._renderer = mujoco.Renderer(self.m, height, width)
+        r.update_scene(self.d, self._camera)
+        return np.ascontiguousarray(r.render())
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
