@@ -181,6 +181,10 @@ def test_foot_wrenches_obey_newton_euler(icub):
     assert in_contact >= 0.95 * 100 * 2 * 4  # both soles down (box on plane: 4 points each)
     assert worst < 1e-9, worst  # measured 7e-11
     assert p.ground_contact_links() == {"l_foot", "r_foot"}
+    p.step()  # the per-tick path (geom ids only) gives the bodies of the forces' path
+    fresh = p.ground_contact_links()
+    p.foot_contact("left")
+    assert fresh == {p._body_name[c[0]] for c in p._ground_contacts()} == {"l_foot", "r_foot"}
 
 
 def test_welded_foot_holds(icub):

@@ -361,8 +361,25 @@ class MuJoCoPlant(Plant):
         return FootContact(wrench, cop, True, n, p_sole, R_sole)
 
     def ground_contact_links(self) -> set[str]:
-        names = self._body_name
-        return {names[c[0]] for c in self._ground_contacts()}
+        """The robot bodies in active contact with the ground (every control tick: from the
+        contacts' geom ids alone, without their forces)."""
+        if self._contacts is not None:
+            return {self._body_name[c[0]] for c in self._contacts}
+        d, floor, n = self.d, self.floor, self.d.ncon
+        if floor < 0 or n == 0:
+            return set()
+        con = d.contact
+        bodyid, names = self._geom_body, self._body_name
+        out = set()
+        for g1, g2, adr in zip(
+            con.geom1[:n].tolist(),
+            con.geom2[:n].tolist(),
+            con.efc_address[:n].tolist(),
+            strict=True,
+        ):
+            if adr >= 0 and (g1 == floor or g2 == floor):
+                out.add(names[bodyid[g2 if g1 == floor else g1]])
+        return out
 
     @property
     def link_names(self) -> tuple[str, ...]:
