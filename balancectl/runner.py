@@ -127,7 +127,7 @@ class Simulation:
         self.steps_per_log = sc.steps_per_log
         self.n_steps = int(round(sc.duration / self.dt))
         self.s0 = initial_state(robot, sc)
-        # Checked before the plant exists, so that a bad link costs no engine start.
+        # Checked before the plant exists, so that a bad name costs no engine start.
         pushed = []
         for i, p in enumerate(sc.pushes):
             link = cfg.link_aliases.get(p.link, p.link)
@@ -137,14 +137,9 @@ class Simulation:
                     f"or links {sorted(robot.urdf_link_names)}"
                 )
             pushed.append(link)
-        self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc))
-        self.plant.reset(self.s0)
         feet = sc.stance.feet
         self.contact_feet: tuple[str, ...] = ("left", "right") if feet == "both" else (feet,)
         self.welded = sc.stance.stance_contact == "welded" and feet != "both"
-        if self.welded:
-            self.plant.weld_foot(feet)
-        self.plant.refresh_contacts()  # so that t = 0 already has its contact points
         self.pushes = []
         for link, p in zip(pushed, sc.pushes, strict=True):
             self.pushes.append(
@@ -156,6 +151,14 @@ class Simulation:
                     np.asarray(p.point, float),
                 )
             )
+        unknown = sorted(set(cfg.allowed_contact_links) - robot.urdf_link_names)
+        if unknown:
+            raise ScenarioError(
+                f"models/{cfg.name}.yaml allowed_contact_links: unknown links {unknown}; "
+                f"valid: {sorted(robot.urdf_link_names)}"
+            )
+        self.allowed_links = {f.link for f in robot.config.feet.values()}
+        self.allowed_links |= set(cfg.allowed_contact_links)
         self.references = References(sc.references)
         options = sc.controller.model_dump(exclude={"type", "gains"})
         self.ctx = ControlContext(
@@ -168,13 +171,22 @@ class Simulation:
             options,
         )
         self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
-        self.allowed_links = {f.link for f in robot.config.feet.values()}
-        self.allowed_links |= set(cfg.allowed_contact_links)
         self.tau_max = np.ascontiguousarray(cfg.tau_max, dtype=float)
         self._tau_max_list = np.asarray(cfg.tau_max, dtype=float).tolist()
         self._tau_max_positive = all(t > 0 for t in self._tau_max_list)
         self._tau_min = -self.tau_max
         self.servo = getattr(sc.controller, "servo", None)
+        # The plant last: what can fail without it has failed by now, and what fails after it
+        # closes it (an engine client left open would outlive the run).
+        self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc))
+        try:
+            self.plant.reset(self.s0)
+            if self.welded:
+                self.plant.weld_foot(feet)
+            self.plant.refresh_contacts()  # so that t = 0 already has its contact points
+        except BaseException:
+            self.plant.close()
+            raise
 
     def kernel_path(self) -> str:
         """Which per-tick code path produced the run: the controller's (``c`` or ``python``, see
@@ -346,40 +358,12 @@ def run(
         raise LogExistsError(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     sim = Simulation(loaded)
+    try:
+        writer = _open_log(path, loaded, sim)
+    except BaseException:
+        sim.close()
+        raise
     sc, robot = sim.sc, sim.robot
-    attrs: dict[str, Any] = {
-        "robot": robot.config.name,
-        "controller": sc.controller.type,
-        "scenario_name": sc.name,
-        "dt_sim": sim.dt,
-        "dt_control": sim.dt * sim.steps_per_control,
-        "seed": int(sc.seed),
-        "actuation": sim.controller.actuation,
-        "plant_engine": sim.plant.engine,
-        "kernel": sim.kernel_path(),
-        **_versions(sim.plant),
-    }
-    pushes = [
-        {
-            "link": p.link,
-            "t_start": p.t_start,
-            "duration": p.duration,
-            "force": list(p.force),
-            "point": list(p.point),
-        }
-        for p in sc.pushes
-    ]
-    writer = LogWriter(
-        path,
-        attrs=attrs,
-        joint_names=robot.config.joints,
-        foot_names=list(robot.config.feet),
-        scenario_resolved_yaml=loaded.resolved_yaml(),
-        scenario_source_yaml=loaded.source_yaml,
-        urdf=robot.urdf.text,
-        pushes=pushes,
-        overrides=loaded.overrides,  # the --set texts, kept apart in /provenance
-    )
     status, reason = "completed", ""
     interrupt = _InterruptFlag()
     wall0 = time.perf_counter()
@@ -434,20 +418,63 @@ def run(
     except Exception as exc:  # the log must still close with a status
         status, reason = "error", f"{type(exc).__name__}: {exc}"
     finally:
-        interrupt.restore()
         wall = time.perf_counter() - wall0
         metrics: dict[str, Any] = {}
         try:
-            # from the rows as written (read back): the loop pays nothing per row for them
+            # from the rows as written (read back): the loop pays nothing per row for them; with
+            # Ctrl-C still a flag, so that it cannot land inside these HDF5 reads and writes
             metrics = run_metrics(robot, writer.written, status, t, wall)
             writer.set_metrics(metrics)
         except Exception as exc:  # a log that cannot be read back still closes with its status
+            why = f"the summary metrics failed: {type(exc).__name__}: {exc}"
             if status == "completed":
-                status, reason = "error", f"the summary metrics failed: {type(exc).__name__}: {exc}"
+                status, reason = "error", why
+            else:
+                reason = f"{reason}; {why}" if reason else why
         finally:
+            interrupt.restore()
             writer.close(status, reason)
             sim.close()
     return RunResult(path, status, reason, t, wall, metrics)
+
+
+def _open_log(path: Path, loaded: LoadedScenario, sim: Simulation) -> LogWriter:
+    """The run's log, its static part written (status ``interrupted`` until the run closes it)."""
+    sc, robot = sim.sc, sim.robot
+    attrs: dict[str, Any] = {
+        "robot": robot.config.name,
+        "controller": sc.controller.type,
+        "scenario_name": sc.name,
+        "dt_sim": sim.dt,
+        "dt_control": sim.dt * sim.steps_per_control,
+        "seed": int(sc.seed),
+        "actuation": sim.controller.actuation,
+        "plant_engine": sim.plant.engine,
+        "kernel_path": sim.kernel_path(),
+        **_versions(sim.plant),
+    }
+    pushes = [
+        {
+            "link": p.link,
+            "t_start": p.t_start,
+            "duration": p.duration,
+            "force": list(p.force),
+            "point": list(p.point),
+        }
+        for p in sc.pushes
+    ]
+    writer = LogWriter(
+        path,
+        attrs=attrs,
+        joint_names=robot.config.joints,
+        foot_names=list(robot.config.feet),
+        scenario_resolved_yaml=loaded.resolved_yaml(),
+        scenario_source_yaml=loaded.source_yaml,
+        urdf=robot.urdf.text,
+        pushes=pushes,
+        overrides=loaded.overrides,  # the --set texts, kept apart in /provenance
+    )
+    return writer
 
 
 class _InterruptFlag:

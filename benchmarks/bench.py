@@ -34,6 +34,7 @@ Figures:
 from __future__ import annotations
 
 import json
+import math
 import os
 import statistics
 import tempfile
@@ -128,7 +129,10 @@ def _step_ticks() -> Iterator[dict[str, list[float]]]:
 
 
 def median_ratio(ticks: dict[str, list[float]]) -> tuple[float, float, float]:
-    """(median whole step [ms], median physics step [ms], their ratio) of :func:`_step_ticks`."""
+    """(median whole step [ms], median physics step [ms], their ratio) of :func:`_step_ticks`
+    (NaN when the run took fewer than two PyBullet steps)."""
+    if len(ticks["tick"]) < 1:
+        return math.nan, math.nan, math.nan
     tick, step = 1e3 * statistics.median(ticks["tick"]), 1e3 * statistics.median(ticks["step"])
     return tick, step, tick / step
 

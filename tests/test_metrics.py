@@ -66,20 +66,33 @@ def test_metrics_of_no_rows(icub):
     assert math.isnan(m["cop_margin_min"]) and m["joint_limit_fraction"] == 0.0
 
 
-def test_a_logs_metrics_are_its_datasets_summarised(icub, tmp_path):
-    """A real run's /metrics equal run_metrics over its own datasets, read back with RunLog."""
+def test_a_logs_metrics_against_numpy_on_its_datasets(icub, tmp_path):
+    """A real run's /metrics against the definitions computed here with other numpy calls on its
+    datasets (np.linalg.norm over rows, nan-aware means): joint error end and max, CoM error RMS,
+    momentum error RMS, the fraction of rows with a joint on a limit."""
     from balancectl.runner import run
     from balancectl.scenario import load_scenario
     from tests.test_runner import SCENARIOS
 
-    result = run(load_scenario(SCENARIOS / "push_forward.yaml", ["duration=1.2"]), tmp_path / "r")
+    result = run(load_scenario(SCENARIOS / "nava_two_feet.yaml", ["duration=1.2"]), tmp_path / "r")
     with RunLog(result.path) as log:
-        again = run_metrics(icub, lambda k: np.asarray(log[k]), result.status, log.t_end, 1.0)
+        q, q_d = log["state/joint_positions"], log["control/joint_positions_desired"]
+        c, c_d = log["com/position"], log["com/position_desired"]
+        H, H_d = log["momentum/centroidal"], log["momentum/desired"]
         written = dict(log.metrics)
-    for key, value in again.items():
-        if key in ("wall_time", "real_time_factor"):
-            continue
-        if isinstance(value, float) and math.isnan(value):
+    je = np.linalg.norm(q - q_d, axis=1)
+    assert written["joint_error_norm_end"] == pytest.approx(je[-1], rel=1e-12)
+    assert written["joint_error_norm_max"] == pytest.approx(je.max(), rel=1e-12)
+    ce = np.linalg.norm(c - c_d, axis=1)
+    dH = np.linalg.norm(H - H_d, axis=1)
+    for key, e in (("com_error_rms", ce), ("momentum_error_rms", dH)):
+        if np.isnan(e).all():  # a controller that logs no reference (the posture baseline)
             assert math.isnan(written[key]), key
         else:
-            assert written[key] == value, key
+            assert written[key] == pytest.approx(np.sqrt(np.nanmean(e**2)), rel=1e-12), key
+    m = icub.model.model
+    lo, hi = m.lowerPositionLimit[icub.model.idx_q], m.upperPositionLimit[icub.model.idx_q]
+    on = ((q <= lo + 1e-3) | (q >= hi - 1e-3)).any(axis=1).mean()
+    assert written["joint_limit_fraction"] == pytest.approx(on)
+    assert not np.isnan(ce).all() and not np.isnan(dH).all()  # the momentum controller logs both
+    assert written["t_end"] == pytest.approx(1.2)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from balancectl.model.sampling import random_state
+from balancectl.model.state import RobotState
 from balancectl.scenario import load_scenario
 from balancectl.scenario.schema import PlantEngine
 from balancectl.sim import plant as plant_module
@@ -17,6 +18,7 @@ from balancectl.sim.mock_plant import MockPlant
 from balancectl.sim.plant import (
     ENGINES,
     EngineNotInstalledError,
+    PlantError,
     PlantOptions,
     UnknownEngineError,
     make_plant,
@@ -75,36 +77,34 @@ def test_mock_step_is_pinocchio_forward_dynamics(icub, rng):
         assert full_err < 1e-5, full_err  # as PyBullet's check: R(t + dt) v_B is first order
 
 
-def test_mock_push_is_the_generalised_force_of_the_wrench(icub, rng):
-    """A push at a point of the chest changes the mock's one-step acceleration by
-    M^-1 J^T [f; r x f] (Pinocchio's LOCAL_WORLD_ALIGNED frame Jacobian, r from the chest origin to
-    the point in world axes), mapped to mixed coordinates."""
+def test_mock_push_obeys_newton_euler(icub, rng):
+    """A push at a point of the chest, no weld, no gravity: over the step, the centroidal momentum
+    changes by the push alone, dh_G/dt = [f; (p - c) x f] with p the point in the world (Pinocchio's
+    computeCentroidalMomentumTimeVariation and frame placement: definitions the mock does not use),
+    and the push lasts one step (the next step conserves the momentum)."""
     import pinocchio as pin
 
-    s = random_state(icub, rng, velocity=0.0)  # from rest: the mixed base terms are second order
-    tau = rng.uniform(-2, 2, icub.n)
+    s = random_state(icub, rng, velocity=0.3)
     force, point = np.array([50.0, -20.0, 10.0]), np.array([0.05, 0.0, 0.1])
-    accelerations = []
-    for push in (False, True):
-        p = MockPlant(icub, PlantOptions(ground=False))
-        p.reset(s)
-        p.apply_torques(tau)
-        if push:
-            p.apply_wrench("chest", force, point)
-        p.step()
-        accelerations.append(p._v / p.dt)  # Pinocchio's velocity coordinates, from rest
-    m = icub.model
-    q, _ = m.to_pinocchio(s)
-    data = m.model.createData()
-    fid = m.model.getFrameId("chest")
-    pin.framesForwardKinematics(m.model, data, q)
-    r = data.oMf[fid].rotation @ point
-    J = pin.computeFrameJacobian(m.model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    M = pin.crba(m.model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
-    da_pin = np.linalg.solve(M, J.T @ np.concatenate([force, np.cross(r, force)]))
-    got = accelerations[1] - accelerations[0]
-    assert np.abs(got - da_pin).max() < 1e-10 * np.abs(da_pin).max(), np.abs(got - da_pin).max()
+    p = MockPlant(icub, PlantOptions(ground=False, gravity=0.0))
+    p.reset(s)
+    p.apply_torques(rng.uniform(-2, 2, icub.n))  # internal torques change no momentum
+    q0, v0 = p._q.copy(), p._v.copy()
+    p.apply_wrench("chest", force, point)
+    p.step()
+    model, data = icub.model.model, icub.model.model.createData()
+    dh = pin.computeCentroidalMomentumTimeVariation(model, data, q0, v0, (p._v - v0) / p.dt)
+    c = data.com[0].copy()
+    pin.framesForwardKinematics(model, data, q0)
+    T = data.oMf[model.getFrameId("chest")]
+    at = T.translation + T.rotation @ point
+    mg = icub.model.mass * 9.81
+    assert np.abs(dh.linear - force).max() < 1e-9 * mg
+    assert np.abs(dh.angular - np.cross(at - c, force)).max() < 1e-9 * mg
+    q1, v1 = p._q.copy(), p._v.copy()
+    p.step()  # no push now
+    dh1 = pin.computeCentroidalMomentumTimeVariation(model, data, q1, v1, (p._v - v1) / p.dt)
+    assert np.abs(dh1.vector).max() < 1e-9 * mg
 
 
 def test_mock_welded_foot_holds_and_its_wrench_obeys_newton(icub):
@@ -160,17 +160,29 @@ def test_mock_free_flight_conserves_momentum(icub, rng):
 
 
 def test_mock_welds_the_feet_resting_on_the_ground(icub):
-    """refresh_contacts welds each foot that rests flat on z = 0, and only those."""
+    """refresh_contacts welds each foot that rests flat on z = 0, and only those; a robot with no
+    foot on the ground is refused (it would fall through the mock's missing floor)."""
     p = MockPlant(icub)
     p.reset(icub.standing_state())
     p.refresh_contacts()
     assert p.ground_contact_links() == {"l_foot", "r_foot"}
-    q = p.read_state()
-    lifted = icub.standing_state(support="left")
+    lifted = icub.standing_state()
+    lifted = RobotState(
+        lifted.p_base + np.array([0.0, 0.0, 0.01]),  # 1 cm up: no foot on the ground
+        lifted.quat_world_base,
+        lifted.q_j,
+        lifted.v_base,
+        lifted.omega_base,
+        lifted.dq_j,
+    )
     p2 = MockPlant(icub)
     p2.reset(lifted)
+    with pytest.raises(PlantError, match="no foot rests flat on z = 0"):
+        p2.refresh_contacts()
+    p2.weld_foot("left")  # a weld is support enough, and the other foot stays free
     p2.refresh_contacts()
-    assert q is not None and p2.foot_contact("left").in_contact
+    assert p2.ground_contact_links() == {"l_foot"}
+    assert not p2.foot_contact("right").in_contact
 
 
 def test_controller_runs_on_the_mock_plant(tmp_path):
@@ -186,4 +198,40 @@ def test_controller_runs_on_the_mock_plant(tmp_path):
 
     with RunLog(result.path) as log:
         assert log.attrs["plant_engine"] == "mock"
-        assert "controller=" in log.attrs["kernel"]
+        assert "controller=" in log.attrs["kernel_path"]
+
+
+def test_a_failing_set_up_closes_its_plant(monkeypatch):
+    """An error after the plant is built (here: the weld) closes the plant before it propagates:
+    no engine client outlives a run that never started; an error before (a bad controller
+    setting) never builds one."""
+    from balancectl.runner import Simulation
+    from balancectl.sim.pybullet_plant import PyBulletPlant
+
+    closed, built = [], []
+    original_close, original_init = PyBulletPlant.close, PyBulletPlant.__init__
+
+    def init(self, *args, **kw):
+        built.append(self)
+        original_init(self, *args, **kw)
+
+    def close(self):
+        closed.append(self)
+        original_close(self)
+
+    def weld(self, side):
+        raise RuntimeError("weld refused")
+
+    monkeypatch.setattr(PyBulletPlant, "__init__", init)
+    monkeypatch.setattr(PyBulletPlant, "close", close)
+    monkeypatch.setattr(PyBulletPlant, "weld_foot", weld)
+    with pytest.raises(RuntimeError, match="weld refused"):
+        Simulation(load_scenario(SCENARIOS / "nava_one_foot.yaml", ["duration=0.1"]))
+    assert len(built) == 1 and closed == built
+    with pytest.raises(Exception, match="kernel"):
+        Simulation(
+            load_scenario(
+                SCENARIOS / "nava_one_foot.yaml", ["duration=0.1", "controller.kernel=fortran"]
+            )
+        )
+    assert len(built) == 1  # refused before any plant was built

@@ -87,8 +87,8 @@ def test_joint_limits_can_be_turned_off(icub):
 
 def test_one_contact_query_per_step_gives_the_per_link_sums(icub):
     """The plant queries the robot's ground contacts once per step and filters them per foot; the
-    foot wrench equals the sum over PyBullet's own per-link query (linkIndexA), bit for bit, and
-    the links in contact are those of that query."""
+    foot wrench equals the sum over PyBullet's own per-link query (linkIndexA, a numpy sum here:
+    1e-12), the cache is renewed by every step, and the links in contact are PyBullet's."""
     import pybullet
 
     w = PyBulletPlant(icub)
@@ -98,6 +98,10 @@ def test_one_contact_query_per_step_gives_the_per_link_sums(icub):
             w.apply_torques(np.zeros(icub.n))
             w.step()
         cid = w._cid
+        before = w.foot_contact("left").wrench
+        w.apply_torques(np.zeros(icub.n))
+        w.step()  # the robot sinks: the contact forces change, and the cache with them
+        assert not np.array_equal(w.foot_contact("left").wrench, before)
         for side in ("left", "right"):
             got = w.foot_contact(side)
             pts = pybullet.getContactPoints(
@@ -111,7 +115,10 @@ def test_one_contact_query_per_step_gives_the_per_link_sums(icub):
                 f += force
                 m += np.cross(np.array(c[6]) - got.p_sole, force)
             np.testing.assert_allclose(got.wrench, np.concatenate([f, m]), rtol=1e-12, atol=1e-9)
-        every = pybullet.getContactPoints(bodyA=w.body, bodyB=w.plane, physicsClientId=cid)
-        assert w.ground_contact_links() == {w._link_name[c[3]] for c in every}
+        links = {
+            pybullet.getJointInfo(w.body, c[3], physicsClientId=cid)[12].decode()
+            for c in pybullet.getContactPoints(bodyA=w.body, bodyB=w.plane, physicsClientId=cid)
+        }
+        assert w.ground_contact_links() == links == {"l_foot", "r_foot"}
     finally:
         w.close()

@@ -78,7 +78,7 @@ def test_sole_constraints_admit_exactly_the_contact_model():
 
 def test_cop_rows_are_the_rectangle():
     """A vertical force whose CoP is just inside (outside) a corner of the rectangle meets (breaks)
-    the CoP rows: CoP = (-M_y, M_x) / f_z in the sole frame (the convention of World.foot_wrench)."""
+    the CoP rows: CoP = (-M_y, M_x) / f_z in the sole frame (the convention of FootContact.centre_of_pressure)."""
     C, d = wq.sole_constraints(RECT, FRICTION)
     fz = 100.0
     for x, y in [(RECT.x_max, RECT.y_max), (RECT.x_min, RECT.y_min), (RECT.x_max, RECT.y_min)]:

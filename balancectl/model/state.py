@@ -21,7 +21,7 @@ Quat = tuple[float, float, float, float]
 Rows3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 
-# rotations.quat_to_matrix and matrix_to_quat on Python floats, for World.get_state (each numpy call
+# rotations.quat_to_matrix and matrix_to_quat on Python floats, for PyBulletPlant.read_state (each numpy call
 # costs 1-4 us here, these ~1 us). Same operations in the same order, hence the same bits: the norm
 # is the square root of the sum of squares taken in order, as numpy's dot of 4 elements (checked
 # bit for bit against the numpy versions on random input). Finite, nonzero input only.
@@ -92,7 +92,7 @@ class RobotState:
         dq_j: np.ndarray,
     ) -> RobotState:
         """RobotState(p_base, matrix_to_quat(R), q_j, v_base, omega_base, dq_j) with the same bits,
-        faster (World.get_state, every tick): the arrays are taken as they are (fresh float
+        faster (PyBulletPlant.read_state, every tick): the arrays are taken as they are (fresh float
         arrays the caller gives away), the rotation (finite) as rows of Python floats."""
         q = unit_quat(*rows_quat(R_world_base))  # __post_init__ normalises once more
         s = cls.__new__(cls)

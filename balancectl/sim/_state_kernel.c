@@ -1,8 +1,8 @@
-/* World.get_state's conversion of PyBullet's raw state to balancectl's conventions, in C.
+/* PyBulletPlant.read_state's conversion of PyBullet's raw state to balancectl's conventions, in C.
  *
- * balancectl/sim/world.py (World._state_from) is the reference: PyBullet reports the base's
+ * balancectl/sim/pybullet_plant.py (PyBulletPlant._state_from) is the reference: PyBullet reports the base's
  * inertial frame; balancectl's base frame B sits at p_B_inertial, R_B_inertial from it. This does,
- * on the tuples PyBullet returns, what the Python path does with numpy (tests/test_world.py checks
+ * on the tuples PyBullet returns, what the Python path does with numpy (tests/test_state_kernel.py checks
  * both on random states), in ~3 us instead of ~35.
  *
  * state(pos, orn, lin, ang, joint_states, R_B_inertial, p_B_inertial, out) -> bool
@@ -247,7 +247,7 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_state_kernel", "C path of balancectl.sim.world.World.get_state.", -1,
+    PyModuleDef_HEAD_INIT, "_state_kernel", "C path of balancectl.sim.pybullet_plant.PyBulletPlant.read_state.", -1,
     methods, NULL, NULL, NULL, NULL,
 };
 

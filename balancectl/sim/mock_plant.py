@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from balancectl.errors import UnknownNameError
 from balancectl.model.robot import Robot
 from balancectl.model.rotations import quat_to_matrix
 from balancectl.model.state import RobotState
@@ -58,8 +59,12 @@ class MockPlant(Plant):
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, s: RobotState) -> None:
+        """The state ``s``; welds made before stay where they were made (as PyBullet's
+        constraints do), the last step's wrenches and this step's pushes are forgotten."""
         q, v = self.pm.to_pinocchio(s)
         self._q, self._v = q.copy(), v.copy()
+        self._wrench.clear()
+        self._f_ext[:] = 0.0
 
     def read_state(self) -> RobotState:
         q, v = self._q, self._v
@@ -132,6 +137,8 @@ class MockPlant(Plant):
 
     # -- contacts ----------------------------------------------------------------------------
     def refresh_contacts(self) -> None:
+        """The mock's ground: weld each foot resting flat on z = 0 (see the module docstring). A
+        robot with the ground on and no foot welded would fall through it: refused."""
         if not self.options.ground:
             return
         for side in self.robot.config.feet:
@@ -141,6 +148,12 @@ class MockPlant(Plant):
             tilt = np.arccos(np.clip(T.rotation[2, 2], -1.0, 1.0))
             if abs(T.translation[2]) <= WELD_HEIGHT_TOL and tilt <= WELD_TILT_TOL:
                 self._welds[side] = T
+        if not self._welds:
+            raise PlantError(
+                "the mock plant has no ground contact, only welds: no foot rests flat on z = 0 "
+                f"(within {WELD_HEIGHT_TOL * 1e3:g} mm and {np.degrees(WELD_TILT_TOL):g} deg) and "
+                "none is welded; a foot-roll start needs a real engine (plant.engine: pybullet)"
+            )
 
     def foot_contact(self, side: str) -> FootContact:
         T = self._sole_placement(side)
@@ -172,9 +185,7 @@ class MockPlant(Plant):
         try:
             return self._frame_of_link[link]
         except KeyError:
-            raise PlantError(
-                f"unknown link {link!r}. Available link names: {sorted(self._frame_of_link)}"
-            ) from None
+            raise UnknownNameError("link", link, sorted(self._frame_of_link)) from None
 
     def _sole_placement(self, side: str) -> pin.SE3:
         pin.framesForwardKinematics(self.model, self.data, self._q)

@@ -92,7 +92,7 @@ class FootContact:
     wrench: np.ndarray  # (6,) [N; N m]
     cop: np.ndarray  # (2,) [m] in the sole frame (nan when not in contact)
     in_contact: bool
-    n_points: int
+    n_points: int  # contact points the engine reports (0 for a weld, which has none)
     p_sole: np.ndarray  # (3,) [m] world position of the sole frame origin
     R_sole: np.ndarray  # (3, 3) world <- sole
 
@@ -156,7 +156,9 @@ class Plant(ABC):
 
     # -- contacts ----------------------------------------------------------------------------
     def refresh_contacts(self) -> None:  # noqa: B027 - optional: an engine may need nothing
-        """Compute contacts for the current state without stepping (so that t = 0 has them)."""
+        """Compute contacts for the current state without stepping (so that t = 0 has them). An
+        engine without a ground of its own decides here which feet rest on it (the mock welds
+        them, and refuses a robot that would have no support)."""
 
     @abstractmethod
     def foot_contact(self, side: str) -> FootContact:

@@ -131,6 +131,7 @@ class PyBulletPlant(Plant):
                 name_to_index[info[1].decode()] = i
         missing = [j for j in cfg.joints if j not in name_to_index]
         if missing or len(name_to_index) != cfg.n:
+            self.close()
             raise SimulationError(
                 f"PyBullet's movable joints {sorted(name_to_index)} differ from the robot's {cfg.joints}"
             )
@@ -499,6 +500,7 @@ class PyBulletPlant(Plant):
             p.resetBasePositionAndOrientation(self.body, [0, 0, 50], [0, 0, 0, 1])  # out of the way
             self.apply_torques(np.zeros(self.robot.n))
             p.stepSimulation()
+            self._points = None
             a = np.array([p.getJointState(fb, j)[1] for j in self.joint_indices]) / self.dt
             return tau_probe - self._joint_mass_matrix_of(fb, 0) @ a
         finally:
@@ -548,8 +550,15 @@ class PyBulletScene:
     plant's own conversion."""
 
     def __init__(
-        self, urdf_path: Path, joint_names: list[str], aliases: dict[str, str], kind: str
+        self,
+        urdf_path: Path,
+        joint_names: list[str],
+        aliases: dict[str, str],
+        kind: str,
+        what: str = "",
     ) -> None:
+        """``what``: how errors name the URDF (default: by its path)."""
+        what = what or f"the URDF {urdf_path}"
         self.kind = kind
         self.notes: list[str] = []
         self.aliases = aliases
@@ -562,7 +571,7 @@ class PyBulletScene:
                 )
         except pybullet.error as exc:
             self.close()
-            raise BalancectlError(f"PyBullet cannot load the URDF {urdf_path}: {exc}") from exc
+            raise BalancectlError(f"PyBullet cannot load {what}: {exc}") from exc
         p = self.p
         by_name: dict[str, int] = {}
         self.link_index = {p.getBodyInfo(self.body)[0].decode(): -1}
@@ -573,7 +582,7 @@ class PyBulletScene:
         absent = [j for j in joint_names if j not in by_name]
         if absent:
             self.close()
-            raise BalancectlError(f"the URDF {urdf_path} lacks the joints {absent}")
+            raise BalancectlError(f"{what} lacks the joints {absent}")
         self.joint_indices = [by_name[j] for j in joint_names]
         dyn = p.getDynamicsInfo(self.body, -1)
         self._p_B_inertial = np.array(dyn[3])
@@ -594,7 +603,7 @@ class PyBulletScene:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp, "model.urdf")
             path.write_text(text, encoding="utf-8")
-            scene = cls(path, joint_names, aliases, "log-urdf")
+            scene = cls(path, joint_names, aliases, "log-urdf", what="the log's URDF")
         if missing:
             scene.notes.append(f"{missing} mesh file(s) not found here: drawn as spheres")
         return scene
