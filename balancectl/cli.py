@@ -2,11 +2,14 @@
 
 Heavy modules (pybullet, pinocchio, matplotlib) are imported inside the commands, so that
 ``balancectl --help`` starts fast. Only this module turns errors into messages and exit codes:
-0 done, 1 a fall with --fail-on-fall, 2 bad input, 3 internal error, 130 interrupted.
+0 done, 1 a fall with --fail-on-fall, 2 bad input or an unusable output location (read-only,
+claimed by another run, disk full), 3 internal error, 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM, handled like Ctrl-C).
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -16,6 +19,12 @@ import typer
 from balancectl.errors import BalancectlError
 
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every command ends the way it ends on Ctrl-C."""
+
 
 app = typer.Typer(
     name="balancectl",
@@ -323,9 +332,17 @@ def _root(
         raise typer.Exit(0)
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main() -> None:
+    signal.signal(signal.SIGTERM, _terminate)  # ``balancectl run`` flags it in its loop instead
     try:
         app()
+    except Terminated:
+        typer.echo("terminated (SIGTERM)", err=True)
+        sys.exit(EXIT_TERMINATED)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         sys.exit(EXIT_INTERRUPTED)

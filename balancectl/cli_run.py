@@ -5,20 +5,22 @@ Kept apart from cli.py so that ``balancectl --help`` imports nothing heavy.
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
 from rich.console import Console
 
-from balancectl.errors import BalancectlError
+from balancectl.errors import BalancectlError, OutputLocationError
 
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
 
 
 def run_and_report(
     scenario: Path, out: Path | None, sets: list[str], force: bool, fail_on_fall: bool
 ) -> int:
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)
     try:
         from balancectl.runner import run
         from balancectl.scenario import load_scenario
@@ -59,6 +61,10 @@ def run_and_report(
     except BalancectlError as exc:
         console.print(f"[red]error:[/red] {exc}", highlight=False)
         return EXIT_BAD_INPUT
+    except OSError as exc:  # the output folder, found unusable outside the log writer
+        where = exc.filename if exc.filename is not None else out
+        console.print(f"[red]error:[/red] {OutputLocationError(where, exc)}", highlight=False)
+        return EXIT_BAD_INPUT
     m = result.metrics
     print(f"status      {result.status}" + (f" ({result.reason})" if result.reason else ""))
     print(
@@ -74,7 +80,7 @@ def run_and_report(
         print(f"{key:<22}{m.get(key, float('nan')):.4g}")
     print(f"log         {result.path}")
     if result.status == "interrupted":
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if result.signal == signal.SIGTERM else EXIT_INTERRUPTED
     if result.status == "error":
         return EXIT_INTERNAL
     if fail_on_fall and result.status in ("fell", "diverged"):

@@ -39,3 +39,41 @@ class SimulationError(BalancectlError):
 
 class LogFormatError(BalancectlError):
     """An HDF5 file is not a balancectl log, or lacks a signal a reader needs."""
+
+
+class OutputLocationError(BalancectlError):
+    """An output folder or file cannot be written (read-only, missing permission, not a folder)."""
+
+    def __init__(self, where: object, exc: OSError | str) -> None:
+        self.where = where
+        detail = exc if isinstance(exc, str) else (exc.strerror or str(exc))
+        super().__init__(
+            f"{where}: cannot write there ({detail}); choose another --out or fix the permissions"
+        )
+
+
+class OutputBusyError(BalancectlError):
+    """Another run holds the claim of this log path (``log/claim.py``)."""
+
+    def __init__(self, log: object, lock: object, holder: str) -> None:
+        self.log, self.lock, self.holder = log, lock, holder
+        by = f" ({holder})" if holder else ""
+        super().__init__(
+            f"{log} is being written by another run{by}, which holds {lock};"
+            " wait for it to end or choose another --out"
+        )
+
+
+class LogWriteError(BalancectlError):
+    """Writing the log failed (disk full, I/O error); the rows flushed before stay readable."""
+
+
+MAX_MESSAGE = 400  # [characters] the longest message an error quotes from elsewhere
+
+
+def shorten(text: object, limit: int = MAX_MESSAGE) -> str:
+    """``text`` on one line, cut to ``limit`` characters (``... (N more characters)``)."""
+    one = " ".join(str(text).split())
+    if len(one) <= limit:
+        return one
+    return f"{one[:limit]}... ({len(one) - limit} more characters)"

@@ -24,8 +24,9 @@ import numpy as np
 
 from balancectl.controllers.base import Command, ControlContext, Controller, controller_class
 from balancectl.controllers.references import References
-from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.errors import BalancectlError, LogWriteError, ScenarioError
 from balancectl.log import LogWriter
+from balancectl.log.claim import OutputClaim
 from balancectl.model.robot import Robot, load_robot
 from balancectl.model.state import RobotState, rows_quat
 from balancectl.paths import results_dir
@@ -51,6 +52,7 @@ class RunResult:
     t_end: float  # [s] simulated
     wall_time: float  # [s]
     metrics: dict[str, Any] = field(default_factory=dict)
+    signal: int | None = None  # the signal that interrupted the run (SIGINT, SIGTERM)
 
 
 class LogExistsError(BalancectlError):
@@ -320,11 +322,26 @@ def run(
     force: bool = False,
     progress: ProgressFn | None = None,
 ) -> RunResult:
-    """Simulate one scenario and write its log. Fall and divergence are results, not errors."""
+    """Simulate one scenario and write its log. Fall and divergence are results, not errors.
+
+    The log path is claimed (``log/claim.py``) before anything else and until the log is
+    closed: a second run on the same path raises ``OutputBusyError``. A failed log write
+    (disk full) ends the run with status ``error`` and raises ``LogWriteError`` after the log
+    is closed."""
     path = resolve_log_path(loaded, out)
+    with OutputClaim(path) as claim:
+        return _run_claimed(loaded, path, force, progress, claim)
+
+
+def _run_claimed(
+    loaded: LoadedScenario,
+    path: Path,
+    force: bool,
+    progress: ProgressFn | None,
+    claim: OutputClaim,
+) -> RunResult:
     if path.exists() and not force:
         raise LogExistsError(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     sim = Simulation(loaded)
     sc, robot = sim.sc, sim.robot
     attrs: dict[str, Any] = {
@@ -356,8 +373,10 @@ def run(
         scenario_source_yaml=loaded.source_yaml,
         urdf=robot.urdf.text,
         pushes=pushes,
+        claim=claim,
     )
     status, reason = "completed", ""
+    write_error: LogWriteError | None = None
     interrupt = _InterruptFlag()
     wall0 = time.perf_counter()
     t = 0.0
@@ -407,7 +426,9 @@ def run(
             if progress is not None and k % 100 == 0:
                 progress(t, float(sc.duration))
     except KeyboardInterrupt:
-        status, reason = "interrupted", "interrupted by the user (Ctrl-C)"
+        status, reason = "interrupted", interrupt.reason
+    except LogWriteError as exc:
+        status, reason, write_error = "error", str(exc), exc
     except BalancectlError as exc:
         status, reason = "error", str(exc)
     except Exception as exc:  # the log must still close with a status
@@ -418,29 +439,44 @@ def run(
         metrics = acc.metrics(status, t, wall)
         try:
             writer.set_metrics(metrics)
-        finally:
             writer.close(status, reason)
+        finally:
             sim.close()
-    return RunResult(path, status, reason, t, wall, metrics)
+    if write_error is not None:
+        raise write_error
+    return RunResult(path, status, reason, t, wall, metrics, interrupt.signum)
 
 
 class _InterruptFlag:
-    """Ctrl-C as a flag checked once per physics step, so that it never lands inside an HDF5 write
-    (a KeyboardInterrupt raised in h5py's internals can be lost or leave a block half written)."""
+    """Ctrl-C and SIGTERM (``timeout``, a batch scheduler) as a flag checked once per physics
+    step, so that neither lands inside an HDF5 write (a KeyboardInterrupt raised in h5py's
+    internals can be lost or leave a block half written)."""
+
+    REASONS = {
+        signal.SIGINT: "interrupted by the user (Ctrl-C)",
+        signal.SIGTERM: "terminated by SIGTERM (timeout, a batch scheduler or kill)",
+    }
 
     def __init__(self) -> None:
         self.raised = False
-        self._previous = None
+        self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handler)
+            for signum in self.REASONS:
+                self._previous[signum] = signal.signal(signum, self._handler)
 
     def _handler(self, signum: int, frame: Any) -> None:
         self.raised = True
+        self.signum = self.signum or signum
+
+    @property
+    def reason(self) -> str:
+        return self.REASONS.get(self.signum or signal.SIGINT, self.REASONS[signal.SIGINT])
 
     def restore(self) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)
+        self._previous = {}
 
 
 class _MetricAccumulator:

@@ -1,9 +1,17 @@
 """``RunLog``: reads a ``run.h5`` written by ``LogWriter``, finished, crashed or still running.
 
-A log whose writer was killed keeps HDF5's "SWMR writer" flag, and so does a log being written:
-both open only in SWMR-read mode, which ``RunLog`` falls back to. After a crash the series may
+Before h5py touches a file, its HDF5 superblock is read (``superblock.py``): a file shorter than
+the end-of-file address stored there is refused as truncated (HDF5 itself skips that check in
+SWMR mode and may then loop for good on the zeros past the end).
+
+A log whose writer was killed keeps HDF5's "SWMR writer" flag, and so does a log being written.
+The writer holds the log's claim (``claim.py``) while it runs; a flagged log without a live
+writer is a crash log, and opening it repairs it (:func:`repair_log`: the flag cleared, every
+series cut to its committed rows, ``/status`` interrupted) so that plain ``h5py.File(p)`` opens
+it afterwards; a log being written is read live in SWMR-read mode. After a crash the series may
 differ in length by up to a block; every series is cut to the rows that all of them hold and
 whose time is at most ``/status`` ``t_end`` (the writer's commit mark, see ``writer.py``).
+Every error names the file.
 """
 
 from __future__ import annotations
@@ -19,8 +27,13 @@ from typing import Any
 import h5py
 import numpy as np
 
-from balancectl.errors import BalancectlError, LogFormatError
+from balancectl.errors import BalancectlError, LogFormatError, OutputBusyError, shorten
 from balancectl.log import schema
+from balancectl.log.claim import OutputClaim, writer_alive
+from balancectl.log.superblock import SuperblockError, check_complete, clear_write_flags
+
+# h5py raises these for a damaged file (RuntimeError: "Can't decode global heap prefix", ...).
+_H5_ERRORS = (OSError, RuntimeError, KeyError, ValueError, TypeError)
 
 
 class RunLog:
@@ -32,12 +45,15 @@ class RunLog:
         try:
             self._check_format()
             self._read_status()
-            self._signals = self._find_signals()
-            self._n = self._common_length()
+            self._signals = _signal_names(self._file)
+            self._n = _committed_rows(self._file, self._signals, self._t_end_mark)
+            self._time: np.ndarray = self._file[schema.TIME][: self._n] if self._n else np.zeros(0)
+        except _H5_ERRORS as exc:
+            self._file.close()
+            raise LogFormatError(f"{self.path}: damaged log: {shorten(exc)}") from exc
         except BaseException:
             self._file.close()
             raise
-        self._time: np.ndarray = self._file[schema.TIME][: self._n] if self._n else np.zeros(0)
 
     # --------------------------------------------------------------- content
     @property
@@ -119,7 +135,10 @@ class RunLog:
     def __getitem__(self, key: str) -> np.ndarray:
         """A time series, (T, ...) with T = ``len(self.time)``."""
         ds = self._dataset(key)
-        return ds[: self._n] if self._n else np.zeros((0, *ds.shape[1:]), dtype=ds.dtype)
+        try:
+            return ds[: self._n] if self._n else np.zeros((0, *ds.shape[1:]), dtype=ds.dtype)
+        except _H5_ERRORS as exc:
+            raise LogFormatError(f"{self.path}: cannot read {key!r}: {shorten(exc)}") from exc
 
     def __contains__(self, key: object) -> bool:
         return isinstance(key, str) and (key.strip("/") in self._signals or key == schema.TIME)
@@ -186,27 +205,6 @@ class RunLog:
         self.reason: str = reason
         self._t_end_mark = t_end
 
-    def _find_signals(self) -> tuple[str, ...]:
-        found: list[str] = []
-
-        def visit(name: str, obj: object) -> None:
-            top = name.split("/", 1)[0]
-            if isinstance(obj, h5py.Dataset) and name != schema.TIME:
-                if top not in schema.STATIC_GROUPS:
-                    found.append(name)
-
-        self._file.visititems(visit)
-        return tuple(sorted(found))
-
-    def _common_length(self) -> int:
-        if schema.TIME not in self._file:
-            return 0
-        time_ds = self._file[schema.TIME]
-        n = min([time_ds.shape[0], *(self._file[k].shape[0] for k in self._signals)])
-        if n and math.isfinite(self._t_end_mark):
-            n = int(np.searchsorted(time_ds[:n], self._t_end_mark, side="right"))
-        return n
-
     def _dataset(self, key: str) -> h5py.Dataset:
         key = key.strip("/")
         if key == schema.TIME:
@@ -223,27 +221,145 @@ class RunLog:
         return str(self._file[path].asstr()[()])
 
 
-def _open(path: Path) -> h5py.File:
-    """Open read-only; in SWMR-read mode for a log being written or whose writer was killed."""
+def _signal_names(f: h5py.File) -> tuple[str, ...]:
+    """Dataset paths of every time series but ``time`` (sorted)."""
+    found: list[str] = []
+
+    def visit(name: str, obj: object) -> None:
+        top = name.split("/", 1)[0]
+        if isinstance(obj, h5py.Dataset) and name != schema.TIME:
+            if top not in schema.STATIC_GROUPS:
+                found.append(name)
+
+    f.visititems(visit)
+    return tuple(sorted(found))
+
+
+def _committed_rows(f: h5py.File, signals: Iterable[str], t_end: float) -> int:
+    """Rows that every series holds and whose time is at most the ``t_end`` commit mark."""
+    if schema.TIME not in f:
+        return 0
+    time_ds = f[schema.TIME]
+    n = min([time_ds.shape[0], *(f[k].shape[0] for k in signals)])
+    if n and math.isfinite(t_end):
+        n = int(np.searchsorted(time_ds[:n], t_end, side="right"))
+    return n
+
+
+REPAIR_SPACE = 1024 * 1024  # [byte] free space a repair needs (new HDF5 metadata, generously)
+
+
+def _free_bytes(folder: Path) -> int:
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return REPAIR_SPACE
+    return st.f_bavail * st.f_frsize
+
+
+def _check_file(path: Path) -> bool:
+    """Exists, is a file, is a complete HDF5 file; returns whether a writer has it open."""
+    if path.is_dir():
+        raise BalancectlError(f"{path}: is a folder; expected a run log (run.h5)")
     if not path.is_file():
         raise BalancectlError(f"{path}: no such file")
     try:
-        return h5py.File(path, "r")
-    except OSError as exc:
-        first = exc
-    try:
-        return h5py.File(path, "r", swmr=True)
-    except OSError as exc:
-        text = str(first)
-        if "signature" in text:
+        sb = check_complete(path)
+    except SuperblockError as exc:
+        if "signature" in str(exc):
             raise LogFormatError(f"{path}: not a balancectl log (not an HDF5 file)") from exc
-        hint = ""
-        if "already open for write" in text:
-            hint = (
-                "; its writer stopped before the file was consistent (h5clear -s"
-                f" {path} clears the flag)"
+        raise LogFormatError(f"{path}: {exc}") from exc
+    except OSError as exc:
+        raise LogFormatError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    return sb.open_for_write
+
+
+def _open(path: Path) -> h5py.File:
+    """Open read-only. A log left open for writing is read in SWMR-read mode while its writer
+    lives, and repaired first when it is gone (when the file can be written; else read as is)."""
+    open_for_write = _check_file(path)
+    if open_for_write and not writer_alive(path) and os.access(path, os.W_OK):
+        try:
+            repair_log(path)
+        except (OutputBusyError, LogFormatError):
+            pass  # a writer started meanwhile, or no room to repair: read it as it is
+        else:
+            open_for_write = False
+    try:
+        return h5py.File(path, "r", swmr=open_for_write)
+    except _H5_ERRORS as exc:
+        raise LogFormatError(f"{path}: cannot open the log: {shorten(exc)}") from exc
+
+
+def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Make a log left by a killed writer plain-h5py-readable, keeping every committed row.
+
+    Clears HDF5's "open for (SWMR) writing" flags (what ``h5clear -s`` does), cuts every series
+    to the rows committed by ``/status`` ``t_end`` (the rows a reader would show), keeps the
+    ``/status`` status ``interrupted`` and its reason, and notes the repair in the ``/status``
+    attribute ``repaired``. Refuses while a writer holds the log's claim. Returns
+    ``{"repaired": bool, "rows": int, "status": str}``; ``repaired`` is False for a log that
+    was closed cleanly (nothing to do).
+    """
+    path = Path(path)
+    open_for_write = _check_file(path)
+    if not open_for_write:
+        with RunLog(path) as log:
+            return {"repaired": False, "rows": len(log), "status": log.status}
+    with OutputClaim(path):  # OutputBusyError while a writer lives
+        free = _free_bytes(path.parent)
+        if free < REPAIR_SPACE:
+            raise LogFormatError(
+                f"{path}: not enough free space to repair the log ({free} bytes free, it needs"
+                f" {REPAIR_SPACE}); it is read as it is meanwhile"
             )
-        raise LogFormatError(f"{path}: cannot open the log: {first}{hint}") from exc
+        try:
+            clear_write_flags(path)
+        except OSError as exc:
+            raise LogFormatError(f"{path}: cannot repair: {exc.strerror or exc}") from exc
+        try:
+            f = h5py.File(path, "r+")
+        except _H5_ERRORS as exc:
+            raise LogFormatError(f"{path}: cannot repair: {shorten(exc)}") from exc
+        try:
+            rows = _cut_to_committed(f)
+            f.flush()  # a write failure raises here (in close() it may crash HDF5)
+        except _H5_ERRORS as exc:
+            from balancectl.log.writer import _abandon
+
+            _abandon(f)
+            raise LogFormatError(f"{path}: cannot repair: {shorten(exc)}") from exc
+        f.close()
+    with RunLog(path) as log:
+        return {"repaired": True, "rows": rows, "status": log.status}
+
+
+def _cut_to_committed(f: h5py.File) -> int:
+    g = f.require_group(schema.STATUS_GROUP)
+    try:
+        t_end = float(g.attrs[schema.STATUS_ATTR_T_END])
+    except _H5_ERRORS:
+        t_end = math.nan
+    signals = _signal_names(f)
+    n = _committed_rows(f, signals, t_end)
+    for key in (*signals, schema.TIME):
+        if key in f and f[key].shape[0] != n:
+            f[key].resize(n, axis=0)
+    try:
+        status = str(_py(g.attrs[schema.STATUS_ATTR_STATUS]))
+        _py(g.attrs[schema.STATUS_ATTR_REASON])
+    except _H5_ERRORS:  # killed while close() wrote them
+        status = ""
+    if status not in schema.STATUSES:
+        g.attrs[schema.STATUS_ATTR_STATUS] = schema.RunStatus.INTERRUPTED.value
+        g.attrs[schema.STATUS_ATTR_REASON] = schema.REASON_NO_FINAL_STATUS
+    if n:
+        g.attrs[schema.STATUS_ATTR_T_END] = np.float64(f[schema.TIME][n - 1])
+    g.attrs["repaired"] = (
+        "HDF5's open-for-writing flags of a killed writer cleared and the series cut to their"
+        f" {n} committed rows by balancectl"
+    )
+    return n
 
 
 def _py(value: Any) -> Any:

@@ -51,7 +51,9 @@ identical runs. Block boundaries depend on the wall clock (``flush_seconds``) bu
 
 from __future__ import annotations
 
+import errno
 import functools
+import math
 import os
 import platform
 import subprocess
@@ -66,8 +68,16 @@ import h5py
 import numpy as np
 
 import balancectl
-from balancectl.errors import BalancectlError, LogFormatError, UnknownNameError
+from balancectl.errors import (
+    BalancectlError,
+    LogFormatError,
+    LogWriteError,
+    OutputLocationError,
+    UnknownNameError,
+    shorten,
+)
 from balancectl.log import schema
+from balancectl.log.claim import OutputClaim
 from balancectl.log.schema import RunStatus, SignalSpec
 from balancectl.paths import REPO_ROOT
 
@@ -78,6 +88,14 @@ COMPRESSIONS = ("lzf", "gzip")
 GZIP_LEVEL = 1
 
 AttrValue = str | int | float | bool | np.generic
+
+# A flush starts only with this much free space beyond the block's raw bytes, which leaves room
+# for HDF5's metadata and the final /status and /metrics when the disk is filling up [byte].
+SPACE_MARGIN = 256 * 1024
+# What h5py raises when HDF5 cannot write (OSError "Can't write data", RuntimeError from a flush).
+_H5_WRITE_ERRORS = (OSError, RuntimeError)
+_NO_ROOM = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+ABANDON_COPY_LIMIT = 512 * 1024 * 1024  # [byte] see _abandon
 
 
 class LogWriter:
@@ -104,6 +122,7 @@ class LogWriter:
         flush_seconds: float = 1.0,
         compression: str = "lzf",
         signal_specs: Mapping[str, SignalSpec] | None = None,
+        claim: OutputClaim | None = None,
     ) -> None:
         self.path = Path(path)
         self._part = self.path.with_name(self.path.name + ".part")
@@ -144,14 +163,18 @@ class LogWriter:
         self._t_end = np.nan  # [s] time of the last row on disk
         self._flush_deadline = np.inf
         self._closed = False
+        self._failed: LogWriteError | None = None  # writing failed: no more rows
+        self._broken = False  # ... inside HDF5: the handle must not write again
 
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        f = self._create_part()
+        # One writer per path for the whole run (claim.py); a caller (the runner) may hold it.
+        self._claim = claim if claim is not None else OutputClaim(self.path)
+        self._owns_claim = claim is None
+        self._claim.acquire()
         try:
-            self._write_static(f, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
-        finally:
-            f.close()
-        os.replace(self._part, self.path)
+            self._write_static_file(RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
+        except BaseException:
+            self._release()
+            raise
 
     # ------------------------------------------------------------------ rows
     def append(self, t: float, signals: Mapping[str, Any]) -> None:
@@ -202,29 +225,45 @@ class LogWriter:
         if status not in schema.STATUSES:
             raise UnknownNameError("status", str(status), schema.STATUSES, where=str(self.path))
         status = RunStatus(status).value
-        if self._file is None:
-            # No time series: rewrite the small static file, atomically.
-            f = self._create_part()
-            try:
-                self._write_static(f, status, reason, self._metrics)
-            finally:
-                f.close()
-            os.replace(self._part, self.path)
-            self._closed = True
-            return
-        flush_error: Exception | None = None
+        failed_before = self._failed
         try:
-            self._flush()
-        except Exception as exc:  # recorded in /status, then raised
-            flush_error = exc
-            status = RunStatus.ERROR.value
-            reason = f"the last rows could not be written: {exc}; {reason}".rstrip("; ")
-        try:
-            self._write_final(status, reason)
+            if self._file is None:
+                # No time series: rewrite the small static file, atomically.
+                if self._failed is None:
+                    self._write_static_file(status, reason, self._metrics)
+                    return
+                try:  # the datasets could not be created: the header says why, if it can
+                    self._write_static_file(RunStatus.ERROR.value, str(self._failed))
+                except LogWriteError:
+                    pass  # the header of __init__ stays (status interrupted)
+                return
+            if self._failed is None:
+                try:
+                    self._flush()
+                except LogWriteError:
+                    pass  # self._failed says why
+            if self._failed is not None:
+                status = RunStatus.ERROR.value
+                if str(self._failed) not in reason:
+                    reason = f"{self._failed}; {reason}".rstrip("; ")
+            if self._broken:
+                # The file on disk holds the last committed block, like after kill -9; writing
+                # through this handle again could commit rows that never reached the disk.
+                _abandon(self._file)
+            else:
+                try:
+                    self._write_final(status, reason)
+                except _H5_WRITE_ERRORS as exc:
+                    self._broken = True
+                    _abandon(self._file)
+                    self._failed = self._failed or self._write_error(exc, "the final /status")
         finally:
             self._closed = True
-            if flush_error is not None:
-                raise BalancectlError(f"{self.path}: writing the log failed") from flush_error
+            self._file = self._status = None
+            self._series = []
+            self._release()
+        if self._failed is not None and self._failed is not failed_before:
+            raise self._failed
 
     def __enter__(self) -> LogWriter:
         return self
@@ -252,11 +291,87 @@ class LogWriter:
         if self._closed:
             raise BalancectlError(f"{self.path}: the log is closed")
 
-    def _create_part(self) -> h5py.File:
+    def _release(self) -> None:
+        if self._owns_claim:
+            self._claim.release()
+
+    def _write_error(self, exc: BaseException, what: str) -> LogWriteError:
+        """The one-line error of a failed write; the caller raises it."""
+        code = getattr(exc, "errno", None) or _errno_in(str(exc))
+        cause = os.strerror(code) if code else shorten(exc, 200)
+        kept = (
+            "keeps no rows"
+            if not math.isfinite(self._t_end)
+            else f"keeps its rows up to t = {self._t_end:.3f} s"
+        )
+        hint = "free some space or choose another --out" if code in _NO_ROOM else "check the disk"
+        return LogWriteError(
+            f"{self.path}: writing {what} failed ({cause}); the log {kept}; {hint}"
+        )
+
+    def _check_space(self, need: int, t: float) -> None:
+        """Stop before HDF5 meets a full disk (it cannot recover from a failed write)."""
         try:
-            return h5py.File(self._part, "w", libver=LIBVER)
+            st = os.statvfs(self.path.parent)
+        except OSError:
+            return
+        free = st.f_bavail * st.f_frsize
+        if free >= need + SPACE_MARGIN:
+            return
+        kept = (
+            "keeps no rows"
+            if not math.isfinite(self._t_end)
+            else f"keeps its rows up to t = {self._t_end:.3f} s"
+        )
+        self._failed = LogWriteError(
+            f"{self.path}: the disk is full ({free} bytes free, the next block needs"
+            f" {need + SPACE_MARGIN}); the run stopped at t = {t:.3f} s and the log {kept};"
+            " free some space or choose another --out"
+        )
+        raise self._failed
+
+    def _write_static_file(
+        self, status: str, reason: str, metrics: Mapping[str, AttrValue] | None = None
+    ) -> None:
+        """The static content alone at ``path``, written to ``.part`` and renamed (atomic)."""
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise BalancectlError(f"{self._part}: cannot create the log file: {exc}") from exc
+            raise OutputLocationError(self.path.parent, exc) from exc
+        self._check_space(2 * sum(len(t.encode()) for t in self._texts.values()), 0.0)
+        with self._memory_file() as mem:
+            self._write_static(mem, status, reason, metrics)
+            mem.flush()
+            image = mem.id.get_file_image()
+        self._write_part(image, "the log's header")
+        os.replace(self._part, self.path)
+
+    def _memory_file(self) -> h5py.File:
+        """An HDF5 file in memory (the core driver without backing store)."""
+        return h5py.File(
+            f"{self._part}.memory", "w", driver="core", backing_store=False, libver=LIBVER
+        )
+
+    def _write_part(self, image: bytes, what: str) -> None:
+        """``image`` to ``<path>.part``, synced; LogWriteError (the part removed) on failure."""
+        try:
+            fd = os.open(self._part, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOTDIR):
+                raise OutputLocationError(self._part.parent, exc) from exc
+            self._failed = self._write_error(exc, what)
+            raise self._failed from exc
+        try:
+            view = memoryview(image)
+            while view:
+                view = view[os.write(fd, view) :]
+            os.fsync(fd)
+        except OSError as exc:
+            os.close(fd)
+            self._part.unlink(missing_ok=True)
+            self._failed = self._write_error(exc, what)
+            raise self._failed from exc
+        os.close(fd)
 
     def _write_static(
         self,
@@ -294,13 +409,13 @@ class LogWriter:
         if self._compression == "gzip":
             filters["compression_opts"] = GZIP_LEVEL
         B = self._block_rows
-        f = self._create_part()
-        try:
-            self._write_static(f, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
-            series: list[tuple[h5py.Dataset, np.ndarray]] = []
-            buf_items: list[tuple[str, np.ndarray]] = []
+        # Built in memory, written to .part by plain Python I/O, opened, SWMR on, renamed: a
+        # full disk fails a Python write (a clean OSError), never HDF5's own flush or close.
+        keys = [key for key, *_ in layout] + [schema.TIME]
+        with self._memory_file() as mem:
+            self._write_static(mem, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
             for key, shape, dtype, spec in [*layout, ("time", (), np.float64, schema.TIME_SPEC)]:
-                ds = f.create_dataset(
+                ds = mem.create_dataset(
                     key,
                     shape=(0, *shape),
                     maxshape=(None, *shape),
@@ -311,11 +426,31 @@ class LogWriter:
                     **filters,
                 )
                 _describe(ds, spec)
+            mem.flush()
+            image = mem.id.get_file_image()
+        self._write_part(image, "the log's datasets")
+        try:
+            f = h5py.File(self._part, "r+", libver=LIBVER)
+        except OSError as exc:
+            self._part.unlink(missing_ok=True)
+            self._failed = self._write_error(exc, "the log's datasets")
+            raise self._failed from exc
+        try:
+            series: list[tuple[h5py.Dataset, np.ndarray]] = []
+            buf_items: list[tuple[str, np.ndarray]] = []
+            for key, (_, shape, dtype, _) in zip(
+                keys, [*layout, ("time", (), np.float64, None)], strict=True
+            ):
                 buf = self._time_buf if key == "time" else np.zeros((B, *shape), dtype=dtype)
-                series.append((ds, buf))
+                series.append((f[key], buf))
                 if key != "time":
                     buf_items.append((key, buf))
             f.swmr_mode = True
+        except _H5_WRITE_ERRORS as exc:
+            _abandon(f)
+            self._part.unlink(missing_ok=True)
+            self._failed = self._write_error(exc, "the log's datasets")
+            raise self._failed from exc
         except BaseException:
             f.close()
             raise
@@ -374,14 +509,24 @@ class LogWriter:
         the row counters change only once every dataset holds the block.
         """
         k = self._n_buf
+        if self._failed is not None:
+            raise self._failed
         if k and self._file is not None and self._status is not None:
             n0 = self._n_rows
-            for ds, buf in self._series:
-                _write_block(ds, n0, buf[:k])
-            self._file.flush()
-            t_end = float(self._time_buf[k - 1])
-            self._status.attrs[schema.STATUS_ATTR_T_END] = t_end
-            self._file.flush()
+            self._check_space(sum(buf[:k].nbytes for _, buf in self._series), self._last_t)
+            try:
+                for ds, buf in self._series:
+                    _write_block(ds, n0, buf[:k])
+                self._file.flush()
+                t_end = float(self._time_buf[k - 1])
+                self._status.attrs[schema.STATUS_ATTR_T_END] = t_end
+                self._file.flush()
+            except _H5_WRITE_ERRORS as exc:
+                self._broken = True
+                self._failed = self._write_error(
+                    exc, f"the block ending at t = {self._last_t:.3f} s"
+                )
+                raise self._failed from exc
             self._n_rows, self._n_buf, self._t_end = n0 + k, 0, t_end
         self._flush_deadline = time.monotonic() + self._flush_seconds
 
@@ -423,6 +568,48 @@ class LogWriter:
             except (ValueError, TypeError) as err:
                 return LogFormatError(f"{self.path}: signal {key!r} at t={t}: {err}")
         return LogFormatError(f"{self.path}: a signal at t={t} cannot be stored: {exc}")
+
+
+def _errno_in(text: str) -> int | None:
+    """The ``errno = N`` HDF5 puts in its messages (h5py's OSError often has no errno)."""
+    import re
+
+    m = re.search(r"errno = (\d+)", text)
+    return int(m.group(1)) if m else None
+
+
+def _abandon(f: h5py.File) -> None:
+    """Close an HDF5 file whose writes failed, without writing anything more to it.
+
+    HDF5 flushes its dirty metadata on close and has no way to drop it; after a failed write
+    that flush fails again (h5py then prints "Exception ignored" for every object, and HDF5
+    2.0 crashed). So the file descriptor is first pointed at an anonymous memory copy of the
+    file: what HDF5 still reads comes from there, what it writes goes there, and the log on disk
+    keeps the state of the last completed flush, as after ``kill -9`` (SWMR orders those
+    writes, see the module docstring).
+    """
+    try:
+        fd = f.id.get_vfd_handle()
+        if isinstance(fd, int) and fd >= 0:
+            scratch = os.memfd_create("balancectl-abandoned-log")
+            try:
+                size = min(os.fstat(fd).st_size, ABANDON_COPY_LIMIT)
+                done = 0
+                while done < size:
+                    chunk = os.pread(fd, min(1 << 20, size - done), done)
+                    if not chunk:
+                        break
+                    os.pwrite(scratch, chunk, done)
+                    done += len(chunk)
+                os.dup2(scratch, fd)
+            finally:
+                os.close(scratch)
+    except (OSError, AttributeError, RuntimeError, ValueError):
+        pass
+    try:
+        f.close()
+    except Exception:  # noqa: BLE001 - nothing more can be done with this handle
+        pass
 
 
 def _write_block(ds: h5py.Dataset, start: int, block: np.ndarray) -> None:
