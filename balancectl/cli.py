@@ -16,14 +16,10 @@ from typing import Annotated
 
 import typer
 
-from balancectl.errors import BalancectlError
+from balancectl.errors import BalancectlError, Terminated
 
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 EXIT_TERMINATED = 143  # 128 + SIGTERM
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised like Ctrl-C so that every command ends the way it ends on Ctrl-C."""
 
 
 app = typer.Typer(

@@ -10,16 +10,29 @@ error (an unexpected exception, or a compare variant that ended in ``error`` or 
 
 from __future__ import annotations
 
+import errno
 import os
 import sys
 import traceback
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 
-from balancectl.errors import BalancectlError
+from balancectl.errors import BalancectlError, OutputLocationError, Terminated
 
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+# An OSError with one of these is an unusable output location (exit 2), not an internal error.
+_LOCATION_ERRNOS = {
+    errno.EACCES,
+    errno.EPERM,
+    errno.EROFS,
+    errno.ENOSPC,
+    errno.EDQUOT,
+    errno.ENOTDIR,
+    errno.EISDIR,
+}
 LOG_SUFFIXES = (".h5", ".hdf5")
 SCENARIO_SUFFIXES = (".yaml", ".yml")
 
@@ -29,7 +42,7 @@ def _console() -> Console:
 
 
 def _internal(console: Console, exc: BaseException) -> int:
-    console.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc}")
+    console.print(f"[red]internal error:[/red] {type(exc).__name__}: {escape(str(exc))}")
     if os.environ.get("BALANCECTL_DEBUG"):
         console.print(traceback.format_exc())
     return EXIT_INTERNAL
@@ -39,8 +52,15 @@ def _failure(console: Console, exc: BaseException, interrupted: str = "interrupt
     """The exit code (and message) of a command that raised ``exc``: bad input, interrupted or
     internal error. Anything else (SystemExit, ...) propagates."""
     if isinstance(exc, BalancectlError):
-        console.print(f"[red]error:[/red] {exc}")
+        console.print(f"[red]error:[/red] {escape(str(exc))}")
         return EXIT_BAD_INPUT
+    if isinstance(exc, OSError) and exc.errno in _LOCATION_ERRNOS:
+        where = exc.filename if exc.filename is not None else "the output folder"
+        console.print(f"[red]error:[/red] {escape(str(OutputLocationError(where, exc)))}")
+        return EXIT_BAD_INPUT
+    if isinstance(exc, Terminated):
+        console.print(f"terminated (SIGTERM); {interrupted}")
+        return EXIT_TERMINATED
     if isinstance(exc, KeyboardInterrupt):
         console.print(interrupted)
         return EXIT_INTERRUPTED
@@ -106,7 +126,7 @@ def compare_and_report(
 
             def progress(outcome, done: int, total: int) -> None:
                 what = outcome.status or f"no log: {outcome.error}"
-                console.print(f"[{done}/{total}] {outcome.variant.label}: {what}")
+                console.print(f"[{done}/{total}] {outcome.variant.label}: {escape(str(what))}")
 
             def announce(variants, processes: int) -> None:
                 console.print(
@@ -124,7 +144,7 @@ def compare_and_report(
     statuses = [r.status for r in result.table.runs]
     if result.failed:
         for o in result.failed:
-            console.print(f"[red]error:[/red] {o.variant.label}: {o.error}")
+            console.print(f"[red]error:[/red] {o.variant.label}: {escape(str(o.error))}")
         return EXIT_INTERNAL
     if "interrupted" in statuses:
         return EXIT_INTERRUPTED
@@ -176,7 +196,7 @@ def render_and_report(
     except Exception as exc:
         return _failure(console, exc)
     for line in result.notes:
-        console.print(f"note: {line}")
+        console.print(f"note: {escape(str(line))}")
     w, h = result.size
     print(
         f"wrote {result.path}: {result.frames} frames, {w}x{h} px, {result.fps:g} fps,"
@@ -196,7 +216,7 @@ def _point_progress(console: Console, total_hint: str = "points") -> tuple[objec
             what = "skipped (done)" if outcome.skipped else outcome.table_status
             if outcome.error:
                 what += f": {outcome.error}"
-            console.print(f"[{done}/{total}] {outcome.point.label}: {what}")
+            console.print(f"[{done}/{total}] {outcome.point.label}: {escape(str(what))}")
 
         return contextlib.nullcontext(), line
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
@@ -209,7 +229,7 @@ def _point_progress(console: Console, total_hint: str = "points") -> tuple[objec
     def update(outcome, done: int, total: int) -> None:
         if outcome.error or (not outcome.skipped and outcome.status != "completed"):
             what = outcome.error or outcome.table_status
-            bar.console.print(f"{outcome.point.label}: {what}")
+            bar.console.print(f"{outcome.point.label}: {escape(str(what))}")
         bar.update(task, completed=done, total=total)
 
     return bar, update
@@ -293,9 +313,11 @@ def sweep_and_report(
     n, skipped = len(result.outcomes), len(result.skipped)
     console.print(f"{n} point(s): {skipped} already done, {n - skipped} run or reported")
     for o in result.invalid:
-        console.print(f"[red]invalid point[/red] {o.point.label}: {o.error}")
+        console.print(f"[red]invalid point[/red] {o.point.label}: {escape(str(o.error))}")
     for o in result.failed:
-        console.print(f"[red]failed point[/red] {o.point.label}: {o.error or o.status}")
+        console.print(
+            f"[red]failed point[/red] {o.point.label}: {escape(str(o.error or o.status))}"
+        )
     if any(o.status == "interrupted" for o in result.outcomes):
         return EXIT_INTERRUPTED
     if result.failed:
@@ -337,7 +359,7 @@ def max_push_and_report(
             what = "done before" if outcome.skipped else outcome.table_status
             if outcome.error:
                 what += f": {outcome.error}"
-            console.print(f"round {round_}  {label:<16} F = {force_n:8.3f} N  {what}")
+            console.print(f"round {round_}  {label:<16} F = {force_n:8.3f} N  {escape(str(what))}")
 
         report = max_push(
             scenario,
@@ -371,6 +393,6 @@ def max_push_and_report(
     if report.failed:
         invalid = all((r.error or "").startswith("invalid variant") for r in report.failed)
         for r in report.failed:
-            console.print(f"[red]error:[/red] {r.label}: {r.error}")
+            console.print(f"[red]error:[/red] {r.label}: {escape(str(r.error))}")
         return EXIT_BAD_INPUT if invalid else EXIT_INTERNAL
     return EXIT_OK

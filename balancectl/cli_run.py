@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 
 from balancectl.errors import BalancectlError, OutputLocationError
 
@@ -27,7 +28,7 @@ def run_and_report(
 
         loaded = load_scenario(scenario, sets)
     except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
+        console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
         return EXIT_BAD_INPUT
     try:
         if sys.stderr.isatty():
@@ -59,11 +60,13 @@ def run_and_report(
 
             result = run(loaded, out, force, quiet)
     except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
+        console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
         return EXIT_BAD_INPUT
     except OSError as exc:  # the output folder, found unusable outside the log writer
         where = exc.filename if exc.filename is not None else out
-        console.print(f"[red]error:[/red] {OutputLocationError(where, exc)}", highlight=False)
+        console.print(
+            f"[red]error:[/red] {escape(str(OutputLocationError(where, exc)))}", highlight=False
+        )
         return EXIT_BAD_INPUT
     m = result.metrics
     print(f"status      {result.status}" + (f" ({result.reason})" if result.reason else ""))

@@ -13,6 +13,11 @@ class BalancectlError(Exception):
     """Base class of every error balancectl raises on purpose."""
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised by the CLI's handler like Ctrl-C, so that every command ends as on
+    Ctrl-C (``balancectl run`` flags both in its loop instead); exit code 143."""
+
+
 class ModelError(BalancectlError):
     """A robot description (``models/<robot>.yaml`` or its URDF) is unusable."""
 

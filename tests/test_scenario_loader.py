@@ -116,7 +116,7 @@ def test_the_main_error_example_reads_file_line_key_message():
         f"(did you mean 'kp_com'?); valid keys: {valid_keys}",
         "scenarios/push.yaml:12 pushes.0.duration: required key missing",
         "scenarios/push.yaml:13 pushes.0.t_start: expected a number >= 0, got -1",
-        "scenarios/push.yaml:14 pushes.0.force: expected 3 numbers [x, y, z], got [40, 0]",
+        "scenarios/push.yaml:14 pushes.0.force: expected 3 finite numbers [x, y, z], got [40, 0]",
     ]
 
 

@@ -55,6 +55,7 @@ import json
 import math
 import os
 import re
+import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -63,12 +64,13 @@ from pathlib import Path
 from typing import Any
 
 from balancectl.analysis.compare import METRIC_ORDER, _csv_value, _json_value, parse_vary
-from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.errors import BalancectlError, OutputLocationError, ScenarioError, shorten
 
 # A log whose /status is one of these is a finished run, and a re-run sweep skips its point.
 COMPLETE_STATUSES = ("completed", "fell", "diverged")
 # Table statuses of points without a run status: the scenario is invalid, or no log was written.
 INVALID, FAILED = "invalid", "failed"
+ERROR_CHARS = 160  # [characters] a point's error in the table and the summary
 # Metrics plotted when none are asked for.
 DEFAULT_PLOTS = ("survived", "joint_error_norm_max", "com_error_rms")
 DERIVED_METRICS = ("survived",)  # computed from /status, not stored in /metrics
@@ -354,6 +356,18 @@ def plan_sweep(
             f"no point of the sweep is a valid scenario; the first: {points[0].error}"
         )
     return SweepPlan(scenario.resolve(), axes, tuple(sets), out, points)
+
+
+def check_writable(folder: Path) -> None:
+    """Create ``folder`` and a probe file in it; OutputLocationError (exit 2) if it cannot."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        where = exc.filename if exc.filename is not None else folder
+        raise OutputLocationError(where, exc) from exc
 
 
 def log_is_complete(path: Path | None, resolved_yaml: str | None) -> bool:
@@ -782,13 +796,18 @@ def read_table(plan: SweepPlan, outcomes: Sequence[PointOutcome]) -> SweepTable:
     for o in outcomes:
         p = o.point
         status, reason, metrics, log = o.table_status, o.reason, {}, None
-        if p.valid and p.log_path is not None and p.log_path.is_file() and o.error is None:
+        if o.error is not None:  # a dead worker's message runs to hundreds of characters
+            o.error = shorten(o.error, ERROR_CHARS)
+        # A log, even of a task that failed (its worker died), says how the run ended: the
+        # table shows its status (``interrupted`` for a killed worker), the error beside it.
+        if p.valid and p.log_path is not None and p.log_path.is_file():
             try:
                 with RunLog(p.log_path) as run_log:
                     status, reason, metrics = run_log.status, run_log.reason, run_log.metrics
                 log = p.log_path
             except BalancectlError as exc:
-                status, o.error = FAILED, f"unreadable log: {exc}"
+                if o.error is None:
+                    status, o.error = FAILED, f"unreadable log: {shorten(exc, ERROR_CHARS)}"
         rows.append(
             SweepRow(
                 p.index,
@@ -1041,6 +1060,7 @@ def run_sweep(
     plots = check_metrics(plots)  # a bad metric or format fails before the runs
     fmts = parse_formats(formats) if plots else []
     plan = plan_sweep(scenario, grid, sets, out_dir)
+    check_writable(plan.out_dir / "runs")  # before a cluster starts
     own = engine is None
     engine = engine or DaskEngine(workers, scheduler, allowed_failures)
     try:

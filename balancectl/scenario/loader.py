@@ -19,6 +19,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
+from balancectl.errors import shorten
 from balancectl.scenario.overrides import OVERRIDE_FILE, apply_overrides
 from balancectl.scenario.schema import InvalidScenarioError, Scenario, ScenarioIssue, show
 
@@ -27,6 +28,17 @@ Location = tuple[str, int | None]
 LineMap = dict[DataPath, Location]
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+
+# Limits that keep a hostile or mistaken file from taking minutes and gigabytes (README):
+MAX_FILE_BYTES = 128 * 1024  # a scenario file (the shipped ones are ~1 kB; PyYAML reads ~50 kB/s)
+# YAML nodes after expanding aliases (anchors reused by ``*name``): an "alias bomb" of 9 levels
+# of 9 aliases is 9**9 nodes from 100 lines. The shipped scenarios have < 200.
+MAX_NODES = 50_000
+MAX_ISSUES = 50  # issues reported per file; the rest are counted
+# Flow collections ([ and {) nested deeper than this are refused before PyYAML reads them (its
+# scanner is quadratic in the nesting: 5000 levels took 3.5 s before failing).
+MAX_DEPTH = 64
+MAX_VALUE_CHARS = 200  # a value quoted in a message
 
 # YAML 1.1 (PyYAML) reads 1e-6 as a string; YAML 1.2 reads it as a float, which is what people mean.
 _FLOAT_WITHOUT_DOT = re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$")
@@ -68,11 +80,24 @@ def dotted(path: DataPath) -> str:
 def parse_yaml(text: str, file: str) -> tuple[Any, LineMap]:
     """Parse one YAML document; return the data and the line of every mapping key and sequence
     item. Raises InvalidScenarioError for syntax errors and duplicate keys (all of them)."""
+    if len(text) > MAX_FILE_BYTES:
+        raise InvalidScenarioError([_too_large(file, len(text))])
+    depth = _flow_depth(text)
+    if depth > MAX_DEPTH:
+        message = f"invalid YAML: [ and {{ nested {depth} deep; the limit is {MAX_DEPTH}"
+        raise InvalidScenarioError([ScenarioIssue(file, None, "", message)])
     loader = StrictLoader(text)
     try:
         node = loader.get_single_node()
         if node is None:
             return None, {(): (file, 1)}
+        nodes = expanded_size(node)
+        if nodes > MAX_NODES:
+            message = (
+                f"{nodes} YAML nodes once its aliases are expanded; the limit is {MAX_NODES}"
+                " (an alias bomb, or a file far larger than a scenario)"
+            )
+            raise InvalidScenarioError([ScenarioIssue(file, None, "", message)])
         lines: LineMap = {(): (file, node.start_mark.line + 1)}
         issues: list[ScenarioIssue] = []
         _record(loader, node, (), file, lines, issues, set())
@@ -88,9 +113,60 @@ def parse_yaml(text: str, file: str) -> tuple[Any, LineMap]:
             [ScenarioIssue(file, line, "", f"invalid YAML: {detail}")]
         ) from exc
     except yaml.YAMLError as exc:
-        raise InvalidScenarioError([ScenarioIssue(file, None, "", f"invalid YAML: {exc}")]) from exc
+        message = f"invalid YAML: {shorten(exc, MAX_VALUE_CHARS)}"
+        raise InvalidScenarioError([ScenarioIssue(file, None, "", message)]) from exc
+    except RecursionError as exc:
+        message = "invalid YAML: nested too deeply"
+        raise InvalidScenarioError([ScenarioIssue(file, None, "", message)]) from exc
     finally:
         loader.dispose()
+
+
+def _flow_depth(text: str) -> int:
+    """The deepest nesting of ``[`` and ``{`` (brackets inside quotes are counted too)."""
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return 0
+    depth = deepest = 0
+    for char in text:
+        if char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth = max(depth - 1, 0)
+    return deepest
+
+
+def _too_large(file: str, size: int) -> ScenarioIssue:
+    return ScenarioIssue(
+        file, None, "", f"{size} bytes; a scenario file may have at most {MAX_FILE_BYTES}"
+    )
+
+
+def expanded_size(root: yaml.Node) -> int:
+    """The number of nodes of ``root`` with every alias expanded, counted without expanding
+    (each distinct node once, memoised; a recursive alias counts 1)."""
+    memo: dict[int, int] = {}
+    active: set[int] = set()
+
+    def size(node: yaml.Node) -> int:
+        key = id(node)
+        if key in memo:
+            return memo[key]
+        if key in active:
+            return 1
+        active.add(key)
+        n = 1
+        if isinstance(node, yaml.MappingNode):
+            for key_node, value_node in node.value:
+                n += size(key_node) + size(value_node)
+        elif isinstance(node, yaml.SequenceNode):
+            for item in node.value:
+                n += size(item)
+        active.discard(key)
+        memo[key] = n
+        return n
+
+    return size(root)
 
 
 def _record(
@@ -143,6 +219,8 @@ def _read_mapping(path: Path, chain: tuple[Path, ...]) -> tuple[str, dict[str, A
     """Read ``path`` and what it extends: its text, the merged data and its line map."""
     file = display_path(path)
     try:
+        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+            raise InvalidScenarioError([_too_large(file, path.stat().st_size)])
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
@@ -353,6 +431,8 @@ def _message(error: ErrorDetails, path: DataPath, tp: Any, data: Any) -> tuple[D
         return path, f"expected a string key, got {show(path[-1])}"
     if kind == "scenario":
         key = ctx.get("key")
+        if key and key.startswith("/"):  # a key from the root ("/duration")
+            return tuple(key[1:].split(".")), ctx["message"]
         return (*path, *key.split(".")) if key else path, ctx["message"]
     if kind == "missing":
         return path, "required key missing"
@@ -388,9 +468,17 @@ def issues_from_validation_error(
 ) -> list[ScenarioIssue]:
     """One issue per pydantic error, located through ``lines``, in file and line order."""
     issues = []
-    for error in exc.errors():
+    errors = exc.errors()
+    for error in errors[:MAX_ISSUES]:
         path, tp = _resolve(tuple(error["loc"]))
         path, message = _message(error, path, tp, data)
         file, line = locate(lines, path)
-        issues.append(ScenarioIssue(file, line, dotted(path), message))
-    return sorted(issues, key=lambda i: (i.file == OVERRIDE_FILE, i.file or "", i.line or 0))
+        issues.append(
+            ScenarioIssue(file, line, shorten(dotted(path), MAX_VALUE_CHARS), shorten(message))
+        )
+    issues.sort(key=lambda i: (i.file == OVERRIDE_FILE, i.file or "", i.line or 0))
+    if len(errors) > MAX_ISSUES:
+        file = issues[0].file if issues else None
+        more = f"... and {len(errors) - MAX_ISSUES} more issues (the first {MAX_ISSUES} shown)"
+        issues.append(ScenarioIssue(file, None, "", more))
+    return issues

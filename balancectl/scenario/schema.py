@@ -55,19 +55,39 @@ class InvalidScenarioError(ScenarioError):
         super().__init__("\n".join(str(issue) for issue in self.issues))
 
 
-def show(value: Any) -> str:
-    """``value`` written as in YAML (``true``, ``null``, ``[50, -1]``), strings quoted."""
+def show(value: Any, limit: int = 200) -> str:
+    """``value`` written as in YAML (``true``, ``null``, ``[50, -1]``), strings quoted; cut to
+    about ``limit`` characters (``...``), without writing out what is cut."""
+    text = _show(value, limit)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _show(value: Any, limit: int) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if value is None:
         return "null"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(show(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k}: {show(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple, dict)):
+        items = value.items() if isinstance(value, dict) else value
+        parts: list[str] = []
+        used = 0
+        for item in items:
+            if used > limit:
+                parts.append("...")
+                break
+            if isinstance(value, dict):
+                k, v = item
+                part = f"{k}: {_show(v, limit - used)}"
+            else:
+                part = _show(item, limit - used)
+            parts.append(part)
+            used += len(part) + 2
+        open_, close = ("{", "}") if isinstance(value, dict) else ("[", "]")
+        return open_ + ", ".join(parts) + close
     if isinstance(value, float) and not math.isfinite(value):
         return ".nan" if math.isnan(value) else ("-.inf" if value < 0 else ".inf")
-    return repr(value)
+    text = repr(value)
+    return text if len(text) <= limit else text[: max(limit, 0)] + "..."
 
 
 def fail(message: str, key: str | None = None) -> PydanticCustomError:
@@ -99,7 +119,7 @@ def _boolean(value: Any) -> bool:
 
 def _vec3(value: Any) -> list[float]:
     if not (isinstance(value, list) and len(value) == 3 and all(map(_is_number, value))):
-        raise fail(f"expected 3 numbers [x, y, z], got {show(value)}")
+        raise fail(f"expected 3 finite numbers [x, y, z], got {show(value)}")
     return [float(v) for v in value]
 
 
@@ -544,6 +564,18 @@ class Scenario(_Model):
             error = UnknownNameError("robot", robot, valid)
             raise fail(f"{error} (the *.yaml files in {models_dir()})")
         return robot
+
+    @field_validator("dt_sim")
+    @classmethod
+    def _duration_holds_a_step(cls, dt_sim: float, info: ValidationInfo) -> float:
+        duration = info.data.get("duration")
+        if duration is not None and duration < dt_sim:
+            raise fail(
+                f"duration {duration:g} s is shorter than one physics step (dt_sim = {dt_sim:g}"
+                " s); a run needs at least one step",
+                key="/duration",
+            )
+        return dt_sim
 
     @field_validator("control_rate")
     @classmethod
