@@ -31,6 +31,8 @@ app = typer.Typer(
 )
 model_app = typer.Typer(help="Inspect robot models (models/<robot>.yaml).", no_args_is_help=True)
 app.add_typer(model_app, name="model")
+log_app = typer.Typer(help="Maintain run logs (run.h5).", no_args_is_help=True)
+app.add_typer(log_app, name="log")
 
 
 # --set, shared by every command that takes overrides (a scenario's KEY=VALUE, YAML values).
@@ -73,6 +75,27 @@ def model_info(
         from balancectl.model.report import format_report
 
         typer.echo(format_report(report))
+
+
+@log_app.command("repair")
+def log_repair(
+    logs: Annotated[list[Path], typer.Argument(help="run logs (run.h5)")],
+) -> None:
+    """Make logs left by a killed run plain-h5py-readable (every committed row kept, status
+    interrupted). Every balancectl command that opens such a log does it too. Exit 0 or 2."""
+    from balancectl.log.reader import repair_log
+
+    code = EXIT_OK
+    for log in logs:
+        try:
+            done = repair_log(log)
+        except BalancectlError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            code = EXIT_BAD_INPUT
+            continue
+        what = "repaired" if done["repaired"] else "nothing to repair"
+        typer.echo(f"{log}: {what}; {done['rows']} rows, status {done['status']}")
+    raise typer.Exit(code)
 
 
 def _parse_sets(sets: list[str] | None) -> list[str]:

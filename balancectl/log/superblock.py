@@ -12,7 +12,7 @@ Signature and Superblock"): the signature ``\\x89HDF\\r\\n\\x1a\\n`` at byte 0, 
 address, driver block address after 24 (version 0) or 28 (version 1) bytes; versions 2 and 3 hold
 at byte 11 the file consistency flags (bit 0: open for writing, bit 2: open for SWMR writing),
 then base, extension, end-of-file and root object header addresses, then a Jenkins lookup3
-checksum of everything before it. Addresses are relative to the base address.
+checksum of everything before it.
 """
 
 from __future__ import annotations
@@ -37,14 +37,17 @@ class Superblock:
     version: int
     size_of_offsets: int  # [byte]
     base_address: int  # [byte] absolute
-    eof_address: int  # [byte] relative to base_address: where the file must end, at least
+    eof_address: int  # [byte] where the file must end, at least (see ``end``)
     flags: int  # file consistency flags (0 for versions 0 and 1)
     flags_at: int | None  # [byte] absolute position of the flags byte (versions 2, 3)
 
     @property
     def end(self) -> int:
-        """[byte] The size the file must have at least (absolute end-of-file address)."""
-        return self.base_address + self.eof_address
+        """[byte] The size the file must have at least. HDF5 compares the stored end-of-file
+        address with the file size as it is (``H5F__super_read``: ``eof + base_addr <
+        stored_eof``, its eof being relative to the base): with a 512-byte user block, a file
+        of 10560 bytes stores 10560 and base address 512."""
+        return self.eof_address
 
     @property
     def open_for_write(self) -> bool:

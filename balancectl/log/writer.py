@@ -181,6 +181,8 @@ class LogWriter:
         """Add one log row at time ``t`` [s]; written to disk every block or ``flush_seconds``."""
         if self._closed:
             raise BalancectlError(f"{self.path}: the log is closed")
+        if self._failed is not None:
+            raise self._failed
         if not t > self._last_t:  # also rejects NaN
             raise LogFormatError(
                 f"{self.path}: time must increase strictly, got t={t!r} after t={self._last_t!r}"
