@@ -42,7 +42,7 @@ def _scale() -> float:
 def _compare(
     name: str, scenario: str, vary: str, out: Path, duration: float, extra: Sequence[str] = ()
 ):
-    from balancectl.analysis.compare import compare_scenario
+    from balancectl.experiments.compare import compare_scenario
 
     sets = [f"duration={duration * _scale():.6g}", *extra]
     result = compare_scenario(
@@ -405,7 +405,7 @@ def replay_section(out: Path, log_path: Path) -> Section:
 
 
 def model_section(out: Path) -> Section:
-    from balancectl.model.report import format_report, model_report
+    from balancectl.sim.report import format_report, model_report
 
     report = model_report("icub")
     (out / "model_report.json").write_text(json.dumps(report, indent=2))

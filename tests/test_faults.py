@@ -455,7 +455,7 @@ def test_an_alias_bomb_is_refused_without_expanding_it(tmp_path: Path, under: st
         s.append(1 + 9 * s[-1])
     count = 1 + 2 + 4 + 2 + 10 + sum(s) + 1 + s[9]
     assert str(info.value) == (
-        f"{path}: {count} YAML nodes once its aliases are expanded; the limit is 50000"
+        f"{loader_module.display_path(path)}: {count} YAML nodes once its aliases are expanded; the limit is 50000"
         " (an alias bomb, or a file far larger than a scenario)"
     )
 
@@ -483,7 +483,8 @@ def test_expanded_size_counts_aliases_from_the_definition() -> None:
 def test_file_size_nesting_and_issue_count_are_capped(tmp_path: Path) -> None:
     big = tmp_path / "big.yaml"
     big.write_text("name: big\n" + "# padding\n" * 20000)
-    with pytest.raises(InvalidScenarioError, match=rf"{big}: \d+ bytes; .* at most 131072"):
+    big_name = loader_module.display_path(big)
+    with pytest.raises(InvalidScenarioError, match=rf"^{big_name}: \d+ bytes; .* at most 131072"):
         load_scenario(big)
     deep = tmp_path / "deep.yaml"
     deep.write_text("name: d\ndescription: " + "[" * 5000 + "]" * 5000 + "\n")
@@ -591,7 +592,7 @@ def test_a_duration_below_one_step_and_a_nan_force_are_clear_errors(tmp_path: Pa
 
 
 def test_the_sweep_table_shows_the_log_status_beside_a_short_error(tmp_path: Path) -> None:
-    from balancectl.analysis import sweep
+    from balancectl.experiments import sweep
 
     plan = sweep.plan_sweep(STAND, [sweep.parse_grid("seed=1")], ["duration=0.01"], tmp_path)
     point = plan.points[0]

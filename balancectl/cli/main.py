@@ -58,12 +58,17 @@ def model_info(
     states: Annotated[int, typer.Option(help="random states for the agreement figures")] = 5,
     seed: Annotated[int, typer.Option(help="seed of the random states")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="print JSON instead of text")] = False,
+    engine: Annotated[
+        list[str] | None,
+        typer.Option("--engine", help="plant engine(s) to check against Pinocchio (repeatable)"),
+    ] = None,
 ) -> None:
-    """Controlled joints, mass, CoM at home, sole frames, and Pinocchio-vs-PyBullet agreement."""
+    """Controlled joints, mass, CoM at home, sole frames, and Pinocchio-vs-engine agreement."""
     try:
-        from balancectl.model.report import model_report
+        from balancectl.sim.report import model_report
 
-        report = model_report(robot, n_states=states, seed=seed)
+        engines = tuple(engine) if engine else ("pybullet",)
+        report = model_report(robot, n_states=states, seed=seed, engines=engines)
     except BalancectlError as exc:
         _fail(exc, EXIT_BAD_INPUT)
         return
@@ -72,7 +77,7 @@ def model_info(
 
         typer.echo(json.dumps(report, indent=2))
     else:
-        from balancectl.model.report import format_report
+        from balancectl.sim.report import format_report
 
         typer.echo(format_report(report))
 
@@ -113,7 +118,7 @@ def run_cmd(
     ] = False,
 ) -> None:
     """Simulate one scenario and write its HDF5 log (results/<name>/<stamp>/run.h5 by default)."""
-    from balancectl.cli_run import run_and_report
+    from balancectl.cli.run import run_and_report
 
     code = run_and_report(scenario, out, _parse_sets(sets), force, fail_on_fall)
     raise typer.Exit(code)
@@ -193,7 +198,7 @@ def plot_cmd(
     ] = "png,pdf",
 ) -> None:
     """The standard figures of a run, from its log alone (summary, momentum, joints, CoM, ...)."""
-    from balancectl.cli_analysis import plot_and_report
+    from balancectl.cli.analysis import plot_and_report
 
     raise typer.Exit(plot_and_report(log, out, formats))
 
@@ -216,7 +221,7 @@ def compare_cmd(
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
 ) -> None:
     """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays."""
-    from balancectl.cli_analysis import compare_and_report
+    from balancectl.cli.analysis import compare_and_report
 
     raise typer.Exit(
         compare_and_report(
@@ -235,7 +240,7 @@ def render_cmd(
     workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
 ) -> None:
     """Replay a run from its log, rendered offscreen (PyBullet's software renderer)."""
-    from balancectl.cli_analysis import render_and_report
+    from balancectl.cli.analysis import render_and_report
 
     raise typer.Exit(render_and_report(log, out, fps, size, speed, workers))
 
@@ -266,7 +271,7 @@ def sweep_cmd(
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
 ) -> None:
     """Run the Cartesian product of --grid values on Dask, one log per point; table and plots."""
-    from balancectl.cli_analysis import sweep_and_report
+    from balancectl.cli.analysis import sweep_and_report
 
     raise typer.Exit(
         sweep_and_report(
@@ -319,7 +324,7 @@ def max_push_cmd(
     ] = 3,
 ) -> None:
     """Bisect the largest push (force and impulse) each controller variant survives."""
-    from balancectl.cli_analysis import max_push_and_report
+    from balancectl.cli.analysis import max_push_and_report
 
     raise typer.Exit(
         max_push_and_report(
@@ -368,7 +373,3 @@ def main() -> None:
 
 
 __all__ = ["app", "main", "Path"]
-
-
-if __name__ == "__main__":
-    main()
