@@ -476,7 +476,7 @@ class _InterruptFlag:
     step, so that neither lands inside an HDF5 write (a KeyboardInterrupt raised in h5py's
     internals can be lost or leave a block half written)."""
 
-    REASONS = {
+    REASONS: dict[int, str] = {
         signal.SIGINT: "interrupted by the user (Ctrl-C)",
         signal.SIGTERM: "terminated by SIGTERM (timeout, a batch scheduler or kill)",
     }
@@ -495,7 +495,7 @@ class _InterruptFlag:
 
     @property
     def reason(self) -> str:
-        return self.REASONS.get(self.signum or signal.SIGINT, self.REASONS[signal.SIGINT])
+        return self.REASONS.get(self.signum or int(signal.SIGINT), self.REASONS[signal.SIGINT])
 
     def restore(self) -> None:
         for signum, previous in self._previous.items():

@@ -123,6 +123,10 @@ def compare_and_report(
         if is_logs:
             result = compare_logs(inputs, out, formats)
         else:
+            if out is not None:  # before any variant runs (one line, exit 2)
+                from balancectl.experiments.sweep import check_writable
+
+                check_writable(out)
 
             def progress(outcome, done: int, total: int) -> None:
                 what = outcome.status or f"no log: {outcome.error}"

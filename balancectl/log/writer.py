@@ -34,6 +34,19 @@ spends most of its time inside HDF5 writes) at five moments, and once right at f
 ``BALANCECTL_CRASH_KILLS=120`` ran 120 moments on HDF5 2.0 and 30 on HDF5 1.14.4: every log
 opened, said ``interrupted``, and held whole blocks with exactly the values written.
 
+One writer per path: the writer holds the path's claim (``claim.py``, a ``flock``'d
+``run.h5.lock``) until it is closed, or the runner passes its own (``claim=``), held for the whole
+run; readers take a SWMR-flagged log without a live claim for a crash log and repair it.
+
+A full disk: HDF5 cannot recover from a failed write (its close then fails again and again, and
+HDF5 2.0 crashed in H5Fflush/H5Fclose). So (1) the static content and the empty datasets are
+built in memory (the core driver) and written to ``.part`` by plain Python I/O, where ENOSPC is a
+clean OSError; (2) before each block the free space is checked against the block's raw size +
+``SPACE_MARGIN``, and a shortfall stops the writer before HDF5 writes anything (``close`` then
+writes ``/status`` error with the reason, and ``/metrics``); (3) if an HDF5 write fails anyway,
+the handle is abandoned (``_abandon``): nothing more is written through it, and the file keeps
+the last committed block, as after ``kill -9``. Each raises one ``LogWriteError`` naming the file.
+
 Attributes stay attributes, as DESIGN.md says: HDF5 1.14.4 and 2.0 both let a SWMR writer modify
 and create attributes (checked: the ``t_end`` float, the status strings, 60 metrics, which moves
 them to dense storage). Should an HDF5 build refuse, ``close`` closes the file and writes the

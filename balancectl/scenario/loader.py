@@ -480,7 +480,6 @@ def issues_from_validation_error(
         )
     issues.sort(key=lambda i: (i.file == OVERRIDE_FILE, i.file or "", i.line or 0))
     if len(errors) > MAX_ISSUES:
-        file = issues[0].file if issues else None
         more = f"... and {len(errors) - MAX_ISSUES} more issues (the first {MAX_ISSUES} shown)"
-        issues.append(ScenarioIssue(file, None, "", more))
+        issues.append(ScenarioIssue(issues[0].file if issues else None, None, "", more))
     return issues
