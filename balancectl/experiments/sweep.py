@@ -49,13 +49,13 @@ others).
 from __future__ import annotations
 
 import csv
+import errno
 import hashlib
 import io
 import json
 import math
 import os
 import re
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -359,15 +359,21 @@ def plan_sweep(
 
 
 def check_writable(folder: Path) -> None:
-    """Create ``folder`` and a probe file in it; OutputLocationError (exit 2) if it cannot."""
+    """OutputLocationError (exit 2) if ``folder`` cannot be created or written; no side effect
+    (its nearest existing ancestor is checked: a folder, not on a read-only mount, writable)."""
+    existing = Path(folder)
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputLocationError(existing, "not a folder")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        where = exc.filename if exc.filename is not None else folder
-        raise OutputLocationError(where, exc) from exc
+        read_only = bool(os.statvfs(existing).f_flag & os.ST_RDONLY)
+    except OSError:
+        read_only = False
+    if read_only:
+        raise OutputLocationError(existing, os.strerror(errno.EROFS))
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputLocationError(existing, os.strerror(errno.EACCES))
 
 
 def log_is_complete(path: Path | None, resolved_yaml: str | None) -> bool:
