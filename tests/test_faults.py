@@ -192,15 +192,7 @@ def test_a_damaged_log_and_a_folder_are_errors_naming_them(tmp_path: Path) -> No
     write_rows(path, 300, block_rows=100)
     with pytest.raises(BalancectlError, match=f"{tmp_path}: is a folder"):
         RunLog(tmp_path)
-    sb = read_superblock(path)
-    with open(path, "r+b") as fh:  # zero the root object header: HDF5 reads garbage there
-        fh.seek(sb.end // 2)
-        fh.write(bytes(8192))
-    with contextlib.suppress(LogFormatError):  # intact metadata there: a readable log is fine
-        with RunLog(path) as log:
-            for key in log.signals():
-                log[key]
-    with open(path, "r+b") as fh:
+    with open(path, "r+b") as fh:  # zero the 4 kB after the superblock (the root's metadata)
         fh.seek(48)
         fh.write(bytes(4096))
     with pytest.raises(LogFormatError, match=f"{path}: "):

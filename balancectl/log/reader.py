@@ -77,7 +77,7 @@ class RunLog:
     @property
     def joint_names(self) -> list[str]:
         """Controlled joints, in the order of every (T, n) signal."""
-        return [str(s) for s in self._file[schema.MODEL_JOINT_NAMES].asstr()[()]]
+        return [str(s) for s in self._static(schema.MODEL_JOINT_NAMES).asstr()[()]]
 
     @property
     def feet(self) -> list[str]:
@@ -96,7 +96,7 @@ class RunLog:
     def pushes(self) -> list[dict[str, Any]]:
         """The ``/disturbances/pushes`` table as dicts: link, t_start, duration, force, point."""
         out = []
-        for row in self._file[schema.DISTURBANCES_PUSHES][()]:
+        for row in self._static(schema.DISTURBANCES_PUSHES)[()]:
             link = row["link"]
             out.append(
                 {
@@ -215,10 +215,19 @@ class RunLog:
             )
         return self._file[key]
 
+    def _static(self, path: str) -> h5py.Dataset:
+        try:
+            return self._file[path]
+        except _H5_ERRORS as exc:
+            raise LogFormatError(f"{self.path}: no readable /{path} dataset ({exc})") from exc
+
     def _text(self, path: str) -> str:
         if path not in self._file:
             raise LogFormatError(f"{self.path}: no /{path} dataset")
-        return str(self._file[path].asstr()[()])
+        try:
+            return str(self._file[path].asstr()[()])
+        except _H5_ERRORS as exc:
+            raise LogFormatError(f"{self.path}: cannot read /{path}: {shorten(exc)}") from exc
 
 
 def _signal_names(f: h5py.File) -> tuple[str, ...]:
