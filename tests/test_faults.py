@@ -287,33 +287,45 @@ def test_a_failed_hdf5_write_keeps_the_flushed_blocks(
         np.testing.assert_array_equal(log["state/joint_positions"][:, 0], np.arange(20.0))
 
 
-def test_a_nearly_full_disk_stops_before_hdf5_fails(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+@pytest.mark.parametrize("room_at_close", [True, False])
+def test_a_full_disk_stops_the_writer_before_hdf5_writes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, room_at_close: bool
 ) -> None:
-    """Less free space than a block needs (statvfs reports it): the flush is refused before
-    HDF5 writes anything; close writes /status error with the reason and /metrics."""
-    real = os.statvfs
-    free = {"blocks": 10**9}
+    """The space reservation of a block fails (injected: fallocate says ENOSPC): nothing is
+    written by HDF5; close writes /status error with the reason and /metrics when the final
+    /status can have its room, and else leaves the committed rows as after kill -9."""
+    real = writer_module._fallocate_keep_size
+    full = {"on": False}
 
-    class Small:
-        def __init__(self, st: os.statvfs_result) -> None:
-            self.f_frsize, self.f_bavail = st.f_frsize, free["blocks"]
+    def fallocate(fd: int, offset: int, length: int) -> None:
+        if full["on"]:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(fd, offset, length)
 
-    monkeypatch.setattr(writer_module.os, "statvfs", lambda p: Small(real(p)))
+    monkeypatch.setattr(writer_module, "_fallocate_keep_size", fallocate)
     path = tmp_path / "run.h5"
     w = make_writer(path, block_rows=10)
     for i in range(20):
         w.append(i * 1e-3, standard_row(i))
-    free["blocks"] = 1
+    full["on"] = True
     with pytest.raises(LogWriteError, match=rf"^{path}: the disk is full \(\d+ bytes free"):
         for i in range(20, 40):
             w.append(i * 1e-3, standard_row(i))
     w.set_metrics({"fell": False})
-    free["blocks"] = 10**9
-    w.close("error", "disk")
+    full["on"] = not room_at_close
+    if room_at_close:
+        w.close("error", "disk")
+    else:
+        with pytest.raises(LogWriteError, match="writing|the final /status needs"):
+            w.close("error", "disk")
     with RunLog(path) as log:
-        assert (log.status, len(log), log.metrics) == ("error", 20, {"fell": False})
-        assert "the disk is full" in log.reason and "rows up to t = 0.019 s" in log.reason
+        assert len(log) == 20
+        np.testing.assert_array_equal(log["state/joint_positions"][:, 0], np.arange(20.0))
+        if room_at_close:
+            assert (log.status, log.metrics) == ("error", {"fell": False})
+            assert "the disk is full" in log.reason and "rows up to t = 0.019 s" in log.reason
+        else:
+            assert log.status == "interrupted"
 
 
 def test_a_header_that_cannot_be_written_leaves_nothing(
@@ -359,7 +371,8 @@ from balancectl.cli import main
 sys.argv = ["balancectl", "run", sys.argv[1], "--set", "duration=4", "--out", sys.argv[2]]
 main()
 """
-# HDF5 meets the full disk itself: the writer's space check switched off.
+# HDF5 meets the full disk itself: the writer's space reservation switched off (a negative
+# length: fallocate refuses it, and the fallback free-space check always passes).
 RUN_CLI_NO_CHECK = "import balancectl.log.writer as w; w.SPACE_MARGIN = -(10**15)\n" + RUN_CLI
 
 
@@ -381,10 +394,12 @@ def test_full_disk_run_stops_with_status_error(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("size", ["8k", "250k"])
-def test_full_disk_inside_hdf5_leaves_a_readable_log(tmp_path: Path, size: str) -> None:
-    """HDF5 itself meets ENOSPC (8 kB: in the header; 250 kB: in a block): exit 2 with one
-    line, no segfault (HDF5 2.0 crashed), and the log, if any, opens (repaired once copied
-    where there is space) with whole committed rows and status interrupted."""
+def test_full_disk_inside_hdf5_ends_cleanly(tmp_path: Path, size: str) -> None:
+    """HDF5 itself meets ENOSPC (the writer's reservation switched off; 8 kB: in the header,
+    250 kB: in a block): exit 2 with one line, no segfault (HDF5 2.0 crashed), and the log,
+    if any, opens at once (repaired once copied where there is space) as status interrupted,
+    its rows whole and in order. (HDF5 may have indexed a chunk it could not write: the rows
+    of that chunk are then lost, README.)"""
     proc, copy = run_on_tmpfs(tmp_path, size, RUN_CLI_NO_CHECK)
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert_one_clear_line(proc, "out/run.h5: writing the ", "No space left on device")
@@ -392,9 +407,10 @@ def test_full_disk_inside_hdf5_leaves_a_readable_log(tmp_path: Path, size: str) 
         assert not copy.exists()
         return
     with RunLog(copy) as log:
-        assert log.status == "interrupted" and len(log) > 0
-        assert np.all(np.diff(log.time) > 0)
-        assert log["state/joint_positions"].shape == (len(log), len(log.joint_names))
+        assert log.status == "interrupted"
+        np.testing.assert_allclose(log.time, np.arange(len(log)) / 200, atol=1e-9)
+        q = log["state/joint_positions"]
+        assert q.shape == (len(log), len(log.joint_names)) and np.isfinite(q).all()
     with h5py.File(copy, "r") as f:
         assert f["time"].shape == (len(log),)
 

@@ -250,8 +250,14 @@ def _committed_rows(f: h5py.File, signals: Iterable[str], t_end: float) -> int:
         return 0
     time_ds = f[schema.TIME]
     n = min([time_ds.shape[0], *(f[k].shape[0] for k in signals)])
+    if not n:
+        return 0
+    t = time_ds[:n]
+    finite = np.isfinite(t)
+    if not finite.all():  # a chunk HDF5 indexed but could not write reads as the NaN fill
+        n = int(np.argmin(finite))
     if n and math.isfinite(t_end):
-        n = int(np.searchsorted(time_ds[:n], t_end, side="right"))
+        n = int(np.searchsorted(t[:n], t_end, side="right"))
     return n
 
 

@@ -41,11 +41,14 @@ run; readers take a SWMR-flagged log without a live claim for a crash log and re
 A full disk: HDF5 cannot recover from a failed write (its close then fails again and again, and
 HDF5 2.0 crashed in H5Fflush/H5Fclose). So (1) the static content and the empty datasets are
 built in memory (the core driver) and written to ``.part`` by plain Python I/O, where ENOSPC is a
-clean OSError; (2) before each block the free space is checked against the block's raw size +
-``SPACE_MARGIN``, and a shortfall stops the writer before HDF5 writes anything (``close`` then
-writes ``/status`` error with the reason, and ``/metrics``); (3) if an HDF5 write fails anyway,
-the handle is abandoned (``_abandon``): nothing more is written through it, and the file keeps
-the last committed block, as after ``kill -9``. Each raises one ``LogWriteError`` naming the file.
+clean OSError; (2) before each block, and before the final ``/status``, the room HDF5 may need
+(raw size + ``SPACE_MARGIN``) is reserved past the end of the file (``_reserve``: fallocate
+keeping the size), and a full disk stops the writer before HDF5 writes anything (``close`` then
+writes ``/status`` error with the reason, and ``/metrics``); (3) if an HDF5 write fails anyway
+(no fallocate), the handle is abandoned (``_abandon``): nothing more is written through it. The
+file then holds what HDF5 had written; measured on a 250 kB tmpfs, HDF5 had already committed
+the index of the chunk it could not write, so those rows (up to a chunk) read as NaN and the
+reader drops them. Each case raises one ``LogWriteError`` naming the file.
 
 Attributes stay attributes, as DESIGN.md says: HDF5 1.14.4 and 2.0 both let a SWMR writer modify
 and create attributes (checked: the ``t_end`` float, the status strings, 60 metrics, which moves
@@ -267,7 +270,15 @@ class LogWriter:
                 _abandon(self._file)
             else:
                 try:
-                    self._write_final(status, reason)
+                    self._reserve(0, None, "the final /status")
+                except LogWriteError:
+                    # No room for the final /status: the log stays as after kill -9 (its
+                    # committed rows, status interrupted); the error says why.
+                    self._broken = True
+                    _abandon(self._file)
+                try:
+                    if not self._broken:
+                        self._write_final(status, reason)
                 except _H5_WRITE_ERRORS as exc:
                     self._broken = True
                     _abandon(self._file)
@@ -324,26 +335,57 @@ class LogWriter:
             f"{self.path}: writing {what} failed ({cause}); the log {kept}; {hint}"
         )
 
-    def _check_space(self, need: int, t: float) -> None:
-        """Stop before HDF5 meets a full disk (it cannot recover from a failed write)."""
+    def _check_space(self, need: int, t: float | None, what: str = "") -> None:
+        """Stop when the disk has less than ``need`` + SPACE_MARGIN bytes free."""
+        free = self._free_bytes()
+        if free is not None and free < need + SPACE_MARGIN:
+            raise self._disk_full(free, need, t, what)
+
+    def _free_bytes(self) -> int | None:
         try:
             st = os.statvfs(self.path.parent)
         except OSError:
+            return None
+        return st.f_bavail * st.f_frsize
+
+    def _reserve(self, need: int, t: float | None, what: str = "") -> None:
+        """Reserve ``need`` + SPACE_MARGIN bytes past the end of the open file before HDF5
+        writes (``fallocate`` with ``FALLOC_FL_KEEP_SIZE``: disk blocks without a change of
+        size, which HDF5 would take for file content): the writes of a flush then land in space
+        the file owns,
+        and a full disk is found here, race-free, before HDF5 has written anything (after a
+        failed write HDF5 may already have committed the index of a chunk it could not write:
+        the rows of that chunk were read back as NaN). Without fallocate: the statvfs check."""
+        fd = self._file.id.get_vfd_handle() if self._file is not None else None
+        if not isinstance(fd, int) or fd < 0:
+            self._check_space(need, t, what)
             return
-        free = st.f_bavail * st.f_frsize
-        if free >= need + SPACE_MARGIN:
-            return
+        try:
+            _fallocate_keep_size(fd, os.fstat(fd).st_size, need + SPACE_MARGIN)
+        except OSError as exc:
+            if exc.errno in _NO_ROOM:
+                raise self._disk_full(self._free_bytes(), need, t, what) from None
+            self._check_space(need, t, what)  # EOPNOTSUPP, EINVAL: no fallocate here
+
+    def _disk_full(
+        self, free: int | None, need: int, t: float | None, what: str = ""
+    ) -> LogWriteError:
         kept = (
             "keeps no rows"
             if not math.isfinite(self._t_end)
             else f"keeps its rows up to t = {self._t_end:.3f} s"
         )
+        if what:
+            outcome = f"the log {kept} (status interrupted)"
+        elif t is None:
+            what, outcome = "the log's header", "nothing was written"
+        else:
+            what, outcome = "the next block", f"the run stopped at t = {t:.3f} s and the log {kept}"
         self._failed = LogWriteError(
-            f"{self.path}: the disk is full ({free} bytes free, the next block needs"
-            f" {need + SPACE_MARGIN}); the run stopped at t = {t:.3f} s and the log {kept};"
-            " free some space or choose another --out"
+            f"{self.path}: the disk is full ({free} bytes free, {what} needs"
+            f" {need + SPACE_MARGIN}); {outcome}; free some space or choose another --out"
         )
-        raise self._failed
+        return self._failed
 
     def _write_static_file(
         self, status: str, reason: str, metrics: Mapping[str, AttrValue] | None = None
@@ -353,7 +395,7 @@ class LogWriter:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OutputLocationError(self.path.parent, exc) from exc
-        self._check_space(2 * sum(len(t.encode()) for t in self._texts.values()), 0.0)
+        self._check_space(2 * sum(len(t.encode()) for t in self._texts.values()), None)
         with self._memory_file() as mem:
             self._write_static(mem, status, reason, metrics)
             mem.flush()
@@ -528,7 +570,8 @@ class LogWriter:
             raise self._failed
         if k and self._file is not None and self._status is not None:
             n0 = self._n_rows
-            self._check_space(sum(buf[:k].nbytes for _, buf in self._series), self._last_t)
+            # Raw bytes bound lzf/gzip output (within 1 %); SPACE_MARGIN covers the metadata.
+            self._reserve(sum(buf[:k].nbytes for _, buf in self._series), self._last_t)
             try:
                 for ds, buf in self._series:
                     _write_block(ds, n0, buf[:k])
@@ -583,6 +626,37 @@ class LogWriter:
             except (ValueError, TypeError) as err:
                 return LogFormatError(f"{self.path}: signal {key!r} at t={t}: {err}")
         return LogFormatError(f"{self.path}: a signal at t={t} cannot be stored: {exc}")
+
+
+_FALLOC_FL_KEEP_SIZE = 1  # linux/falloc.h
+
+
+@functools.lru_cache(maxsize=1)
+def _libc_fallocate() -> Any:
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        fn = libc.fallocate
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _fallocate_keep_size(fd: int, offset: int, length: int) -> None:
+    """Linux ``fallocate(fd, FALLOC_FL_KEEP_SIZE, offset, length)``; OSError(EOPNOTSUPP) where
+    it does not exist."""
+    import ctypes
+
+    fn = _libc_fallocate()
+    if fn is None:
+        raise OSError(errno.EOPNOTSUPP, "no fallocate")
+    if fn(fd, _FALLOC_FL_KEEP_SIZE, offset, length) != 0:
+        code = ctypes.get_errno()
+        raise OSError(code, os.strerror(code))
 
 
 def _errno_in(text: str) -> int | None:
