@@ -361,7 +361,7 @@ def run_on_tmpfs(
             shutil.copy(mnt / "out" / "run.h5", copy)
         left = sorted(p.name for p in (mnt / "out").iterdir()) if (mnt / "out").exists() else []
     assert proc.returncode != -signal.SIGSEGV, proc.stderr[-2000:]
-    assert left in ([], ["run.h5"]), left  # no .part, no lock
+    assert set(left) <= {"run.h5", "metrics.json"}, left  # no .part, no lock
     return proc, copy
 
 
