@@ -368,7 +368,7 @@ def run_on_tmpfs(
 RUN_CLI = """
 import sys
 from balancectl.cli import main
-sys.argv = ["balancectl", "run", sys.argv[1], "--set", "duration=4", "--out", sys.argv[2]]
+sys.argv = ["balancectl", "run", sys.argv[1], "--set", "duration=6", "--out", sys.argv[2]]
 main()
 """
 # HDF5 meets the full disk itself: the writer's space reservation switched off (a negative
@@ -377,9 +377,9 @@ RUN_CLI_NO_CHECK = "import balancectl.log.writer as w; w.SPACE_MARGIN = -(10**15
 
 
 def test_full_disk_run_stops_with_status_error(tmp_path: Path) -> None:
-    """A real full disk (tmpfs of 700 kB): exit 2, one line naming the log, and a log with
+    """A real full disk (tmpfs of 1.5 MB): exit 2, one line naming the log, and a log with
     every block flushed before, /status error with the reason, /metrics written."""
-    proc, copy = run_on_tmpfs(tmp_path, "700k", RUN_CLI)
+    proc, copy = run_on_tmpfs(tmp_path, "1500k", RUN_CLI)
     assert proc.returncode == 2, proc.stderr[-2000:]
     line = assert_one_clear_line(proc, "out/run.h5: the disk is full", "free some space")
     with RunLog(copy) as log:

@@ -42,11 +42,11 @@ A full disk: HDF5 cannot recover from a failed write (its close then fails again
 HDF5 2.0 crashed in H5Fflush/H5Fclose). So (1) the static content and the empty datasets are
 built in memory (the core driver) and written to ``.part`` by plain Python I/O, where ENOSPC is a
 clean OSError; (2) before each block, and before the final ``/status``, the room HDF5 may need
-(raw size + ``SPACE_MARGIN``) is reserved past the end of the file (``_reserve``: fallocate
-keeping the size), and a full disk stops the writer before HDF5 writes anything (``close`` then
-writes ``/status`` error with the reason, and ``/metrics``); (3) if an HDF5 write fails anyway
-(no fallocate), the handle is abandoned (``_abandon``): nothing more is written through it. The
-file then holds what HDF5 had written; measured on a 250 kB tmpfs, HDF5 had already committed
+(the raw size of the chunks it rewrites + ``SPACE_MARGIN``) is reserved past the end of the
+file (``_reserve``: fallocate keeping the size), and a full disk stops the writer before HDF5
+writes anything (``close`` then writes ``/status`` error with the reason, and ``/metrics``);
+(3) if an HDF5 write fails anyway (no fallocate), the handle is abandoned (``_abandon``): nothing
+more is written through it. The file then holds what HDF5 had written; measured on a 250 kB tmpfs, HDF5 had already committed
 the index of the chunk it could not write, so those rows (up to a chunk) read as NaN and the
 reader drops them. Each case raises one ``LogWriteError`` naming the file.
 
@@ -118,6 +118,9 @@ AttrValue = str | int | float | bool | np.generic
 # A flush starts only with this much free space beyond the block's raw bytes, which leaves room
 # for HDF5's metadata and the final /status and /metrics when the disk is filling up [byte].
 SPACE_MARGIN = 256 * 1024
+# ... and the final /status and /metrics get this much (a few kB are written). A block is
+# written only with SPACE_MARGIN to spare, so this room is there when a later block is refused.
+FINAL_ROOM = 64 * 1024
 # What h5py raises when HDF5 cannot write (OSError "Can't write data", RuntimeError from a flush).
 _H5_WRITE_ERRORS = (OSError, RuntimeError)
 _NO_ROOM = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
@@ -302,7 +305,7 @@ class LogWriter:
                 _abandon(self._file)
             else:
                 try:
-                    self._reserve(0, None, "the final /status")
+                    self._reserve(0, None, "the final /status", FINAL_ROOM)
                 except LogWriteError:
                     # No room for the final /status: the log stays as after kill -9 (its
                     # committed rows, status interrupted); the error says why.
@@ -394,11 +397,14 @@ class LogWriter:
             f"{self.path}: writing {what} failed ({cause}); the log {kept}; {hint}"
         )
 
-    def _check_space(self, need: int, t: float | None, what: str = "") -> None:
-        """Stop when the disk has less than ``need`` + SPACE_MARGIN bytes free."""
+    def _check_space(
+        self, need: int, t: float | None, what: str = "", margin: int | None = None
+    ) -> None:
+        """Stop when the disk has less than ``need`` + ``margin`` (SPACE_MARGIN) bytes free."""
+        margin = SPACE_MARGIN if margin is None else margin
         free = self._free_bytes()
-        if free is not None and free < need + SPACE_MARGIN:
-            raise self._disk_full(free, need, t, what)
+        if free is not None and free < need + margin:
+            raise self._disk_full(free, need + margin, t, what)
 
     def _free_bytes(self) -> int | None:
         try:
@@ -407,24 +413,27 @@ class LogWriter:
             return None
         return st.f_bavail * st.f_frsize
 
-    def _reserve(self, need: int, t: float | None, what: str = "") -> None:
-        """Reserve ``need`` + SPACE_MARGIN bytes past the end of the open file before HDF5
+    def _reserve(
+        self, need: int, t: float | None, what: str = "", margin: int | None = None
+    ) -> None:
+        """Reserve ``need`` + ``margin`` bytes past the end of the open file before HDF5
         writes (``fallocate`` with ``FALLOC_FL_KEEP_SIZE``: disk blocks without a change of
         size, which HDF5 would take for file content): the writes of a flush then land in space
         the file owns,
         and a full disk is found here, race-free, before HDF5 has written anything (after a
         failed write HDF5 may already have committed the index of a chunk it could not write:
         the rows of that chunk were read back as NaN). Without fallocate: the statvfs check."""
+        margin = SPACE_MARGIN if margin is None else margin
         fd = self._file.id.get_vfd_handle() if self._file is not None else None
         if not isinstance(fd, int) or fd < 0:
-            self._check_space(need, t, what)
+            self._check_space(need, t, what, margin)
             return
         try:
-            _fallocate_keep_size(fd, os.fstat(fd).st_size, need + SPACE_MARGIN)
+            _fallocate_keep_size(fd, os.fstat(fd).st_size, need + margin)
         except OSError as exc:
             if exc.errno in _NO_ROOM:
-                raise self._disk_full(self._free_bytes(), need, t, what) from None
-            self._check_space(need, t, what)  # EOPNOTSUPP, EINVAL: no fallocate here
+                raise self._disk_full(self._free_bytes(), need + margin, t, what) from None
+            self._check_space(need, t, what, margin)  # EOPNOTSUPP, EINVAL: no fallocate
 
     def _disk_full(
         self, free: int | None, need: int, t: float | None, what: str = ""
@@ -442,7 +451,7 @@ class LogWriter:
             what, outcome = "the next block", f"the run stopped at t = {t:.3f} s and the log {kept}"
         self._failed = LogWriteError(
             f"{self.path}: the disk is full ({free} bytes free, {what} needs"
-            f" {need + SPACE_MARGIN}); {outcome}; free some space or choose another --out"
+            f" {need}); {outcome}; free some space or choose another --out"
         )
         return self._failed
 
@@ -632,8 +641,12 @@ class LogWriter:
             raise self._failed
         if k and self._file is not None and self._status is not None:
             n0 = self._n_rows
-            # Raw bytes bound lzf/gzip output (within 1 %); SPACE_MARGIN covers the metadata.
-            self._reserve(sum(buf[:k].nbytes for _, buf in self._series), self._last_t)
+            # HDF5 writes every chunk the rows touch whole, at a new place (a partly filled
+            # chunk is rewritten by each flush): the raw size of those chunks bounds what
+            # lzf/gzip write (within 1 %); SPACE_MARGIN covers the metadata.
+            B = self._block_rows
+            touched = (n0 + k - 1) // B - n0 // B + 1
+            self._reserve(touched * sum(buf.nbytes for _, buf in self._series), self._last_t)
             try:
                 for ds, buf in self._series:
                     _write_block(ds, n0, buf[:k])
