@@ -2,11 +2,14 @@
 
 Heavy modules (pybullet, pinocchio, matplotlib) are imported inside the commands, so that
 ``balancectl --help`` starts fast. Only this module turns errors into messages and exit codes:
-0 done, 1 a fall with --fail-on-fall, 2 bad input, 3 internal error, 130 interrupted.
+0 done, 1 a fall with --fail-on-fall, 2 bad input or an unusable output location (read-only,
+claimed by another run, disk full), 3 internal error, 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM, handled like Ctrl-C).
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -14,9 +17,11 @@ from typing import Annotated
 import typer
 
 from balancectl.cli.scenarios import scenarios_app
-from balancectl.errors import BalancectlError
+from balancectl.errors import BalancectlError, Terminated
 
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
 
 app = typer.Typer(
     name="balancectl",
@@ -27,6 +32,8 @@ app = typer.Typer(
 )
 model_app = typer.Typer(help="Inspect robot models (models/<robot>.yaml).", no_args_is_help=True)
 app.add_typer(model_app, name="model")
+log_app = typer.Typer(help="Maintain run logs (run.h5).", no_args_is_help=True)
+app.add_typer(log_app, name="log")
 app.add_typer(scenarios_app, name="scenarios")  # balancectl/cli/scenarios.py
 
 
@@ -75,6 +82,27 @@ def model_info(
         from balancectl.sim.report import format_report
 
         typer.echo(format_report(report))
+
+
+@log_app.command("repair")
+def log_repair(
+    logs: Annotated[list[Path], typer.Argument(help="run logs (run.h5)")],
+) -> None:
+    """Make logs left by a killed run plain-h5py-readable (every committed row kept, status
+    interrupted). Every balancectl command that opens such a log does it too. Exit 0 or 2."""
+    from balancectl.log.reader import repair_log
+
+    code = EXIT_OK
+    for log in logs:
+        try:
+            done = repair_log(log)
+        except BalancectlError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            code = EXIT_BAD_INPUT
+            continue
+        what = "repaired" if done["repaired"] else "nothing to repair"
+        typer.echo(f"{log}: {what}; {done['rows']} rows, status {done['status']}")
+    raise typer.Exit(code)
 
 
 def _parse_sets(sets: list[str] | None) -> list[str]:
@@ -361,9 +389,17 @@ def _root(
         raise typer.Exit(0)
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main() -> None:
+    signal.signal(signal.SIGTERM, _terminate)  # ``balancectl run`` flags it in its loop instead
     try:
         app()
+    except Terminated:
+        typer.echo("terminated (SIGTERM)", err=True)
+        sys.exit(EXIT_TERMINATED)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         sys.exit(EXIT_INTERRUPTED)

@@ -34,6 +34,23 @@ spends most of its time inside HDF5 writes) at five moments, and once right at f
 ``BALANCECTL_CRASH_KILLS=120`` ran 120 moments on HDF5 2.0 and 30 on HDF5 1.14.4: every log
 opened, said ``interrupted``, and held whole blocks with exactly the values written.
 
+One writer per path: the writer holds the path's claim (``claim.py``, a ``flock``'d
+``run.h5.lock``) until it is closed, or the runner passes its own (``claim=``), held for the whole
+run; readers take a SWMR-flagged log without a live claim for a crash log and repair it.
+
+A full disk: HDF5 cannot recover from a failed write (its close then fails again and again, and
+HDF5 2.0 crashed in H5Fflush/H5Fclose). So (1) the static content and the empty datasets are
+built in memory (the core driver) and written to ``.part`` by plain Python I/O, where ENOSPC is a
+clean OSError; (2) before each block, and before the final ``/status``, the room HDF5 may need
+(the raw size of the chunks it rewrites + ``SPACE_MARGIN``) is reserved past the end of the
+file (``_reserve``: fallocate keeping the size), and a full disk stops the writer before HDF5
+writes anything (``close`` then writes ``/status`` error with the reason, and ``/metrics``);
+(3) if an HDF5 write fails anyway (no fallocate), the handle is abandoned (``_abandon``): nothing
+more is written through it. The file then holds what HDF5 had written; measured on a 250 kB
+tmpfs, HDF5 had already committed the index of the chunk it could not write, so those rows (up
+to a chunk) read as NaN and the reader drops them. Each raises one ``LogWriteError`` naming the
+file.
+
 Attributes stay attributes, as DESIGN.md says: HDF5 1.14.4 and 2.0 both let a SWMR writer modify
 and create attributes (checked: the ``t_end`` float, the status strings, 60 metrics, which moves
 them to dense storage). Should an HDF5 build refuse, ``close`` closes the file and writes the
@@ -58,6 +75,7 @@ the code, so ``dataset_digest`` leaves it out. ``close`` also writes ``metrics.j
 
 from __future__ import annotations
 
+import errno
 import functools
 import json
 import math
@@ -75,9 +93,17 @@ import h5py
 import numpy as np
 
 import balancectl
-from balancectl.errors import BalancectlError, LogFormatError, UnknownNameError
+from balancectl.errors import (
+    BalancectlError,
+    LogFormatError,
+    LogWriteError,
+    OutputLocationError,
+    UnknownNameError,
+    shorten,
+)
 from balancectl.log import provenance as provenance_module
 from balancectl.log import schema
+from balancectl.log.claim import OutputClaim
 from balancectl.log.provenance import Provenance
 from balancectl.log.schema import RunStatus, SignalSpec
 from balancectl.paths import REPO_ROOT
@@ -89,6 +115,17 @@ COMPRESSIONS = ("lzf", "gzip")
 GZIP_LEVEL = 1
 
 AttrValue = str | int | float | bool | np.generic
+
+# A flush starts only with this much free space beyond the block's raw bytes, which leaves room
+# for HDF5's metadata and the final /status and /metrics when the disk is filling up [byte].
+SPACE_MARGIN = 256 * 1024
+# ... and the final /status and /metrics get this much (a few kB are written). A block is
+# written only with SPACE_MARGIN to spare, so this room is there when a later block is refused.
+FINAL_ROOM = 64 * 1024
+# What h5py raises when HDF5 cannot write (OSError "Can't write data", RuntimeError from a flush).
+_H5_WRITE_ERRORS = (OSError, RuntimeError)
+_NO_ROOM = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+ABANDON_COPY_LIMIT = 512 * 1024 * 1024  # [byte] see _abandon
 
 
 class LogWriter:
@@ -117,6 +154,7 @@ class LogWriter:
         signal_specs: Mapping[str, SignalSpec] | None = None,
         overrides: Sequence[str] = (),
         provenance: Provenance | None = None,
+        claim: OutputClaim | None = None,
     ) -> None:
         """``overrides``: the ``--set KEY=VALUE`` texts of the run, kept in ``/provenance``;
         ``provenance``: given instead of collected now (``provenance.collect(overrides)``)."""
@@ -162,20 +200,26 @@ class LogWriter:
         self._t_end = np.nan  # [s] time of the last row on disk
         self._flush_deadline = np.inf
         self._closed = False
+        self._failed: LogWriteError | None = None  # writing failed: no more rows
+        self._broken = False  # ... inside HDF5: the handle must not write again
 
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        f = self._create_part()
+        # One writer per path for the whole run (claim.py); a caller (the runner) may hold it.
+        self._claim = claim if claim is not None else OutputClaim(self.path)
+        self._owns_claim = claim is None
+        self._claim.acquire()
         try:
-            self._write_static(f, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
-        finally:
-            f.close()
-        os.replace(self._part, self.path)
+            self._write_static_file(RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
+        except BaseException:
+            self._release()
+            raise
 
     # ------------------------------------------------------------------ rows
     def append(self, t: float, signals: Mapping[str, Any]) -> None:
         """Add one log row at time ``t`` [s]; written to disk every block or ``flush_seconds``."""
         if self._closed:
             raise BalancectlError(f"{self.path}: the log is closed")
+        if self._failed is not None:
+            raise self._failed
         if not t > self._last_t:  # also rejects NaN
             raise LogFormatError(
                 f"{self.path}: time must increase strictly, got t={t!r} after t={self._last_t!r}"
@@ -206,9 +250,10 @@ class LogWriter:
         what the summary metrics are computed from (balancectl.analysis.metrics). A signal never
         appended gives an empty array."""
         self._check_open()
-        if self._file is None:
+        if self._file is None or self._broken:  # nothing more through a failed HDF5 handle
             return np.empty(0)
-        self._flush()
+        if self._failed is None:
+            self._flush()
         return self._file[key][: self._n_rows]
 
     def set_metrics(self, metrics: Mapping[str, AttrValue]) -> None:
@@ -231,31 +276,63 @@ class LogWriter:
         if status not in schema.STATUSES:
             raise UnknownNameError("status", str(status), schema.STATUSES, where=str(self.path))
         status = RunStatus(status).value
-        if self._file is None:
-            # No time series: rewrite the small static file, atomically.
-            f = self._create_part()
-            try:
-                self._write_static(f, status, reason, self._metrics)
-            finally:
-                f.close()
-            os.replace(self._part, self.path)
-            self._closed = True
-            self._write_metrics_json(status, reason)
-            return
-        flush_error: Exception | None = None
+        failed_before = self._failed
+        written: tuple[str, str] | None = None  # the final status and reason, once on disk
         try:
-            self._flush()
-        except Exception as exc:  # recorded in /status, then raised
-            flush_error = exc
-            status = RunStatus.ERROR.value
-            reason = f"the last rows could not be written: {exc}; {reason}".rstrip("; ")
-        try:
-            self._write_final(status, reason)
-            self._write_metrics_json(status, reason)
+            if self._file is None:
+                # No time series: rewrite the small static file, atomically.
+                if self._failed is None:
+                    self._write_static_file(status, reason, self._metrics)
+                    written = (status, reason)
+                    return
+                try:  # the datasets could not be created: the header says why, if it can
+                    self._write_static_file(RunStatus.ERROR.value, str(self._failed))
+                    written = (RunStatus.ERROR.value, str(self._failed))
+                except LogWriteError:
+                    pass  # the header of __init__ stays (status interrupted)
+                return
+            if self._failed is None:
+                try:
+                    self._flush()
+                except LogWriteError:
+                    pass  # self._failed says why
+            if self._failed is not None:
+                status = RunStatus.ERROR.value
+                if str(self._failed) not in reason:
+                    reason = f"{self._failed}; {reason}".rstrip("; ")
+            if self._broken:
+                # The file on disk holds the last committed block, like after kill -9; writing
+                # through this handle again could commit rows that never reached the disk.
+                _abandon(self._file)
+            else:
+                try:
+                    self._reserve(0, None, "the final /status", FINAL_ROOM)
+                except LogWriteError:
+                    # No room for the final /status: the log stays as after kill -9 (its
+                    # committed rows, status interrupted); the error says why.
+                    self._broken = True
+                    _abandon(self._file)
+                try:
+                    if not self._broken:
+                        self._write_final(status, reason)
+                        written = (status, reason)
+                except _H5_WRITE_ERRORS as exc:
+                    self._broken = True
+                    _abandon(self._file)
+                    self._failed = self._failed or self._write_error(exc, "the final /status")
         finally:
             self._closed = True
-            if flush_error is not None:
-                raise BalancectlError(f"{self.path}: writing the log failed") from flush_error
+            self._file = self._status = None
+            self._series = []
+            if written is not None:
+                try:
+                    self._write_metrics_json(*written)
+                except OSError:  # a full disk: the log's /metrics hold the same numbers
+                    part = self.metrics_json_path
+                    part.with_name(part.name + ".part").unlink(missing_ok=True)
+            self._release()
+        if self._failed is not None and self._failed is not failed_before:
+            raise self._failed
 
     @property
     def metrics_json_path(self) -> Path:
@@ -303,11 +380,124 @@ class LogWriter:
         if self._closed:
             raise BalancectlError(f"{self.path}: the log is closed")
 
-    def _create_part(self) -> h5py.File:
+    def _release(self) -> None:
+        if self._owns_claim:
+            self._claim.release()
+
+    def _write_error(self, exc: BaseException, what: str) -> LogWriteError:
+        """The one-line error of a failed write; the caller raises it."""
+        code = getattr(exc, "errno", None) or _errno_in(str(exc))
+        cause = os.strerror(code) if code else shorten(exc, 200)
+        kept = (
+            "keeps no rows"
+            if not math.isfinite(self._t_end)
+            else f"keeps its rows up to t = {self._t_end:.3f} s"
+        )
+        hint = "free some space or choose another --out" if code in _NO_ROOM else "check the disk"
+        return LogWriteError(
+            f"{self.path}: writing {what} failed ({cause}); the log {kept}; {hint}"
+        )
+
+    def _check_space(
+        self, need: int, t: float | None, what: str = "", margin: int | None = None
+    ) -> None:
+        """Stop when the disk has less than ``need`` + ``margin`` (SPACE_MARGIN) bytes free."""
+        margin = SPACE_MARGIN if margin is None else margin
+        free = self._free_bytes()
+        if free is not None and free < need + margin:
+            raise self._disk_full(free, need + margin, t, what)
+
+    def _free_bytes(self) -> int | None:
         try:
-            return h5py.File(self._part, "w", libver=LIBVER)
+            st = os.statvfs(self.path.parent)
+        except OSError:
+            return None
+        return st.f_bavail * st.f_frsize
+
+    def _reserve(
+        self, need: int, t: float | None, what: str = "", margin: int | None = None
+    ) -> None:
+        """Reserve ``need`` + ``margin`` bytes past the end of the open file before HDF5
+        writes (``fallocate`` with ``FALLOC_FL_KEEP_SIZE``: disk blocks without a change of
+        size, which HDF5 would take for file content): the writes of a flush then land in space
+        the file owns,
+        and a full disk is found here, race-free, before HDF5 has written anything (after a
+        failed write HDF5 may already have committed the index of a chunk it could not write:
+        the rows of that chunk were read back as NaN). Without fallocate: the statvfs check."""
+        margin = SPACE_MARGIN if margin is None else margin
+        fd = self._file.id.get_vfd_handle() if self._file is not None else None
+        if not isinstance(fd, int) or fd < 0:
+            self._check_space(need, t, what, margin)
+            return
+        try:
+            _fallocate_keep_size(fd, os.fstat(fd).st_size, need + margin)
         except OSError as exc:
-            raise BalancectlError(f"{self._part}: cannot create the log file: {exc}") from exc
+            if exc.errno in _NO_ROOM:
+                raise self._disk_full(self._free_bytes(), need + margin, t, what) from None
+            self._check_space(need, t, what, margin)  # EOPNOTSUPP, EINVAL: no fallocate
+
+    def _disk_full(
+        self, free: int | None, need: int, t: float | None, what: str = ""
+    ) -> LogWriteError:
+        kept = (
+            "keeps no rows"
+            if not math.isfinite(self._t_end)
+            else f"keeps its rows up to t = {self._t_end:.3f} s"
+        )
+        if what:
+            outcome = f"the log {kept} (status interrupted)"
+        elif t is None:
+            what, outcome = "the log's header", "nothing was written"
+        else:
+            what, outcome = "the next block", f"the run stopped at t = {t:.3f} s and the log {kept}"
+        self._failed = LogWriteError(
+            f"{self.path}: the disk is full ({free} bytes free, {what} needs"
+            f" {need}); {outcome}; free some space or choose another --out"
+        )
+        return self._failed
+
+    def _write_static_file(
+        self, status: str, reason: str, metrics: Mapping[str, AttrValue] | None = None
+    ) -> None:
+        """The static content alone at ``path``, written to ``.part`` and renamed (atomic)."""
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputLocationError(self.path.parent, exc) from exc
+        self._check_space(2 * sum(len(t.encode()) for t in self._texts.values()), None)
+        with self._memory_file() as mem:
+            self._write_static(mem, status, reason, metrics)
+            mem.flush()
+            image = mem.id.get_file_image()
+        self._write_part(image, "the log's header")
+        os.replace(self._part, self.path)
+
+    def _memory_file(self) -> h5py.File:
+        """An HDF5 file in memory (the core driver without backing store)."""
+        return h5py.File(
+            f"{self._part}.memory", "w", driver="core", backing_store=False, libver=LIBVER
+        )
+
+    def _write_part(self, image: bytes, what: str) -> None:
+        """``image`` to ``<path>.part``, synced; LogWriteError (the part removed) on failure."""
+        try:
+            fd = os.open(self._part, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOTDIR):
+                raise OutputLocationError(self._part.parent, exc) from exc
+            self._failed = self._write_error(exc, what)
+            raise self._failed from exc
+        try:
+            view = memoryview(image)
+            while view:
+                view = view[os.write(fd, view) :]
+            os.fsync(fd)
+        except OSError as exc:
+            os.close(fd)
+            self._part.unlink(missing_ok=True)
+            self._failed = self._write_error(exc, what)
+            raise self._failed from exc
+        os.close(fd)
 
     def _write_static(
         self,
@@ -346,13 +536,13 @@ class LogWriter:
         if self._compression == "gzip":
             filters["compression_opts"] = GZIP_LEVEL
         B = self._block_rows
-        f = self._create_part()
-        try:
-            self._write_static(f, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
-            series: list[tuple[h5py.Dataset, np.ndarray]] = []
-            buf_items: list[tuple[str, np.ndarray]] = []
+        # Built in memory, written to .part by plain Python I/O, opened, SWMR on, renamed: a
+        # full disk fails a Python write (a clean OSError), never HDF5's own flush or close.
+        keys = [key for key, *_ in layout] + [schema.TIME]
+        with self._memory_file() as mem:
+            self._write_static(mem, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS)
             for key, shape, dtype, spec in [*layout, ("time", (), np.float64, schema.TIME_SPEC)]:
-                ds = f.create_dataset(
+                ds = mem.create_dataset(
                     key,
                     shape=(0, *shape),
                     maxshape=(None, *shape),
@@ -363,11 +553,31 @@ class LogWriter:
                     **filters,
                 )
                 _describe(ds, spec)
+            mem.flush()
+            image = mem.id.get_file_image()
+        self._write_part(image, "the log's datasets")
+        try:
+            f = h5py.File(self._part, "r+", libver=LIBVER)
+        except OSError as exc:
+            self._part.unlink(missing_ok=True)
+            self._failed = self._write_error(exc, "the log's datasets")
+            raise self._failed from exc
+        try:
+            series: list[tuple[h5py.Dataset, np.ndarray]] = []
+            buf_items: list[tuple[str, np.ndarray]] = []
+            for key, (_, shape, dtype, _) in zip(
+                keys, [*layout, ("time", (), np.float64, None)], strict=True
+            ):
                 buf = self._time_buf if key == "time" else np.zeros((B, *shape), dtype=dtype)
-                series.append((ds, buf))
+                series.append((f[key], buf))
                 if key != "time":
                     buf_items.append((key, buf))
             f.swmr_mode = True
+        except _H5_WRITE_ERRORS as exc:
+            _abandon(f)
+            self._part.unlink(missing_ok=True)
+            self._failed = self._write_error(exc, "the log's datasets")
+            raise self._failed from exc
         except BaseException:
             f.close()
             raise
@@ -428,14 +638,29 @@ class LogWriter:
         the row counters change only once every dataset holds the block.
         """
         k = self._n_buf
+        if self._failed is not None:
+            raise self._failed
         if k and self._file is not None and self._status is not None:
             n0 = self._n_rows
-            for ds, buf in self._series:
-                _write_block(ds, n0, buf[:k])
-            self._file.flush()
-            t_end = float(self._time_buf[k - 1])
-            self._status.attrs[schema.STATUS_ATTR_T_END] = t_end
-            self._file.flush()
+            # HDF5 writes every chunk the rows touch whole, at a new place (a partly filled
+            # chunk is rewritten by each flush): the raw size of those chunks bounds what
+            # lzf/gzip write (within 1 %); SPACE_MARGIN covers the metadata.
+            B = self._block_rows
+            touched = (n0 + k - 1) // B - n0 // B + 1
+            self._reserve(touched * sum(buf.nbytes for _, buf in self._series), self._last_t)
+            try:
+                for ds, buf in self._series:
+                    _write_block(ds, n0, buf[:k])
+                self._file.flush()
+                t_end = float(self._time_buf[k - 1])
+                self._status.attrs[schema.STATUS_ATTR_T_END] = t_end
+                self._file.flush()
+            except _H5_WRITE_ERRORS as exc:
+                self._broken = True
+                self._failed = self._write_error(
+                    exc, f"the block ending at t = {self._last_t:.3f} s"
+                )
+                raise self._failed from exc
             self._n_rows, self._n_buf, self._t_end = n0 + k, 0, t_end
         self._flush_deadline = time.monotonic() + self._flush_seconds
 
@@ -477,6 +702,79 @@ class LogWriter:
             except (ValueError, TypeError) as err:
                 return LogFormatError(f"{self.path}: signal {key!r} at t={t}: {err}")
         return LogFormatError(f"{self.path}: a signal at t={t} cannot be stored: {exc}")
+
+
+_FALLOC_FL_KEEP_SIZE = 1  # linux/falloc.h
+
+
+@functools.lru_cache(maxsize=1)
+def _libc_fallocate() -> Any:
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        fn = libc.fallocate
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _fallocate_keep_size(fd: int, offset: int, length: int) -> None:
+    """Linux ``fallocate(fd, FALLOC_FL_KEEP_SIZE, offset, length)``; OSError(EOPNOTSUPP) where
+    it does not exist."""
+    import ctypes
+
+    fn = _libc_fallocate()
+    if fn is None:
+        raise OSError(errno.EOPNOTSUPP, "no fallocate")
+    if fn(fd, _FALLOC_FL_KEEP_SIZE, offset, length) != 0:
+        code = ctypes.get_errno()
+        raise OSError(code, os.strerror(code))
+
+
+def _errno_in(text: str) -> int | None:
+    """The ``errno = N`` HDF5 puts in its messages (h5py's OSError often has no errno)."""
+    import re
+
+    m = re.search(r"errno = (\d+)", text)
+    return int(m.group(1)) if m else None
+
+
+def _abandon(f: h5py.File) -> None:
+    """Close an HDF5 file whose writes failed, without writing anything more to it.
+
+    HDF5 flushes its dirty metadata on close and has no way to drop it; after a failed write
+    that flush fails again (h5py then prints "Exception ignored" for every object, and HDF5
+    2.0 crashed). So the file descriptor is first pointed at an anonymous memory copy of the
+    file: what HDF5 still reads comes from there, what it writes goes there, and the log on disk
+    keeps the state of the last completed flush, as after ``kill -9`` (SWMR orders those
+    writes, see the module docstring).
+    """
+    try:
+        fd = f.id.get_vfd_handle()
+        if isinstance(fd, int) and fd >= 0:
+            scratch = os.memfd_create("balancectl-abandoned-log")
+            try:
+                size = min(os.fstat(fd).st_size, ABANDON_COPY_LIMIT)
+                done = 0
+                while done < size:
+                    chunk = os.pread(fd, min(1 << 20, size - done), done)
+                    if not chunk:
+                        break
+                    os.pwrite(scratch, chunk, done)
+                    done += len(chunk)
+                os.dup2(scratch, fd)
+            finally:
+                os.close(scratch)
+    except (OSError, AttributeError, RuntimeError, ValueError):
+        pass
+    try:
+        f.close()
+    except Exception:  # noqa: BLE001 - nothing more can be done with this handle
+        pass
 
 
 def _write_block(ds: h5py.Dataset, start: int, block: np.ndarray) -> None:
