@@ -348,6 +348,9 @@ def test_a_header_that_cannot_be_written_leaves_nothing(
 def run_on_tmpfs(
     tmp_path: Path, size: str, script: str
 ) -> tuple[subprocess.CompletedProcess, Path]:
+    # The log's provenance keeps the checkout's diff (up to 1 MiB): a developer's uncommitted
+    # changes would fill these small disks before the first block. Not stored here.
+    script = "import balancectl.log.schema as s\ns.GIT_DIFF_MAX_BYTES = 0\n" + script
     with tmpfs(tmp_path / "mnt", f"size={size}") as mnt:
         proc = subprocess.run(
             [sys.executable, "-c", script, str(STAND), str(mnt / "out")],
