@@ -10,63 +10,24 @@ error (an unexpected exception, or a compare variant that ended in ``error`` or 
 
 from __future__ import annotations
 
-import errno
-import os
 import sys
-import traceback
 from pathlib import Path
 
 from rich.console import Console
 from rich.markup import escape
 
-from balancectl.errors import BalancectlError, OutputLocationError, Terminated
+from balancectl.cli.exits import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+)
+from balancectl.cli.exits import console as _console
+from balancectl.cli.exits import failure as _failure
+from balancectl.errors import BalancectlError
 
-EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EXIT_TERMINATED = 143  # 128 + SIGTERM
-# An OSError with one of these is an unusable output location (exit 2), not an internal error.
-_LOCATION_ERRNOS = {
-    errno.EACCES,
-    errno.EPERM,
-    errno.EROFS,
-    errno.ENOSPC,
-    errno.EDQUOT,
-    errno.ENOTDIR,
-    errno.EISDIR,
-}
 LOG_SUFFIXES = (".h5", ".hdf5")
 SCENARIO_SUFFIXES = (".yaml", ".yml")
-
-
-def _console() -> Console:
-    return Console(stderr=True, highlight=False, soft_wrap=True)
-
-
-def _internal(console: Console, exc: BaseException) -> int:
-    console.print(f"[red]internal error:[/red] {type(exc).__name__}: {escape(str(exc))}")
-    if os.environ.get("BALANCECTL_DEBUG"):
-        console.print(traceback.format_exc())
-    return EXIT_INTERNAL
-
-
-def _failure(console: Console, exc: BaseException, interrupted: str = "interrupted") -> int:
-    """The exit code (and message) of a command that raised ``exc``: bad input, interrupted or
-    internal error. Anything else (SystemExit, ...) propagates."""
-    if isinstance(exc, BalancectlError):
-        console.print(f"[red]error:[/red] {escape(str(exc))}")
-        return EXIT_BAD_INPUT
-    if isinstance(exc, OSError) and exc.errno in _LOCATION_ERRNOS:
-        where = exc.filename if exc.filename is not None else "the output folder"
-        console.print(f"[red]error:[/red] {escape(str(OutputLocationError(where, exc)))}")
-        return EXIT_BAD_INPUT
-    if isinstance(exc, Terminated):
-        console.print(f"terminated (SIGTERM); {interrupted}")
-        return EXIT_TERMINATED
-    if isinstance(exc, KeyboardInterrupt):
-        console.print(interrupted)
-        return EXIT_INTERRUPTED
-    if isinstance(exc, Exception):
-        return _internal(console, exc)
-    raise exc
 
 
 def plot_and_report(log: Path, out: Path | None, formats: str) -> int:
@@ -113,9 +74,6 @@ def compare_and_report(
         return EXIT_BAD_INPUT
     if is_logs and (varies or sets):
         console.print("[red]error:[/red] --vary and --set apply to a scenario, not to logs")
-        return EXIT_BAD_INPUT
-    if workers is not None and workers < 1:
-        console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
         return EXIT_BAD_INPUT
     try:
         from balancectl.experiments.compare import compare_logs, compare_scenario
@@ -172,9 +130,6 @@ def render_and_report(
     log: Path, out: Path, fps: float, size: str, speed: float, workers: int | None = None
 ) -> int:
     console = _console()
-    if workers is not None and workers < 1:
-        console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
-        return EXIT_BAD_INPUT
     try:
         from balancectl.analysis.render import render_log
 
@@ -256,9 +211,6 @@ def sweep_and_report(
     2 for bad input or an invalid point (the others still run), 3 for a point whose task failed
     or whose worker died, 130 interrupted (re-run the same command to resume)."""
     console = _console()
-    if workers is not None and workers < 1:
-        console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
-        return EXIT_BAD_INPUT
     try:
         from balancectl.experiments.sweep import (
             DEFAULT_PLOTS,
@@ -349,9 +301,6 @@ def max_push_and_report(
     """``balancectl max-push``: exit 0 when every variant is bracketed, 2 for bad input (or an
     invalid variant), 3 for a variant whose trial failed, 130 interrupted."""
     console = _console()
-    if workers is not None and workers < 1:
-        console.print(f"[red]error:[/red] --workers must be at least 1, got {workers}")
-        return EXIT_BAD_INPUT
     if verify < 0:
         console.print(f"[red]error:[/red] --verify must be >= 0, got {verify}")
         return EXIT_BAD_INPUT

@@ -16,12 +16,16 @@ from typing import Annotated
 
 import typer
 
+from balancectl.cli.exits import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    console,
+    failure,
+)
 from balancectl.cli.scenarios import scenarios_app
 from balancectl.errors import BalancectlError, Terminated
-
-EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EXIT_TERMINATED = 143  # 128 + SIGTERM
-
 
 app = typer.Typer(
     name="balancectl",
@@ -42,16 +46,22 @@ SetOverrides = Annotated[
     list[str] | None, typer.Option("--set", help="override KEY=VALUE (a YAML value; repeatable)")
 ]
 
+# --workers, checked here once (an int >= 1) for every command that takes it.
+Workers = Annotated[
+    int | None, typer.Option(min=1, help="processes (default: one per core)", show_default=False)
+]
 # Options shared by the commands that run on Dask (sweep, max-push).
-DaskWorkers = Annotated[int | None, typer.Option(help="local Dask workers (default: one per core)")]
+DaskWorkers = Annotated[
+    int | None, typer.Option(min=1, help="local Dask workers (default: one per core)")
+]
 DaskScheduler = Annotated[
     str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
 ]
 
 
-def _fail(exc: BaseException, code: int) -> None:
-    typer.echo(f"error: {exc}", err=True)
-    raise typer.Exit(code)
+def _fail(exc: BaseException) -> None:
+    """End the command with the exit code and the one line of ``exc`` (balancectl/cli/exits.py)."""
+    raise typer.Exit(failure(console(), exc))
 
 
 @model_app.command("info")
@@ -72,7 +82,7 @@ def model_info(
         engines = tuple(engine) if engine else ("pybullet",)
         report = model_report(robot, n_states=states, seed=seed, engines=engines)
     except BalancectlError as exc:
-        _fail(exc, EXIT_BAD_INPUT)
+        _fail(exc)
         return
     if json_out:
         import json
@@ -97,8 +107,7 @@ def log_repair(
         try:
             done = repair_log(log)
         except BalancectlError as exc:
-            typer.echo(f"error: {exc}", err=True)
-            code = EXIT_BAD_INPUT
+            code = failure(console(), exc)
             continue
         what = "repaired" if done["repaired"] else "nothing to repair"
         typer.echo(f"{log}: {what}; {done['rows']} rows, status {done['status']}")
@@ -153,7 +162,7 @@ def analyze_cmd(
             parse_sweep(sweep) if sweep else None,
         )
     except BalancectlError as exc:
-        _fail(exc, EXIT_BAD_INPUT)
+        _fail(exc)
         return
     if json_out:
         import json
@@ -218,7 +227,7 @@ def compare_cmd(
     out: Annotated[
         Path | None, typer.Option("--out", help="output folder for logs, table, figures")
     ] = None,
-    workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
+    workers: Workers = None,
     force: Annotated[bool, typer.Option("--force", help="overwrite existing logs")] = False,
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
 ) -> None:
@@ -239,7 +248,7 @@ def render_cmd(
     fps: Annotated[float, typer.Option(help="video frames per second")] = 15.0,
     size: Annotated[str, typer.Option(help="WIDTHxHEIGHT in pixels")] = "320x240",
     speed: Annotated[float, typer.Option(help="simulated seconds per video second")] = 1.0,
-    workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
+    workers: Workers = None,
 ) -> None:
     """Replay a run from its log, rendered offscreen (PyBullet's software renderer)."""
     from balancectl.cli.analysis import render_and_report
@@ -371,7 +380,7 @@ def export_cmd(
         chosen = [s for s in signals.split(",") if s.strip()] if signals else None
         result = export_log(log, fmt, out, signals=chosen, robot_name=robot_name)
     except BalancectlError as exc:
-        _fail(exc, EXIT_BAD_INPUT)
+        _fail(exc)
         return
     for key, why in result.skipped.items():
         typer.echo(f"left out {key}: {why}", err=True)

@@ -9,27 +9,28 @@ import signal
 import sys
 from pathlib import Path
 
-from rich.console import Console
-from rich.markup import escape
-
-from balancectl.errors import BalancectlError, OutputLocationError
-
-EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
+from balancectl.cli.exits import (
+    EXIT_FELL,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    failure,
+)
+from balancectl.cli.exits import console as exits_console
 
 
 def run_and_report(
     scenario: Path, out: Path | None, sets: list[str], force: bool, fail_on_fall: bool
 ) -> int:
-    console = Console(stderr=True, soft_wrap=True)
+    console = exits_console()
     try:
         from balancectl.runner import run
         from balancectl.scenario import load_scenario
 
         loaded = load_scenario(scenario, sets)
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
-        return EXIT_BAD_INPUT
+    except Exception as exc:
+        return failure(console, exc)
     try:
         if sys.stderr.isatty():
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -59,15 +60,8 @@ def run_and_report(
                     )
 
             result = run(loaded, out, force, quiet)
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
-        return EXIT_BAD_INPUT
-    except OSError as exc:  # the output folder, found unusable outside the log writer
-        where = exc.filename if exc.filename is not None else out
-        console.print(
-            f"[red]error:[/red] {escape(str(OutputLocationError(where, exc)))}", highlight=False
-        )
-        return EXIT_BAD_INPUT
+    except Exception as exc:  # (Ctrl-C and SIGTERM end the run itself, with its log)
+        return failure(console, exc)
     m = result.metrics
     print(f"status      {result.status}" + (f" ({result.reason})" if result.reason else ""))
     print(

@@ -1,0 +1,69 @@
+"""The exit codes of every balancectl command, and the one place where an exception becomes an exit
+code and a message (the library raises; only the CLI turns errors into codes).
+
+    0    the command did its work (a run that fell or diverged too: the log's /status says so)
+    1    a run fell or diverged and ``--fail-on-fall`` was given
+    2    bad input, or an unusable output location (one line naming the file and what to do)
+    3    an internal error (``BALANCECTL_DEBUG=1`` prints the traceback)
+    130  interrupted (Ctrl-C)
+    143  terminated (SIGTERM, what a batch scheduler or ``timeout`` sends)
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import traceback
+
+from rich.console import Console
+from rich.markup import escape
+
+from balancectl.errors import BalancectlError, OutputLocationError, Terminated
+
+EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
+
+# An OSError with one of these is an unusable output location (exit 2), not an internal error.
+LOCATION_ERRNOS = {
+    errno.EACCES,
+    errno.EPERM,
+    errno.EROFS,
+    errno.ENOSPC,
+    errno.EDQUOT,
+    errno.ENOTDIR,
+    errno.EISDIR,
+}
+
+
+def console() -> Console:
+    """Where the commands write their errors and progress: stderr, no markup in messages."""
+    return Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+def internal(out: Console, exc: BaseException) -> int:
+    out.print(f"[red]internal error:[/red] {type(exc).__name__}: {escape(str(exc))}")
+    if os.environ.get("BALANCECTL_DEBUG"):
+        out.print(traceback.format_exc())
+    return EXIT_INTERNAL
+
+
+def failure(out: Console, exc: BaseException, interrupted: str = "interrupted") -> int:
+    """The exit code (and message) of a command that raised ``exc``: bad input or an unusable
+    output location, terminated, interrupted, or an internal error. Anything else (SystemExit,
+    ...) propagates."""
+    if isinstance(exc, BalancectlError):
+        out.print(f"[red]error:[/red] {escape(str(exc))}")
+        return EXIT_BAD_INPUT
+    if isinstance(exc, OSError) and exc.errno in LOCATION_ERRNOS:
+        where = exc.filename if exc.filename is not None else "the output folder"
+        out.print(f"[red]error:[/red] {escape(str(OutputLocationError(where, exc)))}")
+        return EXIT_BAD_INPUT
+    if isinstance(exc, Terminated):
+        out.print(f"terminated (SIGTERM); {interrupted}")
+        return EXIT_TERMINATED
+    if isinstance(exc, KeyboardInterrupt):
+        out.print(interrupted)
+        return EXIT_INTERRUPTED
+    if isinstance(exc, Exception):
+        return internal(out, exc)
+    raise exc
