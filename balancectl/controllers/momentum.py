@@ -79,6 +79,30 @@ KERNELS = ("c", "python")
 G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
 PINV_FALLBACK_DAMPING = 1e-6  # [-] relative Tikhonov term of Lambda^+ at a singular stance only
 VARIANTS = ("classical", "corrected")
+# The corrected variant's postural form (MomentumController docstring; classical is always eq. 15c).
+POSTURAL_FORMS = ("paper", "authors_matlab", "authors_simulink", "diagonal")
+# Defaults of each authors' form's regularisation: damping eps of Lambda^+ = Lambda^T (Lambda
+# Lambda^T + eps 1)^-1, absolute singular-value tolerance of pinv(N M_bar_j, tol) and the identity
+# terms c_p, c_d added to the stiffness and damping matrices (MomentumController docstring).
+POSTURAL_DEFAULTS = {
+    # mex-wholebodymodel 8ba926e (2016-03-08, "updatings for IROS"),
+    # matlab-src/torqueBalancing_matlab/StackOfTask_balancing/gainsAndConstraints_SoT.m
+    "authors_matlab": {
+        "pinv_damping": 5e-6,
+        "pinv_tolerance": 1e-8,
+        "identity_stiffness": 0.1,
+        "identity_damping": 0.1,
+    },
+    # WBI-Toolbox-controllers, controllers/torqueBalancing/src/balancingController.m with
+    # app/robots/icubGazeboSim/gains.m (reg.pinvDamp 0.01, reg.pinvTol 1e-5, reg.impedances 0.1,
+    # reg.dampings 0)
+    "authors_simulink": {
+        "pinv_damping": 0.01,
+        "pinv_tolerance": 1e-5,
+        "identity_stiffness": 0.1,
+        "identity_damping": 0.0,
+    },
+}
 POSTURE_REFERENCES = ("fixed", "follow_com")
 DEFAULT_QP_SOLVER = "daqp"  # measured fastest with quadprog (see the note in the report/README)
 
@@ -274,6 +298,54 @@ def lambda_and_pinv(M_bar_j: np.ndarray, J_bar_j: np.ndarray) -> tuple[np.ndarra
     return np.ascontiguousarray(Lambda), np.ascontiguousarray(Lambda_pinv)
 
 
+def lambda_and_damped_pinv(
+    M_bar_j: np.ndarray, J_bar_j: np.ndarray, eps: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(Lambda, Lambda^+_eps): Lambda = J_bar_j M_bar_j^-1 (eq. 14) and the damped right inverse
+    Lambda^T (Lambda Lambda^T + eps 1)^-1 of the authors' ``pinvDamped`` (an absolute eps, as in
+    their code), used by the ``authors_*`` postural forms."""
+    Lambda_T = _chol_solve(_chol(M_bar_j), J_bar_j.T)
+    LLt = Lambda_T.T @ Lambda_T
+    LLt.flat[:: LLt.shape[0] + 1] += eps
+    Lambda_pinv = _chol_solve(_chol(LLt), Lambda_T.T).T
+    return np.ascontiguousarray(Lambda_T.T), np.ascontiguousarray(Lambda_pinv)
+
+
+def pinv_absolute(A: np.ndarray, tol: float) -> np.ndarray:
+    """MATLAB's ``pinv(A, tol)``: the pseudo-inverse keeping the singular values above the
+    *absolute* tolerance ``tol`` (numpy's rcond is relative)."""
+    U, s, Vt = np.linalg.svd(A)
+    keep = s > tol
+    return (Vt[keep].T / s[keep]) @ U[:, keep].T
+
+
+def authors_postural_matrices(
+    M_bar_j: np.ndarray,
+    J_bar_j: np.ndarray,
+    k_p: np.ndarray,
+    k_d: np.ndarray,
+    reg: dict[str, float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(G_p, G_d, Lambda^+_eps) of the authors' postural task at one state:
+
+        N_eps = 1 - Lambda^+_eps Lambda,  Lambda^+_eps = Lambda^T (Lambda Lambda^T + eps 1)^-1
+        G_p = (diag(k_p) pinv(N_eps M_bar_j, tol) + c_p 1) N_eps M_bar_j
+        G_d = (diag(k_d) pinv(N_eps M_bar_j, tol) + c_d 1) N_eps M_bar_j
+
+    so that u_0 = G_p (q_j - q_j^d) + G_d qdot_j. ``reg``: pinv_damping (eps), pinv_tolerance
+    (tol), identity_stiffness (c_p), identity_damping (c_d). With eps = 0 and tol large enough to
+    drop the 6k zero singular values, G_p = diag(k_p) P + c_p N M_bar_j with P the projector on the
+    row space of N_Lambda M_bar_j; with eps > 0 the "zero" singular values are eps-sized and survive
+    a small tol, and G_p ~ diag(k_p) + c_p N_eps M_bar_j: nearly the classical diagonal stiffness."""
+    Lambda, Lambda_pinv = lambda_and_damped_pinv(M_bar_j, J_bar_j, float(reg["pinv_damping"]))
+    NM = M_bar_j - Lambda_pinv @ (Lambda @ M_bar_j)
+    P = pinv_absolute(NM, float(reg["pinv_tolerance"]))
+    n = M_bar_j.shape[0]
+    G_p = (k_p[:, None] * P + float(reg["identity_stiffness"]) * np.eye(n)) @ NM
+    G_d = (k_d[:, None] * P + float(reg["identity_damping"]) * np.eye(n)) @ NM
+    return G_p, G_d, Lambda_pinv
+
+
 # -- gains -------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MomentumGains:
@@ -380,6 +452,28 @@ class MomentumController(Controller):
     the QP cost), ``posture_reference`` (fixed | follow_com: :meth:`posture_target`), and, for
     programmatic use, ``q_j_desired`` (n,) [rad]: the postural reference q_j^d(0) (default: the
     posture at reset, as in Sec. III-B of the paper).
+
+    ``postural`` selects the corrected variant's postural term u_0 (the integral is eq. 22's in
+    every form; ``classical`` always uses eq. 15c's diagonal gains and ignores it). With
+    e = q_j - q_j^d(t), edot = qdot_j - qdot_j^d(t):
+
+    * ``paper`` (default): eq. (23) as printed, u_0 = Kbar_p N_Lambda M_bar_j e + Kbar_d N_Lambda
+      M_bar_j edot, exact N_Lambda at the current state (gains ``kbar_p``, ``kbar_d``);
+    * ``authors_matlab``: the custom MATLAB simulator behind Figs. 1, 2, 4 (mex-wholebodymodel
+      8ba926e, matlab-src/torqueBalancing_matlab/StackOfTask_balancing/gainsAndConstraints_SoT.m
+      and stackOfTaskController.m): u_0 = G_p e + G_d edot with the constant matrices of
+      :func:`authors_postural_matrices` taken once at q_j^d = q_j(0) (damped eps 5e-6, tol 1e-8,
+      c_p = c_d = 0.1); the torque (15a) keeps the exact Lambda^+ (their pinv(., 1e-8));
+    * ``authors_simulink``: the Simulink torqueBalancing of WBI-Toolbox-controllers
+      (src/balancingController.m, app/robots/icubGazeboSim/gains.m): the same G_p, G_d but at the
+      current state, and the damped Lambda^+_eps (eps 0.01, tol 1e-5, c_p 0.1, c_d 0) in place of
+      Lambda^+ everywhere in (15a), N_Lambda = 1 - Lambda^+_eps Lambda. Python path only;
+    * ``diagonal``: u_0 = diag(kp_postural) e + diag(kd_postural) edot, eq. (15c)'s gains with
+      eq. (22)'s integral: the integral correction of Lemma 2 alone.
+
+    The ``authors_*`` forms take their diagonals from ``kp_postural`` and ``kd_postural``;
+    ``postural_regularization`` {pinv_damping, pinv_tolerance, identity_stiffness,
+    identity_damping} overrides :data:`POSTURAL_DEFAULTS`.
     """
 
     type_name = "momentum"
@@ -423,7 +517,35 @@ class MomentumController(Controller):
                 f"valid: {list(POSTURE_REFERENCES)}"
             )
         self.follow_com = self.posture_reference == "follow_com"
-        kernel = str(opts.get("kernel") or ("c" if _momentum_kernel is not None else "python"))
+        postural = opts.get("postural")
+        if postural is not None and str(postural) not in POSTURAL_FORMS:
+            raise ControllerSetupError(
+                f"controller.postural: unknown form {postural!r}; valid: {list(POSTURAL_FORMS)}"
+            )
+        # classical is eq. (15c) whatever the option says (the option is the corrected variant's)
+        self.postural = (
+            "diagonal" if not self.corrected else str(postural) if postural is not None else "paper"
+        )
+        reg_opt = dict(opts.get("postural_regularization") or {})
+        unknown = set(reg_opt) - set(POSTURAL_DEFAULTS["authors_matlab"])
+        if unknown:
+            raise ControllerSetupError(
+                f"controller.postural_regularization: unknown keys {sorted(unknown)}; valid: "
+                f"{sorted(POSTURAL_DEFAULTS['authors_matlab'])}"
+            )
+        self.postural_regularization: dict[str, float] = {
+            k: float(reg_opt[k] if reg_opt.get(k) is not None else v)
+            for k, v in POSTURAL_DEFAULTS.get(self.postural, {}).items()
+        }
+        kernel_opt = opts.get("kernel")
+        if self.postural == "authors_simulink":
+            if kernel_opt == "c":
+                raise ControllerSetupError(
+                    "controller.kernel: c cannot run controller.postural: authors_simulink (its "
+                    "damped Lambda^+ is in the Python path only); set controller.kernel: python"
+                )
+            kernel_opt = "python"
+        kernel = str(kernel_opt or ("c" if _momentum_kernel is not None else "python"))
         if kernel not in KERNELS:
             raise ControllerSetupError(
                 f"controller.kernel: unknown value {kernel!r}; valid: {list(KERNELS)}"
@@ -462,6 +584,9 @@ class MomentumController(Controller):
             self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
         )
         self.JG_omega_d = np.zeros((3, self.n))
+        self.G_p = np.zeros((self.n, self.n))  # authors_matlab: u_0 = G_p e + G_d edot
+        self.G_d = np.zeros((self.n, self.n))
+        self._ones_n = np.ones(self.n)
         self.Q_com = np.zeros((self.n, 3))  # follow_com: q_j^d(t) - q_j^d(0) = Q_com dx_com^d
         self._x_com_d0 = np.zeros(3)
         self._I_omega = np.zeros(3)
@@ -490,6 +615,20 @@ class MomentumController(Controller):
             s_d = self.robot.standing_state(self.q_j_desired, support=side)
             M_bar_j_d = bar_quantities(self.robot.model.compute(s_d), (side,)).M_bar_j
             self.kd_postural = 2.0 * np.sqrt(self.gains.kp_postural * np.diag(M_bar_j_d))
+        if self.postural == "authors_matlab":  # taken once at q_j(0) = q_j^d, every contact foot
+            mq_0 = mq
+            if self._q_d_option is not None:
+                mq_0 = self.robot.model.compute(
+                    self.robot.standing_state(self.q_j_desired, support=side)
+                )
+            bar_0 = bar_quantities(mq_0, self.feet)
+            self.G_p, self.G_d, _ = authors_postural_matrices(
+                bar_0.M_bar_j,
+                bar_0.J_bar_j,
+                self.gains.kp_postural,
+                self.kd_postural,
+                self.postural_regularization,
+            )
         self._I_omega = np.zeros(3)
         self._I_com = np.zeros(3)
         self._reset_done = True
@@ -627,8 +766,12 @@ class MomentumController(Controller):
         )
 
     def _postural_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """The diagonals (gp, gd) of u_0 = gp * e + gd * edot (``diagonal``, ``classical``), or of
+        Kbar in eq. (23) (``paper``)."""
         g = self.gains
-        return (g.kbar_p, g.kbar_d) if self.corrected else (g.kp_postural, self.kd_postural)
+        if self.postural == "paper":
+            return g.kbar_p, g.kbar_d
+        return g.kp_postural, self.kd_postural
 
     def _core_python(
         self, mq: ModelQuantities, wrench_target: np.ndarray, e: np.ndarray, de: np.ndarray
@@ -637,19 +780,24 @@ class MomentumController(Controller):
         by numpy: the reference path."""
         # a_drift here is J_bar_b M_bar_b^-1 (h_bar_b - wrench_target) - J_bar_dot nu_bar
         bar = bar_quantities(mq, self.feet, wrench_target)
-        Lambda, Lambda_pinv = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
-        gp, gd = self._postural_gains()
-        if self.corrected:  # eq. (23): K^j = Kbar N_Lambda M_bar_j
-            E = np.empty((self.n, 2))
-            E[:, 0] = e
-            E[:, 1] = de
-            Y = bar.M_bar_j @ E
-            Y -= Lambda_pinv @ (Lambda @ Y)  # N_Lambda M_bar_j [e, qdot]
-            u_0 = gp * Y[:, 0]
-            u_0 += gd * Y[:, 1]
+        if self.postural == "authors_simulink":  # damped Lambda^+ everywhere, G_p, G_d now
+            G_p, G_d, Lambda_pinv = authors_postural_matrices(
+                bar.M_bar_j,
+                bar.J_bar_j,
+                self.gains.kp_postural,
+                self.kd_postural,
+                self.postural_regularization,
+            )
+            Lambda = np.ascontiguousarray(_chol_solve(_chol(bar.M_bar_j), bar.J_bar_j.T).T)
+            u_0 = G_p @ e
+            u_0 += G_d @ de
+        elif self.postural == "authors_matlab":
+            Lambda, Lambda_pinv = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
+            u_0 = self.G_p @ e
+            u_0 += self.G_d @ de
         else:
-            u_0 = gp * e
-            u_0 += gd * de
+            Lambda, Lambda_pinv = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
+            u_0 = self._u0_diagonal_or_paper(bar, Lambda, Lambda_pinv, e, de)
         # eq. (15a) with (15c), using Lambda^+ Lambda + N_Lambda = 1 (module docstring):
         #   tau = h_bar_j - u_0 - J_bar_j^T f + Lambda^+ (Lambda u_0 + a(G f)),
         # on (16c), G f = wrench_target, so tau(f) = tau_c - J_bar_j^T f with tau_c below.
@@ -667,6 +815,29 @@ class MomentumController(Controller):
             Lambda_pinv,
             u_0,
         )
+
+    def _u0_diagonal_or_paper(
+        self,
+        bar: BarQuantities,
+        Lambda: np.ndarray,
+        Lambda_pinv: np.ndarray,
+        e: np.ndarray,
+        de: np.ndarray,
+    ) -> np.ndarray:
+        """u_0 of eq. (15c) (diagonal gains) or of eq. (23) (``paper``)."""
+        gp, gd = self._postural_gains()
+        if self.postural == "paper":  # eq. (23): K^j = Kbar N_Lambda M_bar_j
+            E = np.empty((self.n, 2))
+            E[:, 0] = e
+            E[:, 1] = de
+            Y = bar.M_bar_j @ E
+            Y -= Lambda_pinv @ (Lambda @ Y)  # N_Lambda M_bar_j [e, qdot]
+            u_0 = gp * Y[:, 0]
+            u_0 += gd * Y[:, 1]
+        else:
+            u_0 = gp * e
+            u_0 += gd * de
+        return u_0
 
     def _core_kernel(
         self,
@@ -688,6 +859,13 @@ class MomentumController(Controller):
         J0, acc0, p0 = raw.feet[self.feet[0]]
         J1, acc1, p1 = raw.feet[self.feet[-1]]
         gp, gd = self._postural_gains()
+        paper = self.postural == "paper"
+        if self.postural == "authors_matlab":
+            # u_0 = G_p e + G_d edot here; the kernel's diagonal form with gp = 1, gd = 0 passes
+            # it through unchanged (1 * u_0 + 0 * edot is u_0 to the bit)
+            e = self.G_p @ e
+            e += self.G_d @ de
+            gp, gd = self._ones_n, self._zero_n
         status = self._kernel.core(  # type: ignore[union-attr]
             raw.vidx,
             raw.M_pin,
@@ -709,7 +887,7 @@ class MomentumController(Controller):
             gp,
             gd,
             mq.mass,
-            self.corrected,
+            paper,
             self.regularization,
             tau_c,
             T_f,

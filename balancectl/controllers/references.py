@@ -49,6 +49,23 @@ def smoothstep(t: float, T: float) -> tuple[float, float, float]:
     )
 
 
+def exponential_ramp(t: float, T: float) -> tuple[float, float, float]:
+    """1 - exp(-t/T) and its first two time derivatives (0 before t = 0; T = 0: a step at 0): the
+    amplitude ramp of the authors' custom MATLAB simulator (mex-wholebodymodel 8ba926e,
+    matlab-src/torqueBalancing_matlab/StackOfTask_balancing/generTraj_SoT.m, T = 0.25 s). Their
+    code leaves the ramp's derivatives out of the velocity and acceleration references; these
+    are included here, so the three are consistent."""
+    if T <= 0.0:
+        return 1.0, 0.0, 0.0
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    x = math.exp(-t / T)
+    return 1.0 - x, x / T, -x / (T * T)
+
+
+RAMP_SHAPES = {"smoothstep": smoothstep, "exponential": exponential_ramp}
+
+
 class Trajectory3:
     """Constant or sinusoidal offset along one axis, added to an anchor set at reset."""
 
@@ -62,6 +79,7 @@ class Trajectory3:
         self.frequency = float(_get(spec, "frequency", 0.0) or 0.0)
         self.phase = float(_get(spec, "phase", 0.0) or 0.0)
         self.ramp = float(_get(spec, "ramp", 0.0) or 0.0)
+        self._ramp_fn = RAMP_SHAPES[str(_get(spec, "ramp_shape", None) or "smoothstep")]
         self.anchor = np.zeros(3)
         self.t0 = 0.0
 
@@ -78,7 +96,7 @@ class Trajectory3:
         # sin(ph) - sin(phase): the reference starts at the anchor whatever the phase
         sin_ph = math.sin(ph)
         y, dy, ddy = sin_ph - math.sin(self.phase), w * math.cos(ph), -w * w * sin_ph
-        f, df, ddf = smoothstep(t - self.t0, self.ramp)
+        f, df, ddf = self._ramp_fn(t - self.t0, self.ramp)
         A = self.amplitude
         return A * f * y, A * (df * y + f * dy), A * (ddf * y + 2.0 * df * dy + f * ddy)
 

@@ -264,6 +264,11 @@ class ComSinusoid(_Model):
     frequency: Number = Field(gt=0, description="Frequency [Hz].")
     phase: Number = Field(default=0.0, description="Phase [rad].")
     ramp: Number = _ramp_field()
+    ramp_shape: Literal["smoothstep", "exponential"] = Field(
+        default="smoothstep",
+        description="'smoothstep': quintic over [0, ramp]; 'exponential': 1 - exp(-t/ramp), the "
+        "authors' MATLAB ramp (ramp = their time constant, 0.25 s).",
+    )
 
 
 class OrientationSinusoid(_Model):
@@ -356,6 +361,32 @@ class Friction(_Model):
     f_min: Number = Field(default=10.0, ge=0, description="Minimum normal force per foot [N].")
 
 
+class PosturalRegularization(_Model):
+    """The authors' regularisation of the postural task (controller.postural: authors_*); null =
+    the form's default (balancectl/controllers/momentum.py POSTURAL_DEFAULTS)."""
+
+    pinv_damping: Number | None = Field(
+        default=None,
+        ge=0,
+        description="eps of the damped Lambda^+ = Lambda^T (Lambda Lambda^T + eps 1)^-1 [-] "
+        "(authors_matlab 5e-6, authors_simulink 0.01).",
+    )
+    pinv_tolerance: Number | None = Field(
+        default=None,
+        ge=0,
+        description="Absolute singular-value tolerance of pinv(N_Lambda M_bar_j, tol) "
+        "(authors_matlab 1e-8, authors_simulink 1e-5).",
+    )
+    identity_stiffness: Number | None = Field(
+        default=None, description="c_p of (diag(K) pinv(N M) + c_p 1) N M [1/s^2] (0.1)."
+    )
+    identity_damping: Number | None = Field(
+        default=None,
+        description="c_d of (diag(D) pinv(N M) + c_d 1) N M [1/s] (authors_matlab 0.1, "
+        "authors_simulink 0).",
+    )
+
+
 class MomentumController(_Model):
     """Momentum-based balance control: a QP on the contact wrenches, then joint torques."""
 
@@ -376,6 +407,20 @@ class MomentumController(_Model):
             "The per-tick linear algebra: 'c' (the compiled kernel, the default when built) or "
             "'python' (numpy, the reference it is tested against; same results to ~1e-12)."
         ),
+    )
+    postural: Literal["paper", "authors_matlab", "authors_simulink", "diagonal"] | None = Field(
+        default=None,
+        description=(
+            "The corrected variant's postural term (classical is always eq. 15c): 'paper' (the "
+            "default) = eq. (23) as printed; 'authors_matlab' = the custom MATLAB simulator's "
+            "form (mex-wholebodymodel, damped N_Lambda at q_j(0)); 'authors_simulink' = the "
+            "Simulink torqueBalancing form (damped Lambda^+ everywhere; Python path only); "
+            "'diagonal' = eq. (15c)'s gains with eq. (22)'s integral."
+        ),
+    )
+    postural_regularization: PosturalRegularization = Field(
+        default_factory=PosturalRegularization,
+        description="eps, tol and identity terms of the authors_* postural forms.",
     )
     posture_reference: Literal["fixed", "follow_com"] = Field(
         default="fixed",
