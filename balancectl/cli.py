@@ -95,7 +95,11 @@ def run_cmd(
 def analyze_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario YAML file (one foot, welded)")],
     controllers: Annotated[
-        str, typer.Option(help="variants, comma separated")
+        str,
+        typer.Option(
+            help="comma separated: classical, corrected (the scenario's controller.postural), "
+            "corrected:paper|authors_matlab|authors_simulink|diagonal, or all"
+        ),
     ] = "classical,corrected",
     sweep: Annotated[
         str | None, typer.Option(help="KEY=v1,v2,...: spectral abscissa over a gain")

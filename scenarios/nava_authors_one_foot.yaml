@@ -41,14 +41,14 @@ initial_state:
     l_ankle_roll: -0.1
     # their swing leg is [25.5, 5, 0, -40, -5.5, -0.1]: its sole would hang rolled by ~20 deg,
     # which this project's start-up IK flattens by moving every joint (r_ankle_roll -21 deg, 4 deg
-    # from its limit). These are the nearest angles with hip roll -10 deg whose sole is flat
-    # (it hangs 4.9 cm above the stance sole's plane), so the IK leaves the posture as it is.
-    r_hip_pitch: 32.65
-    r_hip_roll: -10.0
-    r_hip_yaw: 0.07
-    r_knee: -32.75
-    r_ankle_pitch: -12.75
-    r_ankle_roll: -5.1
+    # from its limit). These are the nearest angles with hip roll 0 whose sole is flat (it hangs
+    # 6.3 cm above the stance sole's plane), so the IK leaves the posture as it is.
+    r_hip_pitch: 33.13
+    r_hip_roll: 0.0
+    r_hip_yaw: -3.56
+    r_knee: -32.83
+    r_ankle_pitch: -12.67
+    r_ankle_roll: -15.76
 references:
   com:
     type: sinusoid

@@ -216,3 +216,39 @@ def test_authors_matrices_limits(icub, rng):
     assert np.allclose(
         mom.pinv_absolute(NM, 1e-6), np.linalg.pinv(NM, rcond=1e-6 / sv[0]), atol=1e-10
     )
+
+
+def test_analyze_reports_every_postural_form(tmp_path):
+    """``balancectl analyze --controllers all``: per postural form the spectrum and the equilibrium
+    shift per cm; where a closed form exists (all but authors_simulink) the numerical A and shift
+    agree with it. Every corrected form is Hurwitz at the public gains; the shift of eq. (23) read
+    literally is ~5x the authors' forms' (0.55 vs ~0.1 rad/cm along y)."""
+    from balancectl.analysis import linearize as lin
+    from balancectl.errors import UnknownNameError
+    from balancectl.scenario import load_scenario
+
+    path = tmp_path / "one_foot.yaml"
+    path.write_text(
+        "name: one_foot\nduration: 1.0\nstance:\n  feet: left\n  stance_contact: welded\n"
+        "controller:\n  type: momentum\n  variant: corrected\n"
+    )
+    res = lin.analyze(load_scenario(path).scenario, ["all"], n_modes=0)
+    names = ["classical", *(f"corrected:{f}" for f in mom.POSTURAL_FORMS)]
+    assert list(res["controllers"]) == names
+    shift_y = {}
+    for name in names[1:]:
+        r = res["controllers"][name]
+        assert r["postural"] == name.split(":")[1]
+        assert r["hurwitz"] and r["zero_eigenvalues"] == 0
+        shift_y[r["postural"]] = r["equilibrium_shift"]["rad_per_cm"][1]
+        if r["postural"] == "authors_simulink":
+            assert "closed_form" not in r
+            continue
+        cf = r["closed_form"]
+        assert cf["A_max_rel_diff"] < 1e-7
+        assert cf["equilibrium_shift_rel_diff"] < 1e-3
+    assert shift_y["paper"] > 4.0 * max(shift_y["authors_matlab"], shift_y["diagonal"])
+    report = lin.format_analysis(res)
+    assert "corrected:authors_matlab" in report and "closed form" in report
+    with pytest.raises(UnknownNameError):
+        lin.expand_controllers(["corrected:literal"])

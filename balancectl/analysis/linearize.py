@@ -39,6 +39,7 @@ import scipy.linalg as sla
 
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.momentum import (
+    POSTURAL_FORMS,
     MomentumController,
     bar_quantities,
     centroidal_joint_map,
@@ -164,17 +165,33 @@ def equilibrium_shift(loop: WeldedClosedLoop, A: np.ndarray, eps: float = FD_STE
     return -np.linalg.lstsq(A[n:, :n], B, rcond=1e-9)[0]
 
 
+def has_closed_form(ctrl: MomentumController) -> bool:
+    """The appendix's closed forms need the exact Lambda^+ (Lambda Lambda^+ = 1): every postural
+    form but ``authors_simulink`` (damped Lambda^+ in the torques)."""
+    return ctrl.postural != "authors_simulink"
+
+
 def equilibrium_shift_closed_form(ctrl: MomentumController) -> np.ndarray:
     """:func:`equilibrium_shift` of ``corrected`` in closed form (welded foot). At rest the momentum
     channels need I_H~ = 0: J_G^L dq = m dx (the CoM on its reference) and J_G^w(q_j^d) dq = 0 (eq.
-    22); the postural block needs N_Lambda Kbar_p N_Lambda M_bar_j dq = 0, i.e. M_bar_j dq in the
-    range of Lambda^T: dq = M_bar_j^-1 Lambda^T mu. Six equations for mu (6,), hence
-    D = M_bar_j^-1 Lambda^T (J_G M_bar_j^-1 Lambda^T)^-1 [m 1_3; 0]."""
+    22); the postural block needs N_Lambda K_q dq = 0, i.e. K_q dq in the range of Lambda^T
+    (exact Lambda^+). ``paper`` (eq. 23, K_q = Kbar_p N_Lambda M_bar_j): M_bar_j dq in the range of
+    Lambda^T, dq = M_bar_j^-1 Lambda^T mu; the invertible K_q of ``diagonal`` and
+    ``authors_matlab``: dq = K_q^-1 Lambda^T mu. Six equations for mu (6,), hence
+    D = W (J_G W)^-1 [m 1_3; 0] with W = M_bar_j^-1 Lambda^T or K_q^-1 Lambda^T."""
+    if not ctrl.corrected or not has_closed_form(ctrl):
+        raise AnalysisError(
+            f"no closed-form equilibrium shift for {ctrl.variant}/{ctrl.postural} "
+            "(classical: a 3-dimensional family; authors_simulink: damped Lambda^+)"
+        )
     robot, side = ctrl.robot, ctrl.feet[0]
     s_d = robot.standing_state(ctrl.q_j_desired, support=side)
     bar = bar_quantities(robot.model.compute(s_d), (side,))
     Lambda, _ = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
-    W = np.linalg.solve(bar.M_bar_j, Lambda.T)  # (n, 6)
+    if ctrl.postural == "paper":
+        W = np.linalg.solve(bar.M_bar_j, Lambda.T)  # (n, 6)
+    else:
+        W = np.linalg.solve(appendix_terms(ctrl).K_q, Lambda.T)
     JG = centroidal_joint_map(robot, ctrl.q_j_desired, side)
     rhs = np.zeros((6, 3))
     rhs[:3] = bar.mass * np.eye(3)
@@ -210,10 +227,14 @@ def appendix_terms(ctrl: MomentumController) -> AppendixTerms:
     Lambda, Lambda_pinv = lambda_and_pinv(bar.M_bar_j, bar.J_bar_j)
     N = np.eye(robot.n) - Lambda_pinv @ Lambda
     g = ctrl.gains
-    if ctrl.corrected:
+    if not has_closed_form(ctrl):
+        raise AnalysisError("authors_simulink has no closed-form A (damped Lambda^+)")
+    if ctrl.postural == "paper":
         K_q = np.diag(g.kbar_p) @ N @ bar.M_bar_j
         K_dq = np.diag(g.kbar_d) @ N @ bar.M_bar_j
-    else:
+    elif ctrl.postural == "authors_matlab":  # constant, taken at q_j^d (momentum.py)
+        K_q, K_dq = ctrl.G_p.copy(), ctrl.G_d.copy()
+    else:  # classical and diagonal: eq. (15c)
         K_q, K_dq = np.diag(g.kp_postural), np.diag(ctrl.kd_postural)
     return AppendixTerms(
         bar.M_bar_j,
@@ -382,7 +403,8 @@ def linearize(
         "rad_per_cm": [float(0.01 * np.linalg.norm(D[:, i])) for i in range(3)],
         "unique": res["zero_eigenvalues"] == 0,
     }
-    if cross_check:
+    res["postural"] = ctrl.postural
+    if cross_check and has_closed_form(ctrl):
         A_cf = closed_form_A(ctrl)
         ev_cf = np.linalg.eigvals(A_cf)
         split = split_spectrum(ctrl)
@@ -400,6 +422,9 @@ def linearize(
             res["closed_form"]["equilibrium_shift_rel_diff"] = float(
                 np.abs(D - D_cf).max() / np.abs(D_cf).max()
             )
+            res["closed_form"]["equilibrium_shift_rad_per_cm"] = [
+                float(0.01 * np.linalg.norm(D_cf[:, i])) for i in range(3)
+            ]
         res["split"] = {
             "channels": [
                 {
@@ -527,6 +552,33 @@ def scenario_setup(
     return robot, side, q_d, gains, options, notes
 
 
+def expand_controllers(names: Sequence[str]) -> list[str]:
+    """The controller names of :func:`analyze`: ``classical``, ``corrected`` (with the scenario's
+    postural form), ``corrected:<form>`` for each form of controller.postural, and ``all``
+    (classical and every corrected form)."""
+    valid = ["classical", "corrected", *(f"corrected:{f}" for f in POSTURAL_FORMS)]
+    out: list[str] = []
+    for c in names:
+        expanded = ["classical", *valid[2:]] if c == "all" else [c]
+        for e in expanded:
+            if e not in valid:
+                from balancectl.errors import UnknownNameError
+
+                raise UnknownNameError("controller", e, [*valid, "all"])
+            if e not in out:
+                out.append(e)
+    return out
+
+
+def _controller_options(name: str, options: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """(variant, options) of a controller name of :func:`expand_controllers`."""
+    variant, _, form = name.partition(":")
+    opts = dict(options)
+    if form:
+        opts["postural"] = form
+    return variant, opts
+
+
 def analyze(
     scenario: Any,
     controllers: Sequence[str] = ("classical", "corrected"),
@@ -542,11 +594,7 @@ def analyze(
         from balancectl.scenario import load_scenario
 
         scenario = load_scenario(scenario).scenario
-    for c in controllers:
-        if c not in ("classical", "corrected"):
-            from balancectl.errors import UnknownNameError
-
-            raise UnknownNameError("controller variant", c, ["classical", "corrected"])
+    controllers = expand_controllers(controllers)
     robot, side, q_d, gains, options, notes = scenario_setup(scenario)
     out: dict[str, Any] = {
         "scenario": scenario.name,
@@ -558,7 +606,8 @@ def analyze(
         "controllers": {},
     }
     for c in controllers:
-        res = linearize(robot, c, gains, q_d, side, options, cross_check=True, n_modes=n_modes)
+        variant, opts = _controller_options(c, options)
+        res = linearize(robot, variant, gains, q_d, side, opts, cross_check=True, n_modes=n_modes)
         res.pop("_A")
         out["controllers"][c] = res
     if sweep is not None:
@@ -567,7 +616,8 @@ def analyze(
         for v in values:
             g = apply_sweep_value(robot, gains, key, v)
             for c in controllers:
-                res = linearize(robot, c, g, q_d, side, options, cross_check=False, n_modes=0)
+                variant, opts = _controller_options(c, options)
+                res = linearize(robot, variant, g, q_d, side, opts, cross_check=False, n_modes=0)
                 table[c].append(res["spectral_abscissa"])
         out["sweep"] = {
             "key": key,
@@ -593,7 +643,7 @@ def format_analysis(result: dict[str, Any], n_eigenvalues: int = 12) -> str:
         *[f"note: {t}" for t in result.get("notes", [])],
         "",
     ]
-    w = 26
+    w = max(26, *(len(c) + 2 for c in names))
     lines.append(" " * 24 + "".join(f"{c:>{w}}" for c in names))
     rows = [
         ("spectral abscissa [1/s]", lambda r: f"{r['spectral_abscissa']:+.6f}"),
@@ -615,6 +665,14 @@ def format_analysis(result: dict[str, Any], n_eigenvalues: int = 12) -> str:
             lambda r: (
                 "/".join(f"{v:.3f}" for v in r["equilibrium_shift"]["rad_per_cm"])
                 + ("" if r["equilibrium_shift"]["unique"] else " (min)")
+            ),
+        ),
+        (
+            "  closed form",
+            lambda r: (
+                "/".join(f"{v:.3f}" for v in r["closed_form"]["equilibrium_shift_rad_per_cm"])
+                if "equilibrium_shift_rad_per_cm" in r.get("closed_form", {})
+                else "-"
             ),
         ),
         (
