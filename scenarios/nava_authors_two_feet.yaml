@@ -1,0 +1,73 @@
+name: nava_authors_two_feet
+description: >
+  Nava et al. 2016, Figs. 3, 5 as the authors ran them: iCub on both feet in Gazebo under their
+  Simulink torqueBalancing, read from robotology-legacy/WBI-Toolbox-controllers:
+  controllers/torqueBalancing/initTorqueBalancing.m at 54601b9 (2016-03-04, the IROS
+  submission's master: CONFIG.Ts = 0.01, a 100 Hz controller), robots/icubGazeboSim/gains.m there
+  (two feet: CoM gains 50 with 2 sqrt(50) damping, angular momentum gains 10 and 2 sqrt(10),
+  impedances torso 10/10/20, arms 10/10/10/8, legs 30/30/30/60/10/10, dampings 0, here 0.125 as in their MATLAB simulator) and the postural
+  form of src/balancingController.m (later in 2016: damped Lambda^+ with reg.pinvDamp 0.01,
+  pinv(N M_bar, 1e-5), reg.impedances 0.1, reg.dampings 0: controller.postural authors_simulink).
+  At 54601b9 that Simulink model ran the classical law with diagonal impedances and
+  reg.pinvDamp 1e-6 (run with --set controller.variant=classical). The start posture is the
+  two-feet one of the custom MATLAB simulator (mex-wholebodymodel 8ba926e,
+  integrateForwardDynamics_SoT.m: torso -10/0/0, arms -20/30/0/45, legs 25.5/0.1/0/-18.5/-5.5/-0.1
+  deg; torso order pitch, roll, yaw assumed). The reference is the paper's (5 cm, 0.3 Hz along y)
+  with the MATLAB ramp 1 - exp(-t/0.25); their Gazebo demo file used 3.5 cm at 0.35 Hz.
+robot: icub
+duration: 60.0
+dt_sim: 0.001
+control_rate: 100
+stance:
+  feet: both
+initial_state:
+  posture:
+    torso_pitch: -10.0
+    torso_roll: 0.0
+    torso_yaw: 0.0
+    l_shoulder_pitch: -20.0
+    l_shoulder_roll: 30.0
+    l_shoulder_yaw: 0.0
+    l_elbow: 45.0
+    r_shoulder_pitch: -20.0
+    r_shoulder_roll: 30.0
+    r_shoulder_yaw: 0.0
+    r_elbow: 45.0
+    l_hip_pitch: 25.5
+    l_hip_roll: 0.1
+    l_hip_yaw: 0.0
+    l_knee: -18.5
+    l_ankle_pitch: -5.5
+    l_ankle_roll: -0.1
+    r_hip_pitch: 25.5
+    r_hip_roll: 0.1
+    r_hip_yaw: 0.0
+    r_knee: -18.5
+    r_ankle_pitch: -5.5
+    r_ankle_roll: -0.1
+references:
+  com:
+    type: sinusoid
+    axis: y
+    amplitude: 0.05
+    frequency: 0.3
+    ramp: 0.25
+    ramp_shape: exponential
+controller:
+  type: momentum
+  variant: corrected
+  postural: authors_simulink
+  gains:
+    kp_com: 50
+    kd_com: 14.142      # 2 sqrt(50)
+    kp_ang: 6.3246      # 2 sqrt(10): their DAngularMomentum
+    ki_ang: 10.0        # their PAngularMomentum
+    kp_postural: [10, 10, 20,  10, 10, 10, 8,  10, 10, 10, 8,
+                  30, 30, 30, 60, 10, 10,  30, 30, 30, 60, 10, 10]
+    # their gain.dampings = 0 * sqrt(impedances) (Gazebo's joint damping stood in); a positive
+    # value is needed here: the custom MATLAB simulator's 0.125
+    kd_postural: 0.125
+stop:
+  max_joint_error: 3.0
+log:
+  rate: 100
