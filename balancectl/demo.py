@@ -163,6 +163,21 @@ BEYOND = {
 }
 
 
+# How each run reads Lemma 2 (controller.postural; README, Nava): the name every verdict carries.
+READINGS = {
+    "classical": "classical (eqs. 12, 15c)",
+    "corrected": "corrected, eq. (23) as printed",
+    "paper": "corrected, eq. (23) as printed",
+    "authors_matlab": "corrected as the authors ran it (MATLAB: damped N_Lambda at q_j(0))",
+    "authors_simulink": "corrected as the authors ran it (Simulink: damped Lambda^+)",
+    "diagonal": "corrected, integral (22) with diagonal gains (15c)",
+}
+
+
+def _reading(label: str) -> str:
+    return READINGS.get(label, label)
+
+
 def nava_sections(out: Path) -> list[Section]:
     from balancectl.analysis import claims as C
     from balancectl.analysis.linearize import analyze
@@ -226,7 +241,7 @@ def nava_sections(out: Path) -> list[Section]:
                     sec.claims.append(
                         C.Claim(
                             f"README (explanation), {beyond}" if beyond else source,
-                            f"{variant}: the momentum error goes to zero",
+                            f"{_reading(variant)}: the momentum error goes to zero",
                             f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
                             f"(rule < {C.MOMENTUM_ZERO:.0%})",
                             ok,
@@ -258,8 +273,98 @@ def nava_sections(out: Path) -> list[Section]:
             sec.claims.append(
                 C.Claim(
                     fig if beyond else f"Nava {fig}",
-                    f"{variant}: {claim}",
+                    f"{_reading(variant)}: {claim}",
                     f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}",
+                    ok,
+                )
+            )
+        sections.append(sec)
+    return sections
+
+
+def nava_reading_sections(out: Path) -> list[Section]:
+    """Figs. 1-5 per reading of Lemma 2 (controller.postural), with the share of rows on a joint
+    limit: eq. (23) as printed, the authors' MATLAB form, the integral correction alone; and the
+    authors' own one-foot set-up (their gains, ramp and start posture), classical vs their form."""
+    from balancectl.analysis import claims as C
+    from balancectl.log import RunLog
+
+    period = 1.0 / 0.3
+    forms = "controller.postural=paper,authors_matlab,diagonal"
+    cases = (
+        (
+            "nava_one_foot_readings",
+            "nava_one_foot.yaml",
+            forms,
+            ("controller.variant=corrected",),
+            "Figs. 1, 4 per reading of Lemma 2 (public gains)",
+            {"momentum": "Nava Fig. 1", "settles": "Nava Fig. 4"},
+        ),
+        (
+            "nava_two_feet_readings",
+            "nava_two_feet.yaml",
+            forms,
+            ("controller.variant=corrected",),
+            "Fig. 5 per reading of Lemma 2 (public gains)",
+            {"momentum": "Nava Fig. 5", "settles": "Nava Fig. 5"},
+        ),
+        (
+            "nava_authors_one_foot",
+            "nava_authors_one_foot.yaml",
+            "controller.variant=classical,corrected",
+            (),
+            "Figs. 1, 2, 4 in the authors' one-foot set-up (their gains, ramp, posture; "
+            "corrected = their MATLAB form)",
+            {"momentum": "Nava Fig. 1", "settles": "Nava Fig. 4", "grows": "Nava Fig. 2"},
+        ),
+    )
+    sections = []
+    for name, scenario, vary, extra, title, figs in cases:
+        duration = 60.0
+        print(f"[demo] {name}: {vary}, {duration * _scale():g} s each", flush=True)
+        sec = Section(f"Nava et al. 2016 — {name}", title)
+        result, logs = _compare(name, scenario, vary, out, duration, extra)
+        sec.text.append(
+            f"`balancectl compare scenarios/{scenario} --vary {vary}"
+            + "".join(f" --set {e}" for e in extra)
+            + "`:\n\n"
+            + _table(result)
+        )
+        for f in result.written:
+            if f.suffix == ".png" and f.stem == "compare_errors":
+                sec.figures.append((f"{name}: joint and momentum errors per reading", f))
+        for label, path in logs.items():
+            reading = _reading(
+                "authors_matlab"
+                if name == "nava_authors_one_foot" and label == "corrected"
+                else label
+            )
+            with RunLog(path) as log:
+                s = C.per_period(log, C.joint_error(log), period, period)
+                ok, rms, scale = C.momentum_to_zero(log)
+                status = log.status
+                limit = float(log.metrics.get("joint_limit_fraction", float("nan")))
+            fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
+            where = f"joints on a limit in {100 * limit:.0f}% of the rows"
+            sec.claims.append(
+                C.Claim(
+                    figs["momentum"],
+                    f"{reading}: the momentum error goes to zero",
+                    f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
+                    f"(rule < {C.MOMENTUM_ZERO:.0%}); {where}",
+                    ok,
+                )
+            )
+            if label == "classical":
+                statement, ok, fig = "|q_j - q_j^d| keeps growing", C.grows(s), figs["grows"]
+            else:
+                statement = "|q_j - q_j^d| settles"
+                ok, fig = status == "completed" and C.settles(s), figs["settles"]
+            sec.claims.append(
+                C.Claim(
+                    fig,
+                    f"{reading}: {statement}",
+                    f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}; {where}",
                     ok,
                 )
             )
@@ -469,6 +574,7 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     sections = [model_section(out)]
     sections += nava_sections(out)
+    sections += nava_reading_sections(out)
     kanamiya = kanamiya_sections(out)
     sections += kanamiya
     roll_log = out / "ramv_foot_roll"
