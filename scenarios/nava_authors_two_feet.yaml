@@ -14,10 +14,16 @@ description: >
   integrateForwardDynamics_SoT.m: torso -10/0/0, arms -20/30/0/45, legs 25.5/0.1/0/-18.5/-5.5/-0.1
   deg; torso order pitch, roll, yaw assumed). The reference is the paper's (5 cm, 0.3 Hz along y)
   with the MATLAB ramp 1 - exp(-t/0.25); their Gazebo demo file used 3.5 cm at 0.35 Hz.
+  Controller period: theirs was 10 ms, but in PyBullet a 100 Hz zero-order hold diverges within
+  1-3 s whatever the gains and form (this scenario: classical 2.2 s, authors_matlab 1.2 s; also
+  nava_two_feet classical at 2.9 s and nava_one_foot classical falls at 1.2 s); at 200 Hz
+  classical runs but authors_matlab diverges at 10 s and authors_simulink at 3.7 s. Hence 1 kHz
+  here (--set control_rate=100 for theirs). Even at 1 kHz authors_simulink does not hold the
+  momentum on two feet (RMS |H~| 0.91 over 6 s); --set controller.postural=authors_matlab settles.
 robot: icub
 duration: 60.0
 dt_sim: 0.001
-control_rate: 100
+control_rate: 1000
 stance:
   feet: both
 initial_state:
