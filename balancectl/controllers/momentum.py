@@ -19,7 +19,8 @@ One tick (:meth:`MomentumController.evaluate`):
 * ``corrected`` (Lemma 2): the integral of eq. (22), whose angular part is J_G^w(q_j^d) qdot_j
   with a constant matrix, hence I_w = J_G^w(q_j^d) (q_j - q_j^d) in closed form (the initial value
   that makes (q_j^d, 0) the equilibrium); postural gains K_p^j = Kbar_p N_Lambda M_bar_j and
-  K_d^j = Kbar_d N_Lambda M_bar_j (eq. 23);
+  K_d^j = Kbar_d N_Lambda M_bar_j (eq. 23) as printed, or the authors' implementations of it, or
+  the diagonal gains of eq. (15c) (option ``postural``, :class:`MomentumController`);
 * one welded foot (Assumption 1): f = J_bar_b^-T (Hdot* + m g e_3), eq. (13);
   otherwise the wrench QP of eqs. (16)-(19) (:mod:`balancectl.controllers.wrench_qp`);
 * torques, eq. (15a) with (15c): tau = Lambda^+ (J_bar M_bar^-1 (h_bar - J_bar^T f) - J_bar_dot nu_bar)
