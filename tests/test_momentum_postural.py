@@ -14,7 +14,7 @@ import pytest
 from balancectl.controllers import momentum as mom
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.references import References
-from balancectl.sim.agreement import random_state
+from balancectl.model.sampling import random_state
 
 FEET = [("left",), ("left", "right")]
 

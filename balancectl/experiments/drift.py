@@ -10,7 +10,7 @@ effect: J_G^w is not integrable, so a closed cycle at H_w ~ 0 can end displaced 
 a family of gains (public, the authors' soft MATLAB gains, spread public gains), beside the linear
 prediction and the share of logged rows on a joint limit (a limit makes the run inconclusive).
 
-    python -m balancectl.analysis.drift --duration 60 --out results/fig2
+    python -m balancectl.experiments.drift --duration 60 --out results/fig2
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ import numpy as np
 
 from balancectl.analysis import claims
 from balancectl.analysis.linearize import linearize, scenario_setup, spread_gains
+from balancectl.paths import scenarios_dir
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PERIOD = 1.0 / 0.3  # [s] the paper's CoM sinusoid
 
 
@@ -78,7 +78,7 @@ def measure(case: GainCase, duration: float, out: Path) -> DriftResult:
     from balancectl.runner import run
     from balancectl.scenario import load_scenario
 
-    path = SCENARIOS / case.scenario
+    path = scenarios_dir() / case.scenario
     base = scenario_setup(load_scenario(path).scenario)[3]
     sets = _sets(case, base)
     loaded = load_scenario(path, [f"duration={duration}", *sets])
