@@ -337,8 +337,10 @@ def authors_postural_matrices(
     so that u_0 = G_p (q_j - q_j^d) + G_d qdot_j. ``reg``: pinv_damping (eps), pinv_tolerance
     (tol), identity_stiffness (c_p), identity_damping (c_d). With eps = 0 and tol large enough to
     drop the 6k zero singular values, G_p = diag(k_p) P + c_p N M_bar_j with P the projector on the
-    row space of N_Lambda M_bar_j; with eps > 0 the "zero" singular values are eps-sized and survive
-    a small tol, and G_p ~ diag(k_p) + c_p N_eps M_bar_j: nearly the classical diagonal stiffness."""
+    row space of N_Lambda M_bar_j (rank n - 6k). With eps > 0 those singular values become small
+    but nonzero (iCub, left foot at home, eps 5e-6: 2e-7, 4e-8, 5e-9, 2e-11, 6e-12, 6e-12): the
+    ones above tol survive (2 of 6 at tol 1e-8, so P has rank 19 of 23), and the c_p term makes
+    G_p invertible, which is what keeps the equilibrium near q_j^d (README, Nava)."""
     Lambda, Lambda_pinv = lambda_and_damped_pinv(M_bar_j, J_bar_j, float(reg["pinv_damping"]))
     NM = M_bar_j - Lambda_pinv @ (Lambda @ M_bar_j)
     P = pinv_absolute(NM, float(reg["pinv_tolerance"]))
