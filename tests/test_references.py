@@ -43,3 +43,26 @@ def test_ramp_starts_the_sinusoid_at_rest():
     f, df, ddf = smoothstep(1.5, 3.0)
     assert f == pytest.approx(0.5) and df > 0
     assert smoothstep(3.0, 3.0) == (1.0, 0.0, 0.0)
+
+
+def test_exponential_ramp_is_the_authors_and_consistent():
+    """ramp_shape: exponential is 1 - exp(-t/T) (the authors' generTraj_SoT.m, T = 0.25 s), and the
+    reference's velocity and acceleration are the time derivatives of its position (central
+    differences), the ramp's own derivatives included."""
+    from balancectl.controllers.references import Trajectory3, exponential_ramp
+
+    assert exponential_ramp(-1.0, 0.25) == (0.0, 0.0, 0.0)
+    assert exponential_ramp(0.5, 0.0) == (1.0, 0.0, 0.0)
+    f, _, _ = exponential_ramp(0.25, 0.25)
+    assert abs(f - (1.0 - np.exp(-1.0))) < 1e-15
+    spec = {"type": "sinusoid", "axis": "y", "amplitude": 0.05, "frequency": 0.3}
+    traj = Trajectory3({**spec, "ramp": 0.25, "ramp_shape": "exponential"})
+    traj.reset(0.0, np.zeros(3))
+    h = 1e-5
+    for t in (0.05, 0.3, 1.0, 4.0):
+        s = traj(t)
+        v_fd = (traj(t + h).p - traj(t - h).p) / (2 * h)
+        a_fd = (traj(t + h).v - traj(t - h).v) / (2 * h)
+        assert np.allclose(s.v, v_fd, atol=1e-8) and np.allclose(s.a, a_fd, atol=1e-6)
+    far = traj(30.0).p[1]  # the ramp has died out: the plain sinusoid
+    assert abs(far - 0.05 * np.sin(2 * np.pi * 0.3 * 30.0)) < 1e-12
