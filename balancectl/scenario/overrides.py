@@ -15,6 +15,7 @@ from collections.abc import Iterable
 from typing import Any, NamedTuple
 
 from balancectl.scenario.schema import InvalidScenarioError, ScenarioIssue, show
+from balancectl.scenario.yaml_reader import parse_yaml
 
 OVERRIDE_FILE = "--set"  # the "file" of an issue found in an override
 
@@ -54,8 +55,6 @@ def parse_override(text: str) -> Override:
 
 def _parse_value(key: str, text: str) -> Any:
     """``text`` read as one YAML value (the strict reader of scenario files)."""
-    # Imported here: the loader imports this module, and its YAML reader is the one files use.
-    from balancectl.scenario.loader import parse_yaml
 
     try:
         value, _ = parse_yaml(text, OVERRIDE_FILE)
