@@ -13,9 +13,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from balancectl.analysis.plots.style import ENDINGS_MARKED
 from balancectl.errors import BalancectlError
 from balancectl.log.reader import RunLog
+
+ENDINGS_MARKED = ("fell", "diverged", "error", "interrupted")  # statuses a figure marks
 
 # Canonical RAM/V signal -> accepted spellings (see the module docstring). Units are used when the
 # log's own ``units`` attribute is missing.

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -12,8 +12,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-if TYPE_CHECKING:  # (data imports style: a name for the annotations only)
-    from balancectl.analysis.plots.data import RunData
+from balancectl.analysis.plots.data import RunData
 
 FORMATS = ("png", "pdf", "svg")
 DPI = 120
@@ -22,7 +21,6 @@ AXIS_COLORS = ("tab:blue", "tab:orange", "tab:green")
 FOOT_COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple")
 PUSH_COLOR = "tab:orange"
 FALL_COLOR = "tab:red"
-ENDINGS_MARKED = ("fell", "diverged", "error", "interrupted")
 # Measured: a thick pale line; desired: a thin dashed line on top, so both show where they agree.
 MEASURED: dict[str, Any] = {"lw": 2.2, "alpha": 0.55}
 DESIRED: dict[str, Any] = {"lw": 1.0, "ls": "--"}
