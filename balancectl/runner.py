@@ -29,8 +29,9 @@ from balancectl.analysis.metrics import run_metrics
 from balancectl.controllers import controller_class
 from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
-from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.errors import BalancectlError, LogWriteError, ScenarioError
 from balancectl.log import LogWriter
+from balancectl.log.claim import OutputClaim
 from balancectl.model.robot import Robot, load_robot
 from balancectl.model.state import RobotState, rows_quat
 from balancectl.paths import results_dir
@@ -58,6 +59,7 @@ class RunResult:
     t_end: float  # [s] simulated
     wall_time: float  # [s]
     metrics: dict[str, Any] = field(default_factory=dict)
+    signal: int | None = None  # the signal that interrupted the run (SIGINT, SIGTERM)
 
 
 class LogExistsError(BalancectlError):
@@ -127,7 +129,7 @@ class Simulation:
         self.steps_per_log = sc.steps_per_log
         self.n_steps = int(round(sc.duration / self.dt))
         self.s0 = initial_state(robot, sc)
-        # Checked before the plant exists, so that a bad link costs no engine start.
+        # Checked before the plant exists, so that a bad name costs no engine start.
         pushed = []
         for i, p in enumerate(sc.pushes):
             link = cfg.link_aliases.get(p.link, p.link)
@@ -137,14 +139,9 @@ class Simulation:
                     f"or links {sorted(robot.urdf_link_names)}"
                 )
             pushed.append(link)
-        self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc))
-        self.plant.reset(self.s0)
         feet = sc.stance.feet
         self.contact_feet: tuple[str, ...] = ("left", "right") if feet == "both" else (feet,)
         self.welded = sc.stance.stance_contact == "welded" and feet != "both"
-        if self.welded:
-            self.plant.weld_foot(feet)
-        self.plant.refresh_contacts()  # so that t = 0 already has its contact points
         self.pushes = []
         for link, p in zip(pushed, sc.pushes, strict=True):
             self.pushes.append(
@@ -156,6 +153,14 @@ class Simulation:
                     np.asarray(p.point, float),
                 )
             )
+        unknown = sorted(set(cfg.allowed_contact_links) - robot.urdf_link_names)
+        if unknown:
+            raise ScenarioError(
+                f"models/{cfg.name}.yaml allowed_contact_links: unknown links {unknown}; "
+                f"valid: {sorted(robot.urdf_link_names)}"
+            )
+        self.allowed_links = {f.link for f in robot.config.feet.values()}
+        self.allowed_links |= set(cfg.allowed_contact_links)
         self.references = References(sc.references)
         options = sc.controller.model_dump(exclude={"type", "gains"})
         self.ctx = ControlContext(
@@ -168,13 +173,22 @@ class Simulation:
             options,
         )
         self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
-        self.allowed_links = {f.link for f in robot.config.feet.values()}
-        self.allowed_links |= set(cfg.allowed_contact_links)
         self.tau_max = np.ascontiguousarray(cfg.tau_max, dtype=float)
         self._tau_max_list = np.asarray(cfg.tau_max, dtype=float).tolist()
         self._tau_max_positive = all(t > 0 for t in self._tau_max_list)
         self._tau_min = -self.tau_max
         self.servo = getattr(sc.controller, "servo", None)
+        # The plant last: what can fail without it has failed by now, and what fails after it
+        # closes it (an engine client left open would outlive the run).
+        self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc))
+        try:
+            self.plant.reset(self.s0)
+            if self.welded:
+                self.plant.weld_foot(feet)
+            self.plant.refresh_contacts()  # so that t = 0 already has its contact points
+        except BaseException:
+            self.plant.close()
+            raise
 
     def kernel_path(self) -> str:
         """Which per-tick code path produced the run: the controller's (``c`` or ``python``, see
@@ -340,47 +354,35 @@ def run(
     force: bool = False,
     progress: ProgressFn | None = None,
 ) -> RunResult:
-    """Simulate one scenario and write its log. Fall and divergence are results, not errors."""
+    """Simulate one scenario and write its log. Fall and divergence are results, not errors.
+
+    The log path is claimed (``log/claim.py``) before anything else and until the log is
+    closed: a second run on the same path raises ``OutputBusyError``. A failed log write
+    (disk full) ends the run with status ``error`` and raises ``LogWriteError`` after the log
+    is closed."""
     path = resolve_log_path(loaded, out)
+    with OutputClaim(path) as claim:
+        return _run_claimed(loaded, path, force, progress, claim)
+
+
+def _run_claimed(
+    loaded: LoadedScenario,
+    path: Path,
+    force: bool,
+    progress: ProgressFn | None,
+    claim: OutputClaim,
+) -> RunResult:
     if path.exists() and not force:
         raise LogExistsError(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     sim = Simulation(loaded)
+    try:
+        writer = _open_log(path, loaded, sim, claim)
+    except BaseException:
+        sim.close()
+        raise
     sc, robot = sim.sc, sim.robot
-    attrs: dict[str, Any] = {
-        "robot": robot.config.name,
-        "controller": sc.controller.type,
-        "scenario_name": sc.name,
-        "dt_sim": sim.dt,
-        "dt_control": sim.dt * sim.steps_per_control,
-        "seed": int(sc.seed),
-        "actuation": sim.controller.actuation,
-        "plant_engine": sim.plant.engine,
-        "kernel": sim.kernel_path(),
-        **_versions(sim.plant),
-    }
-    pushes = [
-        {
-            "link": p.link,
-            "t_start": p.t_start,
-            "duration": p.duration,
-            "force": list(p.force),
-            "point": list(p.point),
-        }
-        for p in sc.pushes
-    ]
-    writer = LogWriter(
-        path,
-        attrs=attrs,
-        joint_names=robot.config.joints,
-        foot_names=list(robot.config.feet),
-        scenario_resolved_yaml=loaded.resolved_yaml(),
-        scenario_source_yaml=loaded.source_yaml,
-        urdf=robot.urdf.text,
-        pushes=pushes,
-        overrides=loaded.overrides,  # the --set texts, kept apart in /provenance
-    )
     status, reason = "completed", ""
+    write_error: LogWriteError | None = None
     interrupt = _InterruptFlag()
     wall0 = time.perf_counter()
     t = 0.0
@@ -428,42 +430,105 @@ def run(
             if progress is not None and k % 100 == 0:
                 progress(t, float(sc.duration))
     except KeyboardInterrupt:
-        status, reason = "interrupted", "interrupted by the user (Ctrl-C)"
+        status, reason = "interrupted", interrupt.reason
+    except LogWriteError as exc:
+        status, reason, write_error = "error", str(exc), exc
     except BalancectlError as exc:
         status, reason = "error", str(exc)
     except Exception as exc:  # the log must still close with a status
         status, reason = "error", f"{type(exc).__name__}: {exc}"
     finally:
-        interrupt.restore()
         wall = time.perf_counter() - wall0
         metrics: dict[str, Any] = {}
         try:
-            # from the rows as written (read back): the loop pays nothing per row for them
-            metrics = run_metrics(robot, writer.written, status, t, wall)
-            writer.set_metrics(metrics)
-        except Exception as exc:  # a log that cannot be read back still closes with its status
-            if status == "completed":
-                status, reason = "error", f"the summary metrics failed: {type(exc).__name__}: {exc}"
-        finally:
+            try:
+                # from the rows as written (read back): the loop pays nothing per row for them;
+                # with Ctrl-C and SIGTERM still flags, so that they cannot land inside these HDF5
+                # reads and writes
+                metrics = run_metrics(robot, writer.written, status, t, wall)
+                writer.set_metrics(metrics)
+            except Exception as exc:  # a log that cannot be read back still closes with its status
+                why = f"the summary metrics failed: {type(exc).__name__}: {exc}"
+                if status == "completed":
+                    status, reason = "error", why
+                else:
+                    reason = f"{reason}; {why}" if reason else why
             writer.close(status, reason)
+        finally:
+            interrupt.restore()
             sim.close()
-    return RunResult(path, status, reason, t, wall, metrics)
+    if write_error is not None:
+        raise write_error
+    return RunResult(path, status, reason, t, wall, metrics, interrupt.signum)
+
+
+def _open_log(path: Path, loaded: LoadedScenario, sim: Simulation, claim: OutputClaim) -> LogWriter:
+    """The run's log, its static part written (status ``interrupted`` until the run closes it)."""
+    sc, robot = sim.sc, sim.robot
+    attrs: dict[str, Any] = {
+        "robot": robot.config.name,
+        "controller": sc.controller.type,
+        "scenario_name": sc.name,
+        "dt_sim": sim.dt,
+        "dt_control": sim.dt * sim.steps_per_control,
+        "seed": int(sc.seed),
+        "actuation": sim.controller.actuation,
+        "plant_engine": sim.plant.engine,
+        "kernel_path": sim.kernel_path(),
+        **_versions(sim.plant),
+    }
+    pushes = [
+        {
+            "link": p.link,
+            "t_start": p.t_start,
+            "duration": p.duration,
+            "force": list(p.force),
+            "point": list(p.point),
+        }
+        for p in sc.pushes
+    ]
+    writer = LogWriter(
+        path,
+        attrs=attrs,
+        joint_names=robot.config.joints,
+        foot_names=list(robot.config.feet),
+        scenario_resolved_yaml=loaded.resolved_yaml(),
+        scenario_source_yaml=loaded.source_yaml,
+        urdf=robot.urdf.text,
+        pushes=pushes,
+        claim=claim,
+        overrides=loaded.overrides,  # the --set texts, kept apart in /provenance
+    )
+    return writer
 
 
 class _InterruptFlag:
-    """Ctrl-C as a flag checked once per physics step, so that it never lands inside an HDF5 write
-    (a KeyboardInterrupt raised in h5py's internals can be lost or leave a block half written)."""
+    """Ctrl-C and SIGTERM (``timeout``, a batch scheduler) as a flag checked once per physics
+    step, so that neither lands inside an HDF5 write (a KeyboardInterrupt raised in h5py's
+    internals can be lost or leave a block half written)."""
+
+    REASONS: dict[int, str] = {
+        signal.SIGINT: "interrupted by the user (Ctrl-C)",
+        signal.SIGTERM: "terminated by SIGTERM (timeout, a batch scheduler or kill)",
+    }
 
     def __init__(self) -> None:
         self.raised = False
-        self._previous = None
+        self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handler)
+            for signum in self.REASONS:
+                self._previous[signum] = signal.signal(signum, self._handler)
 
     def _handler(self, signum: int, frame: Any) -> None:
         self.raised = True
+        self.signum = self.signum or signum
+
+    @property
+    def reason(self) -> str:
+        return self.REASONS.get(self.signum or int(signal.SIGINT), self.REASONS[signal.SIGINT])
 
     def restore(self) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous)
+        self._previous = {}

@@ -2,21 +2,30 @@
 
 Heavy modules (pybullet, pinocchio, matplotlib) are imported inside the commands, so that
 ``balancectl --help`` starts fast. Only this module turns errors into messages and exit codes:
-0 done, 1 a fall with --fail-on-fall, 2 bad input, 3 internal error, 130 interrupted.
+0 done, 1 a fall with --fail-on-fall, 2 bad input or an unusable output location (read-only,
+claimed by another run, disk full), 3 internal error, 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM, handled like Ctrl-C).
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from balancectl.cli.exits import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    console,
+    failure,
+)
 from balancectl.cli.scenarios import scenarios_app
-from balancectl.errors import BalancectlError
-
-EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+from balancectl.errors import BalancectlError, Terminated
 
 app = typer.Typer(
     name="balancectl",
@@ -27,6 +36,8 @@ app = typer.Typer(
 )
 model_app = typer.Typer(help="Inspect robot models (models/<robot>.yaml).", no_args_is_help=True)
 app.add_typer(model_app, name="model")
+log_app = typer.Typer(help="Maintain run logs (run.h5).", no_args_is_help=True)
+app.add_typer(log_app, name="log")
 app.add_typer(scenarios_app, name="scenarios")  # balancectl/cli/scenarios.py
 
 
@@ -35,16 +46,22 @@ SetOverrides = Annotated[
     list[str] | None, typer.Option("--set", help="override KEY=VALUE (a YAML value; repeatable)")
 ]
 
+# --workers, checked here once (an int >= 1) for every command that takes it.
+Workers = Annotated[
+    int | None, typer.Option(min=1, help="processes (default: one per core)", show_default=False)
+]
 # Options shared by the commands that run on Dask (sweep, max-push).
-DaskWorkers = Annotated[int | None, typer.Option(help="local Dask workers (default: one per core)")]
+DaskWorkers = Annotated[
+    int | None, typer.Option(min=1, help="local Dask workers (default: one per core)")
+]
 DaskScheduler = Annotated[
     str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
 ]
 
 
-def _fail(exc: BaseException, code: int) -> None:
-    typer.echo(f"error: {exc}", err=True)
-    raise typer.Exit(code)
+def _fail(exc: BaseException) -> None:
+    """End the command with the exit code and the one line of ``exc`` (balancectl/cli/exits.py)."""
+    raise typer.Exit(failure(console(), exc))
 
 
 @model_app.command("info")
@@ -65,7 +82,7 @@ def model_info(
         engines = tuple(engine) if engine else ("pybullet",)
         report = model_report(robot, n_states=states, seed=seed, engines=engines)
     except BalancectlError as exc:
-        _fail(exc, EXIT_BAD_INPUT)
+        _fail(exc)
         return
     if json_out:
         import json
@@ -75,6 +92,26 @@ def model_info(
         from balancectl.sim.report import format_report
 
         typer.echo(format_report(report))
+
+
+@log_app.command("repair")
+def log_repair(
+    logs: Annotated[list[Path], typer.Argument(help="run logs (run.h5)")],
+) -> None:
+    """Make logs left by a killed run plain-h5py-readable (every committed row kept, status
+    interrupted). Every balancectl command that opens such a log does it too. Exit 0 or 2."""
+    from balancectl.log.reader import repair_log
+
+    code = EXIT_OK
+    for log in logs:
+        try:
+            done = repair_log(log)
+        except BalancectlError as exc:
+            code = failure(console(), exc)
+            continue
+        what = "repaired" if done["repaired"] else "nothing to repair"
+        typer.echo(f"{log}: {what}; {done['rows']} rows, status {done['status']}")
+    raise typer.Exit(code)
 
 
 def _parse_sets(sets: list[str] | None) -> list[str]:
@@ -102,7 +139,11 @@ def run_cmd(
 def analyze_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario YAML file (one foot, welded)")],
     controllers: Annotated[
-        str, typer.Option(help="variants, comma separated")
+        str,
+        typer.Option(
+            help="comma separated: classical, corrected (the scenario's controller.postural), "
+            "corrected:paper|authors_matlab|authors_simulink|diagonal, or all"
+        ),
     ] = "classical,corrected",
     sweep: Annotated[
         str | None, typer.Option(help="KEY=v1,v2,...: spectral abscissa over a gain")
@@ -125,7 +166,7 @@ def analyze_cmd(
             parse_sweep(sweep) if sweep else None,
         )
     except BalancectlError as exc:
-        _fail(exc, EXIT_BAD_INPUT)
+        _fail(exc)
         return
     if json_out:
         import json
@@ -190,7 +231,7 @@ def compare_cmd(
     out: Annotated[
         Path | None, typer.Option("--out", help="output folder for logs, table, figures")
     ] = None,
-    workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
+    workers: Workers = None,
     force: Annotated[bool, typer.Option("--force", help="overwrite existing logs")] = False,
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
 ) -> None:
@@ -211,7 +252,7 @@ def render_cmd(
     fps: Annotated[float, typer.Option(help="video frames per second")] = 15.0,
     size: Annotated[str, typer.Option(help="WIDTHxHEIGHT in pixels")] = "320x240",
     speed: Annotated[float, typer.Option(help="simulated seconds per video second")] = 1.0,
-    workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
+    workers: Workers = None,
 ) -> None:
     """Replay a run from its log, rendered offscreen (MuJoCo's renderer where EGL/OSMesa allow it,
     else PyBullet's software renderer)."""
@@ -344,7 +385,7 @@ def export_cmd(
         chosen = [s for s in signals.split(",") if s.strip()] if signals else None
         result = export_log(log, fmt, out, signals=chosen, robot_name=robot_name)
     except BalancectlError as exc:
-        _fail(exc, EXIT_BAD_INPUT)
+        _fail(exc)
         return
     for key, why in result.skipped.items():
         typer.echo(f"left out {key}: {why}", err=True)
@@ -362,9 +403,17 @@ def _root(
         raise typer.Exit(0)
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main() -> None:
+    signal.signal(signal.SIGTERM, _terminate)  # ``balancectl run`` flags it in its loop instead
     try:
         app()
+    except Terminated:
+        typer.echo("terminated (SIGTERM)", err=True)
+        sys.exit(EXIT_TERMINATED)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         sys.exit(EXIT_INTERRUPTED)

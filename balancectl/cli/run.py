@@ -5,28 +5,32 @@ Kept apart from cli.py so that ``balancectl --help`` imports nothing heavy.
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
-from rich.console import Console
-
-from balancectl.errors import BalancectlError
-
-EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+from balancectl.cli.exits import (
+    EXIT_FELL,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    failure,
+)
+from balancectl.cli.exits import console as exits_console
 
 
 def run_and_report(
     scenario: Path, out: Path | None, sets: list[str], force: bool, fail_on_fall: bool
 ) -> int:
-    console = Console(stderr=True)
+    console = exits_console()
     try:
         from balancectl.runner import run
         from balancectl.scenario import load_scenario
 
         loaded = load_scenario(scenario, sets)
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
-        return EXIT_BAD_INPUT
+    except Exception as exc:
+        return failure(console, exc)
     try:
         if sys.stderr.isatty():
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -56,9 +60,8 @@ def run_and_report(
                     )
 
             result = run(loaded, out, force, quiet)
-    except BalancectlError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
-        return EXIT_BAD_INPUT
+    except Exception as exc:  # (Ctrl-C and SIGTERM end the run itself, with its log)
+        return failure(console, exc)
     m = result.metrics
     print(f"status      {result.status}" + (f" ({result.reason})" if result.reason else ""))
     print(
@@ -74,7 +77,7 @@ def run_and_report(
         print(f"{key:<22}{m.get(key, float('nan')):.4g}")
     print(f"log         {result.path}")
     if result.status == "interrupted":
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if result.signal == signal.SIGTERM else EXIT_INTERRUPTED
     if result.status == "error":
         return EXIT_INTERNAL
     if fail_on_fall and result.status in ("fell", "diverged"):

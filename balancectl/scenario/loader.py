@@ -8,7 +8,6 @@ raised together as one ``InvalidScenarioError``. The line map is a dict from a d
 from __future__ import annotations
 
 import difflib
-import re
 import types
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -19,132 +18,33 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
+from balancectl.errors import shorten
 from balancectl.scenario.overrides import OVERRIDE_FILE, apply_overrides
 from balancectl.scenario.schema import InvalidScenarioError, Scenario, ScenarioIssue, show
-
-DataPath = tuple[Any, ...]
-Location = tuple[str, int | None]
-LineMap = dict[DataPath, Location]
-
-_MERGE_TAG = "tag:yaml.org,2002:merge"
-
-# YAML 1.1 (PyYAML) reads 1e-6 as a string; YAML 1.2 reads it as a float, which is what people mean.
-_FLOAT_WITHOUT_DOT = re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$")
-
-
-class StrictLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` with YAML 1.2 scalars: ``1e-6`` is a float, and only true/false are
-    booleans (YAML 1.1 also reads on/off/yes/no as booleans, which turned ``rav: off`` into
-    ``False``). Duplicate keys are found by ``parse_yaml``, which knows the dotted path of each key."""
-
-
-_BOOL = "tag:yaml.org,2002:bool"
-StrictLoader.yaml_implicit_resolvers = {  # a copy: SafeLoader is left untouched
-    first: [(tag, rx) for tag, rx in resolvers if tag != _BOOL]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-StrictLoader.add_implicit_resolver(
-    _BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+from balancectl.scenario.yaml_reader import (  # noqa: F401  (re-exported)
+    MAX_DEPTH,
+    MAX_FILE_BYTES,
+    MAX_ISSUES,
+    MAX_NODES,
+    MAX_VALUE_CHARS,
+    DataPath,
+    LineMap,
+    Location,
+    StrictLoader,
+    _too_large,
+    display_path,
+    dotted,
+    expanded_size,
+    parse_yaml,
 )
-StrictLoader.add_implicit_resolver(  # copies the resolver table: SafeLoader is left untouched
-    "tag:yaml.org,2002:float", _FLOAT_WITHOUT_DOT, list("-+0123456789")
-)
-
-
-def display_path(path: Path | str) -> str:
-    """``path`` relative to the working directory when it is inside it, else as given."""
-    path = Path(path)
-    try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
-
-
-def dotted(path: DataPath) -> str:
-    """``("pushes", 0, "force")`` -> ``"pushes.0.force"``."""
-    return ".".join(str(part) for part in path)
-
-
-def parse_yaml(text: str, file: str) -> tuple[Any, LineMap]:
-    """Parse one YAML document; return the data and the line of every mapping key and sequence
-    item. Raises InvalidScenarioError for syntax errors and duplicate keys (all of them)."""
-    loader = StrictLoader(text)
-    try:
-        node = loader.get_single_node()
-        if node is None:
-            return None, {(): (file, 1)}
-        lines: LineMap = {(): (file, node.start_mark.line + 1)}
-        issues: list[ScenarioIssue] = []
-        _record(loader, node, (), file, lines, issues, set())
-        if issues:
-            raise InvalidScenarioError(issues)
-        return loader.construct_document(node), lines
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        # An error at the end of the stream is reported on the last line, not one past it.
-        line = min(mark.line + 1, len(text.splitlines()) or 1) if mark else None
-        detail = "; ".join(str(p) for p in (exc.context, exc.problem) if p)
-        raise InvalidScenarioError(
-            [ScenarioIssue(file, line, "", f"invalid YAML: {detail}")]
-        ) from exc
-    except yaml.YAMLError as exc:
-        raise InvalidScenarioError([ScenarioIssue(file, None, "", f"invalid YAML: {exc}")]) from exc
-    finally:
-        loader.dispose()
-
-
-def _record(
-    loader: StrictLoader,
-    node: yaml.Node,
-    path: DataPath,
-    file: str,
-    lines: LineMap,
-    issues: list[ScenarioIssue],
-    active: set[int],
-) -> None:
-    """Fill ``lines`` below ``path`` from ``node``; report duplicate keys into ``issues``."""
-    if id(node) in active:  # a recursive alias: the constructor reports it if it matters
-        return
-    active.add(id(node))
-    if isinstance(node, yaml.MappingNode):
-        first_line: dict[Any, int] = {}
-        merged: LineMap = {}
-        for key_node, value_node in node.value:
-            if key_node.tag == _MERGE_TAG:  # "<<: *anchor": its keys yield to the mapping's own
-                sources = (
-                    value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node]
-                )
-                for source in sources:
-                    _record(loader, source, path, file, merged, issues, active)
-                continue
-            key = loader.construct_object(key_node, deep=True)
-            line = key_node.start_mark.line + 1
-            try:
-                duplicate = key in first_line
-            except TypeError:  # an unhashable key: the constructor reports it
-                continue
-            if duplicate:
-                message = f"duplicate key (first at line {first_line[key]})"
-                issues.append(ScenarioIssue(file, line, dotted((*path, key)), message))
-                continue
-            first_line[key] = line
-            key_path = (*path, key)  # (a subscript with * needs Python 3.11)
-            lines[key_path] = (file, line)
-            _record(loader, value_node, key_path, file, lines, issues, active)
-        for sub_path, location in merged.items():
-            lines.setdefault(sub_path, location)
-    elif isinstance(node, yaml.SequenceNode):
-        for index, item in enumerate(node.value):
-            item_path = (*path, index)
-            lines[item_path] = (file, item.start_mark.line + 1)
-            _record(loader, item, item_path, file, lines, issues, active)
-    active.discard(id(node))
 
 
 def _read_mapping(path: Path, chain: tuple[Path, ...]) -> tuple[str, dict[str, Any], LineMap]:
     """Read ``path`` and what it extends: its text, the merged data and its line map."""
     file = display_path(path)
     try:
+        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+            raise InvalidScenarioError([_too_large(file, path.stat().st_size)])
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
@@ -355,6 +255,8 @@ def _message(error: ErrorDetails, path: DataPath, tp: Any, data: Any) -> tuple[D
         return path, f"expected a string key, got {show(path[-1])}"
     if kind == "scenario":
         key = ctx.get("key")
+        if key and key.startswith("/"):  # a key from the root ("/duration")
+            return tuple(key[1:].split(".")), ctx["message"]
         return (*path, *key.split(".")) if key else path, ctx["message"]
     if kind == "missing":
         return path, "required key missing"
@@ -390,9 +292,16 @@ def issues_from_validation_error(
 ) -> list[ScenarioIssue]:
     """One issue per pydantic error, located through ``lines``, in file and line order."""
     issues = []
-    for error in exc.errors():
+    errors = exc.errors()
+    for error in errors[:MAX_ISSUES]:
         path, tp = _resolve(tuple(error["loc"]))
         path, message = _message(error, path, tp, data)
         file, line = locate(lines, path)
-        issues.append(ScenarioIssue(file, line, dotted(path), message))
-    return sorted(issues, key=lambda i: (i.file == OVERRIDE_FILE, i.file or "", i.line or 0))
+        issues.append(
+            ScenarioIssue(file, line, shorten(dotted(path), MAX_VALUE_CHARS), shorten(message))
+        )
+    issues.sort(key=lambda i: (i.file == OVERRIDE_FILE, i.file or "", i.line or 0))
+    if len(errors) > MAX_ISSUES:
+        more = f"... and {len(errors) - MAX_ISSUES} more issues (the first {MAX_ISSUES} shown)"
+        issues.append(ScenarioIssue(issues[0].file if issues else None, None, "", more))
+    return issues

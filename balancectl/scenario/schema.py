@@ -55,19 +55,39 @@ class InvalidScenarioError(ScenarioError):
         super().__init__("\n".join(str(issue) for issue in self.issues))
 
 
-def show(value: Any) -> str:
-    """``value`` written as in YAML (``true``, ``null``, ``[50, -1]``), strings quoted."""
+def show(value: Any, limit: int = 200) -> str:
+    """``value`` written as in YAML (``true``, ``null``, ``[50, -1]``), strings quoted; cut to
+    about ``limit`` characters (``...``), without writing out what is cut."""
+    text = _show(value, limit)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _show(value: Any, limit: int) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if value is None:
         return "null"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(show(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k}: {show(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple, dict)):
+        items = value.items() if isinstance(value, dict) else value
+        parts: list[str] = []
+        used = 0
+        for item in items:
+            if used > limit:
+                parts.append("...")
+                break
+            if isinstance(value, dict):
+                k, v = item
+                part = f"{k}: {_show(v, limit - used)}"
+            else:
+                part = _show(item, limit - used)
+            parts.append(part)
+            used += len(part) + 2
+        open_, close = ("{", "}") if isinstance(value, dict) else ("[", "]")
+        return open_ + ", ".join(parts) + close
     if isinstance(value, float) and not math.isfinite(value):
         return ".nan" if math.isnan(value) else ("-.inf" if value < 0 else ".inf")
-    return repr(value)
+    text = repr(value)
+    return text if len(text) <= limit else text[: max(limit, 0)] + "..."
 
 
 def fail(message: str, key: str | None = None) -> PydanticCustomError:
@@ -99,7 +119,7 @@ def _boolean(value: Any) -> bool:
 
 def _vec3(value: Any) -> list[float]:
     if not (isinstance(value, list) and len(value) == 3 and all(map(_is_number, value))):
-        raise fail(f"expected 3 numbers [x, y, z], got {show(value)}")
+        raise fail(f"expected 3 finite numbers [x, y, z], got {show(value)}")
     return [float(v) for v in value]
 
 
@@ -264,6 +284,11 @@ class ComSinusoid(_Model):
     frequency: Number = Field(gt=0, description="Frequency [Hz].")
     phase: Number = Field(default=0.0, description="Phase [rad].")
     ramp: Number = _ramp_field()
+    ramp_shape: Literal["smoothstep", "exponential"] = Field(
+        default="smoothstep",
+        description="'smoothstep': quintic over [0, ramp]; 'exponential': 1 - exp(-t/ramp), the "
+        "authors' MATLAB ramp (ramp = their time constant, 0.25 s).",
+    )
 
 
 class OrientationSinusoid(_Model):
@@ -356,6 +381,32 @@ class Friction(_Model):
     f_min: Number = Field(default=10.0, ge=0, description="Minimum normal force per foot [N].")
 
 
+class PosturalRegularization(_Model):
+    """The authors' regularisation of the postural task (controller.postural: authors_*); null =
+    the form's default (balancectl/controllers/momentum.py POSTURAL_DEFAULTS)."""
+
+    pinv_damping: Number | None = Field(
+        default=None,
+        ge=0,
+        description="eps of the damped Lambda^+ = Lambda^T (Lambda Lambda^T + eps 1)^-1 [-] "
+        "(authors_matlab 5e-6, authors_simulink 0.01).",
+    )
+    pinv_tolerance: Number | None = Field(
+        default=None,
+        ge=0,
+        description="Absolute singular-value tolerance of pinv(N_Lambda M_bar_j, tol) "
+        "(authors_matlab 1e-8, authors_simulink 1e-5).",
+    )
+    identity_stiffness: Number | None = Field(
+        default=None, description="c_p of (diag(K) pinv(N M) + c_p 1) N M [1/s^2] (0.1)."
+    )
+    identity_damping: Number | None = Field(
+        default=None,
+        description="c_d of (diag(D) pinv(N M) + c_d 1) N M [1/s] (authors_matlab 0.1, "
+        "authors_simulink 0).",
+    )
+
+
 class MomentumController(_Model):
     """Momentum-based balance control: a QP on the contact wrenches, then joint torques."""
 
@@ -376,6 +427,20 @@ class MomentumController(_Model):
             "The per-tick linear algebra: 'c' (the compiled kernel, the default when built) or "
             "'python' (numpy, the reference it is tested against; same results to ~1e-12)."
         ),
+    )
+    postural: Literal["paper", "authors_matlab", "authors_simulink", "diagonal"] | None = Field(
+        default=None,
+        description=(
+            "The corrected variant's postural term (classical is always eq. 15c): 'paper' (the "
+            "default) = eq. (23) as printed; 'authors_matlab' = the custom MATLAB simulator's "
+            "form (mex-wholebodymodel, damped N_Lambda at q_j(0)); 'authors_simulink' = the "
+            "Simulink torqueBalancing form (damped Lambda^+ everywhere; Python path only); "
+            "'diagonal' = eq. (15c)'s gains with eq. (22)'s integral."
+        ),
+    )
+    postural_regularization: PosturalRegularization = Field(
+        default_factory=PosturalRegularization,
+        description="eps, tol and identity terms of the authors_* postural forms.",
     )
     posture_reference: Literal["fixed", "follow_com"] = Field(
         default="fixed",
@@ -556,6 +621,18 @@ class Scenario(_Model):
             error = UnknownNameError("robot", robot, valid)
             raise fail(f"{error} (the *.yaml files in {models_dir()})")
         return robot
+
+    @field_validator("dt_sim")
+    @classmethod
+    def _duration_holds_a_step(cls, dt_sim: float, info: ValidationInfo) -> float:
+        duration = info.data.get("duration")
+        if duration is not None and duration < dt_sim:
+            raise fail(
+                f"duration {duration:g} s is shorter than one physics step (dt_sim = {dt_sim:g}"
+                " s); a run needs at least one step",
+                key="/duration",
+            )
+        return dt_sim
 
     @field_validator("control_rate")
     @classmethod
