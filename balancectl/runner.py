@@ -34,6 +34,7 @@ from balancectl.model.robot import Robot, load_robot
 from balancectl.model.state import RobotState, rows_quat
 from balancectl.paths import results_dir
 from balancectl.scenario import LoadedScenario
+from balancectl.sim.actuator import PDServo, pd_servo_from
 from balancectl.sim.initial import initial_state
 from balancectl.sim.plant import ContactParameters, Plant, PlantOptions, make_plant
 
@@ -202,8 +203,14 @@ class Simulation:
         cmd = self.controller.step(t, s, mq)
         return cmd, mq, time.perf_counter() - t0
 
-    def actuate(self, cmd: Command) -> np.ndarray | None:
-        """Send the command to the plant; returns the saturated torques (torque actuation)."""
+    def actuate(
+        self, cmd: Command, s: RobotState | None = None, mq: Any = None
+    ) -> np.ndarray | None:
+        """Send the command to the plant; returns the torques sent (torque actuation and the PD
+        servo of sim/actuator.py), None for the engine's own servo (``rigid_engine``).
+
+        ``s`` (and its ``mq``): the state read at this physics step, if the loop read one; the PD
+        servo reads the plant's state itself otherwise."""
         if self.controller.actuation == "torque":
             if cmd.tau is None:
                 raise BalancectlError(f"controller {self.controller.type_name} returned no torques")
@@ -218,14 +225,33 @@ class Simulation:
             raise BalancectlError(
                 f"controller {self.controller.type_name} returned no joint position references"
             )
+        dq_ref = cmd.dq_ref if cmd.dq_ref is not None else np.zeros(self.robot.n)
+        pd = self.pd_servo()
+        if pd is not None:
+            if s is None:
+                s, mq = self.plant.read_state(), None
+            tau_ff = None
+            if pd.gravity_feedforward:
+                tau_ff = (mq if mq is not None else self.robot.model.compute(s)).g[6:]
+            tau = pd.torques(cmd.q_ref, dq_ref, s.q_j, s.dq_j, tau_ff)
+            self.plant.apply_torques(tau)
+            return tau
         self.plant.apply_position_servo(
-            cmd.q_ref,
-            cmd.dq_ref if cmd.dq_ref is not None else np.zeros(self.robot.n),
-            self.servo.kp,
-            self.servo.kd,
-            self.tau_max,
+            cmd.q_ref, dq_ref, self.servo.kp, self.servo.kd, self.tau_max
         )
         return None
+
+    def pd_servo(self) -> PDServo | None:
+        """The PD joint servo of ``controller.servo`` (type ``pd``), built once; None for the
+        engine's servo (``rigid_engine``) and for torque-controlled controllers."""
+        if not hasattr(self, "_pd_servo"):
+            servo = self.servo
+            pd = None
+            if self.controller.actuation == "servo" and servo is not None and servo.type == "pd":
+                cfg = self.robot.config
+                pd = pd_servo_from(servo, cfg.gains("servo"), list(cfg.joints), self.tau_max)
+            self._pd_servo = pd
+        return self._pd_servo
 
     def apply_pushes(self, t: float) -> None:
         for link, t_start, t_stop, force, point in self.pushes:
@@ -394,12 +420,14 @@ def run(
         mq = None
         plant, model = sim.plant, robot.model
         steps_per_control, steps_per_log = sim.steps_per_control, sim.steps_per_log
-        servo = sim.controller.actuation == "servo"
+        # the engine's own servo reports its torques after the step; the PD servo's are its own
+        engine_servo = sim.controller.actuation == "servo" and sim.pd_servo() is None
         for k in range(sim.n_steps + 1):
             t = k * sim.dt
             control_tick = k % steps_per_control == 0
             log_tick = k % steps_per_log == 0
-            if control_tick or log_tick or cmd is None:
+            fresh = control_tick or log_tick or cmd is None
+            if fresh:
                 s = plant.read_state()
             if control_tick or cmd is None:
                 cmd, mq, solve_time = sim.control(t, s, first=cmd is None)
@@ -421,12 +449,12 @@ def run(
                 break
             if interrupt.raised:
                 raise KeyboardInterrupt
-            applied = sim.actuate(cmd)
+            applied = sim.actuate(cmd, s, mq) if fresh else sim.actuate(cmd)
             tau = applied if applied is not None else tau
             if sim.pushes:
                 sim.apply_pushes(t)
             plant.step()
-            if servo:
+            if engine_servo:
                 tau = plant.applied_torques()
             if progress is not None and k % 100 == 0:
                 progress(t, float(sc.duration))

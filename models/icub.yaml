@@ -156,6 +156,15 @@ defaults:
     k_of: 20
     k_sw: 10                  # K_SW of eq. (14): swing-foot twist errors, 0.1 s
     k_limits: 5               # joint-limit gradient projection: 5 1/s out of the outer 10% of a range
+  servo:
+    # The torque-level PD joint servo of balancectl/sim/actuator.py (controller.servo.type: pd):
+    # iCub's position-control gains in its own simulation model, robotology/icub-models
+    # iCub/conf/gazebo_icub_{left,right}_leg.ini, gazebo_icub_torso.ini and
+    # gazebo_icub_left_arm_no_hand.ini, [POSITION_CONTROL] in metric units (per degree):
+    # legs kp 17.453 N m/deg, torso and arms 1.745 N m/deg, kd 0.174 N m s/deg (x 180/pi).
+    # Order: torso (3), left arm (4), right arm (4), left leg (6), right leg (6).
+    stiffness: [100, 100, 100,  100, 100, 100, 100,  100, 100, 100, 100,  1000, 1000, 1000, 1000, 1000, 1000,  1000, 1000, 1000, 1000, 1000, 1000]
+    damping: 10
 
 # Short names a scenario may use for links (pushes.*.link).
 link_aliases:

@@ -279,3 +279,28 @@ def test_single_stance_foot_roll_persists_without_rav_and_is_recovered_collocate
     assert _sole_tilt_deg(col_log, "left")[late].max() < 0.1
     z = col_log["state/base_position"][:, 2]
     assert z[late].min() > z[0] - 0.02
+
+
+def test_reference_anti_windup_clamps_to_range_and_tracking_error(icub):
+    """q_ref(k+1) = q_ref(k) + theta_dot dt, then clamped into [q_lo + m, q_hi - m] (dq_ref 0 on
+    those joints) and into q +- e_max (dq_ref kept); off: the raw integral, as before."""
+    c = controller(icub)
+    c.q_ref = icub.config.q_home.copy()
+    m, e = np.radians(1.0), np.radians(10.0)
+    theta = np.zeros(icub.n)
+    i_hi, i_err = icub.config.joint_index("l_knee"), icub.config.joint_index("torso_yaw")
+    theta[i_hi] = 1e3  # drives the knee reference past its upper limit (0 rad) in one tick
+    theta[i_err] = 1.0
+    q = icub.config.q_home.copy()
+    q[i_err] -= np.radians(9.99)  # the yaw reference is 9.99 deg ahead, + 1 mrad this tick
+    q[i_hi] = c.q_upper[i_hi] - np.radians(0.5)  # the knee 0.5 deg from its limit
+    q_ref, dq_ref, clamped = c.integrate_reference(theta, q)
+    assert q_ref[i_hi] == pytest.approx(c.q_upper[i_hi] - m, abs=1e-15) and dq_ref[i_hi] == 0.0
+    assert q_ref[i_err] == pytest.approx(q[i_err] + e, abs=1e-15) and dq_ref[i_err] == 1.0
+    free = np.ones(icub.n, bool)
+    free[[i_hi, i_err]] = False
+    assert np.all(q_ref[free] == c.q_ref[free]) and not clamped[free].any()
+    assert clamped[i_hi] == clamped[i_err] == 1.0
+    c.anti_windup = False
+    raw, dq, _ = c.integrate_reference(theta, q)
+    assert np.array_equal(raw, c.q_ref + theta * 1e-3) and dq is theta

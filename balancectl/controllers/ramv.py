@@ -30,7 +30,9 @@ One tick (:meth:`RamvController.evaluate`), every quantity in world axes:
   about mid-range, would pull iCub's torso to 25 deg pitch and its shoulders to 80 deg roll (the
   middles of their ranges) with no joint near a limit: here only the joints near a limit move.
 * the servo command: q_ref(k+1) = q_ref(k) + theta_dot dt_control from the measured q at reset,
-  dq_ref = theta_dot (the runner's stiff joint servo tracks them).
+  dq_ref = theta_dot, with anti-windup (:meth:`RamvController.integrate_reference`: q_ref kept
+  inside the joint range less a margin and within a bounded tracking error of q); the runner's
+  joint actuator tracks them (balancectl/sim/actuator.py: a PD servo by default).
 
 Pseudo-inverses (``damping`` = delta [-], the scenario option): every (.)^+ is the
 singular-value-filtered inverse J^+ = V diag(sigma_i / max(sigma_i^2, delta)) U^T. It is exact for
@@ -378,6 +380,12 @@ class RamvController(Controller):
             else np.zeros(0, dtype=int)
         )
         self._S_upper = np.eye(self.n)[self.upper_body]
+        aw = dict(ctx.options.get("anti_windup") or {})
+        self.anti_windup = bool(aw.get("enabled", True))
+        margin = math.radians(float(aw.get("limit_margin_deg", 1.0)))
+        self.q_ref_lower = np.minimum(self.q_lower + margin, 0.5 * (self.q_lower + self.q_upper))
+        self.q_ref_upper = np.maximum(self.q_upper - margin, 0.5 * (self.q_lower + self.q_upper))
+        self.max_tracking_error = math.radians(float(aw.get("max_tracking_error_deg", 10.0)))
         self.R_swing_desired: dict[str, np.ndarray] = {}
         self._support0 = (np.zeros(3), np.eye(3))
         self._reset_done = False
@@ -432,6 +440,26 @@ class RamvController(Controller):
         if self.rav == "roll_collocated":  # eq. (22)
             return -g.k_of * e_oF
         return None
+
+    def integrate_reference(
+        self, theta_dot: np.ndarray, q: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_ref(k+1), dq_ref, clamped): the servo reference q_ref(k+1) = q_ref(k) + theta_dot dt
+        with anti-windup (``controller.anti_windup``): clamped to the URDF range less
+        ``limit_margin_deg`` and to |q_ref - q| <= ``max_tracking_error_deg`` per joint (the
+        tracking bound wins). dq_ref = theta_dot, but 0 on a joint whose reference sits on a
+        range clamp (the reference does not move there). ``clamped`` (n,) 1.0 where a clamp
+        acted, else 0.0. Disabled: the raw integral, dq_ref = theta_dot."""
+        raw = self.q_ref + theta_dot * self.ctx.dt_control
+        if not self.anti_windup:
+            return raw, theta_dot, np.zeros(self.n)
+        at_range = (raw < self.q_ref_lower) | (raw > self.q_ref_upper)
+        q_ref = np.minimum(np.maximum(raw, self.q_ref_lower), self.q_ref_upper)
+        e = self.max_tracking_error
+        tracked = np.minimum(np.maximum(q_ref, q - e), q + e)
+        clamped = at_range | (tracked != q_ref)
+        dq_ref = np.where(at_range, 0.0, theta_dot)
+        return tracked, dq_ref, clamped.astype(float)
 
     def evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> RamvTerms:
         """The tick's terms, without advancing q_ref."""
@@ -506,7 +534,8 @@ class RamvController(Controller):
         terms = self.evaluate(t, state, mq)
         rates = terms.rates
         theta_dot = rates.total
-        self.q_ref = self.q_ref + theta_dot * self.ctx.dt_control
+        q_ref, dq_ref, clamped = self.integrate_reference(theta_dot, state.q_j)
+        self.q_ref = q_ref
         omega_B = state.omega_base
         omega_C_ref = terms.V_M_ref[3:] + terms.delta_omega_ref
         H_des = np.concatenate([mq.mass * terms.V_M_ref[:3], mq.I_com @ omega_C_ref])
@@ -525,6 +554,8 @@ class RamvController(Controller):
             "theta_dot_n": rates.n,
             "theta_dot": theta_dot,
             "q_ref": self.q_ref,
+            "dq_ref": dq_ref,
+            "q_ref_clamped": clamped,
             "e_pC": terms.e_pC,
             "e_oB": terms.e_oB,
             "e_oF": terms.e_oF_stance,
@@ -537,7 +568,7 @@ class RamvController(Controller):
         }
         return Command(
             q_ref=self.q_ref.copy(),
-            dq_ref=theta_dot,
+            dq_ref=dq_ref,
             q_j_desired=self.q_j_desired,
             com_desired=terms.p_com_desired,
             momentum_desired=H_des,

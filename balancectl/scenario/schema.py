@@ -401,17 +401,45 @@ class RamvGains(_Model):
 
 
 class Servo(_Model):
-    """Joint position servo that tracks the RAMV joint rates: PyBullet POSITION_CONTROL, force-limited
-    by the model's torque limits. Its stiffness is ``kp``: a smaller ``kp`` is a more compliant
-    servo (Kanamiya 2018, Sec. 7: the collocated/non-collocated comparison across stiffness)."""
+    """The joint actuator that tracks the RAM/V joint reference (balancectl/sim/actuator.py).
 
+    ``pd`` (default): a torque-level PD servo computed in the loop, tau = sat(K (q_ref - q) +
+    D (dq_ref - dq) [+ g_j(q)]), through the plant's torque input; iCub's default K and D are the
+    position-control gains of its simulation model (robotology/icub-models
+    iCub/conf/gazebo_icub_{left,right}_leg.ini, gazebo_icub_torso.ini,
+    gazebo_icub_left_arm_no_hand.ini, [POSITION_CONTROL]: legs 1000 N m/rad, torso and arms
+    100 N m/rad, 10 N m s/rad). ``rigid_engine``: the engine's own position servo (PyBullet
+    POSITION_CONTROL, a velocity constraint: rigid up to the torque limit, whatever kp)."""
+
+    type: Literal["pd", "rigid_engine"] = Field(
+        default="pd",
+        description="'pd': torque-level PD servo in the loop; 'rigid_engine': PyBullet POSITION_CONTROL.",
+    )
+    stiffness: GainN | None = gain_field("PD stiffness K [N m/rad] (type pd).")
+    damping: GainN | None = gain_field("PD damping D [N m s/rad] (type pd).")
+    gravity_feedforward: Boolean = Field(
+        default=False,
+        description="Add the model's joint gravity torques g_j(q) to the PD (type pd).",
+    )
     kp: Number = Field(
         default=0.5,
         gt=0,
-        description="Servo position gain [-] (PyBullet positionGain): its stiffness; smaller = more compliant.",
+        description="PyBullet positionGain [-] (type rigid_engine; it does not set a stiffness).",
     )
     kd: Number = Field(
-        default=1.0, ge=0, description="Servo velocity gain [-] (PyBullet velocityGain)."
+        default=1.0, ge=0, description="PyBullet velocityGain [-] (type rigid_engine)."
+    )
+
+
+class AntiWindup(_Model):
+    """Bounds on the integrated joint reference q_ref(k+1) = q_ref(k) + theta_dot dt."""
+
+    enabled: Boolean = Field(default=True, description="Clamp q_ref (false: the raw integral).")
+    limit_margin_deg: Number = Field(
+        default=1.0, ge=0, description="q_ref stays this far inside the URDF joint range [deg]."
+    )
+    max_tracking_error_deg: Number = Field(
+        default=10.0, gt=0, description="|q_ref - q| is kept at most this per joint [deg]."
     )
 
 
@@ -431,6 +459,9 @@ class RamvController(_Model):
         default=1e-4, gt=0, description="Damping of the pseudo-inverses [-] (keeps them bounded)."
     )
     servo: Servo = Field(default_factory=Servo, description="Joint servo.")
+    anti_windup: AntiWindup = Field(
+        default_factory=AntiWindup, description="Bounds on the integrated joint reference."
+    )
 
 
 Controller = Annotated[
