@@ -1,8 +1,11 @@
 name: ramv_foot_roll_single
 description: >
-  Kanamiya 2018, Sec. 7, single stance: iCub on its left foot (the CoM over it), the foot rolled
-  3 deg onto its toe edge at rest, the right foot held in the air by the swing task of eq. (14).
-  Choose the RAV input with --set controller.rav=off|roll_noncollocated|roll_collocated.
+  Kanamiya 2018, Sec. 7, single stance, a roll under way: iCub on its left foot (the CoM over
+  it), the foot rolled 3 deg onto its toe edge and still rolling forward at 10 deg/s, the right
+  foot held in the air by the swing task of eq. (14). Without the RAV term
+  (--set controller.rav=off) it falls; choose the RAV input with
+  --set controller.rav=off|roll_noncollocated|roll_collocated.
+  ramv_foot_roll_single_at_rest.yaml is the same roll at rest.
 robot: icub
 duration: 5.0
 dt_sim: 0.001
@@ -16,6 +19,7 @@ initial_state:
     feet: left
     edge: toe
     angle_deg: 3.0
+    rate_deg_s: 10.0
 references:
   swing_foot:
     type: constant

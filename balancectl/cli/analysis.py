@@ -77,6 +77,7 @@ def compare_and_report(
     workers: int | None,
     force: bool,
     formats: str,
+    ensemble: int = 1,
 ) -> int:
     console = _console()
     if not inputs:
@@ -90,6 +91,9 @@ def compare_and_report(
             "[red]error:[/red] expected one scenario (.yaml) with --vary, or logs (.h5);"
             f" got {[str(p) for p in inputs]}"
         )
+        return EXIT_BAD_INPUT
+    if is_logs and ensemble != 1:
+        console.print("[red]error:[/red] --ensemble applies to a scenario, not to logs")
         return EXIT_BAD_INPUT
     if is_logs and (varies or sets):
         console.print("[red]error:[/red] --vary and --set apply to a scenario, not to logs")
@@ -114,11 +118,25 @@ def compare_and_report(
                 )
 
             result = compare_scenario(
-                inputs[0], varies, sets, out, workers, force, formats, progress, on_plan=announce
+                inputs[0],
+                varies,
+                sets,
+                out,
+                workers,
+                force,
+                formats,
+                progress,
+                on_plan=announce,
+                ensemble=ensemble,
             )
     except BaseException as exc:  # mapped to an exit code, or re-raised
         return _failure(console, exc)
-    Console(width=_table_width(len(result.table.runs))).print(result.table.to_rich())
+    if result.ensembles:
+        from balancectl.experiments.compare import ensemble_rich
+
+        Console(width=_table_width(len(result.ensembles))).print(ensemble_rich(result.ensembles))
+    else:
+        Console(width=_table_width(len(result.table.runs))).print(result.table.to_rich())
     for path in result.written:
         console.print(f"wrote {path}")
     statuses = [r.status for r in result.table.runs]

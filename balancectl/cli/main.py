@@ -191,13 +191,21 @@ def compare_cmd(
     workers: Annotated[int | None, typer.Option(help="processes (default: one per core)")] = None,
     force: Annotated[bool, typer.Option("--force", help="overwrite existing logs")] = False,
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
+    ensemble: Annotated[
+        int,
+        typer.Option(
+            "--ensemble",
+            help="N seeded runs per variant (seeds 0..N-1, initial_state.perturbation > 0): "
+            "each metric as median [min, max]",
+        ),
+    ] = 1,
 ) -> None:
     """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays."""
     from balancectl.cli.analysis import compare_and_report
 
     raise typer.Exit(
         compare_and_report(
-            inputs, _parse_sets(vary), _parse_sets(sets), out, workers, force, formats
+            inputs, _parse_sets(vary), _parse_sets(sets), out, workers, force, formats, ensemble
         )
     )
 

@@ -45,8 +45,9 @@ disturb the higher ones, whatever they ask (:func:`filtered_pinv`).
 Which joints the RAV level moves: as written, J_bar_omega = J_omega N(J_c) N(J_bar_m) leaves it every
 joint motion that keeps the feet and V_M. On iCub, whose base link is the pelvis, that includes the
 three torso joints (with the legs compensating their CoM shift), while Sec. 5 has "the legs and the
-upper body controlled by the first two components" on the paper's robot. The programmatic option
-``hold_upper_body`` (``ctx.options``, default False) adds the torso joints to the mobility task of
+upper body controlled by the first two components" on the paper's robot. The scenario option
+``rav_joints: arms`` (or the programmatic ``hold_upper_body``; default ``torso_and_arms``) adds
+the torso joints to the mobility task of
 eq. (5) as joint-space directions (C_m rows 0, J_m rows the torso selection) with the reference
 V_bar = K_oB (theta_torso(0) - theta_torso), leaving the RAV level the arms only. Measured at home:
 the singular values of J_bar_omega are 0.81, 0.25, 0.24 with the torso and 0.27 (yaw), 0.06 (pitch),
@@ -377,6 +378,7 @@ class RamvController(Controller):
         self.upper_body = (
             upper_body_joints(ctx.robot)
             if ctx.options.get("hold_upper_body", self.hold_upper_body)
+            or ctx.options.get("rav_joints") == "arms"
             else np.zeros(0, dtype=int)
         )
         self._S_upper = np.eye(self.n)[self.upper_body]

@@ -76,10 +76,16 @@ class Variant:
     assignments: tuple[tuple[str, str], ...]  # (KEY, value text) of its --vary values
     overrides: tuple[str, ...]  # --set then the assignments, as KEY=VALUE strings
     log_path: Path
+    member: int | None = None  # the seed of an ensemble member (--ensemble N), else None
+
+    @property
+    def group(self) -> str:
+        """The label of the variant, the same for every member of its ensemble."""
+        return key_label([k for k, _ in self.assignments], [v for _, v in self.assignments])
 
     @property
     def label(self) -> str:
-        return key_label([k for k, _ in self.assignments], [v for _, v in self.assignments])
+        return self.group if self.member is None else f"{self.group} #{self.member}"
 
 
 @dataclass
@@ -148,16 +154,23 @@ def plan_variants(
     varies: Sequence[str],
     sets: Sequence[str] = (),
     out_dir: str | os.PathLike[str] | None = None,
+    ensemble: int = 1,
 ) -> tuple[list[Variant], Path]:
     """The variants of ``scenario`` (validated, every one) and the output folder.
 
-    Raises ScenarioError for a bad ``--vary`` and InvalidScenarioError (with the file, line and
-    key) for a variant the schema rejects."""
+    ``ensemble`` N > 1: each variant is run N times, member i with ``seed=i`` (so with its own
+    seeded perturbation of the initial state, ``initial_state.perturbation``, which must then be
+    > 0); the logs go to ``<variant>/seed-<i>/run.h5``.
+
+    Raises ScenarioError for a bad ``--vary`` or ensemble and InvalidScenarioError (with the file,
+    line and key) for a variant the schema rejects."""
     from balancectl.scenario import load_scenario
 
-    if not varies:
+    if ensemble < 1:
+        raise ScenarioError(f"--ensemble: expected a whole number >= 1, got {ensemble}")
+    if not varies and ensemble == 1:
         raise ScenarioError("compare SCENARIO needs at least one --vary KEY=v1,v2,...")
-    parsed = [parse_vary(v) for v in varies]
+    parsed = [parse_vary(v) for v in varies] if varies else []
     keys = [k for k, _ in parsed]
     if len(set(keys)) != len(keys):
         raise ScenarioError(f"--vary: a key is given twice ({keys})")
@@ -172,12 +185,29 @@ def plan_variants(
     used: set[str] = set()
     for combo in product(*[[(k, v) for v in values] for k, values in parsed]):
         overrides = (*sets, *(f"{k}={v}" for k, v in combo))
-        load_scenario(Path(scenario), list(overrides))  # validate before anything runs
-        name = _slug("_".join(f"{k.rsplit('.', 1)[-1]}-{v}" for k, v in combo))
+        loaded = load_scenario(Path(scenario), list(overrides))  # validate before anything runs
+        name = _slug("_".join(f"{k.rsplit('.', 1)[-1]}-{v}" for k, v in combo)) if combo else "base"
         while name in used:
             name += "-"
         used.add(name)
-        variants.append(Variant(tuple(combo), tuple(overrides), out / name / "run.h5"))
+        if ensemble == 1:
+            variants.append(Variant(tuple(combo), tuple(overrides), out / name / "run.h5"))
+            continue
+        if not loaded.scenario.initial_state.perturbation > 0:
+            raise ScenarioError(
+                f"--ensemble {ensemble}: {scenario}: initial_state.perturbation is 0, so the "
+                f"{ensemble} runs would be identical; set it (e.g. --set "
+                "initial_state.perturbation=1e-4, in rad)"
+            )
+        for i in range(ensemble):
+            variants.append(
+                Variant(
+                    tuple(combo),
+                    (*overrides, f"seed={i}"),
+                    out / name / f"seed-{i}" / "run.h5",
+                    member=i,
+                )
+            )
     return variants, out
 
 
@@ -584,10 +614,125 @@ class CompareResult:
     out_dir: Path
     written: list[Path]  # table files, then figures
     outcomes: list[VariantOutcome] = field(default_factory=list)  # scenario mode only
+    ensembles: list[EnsembleStats] = field(default_factory=list)  # --ensemble N > 1 only
 
     @property
     def failed(self) -> list[VariantOutcome]:
         return [o for o in self.outcomes if o.error is not None]
+
+
+@dataclass
+class EnsembleStats:
+    """One variant's ensemble: every metric of its members' /metrics as median and range."""
+
+    label: str
+    paths: list[Path]  # the members' logs, in seed order
+    statuses: list[str]
+    values: dict[str, list[Any]]  # metric -> one value per member (as read from the logs)
+
+    @property
+    def n(self) -> int:
+        return len(self.paths)
+
+    def numbers(self, metric: str) -> list[float]:
+        """The members' finite values of a numeric metric."""
+        out = []
+        for v in self.values.get(metric, []):
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                out.append(float(v))
+        return out
+
+    def summary(self, metric: str) -> dict[str, Any]:
+        """{"median", "min", "max", "n_finite"} of a numeric metric (NaN when no member has a
+        finite value); for ``status`` the count of each status."""
+        if metric == "status":
+            counts: dict[str, int] = {}
+            for st in self.statuses:
+                counts[st] = counts.get(st, 0) + 1
+            return counts
+        vals = self.values.get(metric, [])
+        if vals and all(isinstance(v, bool) for v in vals):
+            return {"true": sum(vals), "n": len(vals)}
+        x = sorted(self.numbers(metric))
+        if not x:
+            return {"median": math.nan, "min": math.nan, "max": math.nan, "n_finite": 0}
+        k = len(x)
+        median = x[k // 2] if k % 2 else 0.5 * (x[k // 2 - 1] + x[k // 2])
+        return {"median": median, "min": x[0], "max": x[-1], "n_finite": k}
+
+    def text(self, metric: str, fmt: str = ".4g") -> str:
+        s = self.summary(metric)
+        if metric == "status":
+            return ", ".join(f"{n} {st}" for st, n in s.items())
+        if "true" in s:
+            return f"{s['true']}/{s['n']}"
+        if not s["n_finite"]:
+            return "nan"
+        return f"{s['median']:{fmt}} [{s['min']:{fmt}}, {s['max']:{fmt}}]"
+
+
+def ensemble_stats(table: CompareTable, outcomes: Sequence[VariantOutcome]) -> list[EnsembleStats]:
+    """The table's runs grouped by variant (members of one ensemble), in the variants' order."""
+    by_path = {str(r.path): r for r in table.runs}
+    groups: dict[str, EnsembleStats] = {}
+    for o in outcomes:
+        run = by_path.get(str(o.variant.log_path))
+        if run is None or o.variant.member is None:
+            continue
+        g = groups.setdefault(o.variant.group, EnsembleStats(o.variant.group, [], [], {}))
+        g.paths.append(run.path)
+        g.statuses.append(run.status)
+        for m in table.metric_names:
+            g.values.setdefault(m, []).append(run.metrics.get(m))
+    return list(groups.values())
+
+
+def write_ensembles(ensembles: Sequence[EnsembleStats], out: Path) -> list[Path]:
+    """``compare_ensemble.json`` (every metric's median, range and members' values) and
+    ``compare_ensemble.csv`` ("median [min, max]" per variant)."""
+    if not ensembles:
+        return []
+    metrics = [m for m in ensembles[0].values]
+    data = {
+        "variants": [
+            {
+                "label": e.label,
+                "n": e.n,
+                "logs": [str(p) for p in e.paths],
+                "status": e.summary("status"),
+                "metrics": {
+                    m: {
+                        **{k: _json_value(v) for k, v in e.summary(m).items()},
+                        "values": [_json_value(v) for v in e.values[m]],
+                    }
+                    for m in metrics
+                    if m != "status"
+                },
+            }
+            for e in ensembles
+        ]
+    }
+    json_path, csv_path = out / "compare_ensemble.json", out / "compare_ensemble.csv"
+    json_path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["metric", *(f"{e.label} (N={e.n})" for e in ensembles)])
+    for m in metrics:
+        writer.writerow([m, *(e.text(m, ".6g") for e in ensembles)])
+    csv_path.write_text(buf.getvalue(), encoding="utf-8")
+    return [json_path, csv_path]
+
+
+def ensemble_rich(ensembles: Sequence[EnsembleStats]) -> Any:
+    from rich.table import Table
+
+    table = Table(title="ensembles: median [min, max] of each log's /metrics")
+    table.add_column("metric", style="bold")
+    for e in ensembles:
+        table.add_column(f"{e.label} (N={e.n})", justify="right", overflow="fold")
+    for m in ensembles[0].values if ensembles else []:
+        table.add_row(m, *(e.text(m) for e in ensembles))
+    return table
 
 
 def compare_logs(
@@ -629,13 +774,16 @@ def compare_scenario(
     progress: ProgressFn | None = None,
     figures: bool = True,
     on_plan: Callable[[list[Variant], int], None] | None = None,
+    ensemble: int = 1,
 ) -> CompareResult:
     """Run the variants of ``scenario`` in parallel, then :func:`compare_logs` on their logs.
-    ``on_plan(variants, processes)`` is called once they are validated, before they run."""
+    ``on_plan(variants, processes)`` is called once they are validated, before they run.
+    ``ensemble`` N > 1: N seeded members per variant (:func:`plan_variants`), summarised as
+    median and range (``result.ensembles``, ``compare_ensemble.json``/``.csv``)."""
     from balancectl.analysis.plots import parse_formats
 
     formats = parse_formats(formats)  # a bad format fails before the runs
-    variants, out = plan_variants(scenario, varies, sets, out_dir)
+    variants, out = plan_variants(scenario, varies, sets, out_dir, ensemble)
     if not force:
         existing = [str(v.log_path) for v in variants if v.log_path.exists()]
         if existing:
@@ -659,4 +807,7 @@ def compare_scenario(
         figures=figures,
     )
     result.outcomes = outcomes
+    if ensemble > 1:
+        result.ensembles = ensemble_stats(result.table, outcomes)
+        result.written[2:2] = write_ensembles(result.ensembles, out)
     return result

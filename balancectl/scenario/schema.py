@@ -217,6 +217,14 @@ class FootRoll(_Model):
     feet: Literal["left", "right", "both"] = Field(description="Feet rolled.")
     edge: Literal["toe", "heel", "inner", "outer"] = Field(description="Edge kept on the ground.")
     angle_deg: Number = Field(gt=0, le=30, description="Roll angle [deg], in (0, 30].")
+    rate_deg_s: Number = Field(
+        default=0.0,
+        ge=0,
+        description=(
+            "Initial roll rate [deg/s], the whole robot turning rigidly about the edge further into "
+            "the roll (a roll under way, Kanamiya 2018 Sec. 7); 0 = at rest."
+        ),
+    )
 
 
 class InitialState(_Model):
@@ -233,6 +241,15 @@ class InitialState(_Model):
     )
     recentre_com: Boolean = Field(
         default=False, description="Move the base so the CoM is over the feet."
+    )
+    perturbation: Number = Field(
+        default=0.0,
+        ge=0,
+        description=(
+            "Standard deviation [rad] of a Gaussian perturbation of every initial joint angle, "
+            "drawn from the scenario's seed (numpy default_rng(seed)); 0 = none. An ensemble "
+            "(balancectl compare --ensemble N) runs seeds 0..N-1."
+        ),
     )
 
 
@@ -457,6 +474,14 @@ class RamvController(_Model):
     gains: RamvGains = Field(default_factory=RamvGains, description="Gains.")
     damping: Number = Field(
         default=1e-4, gt=0, description="Damping of the pseudo-inverses [-] (keeps them bounded)."
+    )
+    rav_joints: Literal["torso_and_arms", "arms"] = Field(
+        default="torso_and_arms",
+        description=(
+            "Joints left to the RAV level theta_dot^am of eq. (15): 'torso_and_arms' (J_bar_omega as "
+            "written, on iCub the torso too) or 'arms' (the torso held with the base, Sec. 5's "
+            "'coupling only via motion in the arms')."
+        ),
     )
     servo: Servo = Field(default_factory=Servo, description="Joint servo.")
     anti_windup: AntiWindup = Field(

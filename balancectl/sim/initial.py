@@ -91,8 +91,11 @@ def foot_roll_pivot(
 
 
 def initial_state(robot: Robot, scenario: Any) -> RobotState:
-    """The state at t = 0 in balancectl's conventions (at rest)."""
+    """The state at t = 0 in balancectl's conventions (at rest, but for a foot roll's rate)."""
     q = initial_posture(robot, scenario)
+    sigma = float(getattr(scenario.initial_state, "perturbation", 0.0))
+    if sigma > 0:  # an ensemble member: seeded, so that every run is reproducible
+        q = q + np.random.default_rng(int(scenario.seed)).normal(0.0, sigma, q.shape)
     support = scenario.stance.feet
     s = robot.standing_state(q, support=support)
     roll = scenario.initial_state.foot_roll
@@ -100,7 +103,11 @@ def initial_state(robot: Robot, scenario: Any) -> RobotState:
         pivot, axis, sign = foot_roll_pivot(robot, s, roll.feet, roll.edge)
         R = rotation_about_axis(axis, sign * np.radians(roll.angle_deg))
         p = pivot + R @ (s.p_base - pivot)
-        s = RobotState(p, matrix_to_quat(R @ s.R_world_base), s.q_j, s.v_base, s.omega_base, s.dq_j)
+        # a roll under way: the rigid body turning about the edge line, omega = rate * sign * axis,
+        # so every point moves as omega x (point - pivot) (the edge itself stays put)
+        omega = np.radians(float(getattr(roll, "rate_deg_s", 0.0))) * sign * axis
+        v = np.cross(omega, p - pivot)
+        s = RobotState(p, matrix_to_quat(R @ s.R_world_base), s.q_j, v, omega, s.dq_j)
     offset = np.asarray(scenario.initial_state.base_offset, dtype=float)
     if np.any(offset):
         s = RobotState(s.p_base + offset, s.quat_world_base, s.q_j, s.v_base, s.omega_base, s.dq_j)
