@@ -1,9 +1,10 @@
 name: ramv_stand
 description: >
-  Kanamiya 2018 RAM/V controller (eq. 15), quiet standing on two feet for 30 s through the stiff
-  joint servo (gain 0.5/1, the model's torque limits): the CoM and base-orientation errors of
-  eqs. (11)-(12) converge and both contacts hold. RAV mode: reaction_null_space (eq. 20); choose
-  another with --set controller.rav=...
+  Kanamiya 2018 RAM/V controller (eq. 15), quiet standing on two feet for 30 s through the joint
+  actuator (controller.servo: the PD servo with iCub's position gains by default, or
+  rigid_engine). tests/test_ramv.py checks, with the rigid engine servo, that the CoM and
+  base-orientation errors of eqs. (11)-(12) converge and both contacts hold. RAV mode:
+  reaction_null_space (eq. 20); choose another with --set controller.rav=...
 robot: icub
 duration: 30.0
 dt_sim: 0.001
@@ -14,6 +15,5 @@ controller:
   type: ramv
   rav: reaction_null_space
   damping: 1.0e-4
-  servo: {kp: 0.5, kd: 1.0}
 log:
   rate: 200

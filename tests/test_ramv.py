@@ -31,6 +31,10 @@ from balancectl.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 DAMPING = 1e-4
+# The closed-loop tests of the law's own properties (eq. 4 held, each RAV mode's conserved
+# quantity, the swing task) run on PyBullet's rigid servo, which realises the commanded joint
+# rates (balancectl/sim/actuator.py); the PD servo's results are the demo's and the README's.
+RIGID = "controller.servo.type=rigid_engine"
 
 
 def near_standing_state(icub, rng, spread=0.1, velocity=0.5) -> RobotState:
@@ -196,7 +200,7 @@ def test_quiet_standing_30_s_errors_converge_and_contacts_hold(tmp_path_factory)
     """scenarios/ramv_stand.yaml (30 s, stiff servo): the run completes, both feet are in contact at
     every logged tick, the CoM error and the base-orientation error of eqs. (11)-(12) fall below
     0.5 mm and 0.05 deg after 2 s and stay there, and eq. (4) holds to 1e-9 at every tick."""
-    result, log = _run(tmp_path_factory, "ramv_stand.yaml", ["log.rate=50"], "stand")
+    result, log = _run(tmp_path_factory, "ramv_stand.yaml", ["log.rate=50", RIGID], "stand")
     assert result.status == "completed", result.reason
     assert log.time[-1] == pytest.approx(30.0)
     for side in ("left", "right"):
@@ -209,7 +213,7 @@ def test_quiet_standing_30_s_errors_converge_and_contacts_hold(tmp_path_factory)
 
 @pytest.fixture(scope="module")
 def rav_mode_logs(tmp_path_factory):
-    sets = ["duration=3", "log.rate=100"]
+    sets = ["duration=3", "log.rate=100", RIGID]
     return {
         mode: _run(tmp_path_factory, "ramv_rav_modes.yaml", [*sets, f"controller.rav={mode}"], mode)
         for mode in ("zero_angular_momentum", "reaction_null_space")
@@ -239,7 +243,9 @@ def test_single_stance_swing_and_com_errors_converge_stance_foot_flat(tmp_path_f
     """scenarios/ramv_single_stance.yaml: on the left foot, the swing foot raised 5 cm over 2 s
     (eq. 14); the run completes, the swing-foot position error is below 1 mm and the CoM error
     below 1 mm from 2.5 s on, and the stance sole stays in contact and flat (tilt < 0.2 deg)."""
-    result, log = _run(tmp_path_factory, "ramv_single_stance.yaml", ["duration=3.5"], "single")
+    result, log = _run(
+        tmp_path_factory, "ramv_single_stance.yaml", ["duration=3.5", RIGID], "single"
+    )
     assert result.status == "completed", result.reason
     late = log.time > 2.5
     assert np.abs(log["controller/E_SW"][late, :3]).max() < 1e-3
@@ -250,11 +256,11 @@ def test_single_stance_swing_and_com_errors_converge_stance_foot_flat(tmp_path_f
 
 @pytest.fixture(scope="module")
 def single_roll_logs(tmp_path_factory):
-    sets = ["duration=3"]
+    sets = ["duration=3", RIGID]
     return {
         mode: _run(
             tmp_path_factory,
-            "ramv_foot_roll_single.yaml",
+            "ramv_foot_roll_single_at_rest.yaml",
             [*sets, f"controller.rav='{mode}'"],
             mode,
         )
@@ -266,7 +272,8 @@ def single_roll_logs(tmp_path_factory):
 def test_single_stance_foot_roll_persists_without_rav_and_is_recovered_collocated(
     single_roll_logs,
 ):
-    """scenarios/ramv_foot_roll_single.yaml (left foot rolled 3 deg onto its toe edge), 3 s: with
+    """scenarios/ramv_foot_roll_single_at_rest.yaml (left foot rolled 3 deg onto its toe edge, at
+    rest), rigid engine servo, 3 s: with
     rav = off the foot keeps rocking (tilt above 1 deg again after 2 s); with eq. (22)
     (roll_collocated, K_oF of models/icub.yaml) the sole is flat (tilt < 0.1 deg) from 2 s on and
     the robot stands (run completed, base height kept)."""
@@ -304,3 +311,38 @@ def test_reference_anti_windup_clamps_to_range_and_tracking_error(icub):
     c.anti_windup = False
     raw, dq, _ = c.integrate_reference(theta, q)
     assert np.array_equal(raw, c.q_ref + theta * 1e-3) and dq is theta
+
+
+def test_eq_21_is_eq_19_under_a_constant_base_reference(tmp_path):
+    """With omega_B^des = 0 (a constant base reference), eq. (19), Delta omega^ref = -omega_B^ref =
+    -(0 + K_oB e_oB), and eq. (21), -K_oB e_oB, are the same numbers: the two closed-loop runs of
+    the falling foot roll (0.15 s, PD servo) are bit-identical in every logged state and command."""
+    logs = {}
+    for mode in ("zero_angular_momentum", "roll_noncollocated"):
+        sets = ["duration=0.15", f"controller.rav={mode}"]
+        result = run(load_scenario(SCENARIOS / "ramv_foot_roll.yaml", sets), tmp_path / mode)
+        logs[mode] = RunLog(result.path)
+    a, b = logs.values()
+    keys = [
+        "state/joint_positions",
+        "state/base_position",
+        "state/base_orientation",
+        "control/joint_torques",
+        "controller/delta_omega_ref",
+        "controller/q_ref",
+    ]
+    for key in keys:
+        assert np.array_equal(a[key], b[key]), key
+    assert np.abs(a["controller/delta_omega_ref"]).max() > 0.1  # a real RAV input, not zeros
+
+
+@pytest.mark.slow
+def test_falling_foot_roll_falls_without_the_rav_term(tmp_path):
+    """scenarios/ramv_foot_roll.yaml (4 deg onto both toe edges, rolling on at 20 deg/s), PD
+    servo, rav = off (eq. 13, no theta_dot^am): the robot falls (status fell) within 2 s, as
+    Sec. 7 says of a roll under way."""
+    result = run(
+        load_scenario(SCENARIOS / "ramv_foot_roll.yaml", ["duration=2", "controller.rav=off"]),
+        tmp_path / "off",
+    )
+    assert result.status == "fell", result.reason
