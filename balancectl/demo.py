@@ -281,112 +281,214 @@ def _factor_claim(source: str, statement: str, quantity: str, own: float, other:
     )
 
 
+# Kanamiya 2018 runs are judged on ensembles: KANAMIYA_ENSEMBLE seeded runs per variant, each
+# with its joint angles perturbed by N(0, KANAMIYA_PERTURBATION^2) [rad] (initial_state.perturbation):
+# the foot-roll and double-stance runs are chaotic (a 1e-12 rad change grows to millimetres).
+KANAMIYA_ENSEMBLE = 3
+KANAMIYA_PERTURBATION = 1e-4
+KANAMIYA_ACTUATOR = "PD servo (iCub's position gains, sim/actuator.py)"
+
+
+def _compare_ensemble(
+    name: str, scenario: str, vary: str, out: Path, duration: float, extra: Sequence[str] = ()
+):
+    """``balancectl compare SCENARIO --vary VARY --ensemble N``: (result, {value: [log per seed]})."""
+    from balancectl.experiments.compare import compare_scenario
+
+    sets = [
+        f"duration={duration * _scale():.6g}",
+        f"initial_state.perturbation={KANAMIYA_PERTURBATION:g}",
+        *extra,
+    ]
+    result = compare_scenario(
+        scenarios_dir() / scenario,
+        [vary],
+        sets,
+        out / name,
+        force=True,
+        formats=("png",),
+        ensemble=KANAMIYA_ENSEMBLE,
+    )
+    logs: dict[str, list[Path]] = {}
+    for o in result.outcomes:
+        logs.setdefault(o.variant.group.split("=", 1)[-1], []).append(o.variant.log_path)
+    return result, logs
+
+
+def _ensemble_text(result, scenario: str, vary: str, extra: Sequence[str]) -> str:
+    keys = ["status", "t_end", "com_error_rms", "momentum_error_rms", "joint_limit_fraction"]
+    sets = " ".join(f"--set {x}" for x in extra)
+    rows = [
+        f"`balancectl compare scenarios/{scenario} --vary {vary} --ensemble {KANAMIYA_ENSEMBLE} "
+        f"--set initial_state.perturbation={KANAMIYA_PERTURBATION:g} {sets}`"
+        f" (median [min, max] of {KANAMIYA_ENSEMBLE} perturbed runs):\n",
+        "| run | " + " | ".join(keys) + " |",
+        "|" + " --- |" * (len(keys) + 1),
+    ]
+    for e in result.ensembles:
+        rows.append(f"| {e.label} | " + " | ".join(e.text(k) for k in keys) + " |")
+    return "\n".join(rows)
+
+
+def _what(stance: str, n: int) -> str:
+    return f"{KANAMIYA_ACTUATOR}, {stance}, {n} perturbed runs"
+
+
 def kanamiya_sections(out: Path) -> list[Section]:
     from balancectl.analysis import claims as C
     from balancectl.log import RunLog
 
     sections = []
     vary = "controller.rav=zero_angular_momentum,reaction_null_space"
-    print("[demo] ramv_rav_modes", flush=True)
+    print(f"[demo] ramv_rav_modes (ensembles of {KANAMIYA_ENSEMBLE})", flush=True)
     sec = Section("Kanamiya 2018 — RAV modes, eq. (19) vs eq. (20)", "Sec. 6")
-    result, logs = _compared(sec, "ramv_rav_modes", "ramv_rav_modes.yaml", vary, out, 6.0)
-    rms = {}
-    for mode, path in logs.items():
-        with RunLog(path) as log:
-            rms[mode] = (
-                C.rms_after(log, log["momentum/centroidal"][:, 3:]),
-                C.rms_after(log, log["controller/l_coupling"]),
-            )
+    result, logs = _compare_ensemble("ramv_rav_modes", "ramv_rav_modes.yaml", vary, out, 6.0)
+    sec.text.append(_ensemble_text(result, "ramv_rav_modes.yaml", vary, ()))
+    rms: dict[str, list[tuple[float, float]]] = {}
+    for mode, paths in logs.items():
+        rms[mode] = []
+        for path in paths:
+            with RunLog(path) as log:
+                rms[mode].append(
+                    (
+                        C.rms_after(log, log["momentum/centroidal"][:, 3:]),
+                        C.rms_after(log, log["controller/l_coupling"]),
+                    )
+                )
+    first = {mode: paths[0] for mode, paths in logs.items()}
+    for mode, path in first.items():
         sec.figures.append(
             (
-                f"ramv_rav_modes, {mode}: summary",
+                f"ramv_rav_modes, {mode} (seed 0): summary",
                 _summary_figure(path, out / "ramv_rav_modes", f"summary_{mode}"),
             )
         )
-    split_png = momentum_split_overlay(logs, out / "ramv_rav_modes" / "momentum_split.png")
-    sec.figures.insert(0, ("RAV modes: centroidal vs coupling angular momentum (eq. 2)", split_png))
-    for f in result.written:
-        if f.suffix == ".png" and f.stem.startswith("compare_ramv"):
-            sec.figures.append(("RAV modes: relative angular velocity, reference dashed", f))
+    split_png = momentum_split_overlay(first, out / "ramv_rav_modes" / "momentum_split.png")
+    sec.figures.insert(
+        0, ("RAV modes: centroidal vs coupling angular momentum (eq. 2), seed 0", split_png)
+    )
     zam, rns = rms["zero_angular_momentum"], rms["reaction_null_space"]
-    sec.claims.append(
-        _factor_claim(
+    n = len(zam)
+    for source, statement, quantity, k, own, other in (
+        (
             "Kanamiya eq. (19)",
             "zero_angular_momentum keeps the centroidal angular momentum near zero",
             "|l_C|",
-            zam[0],
-            rns[0],
-        )
-    )
-    sec.claims.append(
-        _factor_claim(
+            0,
+            zam,
+            rns,
+        ),
+        (
             "Kanamiya eq. (20)",
             "reaction_null_space keeps the coupling angular momentum near zero",
             "|H_C dtheta|",
-            rns[1],
-            zam[1],
+            1,
+            rns,
+            zam,
+        ),
+    ):
+        ratios = [o[k] / max(m[k], 1e-12) for m, o in zip(own, other, strict=True)]
+        ok = [r >= C.FACTOR for r in ratios]
+        sec.claims.append(
+            C.Claim(
+                f"{source}; {_what('double stance', n)}",
+                statement,
+                f"RMS {quantity} {C.median_range([m[k] for m in own])} vs "
+                f"{C.median_range([o[k] for o in other])} kg m^2/s; ratio per seed "
+                f"{C.median_range(ratios, '.0f')} (rule >= {C.FACTOR:g} in >= "
+                f"{C.ENSEMBLE_SHARE:.0%} of the runs: {C.share(ok):.0%})",
+                C.holds_in_ensemble(ok),
+            )
         )
-    )
     sections.append(sec)
 
-    vary = "controller.rav=off,roll_noncollocated,roll_collocated"
-    print("[demo] ramv_foot_roll", flush=True)
-    sec = Section("Kanamiya 2018 — foot-roll recovery", "Sec. 7, Fig. 1")
-    result, logs = _compared(sec, "ramv_foot_roll", "ramv_foot_roll.yaml", vary, out, 8.0)
-    rows = [
-        "| RAV input | status | time to flat [s] | lift-offs (left, right) | final tilt [deg] |",
-        "| --- | --- | --- | --- | --- |",
-    ]
-    outcome = {}
-    for mode, path in logs.items():
-        with RunLog(path) as log:
-            flat = C.time_to_flat(log, ["left", "right"])
-            lifts = (C.lift_offs(log, "left"), C.lift_offs(log, "right"))
-            tilt = max(C.sole_tilt_deg(log, s)[-1] for s in ("left", "right"))
-            outcome[mode] = (log.status, flat)
+    roll_png = None
+    for name, scenario, stance, sides in (
+        ("ramv_foot_roll", "ramv_foot_roll.yaml", "double stance", ["left", "right"]),
+        ("ramv_foot_roll_single", "ramv_foot_roll_single.yaml", "single stance", ["left"]),
+    ):
+        vary = "controller.rav=off,roll_noncollocated,roll_collocated"
+        print(f"[demo] {name} (ensembles of {KANAMIYA_ENSEMBLE})", flush=True)
+        sec = Section(
+            f"Kanamiya 2018 — foot roll under way, {stance}",
+            "Sec. 7, Fig. 1 (a roll towards a fall)",
+        )
+        result, logs = _compare_ensemble(name, scenario, vary, out, 5.0)
+        sec.text.append(_ensemble_text(result, scenario, vary, ()))
+        rows = [
+            "| RAV input | statuses | time to flat for good [s] | final tilt [deg] |",
+            "| --- | --- | --- | --- |",
+        ]
+        outcome: dict[str, tuple[list[str], list[float]]] = {}
+        for mode, paths in logs.items():
+            statuses, flats, tilts = [], [], []
+            for path in paths:
+                with RunLog(path) as log:
+                    statuses.append(log.status)
+                    flats.append(C.time_to_flat(log, sides))
+                    tilts.append(max(C.sole_tilt_deg(log, sd)[-1] for sd in sides))
+            outcome[mode] = (statuses, flats)
+            counts = ", ".join(f"{statuses.count(x)} {x}" for x in sorted(set(statuses)))
             rows.append(
-                f"| {mode} | {log.status} | {flat:.2f} | {lifts[0]}, {lifts[1]} | {tilt:.2f} |"
+                f"| {mode} | {counts} | {C.median_range(flats)} | {C.median_range(tilts)} |"
             )
-        sec.figures.append(
+        sec.text.append("\n".join(rows))
+        what = _what(stance, KANAMIYA_ENSEMBLE)
+        statuses, flats = outcome["off"]
+        sec.claims.append(
+            C.Claim(
+                f"Kanamiya Sec. 7; {what}",
+                "without the RAV term the rolling robot falls",
+                f"fell in {statuses.count('fell')}/{len(statuses)} runs "
+                f"(rule: >= {C.ENSEMBLE_SHARE:.0%})",
+                C.holds_in_ensemble([x == "fell" for x in statuses]),
+            )
+        )
+        for mode, source, statement, want in (
             (
-                f"ramv_foot_roll, {mode}: summary",
-                _summary_figure(path, out / "ramv_foot_roll", f"summary_{mode}"),
+                "roll_collocated",
+                "Kanamiya eq. (22)",
+                "collocated RAV input: the feet return flat for good and the robot stands",
+                True,
+            ),
+            (
+                "roll_noncollocated",
+                "Kanamiya eq. (21) (= eq. (19) here: constant base reference)",
+                "non-collocated RAV input: rocking that does not converge",
+                False,
+            ),
+        ):
+            statuses, flats = outcome[mode]
+            recovered = [
+                st == "completed" and np.isfinite(f) for st, f in zip(statuses, flats, strict=True)
+            ]
+            flags = recovered if want else [not r for r in recovered]
+            sec.claims.append(
+                C.Claim(
+                    f"{source}; {what}",
+                    statement,
+                    f"statuses {', '.join(statuses)}; flat for good in {sum(recovered)}/"
+                    f"{len(recovered)} runs, at {C.median_range(flats)} s "
+                    f"(rule: the statement holds in >= {C.ENSEMBLE_SHARE:.0%})",
+                    C.holds_in_ensemble(flags),
+                )
             )
+        first = {mode: paths[0] for mode, paths in logs.items()}
+        tilt_png = tilt_overlay(
+            first, out / name / "foot_tilt.png", f"{name}: sole tilt by RAV input (seed 0)"
         )
-    sec.text.append("\n".join(rows))
-    off, col, non = outcome["off"], outcome["roll_collocated"], outcome["roll_noncollocated"]
-    sec.claims.append(
-        C.Claim(
-            "Kanamiya Sec. 7",
-            "without the RAV term the roll persists or the robot falls",
-            f"status {off[0]}, time to flat {off[1]:.2f} s",
-            off[0] == "fell" or not np.isfinite(off[1]),
+        roll_png = roll_png or tilt_png
+        sec.figures.insert(
+            0, (f"{name}: max sole tilt over time, per RAV input (seed 0)", tilt_png)
         )
-    )
-    sec.claims.append(
-        C.Claim(
-            "Kanamiya eq. (22)",
-            "collocated RAV input: the foot returns flat and the robot stands",
-            f"status {col[0]}, time to flat {col[1]:.2f} s",
-            col[0] == "completed" and np.isfinite(col[1]),
-        )
-    )
-    sec.claims.append(
-        C.Claim(
-            "Kanamiya eq. (21)",
-            "non-collocated RAV input: rocking that does not converge",
-            f"status {non[0]}, time to flat {non[1]:.2f} s",
-            not (non[0] == "completed" and np.isfinite(non[1])),
-        )
-    )
-    tilt_png = tilt_overlay(
-        logs, out / "ramv_foot_roll" / "foot_tilt.png", "ramv_foot_roll: sole tilt by RAV input"
-    )
-    sec.figures.insert(0, ("foot roll: max sole tilt over time, per RAV input", tilt_png))
-    for f in result.written:
-        if f.suffix == ".png" and f.stem.startswith("compare_"):
-            sec.figures.append((f"foot roll: {f.stem.replace('_', ' ')}", f))
-    sections.append(sec)
+        for mode, path in first.items():
+            sec.figures.append(
+                (
+                    f"{name}, {mode} (seed 0): summary",
+                    _summary_figure(path, out / name, f"summary_{mode}"),
+                )
+            )
+        sections.append(sec)
     return sections
 
 

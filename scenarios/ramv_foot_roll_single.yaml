@@ -27,6 +27,8 @@ controller:
   type: ramv
   rav: roll_collocated
 stop:
-  max_joint_error: 3.0
+  # 6 rad (not 3): falling on one foot the swing leg and arms fly out by more than 3 rad of joint
+  # norm before the base reaches stop.min_base_height, and this scenario is about the fall
+  max_joint_error: 6.0
 log:
   rate: 200

@@ -23,6 +23,7 @@ SETTLED_BOUND = 0.5  # ... and below 0.5 rad
 MOMENTUM_ZERO = 0.05  # "goes to zero": RMS |H~| over the last third < 5% of max |H^d|
 FACTOR = 20.0  # RAV modes: each beats the other on its own quantity by >= 20x (RMS after 1 s)
 FLAT_DEG = 0.5  # a sole is "flat" below 0.5 deg of tilt
+ENSEMBLE_SHARE = 0.8  # a claim on an ensemble of perturbed runs holds if it holds in >= 80% of them
 
 
 @dataclass(frozen=True)
@@ -106,3 +107,21 @@ def time_to_flat(log: RunLog, sides: list[str]) -> float:
     if bad[-1] == len(tilt) - 1:
         return float("nan")
     return float(log.time[bad[-1] + 1])
+
+
+def share(flags: list[bool]) -> float:
+    """The fraction of an ensemble's runs for which a claim holds (nan for no runs)."""
+    return float(np.mean(flags)) if flags else float("nan")
+
+
+def holds_in_ensemble(flags: list[bool]) -> bool:
+    """A claim judged on an ensemble: it holds in at least ENSEMBLE_SHARE of the runs."""
+    return bool(flags) and share(flags) >= ENSEMBLE_SHARE
+
+
+def median_range(values: list[float], fmt: str = ".3g") -> str:
+    """``"median [min, max]"`` of the finite values (``"nan"`` when none is)."""
+    x = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
+    if x.size == 0:
+        return "nan"
+    return f"{np.median(x):{fmt}} [{x.min():{fmt}}, {x.max():{fmt}}]"
