@@ -24,7 +24,7 @@ from balancectl.controllers.ramv import (
 )
 from balancectl.controllers.references import References
 from balancectl.log import RunLog
-from balancectl.model.rotations import exp_so3, quat_to_matrix
+from balancectl.model.rotations import exp_so3, matrix_to_quat, quat_to_matrix
 from balancectl.model.state import RobotState
 from balancectl.runner import run
 from balancectl.scenario import load_scenario
@@ -346,3 +346,29 @@ def test_falling_foot_roll_falls_without_the_rav_term(tmp_path):
         tmp_path / "off",
     )
     assert result.status == "fell", result.reason
+
+
+def test_foot_yaw_adds_the_stance_soles_yaw_error_to_eq_22(icub):
+    """controller.foot_yaw: e_oF gains a z part, the stance soles' yaw at reset minus now (the
+    paper is silent on yaw): the robot turned by +0.1 rad about z has e_oF_z = -0.1 and so
+    Delta omega^ref_z = +K_oF 0.1; without it e_oF is the tilt only (z = 0)."""
+    s0 = icub.standing_state()
+    R = exp_so3(np.array([0.0, 0.0, 0.1]))
+    s1 = RobotState(
+        R @ s0.p_base,
+        matrix_to_quat(R @ s0.R_world_base),
+        s0.q_j,
+        s0.v_base,
+        s0.omega_base,
+        s0.dq_j,
+    )
+    for yaw in (True, False):
+        c = controller(icub, "roll_collocated")
+        c.foot_yaw = yaw
+        mq0 = icub.model.compute(s0)
+        c.ctx.references.reset(0.0, mq0.p_com, s0.R_world_base)
+        c.reset(0.0, s0, mq0)
+        terms = c.evaluate(0.0, s1, icub.model.compute(s1))
+        expected = -0.1 if yaw else 0.0
+        assert terms.e_oF_stance[2] == pytest.approx(expected, abs=1e-12)
+        assert terms.delta_omega_ref[2] == pytest.approx(-c.gains.k_of[2] * expected, abs=1e-12)

@@ -388,6 +388,8 @@ class RamvController(Controller):
         self.q_ref_lower = np.minimum(self.q_lower + margin, 0.5 * (self.q_lower + self.q_upper))
         self.q_ref_upper = np.maximum(self.q_upper - margin, 0.5 * (self.q_lower + self.q_upper))
         self.max_tracking_error = math.radians(float(aw.get("max_tracking_error_deg", 10.0)))
+        self.foot_yaw = bool(ctx.options.get("foot_yaw", False))
+        self._yaw0 = 0.0
         self.R_swing_desired: dict[str, np.ndarray] = {}
         self._support0 = (np.zeros(3), np.eye(3))
         self._reset_done = False
@@ -400,8 +402,14 @@ class RamvController(Controller):
         e_oF = mean_tilt(mq, self.feet)
         self.ctx.references.base_orientation.reset(t, exp_so3(e_oF) @ state.R_world_base)
         self._support0 = self.support_frame(mq)
+        self._yaw0 = self.stance_yaw(mq)
         self.R_swing_desired = {k: mq.feet[k].R.copy() for k in self.swing}
         self._reset_done = True
+
+    def stance_yaw(self, mq: ModelQuantities) -> float:
+        """The mean yaw [rad] of the stance soles' x axes about the world z (``foot_yaw``)."""
+        x = sum(mq.feet[k].R[:, 0] for k in self.feet)
+        return math.atan2(float(x[1]), float(x[0]))
 
     def support_frame(
         self, mq: ModelQuantities, e_oF: np.ndarray | None = None
@@ -471,6 +479,9 @@ class RamvController(Controller):
         refs = self.ctx.references
         e_oF_stance = mean_tilt(mq, self.feet)
         p_C_des, v_C_des = self.com_reference(t, mq, e_oF_stance)
+        if self.foot_yaw:  # eq. (22) with the soles' yaw error too (the paper is silent on it)
+            d = self._yaw0 - self.stance_yaw(mq)
+            e_oF_stance = e_oF_stance + np.array([0.0, 0.0, math.atan2(math.sin(d), math.cos(d))])
         R_des, omega_des, _ = refs.base_orientation(t)
         e_pC = p_C_des - mq.p_com
         e_oB = log_so3(R_des @ state.R_world_base.T)

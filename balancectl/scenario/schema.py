@@ -483,6 +483,13 @@ class RamvController(_Model):
             "'coupling only via motion in the arms')."
         ),
     )
+    foot_yaw: Boolean = Field(
+        default=False,
+        description=(
+            "Eq. (22) with the yaw of the stance sole(s) too (e_oF_z = its yaw at the start minus "
+            "now); false: e_oF is the sole tilt only (the paper is silent on yaw)."
+        ),
+    )
     servo: Servo = Field(default_factory=Servo, description="Joint servo.")
     anti_windup: AntiWindup = Field(
         default_factory=AntiWindup, description="Bounds on the integrated joint reference."
