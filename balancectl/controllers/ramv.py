@@ -408,8 +408,10 @@ class RamvController(Controller):
 
     def stance_yaw(self, mq: ModelQuantities) -> float:
         """The mean yaw [rad] of the stance soles' x axes about the world z (``foot_yaw``)."""
-        x = sum(mq.feet[k].R[:, 0] for k in self.feet)
-        return math.atan2(float(x[1]), float(x[0]))
+        x = y = 0.0
+        for k in self.feet:
+            x, y = x + float(mq.feet[k].R[0, 0]), y + float(mq.feet[k].R[1, 0])
+        return math.atan2(y, x)
 
     def support_frame(
         self, mq: ModelQuantities, e_oF: np.ndarray | None = None
