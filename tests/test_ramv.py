@@ -24,13 +24,17 @@ from balancectl.controllers.ramv import (
 )
 from balancectl.controllers.references import References
 from balancectl.log import RunLog
-from balancectl.model.rotations import exp_so3, quat_to_matrix
+from balancectl.model.rotations import exp_so3, matrix_to_quat, quat_to_matrix
 from balancectl.model.state import RobotState
 from balancectl.runner import run
 from balancectl.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 DAMPING = 1e-4
+# The closed-loop tests of the law's own properties (eq. 4 held, each RAV mode's conserved
+# quantity, the swing task) run on PyBullet's rigid servo, which realises the commanded joint
+# rates (balancectl/sim/actuator.py); the PD servo's results are the demo's and the README's.
+RIGID = "controller.servo.type=rigid_engine"
 
 
 def near_standing_state(icub, rng, spread=0.1, velocity=0.5) -> RobotState:
@@ -196,7 +200,7 @@ def test_quiet_standing_30_s_errors_converge_and_contacts_hold(tmp_path_factory)
     """scenarios/ramv_stand.yaml (30 s, stiff servo): the run completes, both feet are in contact at
     every logged tick, the CoM error and the base-orientation error of eqs. (11)-(12) fall below
     0.5 mm and 0.05 deg after 2 s and stay there, and eq. (4) holds to 1e-9 at every tick."""
-    result, log = _run(tmp_path_factory, "ramv_stand.yaml", ["log.rate=50"], "stand")
+    result, log = _run(tmp_path_factory, "ramv_stand.yaml", ["log.rate=50", RIGID], "stand")
     assert result.status == "completed", result.reason
     assert log.time[-1] == pytest.approx(30.0)
     for side in ("left", "right"):
@@ -209,7 +213,7 @@ def test_quiet_standing_30_s_errors_converge_and_contacts_hold(tmp_path_factory)
 
 @pytest.fixture(scope="module")
 def rav_mode_logs(tmp_path_factory):
-    sets = ["duration=3", "log.rate=100"]
+    sets = ["duration=3", "log.rate=100", RIGID]
     return {
         mode: _run(tmp_path_factory, "ramv_rav_modes.yaml", [*sets, f"controller.rav={mode}"], mode)
         for mode in ("zero_angular_momentum", "reaction_null_space")
@@ -239,7 +243,9 @@ def test_single_stance_swing_and_com_errors_converge_stance_foot_flat(tmp_path_f
     """scenarios/ramv_single_stance.yaml: on the left foot, the swing foot raised 5 cm over 2 s
     (eq. 14); the run completes, the swing-foot position error is below 1 mm and the CoM error
     below 1 mm from 2.5 s on, and the stance sole stays in contact and flat (tilt < 0.2 deg)."""
-    result, log = _run(tmp_path_factory, "ramv_single_stance.yaml", ["duration=3.5"], "single")
+    result, log = _run(
+        tmp_path_factory, "ramv_single_stance.yaml", ["duration=3.5", RIGID], "single"
+    )
     assert result.status == "completed", result.reason
     late = log.time > 2.5
     assert np.abs(log["controller/E_SW"][late, :3]).max() < 1e-3
@@ -250,11 +256,11 @@ def test_single_stance_swing_and_com_errors_converge_stance_foot_flat(tmp_path_f
 
 @pytest.fixture(scope="module")
 def single_roll_logs(tmp_path_factory):
-    sets = ["duration=3"]
+    sets = ["duration=3", RIGID]
     return {
         mode: _run(
             tmp_path_factory,
-            "ramv_foot_roll_single.yaml",
+            "ramv_foot_roll_single_at_rest.yaml",
             [*sets, f"controller.rav='{mode}'"],
             mode,
         )
@@ -266,7 +272,8 @@ def single_roll_logs(tmp_path_factory):
 def test_single_stance_foot_roll_persists_without_rav_and_is_recovered_collocated(
     single_roll_logs,
 ):
-    """scenarios/ramv_foot_roll_single.yaml (left foot rolled 3 deg onto its toe edge), 3 s: with
+    """scenarios/ramv_foot_roll_single_at_rest.yaml (left foot rolled 3 deg onto its toe edge, at
+    rest), rigid engine servo, 3 s: with
     rav = off the foot keeps rocking (tilt above 1 deg again after 2 s); with eq. (22)
     (roll_collocated, K_oF of models/icub.yaml) the sole is flat (tilt < 0.1 deg) from 2 s on and
     the robot stands (run completed, base height kept)."""
@@ -279,3 +286,89 @@ def test_single_stance_foot_roll_persists_without_rav_and_is_recovered_collocate
     assert _sole_tilt_deg(col_log, "left")[late].max() < 0.1
     z = col_log["state/base_position"][:, 2]
     assert z[late].min() > z[0] - 0.02
+
+
+def test_reference_anti_windup_clamps_to_range_and_tracking_error(icub):
+    """q_ref(k+1) = q_ref(k) + theta_dot dt, then clamped into [q_lo + m, q_hi - m] (dq_ref 0 on
+    those joints) and into q +- e_max (dq_ref kept); off: the raw integral, as before."""
+    c = controller(icub)
+    c.q_ref = icub.config.q_home.copy()
+    m, e = np.radians(1.0), np.radians(10.0)
+    theta = np.zeros(icub.n)
+    i_hi, i_err = icub.config.joint_index("l_knee"), icub.config.joint_index("torso_yaw")
+    theta[i_hi] = 1e3  # drives the knee reference past its upper limit (0 rad) in one tick
+    theta[i_err] = 1.0
+    q = icub.config.q_home.copy()
+    q[i_err] -= np.radians(9.99)  # the yaw reference is 9.99 deg ahead, + 1 mrad this tick
+    q[i_hi] = c.q_upper[i_hi] - np.radians(0.5)  # the knee 0.5 deg from its limit
+    q_ref, dq_ref, clamped = c.integrate_reference(theta, q)
+    assert q_ref[i_hi] == pytest.approx(c.q_upper[i_hi] - m, abs=1e-15) and dq_ref[i_hi] == 0.0
+    assert q_ref[i_err] == pytest.approx(q[i_err] + e, abs=1e-15) and dq_ref[i_err] == 1.0
+    free = np.ones(icub.n, bool)
+    free[[i_hi, i_err]] = False
+    assert np.all(q_ref[free] == c.q_ref[free]) and not clamped[free].any()
+    assert clamped[i_hi] == clamped[i_err] == 1.0
+    c.anti_windup = False
+    raw, dq, _ = c.integrate_reference(theta, q)
+    assert np.array_equal(raw, c.q_ref + theta * 1e-3) and dq is theta
+
+
+def test_eq_21_is_eq_19_under_a_constant_base_reference(tmp_path):
+    """With omega_B^des = 0 (a constant base reference), eq. (19), Delta omega^ref = -omega_B^ref =
+    -(0 + K_oB e_oB), and eq. (21), -K_oB e_oB, are the same numbers: the two closed-loop runs of
+    the falling foot roll (0.15 s, PD servo) are bit-identical in every logged state and command."""
+    logs = {}
+    for mode in ("zero_angular_momentum", "roll_noncollocated"):
+        sets = ["duration=0.15", f"controller.rav={mode}"]
+        result = run(load_scenario(SCENARIOS / "ramv_foot_roll.yaml", sets), tmp_path / mode)
+        logs[mode] = RunLog(result.path)
+    a, b = logs.values()
+    keys = [
+        "state/joint_positions",
+        "state/base_position",
+        "state/base_orientation",
+        "control/joint_torques",
+        "controller/delta_omega_ref",
+        "controller/q_ref",
+    ]
+    for key in keys:
+        assert np.array_equal(a[key], b[key]), key
+    assert np.abs(a["controller/delta_omega_ref"]).max() > 0.1  # a real RAV input, not zeros
+
+
+@pytest.mark.slow
+def test_falling_foot_roll_falls_without_the_rav_term(tmp_path):
+    """scenarios/ramv_foot_roll.yaml (4 deg onto both toe edges, rolling on at 20 deg/s), PD
+    servo, rav = off (eq. 13, no theta_dot^am): the robot falls (status fell) within 2 s, as
+    Sec. 7 says of a roll under way."""
+    result = run(
+        load_scenario(SCENARIOS / "ramv_foot_roll.yaml", ["duration=2", "controller.rav=off"]),
+        tmp_path / "off",
+    )
+    assert result.status == "fell", result.reason
+
+
+def test_foot_yaw_adds_the_stance_soles_yaw_error_to_eq_22(icub):
+    """controller.foot_yaw: e_oF gains a z part, the stance soles' yaw at reset minus now (the
+    paper is silent on yaw): the robot turned by +0.1 rad about z has e_oF_z = -0.1 and so
+    Delta omega^ref_z = +K_oF 0.1; without it e_oF is the tilt only (z = 0)."""
+    s0 = icub.standing_state()
+    R = exp_so3(np.array([0.0, 0.0, 0.1]))
+    s1 = RobotState(
+        R @ s0.p_base,
+        matrix_to_quat(R @ s0.R_world_base),
+        s0.q_j,
+        s0.v_base,
+        s0.omega_base,
+        s0.dq_j,
+    )
+    for yaw in (True, False):
+        c = controller(icub, "roll_collocated")
+        c.foot_yaw = yaw
+        mq0 = icub.model.compute(s0)
+        c.ctx.references.reset(0.0, mq0.p_com, s0.R_world_base)
+        c.reset(0.0, s0, mq0)
+        terms = c.evaluate(0.0, s1, icub.model.compute(s1))
+        expected = -0.1 if yaw else 0.0
+        assert terms.e_oF_stance[2] == pytest.approx(expected, abs=1e-12)
+        assert terms.delta_omega_ref[2] == pytest.approx(-c.gains.k_of[2] * expected, abs=1e-12)

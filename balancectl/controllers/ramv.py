@@ -30,7 +30,9 @@ One tick (:meth:`RamvController.evaluate`), every quantity in world axes:
   about mid-range, would pull iCub's torso to 25 deg pitch and its shoulders to 80 deg roll (the
   middles of their ranges) with no joint near a limit: here only the joints near a limit move.
 * the servo command: q_ref(k+1) = q_ref(k) + theta_dot dt_control from the measured q at reset,
-  dq_ref = theta_dot (the runner's stiff joint servo tracks them).
+  dq_ref = theta_dot, with anti-windup (:meth:`RamvController.integrate_reference`: q_ref kept
+  inside the joint range less a margin and within a bounded tracking error of q); the runner's
+  joint actuator tracks them (balancectl/sim/actuator.py: a PD servo by default).
 
 Pseudo-inverses (``damping`` = delta [-], the scenario option): every (.)^+ is the
 singular-value-filtered inverse J^+ = V diag(sigma_i / max(sigma_i^2, delta)) U^T. It is exact for
@@ -43,8 +45,9 @@ disturb the higher ones, whatever they ask (:func:`filtered_pinv`).
 Which joints the RAV level moves: as written, J_bar_omega = J_omega N(J_c) N(J_bar_m) leaves it every
 joint motion that keeps the feet and V_M. On iCub, whose base link is the pelvis, that includes the
 three torso joints (with the legs compensating their CoM shift), while Sec. 5 has "the legs and the
-upper body controlled by the first two components" on the paper's robot. The programmatic option
-``hold_upper_body`` (``ctx.options``, default False) adds the torso joints to the mobility task of
+upper body controlled by the first two components" on the paper's robot. The scenario option
+``rav_joints: arms`` (or the programmatic ``hold_upper_body``; default ``torso_and_arms``) adds
+the torso joints to the mobility task of
 eq. (5) as joint-space directions (C_m rows 0, J_m rows the torso selection) with the reference
 V_bar = K_oB (theta_torso(0) - theta_torso), leaving the RAV level the arms only. Measured at home:
 the singular values of J_bar_omega are 0.81, 0.25, 0.24 with the torso and 0.27 (yaw), 0.06 (pitch),
@@ -375,9 +378,18 @@ class RamvController(Controller):
         self.upper_body = (
             upper_body_joints(ctx.robot)
             if ctx.options.get("hold_upper_body", self.hold_upper_body)
+            or ctx.options.get("rav_joints") == "arms"
             else np.zeros(0, dtype=int)
         )
         self._S_upper = np.eye(self.n)[self.upper_body]
+        aw = dict(ctx.options.get("anti_windup") or {})
+        self.anti_windup = bool(aw.get("enabled", True))
+        margin = math.radians(float(aw.get("limit_margin_deg", 1.0)))
+        self.q_ref_lower = np.minimum(self.q_lower + margin, 0.5 * (self.q_lower + self.q_upper))
+        self.q_ref_upper = np.maximum(self.q_upper - margin, 0.5 * (self.q_lower + self.q_upper))
+        self.max_tracking_error = math.radians(float(aw.get("max_tracking_error_deg", 10.0)))
+        self.foot_yaw = bool(ctx.options.get("foot_yaw", False))
+        self._yaw0 = 0.0
         self.R_swing_desired: dict[str, np.ndarray] = {}
         self._support0 = (np.zeros(3), np.eye(3))
         self._reset_done = False
@@ -390,8 +402,16 @@ class RamvController(Controller):
         e_oF = mean_tilt(mq, self.feet)
         self.ctx.references.base_orientation.reset(t, exp_so3(e_oF) @ state.R_world_base)
         self._support0 = self.support_frame(mq)
+        self._yaw0 = self.stance_yaw(mq)
         self.R_swing_desired = {k: mq.feet[k].R.copy() for k in self.swing}
         self._reset_done = True
+
+    def stance_yaw(self, mq: ModelQuantities) -> float:
+        """The mean yaw [rad] of the stance soles' x axes about the world z (``foot_yaw``)."""
+        x = y = 0.0
+        for k in self.feet:
+            x, y = x + float(mq.feet[k].R[0, 0]), y + float(mq.feet[k].R[1, 0])
+        return math.atan2(y, x)
 
     def support_frame(
         self, mq: ModelQuantities, e_oF: np.ndarray | None = None
@@ -433,6 +453,26 @@ class RamvController(Controller):
             return -g.k_of * e_oF
         return None
 
+    def integrate_reference(
+        self, theta_dot: np.ndarray, q: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_ref(k+1), dq_ref, clamped): the servo reference q_ref(k+1) = q_ref(k) + theta_dot dt
+        with anti-windup (``controller.anti_windup``): clamped to the URDF range less
+        ``limit_margin_deg`` and to |q_ref - q| <= ``max_tracking_error_deg`` per joint (the
+        tracking bound wins). dq_ref = theta_dot, but 0 on a joint whose reference sits on a
+        range clamp (the reference does not move there). ``clamped`` (n,) 1.0 where a clamp
+        acted, else 0.0. Disabled: the raw integral, dq_ref = theta_dot."""
+        raw = self.q_ref + theta_dot * self.ctx.dt_control
+        if not self.anti_windup:
+            return raw, theta_dot, np.zeros(self.n)
+        at_range = (raw < self.q_ref_lower) | (raw > self.q_ref_upper)
+        q_ref = np.minimum(np.maximum(raw, self.q_ref_lower), self.q_ref_upper)
+        e = self.max_tracking_error
+        tracked = np.minimum(np.maximum(q_ref, q - e), q + e)
+        clamped = at_range | (tracked != q_ref)
+        dq_ref = np.where(at_range, 0.0, theta_dot)
+        return tracked, dq_ref, clamped.astype(float)
+
     def evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> RamvTerms:
         """The tick's terms, without advancing q_ref."""
         if not self._reset_done:
@@ -441,6 +481,9 @@ class RamvController(Controller):
         refs = self.ctx.references
         e_oF_stance = mean_tilt(mq, self.feet)
         p_C_des, v_C_des = self.com_reference(t, mq, e_oF_stance)
+        if self.foot_yaw:  # eq. (22) with the soles' yaw error too (the paper is silent on it)
+            d = self._yaw0 - self.stance_yaw(mq)
+            e_oF_stance = e_oF_stance + np.array([0.0, 0.0, math.atan2(math.sin(d), math.cos(d))])
         R_des, omega_des, _ = refs.base_orientation(t)
         e_pC = p_C_des - mq.p_com
         e_oB = log_so3(R_des @ state.R_world_base.T)
@@ -506,7 +549,8 @@ class RamvController(Controller):
         terms = self.evaluate(t, state, mq)
         rates = terms.rates
         theta_dot = rates.total
-        self.q_ref = self.q_ref + theta_dot * self.ctx.dt_control
+        q_ref, dq_ref, clamped = self.integrate_reference(theta_dot, state.q_j)
+        self.q_ref = q_ref
         omega_B = state.omega_base
         omega_C_ref = terms.V_M_ref[3:] + terms.delta_omega_ref
         H_des = np.concatenate([mq.mass * terms.V_M_ref[:3], mq.I_com @ omega_C_ref])
@@ -525,6 +569,8 @@ class RamvController(Controller):
             "theta_dot_n": rates.n,
             "theta_dot": theta_dot,
             "q_ref": self.q_ref,
+            "dq_ref": dq_ref,
+            "q_ref_clamped": clamped,
             "e_pC": terms.e_pC,
             "e_oB": terms.e_oB,
             "e_oF": terms.e_oF_stance,
@@ -537,7 +583,7 @@ class RamvController(Controller):
         }
         return Command(
             q_ref=self.q_ref.copy(),
-            dq_ref=theta_dot,
+            dq_ref=dq_ref,
             q_j_desired=self.q_j_desired,
             com_desired=terms.p_com_desired,
             momentum_desired=H_des,

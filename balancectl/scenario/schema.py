@@ -237,6 +237,14 @@ class FootRoll(_Model):
     feet: Literal["left", "right", "both"] = Field(description="Feet rolled.")
     edge: Literal["toe", "heel", "inner", "outer"] = Field(description="Edge kept on the ground.")
     angle_deg: Number = Field(gt=0, le=30, description="Roll angle [deg], in (0, 30].")
+    rate_deg_s: Number = Field(
+        default=0.0,
+        ge=0,
+        description=(
+            "Initial roll rate [deg/s], the whole robot turning rigidly about the edge further into "
+            "the roll (a roll under way, Kanamiya 2018 Sec. 7); 0 = at rest."
+        ),
+    )
 
 
 class InitialState(_Model):
@@ -253,6 +261,15 @@ class InitialState(_Model):
     )
     recentre_com: Boolean = Field(
         default=False, description="Move the base so the CoM is over the feet."
+    )
+    perturbation: Number = Field(
+        default=0.0,
+        ge=0,
+        description=(
+            "Standard deviation [rad] of a Gaussian perturbation of every initial joint angle, "
+            "drawn from the scenario's seed (numpy default_rng(seed)); 0 = none. An ensemble "
+            "(balancectl compare --ensemble N) runs seeds 0..N-1."
+        ),
     )
 
 
@@ -466,17 +483,45 @@ class RamvGains(_Model):
 
 
 class Servo(_Model):
-    """Joint position servo that tracks the RAMV joint rates: PyBullet POSITION_CONTROL, force-limited
-    by the model's torque limits. Its stiffness is ``kp``: a smaller ``kp`` is a more compliant
-    servo (Kanamiya 2018, Sec. 7: the collocated/non-collocated comparison across stiffness)."""
+    """The joint actuator that tracks the RAM/V joint reference (balancectl/sim/actuator.py).
 
+    ``pd`` (default): a torque-level PD servo computed in the loop, tau = sat(K (q_ref - q) +
+    D (dq_ref - dq) [+ g_j(q)]), through the plant's torque input; iCub's default K and D are the
+    position-control gains of its simulation model (robotology/icub-models
+    iCub/conf/gazebo_icub_{left,right}_leg.ini, gazebo_icub_torso.ini,
+    gazebo_icub_left_arm_no_hand.ini, [POSITION_CONTROL]: legs 1000 N m/rad, torso and arms
+    100 N m/rad, 10 N m s/rad). ``rigid_engine``: the engine's own position servo (PyBullet
+    POSITION_CONTROL, a velocity constraint: rigid up to the torque limit, whatever kp)."""
+
+    type: Literal["pd", "rigid_engine"] = Field(
+        default="pd",
+        description="'pd': torque-level PD servo in the loop; 'rigid_engine': PyBullet POSITION_CONTROL.",
+    )
+    stiffness: GainN | None = gain_field("PD stiffness K [N m/rad] (type pd).")
+    damping: GainN | None = gain_field("PD damping D [N m s/rad] (type pd).")
+    gravity_feedforward: Boolean = Field(
+        default=False,
+        description="Add the model's joint gravity torques g_j(q) to the PD (type pd).",
+    )
     kp: Number = Field(
         default=0.5,
         gt=0,
-        description="Servo position gain [-] (PyBullet positionGain): its stiffness; smaller = more compliant.",
+        description="PyBullet positionGain [-] (type rigid_engine; it does not set a stiffness).",
     )
     kd: Number = Field(
-        default=1.0, ge=0, description="Servo velocity gain [-] (PyBullet velocityGain)."
+        default=1.0, ge=0, description="PyBullet velocityGain [-] (type rigid_engine)."
+    )
+
+
+class AntiWindup(_Model):
+    """Bounds on the integrated joint reference q_ref(k+1) = q_ref(k) + theta_dot dt."""
+
+    enabled: Boolean = Field(default=True, description="Clamp q_ref (false: the raw integral).")
+    limit_margin_deg: Number = Field(
+        default=1.0, ge=0, description="q_ref stays this far inside the URDF joint range [deg]."
+    )
+    max_tracking_error_deg: Number = Field(
+        default=10.0, gt=0, description="|q_ref - q| is kept at most this per joint [deg]."
     )
 
 
@@ -495,7 +540,25 @@ class RamvController(_Model):
     damping: Number = Field(
         default=1e-4, gt=0, description="Damping of the pseudo-inverses [-] (keeps them bounded)."
     )
+    rav_joints: Literal["torso_and_arms", "arms"] = Field(
+        default="torso_and_arms",
+        description=(
+            "Joints left to the RAV level theta_dot^am of eq. (15): 'torso_and_arms' (J_bar_omega as "
+            "written, on iCub the torso too) or 'arms' (the torso held with the base, Sec. 5's "
+            "'coupling only via motion in the arms')."
+        ),
+    )
+    foot_yaw: Boolean = Field(
+        default=False,
+        description=(
+            "Eq. (22) with the yaw of the stance sole(s) too (e_oF_z = its yaw at the start minus "
+            "now); false: e_oF is the sole tilt only (the paper is silent on yaw)."
+        ),
+    )
     servo: Servo = Field(default_factory=Servo, description="Joint servo.")
+    anti_windup: AntiWindup = Field(
+        default_factory=AntiWindup, description="Bounds on the integrated joint reference."
+    )
 
 
 Controller = Annotated[
