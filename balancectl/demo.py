@@ -6,8 +6,9 @@ reproduces, the key numbers and, for each claim, whether the simulation agrees (
 Every claim is checked on each engine of :data:`ENGINES` (``BALANCECTL_DEMO_ENGINES``, comma
 separated, overrides it): the sections run once per engine (the first engine's files in
 results/demo/, the others' in results/demo/<engine>/), and the claims table has one verdict column
-per engine and a column "engines agree". Sections that need a joint servo (RAM/V) run only on
-:data:`SERVO_ENGINES`.
+per engine and a column "engines agree". RAM/V's joint servo is the PD servo of
+sim/actuator.py, through each plant's torque input, so the Kanamiya sections run on every engine
+too (PyBullet's own rigid servo, ``rigid_engine``, is not in the demo).
 
 Sections: the model report; Nava et al. 2016 one foot (Figs. 1, 2, 4, with the appendix's
 eigenvalues), uneven postural gains, two feet (Figs. 3, 5); Kanamiya 2018 RAV modes (Sec. 6) and
@@ -42,11 +43,9 @@ class Section:
     engine: str = ""  # the plant engine of its runs (set by main)
 
 
-# The engines every claim is checked on; Kanamiya's RAM/V needs a joint servo, which only the
-# PyBullet plant has (sim/mujoco_plant.py). ENGINE is the one the sections run on now: _compare
+# The engines every claim is checked on. ENGINE is the one the sections run on now: _compare
 # passes it as plant.engine.
 ENGINES = ("pybullet", "mujoco")
-SERVO_ENGINES = ("pybullet",)
 ENGINE: str | None = None
 
 
@@ -669,7 +668,7 @@ def _agree_cell(by: dict, engines: list[str]) -> str:
 
 
 def _not_run(engine: str) -> str:
-    return f"not run on {engine} (no joint servo)" if engine not in SERVO_ENGINES else "not run"
+    return f"not run on {engine}"
 
 
 def write_index(out: Path, sections: list[Section], wall: float) -> None:
@@ -738,9 +737,7 @@ def main() -> int:
             where = out if i == 0 else out / engine
             where.mkdir(parents=True, exist_ok=True)
             print(f"[demo] engine {engine}", flush=True)
-            ran = nava_sections(where) + nava_reading_sections(where)
-            if engine in SERVO_ENGINES:
-                ran += kanamiya_sections(where)
+            ran = nava_sections(where) + nava_reading_sections(where) + kanamiya_sections(where)
             for s in ran:
                 s.engine = engine
                 if i > 0:

@@ -24,9 +24,8 @@ def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
     assert len(rows) >= 12 and all(len(c) == 7 for c in cells)
     verdicts = ("**agrees**", "**disagrees**")
     assert all(c[2].strip() and c[3].strip() in verdicts for c in cells)
-    # every claim that needs no joint servo (all but Kanamiya's RAM/V) has a MuJoCo verdict too
-    nava = [c for c in cells if not c[0].strip().startswith("Kanamiya")]
-    assert nava and all(c[4].strip() and c[5].strip() in verdicts for c in nava)
+    # every claim has a MuJoCo verdict too (RAM/V's PD servo goes through the torque input)
+    assert all(c[4].strip() and c[5].strip() in verdicts for c in cells)
     for c in cells:
         both = c[5].strip() in verdicts
         expected = ("yes" if c[3] == c[5] else "**no**") if both else "—"
