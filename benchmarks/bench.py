@@ -4,13 +4,13 @@ results/bench.json. Timings are measured here, never asserted in unit tests.
 Figures:
 
 Per engine: the loop figures are keyed by controller for PyBullet (``posture_pd``) and by
-controller and engine for the others (``posture_pd@mujoco``); RAM/V's joint servo is PyBullet's
-own (the MuJoCo plant has none), so ``ramv`` runs on PyBullet only. ``bare_step_ms_idle`` and
+controller and engine for the others (``posture_pd@mujoco``); RAM/V runs on its PD joint servo
+(sim/actuator.py, through the plant's torque input) on every engine. ``bare_step_ms_idle`` and
 ``sweep_runs_per_minute`` carry the engine in the same way.
 
 * ``bare_step_ms`` (per controller): the mean PyBullet ``stepSimulation`` of that controller's own
   run, timed inside the loop: the same world, contacts, states and actuation mode (torque, or the
-  joint servo of RAM/V), so ``loop_ratio`` = ``loop_ms`` / ``bare_step_ms`` is the cost of
+  PD joint servo of RAM/V), so ``loop_ratio`` = ``loop_ms`` / ``bare_step_ms`` is the cost of
   everything around the physics. ``bare_step_ms_idle`` is the older figure: the iCub world alone,
   torque control with zero torques (the robot sinks to the ground).
 * ``loop_ms`` (per controller): the full loop per physics step of each controller's scenario
@@ -62,8 +62,6 @@ LOOPS = {
     "ramv": ("scenarios/ramv_rav_modes.yaml", []),
 }
 ENGINES = ("pybullet", "mujoco")  # plant.engine of each loop figure
-SERVO_ENGINES = ("pybullet",)  # the engines with a joint position servo (RAM/V)
-SERVO_LOOPS = ("ramv",)
 SIM_SECONDS = 3.0
 FLOOR_SCENARIO = "scenarios/nava_two_feet.yaml"  # loop_floor: the momentum_two_feet world
 FLOOR_SECONDS = 2.0
@@ -380,9 +378,6 @@ def loop_figures(figures: dict, out: Path, engines: tuple[str, ...] = ENGINES) -
             key = _key(name, engine)
             if not (ROOT / scenario).exists():
                 print(f"{key:<28} skipped: {scenario} does not exist yet")
-                continue
-            if name in SERVO_LOOPS and engine not in SERVO_ENGINES:
-                print(f"{key:<28} skipped: the {engine} plant has no joint position servo")
                 continue
             ms, bare, rtf, breakdown, med = loop_ms(
                 scenario, [*overrides, f"plant.engine={engine}"], out / "bench_runs" / key
