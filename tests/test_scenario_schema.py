@@ -12,8 +12,8 @@ from balancectl.errors import ScenarioError
 from balancectl.scenario import schema
 from balancectl.scenario.schema import (
     InvalidScenarioError,
-    MomentumController,
-    RamvController,
+    MomentumSettings,
+    RamvSettings,
     Scenario,
     ScenarioIssue,
     check_length,
@@ -72,7 +72,7 @@ def test_minimal_scenario_gets_the_documented_defaults():
 def test_controller_type_selects_the_model_and_its_defaults():
     """'type' picks the controller model; momentum and ramv get their documented defaults."""
     momentum = Scenario.model_validate(scenario(controller={"type": "momentum"})).controller
-    assert isinstance(momentum, MomentumController)
+    assert isinstance(momentum, MomentumSettings)
     assert (momentum.variant, momentum.qp_solver, momentum.regularization) == (
         "classical",
         "daqp",
@@ -81,7 +81,7 @@ def test_controller_type_selects_the_model_and_its_defaults():
     assert math.isclose(momentum.friction.mu, 1 / 3) and momentum.friction.f_min == 10.0
     assert math.isclose(momentum.friction.torsional_mu, 1 / 75)
     ramv = Scenario.model_validate(scenario(controller={"type": "ramv"})).controller
-    assert isinstance(ramv, RamvController)
+    assert isinstance(ramv, RamvSettings)
     assert (ramv.rav, ramv.damping, ramv.servo.kp, ramv.servo.kd) == (
         "reaction_null_space",
         1e-4,

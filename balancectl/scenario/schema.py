@@ -346,7 +346,7 @@ SwingReference = Annotated[
 ]
 
 
-class References(_Model):
+class ReferencesSettings(_Model):
     """Desired trajectories."""
 
     com: ComReference = Field(default_factory=ConstantReference, description="CoM reference.")
@@ -358,21 +358,23 @@ class References(_Model):
     )
 
 
-class PosturePDGains(_Model):
+class PosturePDGainSettings(_Model):
     """Joint-space PD gains (scalar, one per joint, or joint name -> gain)."""
 
     kp: GainN | None = gain_field("Proportional gain [N m/rad].")
     kd: GainN | None = gain_field("Derivative gain [N m s/rad].")
 
 
-class PosturePDController(_Model):
+class PosturePDSettings(_Model):
     """Joint PD towards the home posture plus gravity compensation."""
 
     type: Literal["posture_pd"] = Field(description="Posture PD controller.")
-    gains: PosturePDGains = Field(default_factory=PosturePDGains, description="PD gains.")
+    gains: PosturePDGainSettings = Field(
+        default_factory=PosturePDGainSettings, description="PD gains."
+    )
 
 
-class MomentumGains(_Model):
+class MomentumGainSettings(_Model):
     """Gains of the momentum-based controller (Nava et al. 2016)."""
 
     kp_com: Gain3 | None = gain_field("CoM position gain [1/s^2].")
@@ -388,7 +390,7 @@ class MomentumGains(_Model):
     kbar_d: GainN | None = gain_field("Corrected postural damping [N m s/rad].")
 
 
-class Friction(_Model):
+class FrictionSettings(_Model):
     """Contact constraints of the controller's QP (not the simulator's friction)."""
 
     mu: Number = Field(default=1 / 3, gt=0, description="Static friction coefficient [-].")
@@ -424,7 +426,7 @@ class PosturalRegularization(_Model):
     )
 
 
-class MomentumController(_Model):
+class MomentumSettings(_Model):
     """Momentum-based balance control: a QP on the contact wrenches, then joint torques."""
 
     type: Literal["momentum"] = Field(description="Momentum-based controller.")
@@ -435,8 +437,10 @@ class MomentumController(_Model):
     qp_solver: Literal["daqp", "quadprog", "clarabel", "osqp", "proxqp"] = Field(
         default="daqp", description="QP solver (qpsolvers name); the runner checks it is installed."
     )
-    gains: MomentumGains = Field(default_factory=MomentumGains, description="Gains.")
-    friction: Friction = Field(default_factory=Friction, description="QP contact constraints.")
+    gains: MomentumGainSettings = Field(default_factory=MomentumGainSettings, description="Gains.")
+    friction: FrictionSettings = Field(
+        default_factory=FrictionSettings, description="QP contact constraints."
+    )
     regularization: Number = Field(default=1e-6, ge=0, description="QP wrench regularization [-].")
     kernel: Literal["c", "python"] | None = Field(
         default=None,
@@ -469,7 +473,7 @@ class MomentumController(_Model):
     )
 
 
-class RamvGains(_Model):
+class RamvGainSettings(_Model):
     """Gains of the RAMV controller."""
 
     k_pc: Gain3 | None = gain_field("CoM position gain [1/s].")
@@ -482,7 +486,7 @@ class RamvGains(_Model):
     )
 
 
-class Servo(_Model):
+class ServoSettings(_Model):
     """The joint actuator that tracks the RAM/V joint reference (balancectl/sim/actuator.py).
 
     ``pd`` (default): a torque-level PD servo computed in the loop, tau = sat(K (q_ref - q) +
@@ -513,7 +517,7 @@ class Servo(_Model):
     )
 
 
-class AntiWindup(_Model):
+class AntiWindupSettings(_Model):
     """Bounds on the integrated joint reference q_ref(k+1) = q_ref(k) + theta_dot dt."""
 
     enabled: Boolean = Field(default=True, description="Clamp q_ref (false: the raw integral).")
@@ -525,7 +529,7 @@ class AntiWindup(_Model):
     )
 
 
-class RamvController(_Model):
+class RamvSettings(_Model):
     """Relative angular momentum/velocity (RAMV) balance control by joint velocities."""
 
     type: Literal["ramv"] = Field(description="RAMV controller.")
@@ -536,7 +540,7 @@ class RamvController(_Model):
         "roll_collocated",
         "off",
     ] = Field(default="reaction_null_space", description="Reaction angular velocity (RAV) mode.")
-    gains: RamvGains = Field(default_factory=RamvGains, description="Gains.")
+    gains: RamvGainSettings = Field(default_factory=RamvGainSettings, description="Gains.")
     damping: Number = Field(
         default=1e-4, gt=0, description="Damping of the pseudo-inverses [-] (keeps them bounded)."
     )
@@ -555,14 +559,14 @@ class RamvController(_Model):
             "now); false: e_oF is the sole tilt only (the paper is silent on yaw)."
         ),
     )
-    servo: Servo = Field(default_factory=Servo, description="Joint servo.")
-    anti_windup: AntiWindup = Field(
-        default_factory=AntiWindup, description="Bounds on the integrated joint reference."
+    servo: ServoSettings = Field(default_factory=ServoSettings, description="Joint servo.")
+    anti_windup: AntiWindupSettings = Field(
+        default_factory=AntiWindupSettings, description="Bounds on the integrated joint reference."
     )
 
 
-Controller = Annotated[
-    PosturePDController | MomentumController | RamvController,
+ControllerSettings = Annotated[
+    PosturePDSettings | MomentumSettings | RamvSettings,
     Field(discriminator="type"),
 ]
 
@@ -668,8 +672,10 @@ class Scenario(_Model):
     seed: Integer = Field(default=0, description="Random seed.")
     stance: Stance = Field(default_factory=Stance, description="Feet in contact.")
     initial_state: InitialState = Field(default_factory=InitialState, description="State at t=0.")
-    references: References = Field(default_factory=References, description="References.")
-    controller: Controller = Field(description="Controller, chosen by 'type'.")
+    references: ReferencesSettings = Field(
+        default_factory=ReferencesSettings, description="References."
+    )
+    controller: ControllerSettings = Field(description="Controller, chosen by 'type'.")
     pushes: list[Push] = Field(default_factory=list, description="External pushes.")
     contact: Contact = Field(default_factory=Contact, description="Simulated ground contact.")
     plant: Plant = Field(default_factory=Plant, description="The simulated robot.")
