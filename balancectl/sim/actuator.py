@@ -29,7 +29,7 @@ into a servo reference and an actuator turns that into motion. Two actuators
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -48,6 +48,7 @@ class PDServo:
     damping: np.ndarray  # (n,) D [N m s/rad]
     tau_max: np.ndarray  # (n,) [N m] > 0
     gravity_feedforward: bool = False
+    _tau_min: np.ndarray = field(init=False, repr=False, compare=False)  # -tau_max
 
     def __post_init__(self) -> None:
         n = self.tau_max.shape[0]
@@ -57,6 +58,7 @@ class PDServo:
                 raise ScenarioError(
                     f"controller.servo.{name}: expected {n} finite numbers >= 0, got {a.tolist()}"
                 )
+        object.__setattr__(self, "_tau_min", -self.tau_max)  # once, not every physics step
 
     def torques(
         self,
@@ -70,7 +72,7 @@ class PDServo:
         tau = self.stiffness * (q_ref - q) + self.damping * (dq_ref - dq)
         if tau_ff is not None:
             tau = tau + tau_ff
-        return np.minimum(np.maximum(tau, -self.tau_max), self.tau_max)  # np.clip, cheaper
+        return np.minimum(np.maximum(tau, self._tau_min), self.tau_max)  # np.clip, cheaper
 
 
 def pd_servo_from(
