@@ -200,3 +200,161 @@ def test_whole_runs_agree_between_the_c_and_the_python_paths(tmp_path, variant):
     (q_c, tau_c), (q_py, tau_py) = logs["c"], logs["python"]
     assert np.abs(q_c - q_py).max() < 1e-10  # measured 7e-14 rad
     assert np.abs(tau_c - tau_py).max() < 1e-9 * max(1.0, np.abs(tau_py).max())  # 5e-12 N m
+
+
+def _fast_and_reference(robot, feet, variant, postural=None):
+    """The same C-kernel controller twice, reset at the home stance on ``feet`` (not welded):
+    the whole tick on the kernel (_evaluate_fast) and the reference tick around the same core."""
+    spec = {"com": {"type": "sinusoid", "axis": "y", "amplitude": 0.05, "frequency": 0.3}}
+    s0 = robot.standing_state(support="both" if len(feet) == 2 else feet[0])
+    out = []
+    for fast in (True, False):
+        refs = References(spec)
+        opts = {"variant": variant, "kernel": "c", "qp_solver": "daqp"}
+        if postural is not None:
+            opts["postural"] = postural
+        ctx = ControlContext(robot, feet, False, 1e-3, refs, robot.config.gains("momentum"), opts)
+        ctrl = mom.MomentumController(ctx)
+        assert ctrl._fast  # the case the fast path takes
+        ctrl._fast = fast
+        mq = robot.model.compute(s0)
+        refs.reset(0.0, mq.p_com, s0.R_world_base)
+        ctrl.reset(0.0, s0, mq)
+        out.append(ctrl)
+    return out
+
+
+def _near(robot, feet, rng):
+    """A random state near standing on ``feet`` (posture within 0.03 rad, rates ~0.1 rad/s): a
+    QP the fast path accepts, mostly (random_state's tilted bases make it infeasible)."""
+    from balancectl.model.state import RobotState
+
+    s = robot.standing_state(support="both" if len(feet) == 2 else feet[0])
+    nu = rng.normal(size=6 + robot.n) * 0.1
+    q = s.q_j + rng.uniform(-0.03, 0.03, robot.n)
+    return RobotState(s.p_base, s.quat_world_base, q, nu[:3], nu[3:6], nu[6:])
+
+
+@pytest.mark.parametrize(
+    "feet,variant,postural",
+    [
+        (("left", "right"), "classical", None),
+        (("left", "right"), "corrected", "paper"),
+        (("left", "right"), "corrected", "authors_matlab"),
+        (("right",), "corrected", "diagonal"),
+    ],
+)
+def test_fast_tick_matches_the_reference_tick(icub, rng, feet, variant, postural):
+    """_evaluate_fast (target, core, qp_rows, daqp, qp_check, post on the kernel) against
+    _evaluate around the same core: eq. (11a)'s terms to the bit (the same elementwise
+    operations), the QP's rows and right-hand sides, the wrenches, the torques, the momentum
+    residual and the saturation count to rounding; and through step(), the same command."""
+    fast, ref = _fast_and_reference(icub, feet, variant, postural)
+    compared = 0
+    for trial in range(40):
+        if compared == 4:
+            break
+        s = _near(icub, feet, rng)
+        t = 0.37 * (trial + 1)
+        a = fast._evaluate_fast(t, s, icub.model.compute(s))
+        rows, rhs = fast._builder.rows.copy(), fast._builder.rhs.copy()
+        b = ref.evaluate(t, s, icub.model.compute(s))
+        # the fast path hands the tick over exactly when the reference's QP is not accepted
+        assert (a is None) == (b.solution.status != mom.QPStatus.OK)
+        if a is None:
+            continue
+        compared += 1
+        assert b.Hdot_residual is None  # the reference tick leaves them to step()
+        for name in ("H_tilde", "I_H", "Hdot_star", "H_d"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        _close(rows, ref._builder.rows, "QP rows")
+        _close(rhs, ref._builder.rhs, "QP rhs")
+        for name in ("f", "tau", "tau_0", "q_j_desired", "com_desired"):
+            _close(getattr(a, name), getattr(b, name), f"{feet} {variant}: {name}")
+        residual = b.G @ b.f - fast._gravity_wrench - b.Hdot_star
+        _close(a.Hdot_residual, residual, "Hdot_residual", rtol=1e-7)
+        assert a.n_saturated == int(np.sum(np.abs(b.tau) > icub.config.tau_max))
+        assert a.solution.status == b.solution.status == mom.QPStatus.OK
+        ca, cb = fast.step(t, s, icub.model.compute(s)), ref.step(t, s, icub.model.compute(s))
+        _close(ca.tau, cb.tau, "step tau")
+        assert ca.signals.keys() == cb.signals.keys()
+        assert ca.signals["tau_saturated"] == cb.signals["tau_saturated"]
+        _close(ca.signals["Hdot_residual"], cb.signals["Hdot_residual"], "signal", rtol=1e-7)
+    assert compared == 4, f"only {compared} accepted QPs in 40 random states"
+
+
+def test_fast_tick_hands_a_rejected_qp_to_the_reference_tick(icub, rng, monkeypatch):
+    """A QP solution qp_check does not accept (here: daqp made to fail) ends the fast path: the
+    tick is the reference one, with its relaxation and fallbacks (status FAILED, the same torques
+    as the reference controller)."""
+    import daqp
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("backend exploded")
+
+    fast, ref = _fast_and_reference(icub, ("left", "right"), "classical")
+    s = icub.standing_state(support="both")
+    assert fast._evaluate_fast(0.0, s, icub.model.compute(s)) is not None
+    monkeypatch.setattr(daqp, "solve", fail)
+    assert fast._evaluate_fast(0.0, s, icub.model.compute(s)) is None
+    a = fast.evaluate(0.0, s, icub.model.compute(s))
+    b = ref.evaluate(0.0, s, icub.model.compute(s))
+    assert a.solution.status == b.solution.status != mom.QPStatus.OK
+    _close(a.tau, b.tau, "tau after a failed QP")
+
+
+def test_qp_check_is_the_python_check():
+    """qp_check against wrench_qp._check on random stacked problems: acceptance, |Ax - b|_inf and
+    max(Gx - h) (to rounding), the tolerance scaled by the wrench target; a NaN is never accepted."""
+    from balancectl.controllers import wrench_qp as wq
+
+    k = mom._momentum_kernel
+    rng = np.random.default_rng(3)
+    for trial in range(50):
+        m, r = 20, 12
+        rows = rng.normal(size=(m + 6, r))
+        x = rng.normal(size=r)
+        rhs = rows @ x + rng.normal(size=m + 6) * 10.0 ** rng.integers(-9, 0)
+        rhs[m:] *= 1.0 + 100.0 * trial
+        tol = wq.CHECK_TOLERANCE * max(1.0, float(np.max(np.abs(rhs[m:]))))
+        ok, eq, ineq = wq._check(rows @ x - rhs, m, tol)
+        ok_c, eq_c, ineq_c = k.qp_check(rows, rhs, x, m, wq.CHECK_TOLERANCE)
+        assert ok_c == ok
+        assert abs(eq_c - eq) <= 1e-12 * max(1.0, abs(eq))
+        assert abs(ineq_c - ineq) <= 1e-12 * max(1.0, abs(ineq))
+    x[0] = np.nan
+    assert k.qp_check(rows, rhs, x, m, wq.CHECK_TOLERANCE)[0] is False
+
+
+def test_tick_functions_reject_bad_sizes():
+    """target, qp_rows, qp_check and post raise on a wrong size or dtype (never read past a
+    buffer)."""
+    k = mom._momentum_kernel
+    z = np.zeros
+    with pytest.raises(ValueError, match="argument 1"):
+        k.target(1.0, z(6), z(4), z(3), z(3), z(3), z(3), z(6), z(6), z(6), z(30))
+    with pytest.raises(ValueError):
+        k.target(1.0, z(6), z(3), z(3), z(3), z(3), z(3), z(6), z(6), z(6), z(29))
+    with pytest.raises(ValueError):
+        k.target(1.0, z(6, dtype=np.float32), *[z(3)] * 5, z(6), z(6), z(6), z(30))
+    with pytest.raises(TypeError):
+        k.target(1.0, z(6))
+    n, nc, r = 4, 15, 6
+    good = [z((nc, r)), z((4, 4)), z((4, 4)), z(nc), z(n), z(n), z((n, r)), z(6),
+            z((nc + 2 * n + 6, r)), z(nc + 2 * n + 6)]  # fmt: skip
+    k.qp_rows(*good)
+    for i, wrong in ((0, z((nc, 7))), (5, z(n + 1)), (6, z((n, 12))), (8, z((nc + 2 * n, r)))):
+        bad = list(good)
+        bad[i] = wrong
+        with pytest.raises(ValueError):
+            k.qp_rows(*bad)
+    with pytest.raises(ValueError):
+        k.qp_check(z((5, 3)), z(5), z(4), 2, 1e-6)
+    with pytest.raises(ValueError):
+        k.qp_check(z((5, 3)), z(5), z(3), 6, 1e-6)
+    post = [z((n, r)), z(r), z(n), z(n), z((6, r)), z(6), z(6), z(n), z(n), z(n), z(6)]
+    assert k.post(*post) == 0
+    bad = list(post)
+    bad[4] = z((6, r + 1))
+    with pytest.raises(ValueError):
+        k.post(*bad)

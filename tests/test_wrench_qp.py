@@ -40,6 +40,7 @@ def _captured_qp(robot, feet=("left", "right"), variant="corrected", setup=None)
         return box["qp"]
 
     ctrl._builder.build = spy
+    ctrl._fast = False  # the reference path builds a WrenchQP (the fast one fills the rows in C)
     terms = ctrl.evaluate(0.0, s, mq)
     return box["qp"], terms, mq
 

@@ -5,6 +5,8 @@
  * lambda_and_pinv, the postural term of eq. 15c or eq. 23, tau_c of the torque map, the QP's cost),
  * in one call instead of ~80 numpy calls of 1-4 us each. tests/test_momentum_kernel.py checks the
  * two paths against each other on random states. Row-major (C-contiguous) float64 buffers.
+ * target, qp_rows, qp_check and post (at the end of the file) are the rest of the tick around
+ * the QP, for MomentumController._evaluate_fast (the reference: MomentumController._evaluate).
  *
  * core(vidx, M_pin, x, Ag, R, p_com, p_base, k, J0, J1, acc0, acc1, p0, p1, wrench_target,
  *      e, de, gp, gd, mass, corrected, reg,                              -- inputs
@@ -425,10 +427,257 @@ done:
     return result;
 }
 
+/* -- the tick around the QP (MomentumController._evaluate_fast; the reference is evaluate) ----- */
+
+/* A C-contiguous float64 buffer of `count` items (count < 0: any), for the small functions below. */
+static int getd(Py_buffer *v, PyObject *obj, Py_ssize_t count, int writable, int i) {
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, v, flags) != 0) return -1;
+    if (!native_format(v->format ? v->format : "B", 'd') || v->itemsize != 8 ||
+        (count >= 0 && v->len != count * 8)) {
+        PyErr_Format(PyExc_ValueError, "argument %d: expected %zd float64 items, got %zd bytes", i,
+                     count, v->len);
+        PyBuffer_Release(v);
+        return -1;
+    }
+    return 0;
+}
+
+/* Gets nb buffers args[0..nb) with the given counts (-1: any) and writable flags; on failure
+ * releases those taken and returns -1. */
+static int getall(Py_buffer *v, PyObject *const *args, int nb, const Py_ssize_t *count,
+                  const int *writable) {
+    for (int i = 0; i < nb; i++) {
+        if (getd(&v[i], args[i], count[i], writable[i], i) != 0) {
+            for (int j = 0; j < i; j++) PyBuffer_Release(&v[j]);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static void releaseall(Py_buffer *v, int nb) {
+    for (int i = 0; i < nb; i++) PyBuffer_Release(&v[i]);
+}
+
+/* target(m, H, p_com, ref_p, ref_v, ref_a, I_w, K_p, K_i, gravity_wrench, out)
+ *
+ * Eq. (11a) of Nava et al. with Hdot^d = [m xddot^d; 0] and eq. (10)'s right-hand side, on the
+ * momentum error H~ = H - H^d, H^d = [m xdot^d; 0], and I_H~ = [m (x_com - x_com^d); I_w]:
+ *   out[0:6]   H^d
+ *   out[6:12]  H~
+ *   out[12:18] I_H~
+ *   out[18:24] Hdot* = -K_p H~ - K_i I_H~ + [m xddot^d; 0]
+ *   out[24:30] Hdot* + m g e_3 (the wrench target of (16c))
+ * The operations and their order are evaluate's, elementwise (no contraction: -O2 on x86-64 has no
+ * FMA), so the same bits. m is a Python float. */
+static PyObject *target(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "target() takes 11 arguments");
+        return NULL;
+    }
+    const double m = PyFloat_AsDouble(args[0]);
+    if (m == -1.0 && PyErr_Occurred()) return NULL;
+    Py_buffer v[10];
+    static const Py_ssize_t count[10] = {6, 3, 3, 3, 3, 3, 6, 6, 6, 30};
+    static const int writable[10] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 1};
+    if (getall(v, args + 1, 10, count, writable) != 0) return NULL;
+    const double *H = v[0].buf, *pc = v[1].buf, *rp = v[2].buf, *rv = v[3].buf, *ra = v[4].buf,
+                 *Iw = v[5].buf, *Kp = v[6].buf, *Ki = v[7].buf, *gw = v[8].buf;
+    double *o = v[9].buf;
+    double *Hd = o, *Ht = o + 6, *IH = o + 12, *Hs = o + 18, *w = o + 24;
+    for (int i = 0; i < 3; i++) {
+        Hd[i] = m * rv[i];
+        Hd[i + 3] = 0.0;
+    }
+    for (int i = 0; i < 6; i++) Ht[i] = H[i] - Hd[i];
+    for (int i = 0; i < 3; i++) {
+        IH[i] = (pc[i] - rp[i]) * m;
+        IH[i + 3] = Iw[i];
+    }
+    for (int i = 0; i < 6; i++) Hs[i] = (-Kp[i]) * Ht[i] - Ki[i] * IH[i];
+    for (int i = 0; i < 3; i++) Hs[i] += m * ra[i];
+    for (int i = 0; i < 6; i++) w[i] = Hs[i] + gw[i];
+    releaseall(v, 10);
+    Py_RETURN_NONE;
+}
+
+/* qp_rows(C_sole, T0, T1, d, tau_max, tau_c, T_f, wrench_target, rows, rhs)
+ *
+ * The rows and right-hand sides of the QP (16)-(19) as WrenchQPBuilder.build lays them out,
+ * rows = [C; T_f; -T_f; G], rhs = [d; tau_max - tau_c; tau_max + tau_c; wrench_target]:
+ *   C (nc, 6k)     the contact rows of every foot for world-aligned wrenches, C_sole's block of
+ *                  foot i times blkdiag(R_i^T, R_i^T) (wrench_qp.world_constraints), R_i the
+ *                  rotation world <- sole, the top-left 3x3 of T_i (4, 4) (T1 unused when k = 1);
+ *                  C_sole (nc, 6k) is block diagonal, nc_i rows per foot
+ *   T_f (n, 6k)    copied unless it is already those rows (the kernel's core writes them there)
+ * G (the last 6 rows) is the core's, written in place, and is not touched. */
+static PyObject *qp_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "qp_rows() takes 10 arguments");
+        return NULL;
+    }
+    Py_buffer v[10];
+    static const Py_ssize_t count[10] = {-1, 16, 16, -1, -1, -1, -1, 6, -1, -1};
+    static const int writable[10] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
+    if (getall(v, args, 10, count, writable) != 0) return NULL;
+    PyObject *result = NULL;
+    const Py_ssize_t n = v[4].len / 8, nc = v[3].len / 8, nrhs = v[9].len / 8;
+    const Py_ssize_t r = nc > 0 ? (v[0].len / 8) / nc : 0, k = r / 6, m = nrhs - 6;
+    if (nc <= 0 || r * nc * 8 != v[0].len || k < 1 || k > KMAX || r != 6 * k || v[5].len != n * 8 ||
+        v[6].len != n * r * 8 || m != nc + 2 * n || v[8].len != nrhs * r * 8) {
+        PyErr_SetString(PyExc_ValueError, "qp_rows: inconsistent sizes");
+        goto done;
+    }
+    const double *Cs = v[0].buf, *d = v[3].buf, *tmax = v[4].buf, *tc = v[5].buf, *Tf = v[6].buf,
+                 *wt = v[7].buf;
+    const double *Ts[2] = {v[1].buf, v[2].buf};
+    double *rows = v[8].buf, *rhs = v[9].buf;
+    for (Py_ssize_t a = 0; a < nc; a++) {
+        double *row = rows + a * r;
+        const double *cs = Cs + a * r;
+        for (Py_ssize_t i = 0; i < k; i++) {
+            const double *T = Ts[i];
+            for (int h = 0; h < 2; h++) /* force, then moment: (c^T R^T)_j = sum_l c_l R_jl */
+                for (int j = 0; j < 3; j++) {
+                    const double *c = cs + 6 * i + 3 * h;
+                    row[6 * i + 3 * h + j] = c[0] * T[4 * j] + c[1] * T[4 * j + 1] + c[2] * T[4 * j + 2];
+                }
+        }
+        rhs[a] = d[a];
+    }
+    double *Tpos = rows + nc * r, *Tneg = rows + (nc + n) * r;
+    if (Tpos != Tf) memcpy(Tpos, Tf, sizeof(double) * n * r);
+    for (Py_ssize_t i = 0; i < n * r; i++) Tneg[i] = -Tf[i];
+    for (Py_ssize_t i = 0; i < n; i++) {
+        rhs[nc + i] = tmax[i] - tc[i];
+        rhs[nc + n + i] = tmax[i] + tc[i];
+    }
+    for (int i = 0; i < 6; i++) rhs[m + i] = wt[i];
+    Py_INCREF(Py_None);
+    result = Py_None;
+done:
+    releaseall(v, 10);
+    return result;
+}
+
+/* qp_check(rows, rhs, x, m, check_tolerance) -> (accepted, |A x - b|_inf, max(G x - h))
+ *
+ * solve_wrench_qp's acceptance of a solution x: wrench_qp._check of the stacked residual
+ * rows x - rhs (m inequality rows first, then the equality rows of (16c), whose right-hand side is
+ * the wrench target), against tol = check_tolerance * max(1, |wrench target|_inf). A non-finite x
+ * is not accepted (its residuals are NaN). */
+static PyObject *qp_check(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "qp_check() takes 5 arguments");
+        return NULL;
+    }
+    Py_buffer v[3];
+    static const Py_ssize_t count[3] = {-1, -1, -1};
+    static const int writable[3] = {0, 0, 0};
+    const Py_ssize_t m = PyLong_AsSsize_t(args[3]);
+    if (m == -1 && PyErr_Occurred()) return NULL;
+    const double check_tolerance = PyFloat_AsDouble(args[4]);
+    if (check_tolerance == -1.0 && PyErr_Occurred()) return NULL;
+    if (getall(v, args, 3, count, writable) != 0) return NULL;
+    PyObject *result = NULL;
+    const Py_ssize_t nr = v[1].len / 8, r = v[2].len / 8;
+    if (v[0].len != nr * r * 8 || m < 0 || m > nr) {
+        PyErr_SetString(PyExc_ValueError, "qp_check: inconsistent sizes");
+        goto done;
+    }
+    const double *rows = v[0].buf, *rhs = v[1].buf, *x = v[2].buf;
+    double scale = 1.0;
+    for (Py_ssize_t a = m; a < nr; a++)
+        if (fabs(rhs[a]) > scale) scale = fabs(rhs[a]);
+    const double tol = check_tolerance * scale;
+    double sx = 0.0;
+    for (Py_ssize_t c = 0; c < r; c++) sx += x[c];
+    if (!isfinite(sx)) {
+        result = Py_BuildValue("(Odd)", Py_False, NAN, NAN);
+        goto done;
+    }
+    double ineq = -INFINITY, eq = 0.0;
+    int nan = 0;
+    for (Py_ssize_t a = 0; a < nr; a++) {
+        double s = 0.0;
+        for (Py_ssize_t c = 0; c < r; c++) s += rows[a * r + c] * x[c];
+        s -= rhs[a];
+        if (isnan(s)) nan = 1;
+        if (a < m) {
+            if (s > ineq) ineq = s;
+        } else if (fabs(s) > eq) {
+            eq = fabs(s);
+        }
+    }
+    if (nan) ineq = eq = NAN;
+    result = Py_BuildValue("(Odd)", (eq <= tol && ineq <= tol) ? Py_True : Py_False, eq, ineq);
+done:
+    releaseall(v, 3);
+    return result;
+}
+
+/* post(T_f, f, tau_c, h_u, G, gravity_wrench, Hdot_star, tau_max, tau, tau_0, Hdot_residual)
+ *     -> the number of joints with |tau| > tau_max
+ *
+ * The torques of an accepted QP (on (16c), G f = wrench_target): with J_bar_j^T f = -T_f f,
+ *   tau = tau_c - J_bar_j^T f (eq. 15a), tau_0 = h_u - J_bar_j^T f (eq. 15c),
+ *   Hdot_residual = G f - m g e_3 - Hdot* (what (16c) misses). */
+static PyObject *post(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "post() takes 11 arguments");
+        return NULL;
+    }
+    Py_buffer v[11];
+    static const Py_ssize_t count[11] = {-1, -1, -1, -1, -1, 6, 6, -1, -1, -1, 6};
+    static const int writable[11] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1};
+    if (getall(v, args, 11, count, writable) != 0) return NULL;
+    PyObject *result = NULL;
+    const Py_ssize_t r = v[1].len / 8, n = v[2].len / 8;
+    if (r < 1 || v[0].len != n * r * 8 || v[3].len != n * 8 || v[4].len != 6 * r * 8 ||
+        v[7].len != n * 8 || v[8].len != n * 8 || v[9].len != n * 8) {
+        PyErr_SetString(PyExc_ValueError, "post: inconsistent sizes");
+        goto done;
+    }
+    const double *Tf = v[0].buf, *f = v[1].buf, *tc = v[2].buf, *hu = v[3].buf, *G = v[4].buf,
+                 *gw = v[5].buf, *Hs = v[6].buf, *tmax = v[7].buf;
+    double *tau = v[8].buf, *tau0 = v[9].buf, *res = v[10].buf;
+    long saturated = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double s = 0.0;
+        for (Py_ssize_t c = 0; c < r; c++) s += Tf[i * r + c] * f[c];
+        const double Jf = -s; /* J_bar_j^T f */
+        tau[i] = tc[i] - Jf;
+        tau0[i] = hu[i] - Jf;
+        if (fabs(tau[i]) > tmax[i]) saturated++;
+    }
+    for (int a = 0; a < 6; a++) {
+        double s = 0.0;
+        for (Py_ssize_t c = 0; c < r; c++) s += G[a * r + c] * f[c];
+        res[a] = s - gw[a] - Hs[a];
+    }
+    result = PyLong_FromLong(saturated);
+done:
+    releaseall(v, 11);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"matvec", (PyCFunction)(void (*)(void))matvec, METH_FASTCALL, "out = A x (float64)."},
     {"core", (PyCFunction)(void (*)(void))core, METH_FASTCALL,
      "The momentum controller's per-tick linear algebra (see the module source)."},
+    {"target", (PyCFunction)(void (*)(void))target, METH_FASTCALL,
+     "Eq. (11a) and the wrench target of (16c) (see the module source)."},
+    {"qp_rows", (PyCFunction)(void (*)(void))qp_rows, METH_FASTCALL,
+     "The QP's rows and right-hand sides in place (see the module source)."},
+    {"qp_check", (PyCFunction)(void (*)(void))qp_check, METH_FASTCALL,
+     "(accepted, |Ax-b|_inf, max(Gx-h)) of a QP solution (see the module source)."},
+    {"post", (PyCFunction)(void (*)(void))post, METH_FASTCALL,
+     "tau, tau_0 and the momentum residual of an accepted QP (see the module source)."},
     {NULL, NULL, 0, NULL},
 };
 

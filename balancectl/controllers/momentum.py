@@ -42,6 +42,7 @@ trace / rows used.
 from __future__ import annotations
 
 import operator
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,11 +58,13 @@ from balancectl.controllers.base import (
 )
 from balancectl.controllers.momentum_raw import MomentumRaw
 from balancectl.controllers.wrench_qp import (
+    CHECK_TOLERANCE,
     Friction,
     QPStatus,
     TorqueMap,
     WrenchQPBuilder,
     WrenchSolution,
+    _solve_daqp,
     check_solver,
     sole_constraints,
     solve_wrench_qp,
@@ -473,6 +476,10 @@ class MomentumTerms:
     torque_map: TorqueMap
     solution: WrenchSolution
     G: np.ndarray = field(repr=False)  # (6, 6k) J_bar_b^T (eq. 10)
+    # G f - m g e_3 - Hdot* and the count of |tau| > tau_max, when the tick computed them (the
+    # fast path); MomentumController.step computes them otherwise
+    Hdot_residual: np.ndarray | None = field(default=None, repr=False)
+    n_saturated: int | None = None
 
 
 @register
@@ -581,9 +588,19 @@ class MomentumController(Controller):
             kernel_opt = "python"
         self._kernel = choose_kernel(kernel_opt, self.n, len(self.feet))
         self.kernel_name = "c" if self._kernel is not None else "python"
+        self._K_p = np.ascontiguousarray(self.gains.K_p, dtype=float)
+        self._K_i = np.ascontiguousarray(self.gains.K_i, dtype=float)
         self.tau_max = self.robot.config.tau_max
         self._tau_max_list = self.tau_max.tolist()
         self._has_ki_com = bool(np.any(self.gains.ki_com))
+        # the whole tick on the C kernel (_evaluate_fast): its case, and a kernel that has it
+        self._fast = (
+            self._kernel is not None
+            and hasattr(self._kernel, "qp_rows")
+            and not self.welded
+            and self.qp_solver == "daqp"
+            and not self._has_ki_com
+        )
         cfg = self.robot.config
         self._sole = {
             side: sole_constraints(cfg.feet[side].rectangle, self.friction) for side in self.feet
@@ -688,6 +705,70 @@ class MomentumController(Controller):
         """The tick's terms without advancing any integrator (the linearisation calls this)."""
         if not self._reset_done:
             raise BalancectlError("MomentumController.evaluate before reset")
+        if self._fast:
+            terms = self._evaluate_fast(t, state, mq)
+            if terms is not None:
+                return terms
+        return self._evaluate(t, state, mq)
+
+    def _evaluate_fast(
+        self, t: float, state: RobotState, mq: ModelQuantities
+    ) -> MomentumTerms | None:
+        """:meth:`_evaluate` on the C kernel from end to end, for the common case (two feet or one
+        foot on the ground, the daqp QP, no CoM integral): eq. (11a) and the wrench target
+        (``_momentum_kernel.target``, the same bits as :meth:`_evaluate`), the core, the QP's rows
+        (``qp_rows``), daqp, the acceptance check (``qp_check``) and eqs. (15a), (15c)
+        (``post``), with the few Python objects a tick needs. None when the QP's solution is not
+        accepted: then :meth:`_evaluate` does the tick (the relaxation and its fallbacks). The
+        rows and the torques differ from :meth:`_evaluate`'s by rounding only (C loops against
+        numpy's BLAS; tests/test_momentum_kernel.py)."""
+        k = self._kernel
+        assert k is not None
+        ref = self.ctx.references.com(t)
+        q_d, dq_d = self.posture_target(ref.p, ref.v)
+        e = state.q_j - q_d
+        de = state.dq_j - dq_d if self.follow_com else state.dq_j
+        if self.corrected:  # eq. (22), as in _evaluate
+            I_w = self.JG_omega_d @ (e if not self.follow_com else state.q_j - self.q_j_desired)
+        else:
+            I_w = self._I_omega
+        raw = mq.momentum_raw  # first: it sets p_com and H
+        out = np.empty(30)  # [H^d, H~, I_H~, Hdot*, wrench target]
+        k.target(
+            mq.mass, mq.H, mq.p_com, ref.p, ref.v, ref.a, I_w,
+            self._K_p, self._K_i, self._gravity_wrench, out,
+        )  # fmt: skip
+        wrench_target = out[24:]
+        core = self._core_kernel(raw, mq, wrench_target, e, de)
+        tau_c, T_f = core.torque_map
+        b = self._builder
+        feet = raw.T_sole
+        k.qp_rows(
+            self._C_sole_blkdiag, feet[self.feet[0]], feet[self.feet[-1]], self._d,
+            self.tau_max, tau_c, T_f, wrench_target, b.rows, b.rhs,
+        )  # fmt: skip
+        t0 = time.perf_counter()
+        f = _solve_daqp(b.rows, b.rhs, b.cost_P, b.cost_q, b.n_inequality)
+        if f is None:
+            return None
+        ok, eq, ineq = k.qp_check(b.rows, b.rhs, f, b.n_inequality, CHECK_TOLERANCE)
+        if not ok:
+            return None
+        solution = WrenchSolution(f, QPStatus.OK, time.perf_counter() - t0, eq, ineq)
+        n = self.n
+        tau, tau_0, residual = np.empty(n), np.empty(n), np.empty(6)
+        n_saturated = k.post(
+            T_f, f, tau_c, core.h_u, core.G, self._gravity_wrench, out[18:24], self.tau_max,
+            tau, tau_0, residual,
+        )  # fmt: skip
+        return MomentumTerms(
+            tau, f, out[6:12], out[12:18], out[18:24], out[0:6], tau_0, ref.p, q_d,
+            core.torque_map, solution, core.G, residual, n_saturated,
+        )  # fmt: skip
+
+    def _evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> MomentumTerms:
+        """The tick: numpy and Python around the core (C kernel or Python path); the reference
+        of :meth:`_evaluate_fast`."""
         g = self.gains
         ref = self.ctx.references.com(t)
         m = mq.mass
@@ -943,9 +1024,14 @@ class MomentumController(Controller):
         sol = terms.solution
         f = terms.f
         wrench = {side: f[6 * i : 6 * i + 6] for i, side in enumerate(self.feet)}
-        Hdot_residual = terms.G @ f  # G f - m g e_3 - Hdot*: what (16c) misses
-        Hdot_residual -= self._gravity_wrench
-        Hdot_residual -= terms.Hdot_star
+        Hdot_residual = terms.Hdot_residual
+        if Hdot_residual is None:
+            Hdot_residual = terms.G @ f  # G f - m g e_3 - Hdot*: what (16c) misses
+            Hdot_residual -= self._gravity_wrench
+            Hdot_residual -= terms.Hdot_star
+        n_saturated = terms.n_saturated
+        if n_saturated is None:
+            n_saturated = sum(map(operator.gt, map(abs, terms.tau.tolist()), self._tau_max_list))
         signals = {
             "H_tilde": terms.H_tilde,
             "I_H": terms.I_H,
@@ -954,9 +1040,7 @@ class MomentumController(Controller):
             "tau_0": terms.tau_0,
             "qp_status": int(sol.status),
             "qp_solve_time": float(sol.solve_time),
-            "tau_saturated": sum(
-                map(operator.gt, map(abs, terms.tau.tolist()), self._tau_max_list)
-            ),
+            "tau_saturated": n_saturated,
         }
         return Command(
             tau=terms.tau,

@@ -39,6 +39,7 @@ class MomentumRaw(NamedTuple):
     p_base: np.ndarray  # (3,)
     feet: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]  # side -> (J_lwa, acc at 0, p)
     R_T: dict[str, np.ndarray]  # side -> (3, 3) R_world_sole^T
+    T_sole: dict[str, np.ndarray]  # side -> (4, 4) the sole's homogeneous pose (world <- sole)
     a0: np.ndarray  # (3,) the nonzero part of Pinocchio's acceleration S_dot nu at nu_dot = 0
 
 
@@ -50,7 +51,7 @@ def compute_momentum_raw(pm: PinocchioModel, mq: ModelQuantities) -> None:
     model, data = pm.model, pm.data
     q, v = mq._q, mq._v
     pin.computeAllTerms(model, data, q, v)
-    feet, R_T = {}, {}
+    feet, R_T, T_sole = {}, {}, {}
     for side, fid in pm.sole_frame_ids.items():
         T = pin.updateFramePlacement(model, data, fid).homogeneous  # (a copy)
         # .vector is a view into the Motion that owns it (no reference kept): copy it while
@@ -62,6 +63,7 @@ def compute_momentum_raw(pm: PinocchioModel, mq: ModelQuantities) -> None:
             T[:3, 3].copy(),
         )
         R_T[side] = T[:3, :3].T
+        T_sole[side] = T
     p_com = data.com[0].copy()
     Ag = np.ascontiguousarray(data.Ag)  # Eigen's column-major storage: a C-ordered copy
     H = np.empty(6)
@@ -76,6 +78,7 @@ def compute_momentum_raw(pm: PinocchioModel, mq: ModelQuantities) -> None:
         mq.state.p_base,
         feet,
         R_T,
+        T_sole,
         mq._a0[:3].copy(),
     )
     mq.__dict__["momentum_raw"] = raw

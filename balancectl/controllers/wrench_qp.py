@@ -210,6 +210,9 @@ class WrenchQPBuilder:
         self.cost_P, self.cost_q = self._P, self._q
         self.torque_rows = self._rows[n_contact_rows : n_contact_rows + n_tau // 2]
         self.momentum_rows = self._rows[m:]
+        # The whole stacked problem, for a caller that fills every row itself (the momentum
+        # controller's C kernel, _momentum_kernel.qp_rows): [G; A], [h; b], m inequality rows.
+        self.rows, self.rhs, self.n_inequality = self._rows, self._rhs, m
         self._problem = qpsolvers.Problem(
             self._P, self._q, self._rows[:m], self._rhs[:m], self._rows[m:], self._rhs[m:]
         )
