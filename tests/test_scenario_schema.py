@@ -301,3 +301,31 @@ def test_json_schema_describes_every_field_with_units():
     assert "[Hz]" in by_path[".control_rate"]["description"]
     assert "[N]" in by_path["Push.force"]["description"]
     assert json_schema()["properties"]["controller"]["discriminator"]["propertyName"] == "type"
+
+
+def test_the_controller_block_is_the_registrys_union():
+    """One registry: the scenario's controller union is CONTROLLERS' settings models, in order,
+    each the settings_model of the class controller_class imports for it; a class that does not
+    match its entry is refused by name."""
+    import typing
+
+    from balancectl.controllers import CONTROLLERS, ControllerType, controller_class
+
+    field = Scenario.model_fields["controller"]
+    members = typing.get_args(field.annotation)
+    assert members == tuple(entry.settings for entry in CONTROLLERS.values())
+    for type_name, entry in CONTROLLERS.items():
+        cls = controller_class(type_name)
+        assert cls.type_name == type_name and cls.settings_model is entry.settings
+        assert entry.settings.model_fields["type"].annotation == typing.Literal[type_name]
+    wrong = ControllerType(RamvSettings, "balancectl.controllers.momentum", "MomentumController")
+    CONTROLLERS["wrong"] = wrong
+    try:
+        with pytest.raises(TypeError, match="do not match the registry"):
+            controller_class("wrong")
+    finally:
+        del CONTROLLERS["wrong"]
+    from balancectl.errors import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="controller type"):
+        controller_class("no_such_controller")

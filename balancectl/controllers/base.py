@@ -16,6 +16,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
+from balancectl.fields import SettingsModel
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.robot import Robot
 from balancectl.model.state import RobotState
@@ -51,10 +52,13 @@ class ControlContext:
 
 
 class Controller(ABC):
-    """One balance controller. Subclasses register with :func:`register`; the runner finds them with
+    """One balance controller: ``type_name`` is its scenario ``controller.type``, ``settings_model``
+    the pydantic model of its settings (balancectl/controllers/<name>_settings.py). The registry
+    (balancectl/controllers/__init__.py CONTROLLERS) names both; the runner finds the class with
     :func:`balancectl.controllers.controller_class`."""
 
     type_name: ClassVar[str]
+    settings_model: ClassVar[type[SettingsModel]]
     actuation: ClassVar[Actuation] = "torque"
 
     def __init__(self, ctx: ControlContext) -> None:
@@ -69,15 +73,6 @@ class Controller(ABC):
     @abstractmethod
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
         """The command for the tick at time ``t`` [s]."""
-
-
-REGISTRY: dict[str, type[Controller]] = {}  # type name -> class; balancectl.controllers fills it
-
-
-def register(cls: type[Controller]) -> type[Controller]:
-    """Class decorator: make ``cls`` the controller of scenario type ``cls.type_name``."""
-    REGISTRY[cls.type_name] = cls
-    return cls
 
 
 def broadcast_gain(

@@ -54,9 +54,9 @@ from balancectl.controllers.base import (
     ControlContext,
     Controller,
     broadcast_gain,
-    register,
 )
 from balancectl.controllers.momentum_raw import MomentumRaw
+from balancectl.controllers.momentum_settings import MomentumSettings
 from balancectl.controllers.wrench_qp import (
     CHECK_TOLERANCE,
     Friction,
@@ -482,7 +482,6 @@ class MomentumTerms:
     n_saturated: int | None = None
 
 
-@register
 class MomentumController(Controller):
     """Nava et al. 2016, eqs. (11)-(19) (``classical``) and Lemma 2, eqs. (22)-(23) (``corrected``).
 
@@ -518,6 +517,7 @@ class MomentumController(Controller):
     """
 
     type_name = "momentum"
+    settings_model = MomentumSettings
     actuation = "torque"
 
     def __init__(self, ctx: ControlContext) -> None:

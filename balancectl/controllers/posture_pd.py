@@ -16,15 +16,15 @@ from balancectl.controllers.base import (
     ControlContext,
     Controller,
     broadcast_gain,
-    register,
 )
+from balancectl.controllers.posture_pd_settings import PosturePDSettings
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.state import RobotState
 
 
-@register
 class PosturePD(Controller):
     type_name = "posture_pd"
+    settings_model = PosturePDSettings
     actuation = "torque"
 
     def __init__(self, ctx: ControlContext) -> None:

@@ -85,7 +85,6 @@ from balancectl.controllers.base import (
     ControlContext,
     Controller,
     broadcast_gain,
-    register,
 )
 from balancectl.controllers.quasi_velocity import (
     TwistMaps,
@@ -95,6 +94,7 @@ from balancectl.controllers.quasi_velocity import (
     quasi_velocity,
     system_angular_velocity,
 )
+from balancectl.controllers.ramv_settings import RamvSettings
 from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.robot import Robot
@@ -341,7 +341,6 @@ class RamvTerms:
     contact_residual: float  # max |C_c^T V_M^ref + J_c theta_dot| [m/s, rad/s]
 
 
-@register
 class RamvController(Controller):
     """Kanamiya 2018, eq. (15), with the RAV inputs of eqs. (19)-(22) (module docstring).
 
@@ -351,6 +350,7 @@ class RamvController(Controller):
     """
 
     type_name = "ramv"
+    settings_model = RamvSettings
     actuation = "servo"
     hold_upper_body = False  # True: the torso joints join the mobility task (module docstring)
 

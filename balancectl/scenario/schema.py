@@ -7,24 +7,50 @@ finished human text (and optionally a sub-``key``), which ``balancectl.scenario.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import (
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
     Field,
     ValidationInfo,
-    WithJsonSchema,
     field_validator,
     model_validator,
 )
-from pydantic_core import PydanticCustomError
 
+from balancectl.controllers import CONTROLLERS
+from balancectl.controllers.momentum_settings import (  # noqa: F401  (re-exported)
+    FrictionSettings,
+    MomentumGainSettings,
+    MomentumSettings,
+    PosturalRegularization,
+)
+from balancectl.controllers.posture_pd_settings import (  # noqa: F401  (re-exported)
+    PosturePDGainSettings,
+    PosturePDSettings,
+)
+from balancectl.controllers.ramv_settings import (  # noqa: F401  (re-exported)
+    AntiWindupSettings,
+    RamvGainSettings,
+    RamvSettings,
+    ServoSettings,
+)
 from balancectl.errors import ScenarioError, UnknownNameError
+from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabulary)
+    Boolean,
+    Gain3,
+    Gain3OrZero,
+    Gain6,
+    GainN,
+    Integer,
+    Number,
+    Positive,
+    SettingsModel,
+    Vec3,
+    fail,
+    gain_field,
+    show,
+)
 from balancectl.paths import available_robots, models_dir
 
 # A ratio of rates (physics steps per control or log tick) counts as whole within this. [-]
@@ -55,141 +81,6 @@ class InvalidScenarioError(ScenarioError):
         super().__init__("\n".join(str(issue) for issue in self.issues))
 
 
-def show(value: Any, limit: int = 200) -> str:
-    """``value`` written as in YAML (``true``, ``null``, ``[50, -1]``), strings quoted; cut to
-    about ``limit`` characters (``...``), without writing out what is cut."""
-    text = _show(value, limit)
-    return text if len(text) <= limit else text[:limit] + "..."
-
-
-def _show(value: Any, limit: int) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if value is None:
-        return "null"
-    if isinstance(value, (list, tuple, dict)):
-        items = value.items() if isinstance(value, dict) else value
-        parts: list[str] = []
-        used = 0
-        for item in items:
-            if used > limit:
-                parts.append("...")
-                break
-            if isinstance(value, dict):
-                k, v = item
-                part = f"{k}: {_show(v, limit - used)}"
-            else:
-                part = _show(item, limit - used)
-            parts.append(part)
-            used += len(part) + 2
-        open_, close = ("{", "}") if isinstance(value, dict) else ("[", "]")
-        return open_ + ", ".join(parts) + close
-    if isinstance(value, float) and not math.isfinite(value):
-        return ".nan" if math.isnan(value) else ("-.inf" if value < 0 else ".inf")
-    text = repr(value)
-    return text if len(text) <= limit else text[: max(limit, 0)] + "..."
-
-
-def fail(message: str, key: str | None = None) -> PydanticCustomError:
-    """A validation error with finished text; ``key`` (dotted) is appended to the error's path."""
-    return PydanticCustomError("scenario", "{message}", {"message": message, "key": key})
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _number(value: Any) -> float:
-    if not _is_number(value):
-        raise fail(f"expected a number, got {show(value)}")
-    return float(value)
-
-
-def _integer(value: Any) -> int:
-    if not isinstance(value, int) or isinstance(value, bool):
-        raise fail(f"expected an integer, got {show(value)}")
-    return value
-
-
-def _boolean(value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise fail(f"expected true or false, got {show(value)}")
-    return value
-
-
-def _vec3(value: Any) -> list[float]:
-    if not (isinstance(value, list) and len(value) == 3 and all(map(_is_number, value))):
-        raise fail(f"expected 3 finite numbers [x, y, z], got {show(value)}")
-    return [float(v) for v in value]
-
-
-Number = Annotated[float, BeforeValidator(_number)]
-Positive = Annotated[float, Field(gt=0), BeforeValidator(_number)]
-Integer = Annotated[int, BeforeValidator(_integer)]
-Boolean = Annotated[bool, BeforeValidator(_boolean)]
-Vec3 = Annotated[list[float], BeforeValidator(_vec3), Field(min_length=3, max_length=3)]
-
-
-def _gain_validator(n: int | None, allow_zero: bool) -> Callable[[Any], Any]:
-    """Check a gain: a scalar (broadcast), a list of ``n`` numbers (any length if ``n`` is None,
-    checked later by ``check_length``), or, for ``n`` None, a mapping joint name -> number."""
-    word = "nonnegative" if allow_zero else "positive"
-
-    def ok(v: Any) -> bool:
-        return _is_number(v) and (v >= 0 if allow_zero else v > 0)
-
-    def validate(value: Any) -> float | list[float] | dict[str, float]:
-        if isinstance(value, list):
-            if (n is None and not value) or (n is not None and len(value) != n):
-                count = f"{n} {word} numbers" if n else f"a non-empty list of {word} numbers"
-                raise fail(f"expected {count}, got {show(value)}")
-            if not all(map(ok, value)):
-                count = f"{n} {word} numbers" if n else f"a list of {word} numbers"
-                raise fail(f"expected {count}, got {show(value)}")
-            return [float(v) for v in value]
-        if isinstance(value, dict) and n is None:
-            for joint, v in value.items():
-                if not isinstance(joint, str) or not ok(v):
-                    raise fail(f"joint {show(joint)}: expected a {word} number, got {show(v)}")
-            return {joint: float(v) for joint, v in value.items()}
-        if _is_number(value):
-            if not ok(value):
-                raise fail(f"expected a {word} number, got {show(value)}")
-            return float(value)
-        shapes = f"a list of {n} {word} numbers" if n else "a list or a mapping joint -> number"
-        raise fail(f"expected a {word} number or {shapes}, got {show(value)}")
-
-    return validate
-
-
-def _gain_schema(n: int | None, allow_zero: bool = False) -> WithJsonSchema:
-    """The JSON schema of a gain: the shapes it accepts."""
-    number = {"type": "number", "minimum" if allow_zero else "exclusiveMinimum": 0}
-    array: dict[str, Any] = {"type": "array", "items": number, "minItems": n or 1}
-    shapes: list[dict[str, Any]] = [number, {**array, "maxItems": n} if n else array]
-    if n is None:
-        shapes.append({"type": "object", "additionalProperties": number})
-    return WithJsonSchema({"anyOf": shapes})
-
-
-Gain3 = Annotated[float | list[float], BeforeValidator(_gain_validator(3, False)), _gain_schema(3)]
-# Zero is meaningful for an integral gain: no integral action.
-Gain3OrZero = Annotated[
-    float | list[float], BeforeValidator(_gain_validator(3, True)), _gain_schema(3, True)
-]
-Gain6 = Annotated[float | list[float], BeforeValidator(_gain_validator(6, False)), _gain_schema(6)]
-GainN = Annotated[
-    float | list[float] | dict[str, float],
-    BeforeValidator(_gain_validator(None, False)),
-    _gain_schema(None),
-]
-
-
-def gain_field(description: str) -> Any:
-    """An optional gain field: None means the robot's default (``models/<robot>.yaml``)."""
-    return Field(default=None, description=f"{description} null = robot default.")
-
-
 def check_length(name: str, value: Any, n: int, joint_names: Sequence[str] | None = None) -> None:
     """Check a per-joint gain (``GainN``) against the robot: a list must have ``n`` entries, a
     mapping's keys must be joints (when ``joint_names`` is given). Raises InvalidScenarioError."""
@@ -204,8 +95,7 @@ def check_length(name: str, value: Any, n: int, joint_names: Sequence[str] | Non
         raise InvalidScenarioError([ScenarioIssue(None, None, name, str(issue))])
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+_Model = SettingsModel  # every scenario model forbids unknown keys
 
 
 class Stance(_Model):
@@ -358,217 +248,15 @@ class ReferencesSettings(_Model):
     )
 
 
-class PosturePDGainSettings(_Model):
-    """Joint-space PD gains (scalar, one per joint, or joint name -> gain)."""
-
-    kp: GainN | None = gain_field("Proportional gain [N m/rad].")
-    kd: GainN | None = gain_field("Derivative gain [N m s/rad].")
-
-
-class PosturePDSettings(_Model):
-    """Joint PD towards the home posture plus gravity compensation."""
-
-    type: Literal["posture_pd"] = Field(description="Posture PD controller.")
-    gains: PosturePDGainSettings = Field(
-        default_factory=PosturePDGainSettings, description="PD gains."
-    )
-
-
-class MomentumGainSettings(_Model):
-    """Gains of the momentum-based controller (Nava et al. 2016)."""
-
-    kp_com: Gain3 | None = gain_field("CoM position gain [1/s^2].")
-    kd_com: Gain3 | None = gain_field("CoM velocity gain [1/s].")
-    ki_com: Gain3 | None = gain_field("CoM integral gain [1/s^3].")
-    kp_ang: Gain3 | None = gain_field("Angular momentum gain [1/s].")
-    ki_ang: Gain3OrZero | None = gain_field(
-        "Angular momentum integral gain [1/s^2]; 0 = the classical variant of eq. (12)."
-    )
-    kp_postural: GainN | None = gain_field("Postural task stiffness [N m/rad].")
-    kd_postural: GainN | None = gain_field("Postural task damping [N m s/rad].")
-    kbar_p: GainN | None = gain_field("Corrected postural stiffness [N m/rad].")
-    kbar_d: GainN | None = gain_field("Corrected postural damping [N m s/rad].")
-
-
-class FrictionSettings(_Model):
-    """Contact constraints of the controller's QP (not the simulator's friction)."""
-
-    mu: Number = Field(default=1 / 3, gt=0, description="Static friction coefficient [-].")
-    torsional_mu: Number = Field(
-        default=1 / 75, gt=0, description="Torsional friction coefficient [m]."
-    )
-    f_min: Number = Field(default=10.0, ge=0, description="Minimum normal force per foot [N].")
-
-
-class PosturalRegularization(_Model):
-    """The authors' regularisation of the postural task (controller.postural: authors_*); null =
-    the form's default (balancectl/controllers/momentum.py POSTURAL_DEFAULTS)."""
-
-    pinv_damping: Number | None = Field(
-        default=None,
-        ge=0,
-        description="eps of the damped Lambda^+ = Lambda^T (Lambda Lambda^T + eps 1)^-1 [-] "
-        "(authors_matlab 5e-6, authors_simulink 0.01).",
-    )
-    pinv_tolerance: Number | None = Field(
-        default=None,
-        ge=0,
-        description="Absolute singular-value tolerance of pinv(N_Lambda M_bar_j, tol) "
-        "(authors_matlab 1e-8, authors_simulink 1e-5).",
-    )
-    identity_stiffness: Number | None = Field(
-        default=None, description="c_p of (diag(K) pinv(N M) + c_p 1) N M [1/s^2] (0.1)."
-    )
-    identity_damping: Number | None = Field(
-        default=None,
-        description="c_d of (diag(D) pinv(N M) + c_d 1) N M [1/s] (authors_matlab 0.1, "
-        "authors_simulink 0).",
-    )
-
-
-class MomentumSettings(_Model):
-    """Momentum-based balance control: a QP on the contact wrenches, then joint torques."""
-
-    type: Literal["momentum"] = Field(description="Momentum-based controller.")
-    variant: Literal["classical", "corrected"] = Field(
-        default="classical",
-        description="Postural task: 'classical' or 'corrected' (Nava et al. 2016).",
-    )
-    qp_solver: Literal["daqp", "quadprog", "clarabel", "osqp", "proxqp"] = Field(
-        default="daqp", description="QP solver (qpsolvers name); the runner checks it is installed."
-    )
-    gains: MomentumGainSettings = Field(default_factory=MomentumGainSettings, description="Gains.")
-    friction: FrictionSettings = Field(
-        default_factory=FrictionSettings, description="QP contact constraints."
-    )
-    regularization: Number = Field(default=1e-6, ge=0, description="QP wrench regularization [-].")
-    kernel: Literal["c", "python"] | None = Field(
-        default=None,
-        description=(
-            "The per-tick linear algebra: 'c' (the compiled kernel, the default when built) or "
-            "'python' (numpy, the reference it is tested against; same results to ~1e-12)."
-        ),
-    )
-    postural: Literal["paper", "authors_matlab", "authors_simulink", "diagonal"] | None = Field(
-        default=None,
-        description=(
-            "The corrected variant's postural term (classical is always eq. 15c): 'paper' (the "
-            "default) = eq. (23) as printed; 'authors_matlab' = the custom MATLAB simulator's "
-            "form (mex-wholebodymodel, damped N_Lambda at q_j(0)); 'authors_simulink' = the "
-            "Simulink torqueBalancing form (damped Lambda^+ everywhere; Python path only); "
-            "'diagonal' = eq. (15c)'s gains with eq. (22)'s integral."
-        ),
-    )
-    postural_regularization: PosturalRegularization = Field(
-        default_factory=PosturalRegularization,
-        description="eps, tol and identity terms of the authors_* postural forms.",
-    )
-    posture_reference: Literal["fixed", "follow_com"] = Field(
-        default="fixed",
-        description=(
-            "q_j^d: 'fixed' = q_j(0), as in the paper; 'follow_com' = q_j(0) + Q (x_com^d(t) - "
-            "x_com^d(0)), the least-inertia posture change that moves the CoM with its reference "
-            "at zero angular momentum with the feet fixed (not in the paper)."
-        ),
-    )
-
-
-class RamvGainSettings(_Model):
-    """Gains of the RAMV controller."""
-
-    k_pc: Gain3 | None = gain_field("CoM position gain [1/s].")
-    k_ob: Gain3 | None = gain_field("Base orientation gain [1/s].")
-    k_rav: Gain3 | None = gain_field("Reaction angular velocity gain [1/s].")
-    k_of: Gain3 | None = gain_field("Foot orientation gain [1/s].")
-    k_sw: Gain6 | None = gain_field("Swing foot gain [1/s] (linear, angular).")
-    k_limits: Positive | None = Field(
-        default=None, description="Joint limit avoidance gain [1/s]. null = robot default."
-    )
-
-
-class ServoSettings(_Model):
-    """The joint actuator that tracks the RAM/V joint reference (balancectl/sim/actuator.py).
-
-    ``pd`` (default): a torque-level PD servo computed in the loop, tau = sat(K (q_ref - q) +
-    D (dq_ref - dq) [+ g_j(q)]), through the plant's torque input; iCub's default K and D are the
-    position-control gains of its simulation model (robotology/icub-models
-    iCub/conf/gazebo_icub_{left,right}_leg.ini, gazebo_icub_torso.ini,
-    gazebo_icub_left_arm_no_hand.ini, [POSITION_CONTROL]: legs 1000 N m/rad, torso and arms
-    100 N m/rad, 10 N m s/rad). ``rigid_engine``: the engine's own position servo (PyBullet
-    POSITION_CONTROL, a velocity constraint: rigid up to the torque limit, whatever kp)."""
-
-    type: Literal["pd", "rigid_engine"] = Field(
-        default="pd",
-        description="'pd': torque-level PD servo in the loop; 'rigid_engine': PyBullet POSITION_CONTROL.",
-    )
-    stiffness: GainN | None = gain_field("PD stiffness K [N m/rad] (type pd).")
-    damping: GainN | None = gain_field("PD damping D [N m s/rad] (type pd).")
-    gravity_feedforward: Boolean = Field(
-        default=False,
-        description="Add the model's joint gravity torques g_j(q) to the PD (type pd).",
-    )
-    kp: Number = Field(
-        default=0.5,
-        gt=0,
-        description="PyBullet positionGain [-] (type rigid_engine; it does not set a stiffness).",
-    )
-    kd: Number = Field(
-        default=1.0, ge=0, description="PyBullet velocityGain [-] (type rigid_engine)."
-    )
-
-
-class AntiWindupSettings(_Model):
-    """Bounds on the integrated joint reference q_ref(k+1) = q_ref(k) + theta_dot dt."""
-
-    enabled: Boolean = Field(default=True, description="Clamp q_ref (false: the raw integral).")
-    limit_margin_deg: Number = Field(
-        default=1.0, ge=0, description="q_ref stays this far inside the URDF joint range [deg]."
-    )
-    max_tracking_error_deg: Number = Field(
-        default=10.0, gt=0, description="|q_ref - q| is kept at most this per joint [deg]."
-    )
-
-
-class RamvSettings(_Model):
-    """Relative angular momentum/velocity (RAMV) balance control by joint velocities."""
-
-    type: Literal["ramv"] = Field(description="RAMV controller.")
-    rav: Literal[
-        "zero_angular_momentum",
-        "reaction_null_space",
-        "roll_noncollocated",
-        "roll_collocated",
-        "off",
-    ] = Field(default="reaction_null_space", description="Reaction angular velocity (RAV) mode.")
-    gains: RamvGainSettings = Field(default_factory=RamvGainSettings, description="Gains.")
-    damping: Number = Field(
-        default=1e-4, gt=0, description="Damping of the pseudo-inverses [-] (keeps them bounded)."
-    )
-    rav_joints: Literal["torso_and_arms", "arms"] = Field(
-        default="torso_and_arms",
-        description=(
-            "Joints left to the RAV level theta_dot^am of eq. (15): 'torso_and_arms' (J_bar_omega as "
-            "written, on iCub the torso too) or 'arms' (the torso held with the base, Sec. 5's "
-            "'coupling only via motion in the arms')."
-        ),
-    )
-    foot_yaw: Boolean = Field(
-        default=False,
-        description=(
-            "Eq. (22) with the yaw of the stance sole(s) too (e_oF_z = its yaw at the start minus "
-            "now); false: e_oF is the sole tilt only (the paper is silent on yaw)."
-        ),
-    )
-    servo: ServoSettings = Field(default_factory=ServoSettings, description="Joint servo.")
-    anti_windup: AntiWindupSettings = Field(
-        default_factory=AntiWindupSettings, description="Bounds on the integrated joint reference."
-    )
-
-
-ControllerSettings = Annotated[
-    PosturePDSettings | MomentumSettings | RamvSettings,
-    Field(discriminator="type"),
-]
+# The union of every controller type's settings model, from the one registry
+# (balancectl/controllers/__init__.py CONTROLLERS), discriminated by `type`.
+if TYPE_CHECKING:
+    ControllerSettings = PosturePDSettings | MomentumSettings | RamvSettings
+else:
+    ControllerSettings = Annotated[
+        Union[tuple(entry.settings for entry in CONTROLLERS.values())],  # noqa: UP007
+        Field(discriminator="type"),
+    ]
 
 
 class Push(_Model):
