@@ -304,26 +304,106 @@ def test_fast_tick_hands_a_rejected_qp_to_the_reference_tick(icub, rng, monkeypa
 
 
 def test_qp_check_is_the_python_check():
-    """qp_check against wrench_qp._check on random stacked problems: acceptance, |Ax - b|_inf and
-    max(Gx - h) (to rounding), the tolerance scaled by the wrench target; a NaN is never accepted."""
+    """qp_check against wrench_qp._check on random stacked problems whose residuals straddle the
+    tolerance (about half accepted): acceptance, |Ax - b|_inf and max(Gx - h) (to rounding), the
+    tolerance scaled by the wrench target (the equality rows' rhs) only; a NaN anywhere in x, the
+    rows or the rhs is never accepted."""
     from balancectl.controllers import wrench_qp as wq
 
     k = mom._momentum_kernel
     rng = np.random.default_rng(3)
-    for trial in range(50):
-        m, r = 20, 12
+    m, r = 20, 12
+    accepted = 0
+    for trial in range(200):
+        scale = 10.0 ** rng.uniform(0, 3)  # the wrench target's size sets the tolerance
         rows = rng.normal(size=(m + 6, r))
         x = rng.normal(size=r)
-        rhs = rows @ x + rng.normal(size=m + 6) * 10.0 ** rng.integers(-9, 0)
-        rhs[m:] *= 1.0 + 100.0 * trial
-        tol = wq.CHECK_TOLERANCE * max(1.0, float(np.max(np.abs(rhs[m:]))))
+        b = rows @ x
+        b[m:] *= scale
+        rows[m:] *= scale
+        tol = wq.CHECK_TOLERANCE * max(1.0, float(np.max(np.abs(b[m:]))))
+        # residuals res = rows x - rhs around the tolerance: inside it, or one row just past it
+        res = np.concatenate([-np.abs(rng.normal(size=m)) * tol, rng.uniform(-0.9, 0.9, 6) * tol])
+        miss = rng.integers(0, 3)  # 0: accepted; 1: an inequality violated; 2: an equality missed
+        if miss:
+            row = rng.integers(0, m) if miss == 1 else m + rng.integers(0, 6)
+            res[row] = rng.uniform(1.1, 2.0) * tol * (1 if miss == 1 else rng.choice([-1, 1]))
+        rhs = b - res
         ok, eq, ineq = wq._check(rows @ x - rhs, m, tol)
         ok_c, eq_c, ineq_c = k.qp_check(rows, rhs, x, m, wq.CHECK_TOLERANCE)
-        assert ok_c == ok
-        assert abs(eq_c - eq) <= 1e-12 * max(1.0, abs(eq))
-        assert abs(ineq_c - ineq) <= 1e-12 * max(1.0, abs(ineq))
-    x[0] = np.nan
+        assert ok_c == ok, (trial, eq, ineq, tol)
+        assert abs(eq_c - eq) <= 1e-9 * tol
+        assert abs(ineq_c - ineq) <= 1e-9 * max(tol, abs(ineq))
+        accepted += ok
+    assert 40 <= accepted <= 100, f"{accepted} of 200 accepted: the cases do not straddle"
+    # the tolerance follows the equality rows only: a large inequality rhs does not widen it
+    rows = np.vstack([np.eye(r), np.zeros((m + 6 - r, r))])
+    x = np.zeros(r)
+    rhs = np.zeros(m + 6)
+    rhs[:m] = 1e6  # slack inequalities, huge
+    rhs[m] = 2e-6  # an equality missed by 2e-6 against tol = 1e-6 * max(1, 2e-6)
     assert k.qp_check(rows, rhs, x, m, wq.CHECK_TOLERANCE)[0] is False
+    rhs[m] = 5e-7
+    assert k.qp_check(rows, rhs, x, m, wq.CHECK_TOLERANCE)[0] is True
+    for where in ("x", "rows", "rhs_ineq", "rhs_eq"):
+        xx, rr, hh = x.copy(), rows.copy(), rhs.copy()
+        if where == "x":
+            xx[3] = np.nan
+        elif where == "rows":
+            rr[5, 5] = np.nan
+        elif where == "rhs_ineq":
+            hh[7] = np.nan
+        else:
+            hh[m + 2] = np.nan
+        ok_c, eq_c, ineq_c = k.qp_check(rr, hh, xx, m, wq.CHECK_TOLERANCE)
+        assert ok_c is False and np.isnan(eq_c) and np.isnan(ineq_c), where
+        if where != "x":
+            assert wq._check(rr @ xx - hh, m, 1.0)[0] is False, where
+
+
+def test_post_is_eqs_15a_15c_and_the_residual():
+    """post against numpy on random data, with joints over their limits: tau = tau_c + T_f f,
+    tau_0 = h_u + T_f f (J_bar_j^T f = -T_f f), G f - m g e_3 - Hdot*, and the count of
+    |tau| > tau_max."""
+    k = mom._momentum_kernel
+    rng = np.random.default_rng(5)
+    for n, r in ((23, 12), (23, 6), (7, 12)):
+        T_f, f = rng.normal(size=(n, r)), rng.normal(size=r) * 50
+        tau_c, h_u = rng.normal(size=n) * 20, rng.normal(size=n) * 20
+        G, gw, Hs = rng.normal(size=(6, r)), rng.normal(size=6), rng.normal(size=6)
+        tau_exp = tau_c + T_f @ f
+        tau_max = np.abs(tau_exp) * rng.choice([0.5, 2.0], n)  # about half saturated
+        tau, tau_0, res = np.empty(n), np.empty(n), np.empty(6)
+        count = k.post(T_f, f, tau_c, h_u, G, gw, Hs, tau_max, tau, tau_0, res)
+        np.testing.assert_allclose(tau, tau_exp, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(tau_0, h_u + T_f @ f, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(res, G @ f - gw - Hs, rtol=1e-12, atol=1e-9)
+        assert count == int(np.sum(np.abs(tau_exp) > tau_max)) > 0
+
+
+def test_fast_path_is_off_where_it_does_not_apply(icub):
+    """The cases _evaluate_fast does not compute: a welded foot (eq. 13, no QP), a CoM integral
+    (ki_com), a QP solver other than daqp, the authors' Simulink form (Python path) and
+    kernel: python."""
+    spec = None
+    gains = icub.config.gains("momentum")
+    cases = {
+        "welded": (("left",), True, {}, gains),
+        "ki_com": (("left", "right"), False, {}, {**gains, "ki_com": [1.0, 1.0, 1.0]}),
+        "quadprog": (("left", "right"), False, {"qp_solver": "quadprog"}, gains),
+        "simulink": (
+            ("left", "right"),
+            False,
+            {"variant": "corrected", "postural": "authors_simulink"},
+            gains,
+        ),
+        "python": (("left", "right"), False, {"kernel": "python"}, gains),
+    }
+    for name, (feet, welded, opts, g) in cases.items():
+        ctx = ControlContext(icub, feet, welded, 1e-3, References(spec), g, opts)
+        assert not mom.MomentumController(ctx)._fast, name
+    ctx = ControlContext(icub, ("left", "right"), False, 1e-3, References(spec), gains, {})
+    assert mom.MomentumController(ctx)._fast
 
 
 def test_tick_functions_reject_bad_sizes():
@@ -331,8 +411,6 @@ def test_tick_functions_reject_bad_sizes():
     buffer)."""
     k = mom._momentum_kernel
     z = np.zeros
-    with pytest.raises(ValueError, match="argument 1"):
-        k.target(1.0, z(6), z(4), z(3), z(3), z(3), z(3), z(6), z(6), z(6), z(30))
     with pytest.raises(ValueError):
         k.target(1.0, z(6), z(3), z(3), z(3), z(3), z(3), z(6), z(6), z(6), z(29))
     with pytest.raises(ValueError):
@@ -348,13 +426,25 @@ def test_tick_functions_reject_bad_sizes():
         bad[i] = wrong
         with pytest.raises(ValueError):
             k.qp_rows(*bad)
+    with pytest.raises(ValueError, match="argument 2"):  # the message names the argument
+        k.target(1.0, z(6), z(4), z(3), z(3), z(3), z(3), z(6), z(6), z(6), z(30))
+    for i, wrong in ((0, z((r, nc))), (1, z(16)), (3, z(nc + 1)), (9, z(nc + 2 * n + 5))):
+        bad = list(good)
+        bad[i] = wrong  # transposed, flat, or one short
+        with pytest.raises(ValueError):
+            k.qp_rows(*bad)
     with pytest.raises(ValueError):
         k.qp_check(z((5, 3)), z(5), z(4), 2, 1e-6)
+    with pytest.raises(ValueError):
+        k.qp_check(z((3, 5)), z(5), z(3), 2, 1e-6)  # transposed rows
     with pytest.raises(ValueError):
         k.qp_check(z((5, 3)), z(5), z(3), 6, 1e-6)
     post = [z((n, r)), z(r), z(n), z(n), z((6, r)), z(6), z(6), z(n), z(n), z(n), z(6)]
     assert k.post(*post) == 0
-    bad = list(post)
-    bad[4] = z((6, r + 1))
-    with pytest.raises(ValueError):
-        k.post(*bad)
+    wrongs = ((0, z((r, n))), (2, z(n + 1)), (3, z(n - 1)), (4, z((3, 2 * r))), (7, z(n + 1)),
+              (8, z(n - 1)), (9, z(n + 1)), (10, z(5)), (1, z(0)))  # fmt: skip
+    for i, wrong in wrongs:
+        bad = list(post)
+        bad[i] = wrong
+        with pytest.raises(ValueError):
+            k.post(*bad)

@@ -318,6 +318,16 @@ def test_the_controller_block_is_the_registrys_union():
         cls = controller_class(type_name)
         assert cls.type_name == type_name and cls.settings_model is entry.settings
         assert entry.settings.model_fields["type"].annotation == typing.Literal[type_name]
+    # the static union mypy reads (under TYPE_CHECKING, never run) names the same models
+    import inspect
+    import re
+
+    static = re.search(
+        r"if TYPE_CHECKING:\n\s+ControllerSettings = ([^\n]+)", inspect.getsource(schema)
+    )
+    assert static is not None
+    names = [name.strip() for name in static.group(1).split("|")]
+    assert names == [entry.settings.__name__ for entry in CONTROLLERS.values()]
     wrong = ControllerType(RamvSettings, "balancectl.controllers.momentum", "MomentumController")
     CONTROLLERS["wrong"] = wrong
     try:

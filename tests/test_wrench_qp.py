@@ -231,3 +231,14 @@ def test_direct_daqp_call_is_qpsolvers_daqp_bit_for_bit(icub):
         else:  # infeasible at that velocity (torque limits): both say so
             assert x is None
     assert found >= 3, found
+
+
+def test_check_rejects_a_nan_wherever_it_is():
+    """_check: a NaN residual anywhere (Python's max skips a NaN that is not first) is never
+    accepted, and its residuals are NaN."""
+    import math
+
+    for r, m in (([-1.0, math.nan, 0.0], 2), ([-1.0, 0.0, 0.0, math.nan], 2), ([math.nan], 0)):
+        ok, eq, ineq = wq._check(np.array(r), m, 1e-6)
+        assert ok is False and math.isnan(eq) and math.isnan(ineq)
+    assert wq._check(np.array([-1.0, 0.0, 1e-7]), 2, 1e-6)[0] is True

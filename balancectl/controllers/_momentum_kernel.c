@@ -429,26 +429,37 @@ done:
 
 /* -- the tick around the QP (MomentumController._evaluate_fast; the reference is evaluate) ----- */
 
-/* A C-contiguous float64 buffer of `count` items (count < 0: any), for the small functions below. */
+_Static_assert(KMAX == 2, "qp_rows reads the poses T0, T1 of at most two feet");
+
+/* A C-contiguous float64 buffer of `count` items (count < 0: any), for the small functions below;
+ * `i` is the argument's position in the Python call (for the message). */
 static int getd(Py_buffer *v, PyObject *obj, Py_ssize_t count, int writable, int i) {
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(obj, v, flags) != 0) return -1;
     if (!native_format(v->format ? v->format : "B", 'd') || v->itemsize != 8 ||
         (count >= 0 && v->len != count * 8)) {
-        PyErr_Format(PyExc_ValueError, "argument %d: expected %zd float64 items, got %zd bytes", i,
-                     count, v->len);
+        if (count >= 0)
+            PyErr_Format(PyExc_ValueError, "argument %d: expected %zd float64 items, got %zd bytes",
+                         i, count, v->len);
+        else
+            PyErr_Format(PyExc_ValueError, "argument %d: expected float64 items", i);
         PyBuffer_Release(v);
         return -1;
     }
     return 0;
 }
 
+/* Is buffer v a 2-D (rows, cols) array? (The counts alone would let a transposed matrix pass.) */
+static int shape2(const Py_buffer *v, Py_ssize_t rows, Py_ssize_t cols) {
+    return v->ndim == 2 && v->shape[0] == rows && v->shape[1] == cols;
+}
+
 /* Gets nb buffers args[0..nb) with the given counts (-1: any) and writable flags; on failure
- * releases those taken and returns -1. */
+ * releases those taken and returns -1. `first`: the position of args[0] in the Python call. */
 static int getall(Py_buffer *v, PyObject *const *args, int nb, const Py_ssize_t *count,
-                  const int *writable) {
+                  const int *writable, int first) {
     for (int i = 0; i < nb; i++) {
-        if (getd(&v[i], args[i], count[i], writable[i], i) != 0) {
+        if (getd(&v[i], args[i], count[i], writable[i], first + i) != 0) {
             for (int j = 0; j < i; j++) PyBuffer_Release(&v[j]);
             return -1;
         }
@@ -482,7 +493,7 @@ static PyObject *target(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_buffer v[10];
     static const Py_ssize_t count[10] = {6, 3, 3, 3, 3, 3, 6, 6, 6, 30};
     static const int writable[10] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 1};
-    if (getall(v, args + 1, 10, count, writable) != 0) return NULL;
+    if (getall(v, args + 1, 10, count, writable, 1) != 0) return NULL;
     const double *H = v[0].buf, *pc = v[1].buf, *rp = v[2].buf, *rv = v[3].buf, *ra = v[4].buf,
                  *Iw = v[5].buf, *Kp = v[6].buf, *Ki = v[7].buf, *gw = v[8].buf;
     double *o = v[9].buf;
@@ -522,12 +533,13 @@ static PyObject *qp_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_buffer v[10];
     static const Py_ssize_t count[10] = {-1, 16, 16, -1, -1, -1, -1, 6, -1, -1};
     static const int writable[10] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
-    if (getall(v, args, 10, count, writable) != 0) return NULL;
+    if (getall(v, args, 10, count, writable, 0) != 0) return NULL;
     PyObject *result = NULL;
     const Py_ssize_t n = v[4].len / 8, nc = v[3].len / 8, nrhs = v[9].len / 8;
     const Py_ssize_t r = nc > 0 ? (v[0].len / 8) / nc : 0, k = r / 6, m = nrhs - 6;
-    if (nc <= 0 || r * nc * 8 != v[0].len || k < 1 || k > KMAX || r != 6 * k || v[5].len != n * 8 ||
-        v[6].len != n * r * 8 || m != nc + 2 * n || v[8].len != nrhs * r * 8) {
+    if (nc <= 0 || !shape2(&v[0], nc, r) || k < 1 || k > KMAX || r != 6 * k ||
+        !shape2(&v[1], 4, 4) || !shape2(&v[2], 4, 4) || v[5].len != n * 8 || !shape2(&v[6], n, r) ||
+        m != nc + 2 * n || !shape2(&v[8], nrhs, r)) {
         PyErr_SetString(PyExc_ValueError, "qp_rows: inconsistent sizes");
         goto done;
     }
@@ -549,7 +561,7 @@ static PyObject *qp_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         rhs[a] = d[a];
     }
     double *Tpos = rows + nc * r, *Tneg = rows + (nc + n) * r;
-    if (Tpos != Tf) memcpy(Tpos, Tf, sizeof(double) * n * r);
+    if (Tpos != Tf) memmove(Tpos, Tf, sizeof(double) * n * r);
     for (Py_ssize_t i = 0; i < n * r; i++) Tneg[i] = -Tf[i];
     for (Py_ssize_t i = 0; i < n; i++) {
         rhs[nc + i] = tmax[i] - tc[i];
@@ -582,10 +594,10 @@ static PyObject *qp_check(PyObject *self, PyObject *const *args, Py_ssize_t narg
     if (m == -1 && PyErr_Occurred()) return NULL;
     const double check_tolerance = PyFloat_AsDouble(args[4]);
     if (check_tolerance == -1.0 && PyErr_Occurred()) return NULL;
-    if (getall(v, args, 3, count, writable) != 0) return NULL;
+    if (getall(v, args, 3, count, writable, 0) != 0) return NULL;
     PyObject *result = NULL;
     const Py_ssize_t nr = v[1].len / 8, r = v[2].len / 8;
-    if (v[0].len != nr * r * 8 || m < 0 || m > nr) {
+    if (!shape2(&v[0], nr, r) || m < 0 || m > nr) {
         PyErr_SetString(PyExc_ValueError, "qp_check: inconsistent sizes");
         goto done;
     }
@@ -635,10 +647,10 @@ static PyObject *post(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     Py_buffer v[11];
     static const Py_ssize_t count[11] = {-1, -1, -1, -1, -1, 6, 6, -1, -1, -1, 6};
     static const int writable[11] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1};
-    if (getall(v, args, 11, count, writable) != 0) return NULL;
+    if (getall(v, args, 11, count, writable, 0) != 0) return NULL;
     PyObject *result = NULL;
     const Py_ssize_t r = v[1].len / 8, n = v[2].len / 8;
-    if (r < 1 || v[0].len != n * r * 8 || v[3].len != n * 8 || v[4].len != 6 * r * 8 ||
+    if (r < 1 || !shape2(&v[0], n, r) || v[3].len != n * 8 || !shape2(&v[4], 6, r) ||
         v[7].len != n * 8 || v[8].len != n * 8 || v[9].len != n * 8) {
         PyErr_SetString(PyExc_ValueError, "post: inconsistent sizes");
         goto done;

@@ -303,9 +303,11 @@ def _check(r: np.ndarray, m: int, tol: float) -> tuple[bool, float, float]:
     (m inequality rows), against the absolute tolerance ``tol``."""
     # Python's max over .tolist() beats numpy's reductions at this size (~2 us vs ~6 us)
     values = r.tolist()
+    if math.isnan(sum(values)):  # Python's max skips a NaN that is not first: test it apart
+        return False, math.nan, math.nan
     ineq = max(values[:m]) if m else -math.inf
     eq = max(map(abs, values[m:])) if len(values) > m else 0.0
-    ok = eq <= tol and ineq <= tol  # False for NaN
+    ok = eq <= tol and ineq <= tol
     return ok, eq, ineq
 
 
