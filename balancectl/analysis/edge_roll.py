@@ -1,0 +1,295 @@
+"""What the RAV input of eq. (22) can do to a rolling foot (Kanamiya 2018, Sec. 7), measured on the
+model: a sole on its toe edge is a *hinge*, not the flat contact that eq. (15) assumes.
+
+The RAM/V law (15) treats every stance sole as fixed (eq. 4: six constraints per sole) and puts the
+RAV level theta_dot^am in N(J_c): joint motion that, for the V_M it commands, moves no sole. A sole
+that rolls on an edge is instead held by five constraints (the edge point's velocity and the two
+angular rates across the edge axis a): the rotation about a is free, and no joint torque acts on
+it. With servo-stiff joints (the joint rates are what the servo imposes) the base velocity then
+follows from (i) the hinge constraints and (ii) the conservation of the generalized momentum along
+the free base direction s (contact impulses act only along the constraints, joint torques only on
+the joints):
+
+    A_b nu_b + A_j theta_dot = 0,          s^T (M_bb nu_b + M_bj theta_dot) = s^T M_b nu^-,
+
+nu^- the velocity before the joint rates are imposed. s^T M_b nu is the angular momentum about the
+edge axis, L_e = a . (l_C + (r_C - p_e) x m v_C), so the roll rate of the soles is
+
+    phi_dot = (L_e - L_e(theta_dot)) / I_e,      I_e = a . I_C a + m |a x (r_C - p_e)|^2,
+
+L_e(theta_dot) the momentum about the edge of the motion "soles still, joints at theta_dot" and I_e
+the locked inertia about the edge. For a RAV-level motion (soles, CoM and base still: theta_dot in
+N(J_c)), L_e(theta_dot) = a . H_C theta_dot = a . I_C Delta omega (eq. 9), so
+
+    d phi_dot / d Delta omega = -(a . I_C)/I_e                                            (*)
+
+whatever the stance (with both soles on one common edge line, double stance has the same single
+free rotation). :func:`roll_rate_map` computes the map from the mass matrix (M, the hinge rows);
+``tests/test_edge_roll.py`` checks it against (*) built from Pinocchio's centroidal momentum
+matrix, against the hinge constraints and against momentum conservation.
+
+:func:`rav_authority` turns it into the figures of the RAV level: the singular values of
+J_bar_omega = J_omega N(J_c) N(J_bar_m) (eq. 15), the roll rate per unit Delta omega^ref about the
+edge axis, the loop gain of eq. (22) (Delta omega^ref = -K_oF e_oF, e_oF = -phi a: negative is
+restoring) and the *stroke*: the smallest RAV-level joint displacement |Delta theta| that rolls the
+robot back by a given angle by reaction alone (momentum about the edge conserved, gravity aside),
+|Delta theta| = I_e |Delta phi| / |a . H_C N| (the minimum-norm solution of
+a . H_C N Delta theta = -I_e Delta phi).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from balancectl.controllers.quasi_velocity import (
+    TwistMaps,
+    contact_maps,
+    coupling_angular_velocity_jacobian,
+)
+from balancectl.controllers.ramv import resolve_joint_rates, upper_body_joints
+from balancectl.errors import BalancectlError
+from balancectl.model.pinocchio_model import ModelQuantities
+from balancectl.model.robot import Robot
+from balancectl.model.rotations import skew
+
+EDGES = ("toe", "heel")
+# A singular value of the hinge rows' base block below RANK_TOL * sigma_max counts as zero [-]: two
+# toe edges a fraction of a millimetre off one line (iCub's home posture: 0.1 mm over the 0.15 m
+# between the feet, sigma_min/sigma_max = 5e-5) count as one line, the servo's compliance taking
+# up the misalignment; exactly, such a chain would be locked.
+RANK_TOL = 1e-3
+
+
+@dataclass(frozen=True)
+class Edge:
+    """The edge line a sole rolls on: a point on it and its unit axis, world frame. A rotation of
+    the sole by +phi about ``axis`` lifts it off everything behind the edge (phi: the tilt)."""
+
+    side: str
+    point: np.ndarray  # (3,) [m] the middle of the edge
+    axis: np.ndarray  # (3,) [-] the sole's y axis (toe edge) or minus it (heel edge)
+
+
+def sole_edges(robot: Robot, mq: ModelQuantities, feet: tuple[str, ...], edge: str) -> list[Edge]:
+    """The ``edge`` ('toe' or 'heel') line of each sole in ``feet`` at the state of ``mq`` (the
+    support rectangles of ``models/<robot>.yaml``)."""
+    if edge not in EDGES:
+        raise BalancectlError(f"sole_edges: edge {edge!r}; valid: {EDGES}")
+    out = []
+    for side in feet:
+        r = robot.config.feet[side].rectangle
+        foot = mq.feet[side]
+        x = r.x_max if edge == "toe" else r.x_min
+        local = np.array([x, 0.5 * (r.y_min + r.y_max), 0.0])
+        axis = foot.R[:, 1] * (1.0 if edge == "toe" else -1.0)
+        out.append(Edge(side, foot.p + foot.R @ local, axis))
+    return out
+
+
+def hinge_rows(mq: ModelQuantities, edges: list[Edge]) -> np.ndarray:
+    """A (5k, 6+n): A nu = [velocity of each edge point (3); angular rate across its axis (2)] per
+    sole, mixed coordinates; A nu = 0 is the sole rolling on its edge without slipping."""
+    rows = []
+    for e in edges:
+        J = mq.feet[e.side].J
+        r = e.point - mq.feet[e.side].p
+        rows.append(J[:3] - skew(r) @ J[3:])  # v_point = v_F + omega x r
+        u, _, _ = np.linalg.svd(e.axis.reshape(3, 1))
+        rows.append(u[:, 1:].T @ J[3:])  # the two directions orthogonal to the axis
+    return np.vstack(rows)
+
+
+@dataclass(frozen=True)
+class RollRateMap:
+    """phi_dot = phi0 + G theta_dot: each sole's roll rate about its edge axis [rad/s] once the
+    joints move at theta_dot (servo-stiff), from the hinge constraints and the momentum about the
+    edge (module docstring)."""
+
+    edges: list[Edge]
+    G: np.ndarray  # (k, n) [-]
+    phi0: np.ndarray  # (k,) [rad/s] the roll rates with the joints stopped
+    base_map: np.ndarray  # (6, n) nu_b = base0 + base_map theta_dot
+    base0: np.ndarray  # (6,)
+    chain: np.ndarray  # (5k, n) the hinge residual no base motion absorbs: (1 - A_b A_b^+) A_j
+    free_directions: int  # dimension of the base motion the hinges leave free
+
+
+def roll_rate_map(
+    mq: ModelQuantities, edges: list[Edge], nu_before: np.ndarray | None = None
+) -> RollRateMap:
+    """The :class:`RollRateMap` at the state of ``mq``; ``nu_before`` (6+n,) the velocity whose
+    momentum is conserved (default: the state's own)."""
+    nu = mq.state.nu if nu_before is None else np.asarray(nu_before, dtype=float)
+    A = hinge_rows(mq, edges)
+    A_b, A_j = A[:, :6], A[:, 6:]
+    U, sig, Vt = np.linalg.svd(A_b)
+    rank = int(np.sum(sig > RANK_TOL * sig[0]))
+    S = Vt[rank:].T  # (6, f) free base directions
+    A_b_pinv = Vt[:rank].T @ np.diag(1.0 / sig[:rank]) @ U[:, :rank].T
+    P = -A_b_pinv @ A_j  # a base motion meeting the hinges for theta_dot (least squares)
+    M = mq.M
+    M_bb, M_bj = M[:6, :6], M[:6, 6:]
+    K = S.T @ M_bb @ S
+    p_before = S.T @ (M[:6] @ nu)
+    beta_map = -np.linalg.solve(K, S.T @ (M_bb @ P + M_bj))
+    beta0 = np.linalg.solve(K, p_before)
+    base_map = P + S @ beta_map
+    base0 = S @ beta0
+    G, phi0 = [], []
+    for e in edges:
+        Jw = mq.feet[e.side].J[3:]
+        G.append(e.axis @ (Jw[:, :6] @ base_map + Jw[:, 6:]))
+        phi0.append(e.axis @ (Jw[:, :6] @ base0))
+    chain = A_j + A_b @ P
+    return RollRateMap(edges, np.array(G), np.array(phi0), base_map, base0, chain, S.shape[1])
+
+
+def edge_momentum(mq: ModelQuantities, edge: Edge, nu: np.ndarray | None = None) -> float:
+    """L_e = a . (l_C + (r_C - p_e) x m v_C) [kg m^2/s]: the angular momentum about the edge axis,
+    from Pinocchio's centroidal momentum matrix (``nu``: default the state's velocity)."""
+    h = mq.A @ (mq.state.nu if nu is None else nu)
+    return float(edge.axis @ (h[3:] + np.cross(mq.p_com - edge.point, h[:3])))
+
+
+def edge_inertia(mq: ModelQuantities, edge: Edge) -> float:
+    """I_e = a . I_C a + m |a x (r_C - p_e)|^2 [kg m^2]: the locked inertia about the edge axis."""
+    d = mq.p_com - edge.point
+    a = edge.axis
+    return float(a @ mq.I_com @ a + mq.mass * np.sum(np.cross(a, d) ** 2))
+
+
+@dataclass(frozen=True)
+class RavAuthority:
+    """What the RAV level of eq. (15) can do to the roll (module docstring), at one state."""
+
+    sigma: np.ndarray  # (3,) singular values of J_bar_omega = J_omega N(J_c) N(J_bar_m) [-]
+    null_dim: int  # rank of N(J_c) N(J_bar_m): the joint motions left to the RAV level
+    roll_per_delta_omega: np.ndarray  # (k,) d phi_dot / d Delta omega^ref along the edge axis [-]
+    reaction_ratio: float  # -(a . I_C a)/I_e: (*) of the module docstring, for comparison [-]
+    rate_per_delta_omega: float  # |J_bar_omega^+ a| [rad/s per rad/s]: joint rates asked
+    stroke_per_rad: float  # |Delta theta| [rad] per rad of roll recovered by reaction alone
+    inertia_edge: float  # I_e [kg m^2]
+    inertia_com: float  # a . I_C a [kg m^2]
+
+
+def rav_authority(
+    robot: Robot,
+    mq: ModelQuantities,
+    feet: tuple[str, ...],
+    edge: str = "toe",
+    rav_joints: str = "torso_and_arms",
+    damping: float = 1e-4,
+) -> RavAuthority:
+    """The :class:`RavAuthority` of the RAM/V controller's RAV level at the state of ``mq``, for the
+    stance soles ``feet`` rolling on their ``edge``; ``rav_joints`` as the controller option
+    (``arms``: the torso joints held with the base, i.e. in the mobility task)."""
+    n = mq.n
+    contact = contact_maps(mq, feet)
+    mobility = None
+    V_bar = None
+    if rav_joints == "arms":
+        sel = upper_body_joints(robot)
+        mobility = TwistMaps(np.zeros((6, sel.size)), np.eye(n)[sel])
+        V_bar = np.zeros(sel.size)
+    elif rav_joints != "torso_and_arms":
+        raise BalancectlError(f"rav_authority: rav_joints {rav_joints!r}")
+    J_omega = coupling_angular_velocity_jacobian(mq)
+    rates = resolve_joint_rates(
+        contact, np.zeros(6), J_omega, damping, mobility, V_bar, delta_omega_ref=np.zeros(3)
+    )
+    N = rates.N_cm
+    Jw_bar = J_omega @ N
+    sigma = np.linalg.svd(Jw_bar, compute_uv=False)
+    edges = sole_edges(robot, mq, feet, edge)
+    a = np.mean([e.axis for e in edges], axis=0)
+    a /= np.linalg.norm(a)
+    rmap = roll_rate_map(mq, edges)
+    Jw_pinv = np.linalg.pinv(Jw_bar, rcond=1e-10)
+    roll = rmap.G @ (Jw_pinv @ a)
+    I_e = float(np.mean([edge_inertia(mq, e) for e in edges]))
+    I_c = float(a @ mq.I_com @ a)
+    h = a @ mq.H_C @ N  # (n,) the RAV level's momentum about the edge axis per joint rate
+    return RavAuthority(
+        sigma=sigma,
+        null_dim=int(round(np.trace(N))),
+        roll_per_delta_omega=roll,
+        reaction_ratio=-I_c / I_e,
+        rate_per_delta_omega=float(np.linalg.norm(Jw_pinv @ a)),
+        stroke_per_rad=I_e / float(np.linalg.norm(h)),
+        inertia_edge=I_e,
+        inertia_com=I_c,
+    )
+
+
+# -- along a run -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RollReplay:
+    """The roll budget along a RAM/V run's log (:func:`replay`), one row per logged sample."""
+
+    t: np.ndarray  # (T,) [s]
+    tilt: np.ndarray  # (T, k) phi of each stance sole about its edge axis [rad] (-a . e_oF)
+    roll_rate: np.ndarray  # (T, k) measured a . omega_sole [rad/s] (the plant's state)
+    roll_rate_model: (
+        np.ndarray
+    )  # (T, k) phi0 + G dq_j: the hinge model with the measured joint rates
+    roll_c: np.ndarray  # (T, k) G theta_dot^c: what the CRB level (legs) commands of the roll
+    roll_am: np.ndarray  # (T, k) G theta_dot^am: what the RAV level commands of it
+    roll_n: np.ndarray  # (T, k) G theta_dot^n
+    roll_momentum: np.ndarray  # (T, k) phi0: the roll rate the momentum about the edge carries
+    sigma: np.ndarray  # (T, 3) singular values of J_bar_omega
+    rate_am: np.ndarray  # (T,) |theta_dot^am| [rad/s]
+    chain_cmd: np.ndarray  # (T,) max |chain theta_dot|: commanded rates the closed chain refuses
+    chain_meas: np.ndarray  # (T,) the same for the measured joint rates [m/s or rad/s]
+    free_directions: np.ndarray  # (T,) int
+
+
+def replay(robot: Robot, log, edge: str = "toe", rav_joints: str = "torso_and_arms") -> RollReplay:
+    """Rebuild the model at every logged sample of a RAM/V run (``log``: a
+    :class:`balancectl.log.reader.RunLog` with the controller's theta_dot^c/am/n) and split the
+    roll rate the hinge model predicts into what each level of eq. (15) commands."""
+    import yaml
+
+    from balancectl.model.state import RobotState
+
+    stance_feet = yaml.safe_load(log.resolved_yaml)["stance"]["feet"]
+    stance = tuple(robot.config.feet) if stance_feet == "both" else (stance_feet,)
+    rows: dict[str, list] = {k: [] for k in RollReplay.__dataclass_fields__}
+    names = ("theta_dot_c", "theta_dot_am", "theta_dot_n")
+    data = {k: log[k] for k in ("state/base_position", "state/base_orientation")}
+    for k in ("state/joint_positions", "state/joint_velocities"):
+        data[k] = log[k]
+    for k in ("state/base_linear_velocity", "state/base_angular_velocity"):
+        data[k] = log[k]
+    for k in names:
+        data[k] = log[f"controller/{k}"]
+    for i, t in enumerate(log.time):
+        s = RobotState(
+            data["state/base_position"][i],
+            data["state/base_orientation"][i],
+            data["state/joint_positions"][i],
+            data["state/base_linear_velocity"][i],
+            data["state/base_angular_velocity"][i],
+            data["state/joint_velocities"][i],
+        )
+        mq = robot.model.compute(s)
+        edges = sole_edges(robot, mq, stance, edge)
+        rm = roll_rate_map(mq, edges)
+        th = {k: np.nan_to_num(data[k][i]) for k in names}
+        rows["t"].append(t)
+        rows["tilt"].append([-(e.axis @ log[f"controller/e_oF_{e.side}"][i]) for e in edges])
+        rows["roll_rate"].append([e.axis @ (mq.feet[e.side].J[3:] @ s.nu) for e in edges])
+        rows["roll_rate_model"].append(rm.phi0 + rm.G @ s.dq_j)
+        rows["roll_c"].append(rm.G @ th["theta_dot_c"])
+        rows["roll_am"].append(rm.G @ th["theta_dot_am"])
+        rows["roll_n"].append(rm.G @ th["theta_dot_n"])
+        rows["roll_momentum"].append(rm.phi0)
+        auth = rav_authority(robot, mq, stance, edge, rav_joints)
+        rows["sigma"].append(auth.sigma)
+        rows["rate_am"].append(np.linalg.norm(th["theta_dot_am"]))
+        cmd = sum(th.values())
+        rows["chain_cmd"].append(np.abs(rm.chain @ cmd).max())
+        rows["chain_meas"].append(np.abs(rm.chain @ s.dq_j).max())
+        rows["free_directions"].append(rm.free_directions)
+    return RollReplay(**{k: np.asarray(v) for k, v in rows.items()})

@@ -1,0 +1,131 @@
+"""The hinge model of a rolling sole (balancectl/analysis/edge_roll.py) against independent
+definitions: the hinge constraints and the momentum about the edge from Pinocchio's centroidal
+momentum matrix (not the mass matrix the map is built from), the closed form (*) of the module
+docstring, finite differences of the sole pose, and the roll pivot of sim/initial.py."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from balancectl.analysis.edge_roll import (
+    edge_inertia,
+    edge_momentum,
+    hinge_rows,
+    rav_authority,
+    roll_rate_map,
+    sole_edges,
+)
+from balancectl.controllers.quasi_velocity import contact_maps
+from balancectl.model.rotations import log_so3
+from balancectl.paths import scenarios_dir
+from balancectl.scenario.loader import load_scenario
+from balancectl.sim.initial import foot_roll_pivot, initial_state
+
+STANCES = {
+    "double": ("ramv_foot_roll.yaml", ("left", "right")),
+    "single": ("ramv_foot_roll_single.yaml", ("left",)),
+}
+
+
+def rolled(icub, stance):
+    name, feet = STANCES[stance]
+    sc = load_scenario(scenarios_dir() / name).scenario
+    s = initial_state(icub, sc)
+    return sc, s, icub.model.compute(s), feet
+
+
+@pytest.mark.parametrize("stance", sorted(STANCES))
+def test_edges_are_the_pivot_of_the_initial_roll(icub, stance):
+    """The edge lines are those sim/initial.py rolls the robot about (point on the line, axis)."""
+    sc, s, mq, feet = rolled(icub, stance)
+    edges = sole_edges(icub, mq, feet, "toe")
+    pivot, axis, _ = foot_roll_pivot(
+        icub, icub.standing_state(s.q_j, sc.stance.feet), sc.initial_state.foot_roll.feet, "toe"
+    )
+    mean = np.mean([e.point for e in edges], axis=0)
+    for e in edges:  # the rolled pose keeps the edge where the standing pose had it
+        assert abs(e.axis @ axis) > 1 - 1e-9
+    off = (mean - pivot) - ((mean - pivot) @ axis) * axis
+    assert np.linalg.norm(off) < 1e-6
+
+
+@pytest.mark.parametrize("stance", sorted(STANCES))
+def test_roll_map_meets_the_hinges_and_conserves_the_momentum_about_the_edge(icub, rng, stance):
+    """For joint rates that the closed chain admits, nu^+ = [base0 + base_map theta_dot; theta_dot]
+    meets every hinge constraint, and the momentum about the edge axis, from Pinocchio's centroidal
+    momentum matrix, is the one before (the map is built from the mass matrix)."""
+    _, s, mq, feet = rolled(icub, stance)
+    edges = sole_edges(icub, mq, feet, "toe")
+    rm = roll_rate_map(mq, edges)
+    assert rm.free_directions == 1
+    A = hinge_rows(mq, edges)
+    Z = sla.null_space(rm.chain)  # joint rates the chain admits
+    for _ in range(3):
+        th = Z @ rng.normal(size=Z.shape[1])
+        nu = np.concatenate([rm.base0 + rm.base_map @ th, th])
+        # exactly, but for the misalignment of the two toe edges (double stance: sigma_min of the
+        # base block, 1e-4, times the free motion: edge_roll.RANK_TOL)
+        sigma_min = np.linalg.svd(A[:, :6], compute_uv=False)[-1]
+        assert np.abs(A @ nu).max() < 1e-9 + 2 * sigma_min * np.linalg.norm(nu[:6])
+        for e in edges:
+            L0, L1 = edge_momentum(mq, e), edge_momentum(mq, e, nu)
+            # double stance: the free rotation is about the mean of two edges 0.1 mm apart
+            tol = 1e-9 if len(edges) == 1 else 1e-4
+            assert abs(L1 - L0) < tol * max(1.0, abs(L0))
+        # the roll rate of each sole, a . omega_sole, is phi0 + G theta_dot
+        for k, e in enumerate(edges):
+            w = mq.feet[e.side].J[3:] @ nu
+            assert abs(e.axis @ w - (rm.phi0[k] + rm.G[k] @ th)) < 1e-9
+
+
+def test_roll_rate_is_the_sole_rotation_by_finite_differences(icub, rng):
+    """phi0 + G theta_dot is the rate of the sole's rotation about its edge axis, measured by
+    central differences of the sole pose along nu^+ (single stance)."""
+    _, s, mq, feet = rolled(icub, "single")
+    (e,) = sole_edges(icub, mq, feet, "toe")
+    rm = roll_rate_map(mq, [e])
+    th = rng.normal(size=icub.n)
+    nu = np.concatenate([rm.base0 + rm.base_map @ th, th])
+    frame = icub.config.feet["left"].sole_frame
+    eps = 1e-6
+    Rp = icub.model.frame_pose(s.integrate(nu, eps), frame).rotation
+    Rm = icub.model.frame_pose(s.integrate(nu, -eps), frame).rotation
+    fd = e.axis @ log_so3(Rp @ Rm.T) / (2 * eps)
+    assert abs(fd - (rm.phi0[0] + rm.G[0] @ th)) < 1e-6
+
+
+@pytest.mark.parametrize("stance", sorted(STANCES))
+def test_rav_level_rolls_the_soles_by_the_reaction_ratio(icub, rng, stance):
+    """(*): for joint rates in N(J_c) (soles, CoM and base still), the roll rate they add is
+    -a . H_C theta_dot / I_e, I_e = a . I_C a + m |a x (r_C - p_e)|^2, from the centroidal map; and
+    the authority per unit Delta omega along a is -(a . I_C a) / I_e."""
+    _, s, mq, feet = rolled(icub, stance)
+    edges = sole_edges(icub, mq, feet, "toe")
+    rm = roll_rate_map(mq, edges)
+    N = sla.null_space(contact_maps(mq, feet).J)
+    for _ in range(3):
+        th = N @ rng.normal(size=N.shape[1])
+        for k, e in enumerate(edges):
+            I_e = e.axis @ mq.I_com @ e.axis + mq.mass * np.sum(
+                np.cross(e.axis, mq.p_com - e.point) ** 2
+            )
+            assert abs(edge_inertia(mq, e) - I_e) < 1e-9
+            expected = -(e.axis @ mq.H_C @ th) / I_e
+            assert abs(rm.G[k] @ th - expected) < 1e-6 * max(1.0, abs(expected))
+    auth = rav_authority(icub, mq, feet, "toe")
+    assert auth.reaction_ratio < 0  # eq. (22)'s sign rolls the soles back towards flat
+    assert np.allclose(auth.roll_per_delta_omega, auth.reaction_ratio, rtol=1e-3)
+
+
+def test_stroke_is_the_minimum_norm_reaction_displacement(icub):
+    """stroke_per_rad = |Delta theta| of the least-norm RAV-level displacement (in N(J_c)) whose
+    momentum about the edge, a . H_C Delta theta, equals I_e (one radian of roll)."""
+    _, s, mq, feet = rolled(icub, "double")
+    auth = rav_authority(icub, mq, feet, "toe")
+    (e, _) = sole_edges(icub, mq, feet, "toe")
+    N = sla.null_space(contact_maps(mq, feet).J)
+    h = (e.axis @ mq.H_C @ N).reshape(1, -1)
+    x = np.linalg.lstsq(h, np.array([edge_inertia(mq, e)]), rcond=None)[0]
+    assert abs(np.linalg.norm(x) - auth.stroke_per_rad) < 1e-3 * auth.stroke_per_rad
