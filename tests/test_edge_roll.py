@@ -129,3 +129,24 @@ def test_stroke_is_the_minimum_norm_reaction_displacement(icub):
     h = (e.axis @ mq.H_C @ N).reshape(1, -1)
     x = np.linalg.lstsq(h, np.array([edge_inertia(mq, e)]), rcond=None)[0]
     assert abs(np.linalg.norm(x) - auth.stroke_per_rad) < 1e-3 * auth.stroke_per_rad
+
+
+def test_replay_of_a_rolling_start_matches_the_plant(icub, tmp_path):
+    """On PyBullet (PD servo, both soles on their toe edges, rolling on at 20 deg/s) the hinge model
+    with the measured joint rates gives the measured roll rate of the soles (the plant's soles do
+    roll about their edges), and the replay's tilt is the logged sole tilt (claims.sole_tilt_deg)."""
+    from balancectl.analysis.claims import sole_tilt_deg
+    from balancectl.analysis.edge_roll import replay
+    from balancectl.log import RunLog
+    from balancectl.runner import run
+
+    res = run(
+        load_scenario(scenarios_dir() / "ramv_foot_roll.yaml", ["duration=0.03", "log.rate=1000"]),
+        tmp_path / "roll",
+    )
+    with RunLog(res.path) as log:
+        rp = replay(icub, log)
+        tilt = sole_tilt_deg(log, "left")
+    assert np.abs(rp.roll_rate_model - rp.roll_rate).max() < 0.01
+    assert np.abs(np.degrees(rp.tilt[:, 0]) - tilt).max() < 1e-3
+    assert np.all(rp.roll_am[:, 0] < 0)  # the commanded RAV motion rolls the soles back

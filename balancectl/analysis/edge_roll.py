@@ -293,3 +293,115 @@ def replay(robot: Robot, log, edge: str = "toe", rav_joints: str = "torso_and_ar
         rows["chain_meas"].append(np.abs(rm.chain @ s.dq_j).max())
         rows["free_directions"].append(rm.free_directions)
     return RollReplay(**{k: np.asarray(v) for k, v in rows.items()})
+
+
+def plant_split(robot: Robot, log_on, log_off, rows: list[int]) -> list[dict[str, float]]:
+    """Finite differences on the plant: two runs from the same start, the RAV level on (eq. 22)
+    and off. At each row, the roll rate G (dq_on - dq_off) the measured difference of joint rates
+    makes, split into the upper body (the joints before the legs in balancectl's order) and the
+    legs, against the same split of the commanded theta_dot^am."""
+    from balancectl.model.state import RobotState
+
+    legs = np.array([robot.config.joints.index(j) for j in robot.config.joints if "_hip_" in j])
+    first_leg = int(legs.min()) if legs.size else robot.n
+    up, lg = np.arange(first_leg), np.arange(first_leg, robot.n)
+    stance = tuple(robot.config.feet)
+    out = []
+    for i in rows:
+        s = RobotState(
+            log_on["state/base_position"][i],
+            log_on["state/base_orientation"][i],
+            log_on["state/joint_positions"][i],
+            log_on["state/base_linear_velocity"][i],
+            log_on["state/base_angular_velocity"][i],
+            log_on["state/joint_velocities"][i],
+        )
+        mq = robot.model.compute(s)
+        G = roll_rate_map(mq, sole_edges(robot, mq, stance, "toe")).G[0]
+        ddq = log_on["state/joint_velocities"][i] - log_off["state/joint_velocities"][i]
+        am = log_on["controller/theta_dot_am"][i]
+        out.append(
+            {
+                "t": float(log_on.time[i]),
+                "measured_upper": float(G[up] @ ddq[up]),
+                "measured_legs": float(G[lg] @ ddq[lg]),
+                "commanded_upper": float(G[up] @ am[up]),
+                "commanded_legs": float(G[lg] @ am[lg]),
+                "tilt_on_minus_off": float(
+                    log_on["controller/e_oF"][i] @ -np.array([0.0, 1.0, 0.0])
+                    - log_off["controller/e_oF"][i] @ -np.array([0.0, 1.0, 0.0])
+                ),
+            }
+        )
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m balancectl.analysis.edge_roll authority SCENARIO.yaml [--rav-joints arms]``,
+    ``... replay RUN.h5 [--every N]``, ``... split ON.h5 OFF.h5``: the figures of the README's
+    paragraph on eq. (22) (Kanamiya section)."""
+    import argparse
+
+    from balancectl.log.reader import RunLog
+    from balancectl.model.robot import load_robot
+    from balancectl.scenario.loader import load_scenario
+    from balancectl.sim.initial import initial_state
+
+    ap = argparse.ArgumentParser(prog="python -m balancectl.analysis.edge_roll")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    a = sub.add_parser("authority")
+    a.add_argument("scenario")
+    a.add_argument("--rav-joints", default="torso_and_arms")
+    r = sub.add_parser("replay")
+    r.add_argument("log")
+    r.add_argument("--every", type=int, default=10)
+    p = sub.add_parser("split")
+    p.add_argument("on")
+    p.add_argument("off")
+    args = ap.parse_args(argv)
+    if args.cmd == "authority":
+        sc = load_scenario(args.scenario).scenario
+        robot = load_robot(sc.robot)
+        mq = robot.model.compute(initial_state(robot, sc))
+        feet = tuple(robot.config.feet) if sc.stance.feet == "both" else (sc.stance.feet,)
+        edge = sc.initial_state.foot_roll.edge if sc.initial_state.foot_roll else "toe"
+        au = rav_authority(robot, mq, feet, edge, args.rav_joints)
+        rm = roll_rate_map(mq, sole_edges(robot, mq, feet, edge))
+        print(f"feet {feet}, RAV joints {args.rav_joints}: N(J_c)N(J_bar_m) rank {au.null_dim}")
+        print(f"  singular values of J_bar_omega       {np.array2string(au.sigma, precision=3)}")
+        print(f"  d phi_dot / d Delta omega_a          {au.roll_per_delta_omega.round(4)}")
+        print(f"  -(a.I_C a)/I_e (closed form)          {au.reaction_ratio:.4f}")
+        print(
+            f"  a.I_C a, I_e [kg m^2]                 {au.inertia_com:.3f}, {au.inertia_edge:.3f}"
+        )
+        print(f"  |J_bar_omega^+ a| [rad/s per rad/s]   {au.rate_per_delta_omega:.2f}")
+        print(f"  stroke [rad of joints per rad roll]   {au.stroke_per_rad:.1f}")
+        print(f"  roll rate carried by the momentum     {rm.phi0.round(3)} rad/s")
+        print(f"  free base rotations left by hinges    {rm.free_directions}")
+        return 0
+    robot = load_robot("icub")
+    if args.cmd == "replay":
+        rp = replay(robot, RunLog(args.log))
+        print(
+            "t tilt roll_rate(plant) roll_rate(model) | G.th_c G.th_am G.th_n phi0 | sigma | |th_am|"
+        )
+        for i in range(0, len(rp.t), args.every):
+            print(
+                f"{rp.t[i]:.3f} {rp.tilt[i, 0]:+.4f} {rp.roll_rate[i, 0]:+.3f} "
+                f"{rp.roll_rate_model[i, 0]:+.3f} | {rp.roll_c[i, 0]:+.3f} {rp.roll_am[i, 0]:+.3f} "
+                f"{rp.roll_n[i, 0]:+.3f} {rp.roll_momentum[i, 0]:+.3f} | "
+                f"{np.array2string(rp.sigma[i], precision=3)} | {rp.rate_am[i]:.1f}"
+            )
+        k = int(np.argmin(rp.sigma[:, -1]))
+        print(
+            f"min sigma_3 {rp.sigma[k, -1]:.3f} at {rp.t[k]:.3f} s; max |th_am| {rp.rate_am.max():.1f}"
+        )
+        return 0
+    on, off = RunLog(args.on), RunLog(args.off)
+    for row in plant_split(robot, on, off, [2, 5, 10, 20, 30, 40]):
+        print(" ".join(f"{k} {v:+.3f}" for k, v in row.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
