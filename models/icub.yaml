@@ -158,9 +158,11 @@ defaults:
     # scenario may set one (the feasibility study found eq. (21) recovers a foot roll only with a
     # RAV gain above K_oB).
     k_rav: null
-    # K_oF of eq. (22). With stiff joints a rolling sole turns at about omega_C + (K_oF - K_oB) e_oF
-    # (omega_C: the locked-body pendulum), so the RAV input recovers actively only for K_oF > K_oB;
-    # 2 K_oB gives an active recovery rate of K_oB.
+    # K_oF of eq. (22). With stiff joints a sole rolling on its edge turns at
+    # omega_pend + (a.I_C a / I_e)(K_oF - K_oB) e_oF (omega_pend: the locked-body pendulum, I_e the
+    # locked inertia about the edge; balancectl/analysis/edge_roll.py), so the RAV input recovers
+    # actively only for K_oF > K_oB; on iCub a.I_C a / I_e = 0.19 (both toe edges), so 2 K_oB gives
+    # an active recovery rate of 1.9 1/s, not K_oB.
     k_of: 20
     k_sw: 10                  # K_SW of eq. (14): swing-foot twist errors, 0.1 s
     k_limits: 5               # joint-limit gradient projection: 5 1/s out of the outer 10% of a range

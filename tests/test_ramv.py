@@ -159,6 +159,20 @@ def test_rav_inputs_of_the_modes(icub):
     assert controller(icub, "off").delta_omega_ref(w, e_oB, e_oF) is None
 
 
+def test_switched_collocated_input_is_eq_22_while_tilted_and_eq_19_when_flat(icub):
+    """roll_collocated_switched: -K_oF e_oF while the stance tilt |e_oF| exceeds RAV_SWITCH_DEG
+    (0.5 deg), -omega_B^ref (eq. 19) below it."""
+    from balancectl.controllers.ramv import RAV_SWITCH_DEG
+
+    g = icub.config.gains("ramv")
+    c = controller(icub, "roll_collocated_switched")
+    w, e_oB = np.array([0.1, 0.2, 0.3]), np.array([0.01, -0.02, 0.0])
+    tilted = np.array([0.0, -np.radians(RAV_SWITCH_DEG) * 1.01, 0.0])
+    flat = np.array([np.radians(RAV_SWITCH_DEG) * 0.7, 0.0, 0.0])
+    assert np.allclose(c.delta_omega_ref(w, e_oB, tilted), -g["k_of"] * tilted)
+    assert np.allclose(c.delta_omega_ref(w, e_oB, flat), -w)
+
+
 def test_servo_targets_integrate_the_joint_rates(icub):
     """q_ref(k+1) = q_ref(k) + theta_dot dt from the measured q at reset; dq_ref = theta_dot; the
     signals have the same keys every tick."""

@@ -18,6 +18,9 @@ One tick (:meth:`RamvController.evaluate`), every quantity in world axes:
       separate gain ``k_rav`` when the scenario sets one (the robot default is null: K_oB);
     - ``roll_collocated``: Delta omega^ref = -K_oF e_oF, eq. (22), e_oF the tilt of the stance
       sole(s) (the rotation taking the mean sole normal to the world z: an IMU on the foot);
+    - ``roll_collocated_switched``: eq. (22) while the stance tilt exceeds :data:`RAV_SWITCH_DEG`,
+      eq. (19) once the soles are flat (Sec. 7's "control switching"; README, Kanamiya section:
+      it ends the wind-up of the RAV joints on one foot, not the double-stance divergence);
     - ``off``: theta_dot^am omitted; the law is then eq. (13) with theta_dot_u of the joint limits.
 * the joint rates, eq. (15), by :func:`resolve_joint_rates`:
       theta_dot = -J_c^+ C_c^T V_M^ref + J_bar_m^+ V~^m_ref + J_bar_omega^+ (Delta omega^ref - omega~)
@@ -106,8 +109,12 @@ RAV_MODES = (
     "reaction_null_space",
     "roll_noncollocated",
     "roll_collocated",
+    "roll_collocated_switched",
     "off",
 )
+# roll_collocated_switched: eq. (22) while the stance soles are tilted by more than this [deg]
+# (the flat criterion of analysis/claims.time_to_flat), eq. (19) otherwise.
+RAV_SWITCH_DEG = 0.5
 # Fraction of each joint's range, at either end, where the joint-limit potential acts. [-]
 JOINT_LIMIT_MARGIN = 0.1
 # Singular values below RANK_TOL * sigma_max are taken as zero in the projectors' bases. [-]
@@ -451,6 +458,10 @@ class RamvController(Controller):
             return -(g.k_ob if g.k_rav is None else g.k_rav) * e_oB
         if self.rav == "roll_collocated":  # eq. (22)
             return -g.k_of * e_oF
+        if self.rav == "roll_collocated_switched":  # Sec. 7's "control switching"
+            if math.hypot(e_oF[0], e_oF[1]) > math.radians(RAV_SWITCH_DEG):
+                return -g.k_of * e_oF  # eq. (22) while the soles roll
+            return -omega_B_ref  # eq. (19) once they are flat
         return None
 
     def integrate_reference(

@@ -538,6 +538,7 @@ class RamvSettings(_Model):
         "reaction_null_space",
         "roll_noncollocated",
         "roll_collocated",
+        "roll_collocated_switched",
         "off",
     ] = Field(default="reaction_null_space", description="Reaction angular velocity (RAV) mode.")
     gains: RamvGainSettings = Field(default_factory=RamvGainSettings, description="Gains.")
