@@ -239,6 +239,9 @@ class RollReplay:
     roll_n: np.ndarray  # (T, k) G theta_dot^n
     roll_momentum: np.ndarray  # (T, k) phi0: the roll rate the momentum about the edge carries
     sigma: np.ndarray  # (T, 3) singular values of J_bar_omega
+    sigma_c: (
+        np.ndarray
+    )  # (T,) smallest singular value of J_c (a stretched knee: the legs' singularity)
     rate_am: np.ndarray  # (T,) |theta_dot^am| [rad/s]
     chain_cmd: np.ndarray  # (T,) max |chain theta_dot|: commanded rates the closed chain refuses
     chain_meas: np.ndarray  # (T,) the same for the measured joint rates [m/s or rad/s]
@@ -287,6 +290,7 @@ def replay(robot: Robot, log, edge: str = "toe", rav_joints: str = "torso_and_ar
         rows["roll_momentum"].append(rm.phi0)
         auth = rav_authority(robot, mq, stance, edge, rav_joints)
         rows["sigma"].append(auth.sigma)
+        rows["sigma_c"].append(np.linalg.svd(contact_maps(mq, stance).J, compute_uv=False)[-1])
         rows["rate_am"].append(np.linalg.norm(th["theta_dot_am"]))
         cmd = sum(th.values())
         rows["chain_cmd"].append(np.abs(rm.chain @ cmd).max())
@@ -336,9 +340,45 @@ def plant_split(robot: Robot, log_on, log_off, rows: list[int]) -> list[dict[str
     return out
 
 
+def attribute_sigma(
+    robot: Robot, log, row: int, groups: dict[str, list[str]], edge: str = "toe"
+) -> dict[str, float]:
+    """sigma_3 (the smallest singular value of J_bar_omega) at logged ``row``, and with each group
+    of joints put back to its value at the first row (the rest of the posture as logged): which
+    joints' motion took the RAV level's authority away. Keys: 'as logged' and the group names."""
+    import yaml
+
+    from balancectl.model.state import RobotState
+
+    stance_feet = yaml.safe_load(log.resolved_yaml)["stance"]["feet"]
+    stance = tuple(robot.config.feet) if stance_feet == "both" else (stance_feet,)
+    q = log["state/joint_positions"]
+    names = list(robot.config.joints)
+
+    def sigma3(q_j: np.ndarray) -> float:
+        s = RobotState(
+            log["state/base_position"][row],
+            log["state/base_orientation"][row],
+            q_j,
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros(robot.n),
+        )
+        return float(rav_authority(robot, robot.model.compute(s), stance, edge).sigma[-1])
+
+    out = {"as logged": sigma3(q[row])}
+    for name, joints in groups.items():
+        idx = [names.index(j) for j in joints]
+        qq = q[row].copy()
+        qq[idx] = q[0][idx]
+        out[name] = sigma3(qq)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m balancectl.analysis.edge_roll authority SCENARIO.yaml [--rav-joints arms]``,
-    ``... replay RUN.h5 [--every N]``, ``... split ON.h5 OFF.h5``: the figures of the README's
+    ``... replay RUN.h5 [--every N]``, ``... attribute RUN.h5 --at T``, ``... split ON.h5 OFF.h5``:
+    the figures of the README's
     paragraph on eq. (22) (Kanamiya section)."""
     import argparse
 
@@ -355,6 +395,9 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("replay")
     r.add_argument("log")
     r.add_argument("--every", type=int, default=10)
+    at = sub.add_parser("attribute")
+    at.add_argument("log")
+    at.add_argument("--at", type=float, required=True, help="time [s] of the logged row")
     p = sub.add_parser("split")
     p.add_argument("on")
     p.add_argument("off")
@@ -383,19 +426,41 @@ def main(argv: list[str] | None = None) -> int:
     if args.cmd == "replay":
         rp = replay(robot, RunLog(args.log))
         print(
-            "t tilt roll_rate(plant) roll_rate(model) | G.th_c G.th_am G.th_n phi0 | sigma | |th_am|"
+            "t tilt roll_rate(plant) roll_rate(model) | G.th_c G.th_am G.th_n phi0 | "
+            "sigma(J_bar_omega) | sigma_min(J_c) | |th_am|"
         )
         for i in range(0, len(rp.t), args.every):
             print(
                 f"{rp.t[i]:.3f} {rp.tilt[i, 0]:+.4f} {rp.roll_rate[i, 0]:+.3f} "
                 f"{rp.roll_rate_model[i, 0]:+.3f} | {rp.roll_c[i, 0]:+.3f} {rp.roll_am[i, 0]:+.3f} "
                 f"{rp.roll_n[i, 0]:+.3f} {rp.roll_momentum[i, 0]:+.3f} | "
-                f"{np.array2string(rp.sigma[i], precision=3)} | {rp.rate_am[i]:.1f}"
+                f"{np.array2string(rp.sigma[i], precision=3)} | {rp.sigma_c[i]:.4f} | "
+                f"{rp.rate_am[i]:.1f}"
             )
         k = int(np.argmin(rp.sigma[:, -1]))
+        j = int(np.argmin(rp.sigma_c))
         print(
-            f"min sigma_3 {rp.sigma[k, -1]:.3f} at {rp.t[k]:.3f} s; max |th_am| {rp.rate_am.max():.1f}"
+            f"min sigma_3 {rp.sigma[k, -1]:.3f} at {rp.t[k]:.3f} s; min sigma(J_c) "
+            f"{rp.sigma_c[j]:.4f} at {rp.t[j]:.3f} s; max |th_am| {rp.rate_am.max():.1f} rad/s; "
+            f"max |roll rate plant - model| {np.abs(rp.roll_rate - rp.roll_rate_model).max():.3f}"
         )
+        before = rp.t < rp.t[j]
+        if before.any():
+            d = np.abs(rp.roll_rate - rp.roll_rate_model)[before].max()
+            print(f"max |roll rate plant - model| before {rp.t[j]:.3f} s: {d:.4f} rad/s")
+        return 0
+    if args.cmd == "attribute":
+        log = RunLog(args.log)
+        row = int(np.argmin(np.abs(log.time - args.at)))
+        joints = list(robot.config.joints)
+        groups = {
+            "torso": [j for j in joints if j.startswith("torso")],
+            "arms": [j for j in joints if "shoulder" in j or "elbow" in j],
+            "knees": [j for j in joints if j.endswith("knee")],
+            "legs": [j for j in joints if "hip" in j or "knee" in j or "ankle" in j],
+        }
+        for k, v in attribute_sigma(robot, log, row, groups).items():
+            print(f"t {log.time[row]:.3f} sigma_3 {k}: {v:.3f}")
         return 0
     on, off = RunLog(args.on), RunLog(args.off)
     for row in plant_split(robot, on, off, [2, 5, 10, 20, 30, 40]):
