@@ -248,16 +248,20 @@ class RollReplay:
     free_directions: np.ndarray  # (T,) int
 
 
-def replay(robot: Robot, log, edge: str = "toe", rav_joints: str = "torso_and_arms") -> RollReplay:
+def replay(robot: Robot, log, edge: str = "toe", rav_joints: str | None = None) -> RollReplay:
     """Rebuild the model at every logged sample of a RAM/V run (``log``: a
     :class:`balancectl.log.reader.RunLog` with the controller's theta_dot^c/am/n) and split the
-    roll rate the hinge model predicts into what each level of eq. (15) commands."""
+    roll rate the hinge model predicts into what each level of eq. (15) commands (``rav_joints``:
+    None, the run's ``controller.rav_joints``)."""
     import yaml
 
     from balancectl.model.state import RobotState
 
-    stance_feet = yaml.safe_load(log.resolved_yaml)["stance"]["feet"]
+    resolved = yaml.safe_load(log.resolved_yaml)
+    stance_feet = resolved["stance"]["feet"]
     stance = tuple(robot.config.feet) if stance_feet == "both" else (stance_feet,)
+    if rav_joints is None:  # the run's own choice
+        rav_joints = resolved["controller"].get("rav_joints", "torso_and_arms")
     rows: dict[str, list] = {k: [] for k in RollReplay.__dataclass_fields__}
     names = ("theta_dot_c", "theta_dot_am", "theta_dot_n")
     data = {k: log[k] for k in ("state/base_position", "state/base_orientation")}
