@@ -150,3 +150,33 @@ def test_replay_of_a_rolling_start_matches_the_plant(icub, tmp_path):
     assert np.abs(rp.roll_rate_model - rp.roll_rate).max() < 0.01
     assert np.abs(np.degrees(rp.tilt[:, 0]) - tilt).max() < 1e-3
     assert np.all(rp.roll_am[:, 0] < 0)  # the commanded RAV motion rolls the soles back
+
+
+@pytest.mark.parametrize("stance", sorted(STANCES))
+def test_loop_gain_of_eq_22_is_the_reaction_ratio_times_k_of_minus_k_ob(icub, stance):
+    """At a roll at rest with the CoM on its reference, the whole commanded theta_dot of eq. (15)
+    with eq. (22) rolls the soles at -(a.I_C a / I_e)(K_oF - K_oB) phi on the hinge model
+    (models/icub.yaml, k_of): the base task levels the base through the legs (omega_B^ref =
+    K_oB e_oB, e_oB = e_oF after the re-anchoring) and the RAV level adds -K_oF e_oF."""
+    from balancectl.controllers.base import ControlContext
+    from balancectl.controllers.ramv import RamvController
+    from balancectl.controllers.references import References
+
+    sc, s, mq, feet = rolled(icub, stance)
+    s = s.with_velocity(np.zeros(6 + icub.n))  # at rest
+    mq = icub.model.compute(s)
+    gains = icub.config.gains("ramv")
+    ctx = ControlContext(icub, feet, False, 1e-3, References({}), gains, {"rav": "roll_collocated"})
+    c = RamvController(ctx)
+    c.ctx.references.reset(0.0, mq.p_com, s.R_world_base)
+    c.reset(0.0, s, mq)
+    terms = c.evaluate(0.0, s, mq)
+    edges = sole_edges(icub, mq, feet, "toe")
+    rm = roll_rate_map(mq, edges)
+    phi = -(edges[0].axis @ terms.e_oF_stance)
+    assert phi > 0.04  # the scenario's roll (3 or 4 deg)
+    ratio = (edges[0].axis @ mq.I_com @ edges[0].axis) / edge_inertia(mq, edges[0])
+    k = float(np.mean(gains["k_of"])) - float(np.mean(gains["k_ob"]))
+    expected = -ratio * k * phi
+    got = rm.G @ terms.rates.total
+    assert np.allclose(got, expected, rtol=1e-4), (got, expected)
