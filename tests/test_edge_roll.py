@@ -180,3 +180,49 @@ def test_loop_gain_of_eq_22_is_the_reaction_ratio_times_k_of_minus_k_ob(icub, st
     expected = -ratio * k * phi
     got = rm.G @ terms.rates.total
     assert np.allclose(got, expected, rtol=1e-4), (got, expected)
+
+
+def test_plant_split_of_two_runs(icub, tmp_path):
+    """plant_split on two 10 ms runs from one start (eq. 22 on and off): the upper body / legs
+    split covers every joint once (legs: iCub's hip, knee and ankle joints), the measured part
+    sums to G (dq_on - dq_off), and the tilt difference is that of the logged sole tilts."""
+    from balancectl.analysis.claims import sole_tilt_deg
+    from balancectl.analysis.edge_roll import plant_split
+    from balancectl.log import RunLog
+    from balancectl.model.state import RobotState
+    from balancectl.runner import run
+
+    logs = {}
+    for rav in ("roll_collocated", "off"):
+        sets = ["duration=0.01", "log.rate=1000", f"controller.rav={rav}"]
+        logs[rav] = run(
+            load_scenario(scenarios_dir() / "ramv_foot_roll.yaml", sets), tmp_path / rav
+        )
+    with RunLog(logs["roll_collocated"].path) as on, RunLog(logs["off"].path) as off:
+        (row,) = plant_split(icub, on, off, [5])
+        s = RobotState(
+            *(
+                on[k][5]
+                for k in (
+                    "state/base_position",
+                    "state/base_orientation",
+                    "state/joint_positions",
+                    "state/base_linear_velocity",
+                    "state/base_angular_velocity",
+                    "state/joint_velocities",
+                )
+            )
+        )
+        mq = icub.model.compute(s)
+        G = roll_rate_map(mq, sole_edges(icub, mq, ("left", "right"), "toe")).G[0]
+        ddq = on["state/joint_velocities"][5] - off["state/joint_velocities"][5]
+        legs = [
+            i
+            for i, j in enumerate(icub.config.joints)
+            if any(k in j for k in ("hip", "knee", "ankle"))
+        ]
+        up = [i for i in range(icub.n) if i not in legs]
+        assert abs(row["measured_legs"] - G[legs] @ ddq[legs]) < 1e-12
+        assert abs(row["measured_upper"] - G[up] @ ddq[up]) < 1e-12
+        d_tilt = sole_tilt_deg(on, "left")[5] - sole_tilt_deg(off, "left")[5]
+        assert abs(np.degrees(row["tilt_on_minus_off"]) - d_tilt) < 1e-4 * max(1.0, abs(d_tilt))

@@ -35,6 +35,11 @@ restoring) and the *stroke*: the smallest RAV-level joint displacement |Delta th
 robot back by a given angle by reaction alone (momentum about the edge conserved, gravity aside),
 |Delta theta| = I_e |Delta phi| / |a . H_C N| (the minimum-norm solution of
 a . H_C N Delta theta = -I_e Delta phi).
+
+Along a run's log, :func:`replay` splits the roll rate into what each level of eq. (15) commands,
+:func:`attribute_sigma` finds which joints took the RAV level's authority away and
+:func:`plant_split` compares two runs (RAV on and off) on the plant; ``python -m
+balancectl.analysis.edge_roll authority|replay|attribute|split`` prints the README's figures.
 """
 
 from __future__ import annotations
@@ -303,17 +308,31 @@ def replay(robot: Robot, log, edge: str = "toe", rav_joints: str | None = None) 
     return RollReplay(**{k: np.asarray(v) for k, v in rows.items()})
 
 
-def plant_split(robot: Robot, log_on, log_off, rows: list[int]) -> list[dict[str, float]]:
+def plant_split(
+    robot: Robot, log_on, log_off, rows: list[int], edge: str = "toe"
+) -> list[dict[str, float]]:
     """Finite differences on the plant: two runs from the same start, the RAV level on (eq. 22)
-    and off. At each row, the roll rate G (dq_on - dq_off) the measured difference of joint rates
-    makes, split into the upper body (the joints before the legs in balancectl's order) and the
-    legs, against the same split of the commanded theta_dot^am."""
+    and off. At each row, the roll rate G (dq_on - dq_off) that the measured difference of joint
+    rates makes (first stance sole), split into the upper body and the legs (the joints on the
+    path from the base to a sole), against the same split of the commanded theta_dot^am, and the
+    difference of the soles' tilts [rad]."""
+    import yaml
+
     from balancectl.model.state import RobotState
 
-    legs = np.array([robot.config.joints.index(j) for j in robot.config.joints if "_hip_" in j])
-    first_leg = int(legs.min()) if legs.size else robot.n
-    up, lg = np.arange(first_leg), np.arange(first_leg, robot.n)
-    stance = tuple(robot.config.feet)
+    stance_feet = yaml.safe_load(log_on.resolved_yaml)["stance"]["feet"]
+    stance = tuple(robot.config.feet) if stance_feet == "both" else (stance_feet,)
+    m = robot.model.model
+    names = list(robot.config.joints)
+    legs = set()
+    for foot in robot.config.feet.values():
+        j = m.frames[m.getFrameId(foot.sole_frame)].parentJoint
+        while j > 0:
+            if m.names[j] in names:
+                legs.add(names.index(m.names[j]))
+            j = m.parents[j]
+    lg = np.array(sorted(legs), dtype=int)
+    up = np.array([i for i in range(robot.n) if i not in legs], dtype=int)
     out = []
     for i in rows:
         s = RobotState(
@@ -325,9 +344,13 @@ def plant_split(robot: Robot, log_on, log_off, rows: list[int]) -> list[dict[str
             log_on["state/joint_velocities"][i],
         )
         mq = robot.model.compute(s)
-        G = roll_rate_map(mq, sole_edges(robot, mq, stance, "toe")).G[0]
+        edges = sole_edges(robot, mq, stance, edge)
+        G = roll_rate_map(mq, edges).G[0]
+        a, side = edges[0].axis, edges[0].side
         ddq = log_on["state/joint_velocities"][i] - log_off["state/joint_velocities"][i]
         am = log_on["controller/theta_dot_am"][i]
+        tilt_on = -(a @ log_on[f"controller/e_oF_{side}"][i])
+        tilt_off = -(a @ log_off[f"controller/e_oF_{side}"][i])
         out.append(
             {
                 "t": float(log_on.time[i]),
@@ -335,10 +358,11 @@ def plant_split(robot: Robot, log_on, log_off, rows: list[int]) -> list[dict[str
                 "measured_legs": float(G[lg] @ ddq[lg]),
                 "commanded_upper": float(G[up] @ am[up]),
                 "commanded_legs": float(G[lg] @ am[lg]),
-                "tilt_on_minus_off": float(
-                    log_on["controller/e_oF"][i] @ -np.array([0.0, 1.0, 0.0])
-                    - log_off["controller/e_oF"][i] @ -np.array([0.0, 1.0, 0.0])
-                ),
+                "tilt_on_minus_off": float(tilt_on - tilt_off),
+                # |dq_on - dq_off| / |theta_dot^am| per group: how much of the RAV command the
+                # servo has realised
+                "realised_upper": float(np.linalg.norm(ddq[up]) / np.linalg.norm(am[up])),
+                "realised_legs": float(np.linalg.norm(ddq[lg]) / np.linalg.norm(am[lg])),
             }
         )
     return out
