@@ -129,6 +129,9 @@ def test_stroke_is_the_minimum_norm_reaction_displacement(icub):
     h = (e.axis @ mq.H_C @ N).reshape(1, -1)
     x = np.linalg.lstsq(h, np.array([edge_inertia(mq, e)]), rcond=None)[0]
     assert abs(np.linalg.norm(x) - auth.stroke_per_rad) < 1e-3 * auth.stroke_per_rad
+    # and the gain of the map from RAV joint rates to the roll rate, |G N| (mass-matrix hinge
+    # model), is 1 / stroke (centroidal map): G N = -(a . H_C N) / I_e
+    assert np.allclose(auth.roll_gain, 1.0 / auth.stroke_per_rad, rtol=1e-3)
 
 
 def test_replay_of_a_rolling_start_matches_the_plant(icub, tmp_path):

@@ -175,6 +175,7 @@ class RavAuthority:
     reaction_ratio: float  # -(a . I_C a)/I_e: (*) of the module docstring, for comparison [-]
     rate_per_delta_omega: float  # |J_bar_omega^+ a| [rad/s per rad/s]: joint rates asked
     stroke_per_rad: float  # |Delta theta| [rad] per rad of roll recovered by reaction alone
+    roll_gain: np.ndarray  # (k,) |G N|: the largest roll rate per unit RAV-level joint rate [-]
     inertia_edge: float  # I_e [kg m^2]
     inertia_com: float  # a . I_C a [kg m^2]
 
@@ -223,6 +224,7 @@ def rav_authority(
         reaction_ratio=-I_c / I_e,
         rate_per_delta_omega=float(np.linalg.norm(Jw_pinv @ a)),
         stroke_per_rad=I_e / float(np.linalg.norm(h)),
+        roll_gain=np.linalg.norm(rmap.G @ N, axis=1),
         inertia_edge=I_e,
         inertia_com=I_c,
     )
@@ -244,9 +246,8 @@ class RollReplay:
     roll_n: np.ndarray  # (T, k) G theta_dot^n
     roll_momentum: np.ndarray  # (T, k) phi0: the roll rate the momentum about the edge carries
     sigma: np.ndarray  # (T, 3) singular values of J_bar_omega
-    sigma_c: (
-        np.ndarray
-    )  # (T,) smallest singular value of J_c (a stretched knee: the legs' singularity)
+    roll_gain: np.ndarray  # (T,) |G N| of the first stance sole (RavAuthority.roll_gain)
+    sigma_c: np.ndarray  # (T,) smallest singular value of J_c (stretched knees: legs singular)
     rate_am: np.ndarray  # (T,) |theta_dot^am| [rad/s]
     chain_cmd: np.ndarray  # (T,) max |chain theta_dot|: commanded rates the closed chain refuses
     chain_meas: np.ndarray  # (T,) the same for the measured joint rates [m/s or rad/s]
@@ -299,6 +300,7 @@ def replay(robot: Robot, log, edge: str = "toe", rav_joints: str | None = None) 
         rows["roll_momentum"].append(rm.phi0)
         auth = rav_authority(robot, mq, stance, edge, rav_joints)
         rows["sigma"].append(auth.sigma)
+        rows["roll_gain"].append(auth.roll_gain[0])
         rows["sigma_c"].append(np.linalg.svd(contact_maps(mq, stance).J, compute_uv=False)[-1])
         rows["rate_am"].append(np.linalg.norm(th["theta_dot_am"]))
         cmd = sum(th.values())
@@ -447,6 +449,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         print(f"  |J_bar_omega^+ a| [rad/s per rad/s]   {au.rate_per_delta_omega:.2f}")
         print(f"  stroke [rad of joints per rad roll]   {au.stroke_per_rad:.1f}")
+        print(f"  |G N| roll rate per RAV joint rate    {au.roll_gain.round(4)}")
         print(f"  roll rate carried by the momentum     {rm.phi0.round(3)} rad/s")
         print(f"  free base rotations left by hinges    {rm.free_directions}")
         return 0
@@ -455,18 +458,23 @@ def main(argv: list[str] | None = None) -> int:
         rp = replay(robot, RunLog(args.log))
         print(
             "t tilt roll_rate(plant) roll_rate(model) | G.th_c G.th_am G.th_n phi0 | "
-            "sigma(J_bar_omega) | sigma_min(J_c) | |th_am|"
+            "sigma(J_bar_omega) | |G N| | sigma_min(J_c) | |th_am|"
         )
         for i in range(0, len(rp.t), args.every):
             print(
                 f"{rp.t[i]:.3f} {rp.tilt[i, 0]:+.4f} {rp.roll_rate[i, 0]:+.3f} "
                 f"{rp.roll_rate_model[i, 0]:+.3f} | {rp.roll_c[i, 0]:+.3f} {rp.roll_am[i, 0]:+.3f} "
                 f"{rp.roll_n[i, 0]:+.3f} {rp.roll_momentum[i, 0]:+.3f} | "
-                f"{np.array2string(rp.sigma[i], precision=3)} | {rp.sigma_c[i]:.4f} | "
+                f"{np.array2string(rp.sigma[i], precision=3)} | {rp.roll_gain[i]:.4f} | "
+                f"{rp.sigma_c[i]:.4f} | "
                 f"{rp.rate_am[i]:.1f}"
             )
         k = int(np.argmin(rp.sigma[:, -1]))
         j = int(np.argmin(rp.sigma_c))
+        g = int(np.argmin(rp.roll_gain))
+        print(
+            f"|G N| {rp.roll_gain[0]:.4f} at the start, min {rp.roll_gain[g]:.4f} at {rp.t[g]:.3f} s"
+        )
         print(
             f"min sigma_3 {rp.sigma[k, -1]:.3f} at {rp.t[k]:.3f} s; min sigma(J_c) "
             f"{rp.sigma_c[j]:.4f} at {rp.t[j]:.3f} s; max |th_am| {rp.rate_am.max():.1f} rad/s; "
