@@ -173,6 +173,25 @@ def test_switched_collocated_input_is_eq_22_while_tilted_and_eq_19_when_flat(icu
     assert np.allclose(c.delta_omega_ref(w, e_oB, flat), -w)
 
 
+def test_switched_collocated_input_reaches_the_law_of_a_double_stance_tick(icub):
+    """The tick itself (evaluate, whatever path serves it) applies roll_collocated_switched: on both
+    toe edges at 4 deg, Delta omega^ref = -K_oF e_oF of the stance soles, and the RAV level is on
+    (a path that did not know the mode would leave it off: Delta omega^ref NaN)."""
+    from balancectl.sim.initial import initial_state
+
+    sc = load_scenario(SCENARIOS / "ramv_foot_roll_at_rest.yaml").scenario
+    s = initial_state(icub, sc)
+    mq = icub.model.compute(s)
+    c = controller(icub, "roll_collocated_switched")
+    c.ctx.references.reset(0.0, mq.p_com, s.R_world_base)
+    c.reset(0.0, s, mq)
+    terms = c.evaluate(0.0, s, mq)
+    g = icub.config.gains("ramv")
+    assert np.all(np.isfinite(terms.delta_omega_ref))
+    assert np.allclose(terms.delta_omega_ref, -g["k_of"] * terms.e_oF_stance)
+    assert np.abs(terms.rates.am).max() > 0
+
+
 def test_servo_targets_integrate_the_joint_rates(icub):
     """q_ref(k+1) = q_ref(k) + theta_dot dt from the measured q at reset; dq_ref = theta_dot; the
     signals have the same keys every tick."""
