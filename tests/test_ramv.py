@@ -159,6 +159,39 @@ def test_rav_inputs_of_the_modes(icub):
     assert controller(icub, "off").delta_omega_ref(w, e_oB, e_oF) is None
 
 
+def test_switched_collocated_input_is_eq_22_while_tilted_and_eq_19_when_flat(icub):
+    """roll_collocated_switched: -K_oF e_oF while the stance tilt |e_oF| exceeds RAV_SWITCH_DEG
+    (0.5 deg), -omega_B^ref (eq. 19) below it."""
+    from balancectl.controllers.ramv import RAV_SWITCH_DEG
+
+    g = icub.config.gains("ramv")
+    c = controller(icub, "roll_collocated_switched")
+    w, e_oB = np.array([0.1, 0.2, 0.3]), np.array([0.01, -0.02, 0.0])
+    tilted = np.array([0.0, -np.radians(RAV_SWITCH_DEG) * 1.01, 0.0])
+    flat = np.array([np.radians(RAV_SWITCH_DEG) * 0.7, 0.0, 0.0])
+    assert np.allclose(c.delta_omega_ref(w, e_oB, tilted), -g["k_of"] * tilted)
+    assert np.allclose(c.delta_omega_ref(w, e_oB, flat), -w)
+
+
+def test_switched_collocated_input_reaches_the_law_of_a_double_stance_tick(icub):
+    """The tick itself (evaluate, whatever path serves it) applies roll_collocated_switched: on both
+    toe edges at 4 deg, Delta omega^ref = -K_oF e_oF of the stance soles, and the RAV level is on
+    (a path that did not know the mode would leave it off: Delta omega^ref NaN)."""
+    from balancectl.sim.initial import initial_state
+
+    sc = load_scenario(SCENARIOS / "ramv_foot_roll_at_rest.yaml").scenario
+    s = initial_state(icub, sc)
+    mq = icub.model.compute(s)
+    c = controller(icub, "roll_collocated_switched")
+    c.ctx.references.reset(0.0, mq.p_com, s.R_world_base)
+    c.reset(0.0, s, mq)
+    terms = c.evaluate(0.0, s, mq)
+    g = icub.config.gains("ramv")
+    assert np.all(np.isfinite(terms.delta_omega_ref))
+    assert np.allclose(terms.delta_omega_ref, -g["k_of"] * terms.e_oF_stance)
+    assert np.abs(terms.rates.am).max() > 0
+
+
 def test_servo_targets_integrate_the_joint_rates(icub):
     """q_ref(k+1) = q_ref(k) + theta_dot dt from the measured q at reset; dq_ref = theta_dot; the
     signals have the same keys every tick."""
