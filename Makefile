@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
 
-$(STAMP): pyproject.toml setup.py balancectl/controllers/_momentum_kernel.c balancectl/sim/_state_kernel.c balancectl/_buffers.h
+$(STAMP): pyproject.toml setup.py balancectl/controllers/_momentum_kernel.c balancectl/sim/_state_kernel.c balancectl/sim/_bullet_capi.c balancectl/sim/_state_convert.h balancectl/_buffers.h
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --upgrade --quiet pip
 	$(BIN)/pip install --quiet -e '.[dev,video,pandas,rlv]'

@@ -1,7 +1,8 @@
 """The C extensions of balancectl (metadata: pyproject.toml), built by ``pip install -e .`` with the
-machine's C compiler: the momentum controller's per-tick linear algebra and World.get_state's
-conversion. Each has a Python reference path it is tested against (controller.kernel: python;
-World(..., kernel=False)) and taken when the extension could not be built (``optional``: a
+machine's C compiler: the momentum controller's per-tick linear algebra, World.get_state's
+conversion and PyBulletPlant's plant I/O through Bullet's client C API. Each has a Python
+reference path it is tested against (controller.kernel: python; World(..., kernel=False);
+PyBulletPlant(..., capi=False)) and taken when the extension could not be built (``optional``: a
 machine without a C compiler still installs; tests/test_*_kernel.py fail there, so CI cannot
 miss it).
 
@@ -32,14 +33,15 @@ class build_py(_build_py):
                 self.copy_file(str(src), str(dst))
 
 
-def _extension(module: str, source: str) -> Extension:
+def _extension(module: str, source: str, flags: tuple[str, ...] = (), **kw: list[str]) -> Extension:
     # optional: no C compiler gives a warning, and the Python paths run
     return Extension(
         module,
         sources=[source],
-        depends=["balancectl/_buffers.h"],
-        extra_compile_args=["-O2"],
+        depends=["balancectl/_buffers.h", "balancectl/sim/_state_convert.h"],
+        extra_compile_args=["-O2", *flags],
         optional=True,
+        **kw,
     )
 
 
@@ -50,5 +52,13 @@ setup(
             "balancectl.controllers._momentum_kernel", "balancectl/controllers/_momentum_kernel.c"
         ),
         _extension("balancectl.sim._state_kernel", "balancectl/sim/_state_kernel.c"),
+        # PyBulletPlant's plant I/O through Bullet's client C API (sim/bullet_capi.py)
+        # -ffp-contract=off: no fused multiply-adds in foot_wrench's sums (the Python path's bits)
+        _extension(
+            "balancectl.sim._bullet_capi",
+            "balancectl/sim/_bullet_capi.c",
+            ("-ffp-contract=off",),
+            libraries=["dl"],
+        ),
     ],
 )

@@ -11,6 +11,11 @@ The only module of balancectl that imports pybullet. Conventions handled here, i
   accelerations 23% off the rigid-body model.
 * The robot is loaded with ``URDF_USE_INERTIA_FROM_FILE`` (PyBullet otherwise recomputes inertia
   from collision shapes) and without ``URDF_MERGE_FIXED_LINKS`` (see model/urdf.py).
+
+The per-tick I/O (state read, torques, step, ground contacts) goes through Bullet's client C API
+when sim/bullet_capi.py can verify it on this pybullet (``kernel_name`` ``c-api``; its docstring
+says what that costs in fragility), else through pybullet's functions (``c``: the state's
+conversion in C, ``python``): the same bits either way.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from balancectl.errors import BalancectlError, SimulationError, UnknownNameError
 from balancectl.model.robot import Robot
 from balancectl.model.rotations import cross3, matrix_to_quat, quat_to_matrix, rpy_to_matrix
 from balancectl.model.state import RobotState, quat_rows
+from balancectl.sim.bullet_capi import CapiIO, open_capi
 from balancectl.sim.plant import FootContact, Plant, PlantOptions
 
 try:  # read_state's conversion in C (setup.py builds it; _get_state_python is the reference)
@@ -76,9 +82,11 @@ class PyBulletPlant(Plant):
         options: PlantOptions | None = None,
         solver_iterations: int = 50,
         kernel: bool = True,
+        capi: bool = True,
     ) -> None:
         """``kernel``: read_state's conversion in C (balancectl/sim/_state_kernel.c) when built;
-        False takes the Python reference path."""
+        False takes the Python reference path (and no C API). ``capi``: the per-tick I/O through
+        Bullet's client C API (sim/bullet_capi.py) when it verifies on this pybullet."""
         options = PlantOptions() if options is None else options
         super().__init__(robot, options)
         c = options.contact
@@ -92,7 +100,7 @@ class PyBulletPlant(Plant):
             options.joint_limits,
         )
         self._state_kernel = _state_kernel if kernel else None
-        self.kernel_name = "c" if self._state_kernel is not None else "python"
+        self._io: CapiIO | None = None
         with c_output_silenced():  # PyBullet prints 'argv[0]=' at connect
             self.p = BulletClient(connection_mode=pybullet.DIRECT)
         self._cid = self.p._client  # for the per-tick calls, made on the module directly
@@ -123,12 +131,14 @@ class PyBulletPlant(Plant):
 
         cfg = robot.config
         name_to_index: dict[str, int] = {}
+        qu_index: dict[int, tuple[int, int]] = {}  # joint -> Bullet's actual-state q, u indices
         self.link_index: dict[str, int] = {p.getBodyInfo(self.body)[0].decode(): -1}
         for i in range(p.getNumJoints(self.body)):
             info = p.getJointInfo(self.body, i)
             self.link_index[info[12].decode()] = i
             if info[2] != pybullet.JOINT_FIXED:
                 name_to_index[info[1].decode()] = i
+                qu_index[i] = (info[3], info[4])
         missing = [j for j in cfg.joints if j not in name_to_index]
         if missing or len(name_to_index) != cfg.n:
             self.close()
@@ -182,7 +192,26 @@ class PyBulletPlant(Plant):
         self._constraints: list[int] = []
         # The robot's contact points with the ground since the last step, queried once and shared
         # by every foot and the stop check (one getContactPoints instead of three per tick).
-        self._points: tuple | None = None
+        # (With the C API: the number of points, buffered in self._io.)
+        self._points: tuple | int | None = None
+        if capi and self._state_kernel is not None:
+            self._io = open_capi(
+                pybullet,
+                self._cid,
+                self.body,
+                self.plane,
+                self.joint_indices,
+                [qu_index[j][0] for j in self.joint_indices],
+                [qu_index[j][1] for j in self.joint_indices],
+            )
+
+    @property
+    def kernel_name(self) -> str:
+        """The per-tick path: ``c-api`` (Bullet's client C API), ``c`` (pybullet's functions, the
+        state converted in C) or ``python``."""
+        if self._io is not None:
+            return "c-api"
+        return "c" if self._state_kernel is not None else "python"
 
     # -- actuation ---------------------------------------------------------------------------
     def disable_motors(self) -> None:
@@ -196,6 +225,9 @@ class PyBulletPlant(Plant):
 
     def apply_torques(self, tau: np.ndarray) -> None:
         """Joint torques [N m] in balancectl's joint order, held until changed."""
+        if self._io is not None:
+            self._io.apply_torques(np.ascontiguousarray(tau, dtype=float))
+            return
         pybullet.setJointMotorControlArray(
             self.body,
             self.joint_indices,
@@ -222,25 +254,48 @@ class PyBulletPlant(Plant):
         )
 
     def step(self) -> None:
-        pybullet.stepSimulation(physicsClientId=self._cid)  # (the wrapper costs a partial per call)
+        if self._io is not None:
+            self._io.step()
+        else:
+            pybullet.stepSimulation(physicsClientId=self._cid)  # (the wrapper: a partial per call)
         self._points = None
 
     def refresh_contacts(self) -> None:
         self.p.performCollisionDetection()
         self._points = None
+        if self._io is not None:
+            self._ground_count()  # verifies the C API's first contacts before a run starts
+
+    def _ground_count(self) -> int | None:
+        """With the C API: the number of the robot's ground contact points now, buffered in
+        self._io (cached until the next step); None on the Python path. The first non-empty
+        set is checked against getContactPoints; a difference turns the C API off."""
+        io = self._io
+        if io is None:
+            return None
+        if self._points is None:
+            n = io.ground_points()
+            if n and not io.contacts_verified and not io.verify_contacts(pybullet, n):
+                self._io = None
+                return None
+            self._points = n
+        return self._points  # type: ignore[return-value]
 
     def _ground_points(self) -> tuple:
         """PyBullet's contact points of the robot with the ground now (cached until the next step;
         in PyBullet's order, which a per-link query keeps: the same sums, bit for bit)."""
+        if self._io is not None:  # (self._points is the C API's count then: not cached here)
+            return self._query_points()
         if self._points is None:
-            self._points = (
-                pybullet.getContactPoints(
-                    bodyA=self.body, bodyB=self.plane, physicsClientId=self._cid
-                )
-                if self.plane >= 0
-                else ()
-            )
-        return self._points
+            self._points = self._query_points()
+        return self._points  # type: ignore[return-value]
+
+    def _query_points(self) -> tuple:
+        if self.plane < 0:
+            return ()
+        return pybullet.getContactPoints(
+            bodyA=self.body, bodyB=self.plane, physicsClientId=self._cid
+        )
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, s: RobotState) -> None:
@@ -257,6 +312,18 @@ class PyBulletPlant(Plant):
 
     def read_state(self) -> RobotState:
         """The robot's state in balancectl's conventions."""
+        io = self._io
+        if io is not None:
+            n = io.n
+            buf = np.empty(25 + 2 * n)
+            if io.read_state(self._R_B_inertial, self._p_B_inertial, buf):
+                s = RobotState.__new__(RobotState)  # views of one fresh buffer, as below
+                s.p_base, s.quat_world_base = buf[0:3], buf[3:7]
+                s.R_world_base = buf[7:16].reshape(3, 3)
+                s.v_base, s.omega_base = buf[16:19], buf[19:22]
+                s.q_j, s.dq_j = buf[25 : 25 + n], buf[25 + n :]
+                return s
+            return self._get_state_python(*io.raw_state())  # a non-finite state: numpy's rules
         # pybullet directly: the BulletClient wrapper builds a functools.partial per call
         cid = self._cid
         pos, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=cid)
@@ -357,6 +424,15 @@ class PyBulletPlant(Plant):
         summed over PyBullet's contact points of the foot link with the ground."""
         p_sole, R_sole = self.sole_pose(side)
         link = self.foot_link[side]
+        n = self._ground_count()
+        if n is not None:  # the C API: the same sums in C (_bullet_capi.c, foot_wrench)
+            wrench, count = self._io.foot_wrench(n, link, p_sole)  # type: ignore[union-attr]
+            cop = (
+                FootContact.centre_of_pressure(wrench[:3], wrench[3:], R_sole)
+                if count
+                else np.full(2, np.nan)
+            )
+            return FootContact(wrench, cop, count > 0, count, p_sole, R_sole)
         pts = [c for c in self._ground_points() if c[3] == link]
         # On Python floats, component by component in numpy's order (the same bits as the
         # vector form f += c9 n + c10 l1 + c12 l2, m += (p - p_sole) x force; ~10x cheaper).
@@ -386,6 +462,9 @@ class PyBulletPlant(Plant):
 
     def ground_contact_links(self) -> set[str]:
         """Links of the robot touching the ground now."""
+        n = self._ground_count()
+        if n is not None:
+            return {self._link_name[i] for i in self._io.links[:n].tolist()}  # type: ignore[union-attr]
         return {self._link_name[c[3]] for c in self._ground_points()}
 
     def apply_wrench(self, link: str, force: np.ndarray, point_in_link: np.ndarray) -> None:
@@ -510,6 +589,7 @@ class PyBulletPlant(Plant):
         return {"pybullet_version": str(pybullet.getAPIVersion())}
 
     def close(self) -> None:
+        self._io = None  # its client handle dies with the connection
         try:
             self.p.disconnect()
         except pybullet.error:
