@@ -75,7 +75,7 @@ _Static_assert(sizeof(struct contact_point) == 176, "b3ContactPointData is 176 b
 _Static_assert(sizeof(struct contact_information) == 16, "b3ContactInformation is 16 bytes");
 
 typedef void *b3Client, *b3Command, *b3Status;
-static struct {
+struct functions {
     int (*can_submit)(b3Client);
     b3Status (*submit)(b3Client, b3Command);
     int (*status_type)(b3Status);
@@ -90,7 +90,8 @@ static struct {
     int (*set_torque)(b3Command, int, double);
     b3Command (*step_init)(b3Client);
     int ready;
-} B;
+};
+static struct functions B; /* bound by a successful bind() only */
 
 static void *resolve(void *lib, const char *name, int *ok) {
     void *f = dlsym(lib, name);
@@ -112,30 +113,31 @@ static PyObject *bind(PyObject *self, PyObject *args) {
     if (!PyArg_ParseTuple(args, "sKKK", &path, &off_init, &off_submit, &off_clients)) return NULL;
     void *lib = dlopen(path, RTLD_NOW | RTLD_NOLOAD);
     if (lib == NULL) return PyLong_FromLong(0);
+    struct functions F = {0};
     int ok = 1;
     void *init = resolve(lib, "PyInit_pybullet", &ok);
-    B.submit = (b3Status(*)(b3Client, b3Command))resolve(lib, "b3SubmitClientCommandAndWaitStatus", &ok);
-    B.can_submit = (int (*)(b3Client))resolve(lib, "b3CanSubmitCommand", &ok);
-    B.status_type = (int (*)(b3Status))resolve(lib, "b3GetStatusType", &ok);
-    B.actual_state_init = (b3Command(*)(b3Client, int))resolve(lib, "b3RequestActualStateCommandInit", &ok);
-    B.actual_state = (int (*)(b3Status, int *, int *, int *, const double **, const double **,
+    F.submit = (b3Status(*)(b3Client, b3Command))resolve(lib, "b3SubmitClientCommandAndWaitStatus", &ok);
+    F.can_submit = (int (*)(b3Client))resolve(lib, "b3CanSubmitCommand", &ok);
+    F.status_type = (int (*)(b3Status))resolve(lib, "b3GetStatusType", &ok);
+    F.actual_state_init = (b3Command(*)(b3Client, int))resolve(lib, "b3RequestActualStateCommandInit", &ok);
+    F.actual_state = (int (*)(b3Status, int *, int *, int *, const double **, const double **,
                               const double **, const double **))resolve(lib, "b3GetStatusActualState", &ok);
-    B.contact_init = (b3Command(*)(b3Client))resolve(lib, "b3InitRequestContactPointInformation", &ok);
-    B.filter_a = (void (*)(b3Command, int))resolve(lib, "b3SetContactFilterBodyA", &ok);
-    B.filter_b = (void (*)(b3Command, int))resolve(lib, "b3SetContactFilterBodyB", &ok);
-    B.contact_information =
+    F.contact_init = (b3Command(*)(b3Client))resolve(lib, "b3InitRequestContactPointInformation", &ok);
+    F.filter_a = (void (*)(b3Command, int))resolve(lib, "b3SetContactFilterBodyA", &ok);
+    F.filter_b = (void (*)(b3Command, int))resolve(lib, "b3SetContactFilterBodyB", &ok);
+    F.contact_information =
         (void (*)(b3Client, struct contact_information *))resolve(lib, "b3GetContactPointInformation", &ok);
-    B.joint_control_init = (b3Command(*)(b3Client, int, int))resolve(lib, "b3JointControlCommandInit2", &ok);
-    B.set_torque = (int (*)(b3Command, int, double))resolve(lib, "b3JointControlSetDesiredForceTorque", &ok);
-    B.step_init = (b3Command(*)(b3Client))resolve(lib, "b3InitStepSimulationCommand", &ok);
+    F.joint_control_init = (b3Command(*)(b3Client, int, int))resolve(lib, "b3JointControlCommandInit2", &ok);
+    F.set_torque = (int (*)(b3Command, int, double))resolve(lib, "b3JointControlSetDesiredForceTorque", &ok);
+    F.step_init = (b3Command(*)(b3Client))resolve(lib, "b3InitStepSimulationCommand", &ok);
     dlclose(lib); /* RTLD_NOLOAD took a reference; pybullet's own keeps it loaded */
     uintptr_t base = base_of(init);
     if (!ok || base == 0 || (uintptr_t)init - base != off_init ||
-        base_of((void *)B.submit) != base || (uintptr_t)B.submit - base != off_submit) {
-        B.ready = 0;
-        return PyLong_FromLong(0);
+        base_of((void *)F.submit) != base || (uintptr_t)F.submit - base != off_submit) {
+        return PyLong_FromLong(0); /* B unchanged: a failed bind leaves an earlier one */
     }
-    B.ready = 1;
+    F.ready = 1;
+    B = F;
     return PyLong_FromUnsignedLongLong((unsigned long long)(base + off_clients));
 }
 
