@@ -2,35 +2,48 @@
 
 pybullet's functions are wrappers over the ``b3*`` functions of Bullet's client C API, which the
 pybullet extension exports. Per physics step the runner reads the state, asks for the ground
-contacts, writes the torques and steps; through pybullet that is five calls building ~150 Python
-objects (getBasePositionAndOrientation, getBaseVelocity and getJointStates make three actual-state
-requests for one state). :class:`CapiIO` makes the same requests to the same server from C, on
-the plant's own pybullet connection, into preallocated buffers: the same data, bit for bit
-(tests/test_bullet_capi.py compares whole runs with the Python path).
+contacts, writes the torques and steps: through pybullet, five calls that build ~150 Python
+objects (getBasePositionAndOrientation, getBaseVelocity and getJointStates make three
+actual-state requests for one state). :class:`CapiIO` makes the same requests to the same server
+from C, on the plant's own pybullet connection, into preallocated buffers. The data are the
+same, bit for bit, as those of pybullet's functions with the state converted by _state_kernel.c
+(``kernel_name`` ``c``, the default before): tests/test_bullet_capi.py compares states, contacts
+and whole runs. (The pure Python conversion, ``kernel=False``, agrees with both to rounding:
+tests/test_state_kernel.py.)
 
-The connection's handle is private to pybullet: ``sPhysicsClients1``, pybullet.c's static array of
-``b3PhysicsClientHandle`` indexed by ``physicsClientId``. It is found through the extension's ELF
-symbol table (not its dynamic one): the runtime address of an exported symbol minus its
+The connection's handle is private to pybullet: ``sPhysicsClients1``, pybullet.c's static array
+of ``b3PhysicsClientHandle`` indexed by ``physicsClientId``. It is found through the extension's
+ELF symbol table (not its dynamic one): the runtime address of an exported symbol minus its
 symbol-table value is the load base, and base + the array's value is the array.
 
-What this costs in fragility, and what guards each part (any failed guard: :func:`open_capi`
-returns None and the plant takes the Python path, with no error; ``kernel_name`` says which ran):
+What this costs in fragility, and what guards each part. Any failed guard: :func:`open_capi`
+returns None and the plant takes pybullet's functions, with no error; ``kernel_name`` (and the
+log's ``kernel_path``) says which path ran.
 
-* pybullet's private names: ``sPhysicsClients1`` (a static array of 1024 pointers) must be in the
-  symbol table of the extension file that is loaded: a stripped build, another layout or another
-  size fails :func:`_symbols`. dladdr must confirm the load base on two exported symbols.
-* Bullet's public structs and enums (SharedMemoryPublic.h: b3ContactPointData, status types,
-  CONTROL_MODE_TORQUE), compiled into _bullet_capi.c: they are only trusted at
-  ``SHARED_MEMORY_MAGIC_NUMBER`` == :data:`API_VERSION` (``pybullet.getAPIVersion()``, bumped by
-  Bullet at every incompatible change of those structures).
-* Behaviour: at construction one state read is compared, bit for bit, with pybullet's
-  three calls, and the first non-empty contact set with ``getContactPoints`` (every field used);
-  a difference turns the C path off for good (:meth:`CapiIO.verify_contacts`).
+* A private name: ``sPhysicsClients1`` must be in the ``.symtab`` of the loaded extension file,
+  with the size of 1024 pointers. A stripped build (pip wheels are not stripped today), a
+  renamed or resized array, or a non-ELF platform fails :func:`_symbols`. The load base is
+  confirmed by dladdr on two exported symbols (``bind``).
+* Bullet's public structs and enums (SharedMemoryPublic.h: b3ContactPointData, the status
+  types, CONTROL_MODE_TORQUE), compiled into _bullet_capi.c, and the prototypes of the
+  b3* functions used (unchanged since 2017): trusted only at ``SHARED_MEMORY_MAGIC_NUMBER`` ==
+  :data:`API_VERSION` (``pybullet.getAPIVersion()``, which Bullet bumps at incompatible changes
+  of those structures; pybullet 3.2.x has kept 202010061).
+* Behaviour, checked at construction: one state read, bit for bit against pybullet's three
+  calls; the first non-empty contact set against ``getContactPoints`` (every field foot_contact
+  uses, in order; a difference turns the C path off for good, PyBulletPlant._ground_count). The
+  torque and step commands cannot be compared before a run without changing it: the torque
+  command's status is checked at every call (RuntimeError if Bullet refuses it), the step's is
+  ignored as pybullet ignores it; the whole-run tests compare both.
+* What no guard can catch: a wrong pointer that still passes these checks would crash the
+  process rather than raise. The checks make that need a pybullet build that keeps the magic
+  number, the symbol, its size and the exported addresses yet changes what they mean.
 * Lifetime: the handle dies with the connection; PyBulletPlant.close drops :class:`CapiIO`
-  before disconnecting. A client disconnected behind the plant's back is refused by
-  ``b3CanSubmitCommand`` on each call, as pybullet's own getPhysicsClient does.
+  before disconnecting, and every call asks ``b3CanSubmitCommand`` first, as pybullet's own
+  getPhysicsClient does.
 
-``BALANCECTL_PYBULLET_IO=python`` (or ``PyBulletPlant(..., capi=False)``) forces the Python path.
+``BALANCECTL_PYBULLET_IO=python`` (or ``PyBulletPlant(..., capi=False)``) forces pybullet's
+functions.
 """
 
 from __future__ import annotations
