@@ -249,7 +249,10 @@ def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
         same = all(
             np.array_equal(a[k], b[k]) for k in ("state/joint_positions", "state/base_position")
         )
-    status = result.status + ("" if same else "; the replay left the recorded states")
+        kernels = b.attrs.get("kernel_path", "?")  # e.g. state=c-api: the plant I/O in C
+    status = f"{result.status}, {kernels}" + (
+        "" if same else "; the replay left the recorded states"
+    )
     steps = max(1, int(round(result.t_end / loaded.scenario.dt_sim)))
     mean = (1e3 * result.wall_time / steps, 1e3 * phases["physics step"] / steps)
     return mean, median_ratio(ticks), status

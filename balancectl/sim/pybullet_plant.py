@@ -14,8 +14,9 @@ The only module of balancectl that imports pybullet. Conventions handled here, i
 
 The per-tick I/O (state read, torques, step, ground contacts) goes through Bullet's client C API
 when sim/bullet_capi.py can verify it on this pybullet (``kernel_name`` ``c-api``; its docstring
-says what that costs in fragility), else through pybullet's functions (``c``: the state's
-conversion in C, ``python``): the same bits either way.
+says what that costs in fragility), else through pybullet's functions with the state converted
+in C (``c``: the same bits as ``c-api``) or in numpy (``python``, ``kernel=False``: the reference,
+equal to rounding).
 """
 
 from __future__ import annotations
