@@ -264,3 +264,21 @@ def test_the_symbol_table_reader_against_nm(tmp_path):
         assert "PyInit__bullet_capi" in bullet_capi._elf_symbols(
             _bullet_capi.__file__, ("PyInit__bullet_capi",)
         )
+
+
+def test_without_a_ground_plane(icub, rng):
+    """PlantOptions(ground=False): no contact query at all, no contacts, the same free fall."""
+    opts = PlantOptions(ground=False)
+    with PyBulletPlant(icub, opts) as a, PyBulletPlant(icub, opts, capi=False) as b:
+        assert a.kernel_name == "c-api"
+        for w in (a, b):
+            w.reset(icub.standing_state())
+            w.refresh_contacts()
+        for _ in range(5):
+            assert a.ground_contact_links() == b.ground_contact_links() == set()
+            assert _assert_same_contacts(a, b) == [0, 0]
+            tau = rng.normal(size=icub.n)
+            for w in (a, b):
+                w.apply_torques(tau)
+                w.step()
+            _assert_same_state(a.read_state(), b.read_state())
