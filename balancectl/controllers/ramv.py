@@ -83,6 +83,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from scipy.linalg import lapack
 
+from balancectl.controllers import ramv_raw  # noqa: F401  (registers mq.ramv_raw)
 from balancectl.controllers.base import (
     Command,
     ControlContext,
@@ -101,7 +102,13 @@ from balancectl.controllers.ramv_settings import RamvSettings
 from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.robot import Robot
-from balancectl.model.rotations import exp_so3, log_so3
+from balancectl.model.rotations import (
+    exp_so3,
+    exp_so3_floats,
+    log_so3,
+    log_so3_floats,
+    matmul3t_floats,
+)
 from balancectl.model.state import RobotState
 
 RAV_MODES = (
@@ -119,6 +126,12 @@ RAV_SWITCH_DEG = 0.5
 JOINT_LIMIT_MARGIN = 0.1
 # Singular values below RANK_TOL * sigma_max are taken as zero in the projectors' bases. [-]
 RANK_TOL = 1e-6
+# controller.kernel: the tick's two code paths (RamvController.evaluate_fast, .evaluate_reference)
+KERNELS = ("fast", "reference")
+
+
+_NAN6 = np.full(6, np.nan)
+_NAN6.flags.writeable = False  # shared by every tick without a swing task
 
 
 # -- linear algebra ----------------------------------------------------------------------------
@@ -166,6 +179,43 @@ def _scaled_eye(n: int, scale: float) -> np.ndarray:
     return out
 
 
+def inv3_floats(A: tuple[float, ...] | list[float]) -> tuple[float, ...] | None:
+    """A^-1 of a row-major 3x3 (9,) on Python floats, by the adjugate (None when det(A) = 0):
+    the closed form for I_C^-1 of eq. (9) and (J_bar_omega J_bar_omega^T)^-1."""
+    a, b, c, d, e, f, g, h, i = A
+    c00, c01, c02 = e * i - f * h, c * h - b * i, b * f - c * e
+    det = a * c00 + d * c01 + g * c02
+    if det == 0.0:
+        return None
+    k = 1.0 / det
+    return (
+        c00 * k,
+        c01 * k,
+        c02 * k,
+        (f * g - d * i) * k,
+        (a * i - c * g) * k,
+        (c * d - a * f) * k,
+        (d * h - e * g) * k,
+        (b * g - a * h) * k,
+        (a * e - b * d) * k,
+    )
+
+
+def positive_definite3(G: tuple[float, ...] | list[float], shift: float) -> bool:
+    """Whether G - shift 1 (symmetric 3x3, row-major (9,)) is positive definite: its Cholesky
+    factorisation succeeds (every pivot > 0), the test filtered_pinv makes with LAPACK."""
+    g00, g01, g02, _, g11, g12, _, _, g22 = G
+    d0 = g00 - shift
+    if not d0 > 0.0:
+        return False
+    l10, l20 = g01 / math.sqrt(d0), g02 / math.sqrt(d0)
+    d1 = g11 - shift - l10 * l10
+    if not d1 > 0.0:
+        return False
+    l21 = (g12 - l20 * l10) / math.sqrt(d1)
+    return g22 - shift - l20 * l20 - l21 * l21 > 0.0
+
+
 def _project_out(N: np.ndarray, P_row: np.ndarray) -> np.ndarray:
     """N - P_row: for P_row the projector onto a row space inside range(N) (that of J N), the
     projector N(J_c) N(J_bar) of eq. (15) as one symmetric matrix."""
@@ -182,9 +232,10 @@ class JointRates:
     am: np.ndarray  # (n,) theta_dot^am = J_bar_omega^+ (Delta omega^ref - omega~)
     n: np.ndarray  # (n,) theta_dot^n = N(J_c) N(J_bar_m) N(J_bar_omega) theta_dot_u
     omega_tilde: np.ndarray  # (3,) omega~ = J_omega (theta_dot^c + theta_dot^m) [rad/s]
-    N_c: np.ndarray  # (n, n) N(J_c)
-    N_cm: np.ndarray  # (n, n) N(J_c) N(J_bar_m)
-    N_cmw: np.ndarray  # (n, n) N(J_c) N(J_bar_m) N(J_bar_omega) (= N_cm when theta_dot^am is off)
+    # the projectors, None from RamvController.evaluate_fast (which forms none):
+    N_c: np.ndarray | None  # (n, n) N(J_c)
+    N_cm: np.ndarray | None  # (n, n) N(J_c) N(J_bar_m)
+    N_cmw: np.ndarray | None  # (n, n) N(J_c) N(J_bar_m) N(J_bar_omega) (= N_cm without theta^am)
     filtered_c: bool  # the filter of J_c^+ acted (a near-singular stance): (4) is then inexact
 
     @property
@@ -252,11 +303,16 @@ def sole_tilt(R_sole: np.ndarray) -> np.ndarray:
 
 def _tilt(zx: float, zy: float, zz: float) -> np.ndarray:
     """:func:`sole_tilt` of the normal (zx, zy, zz) (any length)."""
+    return np.array(_tilt_floats(zx, zy, zz))
+
+
+def _tilt_floats(zx: float, zy: float, zz: float) -> tuple[float, float, float]:
+    """:func:`_tilt` on Python floats (the same numbers)."""
     s = math.hypot(zx, zy)  # |z x e_z|, with z x e_z = (zy, -zx, 0)
     if s < 1e-12:
-        return np.zeros(3)
+        return 0.0, 0.0, 0.0
     k = math.atan2(s, zz) / s
-    return np.array([zy * k, -zx * k, 0.0])
+    return zy * k, -zx * k, 0.0
 
 
 def mean_tilt(mq: ModelQuantities, feet: tuple[str, ...]) -> np.ndarray:
@@ -346,6 +402,8 @@ class RamvTerms:
     E_SW: np.ndarray  # (6,) swing error twist (NaN without a swing task)
     V_SW_ref: np.ndarray  # (6,) (NaN without a swing task)
     contact_residual: float  # max |C_c^T V_M^ref + J_c theta_dot| [m/s, rad/s]
+    I_com: np.ndarray  # (3, 3) I_C (eq. 2) [kg m^2]
+    H_C: np.ndarray  # (3, n) coupling inertia (eq. 2)
 
 
 class RamvController(Controller):
@@ -399,7 +457,24 @@ class RamvController(Controller):
         self._yaw0 = 0.0
         self.R_swing_desired: dict[str, np.ndarray] = {}
         self._support0 = (np.zeros(3), np.eye(3))
+        self._support0_floats: tuple[list[float], tuple[float, ...]] = ([0.0] * 3, (0.0,) * 9)
         self._reset_done = False
+        kernel = str(ctx.options.get("kernel") or "fast")
+        if kernel not in KERNELS:
+            raise ScenarioError(f"controller.kernel: unknown value {kernel!r}; valid: {KERNELS}")
+        # the fast path covers the law without a mobility task (no swing task, the torso free)
+        self.fast = kernel == "fast" and not self.swing_task and not self.upper_body.size
+        self.kernel_name = "fast" if self.fast else "reference"
+        self._fast_terms = 0  # ticks the fast path served (the rest fell back: a filtered J^+)
+        sides = tuple(model.sole_frame_ids)
+        self._foot_index = {k: i for i, k in enumerate(sides)}
+        rows = [6 * sides.index(k) + r for k in self.feet for r in range(6)]
+        self._stance_rows = None if rows == list(range(6 * len(sides))) else np.array(rows)
+        self._shift = _scaled_eye(6 * len(self.feet), self.damping)
+        band = JOINT_LIMIT_MARGIN * (self.q_upper - self.q_lower)
+        self._limit_upper_band = self.q_upper - band  # joint_limit_gradient's two thresholds
+        self._limit_lower_band = self.q_lower + band
+        self._gain_floats: tuple[RamvGains, tuple[list[float], ...]] | None = None
 
     def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
         """q_ref = measured q; the base-orientation reference re-anchored at the levelled base
@@ -409,6 +484,10 @@ class RamvController(Controller):
         e_oF = mean_tilt(mq, self.feet)
         self.ctx.references.base_orientation.reset(t, exp_so3(e_oF) @ state.R_world_base)
         self._support0 = self.support_frame(mq)
+        self._support0_floats = (
+            self._support0[0].tolist(),
+            tuple(self._support0[1].ravel().tolist()),
+        )
         self._yaw0 = self.stance_yaw(mq)
         self.R_swing_desired = {k: mq.feet[k].R.copy() for k in self.swing}
         self._reset_done = True
@@ -485,7 +564,204 @@ class RamvController(Controller):
         return tracked, dq_ref, clamped.astype(float)
 
     def evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> RamvTerms:
-        """The tick's terms, without advancing q_ref."""
+        """The tick's terms, without advancing q_ref: :meth:`evaluate_fast` (``kernel: fast``, the
+        default) where it applies, else :meth:`evaluate_reference`."""
+        if not self._reset_done:
+            raise BalancectlError("RamvController.evaluate before reset")
+        if self.fast:
+            terms = self.evaluate_fast(t, state, mq)
+            if terms is not None:
+                self._fast_terms += 1
+                return terms
+        return self.evaluate_reference(t, state, mq)
+
+    def evaluate_fast(self, t: float, state: RobotState, mq: ModelQuantities) -> RamvTerms | None:
+        """:meth:`evaluate_reference` without a mobility task, from one Pinocchio pass
+        (``mq.ramv_raw``, controllers/ramv_raw.py) and closed forms; None when a pseudo-inverse
+        would be filtered (some sigma_i < sqrt(delta)): the reference path then serves the tick.
+
+        The same law to rounding (tests/test_ramv_fast.py): the 3- and 6-vectors on Python floats
+        (numpy's per-call cost exceeds their arithmetic), C_c^T V_M^ref in closed form
+        (C_c^T = [[1, -S(p_F - p_C)], [0, 1]] per sole), I_C^-1 and (J_bar_omega
+        J_bar_omega^T)^-1 by the adjugate, and the one Cholesky factorisation G = J_c J_c^T
+        reused for theta_dot^c, J_bar_omega = J_omega - (J_omega J_c^T) G^-1 J_c and the
+        null-space input: N(J_c) x = x - J_c^T G^-1 J_c x, no n x n projector is formed (the
+        JointRates' N_c, N_cm, N_cmw are None)."""
+        raw = mq.ramv_raw
+        refs = self.ctx.references
+        fi = self._foot_index
+        # sole tilts: each foot's, and the mean stance normal's (mean_tilt: summed from 0 in order)
+        e_oF_f = {}
+        for side, i in fi.items():
+            R = raw.feet_R[i]
+            e_oF_f[side] = _tilt_floats(R[2], R[5], R[8])
+        zx = zy = zz = 0.0
+        for side in self.feet:
+            R = raw.feet_R[fi[side]]
+            zx, zy, zz = zx + R[2], zy + R[5], zz + R[8]
+        ex, ey, ez = _tilt_floats(zx, zy, zz)
+        # the CoM reference carried by the support frame (com_reference)
+        k = len(self.feet)
+        px, py, pz = raw.feet_p[fi[self.feet[0]]]
+        for side in self.feet[1:]:
+            a, b, c = raw.feet_p[fi[side]]
+            px, py, pz = px + a, py + b, pz + c
+        px, py, pz = px / k, py / k, pz / k
+        (p0x, p0y, p0z), R_S0 = self._support0_floats
+        R = matmul3t_floats(exp_so3_floats(-ex, -ey, -ez), R_S0)  # R_S R_S0^T
+        (cx, cy, cz), (cvx, cvy, cvz) = refs.com.floats(t)
+        dx, dy, dz = cx - p0x, cy - p0y, cz - p0z
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+        pdx = px + (r00 * dx + r01 * dy + r02 * dz)
+        pdy = py + (r10 * dx + r11 * dy + r12 * dz)
+        pdz = pz + (r20 * dx + r21 * dy + r22 * dz)
+        vdx = r00 * cvx + r01 * cvy + r02 * cvz
+        vdy = r10 * cvx + r11 * cvy + r12 * cvz
+        vdz = r20 * cvx + r21 * cvy + r22 * cvz
+        if self.foot_yaw:
+            x = y = 0.0
+            for side in self.feet:
+                Rf = raw.feet_R[fi[side]]
+                x, y = x + Rf[0], y + Rf[3]
+            d = self._yaw0 - math.atan2(y, x)
+            ex, ey, ez = ex + 0.0, ey + 0.0, ez + math.atan2(math.sin(d), math.cos(d))
+        # eqs. (11), (12)
+        R_des, (wdx, wdy, wdz) = refs.base_orientation.floats(t)
+        R_B = state.R_world_base.ravel().tolist()
+        obx, oby, obz = log_so3_floats(matmul3t_floats(R_des, R_B))
+        Cx, Cy, Cz = raw.p_com
+        epx, epy, epz = pdx - Cx, pdy - Cy, pdz - Cz
+        kp, ko, kr, kf = self._gains_as_floats()
+        vx, vy, vz = vdx + kp[0] * epx, vdy + kp[1] * epy, vdz + kp[2] * epz
+        wx, wy, wz = wdx + ko[0] * obx, wdy + ko[1] * oby, wdz + ko[2] * obz
+        rav = self.rav  # delta_omega_ref
+        if rav == "zero_angular_momentum":
+            dw = (-wx, -wy, -wz)
+        elif rav == "reaction_null_space":
+            dw = (0.0, 0.0, 0.0)
+        elif rav == "roll_noncollocated":
+            dw = (-(kr[0] * obx), -(kr[1] * oby), -(kr[2] * obz))
+        elif rav == "roll_collocated":
+            dw = (-(kf[0] * ex), -(kf[1] * ey), -(kf[2] * ez))
+        else:
+            dw = None
+        # -C_c^T V_M^ref: per sole -[v + omega x (p_F - p_C); omega]
+        minus_b = []
+        for side in self.feet:
+            fx, fy, fz = raw.feet_p[fi[side]]
+            rx, ry, rz = fx - Cx, fy - Cy, fz - Cz
+            minus_b += (
+                -(vx + (wy * rz - wz * ry)),
+                -(vy + (wz * rx - wx * rz)),
+                -(vz + (wx * ry - wy * rx)),
+                -wx,
+                -wy,
+                -wz,
+            )
+        minus_b = np.array(minus_b)
+        # eq. (15): J_c^+ = J_c^T G^-1 (filtered_pinv's unfiltered branch), G factorised once
+        J_c = raw.J_c if self._stance_rows is None else raw.J_c.take(self._stance_rows, axis=0)
+        G = J_c @ J_c.T
+        if lapack.dpotrf(G - self._shift, lower=1)[1] != 0:
+            return None
+        c, info = lapack.dpotrf(G, lower=1)
+        if info != 0:
+            return None
+        X, info = lapack.dpotrs(c, J_c, lower=1)  # G^-1 J_c (c, n)
+        if info != 0:
+            return None
+        theta_c = minus_b @ X  # -J_c^+ C_c^T V_M^ref
+        I_inv = inv3_floats(raw.I_com)
+        if I_inv is None:
+            return None
+        J_omega = np.array(I_inv).reshape(3, 3) @ raw.H_C  # eq. (9)
+        omega_tilde = J_omega @ theta_c
+        grad = np.maximum(state.q_j - self._limit_upper_band, 0.0) + np.minimum(
+            state.q_j - self._limit_lower_band, 0.0
+        )
+        theta_u = -self.gains.k_limits * grad if grad.any() else None
+        n = self.n
+        if dw is None:
+            theta_am = np.zeros(n)
+        else:
+            Jw_bar = J_omega - (J_omega @ J_c.T) @ X  # J_omega N(J_c)
+            Gw = (Jw_bar @ Jw_bar.T).ravel().tolist()
+            if not positive_definite3(Gw, self.damping):
+                return None
+            Gw_inv = inv3_floats(Gw)
+            if Gw_inv is None:
+                return None
+            a00, a01, a02, a10, a11, a12, a20, a21, a22 = Gw_inv
+            otx, oty, otz = omega_tilde.tolist()
+            qx, qy, qz = dw[0] - otx, dw[1] - oty, dw[2] - otz
+            y = np.array(
+                (
+                    a00 * qx + a01 * qy + a02 * qz,
+                    a10 * qx + a11 * qy + a12 * qz,
+                    a20 * qx + a21 * qy + a22 * qz,
+                )
+            )
+            theta_am = y @ Jw_bar
+        if theta_u is None:
+            theta_n = np.zeros(n)
+        else:  # N(J_c) N(J_bar_omega) theta_u = N(J_c) theta_u - J_bar_omega^+ J_bar_omega theta_u
+            theta_n = theta_u - (J_c @ theta_u) @ X
+            if dw is not None:
+                ux, uy, uz = (Jw_bar @ theta_u).tolist()
+                y = np.array(
+                    (
+                        a00 * ux + a01 * uy + a02 * uz,
+                        a10 * ux + a11 * uy + a12 * uz,
+                        a20 * ux + a21 * uy + a22 * uz,
+                    )
+                )
+                theta_n -= y @ Jw_bar
+        rates = JointRates(
+            theta_c, np.zeros(n), theta_am, theta_n, omega_tilde, None, None, None, False
+        )
+        residual = J_c @ rates.total - minus_b
+        H = raw.H
+        lx, ly, lz = H[3:].tolist()
+        i00, i01, i02, i10, i11, i12, i20, i21, i22 = I_inv
+        wB = state.omega_base
+        return RamvTerms(
+            rates=rates,
+            V_M_ref=np.array((vx, vy, vz, wx, wy, wz)),
+            V_M=np.array((*raw.v_com, *wB.tolist())),
+            p_com_desired=np.array((pdx, pdy, pdz)),
+            e_pC=np.array((epx, epy, epz)),
+            e_oB=np.array((obx, oby, obz)),
+            e_oF={side: np.array(e) for side, e in e_oF_f.items()},
+            e_oF_stance=np.array((ex, ey, ez)),
+            delta_omega_ref=np.full(3, np.nan) if dw is None else np.array(dw),
+            omega_C=np.array(
+                (
+                    i00 * lx + i01 * ly + i02 * lz,
+                    i10 * lx + i11 * ly + i12 * lz,
+                    i20 * lx + i21 * ly + i22 * lz,
+                )
+            ),
+            E_SW=_NAN6,
+            V_SW_ref=_NAN6,
+            contact_residual=float(np.abs(residual).max()),
+            I_com=np.array(raw.I_com).reshape(3, 3),
+            H_C=raw.H_C,
+        )
+
+    def _gains_as_floats(self) -> tuple[list[float], ...]:
+        """(K_pC, K_oB, the gain of eq. (21), K_oF) as Python floats, for the gains as they are
+        now (remade when ``self.gains`` is replaced)."""
+        g = self.gains
+        cached = self._gain_floats
+        if cached is None or cached[0] is not g:
+            k_rav = g.k_ob if g.k_rav is None else g.k_rav
+            cached = (g, (g.k_pc.tolist(), g.k_ob.tolist(), k_rav.tolist(), g.k_of.tolist()))
+            self._gain_floats = cached
+        return cached[1]
+
+    def evaluate_reference(self, t: float, state: RobotState, mq: ModelQuantities) -> RamvTerms:
+        """The tick's terms by the reference path: the maps of quasi_velocity.py and
+        :func:`resolve_joint_rates` as the module docstring writes them."""
         if not self._reset_done:
             raise BalancectlError("RamvController.evaluate before reset")
         g = self.gains
@@ -554,6 +830,8 @@ class RamvController(Controller):
             E_SW=E_SW,
             V_SW_ref=V_SW_ref,
             contact_residual=float(np.abs(residual).max()),
+            I_com=mq.I_com,
+            H_C=mq.H_C,
         )
 
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
@@ -564,7 +842,8 @@ class RamvController(Controller):
         self.q_ref = q_ref
         omega_B = state.omega_base
         omega_C_ref = terms.V_M_ref[3:] + terms.delta_omega_ref
-        H_des = np.concatenate([mq.mass * terms.V_M_ref[:3], mq.I_com @ omega_C_ref])
+        I_com = terms.I_com
+        H_des = np.concatenate([mq.mass * terms.V_M_ref[:3], I_com @ omega_C_ref])
         signals = {
             "V_M_ref": terms.V_M_ref,
             "V_M": terms.V_M,
@@ -572,8 +851,8 @@ class RamvController(Controller):
             "omega_B": omega_B,
             "delta_omega": terms.omega_C - omega_B,
             "delta_omega_ref": terms.delta_omega_ref,
-            "l_crb": mq.I_com @ omega_B,  # eq. (2): I_C omega_B
-            "l_coupling": mq.H_C @ state.dq_j,  # eq. (2): H_C theta_dot (the CAM)
+            "l_crb": I_com @ omega_B,  # eq. (2): I_C omega_B
+            "l_coupling": terms.H_C @ state.dq_j,  # eq. (2): H_C theta_dot (the CAM)
             "theta_dot_c": rates.c,
             "theta_dot_m": rates.m,
             "theta_dot_am": rates.am,

@@ -107,6 +107,14 @@ class RamvSettings(SettingsModel):
         ),
     )
     servo: ServoSettings = Field(default_factory=ServoSettings, description="Joint servo.")
+    kernel: Literal["fast", "reference"] = Field(
+        default="fast",
+        description=(
+            "The per-tick code path: 'fast' (one Pinocchio pass and closed forms, wherever no "
+            "mobility task is involved) or 'reference' (the maps and eq. (15) as written, which "
+            "'fast' is tested against; the same law to rounding)."
+        ),
+    )
     anti_windup: AntiWindupSettings = Field(
         default_factory=AntiWindupSettings, description="Bounds on the integrated joint reference."
     )

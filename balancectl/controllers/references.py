@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from balancectl.model.rotations import exp_so3
+from balancectl.model.rotations import exp_so3, exp_so3_floats, matmul3_floats
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -114,6 +114,15 @@ class Trajectory3:
         v[self.axis], a[self.axis] = dx, ddx
         return Sample(p, v, a)
 
+    def floats(self, t: float) -> tuple[list[float], list[float]]:
+        """(p, v) of :meth:`__call__` as lists of Python floats (the same numbers)."""
+        x, dx, _ = self._axis_offset(t)
+        p = self.anchor.tolist()
+        p[self.axis] += x
+        v = [0.0, 0.0, 0.0]
+        v[self.axis] = dx
+        return p, v
+
 
 class OrientationTrajectory:
     """Base orientation reference R_des(t) = exp(S(offset(t))) R_0, angular velocity in the world."""
@@ -121,15 +130,23 @@ class OrientationTrajectory:
     def __init__(self, spec: Any) -> None:
         self.offset = Trajectory3(spec)
         self.R0 = np.eye(3)
+        self._R0_floats = tuple(self.R0.ravel().tolist())
 
     def reset(self, t0: float, R0: np.ndarray) -> None:
         self.offset.reset(t0, np.zeros(3))
         self.R0 = np.asarray(R0, dtype=float).copy()
+        self._R0_floats = tuple(self.R0.ravel().tolist())
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(R_des, omega_des, omega_dot_des): a rotation about a fixed world axis."""
         o = self.offset.offset(t)
         return exp_so3(o.p) @ self.R0, o.v, o.a
+
+    def floats(self, t: float) -> tuple[tuple[float, ...], list[float]]:
+        """(R_des row-major (9,), omega_des (3,)) of :meth:`__call__` on Python floats (the same
+        rotation to rounding)."""
+        w, dw = self.offset.floats(t)  # the offset's anchor is 0
+        return matmul3_floats(exp_so3_floats(*w), self._R0_floats), dw
 
 
 class References:

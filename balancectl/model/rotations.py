@@ -3,6 +3,8 @@ coefficient order ``pin.Quaternion.coeffs()``."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -46,6 +48,77 @@ def exp_so3(w: np.ndarray) -> np.ndarray:
     if angle < 1e-15:
         return np.eye(3) + skew(w)
     return rotation_about_axis(w / angle, angle)
+
+
+def exp_so3_floats(wx: float, wy: float, wz: float) -> tuple[float, ...]:
+    """:func:`exp_so3` on Python floats: R row-major (9,) (Rodrigues, R = 1 + sin(a) K +
+    (1 - cos(a)) K^2 with K^2 = u u^T - 1, u the unit axis; numpy costs more than the arithmetic
+    for one 3x3)."""
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle < 1e-15:
+        return (1.0, -wz, wy, wz, 1.0, -wx, -wy, wx, 1.0)
+    x, y, z = wx / angle, wy / angle, wz / angle
+    s, c1 = math.sin(angle), 1.0 - math.cos(angle)
+    return (
+        1.0 + c1 * (x * x - 1.0),
+        c1 * x * y - s * z,
+        c1 * x * z + s * y,
+        c1 * x * y + s * z,
+        1.0 + c1 * (y * y - 1.0),
+        c1 * y * z - s * x,
+        c1 * x * z - s * y,
+        c1 * y * z + s * x,
+        1.0 + c1 * (z * z - 1.0),
+    )
+
+
+def log_so3_floats(R: tuple[float, ...] | list[float]) -> tuple[float, float, float]:
+    """:func:`log_so3` of a row-major R (9,) on Python floats (near pi: :func:`log_so3` itself)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+    cos_angle = min(max((r00 + r11 + r22 - 1.0) / 2.0, -1.0), 1.0)
+    angle = math.acos(cos_angle)
+    vx, vy, vz = r21 - r12, r02 - r20, r10 - r01
+    if angle < 1e-9:
+        return 0.5 * vx, 0.5 * vy, 0.5 * vz
+    if math.pi - angle < 1e-6:
+        w = log_so3(np.array(R, dtype=float).reshape(3, 3))
+        return float(w[0]), float(w[1]), float(w[2])
+    k = angle / (2.0 * math.sin(angle))
+    return k * vx, k * vy, k * vz
+
+
+def matmul3_floats(A: tuple[float, ...], B: tuple[float, ...]) -> tuple[float, ...]:
+    """A B for row-major 3x3 matrices (9,) on Python floats."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = A
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = B
+    return (
+        a00 * b00 + a01 * b10 + a02 * b20,
+        a00 * b01 + a01 * b11 + a02 * b21,
+        a00 * b02 + a01 * b12 + a02 * b22,
+        a10 * b00 + a11 * b10 + a12 * b20,
+        a10 * b01 + a11 * b11 + a12 * b21,
+        a10 * b02 + a11 * b12 + a12 * b22,
+        a20 * b00 + a21 * b10 + a22 * b20,
+        a20 * b01 + a21 * b11 + a22 * b21,
+        a20 * b02 + a21 * b12 + a22 * b22,
+    )
+
+
+def matmul3t_floats(A: tuple[float, ...], B: tuple[float, ...]) -> tuple[float, ...]:
+    """A B^T for row-major 3x3 matrices (9,) on Python floats."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = A
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = B
+    return (
+        a00 * b00 + a01 * b01 + a02 * b02,
+        a00 * b10 + a01 * b11 + a02 * b12,
+        a00 * b20 + a01 * b21 + a02 * b22,
+        a10 * b00 + a11 * b01 + a12 * b02,
+        a10 * b10 + a11 * b11 + a12 * b12,
+        a10 * b20 + a11 * b21 + a12 * b22,
+        a20 * b00 + a21 * b01 + a22 * b02,
+        a20 * b10 + a21 * b11 + a22 * b12,
+        a20 * b20 + a21 * b21 + a22 * b22,
+    )
 
 
 def log_so3(R: np.ndarray) -> np.ndarray:
