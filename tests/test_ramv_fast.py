@@ -183,6 +183,27 @@ def test_filtered_pseudo_inverse_falls_back_to_the_reference(icub, rng):
     _near(a.rates.total, b.rates.total, "total", 1e-12)
 
 
+def test_filter_threshold_is_the_reference_one(icub):
+    """Near delta = lambda_min(J_c J_c^T) the fast path's shortcut (trace(G^-1) delta < 1 proves
+    G - delta 1 positive definite) does not apply and the exact test decides, as filtered_pinv's
+    does: just below lambda_min the fast path serves (and agrees), just above it declines."""
+    s = icub.standing_state()
+    mq = icub.model.compute(s)
+    J_c = contact_maps(mq, ("left", "right")).J
+    G = J_c @ J_c.T
+    lam_min, trace = float(np.linalg.eigvalsh(G)[0]), float(np.trace(np.linalg.inv(G)))
+    assert 1.0 / trace < 0.98 * lam_min  # a delta between the two exists
+    s1 = s.with_velocity(np.full(6 + icub.n, 0.1))
+    for delta, served in ((0.98 * lam_min, True), (1.02 * lam_min, False)):
+        assert delta * trace > 1.0
+        fast, ref = _pair(icub, "zero_angular_momentum", ("left", "right"), s, damping=delta)
+        a = fast.evaluate_fast(0.1, s1, icub.model.compute(s1))
+        b = ref.evaluate(0.1, s1, icub.model.compute(s1))
+        assert (a is not None) == served and b.rates.filtered_c == (not served)
+        if served:
+            _near(a.rates.total, b.rates.total, "total")
+
+
 def test_the_fast_path_only_without_a_mobility_task(icub):
     """A swing task or the torso held (rav_joints: arms) take the reference path; an unknown
     kernel is a scenario error naming the key."""

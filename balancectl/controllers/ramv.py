@@ -662,14 +662,15 @@ class RamvController(Controller):
         # eq. (15): J_c^+ = J_c^T G^-1 (filtered_pinv's unfiltered branch), G factorised once
         J_c = raw.J_c if self._stance_rows is None else raw.J_c.take(self._stance_rows, axis=0)
         G = J_c @ J_c.T
-        if lapack.dpotrf(G - self._shift, lower=1)[1] != 0:
-            return None
-        c, info = lapack.dpotrf(G, lower=1)
+        X, info = lapack.dposv(G, J_c, lower=1)[1:]  # G^-1 J_c (c, n), G factorised once
         if info != 0:
             return None
-        X, info = lapack.dpotrs(c, J_c, lower=1)  # G^-1 J_c (c, n)
-        if info != 0:
-            return None
+        # unfiltered iff G - delta 1 is positive definite (filtered_pinv's test). G^-1 = X X^T, so
+        # trace(G^-1) = |X|_F^2 >= 1 / lambda_min(G): |X|_F^2 delta < 1 proves it without a
+        # second factorisation; only otherwise is the test made as filtered_pinv makes it
+        if not np.vdot(X, X) * self.damping < 1.0:
+            if lapack.dpotrf(G - self._shift, lower=1)[1] != 0:
+                return None
         theta_c = minus_b @ X  # -J_c^+ C_c^T V_M^ref
         I_inv = inv3_floats(raw.I_com)
         if I_inv is None:
