@@ -17,6 +17,8 @@ from balancectl.controllers.quasi_velocity import (
 from balancectl.controllers.ramv import (
     RAV_MODES,
     RamvController,
+    filtered_factors,
+    filtered_pinv,
     inv3_floats,
     positive_definite3,
 )
@@ -170,23 +172,42 @@ def test_null_space_input_near_the_limits_is_projected_alike(icub, rng):
                 assert np.abs(b.I_com @ np.linalg.solve(b.I_com, b.H_C) @ a.rates.n).max() < 1e-9
 
 
-def test_filtered_pseudo_inverse_falls_back_to_the_reference(icub, rng):
-    """A damping delta above every sigma_i^2 of J_c (the filter acts): evaluate_fast declines
-    (None) and evaluate gives the reference path's terms (to rounding: mq's p_com and H are then
-    those of the one pass the fast path made, as the log's are)."""
+@pytest.mark.parametrize("damping", [100.0, 0.06, 1e-3])
+def test_filtered_pseudo_inverses_agree(icub, rng, damping):
+    """A damping delta above sigma_i^2 of J_c (1e-3: the smallest only; 0.06: that of J_bar_omega
+    too; 100: every one): filtered_pinv's eigen-decomposition branch, on the fast path as
+    (rows, rows) factors, gives the reference's terms, with filtered_c set as there."""
     s0 = icub.standing_state()
-    s = next(_states(icub, rng, 1))
-    fast, ref = _pair(icub, "reaction_null_space", ("left", "right"), s0, damping=100.0)
-    assert fast.evaluate_fast(0.1, s, icub.model.compute(s)) is None
-    a, b = fast.evaluate(0.1, s, icub.model.compute(s)), ref.evaluate(0.1, s, icub.model.compute(s))
-    assert a.rates.filtered_c and b.rates.filtered_c
-    _near(a.rates.total, b.rates.total, "total", 1e-12)
+    for rav in ("zero_angular_momentum", "off"):
+        s = next(_states(icub, rng, 1))
+        fast, ref = _pair(icub, rav, ("left", "right"), s0, damping=damping)
+        a = fast.evaluate_fast(0.1, s, icub.model.compute(s))
+        b = ref.evaluate(0.1, s, icub.model.compute(s))
+        assert a.rates.filtered_c and b.rates.filtered_c
+        for name in ("c", "am", "n", "omega_tilde", "total"):
+            _near(getattr(a.rates, name), getattr(b.rates, name), f"{rav} {name}")
+
+
+def test_filtered_factors_are_filtered_pinv(rng):
+    """J^+ = (A_pinv J)^T and W W^T = J^T A_proj J against filtered_pinv, for matrices with
+    singular values below sqrt(delta) and of deficient rank (the projector's rank tolerance)."""
+    for rank in (12, 9, 3):
+        U, _ = np.linalg.qr(rng.normal(size=(12, 12)))
+        V, _ = np.linalg.qr(rng.normal(size=(23, 23)))
+        sigma = np.zeros(12)
+        sigma[:rank] = np.geomspace(1.0, 1e-3, rank)
+        J = (U * sigma) @ V[:12]
+        ref = filtered_pinv(J, DAMPING)
+        A_pinv, A_proj, filtered = filtered_factors(J @ J.T, DAMPING)
+        assert filtered == ref.filtered
+        _near((A_pinv @ J).T, ref.pinv, f"pinv rank {rank}", 1e-9)
+        _near(J.T @ A_proj @ J, ref.row_projector, f"projector rank {rank}", 1e-9)
 
 
 def test_filter_threshold_is_the_reference_one(icub):
     """Near delta = lambda_min(J_c J_c^T) the fast path's shortcut (trace(G^-1) delta < 1 proves
     G - delta 1 positive definite) does not apply and the exact test decides, as filtered_pinv's
-    does: just below lambda_min the fast path serves (and agrees), just above it declines."""
+    does: just below lambda_min unfiltered, just above filtered, and the terms agree."""
     s = icub.standing_state()
     mq = icub.model.compute(s)
     J_c = contact_maps(mq, ("left", "right")).J
@@ -194,14 +215,13 @@ def test_filter_threshold_is_the_reference_one(icub):
     lam_min, trace = float(np.linalg.eigvalsh(G)[0]), float(np.trace(np.linalg.inv(G)))
     assert 1.0 / trace < 0.98 * lam_min  # a delta between the two exists
     s1 = s.with_velocity(np.full(6 + icub.n, 0.1))
-    for delta, served in ((0.98 * lam_min, True), (1.02 * lam_min, False)):
+    for delta, filtered in ((0.98 * lam_min, False), (1.02 * lam_min, True)):
         assert delta * trace > 1.0
         fast, ref = _pair(icub, "zero_angular_momentum", ("left", "right"), s, damping=delta)
         a = fast.evaluate_fast(0.1, s1, icub.model.compute(s1))
         b = ref.evaluate(0.1, s1, icub.model.compute(s1))
-        assert (a is not None) == served and b.rates.filtered_c == (not served)
-        if served:
-            _near(a.rates.total, b.rates.total, "total")
+        assert a.rates.filtered_c == b.rates.filtered_c == filtered
+        _near(a.rates.total, b.rates.total, "total")
 
 
 def test_the_fast_path_only_without_a_mobility_task(icub):

@@ -201,6 +201,27 @@ def inv3_floats(A: tuple[float, ...] | list[float]) -> tuple[float, ...] | None:
     )
 
 
+def _matvec3(A: tuple[float, ...], x: float, y: float, z: float) -> np.ndarray:
+    """A (x, y, z) for a row-major 3x3 (9,) on Python floats, as an array (3,)."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = A
+    return np.array(
+        (a00 * x + a01 * y + a02 * z, a10 * x + a11 * y + a12 * z, a20 * x + a21 * y + a22 * z)
+    )
+
+
+def filtered_factors(G: np.ndarray, damping: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(A_pinv, A_proj, filtered): :func:`filtered_pinv`'s eigen-decomposition branch for J with
+    G = J J^T, as J^+ = (A_pinv J)^T and W W^T = J^T A_proj J: A_pinv = U diag(1 / max(lambda,
+    delta)) U^T and A_proj = U_k diag(1 / lambda_k) U_k^T over the numerical row space (lambda_k >
+    RANK_TOL^2 lambda_max). The fast path's form: the (rows, rows) factors, no (n, n) product."""
+    lam, U = np.linalg.eigh(G)
+    lam = np.maximum(lam, 0.0)
+    A_pinv = (U / np.maximum(lam, damping)) @ U.T
+    keep = lam > (RANK_TOL**2) * max(float(lam[-1]), 1e-300)
+    Uk = U[:, keep]
+    return A_pinv, (Uk / lam[keep]) @ Uk.T, bool(np.any(lam < damping))
+
+
 def positive_definite3(G: tuple[float, ...] | list[float], shift: float) -> bool:
     """Whether G - shift 1 (symmetric 3x3, row-major (9,)) is positive definite: its Cholesky
     factorisation succeeds (every pivot > 0), the test filtered_pinv makes with LAPACK."""
@@ -577,16 +598,18 @@ class RamvController(Controller):
 
     def evaluate_fast(self, t: float, state: RobotState, mq: ModelQuantities) -> RamvTerms | None:
         """:meth:`evaluate_reference` without a mobility task, from one Pinocchio pass
-        (``mq.ramv_raw``, controllers/ramv_raw.py) and closed forms; None when a pseudo-inverse
-        would be filtered (some sigma_i < sqrt(delta)): the reference path then serves the tick.
+        (``mq.ramv_raw``, controllers/ramv_raw.py) and closed forms; None only when det(I_C) = 0
+        (the reference path then serves the tick).
 
         The same law to rounding (tests/test_ramv_fast.py): the 3- and 6-vectors on Python floats
         (numpy's per-call cost exceeds their arithmetic), C_c^T V_M^ref in closed form
         (C_c^T = [[1, -S(p_F - p_C)], [0, 1]] per sole), I_C^-1 and (J_bar_omega
-        J_bar_omega^T)^-1 by the adjugate, and the one Cholesky factorisation G = J_c J_c^T
+        J_bar_omega^T)^-1 by the adjugate, and the one Cholesky factorisation of G = J_c J_c^T
         reused for theta_dot^c, J_bar_omega = J_omega - (J_omega J_c^T) G^-1 J_c and the
         null-space input: N(J_c) x = x - J_c^T G^-1 J_c x, no n x n projector is formed (the
-        JointRates' N_c, N_cm, N_cmw are None)."""
+        JointRates' N_c, N_cm, N_cmw are None). Where filtered_pinv filters (a near-singular
+        stance: straight knees), its eigen-decomposition branch as (rows, rows) factors
+        (:func:`filtered_factors`)."""
         raw = mq.ramv_raw
         refs = self.ctx.references
         fi = self._foot_index
@@ -663,15 +686,19 @@ class RamvController(Controller):
         J_c = raw.J_c if self._stance_rows is None else raw.J_c.take(self._stance_rows, axis=0)
         G = J_c @ J_c.T
         X, info = lapack.dposv(G, J_c, lower=1)[1:]  # G^-1 J_c (c, n), G factorised once
-        if info != 0:
-            return None
         # unfiltered iff G - delta 1 is positive definite (filtered_pinv's test). G^-1 = X X^T, so
         # trace(G^-1) = |X|_F^2 >= 1 / lambda_min(G): |X|_F^2 delta < 1 proves it without a
         # second factorisation; only otherwise is the test made as filtered_pinv makes it
-        if not np.vdot(X, X) * self.damping < 1.0:
-            if lapack.dpotrf(G - self._shift, lower=1)[1] != 0:
-                return None
-        theta_c = minus_b @ X  # -J_c^+ C_c^T V_M^ref
+        delta = self.damping
+        if info == 0 and (
+            np.vdot(X, X) * delta < 1.0 or lapack.dpotrf(G - self._shift, lower=1)[1] == 0
+        ):
+            Y = Z = X  # J_c^+ = Y^T, and the row projector W W^T = J_c^T Z
+            filtered_c = False
+        else:  # filtered_pinv's eigen-decomposition branch
+            A_pinv, A_proj, filtered_c = filtered_factors(G, delta)
+            Y, Z = A_pinv @ J_c, A_proj @ J_c
+        theta_c = minus_b @ Y  # -J_c^+ C_c^T V_M^ref
         I_inv = inv3_floats(raw.I_com)
         if I_inv is None:
             return None
@@ -685,40 +712,25 @@ class RamvController(Controller):
         if dw is None:
             theta_am = np.zeros(n)
         else:
-            Jw_bar = J_omega - (J_omega @ J_c.T) @ X  # J_omega N(J_c)
-            Gw = (Jw_bar @ Jw_bar.T).ravel().tolist()
-            if not positive_definite3(Gw, self.damping):
-                return None
-            Gw_inv = inv3_floats(Gw)
-            if Gw_inv is None:
-                return None
-            a00, a01, a02, a10, a11, a12, a20, a21, a22 = Gw_inv
+            Jw_bar = J_omega - (J_omega @ J_c.T) @ Z  # J_omega N(J_c)
+            Gw_array = Jw_bar @ Jw_bar.T
+            Gw = Gw_array.ravel().tolist()
+            Gw_inv = inv3_floats(Gw) if positive_definite3(Gw, delta) else None
+            if Gw_inv is not None:  # unfiltered: (J_bar_omega J_bar_omega^T)^-1 by the adjugate
+                Aw_pinv = Aw_proj = Gw_inv
+            else:
+                factors = filtered_factors(Gw_array, delta)
+                Aw_pinv, Aw_proj = (tuple(F.ravel().tolist()) for F in factors[:2])
             otx, oty, otz = omega_tilde.tolist()
-            qx, qy, qz = dw[0] - otx, dw[1] - oty, dw[2] - otz
-            y = np.array(
-                (
-                    a00 * qx + a01 * qy + a02 * qz,
-                    a10 * qx + a11 * qy + a12 * qz,
-                    a20 * qx + a21 * qy + a22 * qz,
-                )
-            )
-            theta_am = y @ Jw_bar
+            theta_am = _matvec3(Aw_pinv, dw[0] - otx, dw[1] - oty, dw[2] - otz) @ Jw_bar
         if theta_u is None:
             theta_n = np.zeros(n)
         else:  # N(J_c) N(J_bar_omega) theta_u = N(J_c) theta_u - J_bar_omega^+ J_bar_omega theta_u
-            theta_n = theta_u - (J_c @ theta_u) @ X
+            theta_n = theta_u - (J_c @ theta_u) @ Z
             if dw is not None:
-                ux, uy, uz = (Jw_bar @ theta_u).tolist()
-                y = np.array(
-                    (
-                        a00 * ux + a01 * uy + a02 * uz,
-                        a10 * ux + a11 * uy + a12 * uz,
-                        a20 * ux + a21 * uy + a22 * uz,
-                    )
-                )
-                theta_n -= y @ Jw_bar
+                theta_n -= _matvec3(Aw_proj, *(Jw_bar @ theta_u).tolist()) @ Jw_bar
         rates = JointRates(
-            theta_c, np.zeros(n), theta_am, theta_n, omega_tilde, None, None, None, False
+            theta_c, np.zeros(n), theta_am, theta_n, omega_tilde, None, None, None, filtered_c
         )
         residual = J_c @ rates.total - minus_b
         H = raw.H
