@@ -45,6 +45,14 @@ near a singularity it is continuous and bounded by 1/sqrt(delta). The null-space
 exact, N = 1 - W W^T with W an orthonormal basis of the row space, so the lower levels never
 disturb the higher ones, whatever they ask (:func:`filtered_pinv`).
 
+Two code paths for one tick (``controller.kernel``): ``reference`` computes the maps of
+quasi_velocity.py and eq. (15) by :func:`resolve_joint_rates` as written above; ``fast`` (the
+default, :meth:`RamvController.evaluate_fast`) computes the same law from one Pinocchio pass
+(controllers/ramv_raw.py), closed-form inverses of the small blocks, one Cholesky factorisation
+reused and no n x n projector, and is tested against the reference at random states (to rounding,
+tests/test_ramv_fast.py). A mobility task (a swing foot, ``rav_joints: arms``) takes the reference
+path.
+
 Which joints the RAV level moves: as written, J_bar_omega = J_omega N(J_c) N(J_bar_m) leaves it every
 joint motion that keeps the feet and V_M. On iCub, whose base link is the pelvis, that includes the
 three torso joints (with the legs compensating their CoM shift), while Sec. 5 has "the legs and the
