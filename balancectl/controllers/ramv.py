@@ -674,8 +674,11 @@ class RamvController(Controller):
             dw = (-(kr[0] * obx), -(kr[1] * oby), -(kr[2] * obz))
         elif rav == "roll_collocated":
             dw = (-(kf[0] * ex), -(kf[1] * ey), -(kf[2] * ez))
-        else:
-            dw = None
+        else:  # any other mode (off: None) as delta_omega_ref computes it
+            out = self.delta_omega_ref(
+                np.array((wx, wy, wz)), np.array((obx, oby, obz)), np.array((ex, ey, ez))
+            )
+            dw = None if out is None else tuple(out.tolist())
         # -C_c^T V_M^ref: per sole -[v + omega x (p_F - p_C); omega]
         minus_b = []
         for side in self.feet:
