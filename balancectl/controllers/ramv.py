@@ -494,7 +494,7 @@ class RamvController(Controller):
         # the fast path covers the law without a mobility task (no swing task, the torso free)
         self.fast = kernel == "fast" and not self.swing_task and not self.upper_body.size
         self.kernel_name = "fast" if self.fast else "reference"
-        self._fast_terms = 0  # ticks the fast path served (the rest fell back: a filtered J^+)
+        self._fast_terms = 0  # ticks the fast path served (the rest: det(I_C) = 0, the reference)
         sides = tuple(model.sole_frame_ids)
         self._foot_index = {k: i for i, k in enumerate(sides)}
         rows = [6 * sides.index(k) + r for k in self.feet for r in range(6)]
