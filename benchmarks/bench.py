@@ -258,16 +258,19 @@ def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
     return mean, median_ratio(ticks), status
 
 
-def record_qps() -> list[Any]:
-    """QP_PROBLEMS wrench QPs of the two-feet momentum controller, copied as it builds them."""
+def record_qps(seconds: float = QP_SECONDS, problems: int = QP_PROBLEMS) -> list[Any]:
+    """``problems`` wrench QPs of the two-feet momentum controller over ``seconds``, copied as its
+    reference tick builds them (the C fast tick fills the same rows in place, to rounding, without
+    calling the builder: it is turned off here, so that every QP goes through ``build``)."""
     from balancectl.controllers.wrench_qp import TorqueMap, build_wrench_qp
     from balancectl.runner import Simulation
     from balancectl.scenario import load_scenario
 
-    sim = Simulation(load_scenario(ROOT / QP_SCENARIO, [f"duration={QP_SECONDS}"]))
-    builder = sim.controller._builder  # the controller's own QP builder
+    sim = Simulation(load_scenario(ROOT / QP_SCENARIO, [f"duration={seconds}"]))
+    sim.controller._fast = False  # type: ignore[attr-defined]
+    builder = sim.controller._builder  # type: ignore[attr-defined]  # the controller's own
     build = builder.build
-    every = max(1, int(round(QP_SECONDS / sim.dt / sim.steps_per_control / QP_PROBLEMS)))
+    every = max(1, int(round(seconds / sim.dt / sim.steps_per_control / problems)))
     recorded: list[Any] = []
     ticks = [0]
 

@@ -1,0 +1,23 @@
+"""The benchmark's own machinery (benchmarks/bench.py), not its timings: what it measures must
+exist. (Performance figures live in ``make bench``, never in a test.)"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks import bench
+
+
+def test_record_qps_records_the_controllers_qps():
+    """record_qps captures real two-feet QPs (the C fast tick bypasses the builder: the recording
+    must not come back empty, as it once did), and each is solved by daqp as the loop solves it."""
+    from balancectl.controllers.wrench_qp import QPStatus, solve_wrench_qp
+
+    problems = bench.record_qps(seconds=0.05, problems=5)
+    assert len(problems) >= 5
+    for qp in problems:
+        sol = solve_wrench_qp(qp, "daqp")
+        assert sol.status == QPStatus.OK
+        assert np.abs(qp.G @ sol.f - qp.wrench_target).max() < 1e-6 * max(
+            1.0, np.abs(qp.wrench_target).max()
+        )
