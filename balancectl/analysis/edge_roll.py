@@ -206,6 +206,7 @@ def rav_authority(
         contact, np.zeros(6), J_omega, damping, mobility, V_bar, delta_omega_ref=np.zeros(3)
     )
     N = rates.N_cm
+    assert N is not None  # the reference path (resolve_joint_rates) forms the projector
     Jw_bar = J_omega @ N
     sigma = np.linalg.svd(Jw_bar, compute_uv=False)
     edges = sole_edges(robot, mq, feet, edge)

@@ -666,6 +666,7 @@ class RamvController(Controller):
         vx, vy, vz = vdx + kp[0] * epx, vdy + kp[1] * epy, vdz + kp[2] * epz
         wx, wy, wz = wdx + ko[0] * obx, wdy + ko[1] * oby, wdz + ko[2] * obz
         rav = self.rav  # delta_omega_ref
+        dw: tuple[float, ...] | None
         if rav == "zero_angular_momentum":
             dw = (-wx, -wy, -wz)
         elif rav == "reaction_null_space":
@@ -680,11 +681,11 @@ class RamvController(Controller):
             )
             dw = None if out is None else tuple(out.tolist())
         # -C_c^T V_M^ref: per sole -[v + omega x (p_F - p_C); omega]
-        minus_b = []
+        minus_b_floats: list[float] = []
         for side in self.feet:
             fx, fy, fz = raw.feet_p[fi[side]]
             rx, ry, rz = fx - Cx, fy - Cy, fz - Cz
-            minus_b += (
+            minus_b_floats += (
                 -(vx + (wy * rz - wz * ry)),
                 -(vy + (wz * rx - wx * rz)),
                 -(vz + (wx * ry - wy * rx)),
@@ -692,7 +693,7 @@ class RamvController(Controller):
                 -wy,
                 -wz,
             )
-        minus_b = np.array(minus_b)
+        minus_b = np.array(minus_b_floats)
         # eq. (15): J_c^+ = J_c^T G^-1 (filtered_pinv's unfiltered branch), G factorised once
         J_c = raw.J_c if self._stance_rows is None else raw.J_c.take(self._stance_rows, axis=0)
         G = J_c @ J_c.T
