@@ -122,3 +122,18 @@ def test_one_contact_query_per_step_gives_the_per_link_sums(icub):
         assert w.ground_contact_links() == links == {"l_foot", "r_foot"}
     finally:
         w.close()
+
+
+def test_quat_rows_is_quat_to_matrix_to_the_bit():
+    """The link-pose read (PyBulletPlant._link_frame_pose) takes state.quat_rows for
+    rotations.quat_to_matrix: the same operations in the same order (np.linalg.norm of 4 values
+    sums them in order), hence the same bits, on random and on near-unit quaternions."""
+    from balancectl.model.rotations import quat_to_matrix
+    from balancectl.model.state import quat_rows
+
+    rng = np.random.default_rng(7)
+    for scale in (1.0, 1e-3, 1e3):
+        for _ in range(2000):
+            q = rng.normal(size=4) * scale
+            for qq in (q, q / np.linalg.norm(q)):
+                assert np.array_equal(np.array(quat_rows(tuple(qq.tolist()))), quat_to_matrix(qq))

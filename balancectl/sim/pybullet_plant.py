@@ -412,7 +412,9 @@ class PyBulletPlant(Plant):
         ls = pybullet.getLinkState(
             self.body, link, computeForwardKinematics=True, physicsClientId=self._cid
         )
-        return np.asarray(ls[4]), quat_to_matrix(ls[5])
+        # quat_rows: rotations.quat_to_matrix on Python floats (the same operations, the same
+        # bits; tests/test_pybullet_plant.py), ~15 us cheaper per call
+        return np.array(ls[4]), np.array(quat_rows(ls[5]))
 
     def sole_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation (world <- sole) of a sole frame."""
