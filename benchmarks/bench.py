@@ -15,7 +15,9 @@ controller and engine for the others (``posture_pd@mujoco``); RAM/V runs on its 
   torque control with zero torques (the robot sinks to the ground).
 * ``loop_ms`` (per controller): the full loop per physics step of each controller's scenario
   (state read, model, controller, actuation, step, logging at the scenario's rate), over
-  SIM_SECONDS; ``loop_breakdown_ms``: the same per step, split by phase; ``real_time_factor``.
+  SIM_SECONDS; ``loop_breakdown_ms``: the same per step, split by phase, from a second run with
+  every phase timed (the figures come from a run timed at the physics step only: the phase
+  timers' own cost, a few microseconds per step, is not in them); ``real_time_factor``.
 * ``qp_solve_ms`` (per backend): the median wall time of :func:`solve_wrench_qp` (solve, check,
   fallback) on QP_PROBLEMS contact-wrench QPs recorded from the two-feet momentum controller's
   own run (Nava et al. 2016, eq. 16); ``qp_solve_ms_p90`` and ``qp_ok_fraction`` beside it.
@@ -31,7 +33,10 @@ controller and engine for the others (``posture_pd@mujoco``); RAM/V runs on its 
 * ``*_median`` beside the loop and floor figures: the median interval between two physics steps
   of the loop and the median physics step (:func:`_step_ticks`), and their ratio. On a shared
   machine the means above take in every preemption; the medians stay near the machine's
-  unshared figures (``load_average`` says which applies).
+  unshared figures (``load_average`` says which applies). The medians are the steps without a
+  log row (one in ten at the scenarios' 100 Hz log); the means carry the log rows and the run's
+  one-time costs inside the loop (creating the log's datasets at the first row, ~30 ms: 0.1 of
+  the floor's ratio over its 2 s).
 
 ``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
@@ -187,23 +192,31 @@ def loop_ms(
     scenario: str, overrides: list[str], tmp: Path
 ) -> tuple[float, float, float, dict[str, float], tuple[float, float, float]]:
     """(ms per physics step of the whole loop, ms per bare physics step inside it, real-time
-    factor, ms per physics step by phase, the medians of :func:`median_ratio`) over SIM_SECONDS."""
+    factor, ms per physics step by phase, the medians of :func:`median_ratio`) over SIM_SECONDS.
+
+    Two runs of the same scenario: the figures from one whose only instrument is the physics
+    step's own timer (:func:`_step_ticks`), the breakdown by phase from a second with every phase
+    wrapped (:func:`_timed_phases`: its ~9 wrapped calls per step cost a few microseconds, which
+    the first run's figures do not carry)."""
     from balancectl.runner import run
     from balancectl.scenario import load_scenario
 
     loaded = load_scenario(ROOT / scenario, [f"duration={SIM_SECONDS}", *overrides])
-    with _timed_phases() as phases, _step_ticks() as ticks:
-        result = run(loaded, tmp, force=True)
+    with _step_ticks() as ticks:
+        result = run(loaded, tmp / "clean", force=True)
     if result.status != "completed":
         print(
             f"  note: {scenario} ended {result.status} ({result.reason}) at t = {result.t_end:.2f} s"
         )
     steps = max(1, int(round(result.t_end / loaded.scenario.dt_sim)))
-    breakdown = {k: 1e3 * v / steps for k, v in phases.items()}
-    breakdown["other"] = 1e3 * result.wall_time / steps - sum(breakdown.values())
+    with _timed_phases() as phases:
+        timed = run(loaded, tmp / "timed", force=True)
+    timed_steps = max(1, int(round(timed.t_end / loaded.scenario.dt_sim)))
+    breakdown = {k: 1e3 * v / timed_steps for k, v in phases.items()}
+    breakdown["other"] = 1e3 * timed.wall_time / timed_steps - sum(breakdown.values())
     return (
         1e3 * result.wall_time / steps,
-        breakdown["physics step"],
+        1e3 * sum(ticks["step"]) / steps,
         result.metrics["real_time_factor"],
         breakdown,
         median_ratio(ticks),
@@ -239,7 +252,7 @@ def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
         Simulation.control = record  # type: ignore[method-assign]
         first = run(loaded, tmp / "record", force=True)
         Simulation.control = replay  # type: ignore[method-assign]
-        with _timed_phases() as phases, _step_ticks() as ticks:
+        with _step_ticks() as ticks:  # the physics step's own timer only (see loop_ms)
             result = run(loaded, tmp / "replay", force=True)
     finally:
         Simulation.control = original  # type: ignore[method-assign]
@@ -254,7 +267,7 @@ def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
         "" if same else "; the replay left the recorded states"
     )
     steps = max(1, int(round(result.t_end / loaded.scenario.dt_sim)))
-    mean = (1e3 * result.wall_time / steps, 1e3 * phases["physics step"] / steps)
+    mean = (1e3 * result.wall_time / steps, 1e3 * sum(ticks["step"]) / steps)
     return mean, median_ratio(ticks), status
 
 
