@@ -39,7 +39,9 @@ def _extension(module: str, source: str, flags: tuple[str, ...] = (), **kw: list
         module,
         sources=[source],
         depends=["balancectl/_buffers.h", "balancectl/sim/_state_convert.h"],
-        extra_compile_args=["-O2", *flags],
+        # -ffp-contract=off: no fused multiply-adds anywhere (aarch64, -march=native): each C
+        # path's sums in its Python reference's order, hence its bits where a test expects them
+        extra_compile_args=["-O2", "-ffp-contract=off", *flags],
         optional=True,
         **kw,
     )
@@ -53,12 +55,8 @@ setup(
         ),
         _extension("balancectl.sim._state_kernel", "balancectl/sim/_state_kernel.c"),
         # PyBulletPlant's plant I/O through Bullet's client C API (sim/bullet_capi.py)
-        # -ffp-contract=off: no fused multiply-adds in foot_wrench's sums (the Python path's bits)
         _extension(
-            "balancectl.sim._bullet_capi",
-            "balancectl/sim/_bullet_capi.c",
-            ("-ffp-contract=off",),
-            libraries=["dl"],
+            "balancectl.sim._bullet_capi", "balancectl/sim/_bullet_capi.c", libraries=["dl"]
         ),
     ],
 )

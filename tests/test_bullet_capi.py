@@ -282,3 +282,31 @@ def test_without_a_ground_plane(icub, rng):
                 w.apply_torques(tau)
                 w.step()
             _assert_same_state(a.read_state(), b.read_state())
+
+
+def test_a_connection_closed_behind_the_plants_back_raises(icub):
+    """The C calls read the connection's handle from pybullet's client table at each call, as
+    pybullet's own functions do: after a disconnect by anyone (here pybullet.disconnect on the
+    plant's client id, not the plant's close), every call raises RuntimeError instead of reaching
+    a freed client."""
+    w = PyBulletPlant(icub)
+    try:
+        assert w.kernel_name == "c-api"
+        io = w._io
+        w.read_state()
+        pybullet.disconnect(physicsClientId=w._cid)
+        out = np.empty(25 + 2 * icub.n)
+        with pytest.raises(RuntimeError, match="not connected"):
+            io.read_state(w._R_B_inertial, w._p_B_inertial, out)
+        with pytest.raises(RuntimeError, match="not connected"):
+            io.step()
+        with pytest.raises(RuntimeError, match="not connected"):
+            io.apply_torques(np.zeros(icub.n))
+        with pytest.raises(RuntimeError, match="not connected"):
+            io.ground_points()
+    finally:
+        w._io = None  # the connection is gone: close() has nothing left to disconnect
+        try:
+            w.close()
+        except Exception:
+            pass

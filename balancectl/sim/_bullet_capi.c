@@ -14,6 +14,8 @@
  *       addresses minus their symbol-table offsets off_init, off_submit. 0 when anything fails.
  *   client(clients, physics_client_id) -> int
  *       pybullet's b3PhysicsClientHandle of a connection (0 if none or it cannot take a command).
+ *   (h below: the connection's physicsClientId; each call reads its handle from sPhysicsClients1,
+ *   as pybullet does, so that a closed connection raises RuntimeError)
  *   read_state(h, body, q_index, u_index, R_B_inertial, p_B_inertial, raw, out) -> bool
  *       One actual-state request (pybullet makes three: getBasePositionAndOrientation,
  *       getBaseVelocity, getJointStates). raw (13 + 2n,) <- [pos (3), orn (4, xyzw), lin (3),
@@ -89,6 +91,7 @@ struct functions {
     b3Command (*joint_control_init)(b3Client, int, int);
     int (*set_torque)(b3Command, int, double);
     b3Command (*step_init)(b3Client);
+    b3Client *clients; /* pybullet's sPhysicsClients1 */
     int ready;
 };
 static struct functions B; /* bound by a successful bind() only */
@@ -136,6 +139,7 @@ static PyObject *bind(PyObject *self, PyObject *args) {
         base_of((void *)F.submit) != base || (uintptr_t)F.submit - base != off_submit) {
         return PyLong_FromLong(0); /* B unchanged: a failed bind leaves an earlier one */
     }
+    F.clients = (b3Client *)(base + off_clients);
     F.ready = 1;
     B = F;
     return PyLong_FromUnsignedLongLong((unsigned long long)(base + off_clients));
@@ -152,15 +156,24 @@ static PyObject *client(PyObject *self, PyObject *args) {
     return PyLong_FromVoidPtr(h);
 }
 
-/* The client handle of args[0] (a Python int from client()), or NULL with an exception. */
+/* The client handle of the connection args[0] (pybullet's physicsClientId), read from
+ * sPhysicsClients1 at every call as pybullet's own functions read it: a connection closed by
+ * anyone (pybullet.disconnect zeroes its slot) raises here instead of reaching a freed client. NULL
+ * with an exception when there is none. */
 static b3Client handle_of(PyObject *arg) {
     if (!B.ready) {
         PyErr_SetString(PyExc_RuntimeError, "_bullet_capi: bind() has not succeeded");
         return NULL;
     }
-    b3Client h = PyLong_AsVoidPtr(arg);
+    long id = PyLong_AsLong(arg);
+    if (id == -1 && PyErr_Occurred()) return NULL;
+    if (id < 0 || id >= B3_MAX_PHYSICS_CLIENTS) {
+        PyErr_Format(PyExc_ValueError, "_bullet_capi: physics client id %ld out of range", id);
+        return NULL;
+    }
+    b3Client h = B.clients[id];
     if (h == NULL) {
-        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "_bullet_capi: null client handle");
+        PyErr_Format(PyExc_RuntimeError, "_bullet_capi: physics client %ld is not connected", id);
         return NULL;
     }
     if (!B.can_submit(h)) {

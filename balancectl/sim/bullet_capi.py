@@ -135,7 +135,7 @@ def _symbols(path: str, mtime_ns: int, size: int) -> tuple[int, int, int] | None
     array) of the pybullet extension file (keyed by its identity), or None."""
     try:
         found = _elf_symbols(path, (*EXPORTED, CLIENTS))
-    except (OSError, ValueError):
+    except (OSError, ValueError, IndexError):  # IndexError: a malformed table (a bad sh_link)
         return None
     if len(found) != 3 or found[CLIENTS][1] != CLIENTS_SIZE:
         return None
@@ -194,7 +194,14 @@ class CapiIO:
     ) -> bool:
         """_bullet_capi.read_state: ``out`` converted (True), or only ``self.raw`` (False)."""
         return _bullet_capi.read_state(
-            self.h, self.body, self.q_index, self.u_index, R_B_inertial, p_B_inertial, self.raw, out
+            self.client_id,
+            self.body,
+            self.q_index,
+            self.u_index,
+            R_B_inertial,
+            p_B_inertial,
+            self.raw,
+            out,
         )
 
     def raw_state(self) -> tuple:
@@ -204,19 +211,21 @@ class CapiIO:
         return tuple(r[0:3]), tuple(r[3:7]), tuple(r[7:10]), tuple(r[10:13]), js
 
     def apply_torques(self, tau: np.ndarray) -> None:
-        _bullet_capi.apply_torques(self.h, self.body, self.u_index, tau)
+        _bullet_capi.apply_torques(self.client_id, self.body, self.u_index, tau)
 
     def step(self) -> None:
-        _bullet_capi.step(self.h)
+        _bullet_capi.step(self.client_id)
 
     def ground_points(self) -> int:
         """The robot's contact points with the ground now, into self.points / self.links."""
         if self.plane < 0:
             return 0
-        n = _bullet_capi.contacts(self.h, self.body, self.plane, self.points, self.links)
+        n = _bullet_capi.contacts(self.client_id, self.body, self.plane, self.points, self.links)
         if n > len(self.links):
             self._grow(2 * n)
-            n = _bullet_capi.contacts(self.h, self.body, self.plane, self.points, self.links)
+            n = _bullet_capi.contacts(
+                self.client_id, self.body, self.plane, self.points, self.links
+            )
         return n
 
     def foot_wrench(self, n: int, link: int, p_sole: np.ndarray) -> tuple[np.ndarray, int]:
