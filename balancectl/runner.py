@@ -474,7 +474,14 @@ def _run_claimed(
                 # from the rows as written (read back): the loop pays nothing per row for them;
                 # with Ctrl-C and SIGTERM still flags, so that they cannot land inside these HDF5
                 # reads and writes
-                metrics = run_metrics(robot, writer.written, status, t, wall)
+                try:
+                    metrics = run_metrics(robot, writer.written, status, t, wall)
+                except LogWriteError as exc:
+                    # the last rows' flush (written() flushes first) met a full disk: the run
+                    # ends as one whose block failed in the loop, its metrics from the rows kept
+                    status, reason = "error", str(exc)
+                    write_error = write_error or exc
+                    metrics = run_metrics(robot, writer.written, status, t, wall)
                 writer.set_metrics(metrics)
             except Exception as exc:  # a log that cannot be read back still closes with its status
                 why = f"the summary metrics failed: {type(exc).__name__}: {exc}"

@@ -617,3 +617,37 @@ def test_the_sweep_table_shows_the_log_status_beside_a_short_error(tmp_path: Pat
     row = table.rows[0]
     assert row.status == "interrupted"
     assert len(row.error) < 200 and row.error.startswith("the worker running this point died")
+
+
+def test_a_full_disk_at_the_last_flush_ends_as_a_full_disk(tmp_path: Path, monkeypatch) -> None:
+    """The run's rows still buffered at the end are flushed when the metrics read them back
+    (LogWriter.written): a full disk found there ends the run as one found in the loop, with the
+    disk-full error raised (the CLI's exit 2 and its one line), /status error with its reason and
+    /metrics from the rows kept; not as an internal error ("the summary metrics failed"). Once
+    timing-dependent on a real tmpfs (tests above): made certain here."""
+    from balancectl.errors import LogWriteError
+    from balancectl.runner import run
+
+    original_written = writer_module.LogWriter.written
+    original_reserve = writer_module.LogWriter._reserve
+
+    def written(self, key):
+        self._at_end = True
+        return original_written(self, key)
+
+    def reserve(self, need, t, what="", margin=None):
+        if getattr(self, "_at_end", False) and self._failed is None:
+            raise self._disk_full(1000, need, t, what)
+        return original_reserve(self, need, t, what, margin)
+
+    monkeypatch.setattr(writer_module.LogWriter, "written", written)
+    monkeypatch.setattr(writer_module.LogWriter, "_reserve", reserve)
+    monkeypatch.setattr(writer_module, "SPACE_MARGIN", 0)
+    loaded = load_scenario(STAND, ["duration=0.3"])
+    with pytest.raises(LogWriteError, match="the disk is full") as caught:
+        run(loaded, tmp_path / "out")
+    with RunLog(tmp_path / "out" / "run.h5") as log:
+        assert log.status == "error" and "the disk is full" in log.reason
+        assert "summary metrics failed" not in log.reason
+        assert log.metrics["status"] == "error"
+        assert str(caught.value) == log.reason
