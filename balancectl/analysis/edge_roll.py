@@ -58,6 +58,7 @@ from balancectl.errors import BalancectlError
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.robot import Robot
 from balancectl.model.rotations import skew
+from balancectl.model.state import RobotState
 
 EDGES = ("toe", "heel")
 # A singular value of the hinge rows' base block below RANK_TOL * sigma_max counts as zero [-]: two
@@ -255,14 +256,24 @@ class RollReplay:
     free_directions: np.ndarray  # (T,) int
 
 
+def _logged_state(log, i: int) -> RobotState:
+    """The state of row ``i`` of a log (or of a mapping with the log's state datasets)."""
+    return RobotState(
+        log["state/base_position"][i],
+        log["state/base_orientation"][i],
+        log["state/joint_positions"][i],
+        log["state/base_linear_velocity"][i],
+        log["state/base_angular_velocity"][i],
+        log["state/joint_velocities"][i],
+    )
+
+
 def replay(robot: Robot, log, edge: str = "toe", rav_joints: str | None = None) -> RollReplay:
     """Rebuild the model at every logged sample of a RAM/V run (``log``: a
     :class:`balancectl.log.reader.RunLog` with the controller's theta_dot^c/am/n) and split the
     roll rate the hinge model predicts into what each level of eq. (15) commands (``rav_joints``:
     None, the run's ``controller.rav_joints``)."""
     import yaml
-
-    from balancectl.model.state import RobotState
 
     resolved = yaml.safe_load(log.resolved_yaml)
     stance_feet = resolved["stance"]["feet"]
@@ -279,14 +290,7 @@ def replay(robot: Robot, log, edge: str = "toe", rav_joints: str | None = None) 
     for k in names:
         data[k] = log[f"controller/{k}"]
     for i, t in enumerate(log.time):
-        s = RobotState(
-            data["state/base_position"][i],
-            data["state/base_orientation"][i],
-            data["state/joint_positions"][i],
-            data["state/base_linear_velocity"][i],
-            data["state/base_angular_velocity"][i],
-            data["state/joint_velocities"][i],
-        )
+        s = _logged_state(data, i)
         mq = robot.model.compute(s)
         edges = sole_edges(robot, mq, stance, edge)
         rm = roll_rate_map(mq, edges)
@@ -321,8 +325,6 @@ def plant_split(
     difference of the soles' tilts [rad]."""
     import yaml
 
-    from balancectl.model.state import RobotState
-
     stance_feet = yaml.safe_load(log_on.resolved_yaml)["stance"]["feet"]
     stance = tuple(robot.config.feet) if stance_feet == "both" else (stance_feet,)
     m = robot.model.model
@@ -338,14 +340,7 @@ def plant_split(
     up = np.array([i for i in range(robot.n) if i not in legs], dtype=int)
     out = []
     for i in rows:
-        s = RobotState(
-            log_on["state/base_position"][i],
-            log_on["state/base_orientation"][i],
-            log_on["state/joint_positions"][i],
-            log_on["state/base_linear_velocity"][i],
-            log_on["state/base_angular_velocity"][i],
-            log_on["state/joint_velocities"][i],
-        )
+        s = _logged_state(log_on, i)
         mq = robot.model.compute(s)
         edges = sole_edges(robot, mq, stance, edge)
         G = roll_rate_map(mq, edges).G[0]
@@ -378,8 +373,6 @@ def attribute_sigma(
     of joints put back to its value at the first row (the rest of the posture as logged): which
     joints' motion took the RAV level's authority away. Keys: 'as logged' and the group names."""
     import yaml
-
-    from balancectl.model.state import RobotState
 
     stance_feet = yaml.safe_load(log.resolved_yaml)["stance"]["feet"]
     stance = tuple(robot.config.feet) if stance_feet == "both" else (stance_feet,)

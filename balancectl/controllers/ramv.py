@@ -85,6 +85,7 @@ from __future__ import annotations
 
 import functools
 import math
+import typing
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -119,14 +120,7 @@ from balancectl.model.rotations import (
 )
 from balancectl.model.state import RobotState
 
-RAV_MODES = (
-    "zero_angular_momentum",
-    "reaction_null_space",
-    "roll_noncollocated",
-    "roll_collocated",
-    "roll_collocated_switched",
-    "off",
-)
+RAV_MODES: tuple[str, ...] = typing.get_args(RamvSettings.model_fields["rav"].annotation)
 # roll_collocated_switched: eq. (22) while the stance soles are tilted by more than this [deg]
 # (the flat criterion of analysis/claims.time_to_flat), eq. (19) otherwise.
 RAV_SWITCH_DEG = 0.5

@@ -31,6 +31,7 @@ from balancectl.model.pinocchio_model import (
     PinocchioModel,
     register_quantity,
 )
+from balancectl.model.rotations import matmul3t_floats
 
 
 class RamvRaw(NamedTuple):
@@ -68,19 +69,9 @@ def compute_ramv_raw(pm: PinocchioModel, mq: ModelQuantities) -> None:
     rows[:k6].reshape(-1, 2, 3, pm.n)[:, 0] -= J_com_j  # the linear rows: J_F,lin,j - J_com,j
     H = data.hg.vector.copy()
     hx, hy, hz = H[:3].tolist()
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = data.Ag[3:6, 3:6].tolist()
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = mq.state.R_world_base.tolist()
-    # I_C = A_G[3:, 3:6] R^T: (A R^T)_ij = sum_k A_ik R_jk
-    I_com = (
-        a00 * r00 + a01 * r01 + a02 * r02,
-        a00 * r10 + a01 * r11 + a02 * r12,
-        a00 * r20 + a01 * r21 + a02 * r22,
-        a10 * r00 + a11 * r01 + a12 * r02,
-        a10 * r10 + a11 * r11 + a12 * r12,
-        a10 * r20 + a11 * r21 + a12 * r22,
-        a20 * r00 + a21 * r01 + a22 * r02,
-        a20 * r10 + a21 * r11 + a22 * r12,
-        a20 * r20 + a21 * r21 + a22 * r22,
+    # I_C = A_G[3:, 3:6] R^T (Pinocchio's free-flyer omega is in the base frame)
+    I_com = matmul3t_floats(
+        tuple(data.Ag[3:6, 3:6].ravel().tolist()), tuple(mq.state.R_world_base.ravel().tolist())
     )
     p_com = data.com[0].copy()
     raw = RamvRaw(
