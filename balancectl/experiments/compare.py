@@ -10,9 +10,9 @@ them side by side: one table of their ``/metrics`` and overlay figures.
 Variants: each ``--vary KEY=v1,v2,...`` gives one value list (commas inside ``[...]`` or ``{...}``
 do not split: ``pushes.0.force=[20,0,0],[40,0,0]``); several ``--vary`` make their Cartesian
 product. A variant is the scenario file with ``--set`` overrides, then its own ``KEY=value``
-assignments; every variant is validated before any is run. The runs go to a process pool
-(``spawn`` context, ``workers`` processes, default ``os.cpu_count()``); a worker gets only the
-scenario path, the override strings and the log path, and calls :func:`balancectl.runner.run`.
+assignments; every variant is validated before any is run (:mod:`.variants`). The runs go to the
+batch engine (:mod:`.engine`: ``workers`` local processes, default ``os.cpu_count()``, or the one
+passed in); a task gets only the scenario path, the override strings and the log path.
 Each log is ``<out_dir>/<variant>/run.h5``; the table goes to ``compare.csv`` and
 ``compare.json`` and the overlays to ``compare_*.png`` beside them.
 
@@ -23,218 +23,35 @@ with ``repr`` (it reads back exactly).
 
 from __future__ import annotations
 
-import csv
 import datetime as _dt
-import io
 import json
 import math
 import os
-import re
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from itertools import product
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from balancectl.errors import BalancectlError, ScenarioError
-
-# The order of the table's first rows; any other metric follows, sorted.
-METRIC_ORDER = (
-    "status",
-    "t_end",
-    "fell",
-    "fall_time",
-    "joint_error_norm_end",
-    "joint_error_norm_max",
-    "com_error_rms",
-    "com_error_max",
-    "momentum_error_rms",
-    "momentum_linear_error_rms",
-    "momentum_angular_error_rms",
-    "cop_margin_min",
-    "recovery_time",
-    "real_time_factor",
-    "wall_time",
+from balancectl.errors import BalancectlError
+from balancectl.experiments.engine import BatchEngine, LocalEngine, Task, TaskResult
+from balancectl.experiments.ensemble import EnsembleStats, ensemble_stats, write_ensembles
+from balancectl.experiments.table import Column, ResultTable, ordered_metrics
+from balancectl.experiments.variants import (
+    Variant,
+    VariantOutcome,
+    key_label,
+    plan_variants,
+    run_variant,
 )
+
 # Keys of the resolved scenario that never name a difference worth a label.
 _LABEL_IGNORED = ("description", "log")
 _MAX_LABEL_KEYS = 3
 _MAX_LABEL_CHARS = 48  # a longer label (say, a whole push table) gives way to the folder name
 
-ProgressFn = Callable[["VariantOutcome", int, int], None]
-
-
-# ------------------------------------------------------------------------------- variants
-@dataclass(frozen=True)
-class Variant:
-    """One run of a compare: the assignments that make it, and where its log goes."""
-
-    assignments: tuple[tuple[str, str], ...]  # (KEY, value text) of its --vary values
-    overrides: tuple[str, ...]  # --set then the assignments, as KEY=VALUE strings
-    log_path: Path
-    member: int | None = None  # the seed of an ensemble member (--ensemble N), else None
-
-    @property
-    def group(self) -> str:
-        """The label of the variant, the same for every member of its ensemble."""
-        return key_label([k for k, _ in self.assignments], [v for _, v in self.assignments])
-
-    @property
-    def label(self) -> str:
-        return self.group if self.member is None else f"{self.group} #{self.member}"
-
-
-@dataclass
-class VariantOutcome:
-    """What a worker reports: where the log is, or why there is none. Not the table's source."""
-
-    variant: Variant
-    status: str | None = None  # the run's status; None when the worker failed before a log
-    error: str | None = None
-    wall_time: float = math.nan  # [s]
-
-
-def key_label(keys: Sequence[str], values: Sequence[Any]) -> str:
-    """``"variant=classical, kp_ang=2"``: each key by its last dotted part when those are
-    distinct, else in full."""
-    short = [k.rsplit(".", 1)[-1] for k in keys]
-    names = short if len(set(short)) == len(short) else list(keys)
-    return ", ".join(f"{k}={v}" for k, v in zip(names, values, strict=True))
-
-
-def split_values(text: str) -> list[str]:
-    """``"a,b"`` -> ["a", "b"]; commas inside brackets, braces or quotes do not split."""
-    parts: list[str] = []
-    cur: list[str] = []
-    depth, quote = 0, ""
-    for ch in text:
-        if quote:
-            quote = "" if ch == quote else quote
-        elif ch in "'\"":
-            quote = ch
-        elif ch in "[{(":
-            depth += 1
-        elif ch in "]})":
-            depth -= 1
-        elif ch == "," and depth == 0:
-            parts.append("".join(cur).strip())
-            cur = []
-            continue
-        cur.append(ch)
-    parts.append("".join(cur).strip())
-    return parts
-
-
-def parse_vary(text: str) -> tuple[str, list[str]]:
-    """``KEY=v1,v2,...`` -> (KEY, [v1, v2, ...]); raises ScenarioError on bad syntax."""
-    key, equals, values = text.partition("=")
-    key = key.strip()
-    if not equals or not key:
-        raise ScenarioError(
-            f"--vary {text!r}: expected KEY=v1,v2,... (e.g. controller.variant=classical,corrected)"
-        )
-    items = split_values(values)
-    if not all(items):
-        raise ScenarioError(f"--vary {text!r}: empty value in the list (values: {items})")
-    if len(set(items)) != len(items):
-        raise ScenarioError(f"--vary {text!r}: a value is repeated")
-    return key, items
-
-
-def _slug(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-") or "variant"
-
-
-def plan_variants(
-    scenario: str | os.PathLike[str],
-    varies: Sequence[str],
-    sets: Sequence[str] = (),
-    out_dir: str | os.PathLike[str] | None = None,
-    ensemble: int = 1,
-) -> tuple[list[Variant], Path]:
-    """The variants of ``scenario`` (validated, every one) and the output folder.
-
-    ``ensemble`` N > 1: each variant is run N times, member i with ``seed=i`` (so with its own
-    seeded perturbation of the initial state, ``initial_state.perturbation``, which must then be
-    > 0); the logs go to ``<variant>/seed-<i>/run.h5``.
-
-    Raises ScenarioError for a bad ``--vary`` or ensemble and InvalidScenarioError (with the file,
-    line and key) for a variant the schema rejects."""
-    from balancectl.scenario import load_scenario
-
-    if ensemble < 1:
-        raise ScenarioError(f"--ensemble: expected a whole number >= 1, got {ensemble}")
-    if not varies and ensemble == 1:
-        raise ScenarioError("compare SCENARIO needs at least one --vary KEY=v1,v2,...")
-    parsed = [parse_vary(v) for v in varies] if varies else []
-    keys = [k for k, _ in parsed]
-    if len(set(keys)) != len(keys):
-        raise ScenarioError(f"--vary: a key is given twice ({keys})")
-    base = load_scenario(Path(scenario), list(sets))
-    if out_dir is None:
-        stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S")
-        from balancectl.paths import results_dir
-
-        out_dir = results_dir() / base.scenario.name / f"compare-{stamp}"
-    out = Path(out_dir)
-    variants: list[Variant] = []
-    used: set[str] = set()
-    for combo in product(*[[(k, v) for v in values] for k, values in parsed]):
-        overrides = (*sets, *(f"{k}={v}" for k, v in combo))
-        loaded = load_scenario(Path(scenario), list(overrides))  # validate before anything runs
-        name = _slug("_".join(f"{k.rsplit('.', 1)[-1]}-{v}" for k, v in combo)) if combo else "base"
-        while name in used:
-            name += "-"
-        used.add(name)
-        if ensemble == 1:
-            variants.append(Variant(tuple(combo), tuple(overrides), out / name / "run.h5"))
-            continue
-        if not loaded.scenario.initial_state.perturbation > 0:
-            raise ScenarioError(
-                f"--ensemble {ensemble}: {scenario}: initial_state.perturbation is 0, so the "
-                f"{ensemble} runs would be identical; set it (e.g. --set "
-                "initial_state.perturbation=1e-4, in rad)"
-            )
-        for i in range(ensemble):
-            variants.append(
-                Variant(
-                    tuple(combo),
-                    (*overrides, f"seed={i}"),
-                    out / name / f"seed-{i}" / "run.h5",
-                    member=i,
-                )
-            )
-    return variants, out
-
-
-# One BLAS/OpenMP thread per worker: the pool already has a process per core, and the matrices
-# are small (n + 6 = 29 for iCub); more threads only fight over the cores. A value the user set
-# is kept.
-_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def _worker_init() -> None:
-    """Runs in each spawned worker before numpy is imported there."""
-    for name in _THREAD_VARIABLES:
-        os.environ.setdefault(name, "1")
-
-
-def _run_one(scenario: str, overrides: tuple[str, ...], log_path: str, force: bool) -> dict:
-    """Worker: one variant. Returns plain data (exceptions may not pickle)."""
-    try:
-        from balancectl.runner import run
-        from balancectl.scenario import load_scenario
-
-        result = run(load_scenario(scenario, list(overrides)), Path(log_path), force)
-        return {"status": result.status, "error": None, "wall_time": result.wall_time}
-    except BalancectlError as exc:
-        return {"status": None, "error": str(exc), "wall_time": math.nan}
-    except Exception as exc:  # reported, not raised: the other variants still run
-        return {"status": None, "error": f"{type(exc).__name__}: {exc}", "wall_time": math.nan}
+ProgressFn = Callable[[VariantOutcome, int, int], None]
 
 
 def n_processes(workers: int | None, n_variants: int) -> int:
@@ -248,34 +65,33 @@ def run_variants(
     workers: int | None = None,
     force: bool = False,
     progress: ProgressFn | None = None,
+    engine: BatchEngine | None = None,
 ) -> list[VariantOutcome]:
-    """Run every variant, ``workers`` processes at a time (default ``os.cpu_count()``); the
-    outcomes come back in the order of ``variants``. ``workers=1`` runs in this process."""
+    """Run every variant on ``engine`` (default: ``workers`` local processes, at most one per
+    variant; ``workers=1`` runs in this process); the outcomes come back in the order of
+    ``variants``."""
     scenario = str(Path(scenario).resolve())
-    n_workers = n_processes(workers, len(variants))
+    tasks = [
+        Task(run_variant, (scenario, v.overrides, str(v.log_path), force), "compare-variant")
+        for v in variants
+    ]
     outcomes: list[VariantOutcome | None] = [None] * len(variants)
     done = 0
 
-    def record(i: int, data: dict) -> None:
+    def record(i: int, result: TaskResult) -> None:
         nonlocal done
+        data = result.data or {"status": None, "error": result.error, "wall_time": math.nan}
         outcomes[i] = VariantOutcome(variants[i], data["status"], data["error"], data["wall_time"])
         done += 1
         if progress is not None:
             progress(outcomes[i], done, len(variants))  # type: ignore[arg-type]
 
-    if n_workers == 1:
-        for i, v in enumerate(variants):
-            record(i, _run_one(scenario, v.overrides, str(v.log_path), force))
+    if engine is not None:
+        engine.run(tasks, record)
     else:
-        with ProcessPoolExecutor(
-            max_workers=n_workers, mp_context=get_context("spawn"), initializer=_worker_init
-        ) as pool:
-            futures = {
-                pool.submit(_run_one, scenario, v.overrides, str(v.log_path), force): i
-                for i, v in enumerate(variants)
-            }
-            for future in as_completed(futures):
-                record(futures[future], future.result())
+        n = n_processes(workers, len(variants))
+        with LocalEngine(n, in_process=n == 1) as own:
+            own.run(tasks, record)
     return [o for o in outcomes if o is not None]
 
 
@@ -293,102 +109,57 @@ class RunEntry:
 
 
 @dataclass
-class CompareTable:
-    """Metrics side by side: one row per metric, one column per run."""
+class CompareRuns:
+    """The finished logs side by side; :meth:`table` is their ResultTable (a row per metric)."""
 
-    runs: list[RunEntry]
+    entries: list[RunEntry]
     metric_names: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if not self.metric_names:
-            names = {k for r in self.runs for k in r.metrics}
-            first = [k for k in METRIC_ORDER if k in names]
-            self.metric_names = first + sorted(names - set(first))
+            self.metric_names = ordered_metrics({k for r in self.entries for k in r.metrics})
 
     def value(self, run: int, metric: str) -> Any:
         """The value as read from the log (None when that log lacks the metric)."""
-        return self.runs[run].metrics.get(metric)
+        return self.entries[run].metrics.get(metric)
 
     def rows(self) -> list[tuple[str, list[Any]]]:
-        return [(m, [self.value(i, m) for i in range(len(self.runs))]) for m in self.metric_names]
+        n = len(self.entries)
+        return [(m, [self.value(i, m) for i in range(n)]) for m in self.metric_names]
 
-    # -- outputs
-    def to_json_data(self) -> dict[str, Any]:
-        return {
-            "metrics": list(self.metric_names),
-            "runs": [
-                {
-                    "label": r.label,
-                    "path": str(r.path),
-                    "status": r.status,
-                    "reason": r.reason,
-                    "overrides": list(r.overrides),
-                    "metrics": {k: _json_value(v) for k, v in r.metrics.items()},
-                }
-                for r in self.runs
-            ],
-        }
-
-    def to_csv_text(self) -> str:
-        buf = io.StringIO()
-        writer = csv.writer(buf, lineterminator="\n")
-        writer.writerow(["metric", *(r.label for r in self.runs)])
-        writer.writerow(["log", *(str(r.path) for r in self.runs)])
-        for metric, values in self.rows():
-            writer.writerow([metric, *(_csv_value(v) for v in values)])
-        return buf.getvalue()
-
-    def write(self, out_dir: str | os.PathLike[str]) -> list[Path]:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        csv_path, json_path = out / "compare.csv", out / "compare.json"
-        csv_path.write_text(self.to_csv_text(), encoding="utf-8")
-        json_path.write_text(
-            json.dumps(self.to_json_data(), indent=2, allow_nan=False) + "\n", encoding="utf-8"
+    def table(self) -> ResultTable:
+        """``compare.csv`` (a row per metric, a column per run), ``compare.json``, rich."""
+        columns = [
+            Column("label", lambda r: r.label, csv=False, rich=False),
+            Column("log", lambda r: str(r.path), rich=False),
+            *(Column(m, _metric_of(m)) for m in self.metric_names),
+        ]
+        return ResultTable(
+            f"compare: {len(self.entries)} run(s), /metrics of each log",
+            self.entries,
+            columns,
+            _run_json,
+            meta={"metrics": list(self.metric_names)},
+            records_key="runs",
+            transposed=True,
+            header_column="label",
+            stem="compare",
         )
-        return [csv_path, json_path]
-
-    def to_rich(self) -> Any:
-        from rich.table import Table
-
-        table = Table(title=f"compare: {len(self.runs)} run(s), /metrics of each log")
-        table.add_column("metric", style="bold")
-        for r in self.runs:
-            table.add_column(r.label, justify="right", overflow="fold")
-        for metric, values in self.rows():
-            cells = [_cell(metric, v) for v in values]
-            table.add_row(metric, *cells)
-        return table
 
 
-def _json_value(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if hasattr(v, "tolist"):
-        return _json_value(v.tolist())
-    if isinstance(v, list):
-        return [_json_value(x) for x in v]
-    return v
+def _metric_of(metric: str) -> Callable[[RunEntry], Any]:
+    return lambda r: r.metrics.get(metric)
 
 
-def _csv_value(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
-
-
-def _cell(metric: str, v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "[red]yes[/red]" if (v and metric == "fell") else ("yes" if v else "no")
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.4g}"
-    if metric == "status" and v != "completed":
-        return f"[red]{v}[/red]"
-    return str(v)
+def _run_json(r: RunEntry) -> dict[str, Any]:
+    return {
+        "label": r.label,
+        "path": str(r.path),
+        "status": r.status,
+        "reason": r.reason,
+        "overrides": list(r.overrides),
+        "metrics": r.metrics,
+    }
 
 
 def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
@@ -448,7 +219,7 @@ def read_table(
     paths: Sequence[str | os.PathLike[str]],
     labels: Sequence[str] | None = None,
     overrides: Sequence[tuple[str, ...]] | None = None,
-) -> CompareTable:
+) -> CompareRuns:
     """The table of finished logs: every number from each log's ``/metrics``."""
     from balancectl.log.reader import RunLog
 
@@ -469,7 +240,7 @@ def read_table(
     finally:
         for log in logs:
             log.close()
-    return CompareTable(runs)
+    return CompareRuns(runs)
 
 
 # -------------------------------------------------------------------------------- figures
@@ -610,7 +381,7 @@ def _overlay_title(runs: Sequence[Any], what: str) -> str:
 # --------------------------------------------------------------------------------- drivers
 @dataclass
 class CompareResult:
-    table: CompareTable
+    runs: CompareRuns  # the logs compared; runs.table() their ResultTable
     out_dir: Path
     written: list[Path]  # table files, then figures
     outcomes: list[VariantOutcome] = field(default_factory=list)  # scenario mode only
@@ -619,120 +390,6 @@ class CompareResult:
     @property
     def failed(self) -> list[VariantOutcome]:
         return [o for o in self.outcomes if o.error is not None]
-
-
-@dataclass
-class EnsembleStats:
-    """One variant's ensemble: every metric of its members' /metrics as median and range."""
-
-    label: str
-    paths: list[Path]  # the members' logs, in seed order
-    statuses: list[str]
-    values: dict[str, list[Any]]  # metric -> one value per member (as read from the logs)
-
-    @property
-    def n(self) -> int:
-        return len(self.paths)
-
-    def numbers(self, metric: str) -> list[float]:
-        """The members' finite values of a numeric metric."""
-        out = []
-        for v in self.values.get(metric, []):
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
-                out.append(float(v))
-        return out
-
-    def summary(self, metric: str) -> dict[str, Any]:
-        """{"median", "min", "max", "n_finite"} of a numeric metric (NaN when no member has a
-        finite value); for ``status`` the count of each status."""
-        if metric == "status":
-            counts: dict[str, int] = {}
-            for st in self.statuses:
-                counts[st] = counts.get(st, 0) + 1
-            return counts
-        vals = self.values.get(metric, [])
-        if vals and all(isinstance(v, bool) for v in vals):
-            return {"true": sum(vals), "n": len(vals)}
-        x = sorted(self.numbers(metric))
-        if not x:
-            return {"median": math.nan, "min": math.nan, "max": math.nan, "n_finite": 0}
-        k = len(x)
-        median = x[k // 2] if k % 2 else 0.5 * (x[k // 2 - 1] + x[k // 2])
-        return {"median": median, "min": x[0], "max": x[-1], "n_finite": k}
-
-    def text(self, metric: str, fmt: str = ".4g") -> str:
-        s = self.summary(metric)
-        if metric == "status":
-            return ", ".join(f"{n} {st}" for st, n in s.items())
-        if "true" in s:
-            return f"{s['true']}/{s['n']}"
-        if not s["n_finite"]:
-            return "nan"
-        return f"{s['median']:{fmt}} [{s['min']:{fmt}}, {s['max']:{fmt}}]"
-
-
-def ensemble_stats(table: CompareTable, outcomes: Sequence[VariantOutcome]) -> list[EnsembleStats]:
-    """The table's runs grouped by variant (members of one ensemble), in the variants' order."""
-    by_path = {str(r.path): r for r in table.runs}
-    groups: dict[str, EnsembleStats] = {}
-    for o in outcomes:
-        run = by_path.get(str(o.variant.log_path))
-        if run is None or o.variant.member is None:
-            continue
-        g = groups.setdefault(o.variant.group, EnsembleStats(o.variant.group, [], [], {}))
-        g.paths.append(run.path)
-        g.statuses.append(run.status)
-        for m in table.metric_names:
-            g.values.setdefault(m, []).append(run.metrics.get(m))
-    return list(groups.values())
-
-
-def write_ensembles(ensembles: Sequence[EnsembleStats], out: Path) -> list[Path]:
-    """``compare_ensemble.json`` (every metric's median, range and members' values) and
-    ``compare_ensemble.csv`` ("median [min, max]" per variant)."""
-    if not ensembles:
-        return []
-    metrics = [m for m in ensembles[0].values]
-    data = {
-        "variants": [
-            {
-                "label": e.label,
-                "n": e.n,
-                "logs": [str(p) for p in e.paths],
-                "status": e.summary("status"),
-                "metrics": {
-                    m: {
-                        **{k: _json_value(v) for k, v in e.summary(m).items()},
-                        "values": [_json_value(v) for v in e.values[m]],
-                    }
-                    for m in metrics
-                    if m != "status"
-                },
-            }
-            for e in ensembles
-        ]
-    }
-    json_path, csv_path = out / "compare_ensemble.json", out / "compare_ensemble.csv"
-    json_path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["metric", *(f"{e.label} (N={e.n})" for e in ensembles)])
-    for m in metrics:
-        writer.writerow([m, *(e.text(m, ".6g") for e in ensembles)])
-    csv_path.write_text(buf.getvalue(), encoding="utf-8")
-    return [json_path, csv_path]
-
-
-def ensemble_rich(ensembles: Sequence[EnsembleStats]) -> Any:
-    from rich.table import Table
-
-    table = Table(title="ensembles: median [min, max] of each log's /metrics")
-    table.add_column("metric", style="bold")
-    for e in ensembles:
-        table.add_column(f"{e.label} (N={e.n})", justify="right", overflow="fold")
-    for m in ensembles[0].values if ensembles else []:
-        table.add_row(m, *(e.text(m) for e in ensembles))
-    return table
 
 
 def compare_logs(
@@ -749,18 +406,18 @@ def compare_logs(
     if not paths:
         raise BalancectlError("compare needs at least one log")
     fmts = parse_formats(formats)
-    table = read_table(paths, labels, overrides)
+    runs = read_table(paths, labels, overrides)
     if out_dir is None:
         stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S")
         from balancectl.paths import results_dir
 
         out_dir = results_dir() / "compare" / stamp
     out = Path(out_dir)
-    written = table.write(out)
+    written = runs.table().write(out)
     if figures:
-        figs = overlay_figures([r.path for r in table.runs], [r.label for r in table.runs])
+        figs = overlay_figures([r.path for r in runs.entries], [r.label for r in runs.entries])
         written += save_figures(figs, out, fmts)
-    return CompareResult(table, out, written)
+    return CompareResult(runs, out, written)
 
 
 def compare_scenario(
@@ -775,11 +432,13 @@ def compare_scenario(
     figures: bool = True,
     on_plan: Callable[[list[Variant], int], None] | None = None,
     ensemble: int = 1,
+    engine: BatchEngine | None = None,
 ) -> CompareResult:
     """Run the variants of ``scenario`` in parallel, then :func:`compare_logs` on their logs.
     ``on_plan(variants, processes)`` is called once they are validated, before they run.
     ``ensemble`` N > 1: N seeded members per variant (:func:`plan_variants`), summarised as
-    median and range (``result.ensembles``, ``compare_ensemble.json``/``.csv``)."""
+    median and range (``result.ensembles``, ``compare_ensemble.json``/``.csv``). ``engine``: the
+    batch engine to run them on (default: ``workers`` local processes, made and closed here)."""
     from balancectl.analysis.plots import parse_formats
 
     formats = parse_formats(formats)  # a bad format fails before the runs
@@ -792,8 +451,9 @@ def compare_scenario(
                 " overwrite, or --out another folder"
             )
     if on_plan is not None:
-        on_plan(variants, n_processes(workers, len(variants)))
-    outcomes = run_variants(scenario, variants, workers, force, progress)
+        slots = engine.slots() if engine is not None else n_processes(workers, len(variants))
+        on_plan(variants, slots)
+    outcomes = run_variants(scenario, variants, workers, force, progress, engine)
     finished = [o for o in outcomes if o.error is None and o.variant.log_path.is_file()]
     if not finished:
         errors = "; ".join(f"{o.variant.label}: {o.error}" for o in outcomes)
@@ -808,6 +468,6 @@ def compare_scenario(
     )
     result.outcomes = outcomes
     if ensemble > 1:
-        result.ensembles = ensemble_stats(result.table, outcomes)
+        result.ensembles = ensemble_stats(result.runs, outcomes)
         result.written[2:2] = write_ensembles(result.ensembles, out)
     return result

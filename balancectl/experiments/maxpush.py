@@ -6,9 +6,10 @@
     report.rows[0].max_force, report.rows[0].max_impulse   # [N], [N s] survived
     report.written                                          # max_push.csv, .json, .png
 
-A *variant* is a set of ``--set`` overrides applied after ``sets``: a preset name
-(:data:`PRESETS`: ``classical``, ``corrected``, ``ramv``), or ``LABEL: KEY=VALUE; KEY=VALUE`` (the
-label is optional). With no variant, the scenario as it is. Each trial replaces the scenario's
+A *variant* is a set of ``--set`` overrides applied after ``sets``: ``LABEL: KEY=VALUE; KEY=VALUE``
+(the label is optional), or the name of a preset the caller passes (``presets``: name ->
+overrides; the tool has none of its own: a study keeps its controllers' presets, e.g.
+:data:`balancectl.studies.PRESETS`). With no variant, the scenario as it is. Each trial replaces the scenario's
 pushes by one push of ``F u`` [N] (``u`` the unit ``direction``) on ``link``, at ``t_start``
 (default: the scenario's first push's, else 1 s) for ``duration`` [s]; its impulse is
 ``F duration`` [N s]. A trial *survives* when its run ends ``completed`` (not fell, diverged).
@@ -20,9 +21,10 @@ fills whole waves of the engine's worker threads (the widest brackets get the sp
 every bracket is at most ``tol`` [N] wide. A last round tries ``verify`` forces 5 %, 10 %, ...
 above each failure: survival is not always monotone in F near the bound (a fall is a sensitive
 outcome), so the table notes any survival found there; the bound stays the largest survival below
-the smallest failure (a conservative figure). The trials are sweep points (:mod:`.sweep`): the same
-Dask engine runs them, each log is ``<out>/runs/<id>/run.h5`` named by the hash of its resolved
-scenario, and a repeated search reuses every trial already run. The bracket assumes survival is
+the smallest failure (a conservative figure). The trials are sweep points (:mod:`.points`): the
+batch engine runs them (:mod:`.engine`: local processes, or Dask with a ``scheduler``), each log
+is ``<out>/runs/<id>/run.h5`` named by the hash of its resolved scenario, and a repeated search
+reuses every trial already run. The bracket assumes survival is
 monotone in F; a trial that contradicts it is kept in the note.
 """
 
@@ -32,28 +34,24 @@ import json
 import math
 import os
 import re
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from balancectl.errors import ScenarioError
-from balancectl.experiments.compare import _csv_value, _json_value, key_label
-from balancectl.experiments.sweep import (
+from balancectl.experiments.engine import BatchEngine, make_engine
+from balancectl.experiments.points import (
     COMPLETE_STATUSES,
-    DaskEngine,
     PointOutcome,
     SweepPoint,
     make_point,
     run_points,
 )
+from balancectl.experiments.table import Column, ResultTable
+from balancectl.experiments.variants import key_label
 
-# Controller variants by name: the overrides that make each one.
-PRESETS: dict[str, tuple[str, ...]] = {
-    "classical": ("controller.variant=classical",),
-    "corrected": ("controller.variant=corrected",),
-    "ramv": ("controller={type: ramv, rav: reaction_null_space}",),
-}
+Presets = Mapping[str, Sequence[str]]  # a variant's name -> the overrides that make it
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 VERIFY_STEP = 0.05  # the check trials sit 5 %, 10 %, ... above each failure bound
 FORCE_DECIMALS = 3  # trial forces are rounded to 1 mN, so that a repeated search finds its runs
@@ -65,19 +63,21 @@ class PushVariant:
     overrides: tuple[str, ...]
 
 
-def parse_variant(text: str) -> PushVariant:
-    """A preset name, or ``[LABEL:] KEY=VALUE[; KEY=VALUE ...]``. Raises ScenarioError."""
+def parse_variant(text: str, presets: Presets | None = None) -> PushVariant:
+    """A name of ``presets``, or ``[LABEL:] KEY=VALUE[; KEY=VALUE ...]``. Raises ScenarioError."""
     text = text.strip()
-    if text in PRESETS:
-        return PushVariant(text, PRESETS[text])
+    presets = presets or {}
+    if text in presets:
+        return PushVariant(text, tuple(presets[text]))
     label, colon, rest = text.partition(":")
     if not colon or "=" in label or not label.strip():
         label, rest = "", text
     overrides = tuple(s.strip() for s in rest.split(";") if s.strip())
     if not overrides or any("=" not in o for o in overrides):
+        names = f"a preset {sorted(presets)} or " if presets else ""
         raise ScenarioError(
-            f"--variant {text!r}: expected a preset {sorted(PRESETS)} or"
-            " [LABEL:] KEY=VALUE[; KEY=VALUE ...]"
+            f"--variant {text!r}: expected {names}[LABEL:] KEY=VALUE[; KEY=VALUE ...]"
+            " (e.g. 'corrected: controller.variant=corrected')"
         )
     if not label.strip():
         keys, values = zip(*(o.split("=", 1) for o in overrides), strict=True)
@@ -214,9 +214,42 @@ class MaxPushReport:
     def failed(self) -> list[MaxPushRow]:
         return [r for r in self.rows if r.error is not None]
 
-    # -- outputs
-    def to_json_data(self) -> dict[str, Any]:
-        return {
+    def write(self, out_dir: str | os.PathLike[str] | None = None) -> list[Path]:
+        """``max_push.csv`` and ``max_push.json``."""
+        return self.table().write(out_dir or self.out_dir)
+
+    def table(self) -> ResultTable:
+        """A row per variant: the bound (force and impulse), the first failure, the runs."""
+        u = ", ".join(f"{c:g}" for c in self.direction)
+
+        def col(name: str, get: Callable[[MaxPushRow], Any], **kw: Any) -> Column:
+            return Column(name, get, **kw)
+
+        columns = [
+            col("variant", lambda r: r.label, justify="left"),
+            col("max_force_N", lambda r: r.max_force, header="max F [N]", show=_shown("max_force")),
+            col(
+                "max_impulse_Ns",
+                lambda r: r.max_impulse,
+                header="impulse [N s]",
+                show=_shown("max_impulse"),
+            ),
+            col("fail_force_N", lambda r: r.fail_force, header="fails at [N]", show=_fails_at),
+            col("fail_impulse_Ns", lambda r: r.fail_impulse, rich=False),
+            col("fail_status", lambda r: r.failed_status or "", rich=False),
+            col("tolerance_N", lambda r: r.tolerance, rich=False),
+            col("runs", lambda r: r.runs, show=lambda r: str(r.runs)),
+            col("survived_log", lambda r: r.survived_log or "", rich=False),
+            col("failed_log", lambda r: r.failed_log or "", rich=False),
+            col(
+                "note",
+                lambda r: r.error or r.note,
+                show=lambda r: r.error or r.note,
+                justify="left",
+            ),
+            col("overrides", lambda r: "; ".join(r.overrides), rich=False),
+        ]
+        meta = {
             "scenario": str(self.scenario),
             "link": self.link,
             "direction": list(self.direction),
@@ -224,104 +257,52 @@ class MaxPushReport:
             "t_start": self.t_start,
             "tolerance_N": self.tolerance,
             "rounds": self.rounds,
-            "variants": [
-                {
-                    "label": r.label,
-                    "overrides": list(r.overrides),
-                    "max_force_N": _json_value(r.max_force),
-                    "max_impulse_Ns": _json_value(r.max_impulse),
-                    "fail_force_N": _json_value(r.fail_force),
-                    "fail_impulse_Ns": _json_value(r.fail_impulse),
-                    "fail_status": r.failed_status,
-                    "runs": r.runs,
-                    "survived_log": None if r.survived_log is None else str(r.survived_log),
-                    "failed_log": None if r.failed_log is None else str(r.failed_log),
-                    "note": r.note,
-                    "error": r.error,
-                    "trials": [
-                        {
-                            "force_N": t.force,
-                            "status": t.outcome.status,
-                            "error": t.outcome.error,
-                            "log": str(t.outcome.point.log_path) if t.outcome.point.valid else None,
-                        }
-                        for t in sorted(s.trials, key=lambda t: t.force)
-                    ],
-                }
-                for r, s in zip(self.rows, self.searches, strict=True)
-            ],
         }
-
-    def to_csv_text(self) -> str:
-        import csv
-        import io
-
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(
-            [
-                "variant",
-                "max_force_N",
-                "max_impulse_Ns",
-                "fail_force_N",
-                "fail_impulse_Ns",
-                "fail_status",
-                "tolerance_N",
-                "runs",
-                "survived_log",
-                "failed_log",
-                "note",
-                "overrides",
-            ]
+        searches = dict(zip((id(r) for r in self.rows), self.searches, strict=True))
+        return ResultTable(
+            f"max push: {self.link}, direction [{u}], {self.duration:g} s at"
+            f" t = {self.t_start:g} s, tolerance {self.tolerance:g} N",
+            self.rows,
+            columns,
+            lambda r: _row_json(r, searches[id(r)]),
+            meta=meta,
+            records_key="variants",
+            stem="max_push",
         )
-        for r in self.rows:
-            w.writerow(
-                [
-                    r.label,
-                    _csv_value(r.max_force),
-                    _csv_value(r.max_impulse),
-                    _csv_value(r.fail_force),
-                    _csv_value(r.fail_impulse),
-                    r.failed_status or "",
-                    _csv_value(r.tolerance),
-                    r.runs,
-                    r.survived_log or "",
-                    r.failed_log or "",
-                    r.error or r.note,
-                    "; ".join(r.overrides),
-                ]
-            )
-        return buf.getvalue()
 
-    def write(self, out_dir: str | os.PathLike[str] | None = None) -> list[Path]:
-        out = Path(out_dir or self.out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        csv_path, json_path = out / "max_push.csv", out / "max_push.json"
-        csv_path.write_text(self.to_csv_text(), encoding="utf-8")
-        text = json.dumps(self.to_json_data(), indent=2, allow_nan=False)
-        json_path.write_text(text + "\n", encoding="utf-8")
-        return [csv_path, json_path]
 
-    def to_rich(self) -> Any:
-        from rich.table import Table
+def _shown(attr: str) -> Callable[[MaxPushRow], str]:
+    return lambda r: _fmt(getattr(r, attr))
 
-        u = ", ".join(f"{c:g}" for c in self.direction)
-        table = Table(
-            title=f"max push: {self.link}, direction [{u}], {self.duration:g} s at"
-            f" t = {self.t_start:g} s, tolerance {self.tolerance:g} N"
-        )
-        for name in ("variant", "max F [N]", "impulse [N s]", "fails at [N]", "runs", "note"):
-            table.add_column(name, justify="left" if name in ("variant", "note") else "right")
-        for r in self.rows:
-            table.add_row(
-                r.label,
-                _fmt(r.max_force),
-                _fmt(r.max_impulse),
-                _fmt(r.fail_force) + (f" ({r.failed_status})" if r.failed_status else ""),
-                str(r.runs),
-                r.error or r.note,
-            )
-        return table
+
+def _fails_at(r: MaxPushRow) -> str:
+    return _fmt(r.fail_force) + (f" ({r.failed_status})" if r.failed_status else "")
+
+
+def _row_json(r: MaxPushRow, s: VariantSearch) -> dict[str, Any]:
+    return {
+        "label": r.label,
+        "overrides": list(r.overrides),
+        "max_force_N": r.max_force,
+        "max_impulse_Ns": r.max_impulse,
+        "fail_force_N": r.fail_force,
+        "fail_impulse_Ns": r.fail_impulse,
+        "fail_status": r.failed_status,
+        "runs": r.runs,
+        "survived_log": None if r.survived_log is None else str(r.survived_log),
+        "failed_log": None if r.failed_log is None else str(r.failed_log),
+        "note": r.note,
+        "error": r.error,
+        "trials": [
+            {
+                "force_N": t.force,
+                "status": t.outcome.status,
+                "error": t.outcome.error,
+                "log": str(t.outcome.point.log_path) if t.outcome.point.valid else None,
+            }
+            for t in sorted(s.trials, key=lambda t: t.force)
+        ],
+    }
 
 
 def _fmt(v: float | None) -> str:
@@ -388,7 +369,7 @@ class _Round:
 
     def run(
         self,
-        engine: DaskEngine,
+        engine: BatchEngine,
         plan: dict[int, list[float]],
         force: bool,
         progress: ProgressFn | None,
@@ -429,14 +410,16 @@ def max_push(
     scheduler: str | None = None,
     force: bool = False,
     progress: ProgressFn | None = None,
-    engine: DaskEngine | None = None,
+    engine: BatchEngine | None = None,
     figure: bool = True,
     formats: str | Iterable[str] = ("png",),
     verify: int = 3,
+    presets: Presets | None = None,
 ) -> MaxPushReport:
     """Bisect every variant's largest survivable push (module docstring), write the table and
     return it. ``verify``: trials above each failure bound (VERIFY_STEP apart) that test the
-    monotonicity the bisection assumes. Raises ScenarioError for bad input (before any run)."""
+    monotonicity the bisection assumes; ``presets``: the variant names ``variants`` may use.
+    Raises ScenarioError for bad input (before any run)."""
     from balancectl.scenario import load_scenario
 
     if duration <= 0:
@@ -447,7 +430,7 @@ def max_push(
             f" max_force {max_force:g}, tol {tol:g}"
         )
     u = parse_direction(direction) if isinstance(direction, str) else _unit(direction)
-    parsed = [v if isinstance(v, PushVariant) else parse_variant(v) for v in variants]
+    parsed = [v if isinstance(v, PushVariant) else parse_variant(v, presets) for v in variants]
     if not parsed:
         parsed = [PushVariant(Path(scenario).stem, ())]
     labels = [v.label for v in parsed]
@@ -477,7 +460,7 @@ def max_push(
         if not p.valid:
             s.error = f"invalid variant: {p.error}"
     own = engine is None
-    engine = engine or DaskEngine(workers, scheduler)
+    engine = engine or make_engine(workers, scheduler)
     rounds = 0
     try:
         plan = {i: [low, high] for i, s in enumerate(searches) if s.error is None}
@@ -485,8 +468,7 @@ def max_push(
             rounds += 1
             trial = _Round(scenario, sets, out, (link, t_start, duration, u), searches, rounds)
             trial.run(engine, plan, force, progress)
-            slots = engine.threads() if engine.client is not None else engine.workers
-            plan = _plan_round(searches, max(1, slots), max_force, tol)
+            plan = _plan_round(searches, engine.slots(), max_force, tol)
         checks = _check_round(searches, verify, VERIFY_STEP)
         if checks:
             rounds += 1

@@ -1,0 +1,19 @@
+"""The Dask worker plugin of :class:`balancectl.experiments.engine.DaskEngine`'s local cluster (its
+own module: importing it imports ``distributed``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from balancectl.experiments.engine import guard_dask_worker
+
+
+class DieWithParent(WorkerPlugin):
+    """Each worker process sets the parent-death signal and a PID watchdog (engine docstring)."""
+
+    name = "balancectl-die-with-parent"
+
+    def setup(self, worker: Any) -> None:
+        guard_dask_worker()
