@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from balancectl.cli import app
 from balancectl.errors import ScenarioError
-from balancectl.experiments import compare
+from balancectl.experiments import compare, variants
 from balancectl.log import RunLog
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -42,9 +42,9 @@ def _same(a, b) -> bool:
 def test_each_variant_runs_into_its_own_log(compared):
     """Two variants, two logs in one folder, each holding its own controller.variant."""
     assert [o.error for o in compared.outcomes] == [None, None]
-    paths = [r.path for r in compared.table.runs]
+    paths = [r.path for r in compared.runs.entries]
     assert [p.parent.parent for p in paths] == [compared.out_dir] * 2
-    assert [r.label for r in compared.table.runs] == ["variant=classical", "variant=corrected"]
+    assert [r.label for r in compared.runs.entries] == ["variant=classical", "variant=corrected"]
     for path, variant in zip(paths, ("classical", "corrected"), strict=True):
         with RunLog(path) as log:
             assert yaml.safe_load(log.resolved_yaml)["controller"]["variant"] == variant
@@ -57,13 +57,13 @@ def test_table_equals_the_logs_metrics(compared):
     data = json.loads((compared.out_dir / "compare.json").read_text())
     with (compared.out_dir / "compare.csv").open() as f:
         rows = {row[0]: row[1:] for row in csv.reader(f)}
-    for i, entry in enumerate(compared.table.runs):
+    for i, entry in enumerate(compared.runs.entries):
         with RunLog(entry.path) as log:
             metrics = log.metrics
         assert metrics, "the log has /metrics"
-        assert set(compared.table.metric_names) == set(metrics)
+        assert set(compared.runs.metric_names) == set(metrics)
         for name, value in metrics.items():
-            assert _same(compared.table.value(i, name), value), name
+            assert _same(compared.runs.value(i, name), value), name
             in_json = data["runs"][i]["metrics"][name]
             if isinstance(value, float) and math.isnan(value):
                 assert in_json is None
@@ -82,7 +82,7 @@ def test_table_equals_the_logs_metrics(compared):
 def test_overlay_figures_put_every_run_on_the_same_axes(compared):
     """compare_errors has one |q_j - q_j^d| line per run, labelled with the variant; compare_com
     has CoM y actual and desired for both; both PNGs are written."""
-    runs = compared.table.runs
+    runs = compared.runs.entries
     figs = compare.overlay_figures([r.path for r in runs], [r.label for r in runs])
     assert set(figs) == {"compare_errors", "compare_com"}
     q_ax = figs["compare_errors"].axes[0]
@@ -97,7 +97,7 @@ def test_overlay_figures_put_every_run_on_the_same_axes(compared):
 
 def test_compare_logs_cli_prints_the_table_and_writes_csv_json(compared, tmp_path):
     """`balancectl compare LOG LOG`: exit 0, the metrics side by side, CSV/JSON in --out."""
-    paths = [str(r.path) for r in compared.table.runs]
+    paths = [str(r.path) for r in compared.runs.entries]
     r = CliRunner().invoke(app, ["compare", *paths, "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output
     assert "joint_error_norm_max" in r.output and "variant=corrected" in r.output
@@ -127,7 +127,7 @@ def test_compare_needs_vary_for_a_scenario_and_no_vary_for_logs(compared):
     """A scenario without --vary, or logs with --vary: exit 2 with what to do."""
     r = CliRunner().invoke(app, ["compare", str(ONE_FOOT)])
     assert r.exit_code == 2 and "--vary" in r.output
-    log = str(compared.table.runs[0].path)
+    log = str(compared.runs.entries[0].path)
     r = CliRunner().invoke(app, ["compare", log, log, "--vary", "duration=1,2"])
     assert r.exit_code == 2 and "not to logs" in r.output
 
@@ -149,11 +149,11 @@ def test_one_process_runs_variants_in_order(tmp_path):
 
 def test_vary_lists_split_on_top_level_commas_only():
     """Commas inside brackets do not split a --vary list; a repeated value is refused."""
-    assert compare.parse_vary("pushes.0.force=[20,0,0],[40,0,0]") == (
+    assert variants.parse_vary("pushes.0.force=[20,0,0],[40,0,0]") == (
         "pushes.0.force",
         ["[20,0,0]", "[40,0,0]"],
     )
     with pytest.raises(ScenarioError, match="repeated"):
-        compare.parse_vary("duration=1,1")
+        variants.parse_vary("duration=1,1")
     with pytest.raises(ScenarioError, match="expected KEY=v1,v2"):
-        compare.parse_vary("duration")
+        variants.parse_vary("duration")

@@ -15,16 +15,19 @@ from balancectl.errors import ScenarioError
 from balancectl.experiments import maxpush
 from balancectl.experiments.sweep import PointOutcome, SweepPoint
 from balancectl.log import RunLog
+from balancectl.studies import PRESETS
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 MAX_PUSH = SCENARIOS / "max_push_two_feet.yaml"
 
 
 def test_variants_are_presets_or_labelled_overrides():
-    """Preset names expand to their overrides; `LABEL: K=V; K=V` keeps the label; a bare
-    override is labelled by its key and value; nonsense lists the presets."""
-    assert maxpush.parse_variant("corrected").overrides == ("controller.variant=corrected",)
-    ramv = maxpush.parse_variant("ramv")
+    """The studies' preset names expand to their overrides; `LABEL: K=V; K=V` keeps the label; a
+    bare override is labelled by its key and value; nonsense lists the presets given (the tool
+    has none of its own)."""
+    corrected = maxpush.parse_variant("corrected", PRESETS)
+    assert corrected.overrides == ("controller.variant=corrected",)
+    ramv = maxpush.parse_variant("ramv", PRESETS)
     assert ramv.overrides == ("controller={type: ramv, rav: reaction_null_space}",)
     v = maxpush.parse_variant("soft: controller.gains.kp_com=5; controller.variant=corrected")
     assert v.label == "soft"
@@ -32,7 +35,9 @@ def test_variants_are_presets_or_labelled_overrides():
     v = maxpush.parse_variant("controller={type: ramv, rav: off}")
     assert v.label == "controller={type: ramv, rav: off}"
     with pytest.raises(ScenarioError, match=r"expected a preset \['classical', 'corrected'"):
-        maxpush.parse_variant("fancy")
+        maxpush.parse_variant("fancy", PRESETS)
+    with pytest.raises(ScenarioError, match=r"expected \[LABEL:\] KEY=VALUE"):
+        maxpush.parse_variant("corrected")
 
 
 def test_directions_are_unit_vectors():
@@ -115,6 +120,7 @@ def _run_search(out_dir, seen: list, **kw):
         workers=2,
         progress=lambda *args: seen.append(args),
         verify=1,
+        presets=PRESETS,
         **kw,
     )
 

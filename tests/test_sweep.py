@@ -37,8 +37,8 @@ def die_or_run(resolved_yaml: str, source_yaml: str, log_path: str) -> dict:
 
 @pytest.fixture(scope="module")
 def engine():
-    """One LocalCluster of 2 worker processes for the module."""
-    with sweep.DaskEngine(workers=2) as eng:
+    """The default engine, 2 local worker processes, for the module."""
+    with sweep.LocalEngine(workers=2) as eng:
         yield eng
 
 
@@ -188,3 +188,24 @@ def test_a_worker_that_dies_fails_its_point_not_the_sweep(engine, tmp_path):
     assert rows[1]["status"] == "failed" and "died" in rows[1]["error"]
     after = sweep.run_sweep(MAX_PUSH, ["duration=0.05"], [], tmp_path / "after", engine=engine)
     assert after.outcomes[0].status == "completed"
+
+
+def test_a_dask_worker_that_dies_fails_its_point_on_a_tls_cluster(tmp_path):
+    """``scheduler="dask"``: a local Dask cluster whose scheduler speaks TLS only (temporary
+    credentials: another local user cannot submit tasks); a worker that dies fails its point."""
+    with sweep.make_engine(1, "dask") as engine:
+        assert isinstance(engine, sweep.DaskEngine)
+        assert engine.cluster.scheduler_address.startswith("tls://127.0.0.1:")
+        assert engine.client.security.require_encryption
+        result = sweep.run_sweep(
+            MAX_PUSH,
+            [f"description={DIE_MARKER},fine"],
+            [*SETS[:1], "duration=0.05"],
+            tmp_path,
+            engine=engine,
+            plots=(),
+            task=die_or_run,
+        )
+    dead, ok = result.outcomes
+    assert "the worker running this point died" in dead.error
+    assert ok.status == "completed"

@@ -86,7 +86,7 @@ def compare_and_report(
             result = compare_logs(inputs, out, formats)
         else:
             if out is not None:  # before any variant runs (one line, exit 2)
-                from balancectl.experiments.sweep import check_writable
+                from balancectl.experiments.points import check_writable
 
                 check_writable(out)
 
@@ -114,14 +114,15 @@ def compare_and_report(
     except BaseException as exc:  # mapped to an exit code, or re-raised
         return _failure(console, exc)
     if result.ensembles:
-        from balancectl.experiments.compare import ensemble_rich
+        from balancectl.experiments.ensemble import ensemble_table
 
-        Console(width=_table_width(len(result.ensembles))).print(ensemble_rich(result.ensembles))
+        table = ensemble_table(result.ensembles).to_rich()
+        Console(width=_table_width(len(result.ensembles))).print(table)
     else:
-        Console(width=_table_width(len(result.table.runs))).print(result.table.to_rich())
+        Console(width=_table_width(len(result.runs.entries))).print(result.runs.table().to_rich())
     for path in result.written:
         console.print(f"wrote {path}")
-    statuses = [r.status for r in result.table.runs]
+    statuses = [r.status for r in result.runs.entries]
     if result.failed:
         for o in result.failed:
             console.print(f"[red]error:[/red] {o.variant.label}: {escape(str(o.error))}")
@@ -281,7 +282,7 @@ def sweep_and_report(
             exc,
             "interrupted: re-run the same command to resume (finished points are kept)",
         )
-    Console(width=None if sys.stdout.isatty() else 160).print(result.table.to_rich())
+    Console(width=None if sys.stdout.isatty() else 160).print(result.rows.table().to_rich())
     for path in result.written:
         console.print(f"wrote {path}")
     n, skipped = len(result.outcomes), len(result.skipped)
@@ -355,7 +356,7 @@ def max_push_and_report(
         return _failure(
             console, exc, "interrupted: re-run the same command to resume (finished runs are kept)"
         )
-    Console(width=None if sys.stdout.isatty() else 140).print(report.to_rich())
+    Console(width=None if sys.stdout.isatty() else 140).print(report.table().to_rich())
     for path in report.written:
         console.print(f"wrote {path}")
     for r in report.rows:

@@ -50,12 +50,15 @@ SetOverrides = Annotated[
 Workers = Annotated[
     int | None, typer.Option(min=1, help="processes (default: one per core)", show_default=False)
 ]
-# Options shared by the commands that run on Dask (sweep, max-push).
+# Options shared by the commands that run many runs on the batch engine (sweep, max-push).
 DaskWorkers = Annotated[
-    int | None, typer.Option(min=1, help="local Dask workers (default: one per core)")
+    int | None, typer.Option(min=1, help="local worker processes (default: one per core)")
 ]
 DaskScheduler = Annotated[
-    str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
+    str | None,
+    typer.Option(
+        help="run on Dask: 'dask' (a local cluster, TLS) or a scheduler, e.g. tls://host:8786"
+    ),
 ]
 
 
@@ -329,7 +332,8 @@ def max_push_cmd(
         list[str] | None,
         typer.Option(
             "--variant",
-            help="classical, corrected, ramv, or [LABEL:] KEY=VALUE[; ...] (repeatable)",
+            help="[LABEL:] KEY=VALUE[; ...], e.g. 'corrected: controller.variant=corrected'"
+            " (repeatable)",
         ),
     ] = None,
     sets: SetOverrides = None,

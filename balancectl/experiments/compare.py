@@ -4,7 +4,7 @@ them side by side: one table of their ``/metrics`` and overlay figures.
     from balancectl.experiments.compare import compare_logs, compare_scenario
     result = compare_scenario("scenarios/nava_one_foot.yaml", ["controller.variant=classical,corrected"],
                               out_dir="results/cmp")
-    result.table.rows()          # [(metric, [value per run]), ...]  read from each log's /metrics
+    result.runs.rows()           # [(metric, [value per run]), ...]  read from each log's /metrics
     compare_logs(["a/run.h5", "b/run.h5"], out_dir="results/cmp2")
 
 Variants: each ``--vary KEY=v1,v2,...`` gives one value list (commas inside ``[...]`` or ``{...}``
@@ -72,7 +72,7 @@ def run_variants(
     ``variants``."""
     scenario = str(Path(scenario).resolve())
     tasks = [
-        Task(run_variant, (scenario, v.overrides, str(v.log_path), force), "compare-variant")
+        Task(run_variant, (scenario, v.overrides, str(v.log_path), force), "variant", "variant")
         for v in variants
     ]
     outcomes: list[VariantOutcome | None] = [None] * len(variants)

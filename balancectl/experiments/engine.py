@@ -60,7 +60,8 @@ class Task:
 
     fn: Callable[..., dict[str, Any]]
     args: tuple[Any, ...] = ()
-    name: str = "task"  # a key prefix (Dask) and what a message calls the task
+    name: str = "task"  # a key prefix (Dask)
+    noun: str = "task"  # what a message calls it: "the worker running this point died"
 
 
 @dataclass
@@ -304,13 +305,13 @@ class LocalEngine(BatchEngine):
                         self._pool[k] = w = _Worker(get_context("spawn"))
                     w.task = pending.popleft()
                     t = tasks[w.task]
-                    w.conn.send((t.fn, t.args, t.name))
+                    w.conn.send((t.fn, t.args))
             busy = [w for w in self._pool if w.task is not None]
             wait([w.conn for w in busy] + [w.process.sentinel for w in busy])
             for w in self._pool:
                 if w.task is None:
                     continue
-                result = self._collect(w)
+                result = self._collect(w, tasks[w.task].noun)
                 if result is None:
                     continue
                 i, w.task = w.task, None
@@ -318,7 +319,7 @@ class LocalEngine(BatchEngine):
                 finish(i, result)  # a dead worker is replaced when it gets its next task
 
     @staticmethod
-    def _collect(w: _Worker) -> TaskResult | None:
+    def _collect(w: _Worker, noun: str) -> TaskResult | None:
         """The busy worker's result if it has one (or its death), else None."""
         try:
             if w.conn.poll():
@@ -331,7 +332,7 @@ class LocalEngine(BatchEngine):
                 return None
         w.process.join(1.0)
         return TaskResult(
-            error=f"the worker running this task died (exit code {w.process.exitcode})"
+            error=f"the worker running this {noun} died (exit code {w.process.exitcode})"
         )
 
     def _interrupt(self, signum: int) -> None:
@@ -456,7 +457,7 @@ class DaskEngine(BatchEngine):
             submit_more()
             for future in queue:
                 i = in_flight.pop(future)
-                results[i] = _dask_result(future)
+                results[i] = _dask_result(future, tasks[i].noun)
                 if done is not None:
                     done(i, results[i])  # type: ignore[arg-type]
                 submit_more()
@@ -493,13 +494,13 @@ def _local_cluster(workers: int, allowed_failures: int) -> Any:
         )
 
 
-def _dask_result(future: Any) -> TaskResult:
+def _dask_result(future: Any, noun: str) -> TaskResult:
     from distributed import KilledWorker
 
     try:
         data = future.result()
     except KilledWorker as exc:
-        return TaskResult(error=f"the worker running this task died ({exc})")
+        return TaskResult(error=f"the worker running this {noun} died ({exc})")
     except Exception as exc:
         return TaskResult(error=f"{type(exc).__name__}: {exc}")
     return TaskResult(data)

@@ -324,7 +324,7 @@ def run_points(
             to_run.append(p)
     fn = task or run_point
     tasks = [
-        Task(fn, (p.resolved_yaml, p.source_yaml, str(p.log_path)), f"sweep-point-{p.id}")
+        Task(fn, (p.resolved_yaml, p.source_yaml, str(p.log_path)), f"sweep-point-{p.id}", "point")
         for p in to_run
     ]
 
