@@ -1,11 +1,11 @@
-"""balancectl.experiments.drift (Fig. 2 of Nava et al. 2016): the gain family and one short run."""
+"""balancectl.studies.nava2016.drift (Fig. 2 of Nava et al. 2016): the gain family and one short run."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from balancectl.analysis.linearize import public_gains
-from balancectl.experiments import drift
+from balancectl.studies.nava2016 import drift
 
 
 def test_spread_case_sets_spread_postural_gains(icub):

@@ -1,4 +1,4 @@
-"""The hinge model of a rolling sole (balancectl/analysis/edge_roll.py) against independent
+"""The hinge model of a rolling sole (balancectl/studies/kanamiya2018/edge_roll.py) against independent
 definitions: the hinge constraints and the momentum about the edge from Pinocchio's centroidal
 momentum matrix (not the mass matrix the map is built from), the closed form (*) of the module
 docstring, finite differences of the sole pose, and the roll pivot of sim/initial.py."""
@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from balancectl.analysis.edge_roll import (
+from balancectl.controllers.quasi_velocity import contact_maps
+from balancectl.model.rotations import log_so3
+from balancectl.paths import scenarios_dir
+from balancectl.scenario.loader import load_scenario
+from balancectl.sim.initial import foot_roll_pivot, initial_state
+from balancectl.studies.kanamiya2018.edge_roll import (
     edge_inertia,
     edge_momentum,
     hinge_rows,
@@ -17,11 +22,6 @@ from balancectl.analysis.edge_roll import (
     roll_rate_map,
     sole_edges,
 )
-from balancectl.controllers.quasi_velocity import contact_maps
-from balancectl.model.rotations import log_so3
-from balancectl.paths import scenarios_dir
-from balancectl.scenario.loader import load_scenario
-from balancectl.sim.initial import foot_roll_pivot, initial_state
 
 STANCES = {
     "double": ("ramv_foot_roll.yaml", ("left", "right")),
@@ -138,10 +138,10 @@ def test_replay_of_a_rolling_start_matches_the_plant(icub, tmp_path):
     """On PyBullet (PD servo, both soles on their toe edges, rolling on at 20 deg/s) the hinge model
     with the measured joint rates gives the measured roll rate of the soles (the plant's soles do
     roll about their edges), and the replay's tilt is the logged sole tilt (claims.sole_tilt_deg)."""
-    from balancectl.analysis.claims import sole_tilt_deg
-    from balancectl.analysis.edge_roll import replay
     from balancectl.log import RunLog
     from balancectl.runner import run
+    from balancectl.studies.kanamiya2018.claims import sole_tilt_deg
+    from balancectl.studies.kanamiya2018.edge_roll import replay
 
     res = run(
         load_scenario(scenarios_dir() / "ramv_foot_roll.yaml", ["duration=0.03", "log.rate=1000"]),
@@ -189,11 +189,11 @@ def test_plant_split_of_two_runs(icub, tmp_path):
     """plant_split on two 10 ms runs from one start (eq. 22 on and off): the upper body / legs
     split covers every joint once (legs: iCub's hip, knee and ankle joints), the measured part
     sums to G (dq_on - dq_off), and the tilt difference is that of the logged sole tilts."""
-    from balancectl.analysis.claims import sole_tilt_deg
-    from balancectl.analysis.edge_roll import plant_split
     from balancectl.log import RunLog
     from balancectl.model.state import RobotState
     from balancectl.runner import run
+    from balancectl.studies.kanamiya2018.claims import sole_tilt_deg
+    from balancectl.studies.kanamiya2018.edge_roll import plant_split
 
     logs = {}
     for rav in ("roll_collocated", "off"):

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from balancectl.errors import ScenarioError
-from balancectl.experiments import compare, ensemble, variants
+from balancectl.experiments import compare, ensemble
+from balancectl.experiments import variants as variants_module
 from balancectl.log import RunLog
 from balancectl.scenario import load_scenario
 from balancectl.sim.initial import foot_roll_pivot, initial_posture, initial_state
@@ -77,7 +78,7 @@ def test_ensemble_plans_seeded_members_and_needs_a_perturbation(tmp_path):
     """--ensemble N: N members per variant with seed=0..N-1 (the last override), logs in
     <variant>/seed-<i>/; with initial_state.perturbation 0 the members would be identical: a
     clear error naming the key."""
-    variants, _ = variants.plan_variants(
+    variants, _ = variants_module.plan_variants(
         ROLL,
         ["controller.rav=off,roll_collocated"],
         ["initial_state.perturbation=1e-4"],
@@ -89,9 +90,9 @@ def test_ensemble_plans_seeded_members_and_needs_a_perturbation(tmp_path):
     assert variants[4].overrides[-1] == "seed=1" and variants[4].group == "rav=roll_collocated"
     assert variants[4].log_path == tmp_path / "rav-roll_collocated" / "seed-1" / "run.h5"
     with pytest.raises(ScenarioError, match="initial_state.perturbation"):
-        variants.plan_variants(ROLL, ["controller.rav=off"], [], tmp_path, 3)
+        variants_module.plan_variants(ROLL, ["controller.rav=off"], [], tmp_path, 3)
     with pytest.raises(ScenarioError, match="--ensemble"):
-        variants.plan_variants(ROLL, ["controller.rav=off"], [], tmp_path, 0)
+        variants_module.plan_variants(ROLL, ["controller.rav=off"], [], tmp_path, 0)
 
 
 def test_ensemble_summary_is_median_and_range_of_the_logs(tmp_path):

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from balancectl.analysis import claims
 from balancectl.log import RunLog
 from balancectl.runner import run
 from balancectl.scenario import load_scenario
+from balancectl.studies.nava2016 import claims
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 PERIOD = 1.0 / 0.3  # [s] the CoM sinusoid's

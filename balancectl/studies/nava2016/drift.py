@@ -10,7 +10,7 @@ effect: J_G^w is not integrable, so a closed cycle at H_w ~ 0 can end displaced 
 a family of gains (public, the authors' soft MATLAB gains, spread public gains), beside the linear
 prediction and the share of logged rows on a joint limit (a limit makes the run inconclusive).
 
-    python -m balancectl.experiments.drift --duration 60 --out results/fig2
+    python -m balancectl.studies.nava2016.drift --duration 60 --out results/fig2
 """
 
 from __future__ import annotations
@@ -24,11 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from balancectl.analysis import claims
 from balancectl.analysis.linearize import linearize, scenario_setup, spread_gains
 from balancectl.paths import scenarios_dir
-
-PERIOD = 1.0 / 0.3  # [s] the paper's CoM sinusoid
+from balancectl.studies.nava2016 import claims
+from balancectl.studies.nava2016.claims import PERIOD
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ a . H_C N Delta theta = -I_e Delta phi).
 Along a run's log, :func:`replay` splits the roll rate into what each level of eq. (15) commands,
 :func:`attribute_sigma` finds which joints took the RAV level's authority away and
 :func:`plant_split` compares two runs (RAV on and off) on the plant; ``python -m
-balancectl.analysis.edge_roll authority|replay|attribute|split`` prints the README's figures.
+balancectl.studies.kanamiya2018.edge_roll authority|replay|attribute|split`` prints the README's figures.
 """
 
 from __future__ import annotations
@@ -400,7 +400,7 @@ def attribute_sigma(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m balancectl.analysis.edge_roll authority SCENARIO.yaml [--rav-joints arms]``,
+    """``python -m balancectl.studies.kanamiya2018.edge_roll authority SCENARIO.yaml [--rav-joints arms]``,
     ``... replay RUN.h5 [--every N]``, ``... attribute RUN.h5 --at T``, ``... split ON.h5 OFF.h5``:
     the figures of the README's
     paragraph on eq. (22) (Kanamiya section)."""
@@ -411,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
     from balancectl.scenario.loader import load_scenario
     from balancectl.sim.initial import initial_state
 
-    ap = argparse.ArgumentParser(prog="python -m balancectl.analysis.edge_roll")
+    ap = argparse.ArgumentParser(prog="python -m balancectl.studies.kanamiya2018.edge_roll")
     sub = ap.add_subparsers(dest="cmd", required=True)
     a = sub.add_parser("authority")
     a.add_argument("scenario")

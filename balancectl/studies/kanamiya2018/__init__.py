@@ -1,0 +1,20 @@
+"""Kanamiya 2018, *Balance Control With Relative Angular Momentum/Velocity*: the velocity-resolved
+RAM/V controller (eq. 15) with its RAV inputs (eqs. 19-22), and the foot-roll recovery of Sec. 7.
+
+* :mod:`.claims`: Secs. 6 and 7 as data (the ensembles, the claims judged on each, their rules);
+* :mod:`.sections`: the demo sections (``make demo``) and the replay;
+* :mod:`.edge_roll`: the toe-edge roll analysis (``python -m
+  balancectl.studies.kanamiya2018.edge_roll``);
+* :mod:`.presets`: the controller by name (``max-push``).
+"""
+
+from __future__ import annotations
+
+from balancectl.studies.runs import DemoRuns, Section
+
+
+def sections(runs: DemoRuns) -> list[Section]:
+    """The study's demo sections on ``runs`` (:class:`balancectl.studies.runs.DemoRuns`)."""
+    from balancectl.studies.kanamiya2018.sections import sections as run_sections
+
+    return run_sections(runs)

@@ -1,0 +1,20 @@
+"""Nava et al. 2016, *Stability analysis and design of momentum-based controllers for humanoid
+robots*: the classical momentum-based torque controller (eq. 15, K_i as eq. 12) against the
+integral-corrected one (Lemma 2, eqs. 22-23), on one foot (eq. 13) and two feet (QP 16-19).
+
+* :mod:`.claims`: Figs. 1-5 as data (the sections, the claims judged on each, their rules);
+* :mod:`.sections`: the demo sections (``make demo``);
+* :mod:`.drift`: the Fig. 2 study (``python -m balancectl.studies.nava2016.drift``);
+* :mod:`.presets`: the controller variants by name (``max-push``).
+"""
+
+from __future__ import annotations
+
+from balancectl.studies.runs import DemoRuns, Section
+
+
+def sections(runs: DemoRuns) -> list[Section]:
+    """The study's demo sections on ``runs`` (:class:`balancectl.studies.runs.DemoRuns`)."""
+    from balancectl.studies.nava2016.sections import sections as run_sections
+
+    return run_sections(runs)
