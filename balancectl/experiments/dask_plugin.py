@@ -7,11 +7,11 @@ from typing import Any
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from balancectl.experiments.engine import guard_dask_worker
+from balancectl.experiments.lifeline import guard_dask_worker
 
 
 class DieWithParent(WorkerPlugin):
-    """Each worker process sets the parent-death signal and a PID watchdog (engine docstring)."""
+    """Each worker process sets the parent-death signal and a PID watchdog (:mod:`.lifeline`)."""
 
     name = "balancectl-die-with-parent"
 

@@ -25,7 +25,7 @@ Engines (:func:`make_engine`):
 Workers die with their parent (issue 20): a local worker sets Linux's parent-death signal
 (``prctl(PR_SET_PDEATHSIG, SIGTERM)``, through ctypes) and watches a pipe whose other end only the
 parent holds; when the parent dies (even by ``kill -9``) the worker gets SIGTERM, so its run closes
-its log as ``interrupted``, and exits at the latest :data:`ORPHAN_GRACE_S` later. The local Dask
+its log as ``interrupted``, and exits at the latest ``lifeline.ORPHAN_GRACE_S`` later. The local Dask
 cluster's workers do the same (a worker plugin; they watch their parent's PID). Ctrl-C or SIGTERM
 in the parent (:class:`balancectl.errors.Terminated`) is forwarded to the busy workers as the same
 signal, their runs close as ``interrupted`` (``metrics.json`` beside each log), and the exception
@@ -36,8 +36,6 @@ from __future__ import annotations
 
 import os
 import signal
-import sys
-import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -45,13 +43,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from balancectl.errors import BalancectlError, Terminated
+from balancectl.experiments.lifeline import guard
 
-ORPHAN_GRACE_S = 5.0  # [s] an orphaned worker's run has this long to close its log, then it exits
 STOP_GRACE_S = 30.0  # [s] after Ctrl-C/SIGTERM, how long the parent waits for its workers' logs
 # One BLAS/OpenMP thread per worker: there is a process per core already, and the matrices are
 # small (n + 6 = 29 for iCub); more threads only fight over the cores. A value the user set is kept.
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 @dataclass(frozen=True)
@@ -137,58 +134,9 @@ def n_workers(workers: int | None) -> int:
 
 
 # ------------------------------------------------------------------------------ the worker side
-def die_with_parent(signum: int = signal.SIGTERM) -> bool:
-    """Ask Linux to send ``signum`` to this process when its parent dies (``PR_SET_PDEATHSIG``);
-    False where that is not available (not Linux)."""
-    if not sys.platform.startswith("linux"):
-        return False
-    import ctypes
-
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(_PR_SET_PDEATHSIG, int(signum), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
-
-
-def _orphaned() -> None:
-    """The parent is gone: end the run as SIGTERM does (its log closes ``interrupted``), then
-    exit whatever the run does."""
-    try:
-        os.kill(os.getpid(), signal.SIGTERM)
-    finally:
-        time.sleep(ORPHAN_GRACE_S)
-        os._exit(1)
-
-
-def _watch_pipe(reader: Any) -> None:
-    """Block until the parent's end of the pipe closes (only the parent holds it)."""
-    try:
-        reader.recv()
-    except (EOFError, OSError):
-        pass
-    _orphaned()
-
-
-def _watch_pid(parent: int, period: float = 0.5) -> None:
-    """Poll the parent's PID: a re-parented process (to init or a subreaper) is an orphan."""
-    while os.getppid() == parent:
-        time.sleep(period)
-    _orphaned()
-
-
-def _guard(parent: int, reader: Any | None) -> None:
-    """Parent-death signal and watchdog thread; exits at once if the parent is already gone."""
-    die_with_parent()
-    if os.getppid() != parent:  # it died before prctl took effect
-        os._exit(1)
-    target, args = (_watch_pipe, (reader,)) if reader is not None else (_watch_pid, (parent,))
-    threading.Thread(target=target, args=args, name="parent-watchdog", daemon=True).start()
-
-
 def _worker_main(conn: Any, reader: Any, parent: int) -> None:
     """A local worker: receive (fn, args), send back (data, error), until None or EOF."""
-    _guard(parent, reader)
+    guard(parent, reader)
     for name in THREAD_VARIABLES:  # before numpy is imported here
         os.environ.setdefault(name, "1")
     while True:
@@ -364,11 +312,6 @@ def _warm() -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------- Dask
-def guard_dask_worker() -> None:
-    """In a local Dask worker process: die with the process that started the cluster."""
-    _guard(os.getppid(), None)
-
-
 class DaskEngine(BatchEngine):
     """A Dask client on a ``LocalCluster`` it starts (TLS, loopback) or on an existing scheduler,
     running tasks at most one per worker thread at a time (module docstring)."""
