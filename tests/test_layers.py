@@ -1,0 +1,147 @@
+"""The package's imports, read with ``ast`` from the source (every import statement, at module level
+or inside a function): no module outside ``balancectl/studies/`` and ``balancectl/demo.py`` imports
+a study; no two packages import each other and no package cycle exists (the layers run one way);
+no module imports another module's private name; and no import circle between modules."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "balancectl"
+STUDY_USERS = ("balancectl.studies", "balancectl.demo")  # the only importers of a study
+
+
+def _modules() -> dict[str, tuple[Path, bool]]:
+    """Dotted module name -> (file, is a package's __init__)."""
+    mods = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+        is_pkg = parts[-1] == "__init__"
+        mods[".".join(parts[:-1] if is_pkg else parts)] = (path, is_pkg)
+    return mods
+
+
+MODULES = _modules()
+
+
+def _imports(name: str) -> set[tuple[str, str | None]]:
+    """(module imported, name taken from it or None) for every import statement of ``name``."""
+    path, is_pkg = MODULES[name]
+    here = name if is_pkg else name.rsplit(".", 1)[0]
+    found: set[tuple[str, str | None]] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found |= {(a.name, None) for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = here.split(".")[: len(here.split(".")) - node.level + 1]
+                base = ".".join([*up, *([node.module] if node.module else [])])
+            for a in node.names:
+                sub = f"{base}.{a.name}"
+                found.add((sub, None) if sub in MODULES else (base, a.name))
+    return {(m, n) for m, n in found if m == "balancectl" or m.startswith("balancectl.")}
+
+
+def _edges() -> dict[str, set[str]]:
+    """Module -> the balancectl modules it imports (not its own ancestor packages, which any
+    import of it runs first)."""
+    edges = {}
+    for name in MODULES:
+        targets = {m for m, _ in _imports(name) if m in MODULES}
+        edges[name] = {m for m in targets if m != name and not name.startswith(m + ".")}
+    return edges
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else parts[0]
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One cycle of ``graph`` (a path that returns to its start), or []."""
+    state: dict[str, int] = {}  # 1 on the stack, 2 done
+
+    def visit(node: str, stack: list[str]) -> list[str]:
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return [*stack[stack.index(nxt) :], nxt]
+            if nxt not in state and (found := visit(nxt, [*stack, nxt])):
+                return found
+        state[node] = 2
+        return []
+
+    for start in sorted(graph):
+        if start not in state and (found := visit(start, [start])):
+            return found
+    return []
+
+
+def test_the_walk_sees_the_imports_it_checks():
+    """The walk finds imports at module level and inside functions (demo -> studies, the CLI's
+    lazy imports), so that the checks below cannot pass on an empty graph."""
+    edges = _edges()
+    assert len(MODULES) > 80
+    assert "balancectl.studies.nava2016" in edges["balancectl.demo"]
+    assert "balancectl.experiments.compare" in edges["balancectl.cli.analysis"]  # in a function
+
+
+def test_no_module_outside_the_studies_and_the_demo_imports_a_study():
+    bad = [
+        f"{name} imports {target}"
+        for name, targets in _edges().items()
+        for target in targets
+        if _layer(target) == "studies" and not name.startswith(STUDY_USERS)
+    ]
+    assert bad == []
+
+
+def test_the_packages_form_no_cycle():
+    """Layers (scenario, model, controllers, sim, runner, log, analysis, experiments, cli, studies,
+    demo, ...) import one way: the package graph has no cycle, so no two packages import each
+    other."""
+    graph: dict[str, set[str]] = {}
+    for name, targets in _edges().items():
+        graph.setdefault(_layer(name), set()).update(
+            _layer(t) for t in targets if _layer(t) != _layer(name)
+        )
+    assert _cycle(graph) == []
+
+
+def test_no_import_circle_between_modules():
+    assert _cycle(_edges()) == []
+
+
+# Private names imported across modules before this test, in packages other owners are reworking
+# (issue 22's controllers and log items, issue 20's scenario items); nothing may join them.
+KNOWN_PRIVATE = {
+    "balancectl.controllers.momentum imports balancectl.controllers.wrench_qp._solve_daqp",
+    "balancectl.controllers.momentum_raw imports balancectl.model.pinocchio_model._LWA",
+    "balancectl.controllers.ramv_raw imports balancectl.model.pinocchio_model._LWA",
+    "balancectl.log.reader imports balancectl.log.writer._abandon",
+    "balancectl.scenario.loader imports balancectl.scenario.yaml_reader._too_large",
+}
+
+
+def _compiled(module: str, name: str) -> bool:
+    """``module.name`` is a C extension (``_state_kernel``: a module, not a private helper)."""
+    folder = PACKAGE.parent.joinpath(*module.split("."))
+    return any(folder.glob(f"{name}.*.so")) or (folder / f"{name}.pyi").is_file()
+
+
+def test_no_module_imports_another_modules_private_name():
+    """No ``from x import _name`` across modules (a C extension module is not a private name);
+    the experiments (compare, sweep, max-push, the engine, the table) none at all."""
+    bad = {
+        f"{name} imports {target}.{taken}"
+        for name in MODULES
+        for target, taken in _imports(name)
+        if taken is not None
+        and taken.startswith("_")
+        and not taken.startswith("__")
+        and not _compiled(target, taken)
+    }
+    assert bad - KNOWN_PRIVATE == set()
+    assert not any(".experiments." in b or ".studies." in b for b in bad)
