@@ -247,7 +247,9 @@ def read_table(
 def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[str]) -> dict:
     """Figures with every run on the same axes (stem -> Figure): ``compare_errors`` (joint error
     norm, CoM error norm, momentum error norms), ``compare_com`` (CoM per axis, desired dashed),
-    and ``compare_ramv`` (Delta-omega per axis) when a run has RAM/V signals."""
+    and ``compare_ramv`` (Delta-omega per axis) when a run has RAM/V signals. (Over 60 lines
+    until the RAM/V figure moves behind the controller's plot hook, issue 22 item 2: its block
+    stays here until then.)"""
     import numpy as np
 
     from balancectl.analysis import plots

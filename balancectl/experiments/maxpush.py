@@ -420,8 +420,6 @@ def max_push(
     return it. ``verify``: trials above each failure bound (VERIFY_STEP apart) that test the
     monotonicity the bisection assumes; ``presets``: the variant names ``variants`` may use.
     Raises ScenarioError for bad input (before any run)."""
-    from balancectl.scenario import load_scenario
-
     if duration <= 0:
         raise ScenarioError(f"--duration must be > 0 s, got {duration:g}")
     if not (0 <= low < high <= max_force) or tol <= 0:
@@ -430,24 +428,8 @@ def max_push(
             f" max_force {max_force:g}, tol {tol:g}"
         )
     u = parse_direction(direction) if isinstance(direction, str) else _unit(direction)
-    parsed = [v if isinstance(v, PushVariant) else parse_variant(v, presets) for v in variants]
-    if not parsed:
-        parsed = [PushVariant(Path(scenario).stem, ())]
-    labels = [v.label for v in parsed]
-    if len(set(labels)) != len(labels):
-        raise ScenarioError(f"--variant: a label is given twice ({labels})")
-    base = load_scenario(Path(scenario), list(sets))  # a bad file or --set fails here
-    if t_start is None:
-        t_start = float(base.scenario.pushes[0].t_start) if base.scenario.pushes else 1.0
-    if t_start + duration > base.scenario.duration:
-        raise ScenarioError(
-            f"the push ({duration:g} s at t = {t_start:g} s) ends after the run"
-            f" (duration {base.scenario.duration:g} s)"
-        )
-    if out_dir is None:
-        from balancectl.paths import results_dir
-
-        out_dir = results_dir() / base.scenario.name / "max-push"
+    parsed = _variants(scenario, variants, presets)
+    t_start, out_dir = _push_window(scenario, sets, t_start, duration, out_dir)
     out = Path(out_dir)
     searches = [VariantSearch(v) for v in parsed]
     # Every variant must be a valid scenario with a valid push (the link is checked by the run).
@@ -489,6 +471,47 @@ def max_push(
             {"max_push": max_push_figure(report_)}, out, parse_formats(formats)
         )
     return report_
+
+
+def _variants(
+    scenario: str | os.PathLike[str],
+    variants: Iterable[str | PushVariant],
+    presets: Presets | None,
+) -> list[PushVariant]:
+    """The variants parsed (the scenario as it is when there is none); labels must differ."""
+    parsed = [v if isinstance(v, PushVariant) else parse_variant(v, presets) for v in variants]
+    if not parsed:
+        parsed = [PushVariant(Path(scenario).stem, ())]
+    labels = [v.label for v in parsed]
+    if len(set(labels)) != len(labels):
+        raise ScenarioError(f"--variant: a label is given twice ({labels})")
+    return parsed
+
+
+def _push_window(
+    scenario: str | os.PathLike[str],
+    sets: Sequence[str],
+    t_start: float | None,
+    duration: float,
+    out_dir: str | os.PathLike[str] | None,
+) -> tuple[float, str | os.PathLike[str]]:
+    """(t_start, out_dir) with their defaults from the scenario (its first push's start, else
+    1 s; ``results/<name>/max-push``); the push must end within the run."""
+    from balancectl.scenario import load_scenario
+
+    base = load_scenario(Path(scenario), list(sets))  # a bad file or --set fails here
+    if t_start is None:
+        t_start = float(base.scenario.pushes[0].t_start) if base.scenario.pushes else 1.0
+    if t_start + duration > base.scenario.duration:
+        raise ScenarioError(
+            f"the push ({duration:g} s at t = {t_start:g} s) ends after the run"
+            f" (duration {base.scenario.duration:g} s)"
+        )
+    if out_dir is None:
+        from balancectl.paths import results_dir
+
+        out_dir = results_dir() / base.scenario.name / "max-push"
+    return t_start, out_dir
 
 
 def _unit(v: Sequence[float]) -> tuple[float, float, float]:

@@ -45,6 +45,7 @@ balancectl.studies.kanamiya2018.edge_roll authority|replay|attribute|split`` pri
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -400,16 +401,10 @@ def attribute_sigma(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m balancectl.studies.kanamiya2018.edge_roll authority SCENARIO.yaml [--rav-joints arms]``,
-    ``... replay RUN.h5 [--every N]``, ``... attribute RUN.h5 --at T``, ``... split ON.h5 OFF.h5``:
-    the figures of the README's
-    paragraph on eq. (22) (Kanamiya section)."""
+    """``python -m balancectl.studies.kanamiya2018.edge_roll authority SCENARIO.yaml [--rav-joints
+    arms]``, ``... replay RUN.h5 [--every N]``, ``... attribute RUN.h5 --at T``, ``... split ON.h5
+    OFF.h5``: the figures of the README's paragraph on eq. (22) (Kanamiya section)."""
     import argparse
-
-    from balancectl.log.reader import RunLog
-    from balancectl.model.robot import load_robot
-    from balancectl.scenario.loader import load_scenario
-    from balancectl.sim.initial import initial_state
 
     ap = argparse.ArgumentParser(prog="python -m balancectl.studies.kanamiya2018.edge_roll")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -426,76 +421,104 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("on")
     p.add_argument("off")
     args = ap.parse_args(argv)
-    if args.cmd == "authority":
-        sc = load_scenario(args.scenario).scenario
-        robot = load_robot(sc.robot)
-        mq = robot.model.compute(initial_state(robot, sc))
-        feet = tuple(robot.config.feet) if sc.stance.feet == "both" else (sc.stance.feet,)
-        edge = sc.initial_state.foot_roll.edge if sc.initial_state.foot_roll else "toe"
-        au = rav_authority(robot, mq, feet, edge, args.rav_joints)
-        rm = roll_rate_map(mq, sole_edges(robot, mq, feet, edge))
-        print(f"feet {feet}, RAV joints {args.rav_joints}: N(J_c)N(J_bar_m) rank {au.null_dim}")
-        print(f"  singular values of J_bar_omega       {np.array2string(au.sigma, precision=3)}")
-        print(f"  d phi_dot / d Delta omega_a          {au.roll_per_delta_omega.round(4)}")
-        print(f"  -(a.I_C a)/I_e (closed form)          {au.reaction_ratio:.4f}")
-        print(
-            f"  a.I_C a, I_e [kg m^2]                 {au.inertia_com:.3f}, {au.inertia_edge:.3f}"
-        )
-        print(f"  |J_bar_omega^+ a| [rad/s per rad/s]   {au.rate_per_delta_omega:.2f}")
-        print(f"  stroke [rad of joints per rad roll]   {au.stroke_per_rad:.1f}")
-        print(f"  |G N| roll rate per RAV joint rate    {au.roll_gain.round(4)}")
-        print(f"  roll rate carried by the momentum     {rm.phi0.round(3)} rad/s")
-        print(f"  free base rotations left by hinges    {rm.free_directions}")
-        return 0
+    commands = {
+        "authority": _print_authority,
+        "replay": _print_replay,
+        "attribute": _print_attribute,
+        "split": _print_split,
+    }
+    commands[args.cmd](args)
+    return 0
+
+
+def _print_authority(args: Any) -> None:
+    """The RAV level's authority at the scenario's initial state."""
+    from balancectl.model.robot import load_robot
+    from balancectl.scenario.loader import load_scenario
+    from balancectl.sim.initial import initial_state
+
+    sc = load_scenario(args.scenario).scenario
+    robot = load_robot(sc.robot)
+    mq = robot.model.compute(initial_state(robot, sc))
+    feet = tuple(robot.config.feet) if sc.stance.feet == "both" else (sc.stance.feet,)
+    edge = sc.initial_state.foot_roll.edge if sc.initial_state.foot_roll else "toe"
+    au = rav_authority(robot, mq, feet, edge, args.rav_joints)
+    rm = roll_rate_map(mq, sole_edges(robot, mq, feet, edge))
+    print(f"feet {feet}, RAV joints {args.rav_joints}: N(J_c)N(J_bar_m) rank {au.null_dim}")
+    print(f"  singular values of J_bar_omega       {np.array2string(au.sigma, precision=3)}")
+    print(f"  d phi_dot / d Delta omega_a          {au.roll_per_delta_omega.round(4)}")
+    print(f"  -(a.I_C a)/I_e (closed form)          {au.reaction_ratio:.4f}")
+    print(f"  a.I_C a, I_e [kg m^2]                 {au.inertia_com:.3f}, {au.inertia_edge:.3f}")
+    print(f"  |J_bar_omega^+ a| [rad/s per rad/s]   {au.rate_per_delta_omega:.2f}")
+    print(f"  stroke [rad of joints per rad roll]   {au.stroke_per_rad:.1f}")
+    print(f"  |G N| roll rate per RAV joint rate    {au.roll_gain.round(4)}")
+    print(f"  roll rate carried by the momentum     {rm.phi0.round(3)} rad/s")
+    print(f"  free base rotations left by hinges    {rm.free_directions}")
+
+
+def _print_replay(args: Any) -> None:
+    """The roll rate along a log, split into what each level of eq. (15) commands."""
+    from balancectl.log.reader import RunLog
+    from balancectl.model.robot import load_robot
+
     robot = load_robot("icub")
-    if args.cmd == "replay":
-        rp = replay(robot, RunLog(args.log))
+    rp = replay(robot, RunLog(args.log))
+    print(
+        "t tilt roll_rate(plant) roll_rate(model) | G.th_c G.th_am G.th_n phi0 | "
+        "sigma(J_bar_omega) | |G N| | sigma_min(J_c) | |th_am|"
+    )
+    for i in range(0, len(rp.t), args.every):
         print(
-            "t tilt roll_rate(plant) roll_rate(model) | G.th_c G.th_am G.th_n phi0 | "
-            "sigma(J_bar_omega) | |G N| | sigma_min(J_c) | |th_am|"
+            f"{rp.t[i]:.3f} {rp.tilt[i, 0]:+.4f} {rp.roll_rate[i, 0]:+.3f} "
+            f"{rp.roll_rate_model[i, 0]:+.3f} | {rp.roll_c[i, 0]:+.3f} {rp.roll_am[i, 0]:+.3f} "
+            f"{rp.roll_n[i, 0]:+.3f} {rp.roll_momentum[i, 0]:+.3f} | "
+            f"{np.array2string(rp.sigma[i], precision=3)} | {rp.roll_gain[i]:.4f} | "
+            f"{rp.sigma_c[i]:.4f} | "
+            f"{rp.rate_am[i]:.1f}"
         )
-        for i in range(0, len(rp.t), args.every):
-            print(
-                f"{rp.t[i]:.3f} {rp.tilt[i, 0]:+.4f} {rp.roll_rate[i, 0]:+.3f} "
-                f"{rp.roll_rate_model[i, 0]:+.3f} | {rp.roll_c[i, 0]:+.3f} {rp.roll_am[i, 0]:+.3f} "
-                f"{rp.roll_n[i, 0]:+.3f} {rp.roll_momentum[i, 0]:+.3f} | "
-                f"{np.array2string(rp.sigma[i], precision=3)} | {rp.roll_gain[i]:.4f} | "
-                f"{rp.sigma_c[i]:.4f} | "
-                f"{rp.rate_am[i]:.1f}"
-            )
-        k = int(np.argmin(rp.sigma[:, -1]))
-        j = int(np.argmin(rp.sigma_c))
-        g = int(np.argmin(rp.roll_gain))
-        print(
-            f"|G N| {rp.roll_gain[0]:.4f} at the start, min {rp.roll_gain[g]:.4f} at {rp.t[g]:.3f} s"
-        )
-        print(
-            f"min sigma_3 {rp.sigma[k, -1]:.3f} at {rp.t[k]:.3f} s; min sigma(J_c) "
-            f"{rp.sigma_c[j]:.4f} at {rp.t[j]:.3f} s; max |th_am| {rp.rate_am.max():.1f} rad/s; "
-            f"max |roll rate plant - model| {np.abs(rp.roll_rate - rp.roll_rate_model).max():.3f}"
-        )
-        before = rp.t < rp.t[j]
-        if before.any():
-            d = np.abs(rp.roll_rate - rp.roll_rate_model)[before].max()
-            print(f"max |roll rate plant - model| before {rp.t[j]:.3f} s: {d:.4f} rad/s")
-        return 0
-    if args.cmd == "attribute":
-        log = RunLog(args.log)
-        row = int(np.argmin(np.abs(log.time - args.at)))
-        joints = list(robot.config.joints)
-        groups = {
-            "torso": [j for j in joints if j.startswith("torso")],
-            "arms": [j for j in joints if "shoulder" in j or "elbow" in j],
-            "knees": [j for j in joints if j.endswith("knee")],
-            "legs": [j for j in joints if "hip" in j or "knee" in j or "ankle" in j],
-        }
-        for group, v in attribute_sigma(robot, log, row, groups).items():
-            print(f"t {log.time[row]:.3f} sigma_3 {group}: {v:.3f}")
-        return 0
+    k = int(np.argmin(rp.sigma[:, -1]))
+    j = int(np.argmin(rp.sigma_c))
+    g = int(np.argmin(rp.roll_gain))
+    print(f"|G N| {rp.roll_gain[0]:.4f} at the start, min {rp.roll_gain[g]:.4f} at {rp.t[g]:.3f} s")
+    print(
+        f"min sigma_3 {rp.sigma[k, -1]:.3f} at {rp.t[k]:.3f} s; min sigma(J_c) "
+        f"{rp.sigma_c[j]:.4f} at {rp.t[j]:.3f} s; max |th_am| {rp.rate_am.max():.1f} rad/s; "
+        f"max |roll rate plant - model| {np.abs(rp.roll_rate - rp.roll_rate_model).max():.3f}"
+    )
+    before = rp.t < rp.t[j]
+    if before.any():
+        d = np.abs(rp.roll_rate - rp.roll_rate_model)[before].max()
+        print(f"max |roll rate plant - model| before {rp.t[j]:.3f} s: {d:.4f} rad/s")
+
+
+def _print_attribute(args: Any) -> None:
+    """Which joint groups took the RAV level's authority at one logged row."""
+    from balancectl.log.reader import RunLog
+    from balancectl.model.robot import load_robot
+
+    robot = load_robot("icub")
+    log = RunLog(args.log)
+    row = int(np.argmin(np.abs(log.time - args.at)))
+    joints = list(robot.config.joints)
+    groups = {
+        "torso": [j for j in joints if j.startswith("torso")],
+        "arms": [j for j in joints if "shoulder" in j or "elbow" in j],
+        "knees": [j for j in joints if j.endswith("knee")],
+        "legs": [j for j in joints if "hip" in j or "knee" in j or "ankle" in j],
+    }
+    for group, v in attribute_sigma(robot, log, row, groups).items():
+        print(f"t {log.time[row]:.3f} sigma_3 {group}: {v:.3f}")
+
+
+def _print_split(args: Any) -> None:
+    """Two runs (RAV on and off) compared on the plant."""
+    from balancectl.log.reader import RunLog
+    from balancectl.model.robot import load_robot
+
+    robot = load_robot("icub")
     on, off = RunLog(args.on), RunLog(args.off)
     for split in plant_split(robot, on, off, [2, 5, 10, 20, 30, 40]):
         print(" ".join(f"{k} {v:+.3f}" for k, v in split.items()))
-    return 0
 
 
 if __name__ == "__main__":
