@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test demo lint bench clean
+.PHONY: help setup test demo lint bench bench-engines clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
@@ -32,5 +32,8 @@ lint: setup ## ruff check + format check, mypy on the package
 bench: setup ## performance figures -> results/bench.json
 	$(BIN)/python -m benchmarks.bench
 
+bench-engines: setup ## local processes vs a local Dask cluster for 2-8 runs -> results/bench_engines.json
+	$(BIN)/python -m benchmarks.engines
+
 clean: ## remove the venv and generated results
-	rm -rf $(VENV) results/*/ results/bench.json
+	rm -rf $(VENV) results/*/ results/bench.json results/bench_engines.json

@@ -359,7 +359,8 @@ def sweep_throughput(
     compete for the cores or the machine is shared) and the engine's share of the sweep's wall
     time (1 - the tasks' total over workers x the sweep's: Dask's own overhead and idle
     workers)."""
-    from balancectl.experiments.sweep import DaskEngine, plan_sweep, run_points
+    from balancectl.experiments.engine import DaskEngine
+    from balancectl.experiments.points import plan_sweep, run_points
 
     rates = {}
     for n in worker_counts:
