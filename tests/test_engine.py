@@ -83,16 +83,23 @@ def _left(pids: list[int], within: float = 0.0) -> list[str]:
     return [Path(f"/proc/{p}/cmdline").read_text().replace("\0", " ") for p in pids if _alive(p)]
 
 
-def _compare(tmp_path: Path) -> tuple[subprocess.Popen, list[Path]]:
-    """``balancectl compare stand.yaml`` of two 30 s variants, once both runs are in their loop
-    (both logs exist and have rows)."""
+def _compare(tmp_path: Path, sweep: bool = False) -> tuple[subprocess.Popen, list[Path]]:
+    """``balancectl compare stand.yaml`` of two 30 s variants (``sweep``: ``balancectl sweep`` of
+    the same two points), once both runs are in their loop (both logs exist and have rows)."""
+    command = ["sweep", STAND, "--grid"] if sweep else ["compare", STAND, "--vary"]
     proc = subprocess.Popen(
-        [*CLI, "compare", STAND, "--vary", "seed=1,2", "--workers", "2", "--out", tmp_path],
+        [*CLI, *command, "seed=1,2", "--workers", "2", "--out", tmp_path],
         cwd=REPO_ROOT,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    logs = [tmp_path / f"seed-{s}" / "run.h5" for s in (1, 2)]
+    if sweep:
+        from balancectl.experiments.sweep import plan_sweep
+
+        plan = plan_sweep(STAND, ["seed=1,2"], [], tmp_path)
+        logs = [p.log_path for p in plan.points]
+    else:
+        logs = [tmp_path / f"seed-{s}" / "run.h5" for s in (1, 2)]
     deadline = time.monotonic() + LIMIT
     while not all(p.is_file() and p.stat().st_size > 40_000 for p in logs):
         if time.monotonic() > deadline or proc.poll() is not None:
@@ -122,12 +129,13 @@ def test_kill_9_of_compare_leaves_no_worker_behind(tmp_path):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
-def test_sigterm_to_compare_alone_ends_its_runs_as_ctrl_c(tmp_path):
-    """SIGTERM to compare's PID only (not its workers): exit 143 within seconds, both logs closed
-    as interrupted by SIGTERM with their metrics.json, no worker left."""
+@pytest.mark.parametrize("sweep", [False, True], ids=["compare", "sweep"])
+def test_sigterm_to_the_command_alone_ends_its_runs_as_ctrl_c(tmp_path, sweep):
+    """SIGTERM to compare's (sweep's) PID only, not its workers: exit 143 within seconds, both
+    logs closed as interrupted by SIGTERM with their metrics.json, no worker left."""
     from balancectl.log import RunLog
 
-    proc, logs = _compare(tmp_path)
+    proc, logs = _compare(tmp_path, sweep)
     workers = _children(proc.pid)
     t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
