@@ -145,3 +145,43 @@ def test_no_module_imports_another_modules_private_name():
     }
     assert bad - KNOWN_PRIVATE == set()
     assert not any(".experiments." in b or ".studies." in b for b in bad)
+
+
+def _defined(name: str) -> list[str]:
+    """The modules that define a function or method ``name``."""
+    return sorted(
+        module
+        for module, (path, _) in MODULES.items()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        if isinstance(node, ast.FunctionDef) and node.name == name
+    )
+
+
+def _calling(name: str, package: str) -> list[str]:
+    """The modules of ``package`` that call something named ``name``."""
+    found = set()
+    for module, (path, _) in MODULES.items():
+        if not module.startswith(package):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call):
+                f = node.func
+                called = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+                if called == name:
+                    found.add(module)
+    return sorted(found)
+
+
+def test_one_engine_and_one_table_for_compare_sweep_and_max_push():
+    """One definition each: the table outputs (rich, CSV, JSON) live in experiments/table.py only;
+    processes and Dask clusters are started in experiments/engine.py only; compare, sweep (its
+    points) and max-push all import that engine."""
+    for method in ("to_rich", "to_csv_text", "to_json_data"):
+        assert _defined(method) == ["balancectl.experiments.table"], method
+    for pool in ("ProcessPoolExecutor", "LocalCluster", "Process"):
+        assert _calling(pool, "balancectl.experiments") in ([], ["balancectl.experiments.engine"])
+    assert _calling("LocalCluster", "balancectl.experiments") == ["balancectl.experiments.engine"]
+    edges = _edges()
+    for user in ("compare", "points", "maxpush", "sweep"):
+        assert "balancectl.experiments.engine" in edges[f"balancectl.experiments.{user}"], user
+    assert "balancectl.experiments.engine" in edges["balancectl.studies.runs"]  # the demo's
