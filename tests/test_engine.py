@@ -113,7 +113,8 @@ def _compare(tmp_path: Path, sweep: bool = False) -> tuple[subprocess.Popen, lis
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc and PR_SET_PDEATHSIG")
 def test_kill_9_of_compare_leaves_no_worker_behind(tmp_path):
     """``kill -9`` of compare's process: 10 s later none of its worker processes is alive, and
-    each run closed its log as interrupted (the parent-death signal is SIGTERM)."""
+    each run closed its log as interrupted by SIGTERM, the parent-death signal (a closed log:
+    its metrics.json is written at the close only)."""
     from balancectl.log import RunLog
 
     proc, logs = _compare(tmp_path)
@@ -125,7 +126,8 @@ def test_kill_9_of_compare_leaves_no_worker_behind(tmp_path):
     assert _left(workers) == []
     for path in logs:
         with RunLog(path) as log:
-            assert log.status == "interrupted"
+            assert log.status == "interrupted" and "SIGTERM" in log.reason
+        assert json.loads((path.parent / "metrics.json").read_text())["status"] == "interrupted"
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
