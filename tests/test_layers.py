@@ -23,14 +23,15 @@ def _modules() -> dict[str, tuple[Path, bool]]:
 
 
 MODULES = _modules()
+TREES = {name: ast.parse(path.read_text(encoding="utf-8")) for name, (path, _) in MODULES.items()}
 
 
 def _imports(name: str) -> set[tuple[str, str | None]]:
     """(module imported, name taken from it or None) for every import statement of ``name``."""
-    path, is_pkg = MODULES[name]
+    is_pkg = MODULES[name][1]
     here = name if is_pkg else name.rsplit(".", 1)[0]
     found: set[tuple[str, str | None]] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in ast.walk(TREES[name]):
         if isinstance(node, ast.Import):
             found |= {(a.name, None) for a in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -151,8 +152,8 @@ def _defined(name: str) -> list[str]:
     """The modules that define a function or method ``name``."""
     return sorted(
         module
-        for module, (path, _) in MODULES.items()
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        for module, tree in TREES.items()
+        for node in ast.walk(tree)
         if isinstance(node, ast.FunctionDef) and node.name == name
     )
 
@@ -160,10 +161,10 @@ def _defined(name: str) -> list[str]:
 def _calling(name: str, package: str) -> list[str]:
     """The modules of ``package`` that call something named ``name``."""
     found = set()
-    for module, (path, _) in MODULES.items():
+    for module, tree in TREES.items():
         if not module.startswith(package):
             continue
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        for node in ast.walk(tree):
             if isinstance(node, ast.Call):
                 f = node.func
                 called = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
