@@ -33,7 +33,7 @@ from balancectl.studies.runs import DemoRuns, Section
 # The plant engines every claim is checked on.
 ENGINES = ("pybullet", "mujoco")
 # The studies' demo sections, in the order of index.md.
-STUDIES = (nava2016.sections, kanamiya2018.sections)
+STUDIES = (nava2016.demo_sections, kanamiya2018.demo_sections)
 
 
 def engines() -> list[str]:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from balancectl.studies.runs import DemoRuns, Section
 
 
-def sections(runs: DemoRuns) -> list[Section]:
+def demo_sections(runs: DemoRuns) -> list[Section]:
     """The study's demo sections on ``runs`` (:class:`balancectl.studies.runs.DemoRuns`)."""
     from balancectl.studies.kanamiya2018.sections import sections as run_sections
 
