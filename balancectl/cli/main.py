@@ -297,7 +297,7 @@ def sweep_cmd(
     y: Annotated[str | None, typer.Option("--y", help="grid key on the y axis (heatmap)")] = None,
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
 ) -> None:
-    """Run the Cartesian product of --grid values on Dask, one log per point; table and plots."""
+    """Run the Cartesian product of --grid values (local processes, or Dask), one log per point."""
     from balancectl.cli.analysis import sweep_and_report
 
     raise typer.Exit(
