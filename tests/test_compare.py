@@ -157,3 +157,19 @@ def test_vary_lists_split_on_top_level_commas_only():
         variants.parse_vary("duration=1,1")
     with pytest.raises(ScenarioError, match="expected KEY=v1,v2"):
         variants.parse_vary("duration")
+
+
+def test_compare_runs_on_dask_where_asked(tmp_path):
+    """``--scheduler dask``: the same variants on a local Dask cluster (TLS), their logs and
+    table as on the default local processes."""
+    stand = SCENARIOS / "stand.yaml"
+    args = ["compare", str(stand), "--vary", "seed=1,2", "--set", "duration=0.05"]
+    r = CliRunner().invoke(
+        app, [*args, "--scheduler", "dask", "--workers", "1", "--out", str(tmp_path)]
+    )
+    assert r.exit_code == 0, r.output
+    for seed in (1, 2):
+        with RunLog(tmp_path / f"seed-{seed}" / "run.h5") as log:
+            assert log.status == "completed"
+    data = json.loads((tmp_path / "compare.json").read_text())
+    assert [run["label"] for run in data["runs"]] == ["seed=1", "seed=2"]

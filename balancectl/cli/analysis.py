@@ -59,6 +59,7 @@ def compare_and_report(
     force: bool,
     formats: str,
     ensemble: int = 1,
+    scheduler: str | None = None,
 ) -> int:
     console = _console()
     if not inputs:
@@ -110,6 +111,7 @@ def compare_and_report(
                 progress,
                 on_plan=announce,
                 ensemble=ensemble,
+                scheduler=scheduler,
             )
     except BaseException as exc:  # mapped to an exit code, or re-raised
         return _failure(console, exc)

@@ -245,13 +245,22 @@ def compare_cmd(
             "each metric as median [min, max]",
         ),
     ] = 1,
+    scheduler: DaskScheduler = None,
 ) -> None:
     """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays."""
     from balancectl.cli.analysis import compare_and_report
 
     raise typer.Exit(
         compare_and_report(
-            inputs, _parse_sets(vary), _parse_sets(sets), out, workers, force, formats, ensemble
+            inputs,
+            _parse_sets(vary),
+            _parse_sets(sets),
+            out,
+            workers,
+            force,
+            formats,
+            ensemble,
+            scheduler=scheduler,
         )
     )
 

@@ -35,7 +35,7 @@ from typing import Any
 import yaml
 
 from balancectl.errors import BalancectlError
-from balancectl.experiments.engine import BatchEngine, LocalEngine, Task, TaskResult
+from balancectl.experiments.engine import BatchEngine, LocalEngine, Task, TaskResult, make_engine
 from balancectl.experiments.ensemble import EnsembleStats, ensemble_stats, write_ensembles
 from balancectl.experiments.table import Column, ResultTable, ordered_metrics
 from balancectl.experiments.variants import (
@@ -66,10 +66,11 @@ def run_variants(
     force: bool = False,
     progress: ProgressFn | None = None,
     engine: BatchEngine | None = None,
+    scheduler: str | None = None,
 ) -> list[VariantOutcome]:
     """Run every variant on ``engine`` (default: ``workers`` local processes, at most one per
-    variant; ``workers=1`` runs in this process); the outcomes come back in the order of
-    ``variants``."""
+    variant, ``workers=1`` in this process; with ``scheduler``, Dask: :func:`.engine.make_engine`);
+    the outcomes come back in the order of ``variants``."""
     scenario = str(Path(scenario).resolve())
     tasks = [
         Task(run_variant, (scenario, v.overrides, str(v.log_path), force), "variant", "variant")
@@ -88,10 +89,11 @@ def run_variants(
 
     if engine is not None:
         engine.run(tasks, record)
-    else:
-        n = n_processes(workers, len(variants))
-        with LocalEngine(n, in_process=n == 1) as own:
-            own.run(tasks, record)
+        return [o for o in outcomes if o is not None]
+    n = n_processes(workers, len(variants))
+    own = make_engine(n, scheduler) if scheduler else LocalEngine(n, in_process=n == 1)
+    with own:
+        own.run(tasks, record)
     return [o for o in outcomes if o is not None]
 
 
@@ -435,12 +437,14 @@ def compare_scenario(
     on_plan: Callable[[list[Variant], int], None] | None = None,
     ensemble: int = 1,
     engine: BatchEngine | None = None,
+    scheduler: str | None = None,
 ) -> CompareResult:
     """Run the variants of ``scenario`` in parallel, then :func:`compare_logs` on their logs.
     ``on_plan(variants, processes)`` is called once they are validated, before they run.
     ``ensemble`` N > 1: N seeded members per variant (:func:`plan_variants`), summarised as
     median and range (``result.ensembles``, ``compare_ensemble.json``/``.csv``). ``engine``: the
-    batch engine to run them on (default: ``workers`` local processes, made and closed here)."""
+    batch engine to run them on (default: ``workers`` local processes, or Dask with ``scheduler``,
+    made and closed here)."""
     from balancectl.analysis.plots import parse_formats
 
     formats = parse_formats(formats)  # a bad format fails before the runs
@@ -455,7 +459,7 @@ def compare_scenario(
     if on_plan is not None:
         slots = engine.slots() if engine is not None else n_processes(workers, len(variants))
         on_plan(variants, slots)
-    outcomes = run_variants(scenario, variants, workers, force, progress, engine)
+    outcomes = run_variants(scenario, variants, workers, force, progress, engine, scheduler)
     finished = [o for o in outcomes if o.error is None and o.variant.log_path.is_file()]
     if not finished:
         errors = "; ".join(f"{o.variant.label}: {o.error}" for o in outcomes)
