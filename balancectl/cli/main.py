@@ -50,12 +50,15 @@ SetOverrides = Annotated[
 Workers = Annotated[
     int | None, typer.Option(min=1, help="processes (default: one per core)", show_default=False)
 ]
-# Options shared by the commands that run on Dask (sweep, max-push).
+# Options shared by the commands that run many runs on the batch engine (sweep, max-push).
 DaskWorkers = Annotated[
-    int | None, typer.Option(min=1, help="local Dask workers (default: one per core)")
+    int | None, typer.Option(min=1, help="local worker processes (default: one per core)")
 ]
 DaskScheduler = Annotated[
-    str | None, typer.Option(help="an existing Dask scheduler, e.g. tcp://host:8786")
+    str | None,
+    typer.Option(
+        help="run on Dask: 'dask' (a local cluster, TLS) or a scheduler, e.g. tls://host:8786"
+    ),
 ]
 
 
@@ -242,13 +245,22 @@ def compare_cmd(
             "each metric as median [min, max]",
         ),
     ] = 1,
+    scheduler: DaskScheduler = None,
 ) -> None:
     """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays."""
     from balancectl.cli.analysis import compare_and_report
 
     raise typer.Exit(
         compare_and_report(
-            inputs, _parse_sets(vary), _parse_sets(sets), out, workers, force, formats, ensemble
+            inputs,
+            _parse_sets(vary),
+            _parse_sets(sets),
+            out,
+            workers,
+            force,
+            formats,
+            ensemble,
+            scheduler=scheduler,
         )
     )
 
@@ -294,7 +306,7 @@ def sweep_cmd(
     y: Annotated[str | None, typer.Option("--y", help="grid key on the y axis (heatmap)")] = None,
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
 ) -> None:
-    """Run the Cartesian product of --grid values on Dask, one log per point; table and plots."""
+    """Run the Cartesian product of --grid values (local processes, or Dask), one log per point."""
     from balancectl.cli.analysis import sweep_and_report
 
     raise typer.Exit(
@@ -329,7 +341,8 @@ def max_push_cmd(
         list[str] | None,
         typer.Option(
             "--variant",
-            help="classical, corrected, ramv, or [LABEL:] KEY=VALUE[; ...] (repeatable)",
+            help="[LABEL:] KEY=VALUE[; ...], e.g. 'corrected: controller.variant=corrected'"
+            " (repeatable)",
         ),
     ] = None,
     sets: SetOverrides = None,
