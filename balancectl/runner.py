@@ -70,6 +70,15 @@ class LogExistsError(BalancectlError):
 
 
 def default_log_path(name: str) -> Path:
+    """``results/<name>/<stamp>/run.h5``; a ``name`` that is not one plain folder name (the
+    scenario's validation refuses those, README "Faults") is refused here too."""
+    from balancectl.scenario.schema import MAX_NAME_CHARS, NAME_PATTERN
+
+    if not NAME_PATTERN.fullmatch(name) or ".." in name or len(name) > MAX_NAME_CHARS:
+        raise BalancectlError(
+            f"scenario name {name!r} is not a plain folder name; the default log path must stay"
+            f" inside {results_dir()}"
+        )
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S-%f")
     return results_dir() / name / stamp / "run.h5"
 

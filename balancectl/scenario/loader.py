@@ -8,6 +8,8 @@ raised together as one ``InvalidScenarioError``. The line map is a dict from a d
 from __future__ import annotations
 
 import difflib
+import errno
+import stat
 import types
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -35,22 +37,16 @@ from balancectl.scenario.yaml_reader import (  # noqa: F401  (re-exported)
     display_path,
     dotted,
     expanded_size,
+    not_regular,
     parse_yaml,
+    read_capped,
 )
 
 
 def _read_mapping(path: Path, chain: tuple[Path, ...]) -> tuple[str, dict[str, Any], LineMap]:
     """Read ``path`` and what it extends: its text, the merged data and its line map."""
     file = display_path(path)
-    try:
-        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
-            raise InvalidScenarioError([_too_large(file, path.stat().st_size)])
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
-        raise InvalidScenarioError(
-            [ScenarioIssue(file, None, "", f"cannot read: {reason}")]
-        ) from exc
+    text = read_capped(path, file)  # a regular file, at most MAX_FILE_BYTES, never blocks
     data, lines = parse_yaml(text, file)
     if not isinstance(data, dict):
         got = "an empty file" if data is None else f"{show(data)}"
@@ -68,8 +64,14 @@ def _read_mapping(path: Path, chain: tuple[Path, ...]) -> tuple[str, dict[str, A
     if base_path in chain:
         cycle = " -> ".join(display_path(p) for p in (*chain[chain.index(base_path) :], base_path))
         raise InvalidScenarioError([ScenarioIssue(*where, "extends", f"extends cycle: {cycle}")])
-    if not base_path.is_file():
-        message = f"cannot read {extends!r}: no such file ({display_path(base_path)})"
+    try:
+        mode = base_path.stat().st_mode  # (stat does not open: a FIFO cannot block it)
+    except OSError as exc:
+        why = "no such file" if exc.errno == errno.ENOENT else exc.strerror
+        message = f"cannot read {extends!r}: {why} ({display_path(base_path)})"
+        raise InvalidScenarioError([ScenarioIssue(*where, "extends", message)]) from exc
+    if not stat.S_ISREG(mode):
+        message = f"cannot read {extends!r}: {not_regular(display_path(base_path), mode)}"
         raise InvalidScenarioError([ScenarioIssue(*where, "extends", message)])
     _, base, base_lines = _read_mapping(base_path, (*chain, base_path))
     return text, *merge_with_lines(base, base_lines, data, lines)

@@ -7,6 +7,7 @@ finished human text (and optionally a sub-``key``), which ``balancectl.scenario.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
@@ -342,10 +343,20 @@ def _whole_ratio(ratio: float) -> int | None:
     return n if n >= 1 and abs(ratio - n) <= RATE_RATIO_TOL else None
 
 
+# ``name:`` becomes a folder below the results folder (results/<name>/...): one path component,
+# never ``.``/``..``, ``/`` or absolute (README, "Faults").
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
+MAX_NAME_CHARS = 128
+
+
 class Scenario(_Model):
     """One balance experiment: robot, initial state, references, controller, disturbances."""
 
-    name: str = Field(min_length=1, description="Scenario name (used in results/<name>/).")
+    name: str = Field(
+        min_length=1,
+        description="Scenario name (used in results/<name>/): letters, digits, -, _ and . only,"
+        " not . or .. (a folder name that stays inside the results folder).",
+    )
     description: str = Field(default="", description="Free text.")
     robot: str = Field(
         default="icub", validate_default=True, description="Robot: the stem of a file in models/."
@@ -369,6 +380,17 @@ class Scenario(_Model):
     plant: Plant = Field(default_factory=Plant, description="The simulated robot.")
     stop: Stop = Field(default_factory=Stop, description="Early-stop conditions.")
     log: Log = Field(default_factory=Log, description="Logging.")
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, name: str) -> str:
+        if not NAME_PATTERN.fullmatch(name) or ".." in name or len(name) > MAX_NAME_CHARS:
+            raise fail(
+                f"expected a plain name (letters, digits, -, _ and ., no '..', at most"
+                f" {MAX_NAME_CHARS} characters): it names the folder results/<name>/, which"
+                f" must stay inside the results folder; got {show(name)}"
+            )
+        return name
 
     @field_validator("robot")
     @classmethod

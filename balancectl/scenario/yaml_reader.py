@@ -8,7 +8,10 @@ without importing each other.
 
 from __future__ import annotations
 
+import errno
+import os
 import re
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +58,74 @@ StrictLoader.add_implicit_resolver(
 StrictLoader.add_implicit_resolver(  # copies the resolver table: SafeLoader is left untouched
     "tag:yaml.org,2002:float", _FLOAT_WITHOUT_DOT, list("-+0123456789")
 )
+
+
+# What a file that is not a regular file is, for the message that refuses it.
+_FILE_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def file_kind(mode: int) -> str:
+    """What ``st_mode`` describes: ``"a regular file"``, ``"a FIFO (named pipe)"``, ..."""
+    if stat.S_ISREG(mode):
+        return "a regular file"
+    return next((kind for test, kind in _FILE_KINDS if test(mode)), "not a regular file")
+
+
+def not_regular(file: str, mode: int) -> str:
+    """The message refusing a scenario path that is not a regular file."""
+    return f"{file} is {file_kind(mode)}, not a regular file (a YAML scenario)"
+
+
+def read_capped(path: Path, file: str) -> str:
+    """The text of the scenario file ``path`` (named ``file`` in messages): a regular file only,
+    at most ``MAX_FILE_BYTES`` bytes read whatever the file is. Opened with ``O_NONBLOCK`` (a
+    FIFO opens at once instead of waiting for a writer; so do devices) and refused after
+    ``fstat`` unless it is a regular file, so ``/dev/zero``, a FIFO or a folder end in one issue
+    at once. Raises InvalidScenarioError."""
+    flags = os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        if exc.errno == errno.ENXIO:  # a socket (or a FIFO opened for writing)
+            reason = f"{file} is not a regular file (a YAML scenario)"
+        raise InvalidScenarioError(
+            [ScenarioIssue(file, None, "", f"cannot read: {reason}")]
+        ) from exc
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            message = f"cannot read: {not_regular(file, st.st_mode)}"
+            raise InvalidScenarioError([ScenarioIssue(file, None, "", message)])
+        if st.st_size > MAX_FILE_BYTES:
+            raise InvalidScenarioError([_too_large(file, st.st_size)])
+        chunks: list[bytes] = []
+        left = MAX_FILE_BYTES + 1  # one byte more than allowed: a file that grew is seen
+        while left > 0:
+            chunk = os.read(fd, left)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            left -= len(chunk)
+    except OSError as exc:
+        message = f"cannot read: {exc.strerror or exc}"
+        raise InvalidScenarioError([ScenarioIssue(file, None, "", message)]) from exc
+    finally:
+        os.close(fd)
+    data = b"".join(chunks)
+    if len(data) > MAX_FILE_BYTES:
+        raise InvalidScenarioError([_too_large(file, len(data))])
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        message = "cannot read: not UTF-8 text"
+        raise InvalidScenarioError([ScenarioIssue(file, None, "", message)]) from exc
 
 
 def display_path(path: Path | str) -> str:
