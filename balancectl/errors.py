@@ -6,6 +6,7 @@ Each subclass holds its data and builds its own message.
 
 from __future__ import annotations
 
+import errno
 from collections.abc import Iterable
 
 
@@ -47,11 +48,18 @@ class LogFormatError(BalancectlError):
 
 
 class OutputLocationError(BalancectlError):
-    """An output folder or file cannot be written (read-only, missing permission, not a folder)."""
+    """An output folder or file cannot be written (read-only, missing permission, not a folder,
+    the disk full)."""
 
     def __init__(self, where: object, exc: OSError | str) -> None:
         self.where = where
         detail = exc if isinstance(exc, str) else (exc.strerror or str(exc))
+        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            super().__init__(
+                f"{where}: cannot write there, the disk is full ({detail}); free some space or"
+                " choose another --out"
+            )
+            return
         super().__init__(
             f"{where}: cannot write there ({detail}); choose another --out or fix the permissions"
         )

@@ -194,7 +194,7 @@ def test_the_export_is_a_mat_v73_file_that_mat73_reads(icub_log: Path, rlv_file:
 
 def test_mat_text_cells_and_empty_text_read_back_with_mat73(tmp_path: Path) -> None:
     """char as UTF-16 code units (non-ASCII survives), MATLAB's empty char, a cell of chars."""
-    from balancectl.log.export import _MatFile, _write_mat_header
+    from balancectl.log.export import _mat_header, _MatFile
 
     path = tmp_path / "t.mat"
     with h5py.File(path, "w", userblock_size=512) as f:
@@ -203,7 +203,8 @@ def test_mat_text_cells_and_empty_text_read_back_with_mat73(tmp_path: Path) -> N
         mat.char(f, "word", "café ω τ_0")
         mat.cell_of_text(f, "cell", ["a", "bc", "N m"])
         mat.finish()
-    _write_mat_header(path)
+    with path.open("r+b") as fh:
+        fh.write(_mat_header())
     assert mat73.loadmat(str(path)) == {
         "cell": [["a"], ["bc"], ["N m"]],
         "empty": "",

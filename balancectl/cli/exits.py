@@ -11,7 +11,6 @@ code and a message (the library raises; only the CLI turns errors into codes).
 
 from __future__ import annotations
 
-import errno
 import os
 import traceback
 
@@ -19,20 +18,10 @@ from rich.console import Console
 from rich.markup import escape
 
 from balancectl.errors import BalancectlError, OutputLocationError, Terminated
+from balancectl.outputs import LOCATION_ERRNOS
 
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
-
-# An OSError with one of these is an unusable output location (exit 2), not an internal error.
-LOCATION_ERRNOS = {
-    errno.EACCES,
-    errno.EPERM,
-    errno.EROFS,
-    errno.ENOSPC,
-    errno.EDQUOT,
-    errno.ENOTDIR,
-    errno.EISDIR,
-}
 
 
 def console() -> Console:

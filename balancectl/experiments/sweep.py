@@ -49,7 +49,6 @@ others).
 from __future__ import annotations
 
 import csv
-import errno
 import hashlib
 import io
 import json
@@ -63,8 +62,9 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
-from balancectl.errors import BalancectlError, OutputLocationError, ScenarioError, shorten
+from balancectl.errors import BalancectlError, ScenarioError, shorten
 from balancectl.experiments.compare import METRIC_ORDER, _csv_value, _json_value, parse_vary
+from balancectl.outputs import check_writable
 
 # A log whose /status is one of these is a finished run, and a re-run sweep skips its point.
 COMPLETE_STATUSES = ("completed", "fell", "diverged")
@@ -356,24 +356,6 @@ def plan_sweep(
             f"no point of the sweep is a valid scenario; the first: {points[0].error}"
         )
     return SweepPlan(scenario.resolve(), axes, tuple(sets), out, points)
-
-
-def check_writable(folder: Path) -> None:
-    """OutputLocationError (exit 2) if ``folder`` cannot be created or written; no side effect
-    (its nearest existing ancestor is checked: a folder, not on a read-only mount, writable)."""
-    existing = Path(folder)
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        raise OutputLocationError(existing, "not a folder")
-    try:
-        read_only = bool(os.statvfs(existing).f_flag & os.ST_RDONLY)
-    except OSError:
-        read_only = False
-    if read_only:
-        raise OutputLocationError(existing, os.strerror(errno.EROFS))
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise OutputLocationError(existing, os.strerror(errno.EACCES))
 
 
 def log_is_complete(path: Path | None, resolved_yaml: str | None) -> bool:

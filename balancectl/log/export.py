@@ -49,6 +49,7 @@ import numpy as np
 import balancectl
 from balancectl.errors import BalancectlError, LogFormatError, UnknownNameError
 from balancectl.log.reader import RunLog
+from balancectl.outputs import atomic_output, check_writable, write_atomic
 
 FORMATS = ("rlv", "csv")
 SUFFIXES = {"rlv": ".mat", "csv": ".csv"}
@@ -163,13 +164,12 @@ def export_csv(
             blocks.append(_flat(log, key))
             result.exported[key] = key
         table = np.hstack(blocks)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".part")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
+    # <out>.part renamed once whole: a full disk, a read-only folder, Ctrl-C or SIGTERM leave
+    # nothing (OutputLocationError naming the file; balancectl/outputs.py)
+    with atomic_output(out, "w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(header)
         writer.writerows(table.tolist())
-    os.replace(tmp, out)
     return result
 
 
@@ -219,15 +219,24 @@ def export_rlv(
     """Write the robot-log-visualizer ``.mat`` of a log (module docstring); atomically."""
     out = Path(out)
     result = ExportResult(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".part")
+    check_writable(out.parent)  # before the work: one line naming the folder
     with RunLog(log_path) as log:
         if len(log) == 0:
             raise LogFormatError(f"{log.path}: the log has no rows; nothing to export")
         joints = log.joint_names
         yarp_name = robot_name or default_robot_name(str(log.attrs.get("robot", "")))
         timestamps = np.asarray(log.time, dtype=np.float64).reshape(-1, 1)
-        with h5py.File(tmp, "w", userblock_size=MAT_USERBLOCK, libver="earliest") as f:
+        # Built in memory (HDF5's core driver, no backing store) and written by plain Python
+        # I/O: HDF5 meeting a full disk itself cannot recover (HDF5 2.0 segfaulted in
+        # H5Fclose after ENOSPC, exit 139), where a Python write fails with a clean OSError.
+        with h5py.File(
+            f"{out}.memory",
+            "w",
+            driver="core",
+            backing_store=False,
+            userblock_size=MAT_USERBLOCK,
+            libver="earliest",
+        ) as f:
             mat = _MatFile(f)
             root = mat.struct(f, RLV_ROOT)
             mat.cell_of_text(root, "description_list", joints)
@@ -260,8 +269,9 @@ def export_rlv(
             f.attrs["balancectl_version"] = balancectl.__version__
             f.attrs["balancectl_source_log"] = str(Path(log_path).resolve())
             f.attrs["balancectl_status"] = log.status
-    _write_mat_header(tmp)
-    os.replace(tmp, out)
+            f.flush()
+            image = f.id.get_file_image()  # the file after its user block
+    write_atomic(out, _mat_header(), image)  # <out>.part renamed once whole
     return result
 
 
@@ -326,17 +336,16 @@ class _MatFile:
             g.attrs.create("MATLAB_fields", fields, dtype=vlen)
 
 
-def _write_mat_header(path: Path) -> None:
-    """The 128-byte MAT-file header in the user block: text, no subsystem data, version 0x0200,
-    endian indicator ``IM``."""
+def _mat_header() -> bytes:
+    """The user block: the 128-byte MAT-file header (text, no subsystem data, version 0x0200,
+    endian indicator ``IM``), zeros to ``MAT_USERBLOCK`` bytes."""
     stamp = time.strftime("%a %b %d %H:%M:%S %Y", time.gmtime())
     text = (
         f"MATLAB 7.3 MAT-file, Platform: {platform.system()}, Created on: {stamp}"
         f" HDF5 schema 1.00 . balancectl {balancectl.__version__}"
     ).encode("ascii", "replace")[:116]
     header = text.ljust(116, b" ") + b"\x00" * 8 + b"\x00\x02" + b"IM"
-    with path.open("r+b") as fh:
-        fh.write(header)
+    return header.ljust(MAT_USERBLOCK, b"\x00")
 
 
 def _check_format(fmt: str) -> str:

@@ -47,6 +47,7 @@ the signals, ``style`` is the plumbing. The names below are re-exported here.
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Iterable
 from pathlib import Path
@@ -102,6 +103,7 @@ from balancectl.analysis.plots.tracking import (
 )
 from balancectl.errors import BalancectlError
 from balancectl.log.reader import RunLog
+from balancectl.outputs import check_writable, write_atomic
 
 FIGURES = (
     ("summary", summary_figure),
@@ -147,13 +149,18 @@ def parse_formats(formats: str | Iterable[str]) -> list[str]:
 def save_figures(
     figs: dict[str, Figure], out_dir: str | os.PathLike[str], formats: Iterable[str]
 ) -> list[Path]:
+    """Each figure in each format into ``out_dir``, each file rendered in memory and written
+    whole or not at all (balancectl/outputs.py): a full disk, a read-only folder, Ctrl-C or
+    SIGTERM leave no partial or 0-byte file (OutputLocationError naming the file)."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    check_writable(out)  # before any figure is drawn: one line naming the folder
     written = []
     for name, fig in figs.items():
         for fmt in formats:
             path = out / f"{name}.{fmt}"
-            fig.savefig(path, dpi=DPI)
+            image = io.BytesIO()
+            fig.savefig(image, format=fmt, dpi=DPI)
+            write_atomic(path, image.getbuffer())
             written.append(path)
     return written
 
@@ -171,9 +178,11 @@ def plot_log(
     """Write the standard figures of the log at ``path`` into ``out_dir`` (default
     ``<log folder>/plots``) in each format; return the files written."""
     fmts = parse_formats(formats)
+    out = Path(out_dir or default_plot_dir(path))
     with RunLog(path) as log:
+        check_writable(out)  # a full disk or a read-only folder, before the figures are drawn
         figs = figures(log)
-        return save_figures(figs, out_dir or default_plot_dir(path), fmts)
+        return save_figures(figs, out, fmts)
 
 
 __all__ = [
