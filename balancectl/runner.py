@@ -29,7 +29,7 @@ from balancectl.analysis.metrics import run_metrics
 from balancectl.controllers import controller_class
 from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
-from balancectl.errors import BalancectlError, LogWriteError, ScenarioError
+from balancectl.errors import BalancectlError, LogWriteError, ScenarioError, Terminated
 from balancectl.log import LogWriter
 from balancectl.log.claim import OutputClaim
 from balancectl.model.robot import Robot, load_robot
@@ -410,16 +410,28 @@ def _run_claimed(
 ) -> RunResult:
     if path.exists() and not force:
         raise LogExistsError(path)
-    sim = Simulation(loaded)
+    # Ctrl-C and SIGTERM are flags from here on: one during the start-up (the plant, the model,
+    # the log's header written to run.h5.part and renamed) ends the run before it writes a log
+    # or, once the log exists, at its first step; neither lands inside a write (no .part left).
+    interrupt = _InterruptFlag()
+    try:
+        sim = Simulation(loaded)
+    except BaseException:
+        interrupt.restore()
+        raise
+    if interrupt.raised:  # during the start-up: nothing written yet
+        sim.close()
+        interrupt.restore()
+        raise Terminated if interrupt.signum == signal.SIGTERM else KeyboardInterrupt
     try:
         writer = _open_log(path, loaded, sim, claim)
     except BaseException:
         sim.close()
+        interrupt.restore()
         raise
     sc, robot = sim.sc, sim.robot
     status, reason = "completed", ""
     write_error: LogWriteError | None = None
-    interrupt = _InterruptFlag()
     wall0 = time.perf_counter()
     t = 0.0
     try:

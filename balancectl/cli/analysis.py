@@ -85,10 +85,11 @@ def compare_and_report(
         if is_logs:
             result = compare_logs(inputs, out, formats)
         else:
-            if out is not None:  # before any variant runs (one line, exit 2)
-                from balancectl.experiments.sweep import check_writable
+            from balancectl.outputs import check_writable
+            from balancectl.paths import results_dir
 
-                check_writable(out)
+            # read-only, unwritable or full, before any variant or pool starts (one line, exit 2)
+            check_writable(out if out is not None else results_dir())
 
             def progress(outcome, done: int, total: int) -> None:
                 what = outcome.status or f"no log: {outcome.error}"

@@ -12,16 +12,21 @@ code and a message (the library raises; only the CLI turns errors into codes).
 from __future__ import annotations
 
 import os
+import signal
 import traceback
 
 from rich.console import Console
 from rich.markup import escape
 
+from balancectl.cli.signals import (  # noqa: F401  (re-exported: 130, 143)
+    EXIT_INTERRUPTED,
+    EXIT_TERMINATED,
+    MESSAGES,
+)
 from balancectl.errors import BalancectlError, OutputLocationError, Terminated
 from balancectl.outputs import LOCATION_ERRNOS
 
-EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
+EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def console() -> Console:
@@ -36,10 +41,10 @@ def internal(out: Console, exc: BaseException) -> int:
     return EXIT_INTERNAL
 
 
-def failure(out: Console, exc: BaseException, interrupted: str = "interrupted") -> int:
+def failure(out: Console, exc: BaseException, interrupted: str = "") -> int:
     """The exit code (and message) of a command that raised ``exc``: bad input or an unusable
     output location, terminated, interrupted, or an internal error. Anything else (SystemExit,
-    ...) propagates."""
+    ...) propagates. ``interrupted``: what an interrupt leaves, appended to its line."""
     if isinstance(exc, BalancectlError):
         out.print(f"[red]error:[/red] {escape(str(exc))}")
         return EXIT_BAD_INPUT
@@ -47,12 +52,11 @@ def failure(out: Console, exc: BaseException, interrupted: str = "interrupted") 
         where = exc.filename if exc.filename is not None else "the output folder"
         out.print(f"[red]error:[/red] {escape(str(OutputLocationError(where, exc)))}")
         return EXIT_BAD_INPUT
-    if isinstance(exc, Terminated):
-        out.print(f"terminated (SIGTERM); {interrupted}")
-        return EXIT_TERMINATED
-    if isinstance(exc, KeyboardInterrupt):
-        out.print(interrupted)
-        return EXIT_INTERRUPTED
+    if isinstance(exc, KeyboardInterrupt):  # Terminated (SIGTERM) too: signals.MESSAGES
+        signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+        message, code = MESSAGES[signum]
+        out.print(f"{message}; {escape(interrupted)}" if interrupted else message)
+        return code
     if isinstance(exc, Exception):
         return internal(out, exc)
     raise exc

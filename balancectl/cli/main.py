@@ -9,13 +9,13 @@ claimed by another run, disk full), 3 internal error, 130 interrupted (Ctrl-C), 
 
 from __future__ import annotations
 
-import signal
 import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from balancectl.cli import signals
 from balancectl.cli.exits import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -25,7 +25,7 @@ from balancectl.cli.exits import (
     failure,
 )
 from balancectl.cli.scenarios import scenarios_app
-from balancectl.errors import BalancectlError, Terminated
+from balancectl.errors import BalancectlError
 
 app = typer.Typer(
     name="balancectl",
@@ -411,20 +411,23 @@ def _root(
         raise typer.Exit(0)
 
 
-def _terminate(signum: int, frame: object) -> None:
-    raise Terminated
-
-
 def main() -> None:
-    signal.signal(signal.SIGTERM, _terminate)  # ``balancectl run`` flags it in its loop instead
+    """The ``balancectl`` command: exit 130 on Ctrl-C and 143 on SIGTERM at every moment, each
+    with one line (balancectl/cli/signals.py)."""
+    signals.install()
     try:
         app()
-    except Terminated:
-        typer.echo("terminated (SIGTERM)", err=True)
-        sys.exit(EXIT_TERMINATED)
-    except KeyboardInterrupt:
-        typer.echo("interrupted", err=True)
-        sys.exit(EXIT_INTERRUPTED)
+    except SystemExit as exc:
+        # typer turned an interrupt the command left to it into a silent Exit(130)
+        interrupt = signals.interrupt_of(exc) if exc.code == EXIT_INTERRUPTED else None
+        if interrupt is not None:
+            sys.exit(signals.report(interrupt))
+        late = signals.received()  # an interrupt Python dropped: the command went on
+        if late is not None and exc.code not in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+            sys.exit(signals.report_signal(late))
+        raise
+    except KeyboardInterrupt as exc:  # (Terminated too)
+        sys.exit(signals.report(exc))
 
 
 __all__ = ["app", "main", "Path"]

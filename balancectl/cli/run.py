@@ -12,9 +12,8 @@ from pathlib import Path
 from balancectl.cli.exits import (
     EXIT_FELL,
     EXIT_INTERNAL,
-    EXIT_INTERRUPTED,
     EXIT_OK,
-    EXIT_TERMINATED,
+    MESSAGES,
     failure,
 )
 from balancectl.cli.exits import console as exits_console
@@ -29,7 +28,7 @@ def run_and_report(
         from balancectl.scenario import load_scenario
 
         loaded = load_scenario(scenario, sets)
-    except Exception as exc:
+    except BaseException as exc:  # Ctrl-C and SIGTERM too (one line, 130 / 143)
         return failure(console, exc)
     try:
         if sys.stderr.isatty():
@@ -60,8 +59,8 @@ def run_and_report(
                     )
 
             result = run(loaded, out, force, quiet)
-    except Exception as exc:  # (Ctrl-C and SIGTERM end the run itself, with its log)
-        return failure(console, exc)
+    except BaseException as exc:  # Ctrl-C and SIGTERM end the run itself, with its log (or,
+        return failure(console, exc)  # during its start-up, before any log: one line, 130 / 143)
     m = result.metrics
     print(f"status      {result.status}" + (f" ({result.reason})" if result.reason else ""))
     print(
@@ -77,7 +76,10 @@ def run_and_report(
         print(f"{key:<22}{m.get(key, float('nan')):.4g}")
     print(f"log         {result.path}")
     if result.status == "interrupted":
-        return EXIT_TERMINATED if result.signal == signal.SIGTERM else EXIT_INTERRUPTED
+        signum = signal.SIGTERM if result.signal == signal.SIGTERM else signal.SIGINT
+        message, code = MESSAGES[signum]
+        console.print(f"{message} at t = {result.t_end:.3f} s; {result.path}: status interrupted")
+        return code
     if result.status == "error":
         return EXIT_INTERNAL
     if fail_on_fall and result.status in ("fell", "diverged"):

@@ -797,7 +797,9 @@ def compare_scenario(
     finished = [o for o in outcomes if o.error is None and o.variant.log_path.is_file()]
     if not finished:
         errors = "; ".join(f"{o.variant.label}: {o.error}" for o in outcomes)
-        raise BalancectlError(f"no variant produced a log: {errors}")
+        kept = sum(o.variant.log_path.is_file() for o in outcomes)
+        what = f"{kept} left a log with its status" if kept else "none left a log"
+        raise BalancectlError(f"every variant failed ({what}): {errors}")
     result = compare_logs(
         [o.variant.log_path for o in finished],
         out,

@@ -476,6 +476,9 @@ def max_push(
         )
         if not p.valid:
             s.error = f"invalid variant: {p.error}"
+    from balancectl.outputs import check_writable
+
+    check_writable(out)  # read-only, unwritable or full: one line, before a cluster starts
     own = engine is None
     engine = engine or DaskEngine(workers, scheduler)
     rounds = 0
