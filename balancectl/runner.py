@@ -13,6 +13,7 @@ ended: ``completed``, ``fell`` (base too low, or a link other than a foot on the
 from __future__ import annotations
 
 import datetime as _dt
+import difflib
 import math
 import operator
 import signal
@@ -29,7 +30,13 @@ from balancectl.analysis.metrics import run_metrics
 from balancectl.controllers import controller_class
 from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
-from balancectl.errors import BalancectlError, LogWriteError, ScenarioError, Terminated
+from balancectl.errors import (
+    BalancectlError,
+    LogWriteError,
+    ScenarioError,
+    Terminated,
+    UnknownNameError,
+)
 from balancectl.log import LogWriter
 from balancectl.log.claim import OutputClaim
 from balancectl.model.robot import Robot, load_robot
@@ -83,6 +90,13 @@ def default_log_path(name: str) -> Path:
     return results_dir() / name / stamp / "run.h5"
 
 
+def check_scenario(loaded: LoadedScenario) -> None:
+    """What ``run`` refuses of a scenario before its engine starts (names against the robot,
+    per-joint gains, the controller's own checks), as InvalidScenarioError with file:line:
+    ``balancectl validate``'s second pass, so that a scenario it passes does not fail there."""
+    Simulation(loaded, plant=False)
+
+
 def resolve_log_path(loaded: LoadedScenario, out: Path | None) -> Path:
     if out is not None:
         out = Path(out)
@@ -128,7 +142,18 @@ def _versions(plant: Plant) -> dict[str, str]:
 class Simulation:
     """One scenario, built and ready to step (the runner's state, reusable by benchmarks)."""
 
-    def __init__(self, loaded: LoadedScenario) -> None:
+    def __init__(self, loaded: LoadedScenario, plant: bool = True) -> None:
+        """``plant`` False: everything but the engine (``check_scenario``). A scenario the robot
+        refuses (a push link, a posture joint, a per-joint gain it does not have) raises
+        InvalidScenarioError at the file and line of the key."""
+        try:
+            self._prepare(loaded)
+        except (ScenarioError, UnknownNameError) as exc:
+            raise loaded.located(exc) from exc
+        if plant:
+            self._start_plant()
+
+    def _prepare(self, loaded: LoadedScenario) -> None:
         sc = loaded.scenario
         self.loaded = loaded
         self.sc = sc
@@ -144,9 +169,12 @@ class Simulation:
         for i, p in enumerate(sc.pushes):
             link = cfg.link_aliases.get(p.link, p.link)
             if link not in robot.urdf_link_names:
+                names = [*cfg.link_aliases, *robot.urdf_link_names]
+                close = difflib.get_close_matches(p.link, names, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
                 raise ScenarioError(
-                    f"pushes.{i}.link: unknown link {p.link!r}; valid: aliases {sorted(cfg.link_aliases)} "
-                    f"or links {sorted(robot.urdf_link_names)}"
+                    f"pushes.{i}.link: unknown link {p.link!r}{hint}; valid: aliases"
+                    f" {sorted(cfg.link_aliases)} or links {sorted(robot.urdf_link_names)}"
                 )
             pushed.append(link)
         feet = sc.stance.feet
@@ -189,8 +217,11 @@ class Simulation:
         self._tau_min = -self.tau_max
         self.servo = getattr(sc.controller, "servo", None)
         self._pd_servo = self._build_pd_servo()
+
+    def _start_plant(self) -> None:
         # The plant last: what can fail without it has failed by now, and what fails after it
         # closes it (an engine client left open would outlive the run).
+        sc, robot, feet = self.sc, self.robot, self.sc.stance.feet
         self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc))
         try:
             self.plant.reset(self.s0)

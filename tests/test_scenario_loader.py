@@ -559,13 +559,14 @@ def test_validate_files_reports_every_file():
     """validate_files returns the issues of all files and nothing for valid ones."""
     good = write("good.yaml", MINIMAL)
     bad = write("bad.yaml", MINIMAL + "seed: x\n")
-    issues = validate_files([good, bad, "gone.yaml"])
+    # (the fixture's robots are empty files: the schema pass alone)
+    issues = validate_files([good, bad, "gone.yaml"], against_robot=False)
     assert [str(issue) for issue in issues] == [
         "bad.yaml:5 seed: expected an integer, got 'x'",
         "gone.yaml: cannot read: No such file or directory",
     ]
     assert (issues[0].file, issues[0].line, issues[0].key) == ("bad.yaml", 5, "seed")
-    assert validate_files([good]) == []
+    assert validate_files([good], against_robot=False) == []
 
 
 def test_shipped_fixture_loads_and_paths_show_relative_to_cwd(monkeypatch):

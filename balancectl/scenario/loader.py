@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import difflib
 import errno
+import re
 import stat
 import types
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
@@ -20,7 +21,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
-from balancectl.errors import shorten
+from balancectl.errors import BalancectlError, shorten
 from balancectl.scenario.overrides import OVERRIDE_FILE, apply_overrides
 from balancectl.scenario.schema import InvalidScenarioError, Scenario, ScenarioIssue, show
 from balancectl.scenario.yaml_reader import (  # noqa: F401  (re-exported)
@@ -130,11 +131,51 @@ class LoadedScenario:
     source_yaml: str  # the file text as given (not the files it extends)
     merged: dict[str, Any]  # the data after extends and overrides, before defaults
     overrides: tuple[str, ...] = ()
+    lines: LineMap = field(default_factory=dict, compare=False, repr=False)  # where each key is
+
+    def located(self, exc: BalancectlError) -> InvalidScenarioError:
+        """``exc``, raised by what the scenario builds (names against the robot: push links,
+        posture joints, per-joint gains, ...), as issues at the file and line of the key it
+        names: an InvalidScenarioError's keys, or a message's leading ``dotted.key:``."""
+        if isinstance(exc, InvalidScenarioError):
+            found = [
+                (issue.key, issue.message) if issue.file is None else issue for issue in exc.issues
+            ]
+        else:
+            found = [_leading_key(str(exc))]
+        issues = []
+        for item in found:
+            if isinstance(item, ScenarioIssue):
+                issues.append(item)
+                continue
+            key, message = item
+            path = tuple(int(p) if p.isdigit() else p for p in key.split(".")) if key else ()
+            file, line = (
+                locate(self.lines, path)
+                if path and path[0] in Scenario.model_fields
+                else (None, None)
+            )
+            issues.append(
+                ScenarioIssue(file or display_path(self.source_path), line, key, shorten(message))
+            )
+        return InvalidScenarioError(issues)
 
     def resolved_yaml(self) -> str:
         """The validated scenario, defaults included, as YAML (keys in schema order)."""
         data = self.scenario.model_dump(mode="json")
         return yaml.dump(data, Dumper=yaml.SafeDumper, sort_keys=False, default_flow_style=None)
+
+
+_LEADING_KEY = re.compile(r"^([A-Za-z_]\w*(?:\.\w+)*): (.*)$", re.DOTALL)
+
+
+def _leading_key(message: str) -> tuple[str, str]:
+    """``"pushes.0.link: unknown link ..."`` -> ``("pushes.0.link", "unknown link ...")``; a
+    message without a scenario key at its start -> ``("", message)``."""
+    match = _LEADING_KEY.match(message)
+    if match and match.group(1).split(".")[0] in Scenario.model_fields:
+        return match.group(1), match.group(2)
+    return "", message
 
 
 def load_scenario(path: Path | str, overrides: Sequence[str] = ()) -> LoadedScenario:
@@ -150,17 +191,31 @@ def load_scenario(path: Path | str, overrides: Sequence[str] = ()) -> LoadedScen
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         raise InvalidScenarioError(issues_from_validation_error(exc, data, lines)) from exc
-    return LoadedScenario(scenario, path.resolve(), text, data, tuple(overrides))
+    return LoadedScenario(scenario, path.resolve(), text, data, tuple(overrides), lines)
 
 
-def validate_files(paths: Iterable[Path | str]) -> list[ScenarioIssue]:
-    """Every issue of every file (empty when all are valid); for ``balancectl validate``."""
+def validate_files(paths: Iterable[Path | str], against_robot: bool = True) -> list[ScenarioIssue]:
+    """Every issue of every file (empty when all are valid); for ``balancectl validate``.
+    ``against_robot``: also what ``run`` refuses before its engine starts (names against the
+    robot's model, per-joint gains, the controller's own checks; ``runner.check_scenario``)."""
     issues: list[ScenarioIssue] = []
     for path in paths:
         try:
-            load_scenario(path)
+            loaded = load_scenario(path)
         except InvalidScenarioError as exc:
             issues.extend(exc.issues)
+            continue
+        if not against_robot:
+            continue
+        from balancectl.runner import check_scenario  # (the robot's model: Pinocchio)
+
+        try:
+            check_scenario(loaded)
+        except InvalidScenarioError as exc:
+            issues.extend(exc.issues)
+        except BalancectlError as exc:  # the robot's description itself (models/<robot>.yaml)
+            file, line = locate(loaded.lines, ("robot",))
+            issues.append(ScenarioIssue(file, line, "robot", shorten(exc)))
     return issues
 
 

@@ -7,6 +7,7 @@ finished human text (and optionally a sub-``key``), which ``balancectl.scenario.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -53,6 +54,7 @@ from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabu
     show,
 )
 from balancectl.paths import available_robots, models_dir
+from balancectl.sim.engine_options import engine_option_issues
 
 # A ratio of rates (physics steps per control or log tick) counts as whole within this. [-]
 RATE_RATIO_TOL = 1e-9
@@ -339,12 +341,17 @@ class Log(_Model):
 
 def _whole_ratio(ratio: float) -> int | None:
     """``ratio`` as a whole number >= 1, or None if it is not one (within RATE_RATIO_TOL)."""
+    if not math.isfinite(ratio):
+        return None
     n = round(ratio)
     return n if n >= 1 and abs(ratio - n) <= RATE_RATIO_TOL else None
 
 
 # ``name:`` becomes a folder below the results folder (results/<name>/...): one path component,
 # never ``.``/``..``, ``/`` or absolute (README, "Faults").
+# The physics steps of one run (duration / dt_sim): 1e9 is 11.6 simulated days at 1 kHz; more
+# is a mistake (or an overflow: 1e308 / 1e-308 is infinite).
+MAX_STEPS = 1e9
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 MAX_NAME_CHARS = 128
 
@@ -411,6 +418,13 @@ class Scenario(_Model):
                 " s); a run needs at least one step",
                 key="/duration",
             )
+        steps = duration / dt_sim if duration is not None else 0.0
+        if not steps <= MAX_STEPS:  # also an overflow to inf (duration: 1e308, dt_sim: 1e-308)
+            raise fail(
+                f"duration / dt_sim = {duration:g} s / {dt_sim:g} s = {steps:.3g} physics steps;"
+                f" a run may have at most {MAX_STEPS:.0e}",
+                key="/duration",
+            )
         return dt_sim
 
     @field_validator("control_rate")
@@ -435,6 +449,35 @@ class Scenario(_Model):
                 key="rate",
             )
         return log
+
+    @model_validator(mode="after")
+    def _swing_foot_needs_one_stance_foot(self) -> Scenario:
+        """A swing-foot reference on two feet would be ignored without a word: refused."""
+        if self.references.swing_foot is not None and self.stance.feet == "both":
+            raise fail(
+                "a swing-foot reference needs a one-foot stance (stance.feet: left or right, the"
+                " other foot swings), got stance.feet: both",
+                key="/references.swing_foot",
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _engine_accepts_the_options(self) -> Scenario:
+        """Options the chosen engine cannot honour (sim/engine_options.py), refused here so that
+        ``validate`` finds them with file:line before any engine starts."""
+        c = self.contact
+        servo = getattr(self.controller, "servo", None)
+        refused = engine_option_issues(
+            self.plant.engine,
+            c.restitution,
+            c.contact_stiffness,
+            c.contact_damping,
+            getattr(servo, "type", None),
+        )
+        if refused:
+            key, message = refused[0]
+            raise fail(message, key=f"/{key}")
+        return self
 
     @property
     def steps_per_control(self) -> int:

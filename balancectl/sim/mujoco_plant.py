@@ -49,6 +49,7 @@ from balancectl.errors import BalancectlError, SimulationError, UnknownNameError
 from balancectl.model.robot import Robot  # noqa: E402
 from balancectl.model.rotations import rpy_to_matrix  # noqa: E402
 from balancectl.model.state import RobotState, quat_rows, unit_quat  # noqa: E402
+from balancectl.sim.engine_options import engine_option_issues  # noqa: E402
 from balancectl.sim.plant import FootContact, Plant, PlantError, PlantOptions  # noqa: E402
 
 # Contact and constraint softness. MuJoCo's constraints are soft by design: each one is a
@@ -92,17 +93,10 @@ class MuJoCoPlant(Plant):
         options = PlantOptions() if options is None else options
         super().__init__(robot, options)
         c = options.contact
-        if c.stiffness is not None or c.damping is not None:
-            raise PlantError(
-                "contact.contact_stiffness / contact_damping: PyBullet's compliant contact has no "
-                "MuJoCo equivalent in those units; the MuJoCo plant has one rigid-as-possible "
-                "contact (sim/mujoco_plant.py). Use plant.engine: pybullet, or null stiffness"
-            )
-        if c.restitution != 0.0:
-            raise PlantError(
-                f"contact.restitution = {c.restitution}: MuJoCo's contact has no restitution "
-                "coefficient (sim/mujoco_plant.py); use 0 with plant.engine: mujoco"
-            )
+        refused = engine_option_issues("mujoco", c.restitution, c.stiffness, c.damping)
+        if refused:  # (the scenario's validation refuses these first, with file:line)
+            key, message = refused[0]
+            raise PlantError(f"{key} = {message}")
         cfg = robot.config
         solref = [SOLREF_TIMECONST_DT * self.dt, SOLREF_DAMPRATIO]
         spec = mujoco.MjSpec.from_file(str(robot.urdf.path))
