@@ -15,6 +15,7 @@ folder (the tests point it into their ``tmp_path``).
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -48,6 +49,18 @@ def results_dir() -> Path:
     if env:
         return Path(env)
     return Path.cwd() / "results" if installed() else REPO_ROOT / "results"
+
+
+# A scenario's ``name:`` becomes a folder below the results folder (results/<name>/...): one
+# path component, never ``.``/``..``, ``/`` or absolute (README, "Faults").
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
+MAX_NAME_CHARS = 128
+
+
+def is_plain_name(name: str) -> bool:
+    """Letters, digits, ``-``, ``_`` and ``.``, no ``..``, at most MAX_NAME_CHARS: a folder name
+    that stays inside the folder it is joined to."""
+    return bool(NAME_PATTERN.fullmatch(name)) and ".." not in name and len(name) <= MAX_NAME_CHARS
 
 
 def available_robots() -> list[str]:

@@ -41,7 +41,7 @@ from balancectl.log import LogWriter
 from balancectl.log.claim import OutputClaim
 from balancectl.model.robot import Robot, load_robot
 from balancectl.model.state import RobotState, rows_quat
-from balancectl.paths import results_dir
+from balancectl.paths import is_plain_name, results_dir
 from balancectl.scenario import LoadedScenario
 from balancectl.sim.actuator import PDServo, pd_servo_from
 from balancectl.sim.initial import initial_state
@@ -79,9 +79,7 @@ class LogExistsError(BalancectlError):
 def default_log_path(name: str) -> Path:
     """``results/<name>/<stamp>/run.h5``; a ``name`` that is not one plain folder name (the
     scenario's validation refuses those, README "Faults") is refused here too."""
-    from balancectl.scenario.schema import MAX_NAME_CHARS, NAME_PATTERN
-
-    if not NAME_PATTERN.fullmatch(name) or ".." in name or len(name) > MAX_NAME_CHARS:
+    if not is_plain_name(name):
         raise BalancectlError(
             f"scenario name {name!r} is not a plain folder name; the default log path must stay"
             f" inside {results_dir()}"

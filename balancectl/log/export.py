@@ -156,6 +156,7 @@ def export_csv(
     out = Path(out)
     result = ExportResult(out)
     with RunLog(log_path) as log:
+        check_writable(out.parent)  # before the work: one line naming the folder
         chosen = select_signals(log, signals)
         header = ["time [s]"]
         blocks = [log.time.reshape(-1, 1)]
@@ -219,8 +220,8 @@ def export_rlv(
     """Write the robot-log-visualizer ``.mat`` of a log (module docstring); atomically."""
     out = Path(out)
     result = ExportResult(out)
-    check_writable(out.parent)  # before the work: one line naming the folder
     with RunLog(log_path) as log:
+        check_writable(out.parent)  # before the work: one line naming the folder
         if len(log) == 0:
             raise LogFormatError(f"{log.path}: the log has no rows; nothing to export")
         joints = log.joint_names

@@ -8,7 +8,6 @@ finished human text (and optionally a sub-``key``), which ``balancectl.scenario.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
@@ -53,7 +52,7 @@ from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabu
     gain_field,
     show,
 )
-from balancectl.paths import available_robots, models_dir
+from balancectl.paths import MAX_NAME_CHARS, available_robots, is_plain_name, models_dir
 from balancectl.sim.engine_options import engine_option_issues
 
 # A ratio of rates (physics steps per control or log tick) counts as whole within this. [-]
@@ -347,13 +346,9 @@ def _whole_ratio(ratio: float) -> int | None:
     return n if n >= 1 and abs(ratio - n) <= RATE_RATIO_TOL else None
 
 
-# ``name:`` becomes a folder below the results folder (results/<name>/...): one path component,
-# never ``.``/``..``, ``/`` or absolute (README, "Faults").
 # The physics steps of one run (duration / dt_sim): 1e9 is 11.6 simulated days at 1 kHz; more
 # is a mistake (or an overflow: 1e308 / 1e-308 is infinite).
 MAX_STEPS = 1e9
-NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
-MAX_NAME_CHARS = 128
 
 
 class Scenario(_Model):
@@ -391,7 +386,7 @@ class Scenario(_Model):
     @field_validator("name")
     @classmethod
     def _plain_name(cls, name: str) -> str:
-        if not NAME_PATTERN.fullmatch(name) or ".." in name or len(name) > MAX_NAME_CHARS:
+        if not is_plain_name(name):
             raise fail(
                 f"expected a plain name (letters, digits, -, _ and ., no '..', at most"
                 f" {MAX_NAME_CHARS} characters): it names the folder results/<name>/, which"
