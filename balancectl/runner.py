@@ -461,6 +461,7 @@ def _run_claimed(
     sc, robot = sim.sc, sim.robot
     status, reason = "completed", ""
     write_error: LogWriteError | None = None
+    bad_input: ScenarioError | None = None  # raised once the log is closed, like write_error
     wall0 = time.perf_counter()
     t = 0.0
     try:
@@ -512,6 +513,8 @@ def _run_claimed(
         status, reason = "interrupted", interrupt.reason
     except LogWriteError as exc:
         status, reason, write_error = "error", str(exc), exc
+    except ScenarioError as exc:  # the scenario, refused only once running: bad input (exit 2)
+        status, reason, bad_input = "error", str(exc), loaded.located(exc)
     except BalancectlError as exc:
         status, reason = "error", str(exc)
     except Exception as exc:  # the log must still close with a status
@@ -545,6 +548,8 @@ def _run_claimed(
             sim.close()
     if write_error is not None:
         raise write_error
+    if bad_input is not None:
+        raise bad_input
     return RunResult(path, status, reason, t, wall, metrics, interrupt.signum)
 
 

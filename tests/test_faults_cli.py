@@ -65,8 +65,8 @@ def nearly_full(where: Path, free: int) -> Iterator[Path]:
         st = os.statvfs(mnt)
         fill = st.f_bavail * st.f_frsize - free
         if fill > 0:
-            with (mnt / "filler").open("wb") as fh:
-                fh.write(b"\0" * fill)
+            with contextlib.suppress(OSError), (mnt / "filler").open("wb") as fh:
+                fh.write(b"\0" * fill)  # (to the last byte: a full disk may refuse the tail)
         yield mnt
 
 
