@@ -409,8 +409,9 @@ def run_bounded(args: list[object], limit: float) -> tuple[subprocess.CompletedP
 
 
 def test_dev_zero_and_a_fifo_as_the_scenario_exit_2_at_once(tmp_path: Path) -> None:
-    """/dev/zero (it read 3.8 GB in 7 s) and a FIFO with no writer (it hung): one line naming
-    the file as what it is, exit 2, within 5 s and 300 MB; an ``extends:`` of /dev/zero too."""
+    """/dev/zero (it read 3.8 GB in 7 s) and a FIFO with no writer (it hung), as the scenario of
+    validate, run, sweep (its sweep-file probe too) and compare: one line naming the file as
+    what it is, exit 2, within 5 s and 300 MB; an ``extends:`` of /dev/zero too."""
     fifo = tmp_path / "f.yaml"
     os.mkfifo(fifo)
     ext = scenario_file(tmp_path, "e.yaml", "extends: /dev/zero\nname: e\n")
@@ -421,6 +422,9 @@ def test_dev_zero_and_a_fifo_as_the_scenario_exit_2_at_once(tmp_path: Path) -> N
         (["run", fifo, "--out", tmp_path / "o"], "is a FIFO (named pipe)"),
         (["validate", ext], "e.yaml:1 extends: cannot read '/dev/zero': /dev/zero is a character"),
         (["validate", tmp_path], "is a folder, not a regular file"),
+        (["sweep", "/dev/zero", "--grid", "seed=1,2"], "/dev/zero is a character device"),
+        (["sweep", fifo, "--grid", "seed=1,2"], "is a FIFO (named pipe)"),
+        (["compare", fifo, "--vary", "seed=1,2"], "is a FIFO (named pipe)"),
     ]
     for args, needle in cases:
         proc, peak_kb = run_bounded(args, 5.0)

@@ -149,12 +149,15 @@ _FILE_KEYS = ("scenario", "set", "grid", "workers", "scheduler", "out", "plots",
 
 
 def is_sweep_file(path: str | os.PathLike[str]) -> bool:
-    """True when ``path`` is a YAML mapping with a ``grid`` key (a scenario has none)."""
-    import yaml
+    """True when ``path`` is a YAML mapping with a ``grid`` key (a scenario has none). Read as
+    the scenario loader reads (a regular file, its size and node caps): anything else is not a
+    sweep file, and the loader then names what is wrong with it."""
+    from balancectl.scenario import parse_yaml
+    from balancectl.scenario.yaml_reader import read_capped
 
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data, _ = parse_yaml(read_capped(Path(path), str(path)), str(path))
+    except ScenarioError:
         return False
     return isinstance(data, dict) and "grid" in data
 
@@ -166,10 +169,9 @@ def load_sweep_file(path: str | os.PathLike[str]) -> SweepSpec:
 
     path = Path(path)
     where = display_path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{where}: cannot read the sweep file: {exc}") from exc
+    from balancectl.scenario.yaml_reader import read_capped
+
+    text = read_capped(path, where)  # a regular file, at most MAX_FILE_BYTES, never blocks
     data, lines = parse_yaml(text, where)
 
     def bad(key: str, message: str) -> ScenarioError:
@@ -334,7 +336,9 @@ def plan_sweep(
     if len(set(keys)) != len(keys):
         raise ScenarioError(f"--grid: a key is given twice ({keys})")
     scenario = Path(scenario)
-    if not scenario.is_file():
+    if not scenario.is_file():  # a FIFO, a device, a folder: the loader names what it is
+        if scenario.exists():
+            load_scenario(scenario)
         raise ScenarioError(f"{scenario}: no such scenario file")
     combos = list(product(*[[(a.key, v) for v in a.values] for a in axes]))
     if out_dir is None:
