@@ -17,10 +17,9 @@ Three windows, each covered here:
 Ctrl-C ends with exit status 130, or Python ends the process by SIGINT itself (which a shell
 reports as 130 too) when the interrupt passed through an ``eval`` of a string (CPython then
 flags it as unhandled, whoever handled it). Outside these windows Python handles the signal
-itself: before the interpreter has imported
-``balancectl.cli`` (its first ~0.1 s: a SIGINT there can print Python's own traceback) and while it
-shuts down after the command's work is done, the signal's default action ends the process, which
-a shell reports as 130 / 143 as well.
+itself: before the interpreter has imported ``balancectl.cli`` (its first ~0.1 s: a SIGINT there
+can print Python's own traceback) and while it shuts down after the command's work is done, the
+signal's default action ends the process, which a shell reports as 130 / 143 as well.
 """
 
 from __future__ import annotations
@@ -117,7 +116,4 @@ def report(interrupt: KeyboardInterrupt) -> int:
     """Print the line of ``interrupt`` (stderr) and return its exit code."""
     from balancectl.errors import Terminated
 
-    signum = signal.SIGTERM if isinstance(interrupt, Terminated) else signal.SIGINT
-    message, code = MESSAGES[signum]
-    print(message, file=sys.stderr, flush=True)
-    return code
+    return report_signal(signal.SIGTERM if isinstance(interrupt, Terminated) else signal.SIGINT)
