@@ -186,8 +186,8 @@ def catches_sigterm(pid: int) -> bool:
 
 
 def signalled(args: list[object], sig: int, when: float | Path, out: Path | None = None):
-    """Run the CLI, send ``sig`` ``when`` seconds after it catches SIGTERM (or once the path
-    ``when`` exists), and
+    """Run the CLI, send ``sig`` ``when`` seconds after it catches SIGTERM (or once the file
+    ``when`` has content), and
     return (returncode, stderr lines but progress and notes, leftovers below ``out``)."""
     proc = subprocess.Popen(
         [*CLI, *map(str, args)],
@@ -199,7 +199,7 @@ def signalled(args: list[object], sig: int, when: float | Path, out: Path | None
     try:
         deadline = time.monotonic() + LIMIT
         if isinstance(when, Path):
-            while not when.exists():
+            while not (when.exists() and when.stat().st_size):  # (written, not just created)
                 assert proc.poll() is None, proc.communicate()
                 assert time.monotonic() < deadline
                 time.sleep(0.005)
@@ -255,9 +255,9 @@ def test_a_signal_during_plot_or_export_exits_with_its_code_and_one_line(
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["TERM", "INT"])
 def test_a_signal_during_the_start_up_of_run(tmp_path: Path, sig: int) -> None:
-    """Sent once the run has claimed its log path (run.h5.lock: the model and the engine are
-    being built, the header written): the signal's code and one line, no run.h5.part (a run
-    that got as far as its log closes it with status interrupted)."""
+    """Sent once the run has claimed its log path (its pid written into run.h5.lock: the model
+    and the engine are being built next, the header written): the signal's code and one line,
+    no run.h5.part, no lock file (a run that got as far as its log closes it interrupted)."""
     out = tmp_path / "out"
     code, lines, left = signalled(
         ["run", STAND, "--set", "duration=30", "--out", out], sig, out / "run.h5.lock", out

@@ -16,6 +16,7 @@ two hosts writing one path on NFS are not detected.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import os
@@ -56,29 +57,43 @@ class OutputClaim:
             except OSError as exc:
                 raise OutputLocationError(self.path.parent, exc) from exc
             try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                holder = _read_holder(fd)
+                if self._take(fd):
+                    self._fd = fd
+                    return self
+            except BaseException:  # busy, unwritable, or Ctrl-C / SIGTERM right now
                 os.close(fd)
-                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    raise OutputBusyError(self.log, self.path, holder) from None
-                raise OutputLocationError(self.path.parent, exc) from exc
+                raise
+            os.close(fd)
+        raise OutputBusyError(self.log, self.path, "")  # pragma: no cover (10 lost races)
+
+    def _take(self, fd: int) -> bool:
+        """Lock ``fd`` (the lock file just opened) and write this process into it; False when
+        the file was unlinked meanwhile (retry). An interrupt once the lock is taken removes the
+        file again (no empty lock file is left behind)."""
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            holder = _read_holder(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise OutputBusyError(self.log, self.path, holder) from None
+            raise OutputLocationError(self.path.parent, exc) from exc
+        try:
             try:
                 same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
             except FileNotFoundError:
-                same = False
+                return False
             if not same:
-                os.close(fd)
-                continue
-            try:
-                os.ftruncate(fd, 0)
-                os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode())
-            except OSError as exc:
-                os.close(fd)
-                raise OutputLocationError(self.path.parent, exc) from exc
-            self._fd = fd
-            return self
-        raise OutputBusyError(self.log, self.path, "")  # pragma: no cover (10 lost races)
+                return False
+            os.ftruncate(fd, 0)
+            os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode())
+            return True
+        except OSError as exc:
+            raise OutputLocationError(self.path.parent, exc) from exc
+        except BaseException:  # ours (we hold its lock): no empty lock file left
+            with contextlib.suppress(OSError):
+                if os.fstat(fd).st_ino == os.stat(self.path).st_ino:
+                    self.path.unlink()
+            raise
 
     def release(self) -> None:
         """Unlink the lock file, then drop the lock. Idempotent."""
