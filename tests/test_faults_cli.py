@@ -290,57 +290,73 @@ controller:
 """
 
 
-@pytest.mark.parametrize(
-    ("block", "numbers", "where", "needle"),
-    [
-        (
-            "plant: {engine: mujoco}\ncontact: {restitution: 0.5}\n",
-            {},
-            "8 contact.restitution",
-            "no restitution coefficient",
-        ),
-        (
-            "plant: {engine: mujoco}\ncontact:\n  contact_stiffness: 1.0e+5\n",
-            {},
-            "9 contact.contact_stiffness",
-            "no MuJoCo equivalent",
-        ),
-        ("", {"duration": "1.0e+308"}, "3 duration", "physics steps; a run may have at most 1e+09"),
-        ("", {"dt_sim": "1.0e-308"}, "3 duration", "physics steps; a run may have at most 1e+09"),
-        (
-            "pushes:\n  - {link: torsoo, t_start: 0.1, duration: 0.1, force: [1, 0, 0]}\n",
-            {},
-            "8 pushes.0.link",
-            "unknown link 'torsoo' (did you mean 'torso'?)",
-        ),
-        (
-            "initial_state:\n  posture:\n    l_kneee: 5\n",
-            {},
-            "9 initial_state.posture.l_kneee",
-            "unknown joint 'l_kneee'",
-        ),
-        (
-            "references:\n  swing_foot: {type: lift, height: 0.02, duration: 1}\n",
-            {},
-            "8 references.swing_foot",
-            "needs a one-foot stance",
-        ),
-    ],
-    ids=["restitution", "stiffness", "duration", "dt_sim", "push-link", "posture", "swing"],
+# (block appended to BASE, BASE's numbers set, "line key" expected, what the message says)
+REFUSED = dict(
+    zip(
+        ["restitution", "stiffness", "duration", "dt_sim", "push-link", "posture", "swing"],
+        [
+            (
+                "plant: {engine: mujoco}\ncontact: {restitution: 0.5}\n",
+                {},
+                "8 contact.restitution",
+                "no restitution coefficient",
+            ),
+            (
+                "plant: {engine: mujoco}\ncontact:\n  contact_stiffness: 1.0e+5\n",
+                {},
+                "9 contact.contact_stiffness",
+                "no MuJoCo equivalent",
+            ),
+            (
+                "",
+                {"duration": "1.0e+308"},
+                "3 duration",
+                "physics steps; a run may have at most 1e+09",
+            ),
+            (
+                "",
+                {"dt_sim": "1.0e-308"},
+                "3 duration",
+                "physics steps; a run may have at most 1e+09",
+            ),
+            (
+                "pushes:\n  - {link: torsoo, t_start: 0.1, duration: 0.1, force: [1, 0, 0]}\n",
+                {},
+                "8 pushes.0.link",
+                "unknown link 'torsoo' (did you mean 'torso'?)",
+            ),
+            (
+                "initial_state:\n  posture:\n    l_kneee: 5\n",
+                {},
+                "9 initial_state.posture.l_kneee",
+                "unknown joint 'l_kneee'",
+            ),
+            (
+                "references:\n  swing_foot: {type: lift, height: 0.02, duration: 1}\n",
+                {},
+                "8 references.swing_foot",
+                "needs a one-foot stance",
+            ),
+        ],
+        strict=True,
+    )
 )
-def test_validate_refuses_what_run_would_with_file_and_line(
-    tmp_path: Path, block: str, numbers: dict[str, str], where: str, needle: str
-) -> None:
+
+
+def test_validate_refuses_what_run_would_with_file_and_line(tmp_path: Path) -> None:
     """Each case passed the schema alone and failed the run (exit 2 without file:line, an
-    OverflowError exit 3, or a log with status error); validate names the file, the line of
-    the key and what is wrong, exit 2."""
-    text = BASE.format(**{"duration": "1.0", "dt_sim": "0.001", **numbers}) + block
-    path = scenario_file(tmp_path, "s.yaml", text)
-    proc = cli("validate", path, cwd=tmp_path)
+    OverflowError exit 3, or a log with status error): validate of all the files at once names
+    each file, the line of the key and what is wrong (one line each), exit 2."""
+    paths = []
+    for name, (block, numbers, _, _) in REFUSED.items():
+        text = BASE.format(**{"duration": "1.0", "dt_sim": "0.001", **numbers}) + block
+        paths.append(scenario_file(tmp_path, f"{name}.yaml", text))
+    proc = cli("validate", *paths, cwd=tmp_path)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     out = proc.stdout.splitlines()
-    assert len(out) == 1 and out[0].startswith(f"s.yaml:{where}: "), out
-    assert needle in out[0]
+    assert len(out) == len(REFUSED), out
+    for row, (name, (_, _, where, needle)) in zip(out, REFUSED.items(), strict=True):
+        assert row.startswith(f"{name}.yaml:{where}: ") and needle in row, row
 
 
 def test_run_of_a_scenario_validate_refuses_exits_2_with_file_and_line(tmp_path: Path) -> None:
