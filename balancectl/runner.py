@@ -13,6 +13,7 @@ ended: ``completed``, ``fell`` (base too low, or a link other than a foot on the
 from __future__ import annotations
 
 import datetime as _dt
+import difflib
 import math
 import operator
 import signal
@@ -29,12 +30,18 @@ from balancectl.analysis.metrics import run_metrics
 from balancectl.controllers import controller_class
 from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
-from balancectl.errors import BalancectlError, LogWriteError, ScenarioError
+from balancectl.errors import (
+    BalancectlError,
+    LogWriteError,
+    ScenarioError,
+    Terminated,
+    UnknownNameError,
+)
 from balancectl.log import LogWriter
 from balancectl.log.claim import OutputClaim
 from balancectl.model.robot import Robot, load_robot
 from balancectl.model.state import RobotState, rows_quat
-from balancectl.paths import results_dir
+from balancectl.paths import is_plain_name, results_dir
 from balancectl.scenario import LoadedScenario
 from balancectl.sim.actuator import PDServo, pd_servo_from
 from balancectl.sim.initial import initial_state
@@ -70,8 +77,22 @@ class LogExistsError(BalancectlError):
 
 
 def default_log_path(name: str) -> Path:
+    """``results/<name>/<stamp>/run.h5``; a ``name`` that is not one plain folder name (the
+    scenario's validation refuses those, README "Faults") is refused here too."""
+    if not is_plain_name(name):
+        raise BalancectlError(
+            f"scenario name {name!r} is not a plain folder name; the default log path must stay"
+            f" inside {results_dir()}"
+        )
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S-%f")
     return results_dir() / name / stamp / "run.h5"
+
+
+def check_scenario(loaded: LoadedScenario) -> None:
+    """What ``run`` refuses of a scenario before its engine starts (names against the robot,
+    per-joint gains, the controller's own checks), as InvalidScenarioError with file:line:
+    ``balancectl validate``'s second pass, so that a scenario it passes does not fail there."""
+    Simulation(loaded, plant=False)
 
 
 def resolve_log_path(loaded: LoadedScenario, out: Path | None) -> Path:
@@ -119,7 +140,18 @@ def _versions(plant: Plant) -> dict[str, str]:
 class Simulation:
     """One scenario, built and ready to step (the runner's state, reusable by benchmarks)."""
 
-    def __init__(self, loaded: LoadedScenario) -> None:
+    def __init__(self, loaded: LoadedScenario, plant: bool = True) -> None:
+        """``plant`` False: everything but the engine (``check_scenario``). A scenario the robot
+        refuses (a push link, a posture joint, a per-joint gain it does not have) raises
+        InvalidScenarioError at the file and line of the key."""
+        try:
+            self._prepare(loaded)
+        except (ScenarioError, UnknownNameError) as exc:
+            raise loaded.located(exc) from exc
+        if plant:
+            self._start_plant()
+
+    def _prepare(self, loaded: LoadedScenario) -> None:
         sc = loaded.scenario
         self.loaded = loaded
         self.sc = sc
@@ -135,9 +167,12 @@ class Simulation:
         for i, p in enumerate(sc.pushes):
             link = cfg.link_aliases.get(p.link, p.link)
             if link not in robot.urdf_link_names:
+                names = [*cfg.link_aliases, *robot.urdf_link_names]
+                close = difflib.get_close_matches(p.link, names, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
                 raise ScenarioError(
-                    f"pushes.{i}.link: unknown link {p.link!r}; valid: aliases {sorted(cfg.link_aliases)} "
-                    f"or links {sorted(robot.urdf_link_names)}"
+                    f"pushes.{i}.link: unknown link {p.link!r}{hint}; valid: aliases"
+                    f" {sorted(cfg.link_aliases)} or links {sorted(robot.urdf_link_names)}"
                 )
             pushed.append(link)
         feet = sc.stance.feet
@@ -180,8 +215,11 @@ class Simulation:
         self._tau_min = -self.tau_max
         self.servo = getattr(sc.controller, "servo", None)
         self._pd_servo = self._build_pd_servo()
+
+    def _start_plant(self) -> None:
         # The plant last: what can fail without it has failed by now, and what fails after it
         # closes it (an engine client left open would outlive the run).
+        sc, robot, feet = self.sc, self.robot, self.sc.stance.feet
         self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc))
         try:
             self.plant.reset(self.s0)
@@ -401,16 +439,29 @@ def _run_claimed(
 ) -> RunResult:
     if path.exists() and not force:
         raise LogExistsError(path)
-    sim = Simulation(loaded)
+    # Ctrl-C and SIGTERM are flags from here on: one during the start-up (the plant, the model,
+    # the log's header written to run.h5.part and renamed) ends the run before it writes a log
+    # or, once the log exists, at its first step; neither lands inside a write (no .part left).
+    interrupt = _InterruptFlag()
+    try:
+        sim = Simulation(loaded)
+    except BaseException:
+        interrupt.restore()
+        raise
+    if interrupt.raised:  # during the start-up: nothing written yet
+        sim.close()
+        interrupt.restore()
+        raise Terminated if interrupt.signum == signal.SIGTERM else KeyboardInterrupt
     try:
         writer = _open_log(path, loaded, sim, claim)
     except BaseException:
         sim.close()
+        interrupt.restore()
         raise
     sc, robot = sim.sc, sim.robot
     status, reason = "completed", ""
     write_error: LogWriteError | None = None
-    interrupt = _InterruptFlag()
+    bad_input: ScenarioError | None = None  # raised once the log is closed, like write_error
     wall0 = time.perf_counter()
     t = 0.0
     try:
@@ -462,6 +513,8 @@ def _run_claimed(
         status, reason = "interrupted", interrupt.reason
     except LogWriteError as exc:
         status, reason, write_error = "error", str(exc), exc
+    except ScenarioError as exc:  # the scenario, refused only once running: bad input (exit 2)
+        status, reason, bad_input = "error", str(exc), loaded.located(exc)
     except BalancectlError as exc:
         status, reason = "error", str(exc)
     except Exception as exc:  # the log must still close with a status
@@ -495,6 +548,8 @@ def _run_claimed(
             sim.close()
     if write_error is not None:
         raise write_error
+    if bad_input is not None:
+        raise bad_input
     return RunResult(path, status, reason, t, wall, metrics, interrupt.signum)
 
 

@@ -87,12 +87,15 @@ _FILE_KEYS = ("scenario", "set", "grid", "workers", "scheduler", "out", "plots",
 
 
 def is_sweep_file(path: str | os.PathLike[str]) -> bool:
-    """True when ``path`` is a YAML mapping with a ``grid`` key (a scenario has none)."""
-    import yaml
+    """True when ``path`` is a YAML mapping with a ``grid`` key (a scenario has none). Read as
+    the scenario loader reads (a regular file, its size and node caps): anything else is not a
+    sweep file, and the loader then names what is wrong with it."""
+    from balancectl.scenario import parse_yaml
+    from balancectl.scenario.yaml_reader import read_capped
 
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data, _ = parse_yaml(read_capped(Path(path), str(path)), str(path))
+    except ScenarioError:
         return False
     return isinstance(data, dict) and "grid" in data
 
@@ -104,10 +107,9 @@ def load_sweep_file(path: str | os.PathLike[str]) -> SweepSpec:
 
     path = Path(path)
     where = display_path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{where}: cannot read the sweep file: {exc}") from exc
+    from balancectl.scenario.yaml_reader import read_capped
+
+    text = read_capped(path, where)  # a regular file, at most MAX_FILE_BYTES, never blocks
     data, lines = parse_yaml(text, where)
 
     def bad(key: str, message: str) -> ScenarioError:

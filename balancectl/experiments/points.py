@@ -12,7 +12,6 @@ A task (:func:`run_point`) receives only text: the resolved scenario, the scenar
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import math
 import os
@@ -23,7 +22,7 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
-from balancectl.errors import BalancectlError, OutputLocationError, ScenarioError
+from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.experiments.engine import BatchEngine, Task, TaskResult
 from balancectl.experiments.grid import GridAxis, parse_grid, value_label
 
@@ -151,7 +150,9 @@ def plan_sweep(
     if len(set(keys)) != len(keys):
         raise ScenarioError(f"--grid: a key is given twice ({keys})")
     scenario = Path(scenario)
-    if not scenario.is_file():
+    if not scenario.is_file():  # a FIFO, a device, a folder: the loader names what it is
+        if scenario.exists():
+            load_scenario(scenario)
         raise ScenarioError(f"{scenario}: no such scenario file")
     combos = list(product(*[[(a.key, v) for v in a.values] for a in axes]))
     if out_dir is None:
@@ -173,24 +174,6 @@ def plan_sweep(
             f"no point of the sweep is a valid scenario; the first: {points[0].error}"
         )
     return SweepPlan(scenario.resolve(), axes, tuple(sets), out, points)
-
-
-def check_writable(folder: Path) -> None:
-    """OutputLocationError (exit 2) if ``folder`` cannot be created or written; no side effect
-    (its nearest existing ancestor is checked: a folder, not on a read-only mount, writable)."""
-    existing = Path(folder)
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        raise OutputLocationError(existing, "not a folder")
-    try:
-        read_only = bool(os.statvfs(existing).f_flag & os.ST_RDONLY)
-    except OSError:
-        read_only = False
-    if read_only:
-        raise OutputLocationError(existing, os.strerror(errno.EROFS))
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise OutputLocationError(existing, os.strerror(errno.EACCES))
 
 
 def log_is_complete(path: Path | None, resolved_yaml: str | None) -> bool:

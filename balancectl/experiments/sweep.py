@@ -53,7 +53,6 @@ from balancectl.experiments.points import (
     SweepPlan,
     SweepPoint,
     TaskFn,
-    check_writable,
     log_is_complete,
     make_point,
     plan_sweep,
@@ -63,6 +62,7 @@ from balancectl.experiments.points import (
 )
 from balancectl.experiments.sweep_figures import DEFAULT_PLOTS, check_metrics, sweep_figures
 from balancectl.experiments.sweep_table import SweepRow, SweepRows, read_table
+from balancectl.outputs import check_writable
 
 # The sweep's API, from the modules it is made of.
 __all__ = [
