@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import shutil
 from collections.abc import Iterable
 from pathlib import Path
 from types import TracebackType
@@ -30,7 +31,12 @@ import numpy as np
 from balancectl.errors import BalancectlError, LogFormatError, OutputBusyError, shorten
 from balancectl.log import schema
 from balancectl.log.claim import OutputClaim, writer_alive
-from balancectl.log.superblock import SuperblockError, check_complete, clear_write_flags
+from balancectl.log.superblock import (
+    SuperblockError,
+    check_complete,
+    read_superblock,
+    rewrite_superblock,
+)
 
 # h5py raises these for a damaged file (RuntimeError: "Can't decode global heap prefix", ...).
 _H5_ERRORS = (OSError, RuntimeError, KeyError, ValueError, TypeError)
@@ -39,18 +45,26 @@ _H5_ERRORS = (OSError, RuntimeError, KeyError, ValueError, TypeError)
 class RunLog:
     """A read-only view of one run log; every series is truncated to a common length."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, verify: bool = True) -> None:
+        """``verify``: read every dataset once now (:func:`verify_datasets`), so that a changed
+        byte anywhere in the log is an error before any number is used, not only in the series
+        a command happens to read."""
         self.path = Path(path)
-        self._file = _open(self.path)
+        self._file, repair_error = _open(self.path)
+        # Why the crash log this was could not be repaired (it is then read as it is, in
+        # SWMR-read mode, unchanged on disk); None when it needed no repair or was repaired.
+        self.repair_error: str | None = repair_error
         try:
             self._check_format()
             self._read_status()
             self._signals = _signal_names(self._file)
+            if verify:
+                verify_datasets(self._file, self.path)
             self._n = _committed_rows(self._file, self._signals, self._t_end_mark)
             self._time: np.ndarray = self._file[schema.TIME][: self._n] if self._n else np.zeros(0)
         except _H5_ERRORS as exc:
             self._file.close()
-            raise LogFormatError(f"{self.path}: damaged log: {shorten(exc)}") from exc
+            raise _damaged(self.path, "/", exc) from exc
         except BaseException:
             self._file.close()
             raise
@@ -209,7 +223,7 @@ class RunLog:
         try:
             return ds[: self._n] if self._n else np.zeros((0, *ds.shape[1:]), dtype=ds.dtype)
         except _H5_ERRORS as exc:
-            raise LogFormatError(f"{self.path}: cannot read {key!r}: {shorten(exc)}") from exc
+            raise _damaged(self.path, f"/{key.strip('/')}", exc) from exc
 
     def __contains__(self, key: object) -> bool:
         return isinstance(key, str) and (key.strip("/") in self._signals or key == schema.TIME)
@@ -332,14 +346,15 @@ def _committed_rows(f: h5py.File, signals: Iterable[str], t_end: float) -> int:
     return n
 
 
-REPAIR_SPACE = 1024 * 1024  # [byte] free space a repair needs (new HDF5 metadata, generously)
+REPAIR_SPACE = 1024 * 1024  # [byte] free space a repair needs beyond a copy of the log
+VERIFY_READ_BYTES = 8 * 1024 * 1024  # [byte] at most this much decoded data in memory at once
 
 
 def _free_bytes(folder: Path) -> int:
     try:
         st = os.statvfs(folder)
     except OSError:
-        return REPAIR_SPACE
+        return 1 << 62  # unknown: let the copy itself find a full disk
     return st.f_bavail * st.f_frsize
 
 
@@ -360,32 +375,87 @@ def _check_file(path: Path) -> bool:
     return sb.open_for_write
 
 
-def _open(path: Path) -> h5py.File:
+def _damaged(path: Path, where: str, exc: BaseException) -> LogFormatError:
+    """The one-line error of data that HDF5 cannot read back; names a checksum mismatch."""
+    text = shorten(exc)
+    if "fletcher32" in text.lower() or "checksum" in text.lower():
+        return LogFormatError(
+            f"damaged log: {path}: {where}: checksum mismatch (the stored bytes changed after"
+            f" they were written; copy the log again from its source) [{text}]"
+        )
+    return LogFormatError(f"damaged log: {path}: {where}: {text}")
+
+
+def verify_datasets(f: h5py.File, path: Path) -> None:
+    """Read every dataset of ``f`` through HDF5's filter pipeline, at most VERIFY_READ_BYTES at a
+    time, so that each chunk's Fletcher-32 checksum (``writer.py``) is checked: a changed byte
+    raises ``damaged log: <path>: /<dataset>: checksum mismatch`` instead of reading as a wrong
+    number. (HDF5 checks a chunk's checksum only when the chunk is read.)"""
+    names: list[str] = []
+    try:
+        f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+    except _H5_ERRORS as exc:
+        raise _damaged(path, "/", exc) from exc
+    for name in names:
+        try:
+            ds = f[name]
+            if ds.chunks is None or not ds.shape or ds.dtype.kind == "O":
+                ds[()]
+                continue
+            row_bytes = max(1, ds.dtype.itemsize * int(np.prod(ds.shape[1:], dtype=np.int64)))
+            step = max(ds.chunks[0], VERIFY_READ_BYTES // row_bytes // ds.chunks[0] * ds.chunks[0])
+            buf = np.empty((min(step, ds.shape[0]), *ds.shape[1:]), dtype=ds.dtype)
+            for a in range(0, ds.shape[0], step):
+                b = min(a + step, ds.shape[0])
+                ds.read_direct(buf, np.s_[a:b], np.s_[: b - a])
+        except _H5_ERRORS as exc:
+            raise _damaged(path, f"/{name}", exc) from exc
+
+
+def _open(path: Path) -> tuple[h5py.File, str | None]:
     """Open read-only. A log left open for writing is read in SWMR-read mode while its writer
-    lives, and repaired first when it is gone (when the file can be written; else read as is)."""
+    lives, and repaired first when it is gone (when its folder can be written; else read as is).
+    Returns the file and, when the repair failed, why (the log is then read as it is, in
+    SWMR-read mode: the repair never changed it, see :func:`repair_log`)."""
     open_for_write = _check_file(path)
-    if open_for_write and not writer_alive(path) and os.access(path, os.W_OK):
+    repair_error: str | None = None
+    if open_for_write and not writer_alive(path) and _writable(path):
         try:
             repair_log(path)
-        except (OutputBusyError, LogFormatError):
-            pass  # a writer started meanwhile, or no room to repair: read it as it is
+        except OutputBusyError:
+            pass  # a writer started meanwhile: read it live
+        except LogFormatError as exc:
+            repair_error = str(exc)
         else:
             open_for_write = False
     try:
-        return h5py.File(path, "r", swmr=open_for_write)
+        return h5py.File(path, "r", swmr=open_for_write), repair_error
     except _H5_ERRORS as exc:
-        raise LogFormatError(f"{path}: cannot open the log: {shorten(exc)}") from exc
+        extra = f" (and {repair_error})" if repair_error else ""
+        raise LogFormatError(f"{path}: cannot open the log: {shorten(exc)}{extra}") from exc
+
+
+def _writable(path: Path) -> bool:
+    """A repair writes a copy beside the log and renames it over the log."""
+    return os.access(path.parent, os.W_OK | os.X_OK) and os.access(path, os.R_OK)
 
 
 def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Make a log left by a killed writer plain-h5py-readable, keeping every committed row.
+    """Make a log left by a killed writer plain-h5py-readable, keeping every committed row;
+    a log that cannot be repaired is left byte for byte as it was.
 
-    Clears HDF5's "open for (SWMR) writing" flags (what ``h5clear -s`` does), cuts every series
-    to the rows committed by ``/status`` ``t_end`` (the rows a reader would show), keeps the
-    ``/status`` status ``interrupted`` and its reason, and notes the repair in the ``/status``
-    attribute ``repaired``. Refuses while a writer holds the log's claim. Returns
+    Works on a copy beside the log (``<name>.repairing``), from what is on disk: clears HDF5's
+    "open for (SWMR) writing" flags and raises the superblock's stored end of allocation to
+    the file size (``h5clear -s --increment=0``: a writer killed between its raw-data and its
+    superblock writes leaves objects past the recorded end, which HDF5 then refuses as "addr
+    overflow"), cuts every series to the rows committed by ``/status`` ``t_end`` (the rows a
+    reader would show), keeps the ``/status`` status ``interrupted`` and its reason and notes the
+    repair in the ``/status`` attribute ``repaired``. The copy is then verified by a plain
+    ``h5py.File(copy, "r")`` read of every dataset (checksums included) and only then renamed
+    over the log. Refuses while a writer holds the log's claim (OutputBusyError). Returns
     ``{"repaired": bool, "rows": int, "status": str}``; ``repaired`` is False for a log that
-    was closed cleanly (nothing to do).
+    was closed cleanly (nothing to do). A log that cannot be repaired raises LogFormatError
+    "cannot be repaired (...); the log is unchanged".
     """
     path = Path(path)
     open_for_write = _check_file(path)
@@ -393,31 +463,91 @@ def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
         with RunLog(path) as log:
             return {"repaired": False, "rows": len(log), "status": log.status}
     with OutputClaim(path):  # OutputBusyError while a writer lives
+        size = path.stat().st_size
         free = _free_bytes(path.parent)
-        if free < REPAIR_SPACE:
+        if free < size + REPAIR_SPACE:
             raise LogFormatError(
-                f"{path}: not enough free space to repair the log ({free} bytes free, it needs"
-                f" {REPAIR_SPACE}); it is read as it is meanwhile"
+                f"{path}: not enough free space to repair the log ({free} bytes free, a repaired"
+                f" copy needs {size + REPAIR_SPACE}); the log is unchanged and read as it is"
             )
+        work = path.with_name(path.name + REPAIRING_SUFFIX)
         try:
-            clear_write_flags(path)
-        except OSError as exc:
-            raise LogFormatError(f"{path}: cannot repair: {exc.strerror or exc}") from exc
-        try:
-            f = h5py.File(path, "r+")
-        except _H5_ERRORS as exc:
-            raise LogFormatError(f"{path}: cannot repair: {shorten(exc)}") from exc
-        try:
-            rows = _cut_to_committed(f)
-            f.flush()  # a write failure raises here (in close() it may crash HDF5)
-        except _H5_ERRORS as exc:
-            from balancectl.log.writer import _abandon
-
-            _abandon(f)
-            raise LogFormatError(f"{path}: cannot repair: {shorten(exc)}") from exc
-        f.close()
+            rows = _repair_copy(path, work)
+            _fsync_folder(path.parent)
+            os.replace(work, path)
+            _fsync_folder(path.parent)
+        except (LogFormatError, SuperblockError, *_H5_ERRORS) as exc:
+            why = str(exc).removeprefix(f"{work}: ")
+            raise LogFormatError(
+                f"{path}: cannot be repaired ({shorten(why)}); the log is unchanged"
+            ) from exc
+        finally:
+            work.unlink(missing_ok=True)
     with RunLog(path) as log:
         return {"repaired": True, "rows": rows, "status": log.status}
+
+
+REPAIRING_SUFFIX = ".repairing"
+
+
+def _repair_copy(path: Path, work: Path) -> int:
+    """The repair of ``path`` written to ``work`` and verified; returns the rows kept."""
+    shutil.copyfile(path, work)
+    shutil.copymode(path, work)
+    size = work.stat().st_size
+    sb = read_superblock(work)
+    rewrite_superblock(
+        work,
+        flags=0 if sb.flags_at is not None else None,
+        eof_address=max(sb.eof_address, size),
+    )
+    try:
+        f = h5py.File(work, "r+")
+    except _H5_ERRORS as exc:
+        raise LogFormatError(f"{work}: {shorten(exc)}") from exc
+    try:
+        rows = _cut_to_committed(f)
+        f.flush()  # a write failure raises here (in close() it may crash HDF5)
+    except _H5_ERRORS as exc:
+        from balancectl.log.writer import _abandon
+
+        _abandon(f)
+        raise LogFormatError(f"{work}: {shorten(exc)}") from exc
+    f.close()
+    _verify_plain(work, rows)
+    with open(work, "rb") as fh:
+        os.fsync(fh.fileno())
+    return rows
+
+
+def _verify_plain(work: Path, rows: int) -> None:
+    """A plain ``h5py.File(work, "r")`` opens the repaired copy, it is a balancectl log with a
+    /status, every series holds ``rows`` rows and every dataset reads back (checksums)."""
+    try:
+        with h5py.File(work, "r") as f:
+            if _py(f.attrs.get(schema.ATTR_FORMAT)) != schema.FORMAT:
+                raise LogFormatError(f"{work}: not a balancectl log after the repair")
+            if schema.STATUS_GROUP not in f:
+                raise LogFormatError(f"{work}: no /status group after the repair")
+            for key in (*_signal_names(f), schema.TIME):
+                if key in f and f[key].shape[0] != rows:
+                    raise LogFormatError(f"{work}: /{key} has {f[key].shape[0]} rows, not {rows}")
+            verify_datasets(f, work)
+    except _H5_ERRORS as exc:
+        raise LogFormatError(f"{work}: a plain h5py read fails: {shorten(exc)}") from exc
+
+
+def _fsync_folder(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def _cut_to_committed(f: h5py.File) -> int:
@@ -442,8 +572,8 @@ def _cut_to_committed(f: h5py.File) -> int:
     if n:
         g.attrs[schema.STATUS_ATTR_T_END] = np.float64(f[schema.TIME][n - 1])
     g.attrs["repaired"] = (
-        "HDF5's open-for-writing flags of a killed writer cleared and the series cut to their"
-        f" {n} committed rows by balancectl"
+        "HDF5's open-for-writing flags of a killed writer cleared, the end of allocation raised"
+        f" to the file size and the series cut to their {n} committed rows by balancectl"
     )
     return n
 

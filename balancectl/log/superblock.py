@@ -124,23 +124,53 @@ def check_complete(path: str | os.PathLike[str]) -> Superblock:
 def clear_write_flags(path: str | os.PathLike[str]) -> bool:
     """Clear the "open for (SWMR) writing" flags a killed writer left; ``h5clear -s`` in Python.
 
-    Rewrites the flags byte and the superblock checksum in place (12 + 4 * size_of_offsets + 4
-    bytes); returns False when there was nothing to clear. The caller makes sure no writer is
-    alive (see ``claim.py``).
+    Rewrites the flags byte and the superblock checksum in place; returns False when there was
+    nothing to clear. The caller makes sure no writer is alive (see ``claim.py``).
     """
     sb = read_superblock(path)
     if not sb.open_for_write or sb.flags_at is None:
         return False
-    n = 12 + 4 * sb.size_of_offsets
+    rewrite_superblock(path, flags=0)
+    return True
+
+
+def rewrite_superblock(
+    path: str | os.PathLike[str], *, flags: int | None = None, eof_address: int | None = None
+) -> Superblock:
+    """Set the file consistency flags and/or the stored end-of-file (end-of-allocation)
+    address, recomputing the superblock checksum (versions 2, 3); returns the new superblock.
+
+    ``h5clear -s --increment=0`` does both for a killed SWMR writer's file: HDF5 may have
+    written objects past the end of allocation its superblock last recorded (the superblock is
+    metadata, flushed after the raw data it accounts for), and then refuses every address
+    beyond it ("addr overflow"). The file is rewritten in place and synced; a caller that must
+    keep the original works on a copy.
+    """
+    sb = read_superblock(path)
+    o = sb.size_of_offsets
+    fmt = {2: "<H", 4: "<I", 8: "<Q"}[o]
+    if flags is not None and sb.flags_at is None:
+        raise SuperblockError(f"HDF5 superblock version {sb.version} has no consistency flags")
+    if eof_address is not None and not 0 <= eof_address < 1 << (8 * o):
+        raise SuperblockError(f"end-of-file address {eof_address} does not fit {o} bytes")
+    if sb.version in (2, 3):
+        eof_field, n = 12 + 2 * o, 12 + 4 * o
+    else:
+        eof_field, n = (24 if sb.version == 0 else 28) + 2 * o, 0
     with open(path, "r+b") as fh:
         fh.seek(sb.offset)
-        head = bytearray(fh.read(n))
-        head[11] = 0
+        head = bytearray(fh.read(max(n, eof_field + o)))
+        if flags is not None:
+            head[11] = flags & 0xFF
+        if eof_address is not None:
+            struct.pack_into(fmt, head, eof_field, eof_address)
+        if n:
+            head = head[:n] + struct.pack("<I", lookup3(bytes(head[:n])))
         fh.seek(sb.offset)
-        fh.write(bytes(head) + struct.pack("<I", lookup3(bytes(head))))
+        fh.write(bytes(head))
         fh.flush()
         os.fsync(fh.fileno())
-    return True
+    return read_superblock(path)
 
 
 def _rot(x: int, k: int) -> int:
@@ -193,4 +223,5 @@ __all__ = [
     "clear_write_flags",
     "lookup3",
     "read_superblock",
+    "rewrite_superblock",
 ]

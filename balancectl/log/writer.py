@@ -151,6 +151,7 @@ class LogWriter:
         block_rows: int = 500,
         flush_seconds: float = 1.0,
         compression: str = "lzf",
+        fletcher32: bool = True,
         signal_specs: Mapping[str, SignalSpec] | None = None,
         overrides: Sequence[str] = (),
         provenance: Provenance | None = None,
@@ -169,6 +170,7 @@ class LogWriter:
         self._block_rows = block_rows
         self._flush_seconds = float(flush_seconds)
         self._compression = compression
+        self._fletcher32 = bool(fletcher32)  # False only to measure its cost (benchmarks/)
         self._joint_names = _check_names("joint_names", joint_names)
         self._foot_names = _check_names("foot_names", foot_names)
         self._texts = {
@@ -532,7 +534,13 @@ class LogWriter:
         """First row: fix keys and shapes, create every dataset, switch SWMR on."""
         self._check_open()
         layout = [self._series_layout(key, value) for key, value in signals.items()]
-        filters: dict[str, Any] = {"compression": self._compression, "shuffle": True}
+        # Fletcher-32 after the compression: HDF5 checks each chunk's stored bytes when it reads
+        # the chunk, so a changed byte is an error ("damaged log"), never a wrong number.
+        filters: dict[str, Any] = {
+            "compression": self._compression,
+            "shuffle": True,
+            "fletcher32": self._fletcher32,
+        }
         if self._compression == "gzip":
             filters["compression_opts"] = GZIP_LEVEL
         B = self._block_rows
