@@ -30,6 +30,7 @@ import numpy as np
 
 from balancectl.errors import BalancectlError, LogFormatError, OutputBusyError, shorten
 from balancectl.log import schema
+from balancectl.log.checksum import bad_chunk
 from balancectl.log.claim import OutputClaim, writer_alive
 from balancectl.log.superblock import (
     SuperblockError,
@@ -223,7 +224,7 @@ class RunLog:
         try:
             return ds[: self._n] if self._n else np.zeros((0, *ds.shape[1:]), dtype=ds.dtype)
         except _H5_ERRORS as exc:
-            raise _damaged(self.path, f"/{key.strip('/')}", exc) from exc
+            raise _damaged(self.path, f"/{key.strip('/')}", exc, ds) from exc
 
     def __contains__(self, key: object) -> bool:
         return isinstance(key, str) and (key.strip("/") in self._signals or key == schema.TIME)
@@ -375,14 +376,28 @@ def _check_file(path: Path) -> bool:
     return sb.open_for_write
 
 
-def _damaged(path: Path, where: str, exc: BaseException) -> LogFormatError:
-    """The one-line error of data that HDF5 cannot read back; names a checksum mismatch."""
-    text = shorten(exc)
-    if "fletcher32" in text.lower() or "checksum" in text.lower():
+def _damaged(
+    path: Path, where: str, exc: BaseException, ds: h5py.Dataset | None = None
+) -> LogFormatError:
+    """The one-line error of data that HDF5 cannot read back. When a chunk of ``ds`` fails its
+    Fletcher-32 checksum (recomputed from its stored bytes, ``checksum.py``), it says so and
+    names the rows that chunk holds."""
+    bad = None
+    if ds is not None:
+        try:
+            bad = bad_chunk(ds)
+        except _H5_ERRORS:
+            bad = None
+    if bad is not None:
         return LogFormatError(
-            f"damaged log: {path}: {where}: checksum mismatch (the stored bytes changed after"
-            f" they were written; copy the log again from its source) [{text}]"
+            f"damaged log: {path}: {where} rows {bad.first_row}-{bad.first_row + bad.rows - 1}:"
+            f" Fletcher-32 checksum mismatch in the {bad.size} bytes stored at byte"
+            f" {bad.byte_offset} (they changed after they were written; copy the log again"
+            " from its source)"
         )
+    text = shorten(exc)
+    if "checksum" in text.lower():  # HDF5's own metadata checksums
+        return LogFormatError(f"damaged log: {path}: {where}: checksum mismatch ({text})")
     return LogFormatError(f"damaged log: {path}: {where}: {text}")
 
 
@@ -397,6 +412,7 @@ def verify_datasets(f: h5py.File, path: Path) -> None:
     except _H5_ERRORS as exc:
         raise _damaged(path, "/", exc) from exc
     for name in names:
+        ds = None
         try:
             ds = f[name]
             if ds.chunks is None or not ds.shape or ds.dtype.kind == "O":
@@ -409,7 +425,7 @@ def verify_datasets(f: h5py.File, path: Path) -> None:
                 b = min(a + step, ds.shape[0])
                 ds.read_direct(buf, np.s_[a:b], np.s_[: b - a])
         except _H5_ERRORS as exc:
-            raise _damaged(path, f"/{name}", exc) from exc
+            raise _damaged(path, f"/{name}", exc, ds) from exc
 
 
 def _open(path: Path) -> tuple[h5py.File, str | None]:

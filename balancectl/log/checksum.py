@@ -1,0 +1,88 @@
+"""HDF5's Fletcher-32 chunk checksum, recomputed without the HDF5 library.
+
+Why: HDF5 checks a chunk's Fletcher-32 checksum when it reads the chunk, but h5py reports only
+the top of HDF5's error stack, "filter returned failure during read", which could as well be the
+decompressor. To name a checksum mismatch as such (and the rows it spoils), the reader reads the
+chunk's stored bytes (``read_direct_chunk``, no filter) and compares the checksum stored in their
+last 4 bytes with the one computed here.
+
+Definition: ``H5_checksum_fletcher32`` (HDF5 ``src/H5checksum.c``): the data as big-endian 16-bit
+words (an odd last byte as the high byte of a word), two running sums folded into 16 bits
+(``(s & 0xffff) + (s >> 16)``) after every 360 words and twice at the end; the checksum is
+``sum2 << 16 | sum1``. ``H5Z__filter_fletcher32`` appends it little-endian to the filtered
+chunk and, reading, also accepts it with the bytes of each 16-bit half swapped (files of HDF5
+before 1.6.3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import h5py
+import numpy as np
+
+_BLOCK = 360  # words between two folds in H5_checksum_fletcher32
+
+
+def fletcher32(data: bytes) -> int:
+    """``H5_checksum_fletcher32(data, len(data))``, exactly (the folds included)."""
+    n_words = len(data) // 2
+    words = np.frombuffer(data, dtype=">u2", count=n_words).astype(np.int64)
+    sum1 = sum2 = 0
+    for a in range(0, n_words, _BLOCK):
+        w = words[a : a + _BLOCK]
+        # Within a block: sum1 grows by each word, sum2 by each intermediate sum1.
+        sum2 += len(w) * sum1 + int(np.cumsum(w).sum())
+        sum1 += int(w.sum())
+        sum1 = (sum1 & 0xFFFF) + (sum1 >> 16)
+        sum2 = (sum2 & 0xFFFF) + (sum2 >> 16)
+    if len(data) % 2:
+        sum1 += data[-1] << 8
+        sum2 += sum1
+        sum1 = (sum1 & 0xFFFF) + (sum1 >> 16)
+        sum2 = (sum2 & 0xFFFF) + (sum2 >> 16)
+    sum1 = (sum1 & 0xFFFF) + (sum1 >> 16)
+    sum2 = (sum2 & 0xFFFF) + (sum2 >> 16)
+    return ((sum2 << 16) | sum1) & 0xFFFFFFFF
+
+
+def stored_checksum_ok(stored: bytes) -> bool:
+    """Whether a chunk as stored (its filtered bytes, then the 4 checksum bytes) is intact."""
+    if len(stored) < 4:
+        return False
+    expected = fletcher32(stored[:-4])
+    found = int.from_bytes(stored[-4:], "little")
+    swapped = ((expected & 0x00FF00FF) << 8) | ((expected >> 8) & 0x00FF00FF)
+    return found in (expected, swapped)
+
+
+@dataclass(frozen=True)
+class BadChunk:
+    """A chunk whose stored checksum does not match its stored bytes."""
+
+    first_row: int
+    rows: int
+    byte_offset: int  # [byte] where its stored bytes start in the file
+    size: int  # [byte] stored (filtered) size, checksum included
+
+
+def has_fletcher32(ds: h5py.Dataset) -> bool:
+    return bool(ds.fletcher32)
+
+
+def bad_chunk(ds: h5py.Dataset) -> BadChunk | None:
+    """The first chunk of ``ds`` whose Fletcher-32 checksum fails; None when all pass (or the
+    dataset has no checksum). Reads each chunk's stored bytes once."""
+    if not has_fletcher32(ds) or ds.chunks is None:
+        return None
+    for i in range(ds.id.get_num_chunks()):
+        info = ds.id.get_chunk_info(i)
+        _, stored = ds.id.read_direct_chunk(info.chunk_offset)
+        if not stored_checksum_ok(bytes(stored)):
+            first = int(info.chunk_offset[0])
+            rows = min(ds.chunks[0], ds.shape[0] - first)
+            return BadChunk(first, rows, int(info.byte_offset), int(info.size))
+    return None
+
+
+__all__ = ["BadChunk", "bad_chunk", "fletcher32", "has_fletcher32", "stored_checksum_ok"]

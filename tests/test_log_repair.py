@@ -1,0 +1,202 @@
+"""``log repair`` never makes a log worse (issue 20, item 1).
+
+A crash log whose superblock's stored end of allocation (EOA) lies behind the file's real size
+(a writer killed after HDF5 wrote raw data and object headers past the EOA its superblock last
+recorded: 1 kill in 380 in the fault pass) is crafted deterministically: a child writes four
+blocks, notes the EOA after the first, and kills itself (SIGKILL); the parent writes that first
+EOA back into the superblock. The old repair failed on it ("addr overflow") and its own ``r+``
+open left the flags at 0x01, after which nothing opened the file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from balancectl.errors import LogFormatError
+from balancectl.log import RunLog
+from balancectl.log.reader import REPAIRING_SUFFIX, repair_log
+from balancectl.log.superblock import (
+    FLAG_SWMR_WRITE,
+    FLAG_WRITE,
+    read_superblock,
+    rewrite_superblock,
+)
+from balancectl.paths import REPO_ROOT
+from tests.test_log_writer import standard_row
+
+LIMIT = 60  # [s] of one subprocess
+BLOCK, BLOCKS = 50, 4
+CLI = [sys.executable, "-m", "balancectl.cli"]
+
+# argv: path. Writes BLOCKS blocks, prints [EOA after each block], then SIGKILLs itself.
+CHILD = f"""
+import json, os, signal, sys
+from pathlib import Path
+from balancectl.log.superblock import read_superblock
+from tests.test_log_writer import make_writer, standard_row
+path = Path(sys.argv[1])
+w = make_writer(path, block_rows={BLOCK}, flush_seconds=3600.0)
+eoa = []
+for i in range({BLOCK * BLOCKS}):
+    w.append(i * 1e-3, standard_row(i))
+    if (i + 1) % {BLOCK} == 0:
+        eoa.append(read_superblock(path).eof_address)
+print(json.dumps(eoa), flush=True)
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def killed_log(path: Path) -> list[int]:
+    """A log whose writer killed itself right after its last block; the EOA after each block."""
+    proc = subprocess.run(
+        [sys.executable, "-c", CHILD, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=LIMIT,
+        cwd=REPO_ROOT,
+    )
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    return json.loads(proc.stdout)
+
+
+def stale_eoa_log(path: Path) -> int:
+    """Case 1 of issue 20: a SWMR-flagged crash log whose stored EOA is the one of its first
+    block, behind the file's size. Returns the number of committed rows."""
+    eoa = killed_log(path)
+    sb = read_superblock(path)
+    assert sb.flags == FLAG_WRITE | FLAG_SWMR_WRITE  # 0x05, as the killed writer left it
+    assert eoa[0] < eoa[-1] == os.path.getsize(path)
+    rewrite_superblock(path, eof_address=eoa[0])
+    with pytest.raises(OSError, match="already open for write"):
+        h5py.File(path, "r")
+    with h5py.File(path, "r", swmr=True) as f:  # what is on disk is intact
+        assert f["time"].shape == (BLOCK * BLOCKS,)
+    return BLOCK * BLOCKS
+
+
+def cli(*args: object) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*CLI, *map(str, args)], capture_output=True, text=True, timeout=LIMIT, cwd=REPO_ROOT
+    )
+
+
+def assert_plain_h5py_reads_every_row(path: Path, rows: int) -> None:
+    with h5py.File(path, "r") as f:  # plain: no swmr
+        assert f["time"].shape == (rows,)
+        np.testing.assert_array_equal(f["time"][()], np.arange(rows) * 1e-3)
+        for key in ("control/joint_torques", "state/joint_positions", "contacts/l_sole/wrench"):
+            expected = np.array([standard_row(i)[key] for i in range(rows)])
+            np.testing.assert_array_equal(f[key][()], expected, err_msg=key)
+        assert f["status"].attrs["status"] == "interrupted"
+        assert "end of allocation raised" in f["status"].attrs["repaired"]
+    sb = read_superblock(path)
+    assert sb.flags == 0 and sb.eof_address == os.path.getsize(path)
+
+
+def test_a_stale_eoa_crash_log_is_repaired_by_log_repair(tmp_path: Path) -> None:
+    """The crafted stale-EOA log: ``balancectl log repair`` exits 0 and plain h5py then opens it
+    with every committed row, each value as written; no work file is left."""
+    path = tmp_path / "run.h5"
+    rows = stale_eoa_log(path)
+    proc = cli("log", "repair", path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"{path}: repaired; {rows} rows, status interrupted"
+    assert_plain_h5py_reads_every_row(path, rows)
+    assert not path.with_name(path.name + REPAIRING_SUFFIX).exists()
+
+
+def test_a_log_the_old_repair_broke_is_repaired(tmp_path: Path) -> None:
+    """What the old repair left (flags 0x01 after its failed ``r+`` open, EOA still stale: no
+    command, not even ``swmr=True``, opened it) is repaired too, through RunLog."""
+    path = tmp_path / "run.h5"
+    rows = stale_eoa_log(path)
+    rewrite_superblock(path, flags=FLAG_WRITE)
+    for swmr in (False, True):
+        with pytest.raises(OSError):
+            h5py.File(path, "r", swmr=swmr)
+    with RunLog(path) as log:
+        assert (len(log), log.status, log.repair_error) == (rows, "interrupted", None)
+    assert_plain_h5py_reads_every_row(path, rows)
+
+
+def flip_chunk(path: Path, key: str, n: int = 64) -> None:
+    """Invert ``n`` bytes in the middle of the stored bytes of the second chunk of ``key``."""
+    with h5py.File(path, "r", swmr=True) as f:
+        info = f[key].id.get_chunk_info(1)
+    start = info.byte_offset + info.size // 2 - n // 2
+    assert n <= info.size
+    with open(path, "r+b") as fh:
+        fh.seek(start)
+        raw = fh.read(n)
+        fh.seek(start)
+        fh.write(bytes(b ^ 0xFF for b in raw))
+
+
+def zero_root_metadata(path: Path) -> None:
+    with open(path, "r+b") as fh:  # the 4 kB after the superblock: the root object header
+        fh.seek(48)
+        fh.write(bytes(4096))
+
+
+@pytest.mark.parametrize(
+    ("damage", "needle"),
+    [
+        (lambda p: flip_chunk(p, "control/joint_torques"), "Fletcher-32 checksum mismatch"),
+        (zero_root_metadata, "cannot be repaired"),
+    ],
+    ids=["flipped-chunk", "zeroed-root-header"],
+)
+def test_an_unrepairable_log_stays_byte_identical(tmp_path: Path, damage, needle: str) -> None:
+    """A crash log that cannot be repaired: ``log repair`` exits 2 in one line naming it, and
+    the file is byte for byte what it was (also after RunLog tried); no work file is left."""
+    path = tmp_path / "run.h5"
+    stale_eoa_log(path)
+    damage(path)
+    before = path.read_bytes()
+    proc = cli("log", "repair", path)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert f"{path}: cannot be repaired (" in lines[0] and needle in lines[0], lines[0]
+    assert "the log is unchanged" in lines[0]
+    assert path.read_bytes() == before
+    with pytest.raises(LogFormatError, match=str(path)):
+        RunLog(path)
+    assert path.read_bytes() == before
+    assert not path.with_name(path.name + REPAIRING_SUFFIX).exists()
+
+
+def test_runlog_says_why_a_repair_failed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A repair that fails (injected: the verifying plain-h5py read fails) leaves the log
+    unchanged; RunLog reads it as it is (SWMR) and ``repair_error`` says why, instead of the
+    failure vanishing; ``repair_log`` raises it."""
+    from balancectl.log import reader
+
+    path = tmp_path / "run.h5"
+    rows = stale_eoa_log(path)
+    before = path.read_bytes()
+
+    def refuse(work: Path, rows: int) -> None:
+        raise LogFormatError(f"{work}: a plain h5py read fails: injected")
+
+    monkeypatch.setattr(reader, "_verify_plain", refuse)
+    with pytest.raises(LogFormatError, match=rf"{path}: cannot be repaired \(.*injected"):
+        repair_log(path)
+    assert path.read_bytes() == before
+    with RunLog(path) as log:
+        assert len(log) == rows
+        assert log.repair_error is not None and "injected" in log.repair_error
+    assert path.read_bytes() == before
+    monkeypatch.undo()
+    with RunLog(path) as log:  # repaired now
+        assert log.repair_error is None
+    assert_plain_h5py_reads_every_row(path, rows)
