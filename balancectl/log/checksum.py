@@ -16,6 +16,7 @@ before 1.6.3).
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import h5py
@@ -85,4 +86,44 @@ def bad_chunk(ds: h5py.Dataset) -> BadChunk | None:
     return None
 
 
-__all__ = ["BadChunk", "bad_chunk", "fletcher32", "has_fletcher32", "stored_checksum_ok"]
+# The static datasets (texts, names, the pushes table, /provenance) are small, variable-length
+# strings for the most part: HDF5 keeps those bytes in its global heap, which no HDF5 filter
+# covers (a filter sees only the heap references). So the writer stores the sha256 of each one's
+# content in this attribute, a fixed-length string kept inside the dataset's object header (which
+# HDF5 >= 1.10 checksums itself), and the reader compares.
+SHA256_ATTR = "sha256"
+
+
+def content_sha256(ds: h5py.Dataset) -> str:
+    """sha256 (hex) of a dataset's values as read, with its dtype and shape: what
+    ``SHA256_ATTR`` holds and what ``reader.dataset_digest`` compares between runs."""
+    return hashlib.sha256(_dataset_bytes(ds)).hexdigest()
+
+
+def _dataset_bytes(ds: h5py.Dataset) -> bytes:
+    data = np.asarray(ds[()])
+    head = f"{data.dtype.descr}{data.shape}".encode()
+    if data.dtype.names is None:
+        return head + _array_bytes(data)
+    return head + b"".join(_array_bytes(np.asarray(data[name])) for name in data.dtype.names)
+
+
+def _array_bytes(a: np.ndarray) -> bytes:
+    if a.dtype != object:
+        return np.ascontiguousarray(a).tobytes()
+    parts = []
+    for item in a.reshape(-1):
+        raw = item if isinstance(item, bytes) else str(item).encode("utf-8")
+        parts.append(len(raw).to_bytes(8, "little") + raw)
+    return b"".join(parts)
+
+
+__all__ = [
+    "SHA256_ATTR",
+    "BadChunk",
+    "bad_chunk",
+    "content_sha256",
+    "fletcher32",
+    "has_fletcher32",
+    "stored_checksum_ok",
+]

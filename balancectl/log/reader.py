@@ -16,7 +16,6 @@ Every error names the file.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 import shutil
@@ -30,7 +29,7 @@ import numpy as np
 
 from balancectl.errors import BalancectlError, LogFormatError, OutputBusyError, shorten
 from balancectl.log import schema
-from balancectl.log.checksum import bad_chunk
+from balancectl.log.checksum import SHA256_ATTR, bad_chunk, content_sha256
 from balancectl.log.claim import OutputClaim, writer_alive
 from balancectl.log.superblock import (
     SuperblockError,
@@ -402,10 +401,12 @@ def _damaged(
 
 
 def verify_datasets(f: h5py.File, path: Path) -> None:
-    """Read every dataset of ``f`` through HDF5's filter pipeline, at most VERIFY_READ_BYTES at a
-    time, so that each chunk's Fletcher-32 checksum (``writer.py``) is checked: a changed byte
-    raises ``damaged log: <path>: /<dataset>: checksum mismatch`` instead of reading as a wrong
-    number. (HDF5 checks a chunk's checksum only when the chunk is read.)"""
+    """Check every dataset of ``f``: a time series is read through HDF5's filter pipeline, at
+    most VERIFY_READ_BYTES at a time, so that each chunk's Fletcher-32 checksum is checked (HDF5
+    checks it only when it reads the chunk); a static dataset's content is compared with the
+    sha256 the writer stored beside it (``checksum.SHA256_ATTR``; logs written before it have
+    none). A changed byte raises ``damaged log: <path>: /<dataset> ...: ... checksum mismatch``
+    instead of reading as a wrong number."""
     names: list[str] = []
     try:
         f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
@@ -415,15 +416,26 @@ def verify_datasets(f: h5py.File, path: Path) -> None:
         ds = None
         try:
             ds = f[name]
-            if ds.chunks is None or not ds.shape or ds.dtype.kind == "O":
+            stored = ds.attrs.get(SHA256_ATTR)
+            if stored is not None:
+                stored = _py(stored)
+                found = content_sha256(ds)
+                if found != stored:
+                    raise LogFormatError(
+                        f"damaged log: {path}: /{name}: sha256 checksum mismatch (stored"
+                        f" {stored[:12]}..., content {found[:12]}...; the stored bytes changed"
+                        " after they were written; copy the log again from its source)"
+                    )
+            elif ds.chunks is None or not ds.shape or ds.dtype.kind == "O":
                 ds[()]
-                continue
-            row_bytes = max(1, ds.dtype.itemsize * int(np.prod(ds.shape[1:], dtype=np.int64)))
-            step = max(ds.chunks[0], VERIFY_READ_BYTES // row_bytes // ds.chunks[0] * ds.chunks[0])
-            buf = np.empty((min(step, ds.shape[0]), *ds.shape[1:]), dtype=ds.dtype)
-            for a in range(0, ds.shape[0], step):
-                b = min(a + step, ds.shape[0])
-                ds.read_direct(buf, np.s_[a:b], np.s_[: b - a])
+            else:
+                row_bytes = max(1, ds.dtype.itemsize * int(np.prod(ds.shape[1:], dtype=np.int64)))
+                B = ds.chunks[0]
+                step = max(B, VERIFY_READ_BYTES // row_bytes // B * B)
+                buf = np.empty((min(step, ds.shape[0]), *ds.shape[1:]), dtype=ds.dtype)
+                for a in range(0, ds.shape[0], step):
+                    b = min(a + step, ds.shape[0])
+                    ds.read_direct(buf, np.s_[a:b], np.s_[: b - a])
         except _H5_ERRORS as exc:
             raise _damaged(path, f"/{name}", exc, ds) from exc
 
@@ -619,25 +631,7 @@ def dataset_digest(
             lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None
         )
         return {
-            name: hashlib.sha256(_dataset_bytes(log._file[name])).hexdigest()
+            name: content_sha256(log._file[name])
             for name in sorted(names)
             if name not in skip and name.split("/", 1)[0] != schema.PROVENANCE_GROUP
         }
-
-
-def _dataset_bytes(ds: h5py.Dataset) -> bytes:
-    data = np.asarray(ds[()])
-    head = f"{data.dtype.descr}{data.shape}".encode()
-    if data.dtype.names is None:
-        return head + _array_bytes(data)
-    return head + b"".join(_array_bytes(np.asarray(data[name])) for name in data.dtype.names)
-
-
-def _array_bytes(a: np.ndarray) -> bytes:
-    if a.dtype != object:
-        return np.ascontiguousarray(a).tobytes()
-    parts = []
-    for item in a.reshape(-1):
-        raw = item if isinstance(item, bytes) else str(item).encode("utf-8")
-        parts.append(len(raw).to_bytes(8, "little") + raw)
-    return b"".join(parts)

@@ -103,6 +103,7 @@ from balancectl.errors import (
 )
 from balancectl.log import provenance as provenance_module
 from balancectl.log import schema
+from balancectl.log.checksum import SHA256_ATTR, content_sha256
 from balancectl.log.claim import OutputClaim
 from balancectl.log.provenance import Provenance
 from balancectl.log.schema import RunStatus, SignalSpec
@@ -529,6 +530,7 @@ class LogWriter:
         ds = f.create_dataset(schema.DISTURBANCES_PUSHES, data=self._pushes)
         _describe(ds, schema.STATIC_SPECS[schema.DISTURBANCES_PUSHES])
         _write_provenance(f, self._provenance)
+        _seal_static(f)
 
     def _start_series(self, signals: Mapping[str, Any]) -> None:
         """First row: fix keys and shapes, create every dataset, switch SWMR on."""
@@ -811,6 +813,16 @@ def _set_final_attrs(
     status_group.attrs[schema.STATUS_ATTR_REASON] = reason
     status_group.attrs[schema.STATUS_ATTR_STATUS] = status
     f.flush()
+
+
+def _seal_static(f: h5py.File) -> None:
+    """Store the sha256 of every dataset's content beside it (``checksum.SHA256_ATTR``, a
+    fixed-length string inside the checksummed object header): the static datasets are
+    variable-length strings for the most part, whose bytes no HDF5 filter covers."""
+    datasets: list[h5py.Dataset] = []
+    f.visititems(lambda _, obj: datasets.append(obj) if isinstance(obj, h5py.Dataset) else None)
+    for ds in datasets:
+        ds.attrs[SHA256_ATTR] = np.bytes_(content_sha256(ds))
 
 
 def _describe(ds: h5py.Dataset, spec: SignalSpec) -> None:
