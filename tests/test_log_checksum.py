@@ -113,8 +113,9 @@ def cli(*args: object) -> subprocess.CompletedProcess[str]:
 
 def test_plot_compare_export_of_a_log_with_64_flipped_bytes_exit_2(tmp_path: Path) -> None:
     """The acceptance case: 64 bytes flipped inside a chunk of ``control/joint_torques``;
-    ``plot``, ``compare``, ``export`` (csv, rlv), ``render`` and ``log repair`` each end with one line "damaged log: <path>:
-    ... checksum mismatch", exit 2, and leave no output (nor a ``.part``)."""
+    ``plot``, ``compare``, ``export`` (csv, rlv), ``render`` and ``log repair`` each end with
+    one line "damaged log: <path>: ... checksum mismatch", exit 2, and leave no output (nor a
+    ``.part``)."""
     good, bad = tmp_path / "good.h5", tmp_path / "bad.h5"
     write_rows(good, ROWS, block_rows=BLOCK)
     write_rows(bad, ROWS, block_rows=BLOCK)
