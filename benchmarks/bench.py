@@ -38,6 +38,14 @@ controller and engine for the others (``posture_pd@mujoco``); RAM/V runs on its 
   one-time costs inside the loop (creating the log's datasets at the first row, ~30 ms: 0.1 of
   the floor's ratio over its 2 s).
 
+* ``log_checksum_us_per_row`` (``write``, ``verify``): what the log's checksums cost per log row
+  (:func:`log_checksum_cost`): ``write`` = the writer's time per row with Fletcher-32 on every
+  time series minus without it (rows of 25 iCub-sized datasets, 500-row blocks, append + flush +
+  close, LOG_ROWS rows, the median of LOG_REPEATS alternated pairs); ``verify`` = what
+  ``RunLog``'s reading of every dataset at open (each chunk's checksum, each static dataset's
+  sha256) adds per row. ``log_write_us_per_row`` gives both write figures. The scenarios log at
+  100 Hz, so a loop step carries a tenth of ``write``.
+
 ``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
 
@@ -420,6 +428,106 @@ def loop_figures(figures: dict, out: Path, engines: tuple[str, ...] = ENGINES) -
             )
 
 
+LOG_ROWS = 20_000  # rows per timed log (200 s of a run logged at 100 Hz)
+LOG_REPEATS = 5
+LOG_JOINTS = 23  # iCub's controlled joints
+# name -> per-row width (0: a scalar), the datasets of an iCub two-feet run
+LOG_WIDTHS = {
+    "state/base_position": 3,
+    "state/base_orientation": 4,
+    "state/base_linear_velocity": 3,
+    "state/base_angular_velocity": 3,
+    "state/joint_positions": LOG_JOINTS,
+    "state/joint_velocities": LOG_JOINTS,
+    "com/position": 3,
+    "com/position_desired": 3,
+    "momentum/centroidal": 6,
+    "momentum/desired": 6,
+    "control/joint_torques": LOG_JOINTS,
+    "control/solve_time": 0,
+    **{
+        f"contacts/{foot}/{name}": w
+        for foot in ("l_sole", "r_sole")
+        for name, w in [("wrench", 6), ("wrench_desired", 6), ("cop", 2), ("sole_pose", 7)]
+    },
+}
+
+
+def _timed_log(path: Path, rows: int, fletcher32: bool) -> float:
+    """[s] Writing ``rows`` rows of LOG_WIDTHS to a new log, closed."""
+    from balancectl.log import LogWriter
+
+    rng = np.random.default_rng(0)
+    samples = [
+        {
+            k: (rng.standard_normal(w) if w else float(rng.standard_normal()))
+            for k, w in LOG_WIDTHS.items()
+        }
+        for _ in range(64)
+    ]
+    writer = LogWriter(
+        path,
+        attrs=dict(
+            robot="icub",
+            controller="bench",
+            scenario_name="bench",
+            dt_sim=1e-3,
+            dt_control=1e-3,
+            seed=0,
+        ),
+        joint_names=[f"j{i}" for i in range(LOG_JOINTS)],
+        foot_names=["l_sole", "r_sole"],
+        scenario_resolved_yaml="name: bench\n",
+        scenario_source_yaml="name: bench\n",
+        urdf="<robot/>",
+        pushes=[],
+        flush_seconds=3600.0,
+        fletcher32=fletcher32,
+    )
+    t0 = time.perf_counter()
+    for i in range(rows):
+        writer.append(i * 1e-2, samples[i % len(samples)])
+    writer.close("completed")
+    return time.perf_counter() - t0
+
+
+def _timed_open(path: Path, verify: bool) -> float:
+    from balancectl.log import RunLog
+
+    t0 = time.perf_counter()
+    with RunLog(path, verify=verify):
+        pass
+    return time.perf_counter() - t0
+
+
+def log_checksum_cost(
+    tmp: Path, rows: int = LOG_ROWS, repeats: int = LOG_REPEATS
+) -> dict[str, Any]:
+    """[us per log row] The write and the verify cost of the log's checksums (see the module
+    docstring), each the median over ``repeats`` alternated pairs (with, without)."""
+    import h5py
+
+    tmp.mkdir(parents=True, exist_ok=True)
+    on, off, verify = [], [], []
+    for k in range(repeats):
+        with_path, without_path = tmp / f"with{k}.h5", tmp / f"without{k}.h5"
+        for p in (with_path, without_path):
+            p.unlink(missing_ok=True)
+        on.append(_timed_log(with_path, rows, True))
+        off.append(_timed_log(without_path, rows, False))
+        with h5py.File(with_path, "r") as f, h5py.File(without_path, "r") as g:
+            if not f["control/joint_torques"].fletcher32 or g["control/joint_torques"].fletcher32:
+                raise RuntimeError("the benchmark's logs do not differ by their checksum")
+        verify.append(_timed_open(with_path, True) - _timed_open(with_path, False))
+    us = 1e6 / rows
+    return {
+        "write": statistics.median(a - b for a, b in zip(on, off, strict=True)) * us,
+        "verify": statistics.median(verify) * us,
+        "write_with": statistics.median(on) * us,
+        "write_without": statistics.median(off) * us,
+    }
+
+
 def _load() -> float:
     return os.getloadavg()[0]
 
@@ -489,6 +597,17 @@ def main() -> None:
         for n, r in sweep_throughput([cores], engine).items():
             figures["sweep_runs_per_minute"][_key(str(n), engine)] = r["runs_per_minute"]
             figures["sweep_run_wall_s"][_key(str(n), engine)] = r["run_wall_s"]
+    cost = log_checksum_cost(out / "bench_runs" / "log_checksum")
+    figures["log_checksum_us_per_row"] = {"write": cost["write"], "verify": cost["verify"]}
+    figures["log_write_us_per_row"] = {
+        "fletcher32": cost["write_with"],
+        "no_checksum": cost["write_without"],
+    }
+    print(
+        f"log checksums: +{cost['write']:.2f} us/row written ({cost['write_without']:.2f} ->"
+        f" {cost['write_with']:.2f}), +{cost['verify']:.2f} us/row verified at open"
+        f" ({LOG_ROWS} rows of {len(LOG_WIDTHS)} datasets)"
+    )
     figures["load_average"]["end"] = _load()
     print(f"load average (1 min) at the end {_load():.2f}")
     (out / "bench.json").write_text(json.dumps(figures, indent=2))

@@ -21,3 +21,12 @@ def test_record_qps_records_the_controllers_qps():
         assert np.abs(qp.G @ sol.f - qp.wrench_target).max() < 1e-6 * max(
             1.0, np.abs(qp.wrench_target).max()
         )
+
+
+def test_log_checksum_cost_times_logs_that_differ_by_their_checksum(tmp_path):
+    """log_checksum_cost writes a log with and one without Fletcher-32 (it checks that they
+    differ so) and reports finite per-row figures; their values are make bench's business."""
+    cost = bench.log_checksum_cost(tmp_path, rows=600, repeats=1)
+    assert set(cost) == {"write", "verify", "write_with", "write_without"}
+    assert all(np.isfinite(v) for v in cost.values())
+    assert cost["write_with"] > 0 and cost["write_without"] > 0
