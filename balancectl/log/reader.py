@@ -6,9 +6,14 @@ SWMR mode and may then loop for good on the zeros past the end).
 
 A log whose writer was killed keeps HDF5's "SWMR writer" flag, and so does a log being written.
 The writer holds the log's claim (``claim.py``) while it runs; a flagged log without a live
-writer is a crash log, and opening it repairs it (:func:`repair_log`: the flag cleared, every
-series cut to its committed rows, ``/status`` interrupted) so that plain ``h5py.File(p)`` opens
-it afterwards; a log being written is read live in SWMR-read mode. After a crash the series may
+writer is a crash log, and opening it repairs it (:func:`repair_log`, on a copy renamed over the
+log once a plain-h5py read verifies it: the flags cleared, the stored end of allocation raised
+to the file size, every series cut to its committed rows, ``/status`` interrupted) so that plain
+``h5py.File(p)`` opens it afterwards; a log that cannot be repaired stays as it was and is read
+as it is (``RunLog.repair_error`` says why); a log being written is read live in SWMR-read mode.
+Opening a log reads every dataset once (:func:`verify_datasets`), so that a changed byte
+anywhere (a chunk's Fletcher-32 checksum, a static dataset's sha256) is a ``damaged log`` error
+before any number is used. After a crash the series may
 differ in length by up to a block; every series is cut to the rows that all of them hold and
 whose time is at most ``/status`` ``t_end`` (the writer's commit mark, see ``writer.py``).
 Every error names the file.

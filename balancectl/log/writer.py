@@ -61,6 +61,12 @@ half the flush time of ``gzip`` level 1 + shuffle (7.8 ms against 14.4 ms per bl
 5 % larger, so the default is ``lzf``. lzf ships with h5py; a reader without h5py (MATLAB, C++)
 needs the lzf filter plugin, and ``compression="gzip"`` is there for such users.
 
+Checksums: every time series carries HDF5's Fletcher-32 filter after its compression (a
+checksum of each chunk's stored bytes, checked by HDF5 whenever it reads the chunk), and every
+static dataset the sha256 of its content in its attribute ``sha256`` (``checksum.py``: those are
+variable-length strings for the most part, whose bytes no filter covers). ``RunLog`` checks both
+when it opens a log. Their cost per row: ``log_checksum_us_per_row`` in ``make bench``.
+
 Determinism: nothing random or wall-clock is stored in a dataset (``track_times=False``); only
 the ``created_utc`` attribute and wall-clock signals (``control/solve_time``) differ between two
 identical runs on one machine and checkout. Block boundaries depend on the wall clock
