@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -200,3 +201,22 @@ def test_runlog_says_why_a_repair_failed(tmp_path: Path, monkeypatch: pytest.Mon
     with RunLog(path) as log:  # repaired now
         assert log.repair_error is None
     assert_plain_h5py_reads_every_row(path, rows)
+
+
+@pytest.mark.skipif(shutil.which("h5clear") is None, reason="h5clear (Debian hdf5-tools) absent")
+def test_the_superblock_rewrite_is_what_h5clear_writes(tmp_path: Path) -> None:
+    """On the crafted stale-EOA log, clearing the flags and raising the end of allocation to the
+    file size gives the very bytes of ``h5clear -s --increment=0`` (HDF5's own tool)."""
+    path = tmp_path / "run.h5"
+    stale_eoa_log(path)
+    theirs = tmp_path / "h5clear.h5"
+    shutil.copyfile(path, theirs)
+    done = subprocess.run(
+        ["h5clear", "-s", "--increment=0", str(theirs)],
+        capture_output=True,
+        text=True,
+        timeout=LIMIT,
+    )
+    assert done.returncode == 0, done.stderr
+    rewrite_superblock(path, flags=0, eof_address=os.path.getsize(path))
+    assert path.read_bytes() == theirs.read_bytes()
