@@ -2,6 +2,7 @@
 random moments, then ``repair_log`` on what is left. Not in CI (about a second per kill):
 
     python -m benchmarks.kill_anywhere --kills 1000 [--seed 0] [--out results/kill_anywhere.json]
+    python -m benchmarks.kill_anywhere --mode run --kills 100   # whole `balancectl run`s
 
 Each kill starts the writer of ``tests/test_log_crash.py`` (25 realistic datasets, blocks of 50
 rows, values a function of the row index) and kills it (SIGKILL) at a random moment: one in
@@ -15,6 +16,11 @@ pass found a superblock whose end of allocation lay behind the file). Then, on w
 * a repaired log must open with plain ``h5py.File(p, "r")``, say ``interrupted``, hold whole
   blocks, exactly the committed rows seen before (when they could be seen), every value as
   written, and have its flags clear and its end of allocation equal to its size.
+
+``--mode run`` kills a whole ``balancectl run scenarios/stand.yaml`` (model loading, PyBullet,
+the controller, the runner's log) at a uniform moment of RUN_SECONDS; its values are unknown
+in advance, so the repaired log's series must equal, row for row, what a SWMR read of the crash
+log committed before the repair.
 
 Outcomes: ``repaired`` (all of the above), ``clean`` (nothing to repair: killed before the
 first row, the header file closed), ``no_log`` (killed before ``run.h5`` existed),
@@ -49,6 +55,30 @@ from tests.test_log_crash import BLOCK, BOOLS, CHILD, WIDTHS, expected
 EARLY_FRACTION = 0.2  # kills at a uniform moment of the child's first EARLY_SECONDS
 EARLY_SECONDS = 1.0
 AFTER_FILE_SECONDS = 0.4  # the others: a uniform moment this long after run.h5 appeared
+RUN_SECONDS = 8.0  # --mode run: a uniform moment of this much wall time after the start
+RUN_ARGS = ["run", "scenarios/stand.yaml", "--set", "duration=3"]
+
+
+def swmr_rows(path: Path) -> dict[str, np.ndarray] | None:
+    """Every series a SWMR reader commits (cut like the reader cuts them); None if unreadable."""
+    try:
+        with h5py.File(path, "r", swmr=True) as f:
+            names: list[str] = []
+            f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+            series = [n for n in names if f[n].chunks is not None]
+            if "time" not in series:
+                return {}
+            n = min(f[k].shape[0] for k in series)
+            t = f["time"][:n]
+            t_end = float(f["status"].attrs["t_end"])
+            finite = np.isfinite(t)
+            if not finite.all():
+                n = int(np.argmin(finite))
+            if np.isfinite(t_end):
+                n = int(np.searchsorted(t[:n], t_end, side="right"))
+            return {k: f[k][:n] for k in series}
+    except (OSError, RuntimeError, KeyError, ValueError):
+        return None
 
 
 def swmr_committed(path: Path) -> int | None:
@@ -91,14 +121,17 @@ def check_repaired(path: Path, committed: int | None) -> str | None:
     return None
 
 
-def one_kill(work: Path, rng: random.Random) -> dict[str, Any]:
+def one_kill(work: Path, rng: random.Random, mode: str) -> dict[str, Any]:
     path = work / "run.h5"
-    early = rng.random() < EARLY_FRACTION
-    delay = rng.uniform(0.0, EARLY_SECONDS if early else AFTER_FILE_SECONDS)
+    if mode == "run":
+        early, delay = True, rng.uniform(0.0, RUN_SECONDS)
+        argv = [sys.executable, "-m", "balancectl.cli", *RUN_ARGS, "--out", str(work)]
+    else:
+        early = rng.random() < EARLY_FRACTION
+        delay = rng.uniform(0.0, EARLY_SECONDS if early else AFTER_FILE_SECONDS)
+        argv = [sys.executable, "-c", CHILD, str(path), str(BLOCK), "plain"]
     child = subprocess.Popen(
-        [sys.executable, "-c", CHILD, str(path), str(BLOCK), "plain"],
-        stderr=subprocess.DEVNULL,
-        cwd=REPO_ROOT,
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO_ROOT
     )
     try:
         if not early:
@@ -110,6 +143,8 @@ def one_kill(work: Path, rng: random.Random) -> dict[str, Any]:
         child.send_signal(signal.SIGKILL)
         child.wait()
     case: dict[str, Any] = {"early": early, "delay": round(delay, 4)}
+    if child.returncode != -signal.SIGKILL:
+        case["finished_first"] = child.returncode
     if not path.exists():
         return {**case, "outcome": "no_log"}
     before = path.read_bytes()
@@ -120,7 +155,14 @@ def one_kill(work: Path, rng: random.Random) -> dict[str, Any]:
         case["stale_eoa"] = sb.eof_address < size
     except SuperblockError as exc:
         case.update(superblock=str(exc), size=size)
-    committed = swmr_committed(path)
+    seen = swmr_rows(path) if mode == "run" else None
+    committed = (
+        swmr_committed(path)
+        if mode != "run"
+        else None
+        if seen is None
+        else len(seen.get("time", []))
+    )
     case["committed"] = committed
     try:
         done = repair_log(path)
@@ -130,7 +172,7 @@ def one_kill(work: Path, rng: random.Random) -> dict[str, Any]:
         return {**case, "outcome": "unrepairable_unchanged" if same else "FAILED"}
     case["rows"] = done["rows"]
     try:
-        why = check_repaired(path, committed)
+        why = check_repaired(path, committed) if mode != "run" else check_run(path, seen)
     except (OSError, RuntimeError, KeyError, ValueError, SuperblockError) as exc:
         why = f"plain h5py: {exc}"
     if why is not None:
@@ -138,9 +180,27 @@ def one_kill(work: Path, rng: random.Random) -> dict[str, Any]:
     return {**case, "outcome": "repaired" if done["repaired"] else "clean"}
 
 
+def check_run(path: Path, seen: dict[str, np.ndarray] | None) -> str | None:
+    """Why the repaired log of a killed ``balancectl run`` breaks a promise; None if none."""
+    with h5py.File(path, "r") as f:
+        if f["status"].attrs["status"] not in ("interrupted", "completed"):
+            return f"status {f['status'].attrs['status']!r}"
+        if seen is not None:
+            for key, values in seen.items():
+                if key not in f or not np.array_equal(f[key][()], values, equal_nan=True):
+                    return f"{key} differs from the rows committed before the repair"
+        if "time" in f and not np.all(np.diff(f["time"][()]) > 0):
+            return "time does not increase"
+    sb = read_superblock(path)
+    if sb.flags or sb.eof_address != path.stat().st_size:
+        return f"superblock flags {sb.flags:#x}, end {sb.eof_address}, size {path.stat().st_size}"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--kills", type=int, default=1000)
+    parser.add_argument("--mode", choices=("writer", "run"), default="writer")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=None, help="JSON of every case")
     parser.add_argument("--keep", type=Path, default=None, help="folder for FAILED cases' files")
@@ -153,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         for k in range(args.kills):
             work = Path(tmp) / f"k{k}"
             work.mkdir()
-            case = one_kill(work, rng)
+            case = one_kill(work, rng, args.mode)
             case["kill"] = k
             cases.append(case)
             counts[case["outcome"]] += 1
@@ -170,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(work, ignore_errors=True)
     summary = {
         "kills": args.kills,
+        "mode": args.mode,
         "seed": args.seed,
         "outcomes": dict(counts),
         "stale_eoa_seen": sum(1 for c in cases if c.get("stale_eoa")),
