@@ -99,7 +99,9 @@ def log_repair(
     logs: Annotated[list[Path], typer.Argument(help="run logs (run.h5)")],
 ) -> None:
     """Make logs left by a killed run plain-h5py-readable (every committed row kept, status
-    interrupted). Every balancectl command that opens such a log does it too. Exit 0 or 2."""
+    interrupted), on a copy that replaces the log once plain h5py reads it; a log that cannot
+    be repaired is left unchanged (exit 2). Every balancectl command that opens such a log does
+    it too. Exit 0 or 2."""
     from balancectl.log.reader import repair_log
 
     code = EXIT_OK
