@@ -3,6 +3,7 @@ random moments, then ``repair_log`` on what is left. Not in CI (about a second p
 
     python -m benchmarks.kill_anywhere --kills 1000 [--seed 0] [--out results/kill_anywhere.json]
     python -m benchmarks.kill_anywhere --mode run --kills 100   # whole `balancectl run`s
+    python -m benchmarks.kill_anywhere --mode repair --kills 300  # kills of the repair itself
 
 Each kill starts the writer of ``tests/test_log_crash.py`` (25 realistic datasets, blocks of 50
 rows, values a function of the row index) and kills it (SIGKILL) at a random moment: one in
@@ -21,6 +22,12 @@ pass found a superblock whose end of allocation lay behind the file). Then, on w
 the controller, the runner's log) at a uniform moment of RUN_SECONDS; its values are unknown
 in advance, so the repaired log's series must equal, row for row, what a SWMR read of the crash
 log committed before the repair.
+
+``--mode repair`` kills the repair itself: a crash log is made once, then each case copies it,
+starts ``repair_log`` on the copy in a child and kills the child at a uniform moment of
+REPAIR_SPAN times one repair's wall time (timed once, in this process) after its imports; the
+log must then be either byte-identical to the crash log or repaired (plain h5py, every
+committed row as written), and a second repair must succeed.
 
 Outcomes: ``repaired`` (all of the above), ``clean`` (nothing to repair: killed before the
 first row, the header file closed), ``no_log`` (killed before ``run.h5`` existed),
@@ -57,6 +64,89 @@ EARLY_SECONDS = 1.0
 AFTER_FILE_SECONDS = 0.4  # the others: a uniform moment this long after run.h5 appeared
 RUN_SECONDS = 8.0  # --mode run: a uniform moment of this much wall time after the start
 RUN_ARGS = ["run", "scenarios/stand.yaml", "--set", "duration=3"]
+REPAIR_SPAN = 1.3  # --mode repair: kills over this many times one repair's wall time
+REPAIR_CHILD = """
+import sys
+from balancectl.log.reader import repair_log
+print("ready", flush=True)
+repair_log(sys.argv[1])
+print("done", flush=True)
+"""
+
+
+def crash_log(path: Path) -> int:
+    """A SWMR-flagged crash log of the writer child with at least one block; its committed
+    rows."""
+    for _ in range(20):
+        path.unlink(missing_ok=True)
+        child = subprocess.Popen(
+            [sys.executable, "-c", CHILD, str(path), str(BLOCK), "plain"],
+            stderr=subprocess.DEVNULL,
+            cwd=REPO_ROOT,
+        )
+        deadline = time.monotonic() + 30.0
+        while not path.exists() and time.monotonic() < deadline:
+            time.sleep(0.001)
+        time.sleep(0.5)
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+        committed = swmr_committed(path) if path.exists() else None
+        if committed and read_superblock(path).open_for_write:
+            return committed
+    raise RuntimeError("no crash log with rows after 20 tries")
+
+
+def repair_seconds(source: Path, work: Path) -> float:
+    """[s] Wall time of one repair of a copy of ``source``."""
+    copy = work / "run.h5"
+    shutil.copyfile(source, copy)
+    t0 = time.perf_counter()
+    repair_log(copy)
+    return time.perf_counter() - t0
+
+
+def kill_repair(
+    work: Path, source: Path, committed: int, rng: random.Random, span: float
+) -> dict[str, Any]:
+    path = work / "run.h5"
+    shutil.copyfile(source, path)
+    before = path.read_bytes()
+    delay = rng.uniform(0.0, span)
+    child = subprocess.Popen(
+        [sys.executable, "-c", REPAIR_CHILD, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        cwd=REPO_ROOT,
+        text=True,
+    )
+    try:
+        assert child.stdout is not None
+        child.stdout.readline()  # "ready": imports done
+        time.sleep(delay)
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+    case: dict[str, Any] = {"delay": round(delay, 4), "committed": committed}
+    if child.returncode != -signal.SIGKILL:
+        case["finished_first"] = child.returncode
+    case["left_work_file"] = any(p.name.endswith(".repairing") for p in work.iterdir())
+    untouched = path.read_bytes() == before
+    case["untouched"] = untouched
+    if not untouched:
+        try:
+            why = check_repaired(path, committed)
+        except (OSError, RuntimeError, KeyError, ValueError, SuperblockError) as exc:
+            why = f"plain h5py: {exc}"
+        if why is not None:
+            return {**case, "outcome": "FAILED", "why": f"after the killed repair: {why}"}
+    try:
+        done = repair_log(path)
+        why = check_repaired(path, committed)
+    except (BalancectlError, OSError, RuntimeError, KeyError, ValueError) as exc:
+        why = f"the second repair: {exc}"
+    if why is not None:
+        return {**case, "outcome": "FAILED", "why": why}
+    return {**case, "rows": done["rows"], "outcome": "untouched" if untouched else "repaired"}
 
 
 def swmr_rows(path: Path) -> dict[str, np.ndarray] | None:
@@ -200,7 +290,7 @@ def check_run(path: Path, seen: dict[str, np.ndarray] | None) -> str | None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--kills", type=int, default=1000)
-    parser.add_argument("--mode", choices=("writer", "run"), default="writer")
+    parser.add_argument("--mode", choices=("writer", "run", "repair"), default="writer")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=None, help="JSON of every case")
     parser.add_argument("--keep", type=Path, default=None, help="folder for FAILED cases' files")
@@ -210,10 +300,20 @@ def main(argv: list[str] | None = None) -> int:
     counts: Counter[str] = Counter()
     start = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="kill_anywhere_") as tmp:
+        if args.mode == "repair":
+            source = Path(tmp) / "crash" / "run.h5"
+            source.parent.mkdir()
+            committed = crash_log(source)
+            (Path(tmp) / "timing").mkdir()
+            span = REPAIR_SPAN * repair_seconds(source, Path(tmp) / "timing")
+            print(f"crash log of {committed} rows; kills over {span:.3f} s of its repair")
         for k in range(args.kills):
             work = Path(tmp) / f"k{k}"
             work.mkdir()
-            case = one_kill(work, rng, args.mode)
+            if args.mode == "repair":
+                case = kill_repair(work, source, committed, rng, span)
+            else:
+                case = one_kill(work, rng, args.mode)
             case["kill"] = k
             cases.append(case)
             counts[case["outcome"]] += 1
