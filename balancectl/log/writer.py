@@ -61,6 +61,12 @@ half the flush time of ``gzip`` level 1 + shuffle (7.8 ms against 14.4 ms per bl
 5 % larger, so the default is ``lzf``. lzf ships with h5py; a reader without h5py (MATLAB, C++)
 needs the lzf filter plugin, and ``compression="gzip"`` is there for such users.
 
+Checksums: every time series carries HDF5's Fletcher-32 filter after its compression (a
+checksum of each chunk's stored bytes, checked by HDF5 whenever it reads the chunk), and every
+static dataset the sha256 of its content in its attribute ``sha256`` (``checksum.py``: those are
+variable-length strings for the most part, whose bytes no filter covers). ``RunLog`` checks both
+when it opens a log. Their cost per row: ``log_checksum_us_per_row`` in ``make bench``.
+
 Determinism: nothing random or wall-clock is stored in a dataset (``track_times=False``); only
 the ``created_utc`` attribute and wall-clock signals (``control/solve_time``) differ between two
 identical runs on one machine and checkout. Block boundaries depend on the wall clock
@@ -103,6 +109,7 @@ from balancectl.errors import (
 )
 from balancectl.log import provenance as provenance_module
 from balancectl.log import schema
+from balancectl.log.checksum import SHA256_ATTR, content_sha256
 from balancectl.log.claim import OutputClaim
 from balancectl.log.provenance import Provenance
 from balancectl.log.schema import RunStatus, SignalSpec
@@ -151,6 +158,7 @@ class LogWriter:
         block_rows: int = 500,
         flush_seconds: float = 1.0,
         compression: str = "lzf",
+        fletcher32: bool = True,
         signal_specs: Mapping[str, SignalSpec] | None = None,
         overrides: Sequence[str] = (),
         provenance: Provenance | None = None,
@@ -169,6 +177,7 @@ class LogWriter:
         self._block_rows = block_rows
         self._flush_seconds = float(flush_seconds)
         self._compression = compression
+        self._fletcher32 = bool(fletcher32)  # False only to measure its cost (benchmarks/)
         self._joint_names = _check_names("joint_names", joint_names)
         self._foot_names = _check_names("foot_names", foot_names)
         self._texts = {
@@ -527,12 +536,19 @@ class LogWriter:
         ds = f.create_dataset(schema.DISTURBANCES_PUSHES, data=self._pushes)
         _describe(ds, schema.STATIC_SPECS[schema.DISTURBANCES_PUSHES])
         _write_provenance(f, self._provenance)
+        _seal_static(f)
 
     def _start_series(self, signals: Mapping[str, Any]) -> None:
         """First row: fix keys and shapes, create every dataset, switch SWMR on."""
         self._check_open()
         layout = [self._series_layout(key, value) for key, value in signals.items()]
-        filters: dict[str, Any] = {"compression": self._compression, "shuffle": True}
+        # Fletcher-32 after the compression: HDF5 checks each chunk's stored bytes when it reads
+        # the chunk, so a changed byte is an error ("damaged log"), never a wrong number.
+        filters: dict[str, Any] = {
+            "compression": self._compression,
+            "shuffle": True,
+            "fletcher32": self._fletcher32,
+        }
         if self._compression == "gzip":
             filters["compression_opts"] = GZIP_LEVEL
         B = self._block_rows
@@ -803,6 +819,16 @@ def _set_final_attrs(
     status_group.attrs[schema.STATUS_ATTR_REASON] = reason
     status_group.attrs[schema.STATUS_ATTR_STATUS] = status
     f.flush()
+
+
+def _seal_static(f: h5py.File) -> None:
+    """Store the sha256 of every dataset's content beside it (``checksum.SHA256_ATTR``, a
+    fixed-length string inside the checksummed object header): the static datasets are
+    variable-length strings for the most part, whose bytes no HDF5 filter covers."""
+    datasets: list[h5py.Dataset] = []
+    f.visititems(lambda _, obj: datasets.append(obj) if isinstance(obj, h5py.Dataset) else None)
+    for ds in datasets:
+        ds.attrs[SHA256_ATTR] = np.bytes_(content_sha256(ds))
 
 
 def _describe(ds: h5py.Dataset, spec: SignalSpec) -> None:
