@@ -13,6 +13,7 @@ ended: ``completed``, ``fell`` (base too low, or a link other than a foot on the
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import math
 import operator
 import signal
@@ -92,7 +93,22 @@ def _gains(robot: Robot, sc: Any) -> dict[str, Any]:
     return gains
 
 
-def plant_options(sc: Any) -> PlantOptions:
+def joint_damping(sc: Any, robot: Robot) -> np.ndarray:
+    """The scenario's ``plant.joint_damping`` as D [N m s/rad] per joint, in the YAML's order:
+    'urdf' = the prepared URDF's ``<dynamics damping>``; a number on every joint; a mapping
+    overrides the URDF's value of the joints it names."""
+    setting = sc.plant.joint_damping
+    if isinstance(setting, str):  # 'urdf' (the schema allows no other string)
+        return robot.urdf_joint_damping.copy()
+    if isinstance(setting, dict):
+        d = robot.urdf_joint_damping.copy()
+        for joint, value in setting.items():
+            d[robot.config.joints.index(joint)] = value
+        return d
+    return np.full(robot.n, float(setting))
+
+
+def plant_options(sc: Any, robot: Robot) -> PlantOptions:
     """The scenario's ``dt_sim``, ``contact`` and ``plant`` blocks as the plant's options."""
     c = sc.contact
     return PlantOptions(
@@ -106,6 +122,7 @@ def plant_options(sc: Any) -> PlantOptions:
             damping=c.contact_damping,
         ),
         joint_limits=bool(sc.plant.joint_limits),
+        joint_damping=tuple(joint_damping(sc, robot).tolist()),
     )
 
 
@@ -182,7 +199,7 @@ class Simulation:
         self._pd_servo = self._build_pd_servo()
         # The plant last: what can fail without it has failed by now, and what fails after it
         # closes it (an engine client left open would outlive the run).
-        self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc))
+        self.plant: Plant = make_plant(sc.plant.engine, robot, plant_options(sc, robot))
         try:
             self.plant.reset(self.s0)
             if self.welded:
@@ -510,6 +527,11 @@ def _open_log(path: Path, loaded: LoadedScenario, sim: Simulation, claim: Output
         "seed": int(sc.seed),
         "actuation": sim.controller.actuation,
         "plant_engine": sim.plant.engine,
+        # the plant's joint damping: the setting as written, and D per joint [N m s/rad]
+        "joint_damping": _damping_setting(sc.plant.joint_damping),
+        "joint_damping_values": json.dumps(
+            dict(zip(robot.config.joints, sim.plant.joint_damping.tolist(), strict=True))
+        ),
         "kernel_path": sim.kernel_path(),
         **_versions(sim.plant),
     }
@@ -536,6 +558,13 @@ def _open_log(path: Path, loaded: LoadedScenario, sim: Simulation, claim: Output
         overrides=loaded.overrides,  # the --set texts, kept apart in /provenance
     )
     return writer
+
+
+def _damping_setting(setting: Any) -> str:
+    """plant.joint_damping as the log's root attribute: 'urdf', the number, or the mapping's JSON."""
+    if isinstance(setting, str):
+        return setting
+    return json.dumps(setting) if isinstance(setting, dict) else repr(float(setting))
 
 
 class _InterruptFlag:

@@ -35,7 +35,10 @@ def robot(request):
 
 @pytest.fixture
 def world(robot):
-    w = PyBulletPlant(robot, PlantOptions(ground=False))
+    # with the URDF's joint damping (a scenario's default): the one-step test includes -D dq_j
+    w = PyBulletPlant(
+        robot, PlantOptions(ground=False, joint_damping=tuple(robot.urdf_joint_damping))
+    )
     yield w
     w.close()
 
@@ -103,9 +106,9 @@ def test_gravity_torques_agree(robot, world, rng):
 
 @pytest.mark.parametrize("velocity", [0.0, 0.3])
 def test_one_step_forward_dynamics_matches_aba(robot, world, rng, velocity):
-    """One PyBullet step under random torques, no contact, gravity on: the finite difference of the
-    velocities over the step equals pinocchio.aba to a relative 1e-5 (joint accelerations; from
-    rest, the base accelerations too)."""
+    """One PyBullet step under random torques, no contact, gravity on, the URDF's joint damping D:
+    the finite difference of the velocities over the step equals pinocchio.aba with tau - D dq_j to
+    a relative 1e-5 (joint accelerations; from rest, the base accelerations too)."""
     for _ in range(_random_states(robot.config.name)):
         s = ag.random_state(robot, rng, velocity=velocity)
         joint_err, full_err = ag.forward_dynamics_error(world, s, rng.uniform(-5.0, 5.0, robot.n))

@@ -28,18 +28,23 @@ TIGHT = 1e-12  # relative (or m): round-off of two double-precision rigid-body l
 
 @pytest.fixture(scope="module")
 def plant(icub):
-    p = MuJoCoPlant(icub, PlantOptions(ground=False))
+    # with the URDF's joint damping (a scenario's default): the dynamics tests include -D dq_j
+    p = MuJoCoPlant(icub, PlantOptions(ground=False, joint_damping=tuple(icub.urdf_joint_damping)))
     yield p
     p.close()
 
 
 def test_mass_and_dimensions_are_pinocchios(icub, plant):
-    """33.06 kg (not the 27.97 kg of a root welded to the world), nq/nv = 7 + n / 6 + n, no joint
-    damping left from the URDF, dt = options.dt."""
+    """33.06 kg (not the 27.97 kg of a root welded to the world), nq/nv = 7 + n / 6 + n, the joint
+    damping of the options (here the URDF's) on the controlled joints and none on the free joint,
+    explicit (no implicit Euler damping), dt = options.dt."""
     mass, _ = plant.mass_and_com()
     assert mass == pytest.approx(icub.model.mass, rel=TIGHT)
     assert (plant.m.nq, plant.m.nv) == (7 + icub.n, 6 + icub.n)
-    assert np.all(plant.m.dof_damping == 0.0)
+    np.testing.assert_array_equal(plant.m.dof_damping[plant.idx_v], icub.urdf_joint_damping)
+    assert plant.m.dof_damping.sum() == icub.urdf_joint_damping.sum()  # the free joint: none
+    assert np.all(plant.m.dof_dampingpoly == 0.0)
+    assert plant.m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP
     assert plant.m.opt.timestep == plant.dt == 1e-3
     assert set(plant.link_names) == set(icub.urdf_link_names)
 
@@ -75,13 +80,13 @@ def test_rigid_body_quantities_agree_with_pinocchio_to_round_off(icub, plant, rn
 
 
 def test_forward_dynamics_agrees_with_aba_to_round_off(icub, plant, rng):
-    """mj_forward's qacc as a mixed acceleration equals pinocchio.aba (random velocities, base
-    included), and so does one mj_step's finite difference: MuJoCo's semi-implicit Euler updates
+    """mj_forward's qacc as a mixed acceleration equals pinocchio.aba with the joint damping's
+    torque, tau - D dq_j (random velocities, base included), and so does one mj_step's finite difference: MuJoCo's semi-implicit Euler updates
     qvel by dt qacc and omega = R w_local is unchanged by the rotation exp(dt w) itself."""
     for _ in range(N_RANDOM):
         s = random_state(icub, rng, velocity=0.5)
         tau = rng.uniform(-5.0, 5.0, icub.n)
-        ref = aba_mixed(icub, s, tau)
+        ref = aba_mixed(icub, s, tau - plant.joint_damping * s.dq_j)
         acc = plant.mixed_acceleration(s, tau)
         assert np.abs(acc - ref).max() < TIGHT * np.abs(ref).max()
         joint_err, full_err = ag.forward_dynamics_error(plant, s, tau)
@@ -91,9 +96,11 @@ def test_forward_dynamics_agrees_with_aba_to_round_off(icub, plant, rng):
 @pytest.mark.parametrize("name", [r for r in available_robots() if r != "icub"])
 def test_every_other_robot_agrees_with_pinocchio_to_round_off(name, rng):
     """The robots of models/ beyond iCub (TALOS: its URDF's joint friction is taken out, as
-    PyBullet and Pinocchio have none), 2 random states: the same figures to 1e-12."""
+    PyBullet and Pinocchio have none; its URDF's joint damping is kept), 2 random states: the same
+    figures to 1e-12, ABA with tau - D dq_j."""
     robot = load_robot(name)
-    with MuJoCoPlant(robot, PlantOptions(ground=False)) as p:
+    damping = tuple(robot.urdf_joint_damping)
+    with MuJoCoPlant(robot, PlantOptions(ground=False, joint_damping=damping)) as p:
         assert p.mass_and_com()[0] == pytest.approx(robot.model.mass, rel=TIGHT)
         for _ in range(2):
             s = random_state(robot, rng, velocity=0.5)
@@ -103,8 +110,10 @@ def test_every_other_robot_agrees_with_pinocchio_to_round_off(name, rng):
             assert ag.round_trip_error(p, s) < TIGHT
             assert ag.gravity_error(p, s.with_velocity(np.zeros(6 + robot.n))) < TIGHT
             tau = rng.uniform(-5.0, 5.0, robot.n)
-            ref = aba_mixed(robot, s, tau)
+            ref = aba_mixed(robot, s, tau - p.joint_damping * s.dq_j)
             assert np.abs(p.mixed_acceleration(s, tau) - ref).max() < TIGHT * np.abs(ref).max()
+            joint_err, _ = ag.forward_dynamics_error(p, s, tau)
+            assert joint_err < 1e-11
 
 
 def test_free_flight_conserves_centroidal_momentum(icub, rng):

@@ -12,7 +12,7 @@ import pinocchio as pin
 from balancectl.model.config import RobotConfig, load_robot_config
 from balancectl.model.pinocchio_model import PinocchioModel
 from balancectl.model.state import RobotState
-from balancectl.model.urdf import PreparedUrdf, prepare_urdf
+from balancectl.model.urdf import PreparedUrdf, prepare_urdf, urdf_joint_dynamics
 
 
 @dataclass
@@ -26,6 +26,12 @@ class Robot:
         """The links of the prepared URDF (Pinocchio's BODY frames): what pushes and contacts name."""
         m = self.model.model
         return frozenset(f.name for f in m.frames if f.type == pin.FrameType.BODY)
+
+    @cached_property
+    def urdf_joint_damping(self) -> np.ndarray:
+        """Each controlled joint's ``<dynamics damping>`` of the prepared URDF [N m s/rad], in
+        the YAML's joint order (iCubGazeboV2_5: 1.0 everywhere; TALOS: 1.0 torso and arms, 0 legs)."""
+        return urdf_joint_dynamics(self.urdf.text, self.config.joints, "damping")
 
     @property
     def n(self) -> int:

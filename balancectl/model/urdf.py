@@ -190,6 +190,26 @@ def prepare_urdf_text(config: RobotConfig, source: Path) -> tuple[str, list[str]
     return text, removed, locked
 
 
+def urdf_joint_dynamics(text: str, joints: list[str] | tuple[str, ...], key: str) -> np.ndarray:
+    """Each joint's ``<dynamics key="...">`` of a URDF text (``damping`` [N m s/rad] or
+    ``friction`` [N m]), in the order of ``joints``; 0 where a joint has none (URDF's default)."""
+    root = ET.fromstring(text)
+    by_name = {j.get("name"): j for j in root.findall("joint")}
+    out = np.zeros(len(joints))
+    for i, name in enumerate(joints):
+        joint = by_name.get(name)
+        if joint is None:
+            raise UnknownNameError("joint", name, sorted(n for n in by_name if n), where="URDF")
+        dyn = joint.find("dynamics")
+        value = dyn.get(key) if dyn is not None else None
+        if value is not None:
+            try:
+                out[i] = float(value)
+            except ValueError:
+                raise ModelError(f"URDF joint {name}: <dynamics {key}={value!r}>") from None
+    return out
+
+
 def _attr(el: ET.Element, key: str) -> str:
     """An attribute the URDF must have (a clear error, not a None, when it is missing)."""
     value = el.get(key)

@@ -7,12 +7,15 @@ finished human text (and optionally a sub-``key``), which ``balancectl.scenario.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import (
+    BeforeValidator,
     Field,
+    WithJsonSchema,
     ValidationInfo,
     field_validator,
     model_validator,
@@ -290,6 +293,31 @@ class Contact(_Model):
 PlantEngine = Literal["pybullet", "mujoco", "mock"]
 
 
+def _joint_damping(value: Any) -> Any:
+    """plant.joint_damping: 'urdf', a nonnegative number, or a mapping joint -> nonnegative
+    number (the joint names are checked against the robot by Scenario)."""
+    if value == "urdf":
+        return value
+    if isinstance(value, dict):
+        for joint, v in value.items():
+            if not isinstance(joint, str) or not (_nonneg_number(v)):
+                raise fail(
+                    f"joint {show(joint)}: expected a nonnegative number [N m s/rad], got {show(v)}",
+                    key=str(joint),
+                )
+        return {joint: float(v) for joint, v in value.items()}
+    if _nonneg_number(value):
+        return float(value)
+    raise fail(
+        "expected 'urdf' (the URDF's <dynamics damping>), a nonnegative number [N m s/rad] or a "
+        f"mapping joint -> nonnegative number, got {show(value)}"
+    )
+
+
+def _nonneg_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+
+
 class Plant(_Model):
     """The simulated robot: which physics engine, and what it enforces that the model does not."""
 
@@ -306,6 +334,28 @@ class Plant(_Model):
         description=(
             "The engine enforces the URDF joint limits (false: off, to measure what the limits do; "
             "no controller here knows them either way)."
+        ),
+    )
+    joint_damping: Annotated[
+        Literal["urdf"] | float | dict[str, float],
+        BeforeValidator(_joint_damping),
+        WithJsonSchema(
+            {
+                "anyOf": [
+                    {"const": "urdf"},
+                    {"type": "number", "minimum": 0},
+                    {"type": "object", "additionalProperties": {"type": "number", "minimum": 0}},
+                ]
+            }
+        ),
+    ] = Field(
+        default="urdf",
+        description=(
+            "Viscous joint damping D [N m s/rad], applied by the engine as -D dq_j at every "
+            "physics step: 'urdf' (the default) = each joint's <dynamics damping> of the robot's "
+            "URDF (iCubGazeboV2_5: 1.0, as the 2016 Gazebo iCub; TALOS: 1.0 torso and arms, 0 "
+            "legs); a number = that on every joint (0 = none, the rigid-body model exactly); a "
+            "mapping joint -> number overrides the URDF's value of the joints it names."
         ),
     )
 
@@ -378,6 +428,20 @@ class Scenario(_Model):
             error = UnknownNameError("robot", robot, valid)
             raise fail(f"{error} (the *.yaml files in {models_dir()})")
         return robot
+
+    @model_validator(mode="after")
+    def _damped_joints_exist(self) -> Scenario:
+        """plant.joint_damping's mapping names joints of the robot."""
+        damping = self.plant.joint_damping
+        if isinstance(damping, dict):
+            from balancectl.model.config import load_robot_config
+
+            joints = load_robot_config(self.robot).joints
+            for joint in damping:
+                if joint not in joints:
+                    error = UnknownNameError("joint", joint, joints, where=f"robot {self.robot}")
+                    raise fail(str(error), key=f"/plant.joint_damping.{joint}")
+        return self
 
     @field_validator("dt_sim")
     @classmethod

@@ -54,12 +54,13 @@ def gravity_error(plant: Plant, s: RobotState) -> float:
 
 def forward_dynamics_error(plant: Plant, s: RobotState, tau: np.ndarray) -> tuple[float, float]:
     """One engine step (no contact, gravity on) from ``s`` under ``tau``: relative error of the
-    finite-difference acceleration against ABA, (joints only, all coordinates)."""
+    finite-difference acceleration against ABA with the plant's joint damping, tau - D dq_j
+    (joints only, all coordinates)."""
     plant.reset(s)
     plant.apply_torques(tau)
     plant.step()
     fd = (plant.read_state().nu - s.nu) / plant.dt
-    ref = aba_mixed(plant.robot, s, tau)
+    ref = aba_mixed(plant.robot, s, tau - plant.joint_damping * s.dq_j)
     scale = np.abs(ref).max()
     return float(np.abs(fd[6:] - ref[6:]).max() / scale), float(np.abs(fd - ref).max() / scale)
 

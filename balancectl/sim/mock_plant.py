@@ -13,7 +13,8 @@ backend for the same reason). What it is, exactly:
   stabilisation of the drift, ``BAUMGARTE_HZ``), solved with the equations of motion as one KKT
   system, M a + h = S^T tau + J_ext^T w_ext + J_c^T lambda; lambda is the ground-on-foot wrench;
 * semi-implicit Euler: v <- v + a dt, q <- q (+) v dt on the configuration manifold;
-* no joint limits, no torque saturation (the runner saturates), no damping.
+* no joint limits, no torque saturation (the runner saturates); the joint damping of
+  ``options.joint_damping`` (-D dq_j, explicit), none by default.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ class MockPlant(Plant):
         self._f_ext = np.zeros(nv)  # generalised external forces of this step
         self._welds: dict[str, pin.SE3] = {}  # side -> world pose of the welded sole frame
         self._wrench: dict[str, np.ndarray] = {}  # side -> last step's ground-on-foot wrench, world
+        self._damped = bool(np.any(self.joint_damping))
         w = 2.0 * np.pi * BAUMGARTE_HZ
         self._kp, self._kd = w * w, 2.0 * w
         self._frame_of_link = {
@@ -106,6 +108,8 @@ class MockPlant(Plant):
         M = np.triu(M) + np.triu(M, 1).T
         h = pin.rnea(model, data, q, v, np.zeros(model.nv))  # C(q, v) v + g(q)
         rhs = self._tau + self._f_ext - h
+        if self._damped:  # options.joint_damping: -D dq_j at the step's start velocity
+            rhs[self.pm.idx_v] -= self.joint_damping * v[self.pm.idx_v]
         sides = list(self._welds)
         if sides:
             # Frame kinematics at (q, v, a = 0): the frame accelerations are then Jdot v.

@@ -10,8 +10,10 @@ differently from the other two libraries is fixed here, in code:
 * Links on fixed joints (feet, hands, head...) are fused into their parent by default: ``fusestatic``
   is turned off so that every URDF link is a MuJoCo body, addressed by its URDF name (the dynamics
   are the same: a fixed body adds its inertia to its parent's composite inertia either way).
-* The URDF's ``<dynamics damping="1.0">`` becomes MuJoCo joint damping; PyBullet runs with none
-  (pybullet_plant.py sets it to 0) and Pinocchio's model has none: set to 0.
+* Joint damping is ``options.joint_damping`` (what the URDF import made of ``<dynamics
+  damping>`` is replaced), MuJoCo's ``dof_damping``; its Euler integrator's implicit treatment of
+  it is turned off (``mjDSBL_EULERDAMP``), so that the damping torque is -D dq_j of the step's
+  start velocity, as in PyBullet and in Gazebo's ODE joints: one step is ABA with tau - D dq_j.
 * A URDF ``<dynamics friction>`` (TALOS has 1.0) becomes MuJoCo's dry joint friction
   (``frictionloss``, a constraint); PyBullet does not apply it and Pinocchio's ABA has none: 0.
 * The timestep is ``options.dt`` (MuJoCo's default is 2 ms), the integrator MuJoCo's semi-implicit
@@ -110,6 +112,7 @@ class MuJoCoPlant(Plant):
         spec.option.timestep = self.dt
         spec.option.gravity = [0.0, 0.0, float(options.gravity)]
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)  # explicit damping
         spec.option.cone = CONE
         spec.option.impratio = IMPRATIO
         spec.option.iterations = SOLVER_ITERATIONS
@@ -118,8 +121,13 @@ class MuJoCoPlant(Plant):
         torsion, rolling = float(c.spinning_friction), float(c.rolling_friction)
         condim = 6 if rolling > 0.0 else 4 if torsion > 0.0 else 3
         friction = [float(c.mu), torsion, rolling]
+        damping = dict(zip(cfg.joints, self.joint_damping.tolist(), strict=True))
         for j in spec.joints:
-            j.damping = np.zeros_like(np.asarray(j.damping))  # PyBullet's and Pinocchio's: none
+            # MuJoCo's damping is a polynomial in the joint velocity (linear, then higher terms):
+            # the linear coefficient is options.joint_damping, the rest 0 (not the import's)
+            coeffs = np.zeros_like(np.asarray(j.damping, dtype=float))
+            coeffs[0] = damping.get(j.name, 0.0)
+            j.damping = coeffs
             j.frictionloss = 0.0  # a URDF <dynamics friction> (TALOS): dry friction in MuJoCo only
             j.solref_limit = solref
             j.solimp_limit = list(SOLIMP)

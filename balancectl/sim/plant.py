@@ -82,6 +82,25 @@ class PlantOptions:
     ground: bool = True  # a ground plane at z = 0
     contact: ContactParameters = field(default_factory=ContactParameters)
     joint_limits: bool = True  # the engine enforces the URDF limits of the controlled joints
+    # Viscous joint damping D [N m s/rad], one per controlled joint in the robot YAML's order: the
+    # engine applies tau_j - D dq_j at every physics step (explicitly: the damping torque of the
+    # step's start velocity, as Gazebo's ODE joints). () = none. (runner.joint_damping resolves a
+    # scenario's plant.joint_damping, by default the URDF's <dynamics damping>, into this.)
+    joint_damping: tuple[float, ...] = ()
+
+
+def joint_damping_vector(robot: Robot, damping: tuple[float, ...]) -> np.ndarray:
+    """``PlantOptions.joint_damping`` as an (n,) array [N m s/rad] (zeros for ``()``); a wrong
+    length or a negative or non-finite value is a PlantError."""
+    if not damping:
+        return np.zeros(robot.n)
+    d = np.array(damping, dtype=float)
+    if d.shape != (robot.n,) or not np.all(np.isfinite(d)) or np.any(d < 0.0):
+        raise PlantError(
+            f"joint_damping: expected {robot.n} finite nonnegative numbers (N m s/rad, one per "
+            f"joint of {robot.config.name}), got {list(damping)}"
+        )
+    return d
 
 
 @dataclass(frozen=True)
@@ -117,6 +136,7 @@ class Plant(ABC):
         self.robot = robot
         self.options = options
         self.dt = float(options.dt)
+        self.joint_damping = joint_damping_vector(robot, options.joint_damping)
 
     # -- state -------------------------------------------------------------------------------
     @abstractmethod

@@ -7,8 +7,9 @@ The only module of balancectl that imports pybullet. Conventions handled here, i
   :meth:`PyBulletPlant.read_state` convert.
 * PyBullet's joint order differs from balancectl's: joints are mapped by name.
 * Default velocity motors are disabled (VELOCITY_CONTROL with zero force), and link linear/angular
-  damping and joint damping are set to zero: the defaults were measured to make one-step
-  accelerations 23% off the rigid-body model.
+  damping is set to zero (the defaults were measured to make one-step accelerations 23% off the
+  rigid-body model). Joint damping is ``options.joint_damping`` (by a scenario's default the
+  URDF's ``<dynamics damping>``), PyBullet's explicit ``jointDamping``.
 * The robot is loaded with ``URDF_USE_INERTIA_FROM_FILE`` (PyBullet otherwise recomputes inertia
   from collision shapes) and without ``URDF_MERGE_FIXED_LINKS`` (see model/urdf.py).
 
@@ -179,6 +180,13 @@ class PyBulletPlant(Plant):
                     contactStiffness=contact_stiffness,
                     contactDamping=contact_damping,
                 )
+        # The joint damping D of options.joint_damping (PyBullet's own, from the URDF, was zeroed
+        # above): Bullet's jointDamping, which stepSimulation applies as the explicit torque
+        # -D dq_j of the step's start velocity, before the forward dynamics (tests/
+        # test_engines_agree.py checks one step against pinocchio.aba with tau - D dq_j).
+        for idx, d in zip(self.joint_indices, self.joint_damping.tolist(), strict=True):
+            if d:
+                p.changeDynamics(self.body, idx, jointDamping=d)
         p.changeDynamics(self.body, -1, maxJointVelocity=1000.0)
         if not joint_limits:
             for idx in self.joint_indices:
