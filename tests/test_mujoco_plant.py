@@ -81,8 +81,9 @@ def test_rigid_body_quantities_agree_with_pinocchio_to_round_off(icub, plant, rn
 
 def test_forward_dynamics_agrees_with_aba_to_round_off(icub, plant, rng):
     """mj_forward's qacc as a mixed acceleration equals pinocchio.aba with the joint damping's
-    torque, tau - D dq_j (random velocities, base included), and so does one mj_step's finite difference: MuJoCo's semi-implicit Euler updates
-    qvel by dt qacc and omega = R w_local is unchanged by the rotation exp(dt w) itself."""
+    torque, tau - D dq_j (random velocities, base included), and so does one mj_step's finite
+    difference: MuJoCo's semi-implicit Euler updates qvel by dt qacc (its implicit damping off) and
+    omega = R w_local is unchanged by the rotation exp(dt w) itself."""
     for _ in range(N_RANDOM):
         s = random_state(icub, rng, velocity=0.5)
         tau = rng.uniform(-5.0, 5.0, icub.n)

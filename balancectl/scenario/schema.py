@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 from pydantic import (
     BeforeValidator,
     Field,
-    WithJsonSchema,
     ValidationInfo,
+    WithJsonSchema,
     field_validator,
     model_validator,
 )
