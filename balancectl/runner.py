@@ -189,6 +189,7 @@ class Simulation:
             self.references,
             _gains(robot, sc),
             options,
+            joint_damping(sc, robot),
         )
         self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
         self.tau_max = np.ascontiguousarray(cfg.tau_max, dtype=float)

@@ -124,3 +124,27 @@ def test_the_log_records_the_damping(tmp_path):
         values = json.loads(f.attrs["joint_damping_values"])
     assert list(values) == list(icub.config.joints)
     assert values["r_elbow"] == 0.5 and values["l_elbow"] == 1.0
+
+
+def _joint_velocities(tmp_path, name: str, engine: str, sets: list[str]) -> np.ndarray:
+    loaded = load_scenario(
+        SCENARIOS / "nava_two_feet.yaml", ["duration=0.3", f"plant.engine={engine}", *sets]
+    )
+    result = run(loaded, out=tmp_path / f"{name}.h5")
+    assert result.status == "completed", result.reason
+    with h5py.File(result.path) as f:
+        return f["state/joint_velocities"][...]
+
+
+@pytest.mark.parametrize("engine", ["mock", "pybullet", "mujoco"])
+def test_compensation_with_one_physics_step_per_tick_is_the_undamped_plant(tmp_path, engine):
+    """controller.compensate_joint_damping at 1 kHz with dt_sim = 1 ms: the plant's explicit
+    -D dq_j is of the very velocity the controller read, so tau + D dq_j cancels it and the damped
+    run is the undamped one to round-off; without the compensation it is not (by 1e-2 rad/s)."""
+    undamped = _joint_velocities(tmp_path, "d0", engine, ["plant.joint_damping=0"])
+    compensated = _joint_velocities(tmp_path, "dc", engine, [])  # the defaults: 'urdf', true
+    uncompensated = _joint_velocities(
+        tmp_path, "du", engine, ["controller.compensate_joint_damping=false"]
+    )
+    assert np.abs(compensated - undamped).max() < 1e-9
+    assert np.abs(uncompensated - undamped).max() > 1e-3

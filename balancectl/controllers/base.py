@@ -49,6 +49,9 @@ class ControlContext:
     references: Any  # balancectl.controllers.references.References
     gains: dict[str, Any]  # the resolved gain block (robot defaults + scenario)
     options: dict[str, Any]  # the rest of the scenario's controller block
+    # the plant's viscous joint damping D [N m s/rad] per joint (plant.joint_damping resolved), for
+    # a controller that compensates it; None: none
+    joint_damping: np.ndarray | None = None
 
 
 class Controller(ABC):

@@ -31,6 +31,11 @@ One tick (:meth:`MomentumController.evaluate`):
   and on the momentum constraint (16c) G f = Hdot* + m g e_3 it is tau_c - J_bar_j^T f with tau_c
   independent of f: the torque map of the QP (:class:`balancectl.controllers.wrench_qp.TorqueMap`).
 
+The plant's viscous joint damping (plant.joint_damping, D: the URDF's <dynamics damping>; not the
+paper's selection matrix B of eq. 1) is not in eq. (1)'s model; ``compensate_joint_damping`` (the
+default) adds D qdot_j to the torques (:meth:`MomentumController.damping_compensated`), which
+cancels it exactly when the control period is one physics step, and is held between ticks else.
+
 Lambda^+ is the exact right pseudo-inverse Lambda^T (Lambda Lambda^T)^-1, with no damping: a
 Tikhonov term of only 1e-10 x the mean eigenvalue of Lambda Lambda^T (cond 1.1e4 on the left foot at
 home) was measured to leave |Lambda Lambda^+ - 1| = 3e-7, enough to break the constraint (15a) relies
@@ -635,6 +640,14 @@ class MomentumController(Controller):
         self._I_com = np.zeros(3)
         self._reset_done = False
         self._zero_n = np.zeros(self.n)
+        # controller.compensate_joint_damping: the plant's D (None: nothing to compensate)
+        D = ctx.joint_damping
+        compensate = bool(opts.get("compensate_joint_damping", True))
+        self.D_comp = (
+            np.asarray(D, dtype=float).copy()
+            if compensate and D is not None and np.any(D)
+            else None
+        )
 
     # -- set-up at the first tick ------------------------------------------------------------
     def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
@@ -1007,6 +1020,16 @@ class MomentumController(Controller):
         del status  # 1: the damped Lambda^+ of a singular stance (as lambda_and_pinv)
         return _Core(TorqueMap(tau_c, T_f), G, h_u, r_feet)
 
+    def damping_compensated(self, tau: np.ndarray, dq_j: np.ndarray) -> np.ndarray:
+        """tau + D qdot_j (controller.compensate_joint_damping): the plant applies tau - D qdot_j
+        (plant.joint_damping), which eq. (1)'s rigid-body model M nudot + h = B tau + J^T f
+        (B: the paper's selection matrix) lacks; the sum makes the torque the joints receive the
+        model's tau at the tick (held until the next tick, while qdot_j moves). ``tau`` itself
+        when there is nothing to compensate."""
+        if self.D_comp is None:
+            return tau
+        return tau + self.D_comp * dq_j
+
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
         terms = self.evaluate(t, state, mq)
         dt = self.ctx.dt_control
@@ -1029,9 +1052,10 @@ class MomentumController(Controller):
             Hdot_residual = terms.G @ f  # G f - m g e_3 - Hdot*: what (16c) misses
             Hdot_residual -= self._gravity_wrench
             Hdot_residual -= terms.Hdot_star
-        n_saturated = terms.n_saturated
+        tau = self.damping_compensated(terms.tau, state.dq_j)
+        n_saturated = terms.n_saturated if tau is terms.tau else None
         if n_saturated is None:
-            n_saturated = sum(map(operator.gt, map(abs, terms.tau.tolist()), self._tau_max_list))
+            n_saturated = sum(map(operator.gt, map(abs, tau.tolist()), self._tau_max_list))
         signals = {
             "H_tilde": terms.H_tilde,
             "I_H": terms.I_H,
@@ -1043,7 +1067,7 @@ class MomentumController(Controller):
             "tau_saturated": n_saturated,
         }
         return Command(
-            tau=terms.tau,
+            tau=tau,
             q_j_desired=terms.q_j_desired,
             com_desired=terms.com_desired,
             momentum_desired=terms.H_d,

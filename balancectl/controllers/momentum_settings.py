@@ -7,7 +7,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from balancectl.fields import Gain3, Gain3OrZero, GainN, Number, SettingsModel, gain_field
+from balancectl.fields import Boolean, Gain3, Gain3OrZero, GainN, Number, SettingsModel, gain_field
 
 
 class MomentumGainSettings(SettingsModel):
@@ -93,6 +93,14 @@ class MomentumSettings(SettingsModel):
             "form (mex-wholebodymodel, damped N_Lambda at q_j(0)); 'authors_simulink' = the "
             "Simulink torqueBalancing form (damped Lambda^+ everywhere; Python path only); "
             "'diagonal' = eq. (15c)'s gains with eq. (22)'s integral."
+        ),
+    )
+    compensate_joint_damping: Boolean = Field(
+        default=True,
+        description=(
+            "Add the plant's joint damping torque D qdot_j (plant.joint_damping) to the commanded "
+            "torques, so that the controller's rigid-body model (the same URDF) holds; false = "
+            "as the authors' controllers, which had no such term."
         ),
     )
     postural_regularization: PosturalRegularization = Field(
