@@ -8,8 +8,12 @@ description: >
   form of their "new postural task": controller.postural authors_matlab), generTraj_SoT.m (5 cm,
   0.3 Hz along y, amplitude ramp 1 - exp(-t/0.25)), integrateForwardDynamics_SoT.m (the start
   posture for the left foot, swing leg adjusted below; torso order pitch, roll, yaw assumed; their
-  wrist pronosupination is not in this model) and forwardDynamics_SoT.m (an ODE: the controller is evaluated
-  continuously, here at 1 kHz; the run stops with an error within 0.01 rad of a joint limit).
+  wrist pronosupination is not in this model) and forwardDynamics_SoT.m. The plant as theirs:
+  that simulator integrates dNu = M \ (Jc' fc + [0; tau] - h) (no joint damping, no friction: the
+  rigid-body model; plant.joint_damping 0) with MATLAB's variable-step ode15s (RelTol 1e-5,
+  AbsTol 1e-5, output every 0.01 s over 10 s; integrateForwardDynamics_SoT.m) and evaluates the
+  controller inside the ODE's right-hand side, continuously: here 1 kHz physics and control, the
+  closest this runner comes (the run stops with an error within 0.01 rad of a joint limit).
   Run the classical variant (their use_Orientation = 0: diagonal impedances, no angular integral)
   with --set controller.variant=classical.
 robot: icub
@@ -70,6 +74,9 @@ controller:
     kp_postural: [1.0, 1.0, 1.0,  0.75, 0.75, 0.75, 0.25,  0.75, 0.75, 0.75, 0.25,
                   3.5, 3.5, 3.25, 1.5, 0.5, 0.5,  1.0, 1.0, 1.0, 0.5, 0.5, 0.5]
     kd_postural: 0.125                 # their 0.5 * ones / 4
+  compensate_joint_damping: false      # their controller had no such term (and no damping to meet)
+plant:
+  joint_damping: 0   # their simulator's rigid-body dynamics: no joint damping
 stop:
   max_joint_error: 3.0
 log:

@@ -5,8 +5,8 @@ description: >
   controllers/torqueBalancing/initTorqueBalancing.m at 54601b9 (2016-03-04, the IROS
   submission's master: CONFIG.Ts = 0.01, a 100 Hz controller), robots/icubGazeboSim/gains.m there
   (two feet: CoM gains 50 with 2 sqrt(50) damping, angular momentum gains 10 and 2 sqrt(10),
-  impedances torso 10/10/20, arms 10/10/10/8, legs 30/30/30/60/10/10, dampings 0, here 0.125 as in their MATLAB simulator) and the postural
-  form of src/balancingController.m (later in 2016: damped Lambda^+ with reg.pinvDamp 0.01,
+  impedances torso 10/10/20, arms 10/10/10/8, legs 30/30/30/60/10/10, dampings 0) and the
+  postural form of src/balancingController.m (later in 2016: damped Lambda^+ with reg.pinvDamp 0.01,
   pinv(N M_bar, 1e-5), reg.impedances 0.1, reg.dampings 0: controller.postural authors_simulink).
   At 54601b9 that Simulink model ran the classical law with diagonal impedances and
   reg.pinvDamp 1e-6 (run with --set controller.variant=classical). The start posture is the
@@ -14,16 +14,22 @@ description: >
   integrateForwardDynamics_SoT.m: torso -10/0/0, arms -20/30/0/45, legs 25.5/0.1/0/-18.5/-5.5/-0.1
   deg; torso order pitch, roll, yaw assumed). The reference is the paper's (5 cm, 0.3 Hz along y)
   with the MATLAB ramp 1 - exp(-t/0.25); their Gazebo demo file used 3.5 cm at 0.35 Hz.
-  Controller period: theirs was 10 ms, but in PyBullet a 100 Hz zero-order hold diverges within
-  1-3 s whatever the gains and form (this scenario: classical 2.2 s, authors_matlab 1.2 s; also
-  nava_two_feet classical at 2.9 s and nava_one_foot classical falls at 1.2 s); at 200 Hz
-  classical runs but authors_matlab diverges at 10 s and authors_simulink at 3.7 s. Hence 1 kHz
-  here (--set control_rate=100 for theirs). Even at 1 kHz authors_simulink does not hold the
-  momentum on two feet (RMS |H~| 0.91 over 6 s); --set controller.postural=authors_matlab settles.
+  The plant as theirs: the controller at 100 Hz (their 10 ms), a zero-order hold between ticks
+  (gazebo-yarp-plugins 5e0c1f9, ControlBoardDriver.cpp onUpdate on WorldUpdateBegin: the last
+  torque reference re-sent at every physics step),
+  and viscous joint damping 1 N m s/rad on every joint, the 2016 Gazebo iCub's
+  (robotology-legacy/icub-gazebo-legacy b3fc742, icub/icub.sdf: <damping>1</damping>, friction
+  0; icub-models' iCubGazeboV2_5 URDF has the same 1.0), which their controller did not
+  compensate (no such term in the Simulink model's controllerFCN at 54601b9: its h is the
+  rigid-body bias; controller.compensate_joint_damping false). With the damping, 10 s at 100 Hz
+  complete for this form, for classical and for authors_matlab, at RMS |H~| ~0.2 (the damping is
+  a model error the controller does not know); with --set plant.joint_damping=0 each diverges
+  within 2 s (tests/test_nava_authors_plant.py). Their dampings 0 are 0.125 here (the schema's
+  postural gains are positive; 1e-9 gives the same RMS |H~| to 0.5 %).
 robot: icub
 duration: 60.0
 dt_sim: 0.001
-control_rate: 1000
+control_rate: 100     # their CONFIG.Ts = 0.01
 stance:
   feet: both
 initial_state:
@@ -70,9 +76,12 @@ controller:
     ki_ang: 10.0        # their PAngularMomentum
     kp_postural: [10, 10, 20,  10, 10, 10, 8,  10, 10, 10, 8,
                   30, 30, 30, 60, 10, 10,  30, 30, 30, 60, 10, 10]
-    # their gain.dampings = 0 * sqrt(impedances) (Gazebo's joint damping stood in); a positive
-    # value is needed here: the custom MATLAB simulator's 0.125
+    # their gain.dampings = 0 * sqrt(impedances) (Gazebo's joint damping stood in); the schema
+    # takes positive gains: the custom MATLAB simulator's 0.125
     kd_postural: 0.125
+  compensate_joint_damping: false   # their controllers had no such term
+plant:
+  joint_damping: 1.0   # the 2016 Gazebo iCub's <damping>1</damping> on every joint
 stop:
   max_joint_error: 3.0
 log:
