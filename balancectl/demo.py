@@ -41,6 +41,7 @@ class Section:
     figures: list[tuple[str, Path]] = field(default_factory=list)  # (caption, file)
     claims: list = field(default_factory=list)
     engine: str = ""  # the plant engine of its runs (set by main)
+    plant: str = ""  # the plant of its runs: control rate, joint damping (plant_label)
 
 
 # The engines every claim is checked on. ENGINE is the one the sections run on now: _compare
@@ -52,6 +53,43 @@ ENGINE: str | None = None
 def _engines() -> list[str]:
     names = os.environ.get("BALANCECTL_DEMO_ENGINES", ",".join(ENGINES))
     return [e.strip() for e in names.split(",") if e.strip()]
+
+
+# The plants each Nava claim runs on (issue 21): the ideal plant (the rigid-body model, 1 kHz, no
+# joint damping: the authors' custom MATLAB simulator integrated it with ode15s, the controller
+# evaluated continuously) and the authors' Gazebo plant (their 10 ms controller, the 2016 Gazebo
+# iCub's 1 N m s/rad joint damping, which their controllers did not compensate).
+NAVA_PLANTS = {
+    "ideal": ("control_rate=1000", "plant.joint_damping=0"),
+    "authors_gazebo": (
+        "control_rate=100",
+        "plant.joint_damping=1",
+        "controller.compensate_joint_damping=false",
+    ),
+}
+
+
+def plant_label(log_path: Path) -> str:
+    """A run's plant as its log records it: control rate, joint damping D and, for a controller
+    with the option, whether it compensates D (e.g. '100 Hz, D = 1 N m s/rad, uncompensated')."""
+    import yaml
+
+    from balancectl.log import RunLog
+
+    with RunLog(log_path) as log:
+        attrs = log.attrs
+        rate = 1.0 / float(attrs["dt_control"])
+        values = sorted(set(json.loads(attrs.get("joint_damping_values", "{}")).values()))
+        controller = (yaml.safe_load(log.resolved_yaml) or {}).get("controller", {})
+    if not values or values == [0.0]:
+        damping = "no joint damping"
+    elif len(values) == 1:
+        damping = f"D = {values[0]:g} N m s/rad"
+    else:
+        damping = f"D = {values[0]:g}..{values[-1]:g} N m s/rad"
+    if "compensate_joint_damping" in controller and damping != "no joint damping":
+        damping += ", compensated" if controller["compensate_joint_damping"] else ", uncompensated"
+    return f"{rate:g} Hz, {damping}"
 
 
 def _scale() -> float:
@@ -154,12 +192,23 @@ def _table(result) -> str:
     return "\n".join(rows)
 
 
-def _compared(sec: Section, name: str, scenario: str, vary: str, out: Path, duration: float):
-    """_compare, with its command and metrics table appended to the section's text."""
-    result, logs = _compare(name, scenario, vary, out, duration)
+def _compared(
+    sec: Section,
+    name: str,
+    scenario: str,
+    vary: str,
+    out: Path,
+    duration: float,
+    extra: Sequence[str] = (),
+):
+    """_compare, with its command and metrics table appended to the section's text and its
+    plant recorded."""
+    result, logs = _compare(name, scenario, vary, out, duration, extra)
+    sets = "".join(f" --set {e}" for e in extra)
     sec.text.append(
-        f"`balancectl compare scenarios/{scenario} --vary {vary}`:\n\n" + _table(result)
+        f"`balancectl compare scenarios/{scenario} --vary {vary}{sets}`:\n\n" + _table(result)
     )
+    sec.plant = plant_label(next(iter(logs.values())))
     return result, logs
 
 
@@ -231,75 +280,91 @@ def nava_sections(out: Path) -> list[Section]:
             "not in the paper: PyBullet's joint limits off (the README's explanation of Figs. 1, 4)",
         ),
     ):
-        beyond = BEYOND.get(name)  # the explanation's tests: the paper's predictions again
-        print(f"[demo] {name}: classical vs corrected, {duration * _scale():g} s each", flush=True)
-        sec = Section(f"Nava et al. 2016 — {name}", figs)
-        if "two_feet" not in name and not beyond:
-            res = analyze(load_scenario(scenarios_dir() / scenario).scenario)
-            sec.text.append(
-                "Linearisation about (q_j^d, 0), left foot welded (`balancectl analyze scenarios/"
-                f"{scenario}`):\n\n" + _eigen_text(res)
+        # two feet: on the authors' Gazebo plant too (their Figs. 3, 5 came from Gazebo)
+        for plant in ("ideal", "authors_gazebo") if "two_feet" in name else ("ideal",):
+            beyond = BEYOND.get(name)  # the explanation's tests: the paper's predictions again
+            print(
+                f"[demo] {name} ({plant}): classical vs corrected, {duration * _scale():g} s each"
             )
-        result, logs = _compared(sec, name, scenario, vary, out, duration)
-        for f in result.written:
-            if f.suffix == ".png" and f.stem in ("compare_errors", "compare_com"):
-                sec.figures.append(
-                    (f"{name}: {f.stem.replace('_', ' ')} (classical vs corrected)", f)
+            sec = Section(f"Nava et al. 2016 — {name} ({plant} plant)", figs)
+            run_name = name if plant == "ideal" else f"{name}_{plant}"
+            if "two_feet" not in name and not beyond:
+                res = analyze(load_scenario(scenarios_dir() / scenario).scenario)
+                sec.text.append(
+                    "Linearisation about (q_j^d, 0), left foot welded (`balancectl analyze scenarios/"
+                    f"{scenario}`):\n\n" + _eigen_text(res)
                 )
-        samples = {}
-        for variant, path in logs.items():
-            sec.figures.append(
-                (
-                    f"{name}, {variant}: summary",
-                    _summary_figure(path, out / name, f"summary_{variant}"),
-                )
+            result, logs = _compared(
+                sec, run_name, scenario, vary, out, duration, NAVA_PLANTS[plant]
             )
-            with RunLog(path) as log:
-                samples[variant] = C.per_period(log, C.joint_error(log), period, t_from)
-                ok, rms, scale = C.momentum_to_zero(log)
-                if name != "nava_one_foot_uneven":
-                    source = f"Nava Fig. {'1' if 'one' in name else '3/5'}"
-                    sec.claims.append(
-                        C.Claim(
-                            f"README (explanation), {beyond}" if beyond else source,
-                            f"{_reading(variant)}: the momentum error goes to zero",
-                            f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
-                            f"(rule < {C.MOMENTUM_ZERO:.0%})",
-                            ok,
+            for f in result.written:
+                if f.suffix == ".png" and f.stem in ("compare_errors", "compare_com"):
+                    sec.figures.append(
+                        (
+                            f"{name}, {plant} plant: {f.stem.replace('_', ' ')} (classical vs corrected)",
+                            f,
                         )
                     )
-                status = log.status
-            s = samples[variant]
-            fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
-            if beyond:  # the paper's predictions again, with the cause of the disagreement removed
-                if variant == "classical":
-                    claim = "|q_j - q_j^d(t)| keeps growing (unstable zero dynamics, Fig. 2)"
-                    ok = C.grows(s)
-                else:
-                    claim = "|q_j - q_j^d(t)| settles (Lemma 2, Fig. 4)"
-                    ok = status == "completed" and C.settles(s) and not C.grows(s)
-                fig = f"README (explanation), {beyond}"
-            elif variant == "classical":
-                claim = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
-                if name == "nava_one_foot_uneven":
-                    ok = status == "diverged" or C.grows(s)
-                    claim = "diverges (gains beyond the instability threshold)"
-                else:
-                    ok = C.grows(s)
-                fig = {"nava_one_foot": "Fig. 2", "nava_two_feet": "Fig. 3"}.get(name, "Sec. III")
-            else:
-                claim = "|q_j - q_j^d| settles (Lemma 2)"
-                ok = status == "completed" and C.settles(s)
-                fig = {"nava_one_foot": "Fig. 4", "nava_two_feet": "Fig. 5"}.get(name, "Lemma 2")
-            sec.claims.append(
-                C.Claim(
-                    fig if beyond else f"Nava {fig}",
-                    f"{_reading(variant)}: {claim}",
-                    f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}",
-                    ok,
+            samples = {}
+            for variant, path in logs.items():
+                sec.figures.append(
+                    (
+                        f"{name}, {variant}: summary",
+                        _summary_figure(path, out / run_name, f"summary_{variant}"),
+                    )
                 )
-            )
-        sections.append(sec)
+                with RunLog(path) as log:
+                    samples[variant] = C.per_period(log, C.joint_error(log), period, t_from)
+                    ok, rms, scale = C.momentum_to_zero(log)
+                    if name != "nava_one_foot_uneven":
+                        source = f"Nava Fig. {'1' if 'one' in name else '3/5'}"
+                        sec.claims.append(
+                            C.Claim(
+                                f"README (explanation), {beyond}" if beyond else source,
+                                f"{_reading(variant)}: the momentum error goes to zero",
+                                f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
+                                f"(rule < {C.MOMENTUM_ZERO:.0%})",
+                                ok,
+                            )
+                        )
+                    status = log.status
+                s = samples[variant]
+                fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
+                if (
+                    beyond
+                ):  # the paper's predictions again, with the cause of the disagreement removed
+                    if variant == "classical":
+                        claim = "|q_j - q_j^d(t)| keeps growing (unstable zero dynamics, Fig. 2)"
+                        ok = C.grows(s)
+                    else:
+                        claim = "|q_j - q_j^d(t)| settles (Lemma 2, Fig. 4)"
+                        ok = status == "completed" and C.settles(s) and not C.grows(s)
+                    fig = f"README (explanation), {beyond}"
+                elif variant == "classical":
+                    claim = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
+                    if name == "nava_one_foot_uneven":
+                        ok = status == "diverged" or C.grows(s)
+                        claim = "diverges (gains beyond the instability threshold)"
+                    else:
+                        ok = C.grows(s)
+                    fig = {"nava_one_foot": "Fig. 2", "nava_two_feet": "Fig. 3"}.get(
+                        name, "Sec. III"
+                    )
+                else:
+                    claim = "|q_j - q_j^d| settles (Lemma 2)"
+                    ok = status == "completed" and C.settles(s)
+                    fig = {"nava_one_foot": "Fig. 4", "nava_two_feet": "Fig. 5"}.get(
+                        name, "Lemma 2"
+                    )
+                sec.claims.append(
+                    C.Claim(
+                        fig if beyond else f"Nava {fig}",
+                        f"{_reading(variant)}: {claim}",
+                        f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}",
+                        ok,
+                    )
+                )
+            sections.append(sec)
     return sections
 
 
@@ -338,58 +403,77 @@ def nava_reading_sections(out: Path) -> list[Section]:
             "corrected = their MATLAB form)",
             {"momentum": "Nava Fig. 1", "settles": "Nava Fig. 4", "grows": "Nava Fig. 2"},
         ),
+        (
+            "nava_authors_two_feet",
+            "nava_authors_two_feet.yaml",
+            "controller.variant=classical,corrected",
+            (),
+            "Figs. 3, 5 in the authors' two-feet set-up (their Simulink gains and form, posture, "
+            "ramp; corrected = their Simulink form)",
+            {"momentum": "Nava Fig. 5", "settles": "Nava Fig. 5", "grows": "Nava Fig. 3"},
+        ),
     )
     sections = []
     for name, scenario, vary, extra, title, figs in cases:
-        duration = 60.0
-        print(f"[demo] {name}: {vary}, {duration * _scale():g} s each", flush=True)
-        sec = Section(f"Nava et al. 2016 — {name}", title)
-        result, logs = _compare(name, scenario, vary, out, duration, extra)
-        sec.text.append(
-            f"`balancectl compare scenarios/{scenario} --vary {vary}"
-            + "".join(f" --set {e}" for e in extra)
-            + "`:\n\n"
-            + _table(result)
-        )
-        for f in result.written:
-            if f.suffix == ".png" and f.stem == "compare_errors":
-                sec.figures.append((f"{name}: joint and momentum errors per reading", f))
-        for label, path in logs.items():
-            reading = _reading(
-                "authors_matlab"
-                if name == "nava_authors_one_foot" and label == "corrected"
-                else label
+        # the authors' set-ups on their own plant (the scenario's), the others on the ideal plant
+        # and, two feet, on the authors' Gazebo plant too
+        if name.startswith("nava_authors"):
+            plants: tuple[str | None, ...] = (None,)
+        else:
+            plants = ("ideal", "authors_gazebo") if "two_feet" in name else ("ideal",)
+        for plant in plants:
+            duration = 60.0
+            sets = (*extra, *NAVA_PLANTS[plant]) if plant else extra
+            run_name = name if plant in (None, "ideal") else f"{name}_{plant}"
+            print(f"[demo] {run_name}: {vary}, {duration * _scale():g} s each", flush=True)
+            sec = Section(f"Nava et al. 2016 — {run_name}", title)
+            result, logs = _compare(run_name, scenario, vary, out, duration, sets)
+            sec.plant = plant_label(next(iter(logs.values())))
+            sec.text.append(
+                f"`balancectl compare scenarios/{scenario} --vary {vary}"
+                + "".join(f" --set {e}" for e in sets)
+                + "`:\n\n"
+                + _table(result)
             )
-            with RunLog(path) as log:
-                s = C.per_period(log, C.joint_error(log), period, period)
-                ok, rms, scale = C.momentum_to_zero(log)
-                status = log.status
-                limit = float(log.metrics.get("joint_limit_fraction", float("nan")))
-            fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
-            where = f"joints on a limit in {100 * limit:.0f}% of the rows"
-            sec.claims.append(
-                C.Claim(
-                    figs["momentum"],
-                    f"{reading}: the momentum error goes to zero",
-                    f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
-                    f"(rule < {C.MOMENTUM_ZERO:.0%}); {where}",
-                    ok,
+            for f in result.written:
+                if f.suffix == ".png" and f.stem == "compare_errors":
+                    sec.figures.append((f"{name}: joint and momentum errors per reading", f))
+            for label, path in logs.items():
+                authors_form = {"nava_authors_one_foot": "authors_matlab"}
+                authors_form["nava_authors_two_feet"] = "authors_simulink"
+                reading = _reading(
+                    authors_form[name] if name in authors_form and label == "corrected" else label
                 )
-            )
-            if label == "classical":
-                statement, ok, fig = "|q_j - q_j^d| keeps growing", C.grows(s), figs["grows"]
-            else:
-                statement = "|q_j - q_j^d| settles"
-                ok, fig = status == "completed" and C.settles(s), figs["settles"]
-            sec.claims.append(
-                C.Claim(
-                    fig,
-                    f"{reading}: {statement}",
-                    f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}; {where}",
-                    ok,
+                with RunLog(path) as log:
+                    s = C.per_period(log, C.joint_error(log), period, period)
+                    ok, rms, scale = C.momentum_to_zero(log)
+                    status = log.status
+                    limit = float(log.metrics.get("joint_limit_fraction", float("nan")))
+                fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
+                where = f"joints on a limit in {100 * limit:.0f}% of the rows"
+                sec.claims.append(
+                    C.Claim(
+                        figs["momentum"],
+                        f"{reading}: the momentum error goes to zero",
+                        f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
+                        f"(rule < {C.MOMENTUM_ZERO:.0%}); {where}",
+                        ok,
+                    )
                 )
-            )
-        sections.append(sec)
+                if label == "classical":
+                    statement, ok, fig = "|q_j - q_j^d| keeps growing", C.grows(s), figs["grows"]
+                else:
+                    statement = "|q_j - q_j^d| settles"
+                    ok, fig = status == "completed" and C.settles(s), figs["settles"]
+                sec.claims.append(
+                    C.Claim(
+                        fig,
+                        f"{reading}: {statement}",
+                        f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}; {where}",
+                        ok,
+                    )
+                )
+            sections.append(sec)
     return sections
 
 
@@ -469,6 +553,7 @@ def kanamiya_sections(out: Path) -> list[Section]:
     print(f"[demo] ramv_rav_modes (ensembles of {KANAMIYA_ENSEMBLE})", flush=True)
     sec = Section("Kanamiya 2018 — RAV modes, eq. (19) vs eq. (20)", "Sec. 6")
     result, logs = _compare_ensemble("ramv_rav_modes", "ramv_rav_modes.yaml", vary, out, 6.0)
+    sec.plant = plant_label(next(iter(logs.values()))[0])
     sec.text.append(_ensemble_text(result, "ramv_rav_modes.yaml", vary, ()))
     rms: dict[str, list[tuple[float, float]]] = {}
     for mode, paths in logs.items():
@@ -540,6 +625,7 @@ def kanamiya_sections(out: Path) -> list[Section]:
             "Sec. 7, Fig. 1 (a roll towards a fall)",
         )
         result, logs = _compare_ensemble(name, scenario, vary, out, 5.0)
+        sec.plant = plant_label(next(iter(logs.values()))[0])
         sec.text.append(_ensemble_text(result, scenario, vary, ()))
         rows = [
             "| RAV input | statuses | time to flat for good [s] | final tilt [deg] |",
@@ -647,17 +733,19 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def _claim_rows(sections: list[Section]) -> tuple[list[str], list[tuple[str, str, dict]]]:
-    """(engines, rows): the claims merged by (source, statement) over the engines, in the order
-    of first appearance; each row's dict maps an engine to its Claim."""
+def _claim_rows(
+    sections: list[Section],
+) -> tuple[list[str], list[tuple[str, str, str, dict]]]:
+    """(engines, rows): the claims merged by (source, statement, plant) over the engines, in the
+    order of first appearance; each row's dict maps an engine to its Claim."""
     engines: list[str] = []
-    rows: dict[tuple[str, str], dict] = {}
+    rows: dict[tuple[str, str, str], dict] = {}
     for s in sections:
         for c in s.claims:
             if s.engine and s.engine not in engines:
                 engines.append(s.engine)
-            rows.setdefault((c.source, c.statement), {})[s.engine] = c
-    return engines, [(src, st, by) for (src, st), by in rows.items()]
+            rows.setdefault((c.source, c.statement, s.plant or "—"), {})[s.engine] = c
+    return engines, [(src, st, plant, by) for (src, st, plant), by in rows.items()]
 
 
 def _agree_cell(by: dict, engines: list[str]) -> str:
@@ -679,13 +767,13 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         "",
     ]
     engines, rows = _claim_rows(sections)
-    head = ["source", "claim"]
+    head = ["source", "claim", "plant (control rate, joint damping)"]
     for e in engines:
         head += [f"measured ({e})", e]
     head += ["engines agree"]
     md += ["## Claims", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
-    for source, statement, by in rows:
-        cells = [_cell(source), _cell(statement)]
+    for source, statement, plant, by in rows:
+        cells = [_cell(source), _cell(statement), _cell(plant)]
         for e in engines:
             c = by.get(e)
             cells += [_cell(c.measured), f"**{c.verdict}**"] if c else [_not_run(e), "—"]
@@ -705,8 +793,8 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         f"<h1>balancectl demo</h1><p>Made by <code>make demo</code> in {wall / 60:.1f} min.</p><h2>Claims</h2>",
         "<table><tr>" + "".join(f"<th>{html.escape(x)}</th>" for x in head) + "</tr>",
     ]
-    for source, statement, by in rows:
-        cells = [html.escape(source), html.escape(statement)]
+    for source, statement, plant, by in rows:
+        cells = [html.escape(source), html.escape(statement), html.escape(plant)]
         for e in engines:
             c = by.get(e)
             cells += [html.escape(c.measured), f"<b>{c.verdict}</b>"] if c else [_not_run(e), "—"]
@@ -754,7 +842,9 @@ def main() -> int:
     write_index(out, sections, wall)
     for s in sections:
         for c in s.claims:
-            print(f"{c.verdict:>9}  [{s.engine}] {c.source}: {c.statement} — {c.measured}")
+            print(
+                f"{c.verdict:>9}  [{s.engine}; {s.plant}] {c.source}: {c.statement} — {c.measured}"
+            )
     print(f"wrote {out / 'index.md'} and index.html in {wall / 60:.1f} min")
     return 0
 

@@ -8,6 +8,11 @@ import re
 from balancectl import demo
 
 
+def _plant_ok(cell: str) -> bool:
+    """A plant cell as demo.plant_label writes it: '<rate> Hz, <joint damping>'."""
+    return re.fullmatch(r" \d+(\.\d+)? Hz, (no joint damping|D = [^|]+) ", cell) is not None
+
+
 def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
     """At BALANCECTL_DEMO_SCALE=0.03 the demo writes index.md and index.html under results/demo,
     with a claims table (each verdict 'agrees' or 'disagrees', none hard-coded: every claim carries
@@ -20,8 +25,10 @@ def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
     assert (out / "index.html").read_text().startswith("<!doctype html>")
     rows = [line for line in md.splitlines() if re.match(r"^\| (Nava|Kanamiya|README)", line)]
     cells = [re.split(r"(?<!\\)\|", row)[1:-1] for row in rows]  # split on unescaped pipes
-    # source | claim | measured, verdict per engine (pybullet, mujoco) | engines agree
-    assert len(rows) >= 12 and all(len(c) == 7 for c in cells)
+    # source | claim | plant | measured, verdict per engine (pybullet, mujoco) | engines agree
+    assert len(rows) >= 12 and all(len(c) == 8 for c in cells)
+    raw, cells = cells, [[c[0], c[1], *c[3:]] for c in cells if _plant_ok(c[2])]
+    assert len(cells) == len(rows)
     verdicts = ("**agrees**", "**disagrees**")
     assert all(c[2].strip() and c[3].strip() in verdicts for c in cells)
     # every claim has a MuJoCo verdict too (RAM/V's PD servo goes through the torque input)
@@ -30,6 +37,10 @@ def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
         both = c[5].strip() in verdicts
         expected = ("yes" if c[3] == c[5] else "**no**") if both else "—"
         assert c[6].strip() == expected
+    # each Nava two-feet claim on the ideal plant and on the authors' Gazebo plant (issue 21)
+    plants = {c[2].strip() for c in raw if c[0].strip() in ("Nava Fig. 3", "Nava Fig. 3/5")}
+    assert "1000 Hz, no joint damping" in plants
+    assert "100 Hz, D = 1 N m s/rad, uncompensated" in plants
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
     assert len(images) >= 10
     assert all((out / p).exists() for p in images)
