@@ -99,8 +99,11 @@ class MomentumSettings(SettingsModel):
         default=True,
         description=(
             "Add the plant's joint damping torque D qdot_j (plant.joint_damping) to the commanded "
-            "torques, so that the controller's rigid-body model (the same URDF) holds; false = "
-            "as the authors' controllers, which had no such term."
+            "torques, so that the controller's rigid-body model (the same URDF) holds: with one "
+            "physics step per control tick it cancels the damping exactly (the run is the "
+            "undamped one); at a slower control rate the held term also cancels the damping's "
+            "stabilising effect between ticks (at 100 Hz the two-feet cases diverge with it and "
+            "stand without it). false = as the authors' controllers, which had no such term."
         ),
     )
     postural_regularization: PosturalRegularization = Field(
