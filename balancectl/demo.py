@@ -58,15 +58,36 @@ def _engines() -> list[str]:
 # The plants each Nava claim runs on (issue 21): the ideal plant (the rigid-body model, 1 kHz, no
 # joint damping: the authors' custom MATLAB simulator integrated it with ode15s, the controller
 # evaluated continuously) and the authors' Gazebo plant (their 10 ms controller, the 2016 Gazebo
-# iCub's 1 N m s/rad joint damping, which their controllers did not compensate).
-NAVA_PLANTS = {
+# iCub's 1 N m s/rad joint damping, which their controllers did not compensate). None: the
+# scenario's own plant (the authors' set-ups, scenarios/nava_authors_*.yaml).
+NAVA_PLANTS: dict[str | None, tuple[str, ...]] = {
     "ideal": ("control_rate=1000", "plant.joint_damping=0"),
     "authors_gazebo": (
         "control_rate=100",
         "plant.joint_damping=1",
         "controller.compensate_joint_damping=false",
     ),
+    None: (),
 }
+
+
+def _with_plants(*cases):
+    """Each Nava case once per plant it runs on, the plant's name appended: the two-feet cases
+    (the authors' Figs. 3, 5 came from Gazebo) on the ideal and the authors' Gazebo plant, the
+    one-foot cases (from their MATLAB simulator) on the ideal one, the authors' set-ups on their
+    own scenario's plant."""
+    for case in cases:
+        name = case[0]
+        if name.startswith("nava_authors"):
+            yield (*case, None)
+        else:
+            yield (*case, "ideal")
+            if "two_feet" in name:
+                yield (*case, "authors_gazebo")
+
+
+def _run_name(name: str, plant: str | None) -> str:
+    return name if plant in (None, "ideal") else f"{name}_{plant}"
 
 
 def plant_label(log_path: Path) -> str:
@@ -77,9 +98,8 @@ def plant_label(log_path: Path) -> str:
     from balancectl.log import RunLog
 
     with RunLog(log_path) as log:
-        attrs = log.attrs
-        rate = 1.0 / float(attrs["dt_control"])
-        values = sorted(set(json.loads(attrs.get("joint_damping_values", "{}")).values()))
+        rate = 1.0 / float(log.attrs["dt_control"])
+        values = sorted(set(json.loads(log.attrs.get("joint_damping_values", "{}")).values()))
         controller = (yaml.safe_load(log.resolved_yaml) or {}).get("controller", {})
     if not values or values == [0.0]:
         damping = "no joint damping"
@@ -258,7 +278,7 @@ def nava_sections(out: Path) -> list[Section]:
     t_from = ramp + period
     sections = []
     vary = "controller.variant=classical,corrected"
-    for name, scenario, duration, figs in (
+    for name, scenario, duration, figs, plant in _with_plants(
         ("nava_one_foot", "nava_one_foot.yaml", 60.0, "Figs. 1, 2, 4"),
         (
             "nava_one_foot_uneven",
@@ -280,91 +300,76 @@ def nava_sections(out: Path) -> list[Section]:
             "not in the paper: PyBullet's joint limits off (the README's explanation of Figs. 1, 4)",
         ),
     ):
-        # two feet: on the authors' Gazebo plant too (their Figs. 3, 5 came from Gazebo)
-        for plant in ("ideal", "authors_gazebo") if "two_feet" in name else ("ideal",):
-            beyond = BEYOND.get(name)  # the explanation's tests: the paper's predictions again
-            print(
-                f"[demo] {name} ({plant}): classical vs corrected, {duration * _scale():g} s each"
+        beyond = BEYOND.get(name)  # the explanation's tests: the paper's predictions again
+        run_name = _run_name(name, plant)
+        print(f"[demo] {run_name}: classical vs corrected, {duration * _scale():g} s each")
+        sec = Section(f"Nava et al. 2016 — {run_name}", figs)
+        if "two_feet" not in name and not beyond:
+            res = analyze(load_scenario(scenarios_dir() / scenario).scenario)
+            sec.text.append(
+                "Linearisation about (q_j^d, 0), left foot welded (`balancectl analyze scenarios/"
+                f"{scenario}`):\n\n" + _eigen_text(res)
             )
-            sec = Section(f"Nava et al. 2016 — {name} ({plant} plant)", figs)
-            run_name = name if plant == "ideal" else f"{name}_{plant}"
-            if "two_feet" not in name and not beyond:
-                res = analyze(load_scenario(scenarios_dir() / scenario).scenario)
-                sec.text.append(
-                    "Linearisation about (q_j^d, 0), left foot welded (`balancectl analyze scenarios/"
-                    f"{scenario}`):\n\n" + _eigen_text(res)
-                )
-            result, logs = _compared(
-                sec, run_name, scenario, vary, out, duration, NAVA_PLANTS[plant]
-            )
-            for f in result.written:
-                if f.suffix == ".png" and f.stem in ("compare_errors", "compare_com"):
-                    sec.figures.append(
-                        (
-                            f"{name}, {plant} plant: {f.stem.replace('_', ' ')} (classical vs corrected)",
-                            f,
-                        )
-                    )
-            samples = {}
-            for variant, path in logs.items():
+        result, logs = _compared(sec, run_name, scenario, vary, out, duration, NAVA_PLANTS[plant])
+        for f in result.written:
+            if f.suffix == ".png" and f.stem in ("compare_errors", "compare_com"):
                 sec.figures.append(
-                    (
-                        f"{name}, {variant}: summary",
-                        _summary_figure(path, out / run_name, f"summary_{variant}"),
-                    )
+                    (f"{run_name}: {f.stem.replace('_', ' ')} (classical vs corrected)", f)
                 )
-                with RunLog(path) as log:
-                    samples[variant] = C.per_period(log, C.joint_error(log), period, t_from)
-                    ok, rms, scale = C.momentum_to_zero(log)
-                    if name != "nava_one_foot_uneven":
-                        source = f"Nava Fig. {'1' if 'one' in name else '3/5'}"
-                        sec.claims.append(
-                            C.Claim(
-                                f"README (explanation), {beyond}" if beyond else source,
-                                f"{_reading(variant)}: the momentum error goes to zero",
-                                f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
-                                f"(rule < {C.MOMENTUM_ZERO:.0%})",
-                                ok,
-                            )
+        samples = {}
+        for variant, path in logs.items():
+            sec.figures.append(
+                (
+                    f"{name}, {variant}: summary",
+                    _summary_figure(path, out / run_name, f"summary_{variant}"),
+                )
+            )
+            with RunLog(path) as log:
+                samples[variant] = C.per_period(log, C.joint_error(log), period, t_from)
+                ok, rms, scale = C.momentum_to_zero(log)
+                if name != "nava_one_foot_uneven":
+                    source = f"Nava Fig. {'1' if 'one' in name else '3/5'}"
+                    sec.claims.append(
+                        C.Claim(
+                            f"README (explanation), {beyond}" if beyond else source,
+                            f"{_reading(variant)}: the momentum error goes to zero",
+                            f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
+                            f"(rule < {C.MOMENTUM_ZERO:.0%})",
+                            ok,
                         )
-                    status = log.status
-                s = samples[variant]
-                fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
-                if (
-                    beyond
-                ):  # the paper's predictions again, with the cause of the disagreement removed
-                    if variant == "classical":
-                        claim = "|q_j - q_j^d(t)| keeps growing (unstable zero dynamics, Fig. 2)"
-                        ok = C.grows(s)
-                    else:
-                        claim = "|q_j - q_j^d(t)| settles (Lemma 2, Fig. 4)"
-                        ok = status == "completed" and C.settles(s) and not C.grows(s)
-                    fig = f"README (explanation), {beyond}"
-                elif variant == "classical":
-                    claim = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
-                    if name == "nava_one_foot_uneven":
-                        ok = status == "diverged" or C.grows(s)
-                        claim = "diverges (gains beyond the instability threshold)"
-                    else:
-                        ok = C.grows(s)
-                    fig = {"nava_one_foot": "Fig. 2", "nava_two_feet": "Fig. 3"}.get(
-                        name, "Sec. III"
                     )
+                status = log.status
+            s = samples[variant]
+            fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
+            if beyond:  # the paper's predictions again, with the cause of the disagreement removed
+                if variant == "classical":
+                    claim = "|q_j - q_j^d(t)| keeps growing (unstable zero dynamics, Fig. 2)"
+                    ok = C.grows(s)
                 else:
-                    claim = "|q_j - q_j^d| settles (Lemma 2)"
-                    ok = status == "completed" and C.settles(s)
-                    fig = {"nava_one_foot": "Fig. 4", "nava_two_feet": "Fig. 5"}.get(
-                        name, "Lemma 2"
-                    )
-                sec.claims.append(
-                    C.Claim(
-                        fig if beyond else f"Nava {fig}",
-                        f"{_reading(variant)}: {claim}",
-                        f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}",
-                        ok,
-                    )
+                    claim = "|q_j - q_j^d(t)| settles (Lemma 2, Fig. 4)"
+                    ok = status == "completed" and C.settles(s) and not C.grows(s)
+                fig = f"README (explanation), {beyond}"
+            elif variant == "classical":
+                claim = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
+                if name == "nava_one_foot_uneven":
+                    ok = status == "diverged" or C.grows(s)
+                    claim = "diverges (gains beyond the instability threshold)"
+                else:
+                    ok = C.grows(s)
+                fig = {"nava_one_foot": "Fig. 2", "nava_two_feet": "Fig. 3"}.get(name, "Sec. III")
+            else:
+                claim = "|q_j - q_j^d| settles (Lemma 2)"
+                ok = status == "completed" and C.settles(s)
+                fig = {"nava_one_foot": "Fig. 4", "nava_two_feet": "Fig. 5"}.get(name, "Lemma 2")
+            sec.claims.append(
+                C.Claim(
+                    fig if beyond else f"Nava {fig}",
+                    f"{_reading(variant)}: {claim}",
+                    f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}",
+                    ok,
                 )
-            sections.append(sec)
+            )
+        sections.append(sec)
     return sections
 
 
@@ -408,72 +413,66 @@ def nava_reading_sections(out: Path) -> list[Section]:
             "nava_authors_two_feet.yaml",
             "controller.variant=classical,corrected",
             (),
-            "Figs. 3, 5 in the authors' two-feet set-up (their Simulink gains and form, posture, "
-            "ramp; corrected = their Simulink form)",
+            "Figs. 3, 5 in the authors' two-feet set-up on their plant (their Simulink gains and "
+            "form, posture, ramp; corrected = their Simulink form)",
             {"momentum": "Nava Fig. 5", "settles": "Nava Fig. 5", "grows": "Nava Fig. 3"},
         ),
     )
     sections = []
-    for name, scenario, vary, extra, title, figs in cases:
-        # the authors' set-ups on their own plant (the scenario's), the others on the ideal plant
-        # and, two feet, on the authors' Gazebo plant too
-        if name.startswith("nava_authors"):
-            plants: tuple[str | None, ...] = (None,)
-        else:
-            plants = ("ideal", "authors_gazebo") if "two_feet" in name else ("ideal",)
-        for plant in plants:
-            duration = 60.0
-            sets = (*extra, *NAVA_PLANTS[plant]) if plant else extra
-            run_name = name if plant in (None, "ideal") else f"{name}_{plant}"
-            print(f"[demo] {run_name}: {vary}, {duration * _scale():g} s each", flush=True)
-            sec = Section(f"Nava et al. 2016 — {run_name}", title)
-            result, logs = _compare(run_name, scenario, vary, out, duration, sets)
-            sec.plant = plant_label(next(iter(logs.values())))
-            sec.text.append(
-                f"`balancectl compare scenarios/{scenario} --vary {vary}"
-                + "".join(f" --set {e}" for e in sets)
-                + "`:\n\n"
-                + _table(result)
+    for name, scenario, vary, extra, title, figs, plant in _with_plants(*cases):
+        duration = 60.0
+        name, extra = _run_name(name, plant), (*extra, *NAVA_PLANTS[plant])
+        print(f"[demo] {name}: {vary}, {duration * _scale():g} s each", flush=True)
+        sec = Section(f"Nava et al. 2016 — {name}", title)
+        result, logs = _compare(name, scenario, vary, out, duration, extra)
+        sec.plant = plant_label(next(iter(logs.values())))
+        sec.text.append(
+            f"`balancectl compare scenarios/{scenario} --vary {vary}"
+            + "".join(f" --set {e}" for e in extra)
+            + "`:\n\n"
+            + _table(result)
+        )
+        for f in result.written:
+            if f.suffix == ".png" and f.stem == "compare_errors":
+                sec.figures.append((f"{name}: joint and momentum errors per reading", f))
+        for label, path in logs.items():
+            authors_form = {
+                "nava_authors_one_foot": "authors_matlab",
+                "nava_authors_two_feet": "authors_simulink",
+            }
+            reading = _reading(
+                authors_form[name] if name in authors_form and label == "corrected" else label
             )
-            for f in result.written:
-                if f.suffix == ".png" and f.stem == "compare_errors":
-                    sec.figures.append((f"{name}: joint and momentum errors per reading", f))
-            for label, path in logs.items():
-                authors_form = {"nava_authors_one_foot": "authors_matlab"}
-                authors_form["nava_authors_two_feet"] = "authors_simulink"
-                reading = _reading(
-                    authors_form[name] if name in authors_form and label == "corrected" else label
+            with RunLog(path) as log:
+                s = C.per_period(log, C.joint_error(log), period, period)
+                ok, rms, scale = C.momentum_to_zero(log)
+                status = log.status
+                limit = float(log.metrics.get("joint_limit_fraction", float("nan")))
+            fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
+            where = f"joints on a limit in {100 * limit:.0f}% of the rows"
+            sec.claims.append(
+                C.Claim(
+                    figs["momentum"],
+                    f"{reading}: the momentum error goes to zero",
+                    f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
+                    f"(rule < {C.MOMENTUM_ZERO:.0%}); {where}",
+                    ok,
                 )
-                with RunLog(path) as log:
-                    s = C.per_period(log, C.joint_error(log), period, period)
-                    ok, rms, scale = C.momentum_to_zero(log)
-                    status = log.status
-                    limit = float(log.metrics.get("joint_limit_fraction", float("nan")))
-                fmt = ", ".join(f"{x:.3f}" for x in s[:: max(1, len(s) // 8)])
-                where = f"joints on a limit in {100 * limit:.0f}% of the rows"
-                sec.claims.append(
-                    C.Claim(
-                        figs["momentum"],
-                        f"{reading}: the momentum error goes to zero",
-                        f"RMS |H~| over the last third {rms:.3g} vs max |H^d| {scale:.3g} "
-                        f"(rule < {C.MOMENTUM_ZERO:.0%}); {where}",
-                        ok,
-                    )
+            )
+            if label == "classical":
+                statement, ok, fig = "|q_j - q_j^d| keeps growing", C.grows(s), figs["grows"]
+            else:
+                statement = "|q_j - q_j^d| settles"
+                ok, fig = status == "completed" and C.settles(s), figs["settles"]
+            sec.claims.append(
+                C.Claim(
+                    fig,
+                    f"{reading}: {statement}",
+                    f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}; {where}",
+                    ok,
                 )
-                if label == "classical":
-                    statement, ok, fig = "|q_j - q_j^d| keeps growing", C.grows(s), figs["grows"]
-                else:
-                    statement = "|q_j - q_j^d| settles"
-                    ok, fig = status == "completed" and C.settles(s), figs["settles"]
-                sec.claims.append(
-                    C.Claim(
-                        fig,
-                        f"{reading}: {statement}",
-                        f"status {status}; per-period |q_j - q_j^d| [rad]: {fmt}; {where}",
-                        ok,
-                    )
-                )
-            sections.append(sec)
+            )
+        sections.append(sec)
     return sections
 
 
