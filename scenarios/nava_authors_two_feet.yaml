@@ -24,7 +24,7 @@ description: >
   rigid-body bias; controller.compensate_joint_damping false). With the damping, 10 s at 100 Hz
   complete for this form, for classical and for authors_matlab, at RMS |H~| ~0.2 (the damping is
   a model error the controller does not know); with --set plant.joint_damping=0 each diverges
-  within 2 s (tests/test_nava_authors_plant.py). Their dampings 0 are 0.125 here (the schema's
+  within 3 s (PyBullet 1.2-1.9 s, MuJoCo 1.3-2.6 s; tests/test_nava_authors_plant.py). Their dampings 0 are 0.125 here (the schema's
   postural gains are positive; 1e-9 gives the same RMS |H~| to 0.5 %).
 robot: icub
 duration: 60.0
