@@ -90,7 +90,9 @@ def main() -> int:
     write_index(out, sections, wall)
     for s in sections:
         for c in s.claims:
-            print(f"{c.verdict:>9}  [{s.engine}] {c.source}: {c.statement} — {c.measured}")
+            print(
+                f"{c.verdict:>9}  [{s.engine}; {s.plant}] {c.source}: {c.statement} — {c.measured}"
+            )
     print(f"wrote {out / 'index.md'} and index.html in {wall / 60:.1f} min")
     return 0
 

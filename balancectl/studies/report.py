@@ -15,17 +15,19 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def _claim_rows(sections: list[Section]) -> tuple[list[str], list[tuple[str, str, dict]]]:
-    """(engines, rows): the claims merged by (source, statement) over the engines, in the order
-    of first appearance; each row's dict maps an engine to its Claim."""
+def _claim_rows(
+    sections: list[Section],
+) -> tuple[list[str], list[tuple[str, str, str, dict]]]:
+    """(engines, rows): the claims merged by (source, statement, plant) over the engines, in the
+    order of first appearance; each row's dict maps an engine to its Claim."""
     engines: list[str] = []
-    rows: dict[tuple[str, str], dict] = {}
+    rows: dict[tuple[str, str, str], dict] = {}
     for s in sections:
         for c in s.claims:
             if s.engine and s.engine not in engines:
                 engines.append(s.engine)
-            rows.setdefault((c.source, c.statement), {})[s.engine] = c
-    return engines, [(src, st, by) for (src, st), by in rows.items()]
+            rows.setdefault((c.source, c.statement, s.plant or "—"), {})[s.engine] = c
+    return engines, [(src, st, plant, by) for (src, st, plant), by in rows.items()]
 
 
 def _agree_cell(by: dict, engines: list[str]) -> str:
@@ -47,13 +49,13 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         "",
     ]
     engines, rows = _claim_rows(sections)
-    head = ["source", "claim"]
+    head = ["source", "claim", "plant (control rate, joint damping)"]
     for e in engines:
         head += [f"measured ({e})", e]
     head += ["engines agree"]
     md += ["## Claims", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
-    for source, statement, by in rows:
-        cells = [_cell(source), _cell(statement)]
+    for source, statement, plant, by in rows:
+        cells = [_cell(source), _cell(statement), _cell(plant)]
         for e in engines:
             c = by.get(e)
             cells += [_cell(c.measured), f"**{c.verdict}**"] if c else [_not_run(e), "—"]
@@ -73,8 +75,8 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         f"<h1>balancectl demo</h1><p>Made by <code>make demo</code> in {wall / 60:.1f} min.</p><h2>Claims</h2>",
         "<table><tr>" + "".join(f"<th>{html.escape(x)}</th>" for x in head) + "</tr>",
     ]
-    for source, statement, by in rows:
-        cells = [html.escape(source), html.escape(statement)]
+    for source, statement, plant, by in rows:
+        cells = [html.escape(source), html.escape(statement), html.escape(plant)]
         for e in engines:
             c = by.get(e)
             cells += [html.escape(c.measured), f"<b>{c.verdict}</b>"] if c else [_not_run(e), "—"]

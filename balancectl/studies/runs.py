@@ -26,6 +26,7 @@ class Section:
     figures: list[tuple[str, Path]] = field(default_factory=list)  # (caption, file)
     claims: list = field(default_factory=list)
     engine: str = ""  # the plant engine of its runs
+    plant: str = ""  # the plant of its runs as their logs record it: control rate, joint damping
 
 
 # The metrics of a section's table (``balancectl compare``'s, read from each log's /metrics).
@@ -100,6 +101,30 @@ class DemoRuns:
         with RunLog(log_path) as log:
             figs = figures(log, only=["summary"])
             return save_figures({stem: figs["summary"]}, self.out / name, ["png"])[0]
+
+
+def plant_label(log_path: Path) -> str:
+    """A run's plant as its log records it: control rate, joint damping D and, for a controller
+    with the option, whether it compensates D (e.g. '100 Hz, D = 1 N m s/rad, uncompensated')."""
+    import json
+
+    import yaml
+
+    from balancectl.log import RunLog
+
+    with RunLog(log_path) as log:
+        rate = 1.0 / float(log.attrs["dt_control"])
+        values = sorted(set(json.loads(log.attrs.get("joint_damping_values", "{}")).values()))
+        controller = (yaml.safe_load(log.resolved_yaml) or {}).get("controller", {})
+    if not values or values == [0.0]:
+        damping = "no joint damping"
+    elif len(values) == 1:
+        damping = f"D = {values[0]:g} N m s/rad"
+    else:
+        damping = f"D = {values[0]:g}..{values[-1]:g} N m s/rad"
+    if "compensate_joint_damping" in controller and damping != "no joint damping":
+        damping += ", compensated" if controller["compensate_joint_damping"] else ", uncompensated"
+    return f"{rate:g} Hz, {damping}"
 
 
 def metrics_table(result: Any, keys: Sequence[str] = TABLE_KEYS) -> str:

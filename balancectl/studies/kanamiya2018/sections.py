@@ -29,7 +29,7 @@ from balancectl.studies.kanamiya2018.claims import (
     sole_tilt_deg,
     time_to_flat,
 )
-from balancectl.studies.runs import DemoRuns, Section, ensemble_table
+from balancectl.studies.runs import DemoRuns, Section, ensemble_table, plant_label
 
 
 def tilt_overlay(logs: dict[str, Path], path: Path, title: str) -> Path:
@@ -97,7 +97,9 @@ def _ensemble(case: Case, runs: DemoRuns) -> tuple[Section, dict[str, list[Path]
         f" (median [min, max] of {ENSEMBLE} perturbed runs):\n"
     )
     sec.text.append("\n".join([head, *ensemble_table(result)]))
-    return sec, runs.ensemble_logs(result)
+    logs = runs.ensemble_logs(result)
+    sec.plant = plant_label(next(iter(logs.values()))[0])
+    return sec, logs
 
 
 def _summaries(sec: Section, case: Case, first: dict[str, Path], runs: DemoRuns) -> None:

@@ -10,7 +10,7 @@ the reading of Lemma 2 the run used (:data:`READINGS`).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -137,6 +137,47 @@ class Case:
     limits: bool = False  # the verdicts name the share of rows on a joint limit
     figures: tuple[tuple[str, str], ...] = ()  # (compare figure stem, caption)
     summaries: bool = False  # each variant's summary sheet
+    plant: str | None = None  # a key of PLANTS: the plant its runs use (None: the scenario's own)
+
+
+# The plants each Nava claim runs on (issue 21), as --set overrides: the ideal plant (the
+# rigid-body model at 1 kHz, no joint damping: the authors' MATLAB simulator integrated it with
+# ode15s, the controller evaluated continuously) and the authors' Gazebo plant (their 10 ms
+# controller; the 2016 Gazebo iCub's 1 N m s/rad joint damping, which their controllers did not
+# compensate). A case without a plant runs on its scenario's own (the authors' set-ups).
+PLANTS: dict[str, tuple[str, ...]] = {
+    "ideal": ("control_rate=1000", "plant.joint_damping=0"),
+    "authors_gazebo": (
+        "control_rate=100",
+        "plant.joint_damping=1",
+        "controller.compensate_joint_damping=false",
+    ),
+}
+
+
+def on_plant(case: Case, plant: str) -> Case:
+    """``case`` run on ``plant``: its overrides appended, its name suffixed (but the ideal
+    plant's, which keeps the scenario's name), its figure captions renamed."""
+    name = case.name if plant == "ideal" else f"{case.name}_{plant}"
+    figures = tuple((stem, caption.replace(case.name, name, 1)) for stem, caption in case.figures)
+    return replace(
+        case, name=name, extra=(*case.extra, *PLANTS[plant]), figures=figures, plant=plant
+    )
+
+
+def with_plants(*cases: Case) -> tuple[Case, ...]:
+    """Each case once per plant it runs on: the two-feet cases (the authors' Figs. 3, 5 came from
+    Gazebo) on the ideal and the authors' Gazebo plant, the one-foot cases (from their MATLAB
+    simulator) on the ideal one, the authors' set-ups (``nava_authors_*``) on their own."""
+    out: list[Case] = []
+    for case in cases:
+        if case.name.startswith("nava_authors"):
+            out.append(case)
+            continue
+        out.append(on_plant(case, "ideal"))
+        if "two_feet" in case.name:
+            out.append(on_plant(case, "authors_gazebo"))
+    return tuple(out)
 
 
 CLASSICAL_CORRECTED = "controller.variant=classical,corrected"
@@ -208,8 +249,36 @@ def _readings(name: str, scenario: str, reproduces: str, zero: str, settle: str)
 _GROWS = "|q_j - q_j^d| keeps growing (unstable zero dynamics)"
 _SETTLES = "|q_j - q_j^d| settles (Lemma 2)"
 
-# Every Nava section, in the demo's order.
-CASES: tuple[Case, ...] = (
+
+def _authors(name: str, reproduces: str, zero: str, grows: str, settles: str, form: str) -> Case:
+    """The authors' own set-up (``scenarios/NAME.yaml``: their gains, ramp, posture, plant),
+    classical against corrected in their form ``form`` of Lemma 2."""
+    return Case(
+        name,
+        f"{name}.yaml",
+        CLASSICAL_CORRECTED,
+        reproduces,
+        (
+            ClaimSpec(zero, _ZERO, "classical", "momentum_error", "goes_to_zero"),
+            ClaimSpec(grows, "|q_j - q_j^d| keeps growing", "classical", "joint_error", "grows"),
+            ClaimSpec(zero, _ZERO, "corrected", "momentum_error", "goes_to_zero", reading=form),
+            ClaimSpec(
+                settles,
+                "|q_j - q_j^d| settles",
+                "corrected",
+                "joint_error",
+                "settles",
+                reading=form,
+            ),
+        ),
+        t_from=PERIOD,
+        limits=True,
+        figures=(("compare_errors", f"{name}: joint and momentum errors per reading"),),
+    )
+
+
+# Every Nava section, in the demo's order, each on the plants it runs on (with_plants).
+CASES: tuple[Case, ...] = with_plants(
     _public(
         "nava_one_foot",
         "Figs. 1, 2, 4",
@@ -263,38 +332,22 @@ CASES: tuple[Case, ...] = (
         "Nava Fig. 5",
         "Nava Fig. 5",
     ),
-    Case(
+    _authors(
         "nava_authors_one_foot",
-        "nava_authors_one_foot.yaml",
-        CLASSICAL_CORRECTED,
-        "Figs. 1, 2, 4 in the authors' one-foot set-up (their gains, ramp, posture; "
-        "corrected = their MATLAB form)",
-        (
-            ClaimSpec("Nava Fig. 1", _ZERO, "classical", "momentum_error", "goes_to_zero"),
-            ClaimSpec(
-                "Nava Fig. 2", "|q_j - q_j^d| keeps growing", "classical", "joint_error", "grows"
-            ),
-            ClaimSpec(
-                "Nava Fig. 1",
-                _ZERO,
-                "corrected",
-                "momentum_error",
-                "goes_to_zero",
-                reading="authors_matlab",
-            ),
-            ClaimSpec(
-                "Nava Fig. 4",
-                "|q_j - q_j^d| settles",
-                "corrected",
-                "joint_error",
-                "settles",
-                reading="authors_matlab",
-            ),
-        ),
-        t_from=PERIOD,
-        limits=True,
-        figures=(
-            ("compare_errors", "nava_authors_one_foot: joint and momentum errors per reading"),
-        ),
+        "Figs. 1, 2, 4 in the authors' one-foot set-up (their gains, ramp, posture; corrected = "
+        "their MATLAB form; their MATLAB simulator's plant: 1 kHz here, no joint damping)",
+        "Nava Fig. 1",
+        "Nava Fig. 2",
+        "Nava Fig. 4",
+        "authors_matlab",
+    ),
+    _authors(
+        "nava_authors_two_feet",
+        "Figs. 3, 5 in the authors' two-feet set-up on their plant (their Simulink gains, form, "
+        "posture, ramp; 100 Hz, the 2016 Gazebo iCub's 1 N m s/rad joint damping, uncompensated)",
+        "Nava Fig. 5",
+        "Nava Fig. 3",
+        "Nava Fig. 5",
+        "authors_simulink",
     ),
 )

@@ -19,7 +19,7 @@ from balancectl.studies.nava2016.claims import (
     momentum_to_zero,
     per_period,
 )
-from balancectl.studies.runs import DemoRuns, Section, metrics_table
+from balancectl.studies.runs import DemoRuns, Section, metrics_table, plant_label
 
 
 def eigen_text(res: dict) -> str:
@@ -83,7 +83,9 @@ def case_section(case: Case, runs: DemoRuns) -> Section:
     for f in result.written:
         if f.suffix == ".png" and f.stem in captions:
             sec.figures.append((captions[f.stem], f))
-    for variant, path in runs.logs(result).items():
+    logs = runs.logs(result)
+    sec.plant = plant_label(next(iter(logs.values())))
+    for variant, path in logs.items():
         if case.summaries:
             figure = runs.summary_figure(path, case.name, f"summary_{variant}")
             sec.figures.append((f"{case.name}, {variant}: summary", figure))
