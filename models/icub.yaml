@@ -168,20 +168,21 @@ defaults:
     k_limits: 5               # joint-limit gradient projection: 5 1/s out of the outer 10% of a range
   servo:
     # The torque-level PD joint servo of balancectl/sim/actuator.py (controller.servo.type: pd):
-    # iCub's position-control gains in its own simulation model, robotology/icub-models at 637553d
-    # (2023-06-26; what icub-models 3.2.0 installs, the package of this URDF) iCub/conf/
-    # gazebo_icub_torso.ini, gazebo_icub_{left,right}_leg.ini and
-    # gazebo_icub_{left,right}_arm_no_hand_for_no_hand_model.ini, [POSITION_CONTROL] in metric
-    # units (per degree, x 180/pi here), each file's jointNames mapped to this order by name
-    # (tests/test_servo_gains.py reads the installed files): legs kp 17.453 N m/deg, kd 0.174
-    # N m s/deg; arms kp 1.745, kd 0.174; torso (file order yaw, roll, pitch) kp 1.745 / 20 / 20,
-    # kd 1.0 / 0.174 / 0.174, i.e. torso_pitch and torso_roll 1146 N m/rad and 9.97 N m s/rad,
-    # torso_yaw 100 N m/rad and 57.3 N m s/rad. (Up to e443fa2, 2023-02, and in the 2016 Gazebo
-    # iCub, robotology-legacy/icub-gazebo-legacy b3fc742 [GAZEBO_PIDS], the torso had 100 / 10 on
-    # all three joints: --set controller.servo.stiffness=... to run those.)
+    # iCub's position-control gains in the authors' simulator, the 2016 Gazebo iCub
+    # (robotology-legacy/icub-gazebo-legacy b3fc742, the plant of Nava et al. 2016, and
+    # robotology/icub-models up to e443fa2, 2023-02), [POSITION_CONTROL] in metric units (per
+    # degree, x 180/pi here): legs kp 17.453 N m/deg = 1000 N m/rad, torso and arms 1.745 N m/deg
+    # = 100 N m/rad, kd 0.174 N m s/deg = 10 N m s/rad everywhere. The legs and arms equal what
+    # icub-models 3.2.0 installs (637553d) joint by joint (tests/test_servo_gains.py maps each
+    # file's jointNames by name); its torso file (order yaw, roll, pitch) was stiffened in 2023 to
+    # kp 1.745 / 20 / 20, kd 1.0 / 0.174 / 0.174 per degree, i.e. torso_pitch and torso_roll
+    # 1146 N m/rad and 9.97 N m s/rad, torso_yaw 100 and 57.3: run those with
+    # --set controller.servo.stiffness=[1146,1146,100,...] and servo.damping=[9.97,9.97,57.3,...].
+    # The 2016 values are the default because they are the plant of the papers' time (measured
+    # with the 2023 torso, RAM/V's eq. (19) RMS |l_C| rises from 0.0375 to 0.71: README).
     # Order: torso (3: pitch, roll, yaw), left arm (4), right arm (4), left leg (6), right leg (6).
-    stiffness: [1146, 1146, 100,  100, 100, 100, 100,  100, 100, 100, 100,  1000, 1000, 1000, 1000, 1000, 1000,  1000, 1000, 1000, 1000, 1000, 1000]
-    damping: [9.97, 9.97, 57.3,  10, 10, 10, 10,  10, 10, 10, 10,  10, 10, 10, 10, 10, 10,  10, 10, 10, 10, 10, 10]
+    stiffness: [100, 100, 100,  100, 100, 100, 100,  100, 100, 100, 100,  1000, 1000, 1000, 1000, 1000, 1000,  1000, 1000, 1000, 1000, 1000, 1000]
+    damping: 10
 
 # Short names a scenario may use for links (pushes.*.link).
 link_aliases:

@@ -32,18 +32,15 @@ def test_pd_torques_are_the_saturated_formula(rng):
 
 def test_pd_servo_takes_robot_defaults_and_rejects_bad_gains(icub):
     """Null scenario gains -> models/icub.yaml defaults.servo (iCub's Gazebo position PIDs:
-    legs 1000, arms 100 N m/rad, 10 N m s/rad; torso pitch and roll 1146 / 9.97, yaw 100 / 57.3,
-    tests/test_servo_gains.py); a per-joint mapping must name every joint; a negative gain is an
-    error naming the key."""
+    legs 1000, torso/arms 100 N m/rad, 10 N m s/rad: the 2016 Gazebo iCub, tests/test_servo_gains.py);
+    a per-joint mapping must name every joint; a negative gain is an error naming the key."""
     cfg = icub.config
     servo = SimpleNamespace(stiffness=None, damping=None, gravity_feedforward=False)
     pd = pd_servo_from(servo, cfg.gains("servo"), list(cfg.joints), cfg.tau_max)
     assert pd.stiffness[cfg.joint_index("l_knee")] == 1000.0
-    assert pd.stiffness[cfg.joint_index("torso_pitch")] == 1146.0
-    assert pd.stiffness[cfg.joint_index("torso_yaw")] == 100.0
+    assert pd.stiffness[cfg.joint_index("torso_pitch")] == 100.0
     assert pd.stiffness[cfg.joint_index("l_elbow")] == 100.0
-    assert pd.damping[cfg.joint_index("torso_yaw")] == 57.3
-    assert np.all(pd.damping[3:] == 10.0)
+    assert np.all(pd.damping == 10.0)
     with pytest.raises(ScenarioError, match="controller.servo.stiffness"):
         pd_servo_from(
             SimpleNamespace(stiffness=-1.0, damping=None),
@@ -63,8 +60,7 @@ def _hold(plant, pd: PDServo, q_ref: np.ndarray, steps: int, model=None) -> None
 
 @pytest.mark.parametrize("engine", ["pybullet"])
 def test_loaded_joint_deflects_by_load_over_stiffness(icub, engine):
-    """iCub welded by its left foot, the PD servo holding q_ref = home , no feed-forward, 6 s to rest
-    (with icub-models 637553d's stiffer torso a slow sway of the ankles is left at 4 s, 7e-4 rad/s).
+    """iCub welded by its left foot, the PD servo holding q_ref = home , no feed-forward, 4 s to rest.
     At rest each torso and arm joint carries its distal subtree's weight, g_j(q) (Pinocchio's
     generalized gravity at the measured state: independent of the servo, and free of the weld
     wrench, which acts on the leg rows only), so q_ref - q = g_j(q) / K to 1 % for every joint
@@ -89,9 +85,9 @@ def test_loaded_joint_deflects_by_load_over_stiffness(icub, engine):
             s0 = icub.standing_state()
             plant.reset(s0)
             plant.weld_foot("left")
-            _hold(plant, pd, s0.q_j, 6000)
+            _hold(plant, pd, s0.q_j, 4000)
             s = plant.read_state()
-        assert np.abs(s.dq_j).max() < 5e-4  # at rest (the sway: ~1e-4 rad/s on torso and swing leg)
+        assert np.abs(s.dq_j).max() < 2e-4  # at rest
         g = icub.model.compute(s).g[6:]
         d_meas = (s0.q_j - s.q_j)[upper]
         d_pred = g[upper] / pd.stiffness[upper]

@@ -1,7 +1,9 @@
-"""iCub's PD joint-servo gains (models/icub.yaml defaults.servo) are the [POSITION_CONTROL] gains of
-icub-models' Gazebo configuration files as installed (icub-models 3.2.0: robotology/icub-models
+"""iCub's PD joint-servo gains (models/icub.yaml defaults.servo) against the [POSITION_CONTROL] gains
+of icub-models' Gazebo configuration files as installed (icub-models 3.2.0: robotology/icub-models
 637553d), each file's ``jointNames`` mapped to balancectl's joint order by name (issue 21): the
-torso file lists yaw, roll, pitch, balancectl pitch, roll, yaw."""
+torso file lists yaw, roll, pitch, balancectl pitch, roll, yaw. Legs and arms are the installed
+values; the torso is the 2016 Gazebo iCub's (100 N m/rad, 10 N m s/rad on all three joints: the
+plant of the papers' time), which the installed file stiffened in 2023."""
 
 from __future__ import annotations
 
@@ -23,6 +25,9 @@ FILES = (
     "gazebo_icub_right_arm_no_hand_for_no_hand_model.ini",
 )
 PER_DEGREE = 180.0 / math.pi  # metric_units: N m/deg, N m s/deg -> per radian
+# The 2016 Gazebo iCub's torso gains, (kp [N m/rad], kd [N m s/rad]) on pitch, roll and yaw alike:
+# 1.745 N m/deg and 0.174 N m s/deg (robotology-legacy/icub-gazebo-legacy b3fc742 [GAZEBO_PIDS]).
+TORSO_2016 = (1.745 * PER_DEGREE, 0.174 * PER_DEGREE)
 
 
 def read_position_gains(path: Path) -> dict[str, tuple[float, float]]:
@@ -67,6 +72,10 @@ def test_servo_defaults_are_the_installed_gazebo_gains_by_joint_name(icub):
     kd = broadcast_gain(servo["damping"], icub.n, joints, what="damping")
     expected_kp = np.array([files[j][0] for j in joints])
     expected_kd = np.array([files[j][1] for j in joints])
+    torso = [i for i, j in enumerate(joints) if j.startswith("torso_")]
+    assert [joints[i] for i in torso] == ["torso_pitch", "torso_roll", "torso_yaw"]
+    expected_kp[torso] = TORSO_2016[0]  # the 2016 Gazebo iCub (icub-gazebo-legacy b3fc742)
+    expected_kd[torso] = TORSO_2016[1]
     # the YAML rounds to 3-4 significant digits (1.745 N m/deg = 99.98 N m/rad is written 100)
     np.testing.assert_allclose(kp, expected_kp, rtol=5e-3)
     np.testing.assert_allclose(kd, expected_kd, rtol=5e-3)
