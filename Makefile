@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test demo lint bench clean
+.PHONY: help setup test demo docs lint bench clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
@@ -23,6 +23,9 @@ test: setup ## run the whole test suite
 
 demo: setup ## the main job: reproduce the papers' figures into results/demo/
 	$(BIN)/python -m balancectl.demo
+
+docs: setup ## the documentation site -> results/docs/index.html (warnings are errors)
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs results/docs
 
 lint: setup ## ruff check + format check, mypy on the package
 	$(BIN)/ruff check balancectl tests benchmarks

@@ -344,6 +344,11 @@ _CONTROLLER_SIGNALS: dict[str, tuple[str, str, tuple[tuple[str, str], ...] | Non
 }
 
 
+def controller_signal_table() -> dict[str, tuple[str, str, tuple[tuple[str, str], ...] | None]]:
+    """Every controller signal the schema knows: key -> (units, meaning, elements or None)."""
+    return dict(_CONTROLLER_SIGNALS)
+
+
 def _controller_entry(path: str) -> tuple[str, str, tuple[tuple[str, str], ...] | None] | None:
     parts = path.split("/")
     if len(parts) != 2 or parts[0] != "controller":

@@ -1,0 +1,107 @@
+"""The documentation site (``make docs``): it builds with zero warnings, its generated references
+cover every key of the scenario schema, and no link of the README or the docs leaves the
+repository."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from balancectl.scenario import json_schema
+
+ROOT = Path(__file__).resolve().parents[1]
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The site built from a copy of docs/ (the build writes docs/_generated/ beside its pages)."""
+    work = tmp_path_factory.mktemp("docs")
+    src = work / "docs"
+    shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("_generated", "_build"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(src),
+         str(work / "html")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stderr.strip() == "", proc.stderr[-3000:]  # zero warnings, not only no errors
+    return work
+
+
+def _rows(page: Path) -> dict[str, str]:
+    """key -> description of every row of the generated scenario table."""
+    rows = {}
+    for line in page.read_text().splitlines():
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line)[1:-1]]
+        if len(cells) == 6 and cells[0].startswith("`"):
+            rows[cells[0].strip("`")] = cells[5]
+    return rows
+
+
+def test_scenario_reference_lists_every_schema_key(built: Path) -> None:
+    """Every property of every model of ``balancectl schema`` has a row of its own (the last part
+    of its dotted key is the property's name) carrying the property's description."""
+    schema = json_schema()
+    rows = _rows(built / "docs" / "_generated" / "scenario_keys.md")
+    by_leaf: dict[str, list[str]] = {}
+    for key, desc in rows.items():
+        by_leaf.setdefault(re.split(r"[.\]]", key)[-1], []).append(desc)
+    models = [schema, *schema["$defs"].values()]
+    missing = []
+    n = 0
+    for model in models:
+        for name, prop in model.get("properties", {}).items():
+            n += 1
+            desc = " ".join((prop.get("description") or "").split())
+            if not any(d.replace("\\|", "|") == desc for d in by_leaf.get(name, [])):
+                missing.append(f"{model.get('title')}.{name}")
+    assert n > 100  # the walk saw the whole schema
+    assert missing == []
+
+
+def _text(page: Path) -> str:
+    """The visible text of an HTML page: tags dropped, entities decoded, spaces collapsed."""
+    import html
+
+    return " ".join(html.unescape(re.sub(r"<[^>]+>", " ", page.read_text())).split())
+
+
+def test_reference_pages_are_in_the_site(built: Path) -> None:
+    """The generated pages are rendered: the CLI page names every command, the log page every
+    standard signal."""
+    from balancectl.log import schema
+
+    cli = _text(built / "html" / "reference" / "cli.html")
+    for command in ("balancectl run", "balancectl compare", "balancectl validate", "balancectl plot"):
+        assert command in cli
+    log = _text(built / "html" / "reference" / "log-format.html")
+    for path in schema.SIGNAL_SPECS:
+        assert path in log
+    api = (built / "html" / "reference" / "api.html").read_text()
+    for name in ("load_scenario", "run", "compare", "RunLog"):
+        assert f"balancectl.api.{name}" in api
+
+
+def test_no_link_leaves_the_repository() -> None:
+    """README and docs: every link is a path inside the checkout that exists (or an anchor)."""
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    bad = []
+    for page in pages:
+        if "_generated" in page.parts:
+            continue
+        for target in LINK.findall(page.read_text()):
+            if target.startswith("#"):
+                continue
+            path = target.split("#", 1)[0]
+            resolved = (page.parent / path).resolve()
+            if "://" in target or not resolved.is_relative_to(ROOT) or not resolved.exists():
+                bad.append(f"{page.relative_to(ROOT)}: {target}")
+    assert bad == []
