@@ -3,7 +3,9 @@
 One source of truth, two places it is read from:
 
 * a source checkout (the Makefile installs it in editable mode): ``models/`` and ``scenarios/``
-  beside the package, ``results/`` there too;
+  beside the package; runs go to the checkout's ``results/`` when started inside the checkout,
+  and to ``./results`` of the working folder when started anywhere else (never silently into a
+  checkout the user is not in);
 * an installed wheel: setup.py's ``build_py`` copies those two folders into the package, as
   ``balancectl/models`` and ``balancectl/scenarios`` (they exist nowhere else), and runs go to
   ``./results`` of the working folder (site-packages is no place for them).
@@ -42,12 +44,16 @@ def scenarios_dir() -> Path:
 
 
 def results_dir() -> Path:
-    """Where runs go by default: ``BALANCECTL_RESULTS``, else ``results/`` of the checkout, or
-    of the working folder for an installed wheel."""
+    """Where runs go by default: ``BALANCECTL_RESULTS`` where set; else ``results/`` of the
+    checkout for a command started inside the checkout; else ``./results`` of the working folder
+    (an installed wheel, or a checkout's balancectl run from another folder)."""
     env = os.environ.get("BALANCECTL_RESULTS")
     if env:
         return Path(env)
-    return Path.cwd() / "results" if installed() else REPO_ROOT / "results"
+    cwd = Path.cwd().resolve()
+    if not installed() and cwd.is_relative_to(REPO_ROOT):
+        return REPO_ROOT / "results"
+    return cwd / "results"
 
 
 def available_robots() -> list[str]:

@@ -25,8 +25,18 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
     src = work / "docs"
     shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("_generated", "_build"))
     proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(src),
-         str(work / "html")],
+        [
+            sys.executable,
+            "-m",
+            "sphinx",
+            "-W",
+            "--keep-going",
+            "-q",
+            "-b",
+            "html",
+            str(src),
+            str(work / "html"),
+        ],
         capture_output=True,
         text=True,
         timeout=300,
@@ -80,7 +90,12 @@ def test_reference_pages_are_in_the_site(built: Path) -> None:
     from balancectl.log import schema
 
     cli = _text(built / "html" / "reference" / "cli.html")
-    for command in ("balancectl run", "balancectl compare", "balancectl validate", "balancectl plot"):
+    for command in (
+        "balancectl run",
+        "balancectl compare",
+        "balancectl validate",
+        "balancectl plot",
+    ):
         assert command in cli
     log = _text(built / "html" / "reference" / "log-format.html")
     for path in schema.SIGNAL_SPECS:

@@ -14,11 +14,20 @@ from __future__ import annotations
 import errno
 import os
 import traceback
-
-from rich.console import Console
-from rich.markup import escape
+from typing import TYPE_CHECKING
 
 from balancectl.errors import BalancectlError, OutputLocationError, Terminated
+
+if TYPE_CHECKING:  # rich is imported when a message is printed, not by `balancectl --help`
+    from rich.console import Console
+
+
+def escape(text: str) -> str:
+    """``text`` with rich markup escaped (rich.markup.escape, imported on first use)."""
+    from rich.markup import escape as _escape
+
+    return _escape(text)
+
 
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
@@ -37,6 +46,8 @@ LOCATION_ERRNOS = {
 
 def console() -> Console:
     """Where the commands write their errors and progress: stderr, no markup in messages."""
+    from rich.console import Console
+
     return Console(stderr=True, highlight=False, soft_wrap=True)
 
 

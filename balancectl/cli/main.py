@@ -24,15 +24,18 @@ from balancectl.cli.exits import (
     console,
     failure,
 )
+from balancectl.cli.output import json_text
 from balancectl.cli.scenarios import scenarios_app
 from balancectl.errors import BalancectlError, Terminated
 
 app = typer.Typer(
     name="balancectl",
-    help="Experiment runner for humanoid balance control: PyBullet plant, Pinocchio model, HDF5 logs.",
+    help="Experiment runner for humanoid balance control: PyBullet or MuJoCo plant, Pinocchio "
+    "model, HDF5 logs.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion for bash, zsh, fish
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # Click's plain help: `balancectl --help` skips rich's Markdown stack
 )
 model_app = typer.Typer(help="Inspect robot models (models/<robot>.yaml).", no_args_is_help=True)
 app.add_typer(model_app, name="model")
@@ -94,6 +97,26 @@ def model_info(
         typer.echo(format_report(report))
 
 
+@log_app.command("info")
+def log_info_cmd(
+    log: Annotated[Path, typer.Argument(help="run log (run.h5)")],
+    json_out: Annotated[bool, typer.Option("--json", help="JSON on stdout")] = False,
+) -> None:
+    """What a log holds: status, duration, rows, the scenario, every signal with its shape and
+    units, and its metrics. Exit 0, or 2 for a damaged or foreign file."""
+    try:
+        from balancectl.log.info import format_info, log_info
+
+        info = log_info(log)
+    except BalancectlError as exc:
+        _fail(exc)
+        return
+    if json_out:
+        typer.echo(json_text(info))
+    else:
+        typer.echo(format_info(info))
+
+
 @log_app.command("repair")
 def log_repair(
     logs: Annotated[list[Path], typer.Argument(help="run logs (run.h5)")],
@@ -127,11 +150,15 @@ def run_cmd(
     fail_on_fall: Annotated[
         bool, typer.Option("--fail-on-fall", help="exit 1 on a fall or divergence")
     ] = False,
+    json_out: Annotated[
+        bool,
+        typer.Option("--json", help="the result as JSON on stdout (status, log, metrics)"),
+    ] = False,
 ) -> None:
     """Simulate one scenario and write its HDF5 log (results/<name>/<stamp>/run.h5 by default)."""
     from balancectl.cli.run import run_and_report
 
-    code = run_and_report(scenario, out, _parse_sets(sets), force, fail_on_fall)
+    code = run_and_report(scenario, out, _parse_sets(sets), force, fail_on_fall, json_out)
     raise typer.Exit(code)
 
 
@@ -180,16 +207,32 @@ def analyze_cmd(
 
 
 @app.command("validate")
-def validate_cmd(files: Annotated[list[Path], typer.Argument(help="scenario YAML files")]) -> None:
+def validate_cmd(
+    files: Annotated[list[Path], typer.Argument(help="scenario YAML files")],
+    json_out: Annotated[
+        bool, typer.Option("--json", help="JSON on stdout: {valid, files, issues: [...]}")
+    ] = False,
+) -> None:
     """Check scenario files; print every error as file:line key: message. Exit 0 (valid) or 2."""
     from balancectl.scenario import validate_files
 
     issues = validate_files(files)
-    for issue in issues:
-        typer.echo(str(issue))
+    if json_out:
+        from dataclasses import asdict
+
+        data = {
+            "valid": not issues,
+            "files": [str(f) for f in files],
+            "issues": [asdict(i) for i in issues],
+        }
+        typer.echo(json_text(data))
+    else:
+        for issue in issues:
+            typer.echo(str(issue))
+        if not issues:
+            typer.echo(f"{len(files)} file(s) valid")
     if issues:
         raise typer.Exit(EXIT_BAD_INPUT)
-    typer.echo(f"{len(files)} file(s) valid")
 
 
 @app.command("schema")
@@ -400,15 +443,26 @@ def export_cmd(
     typer.echo(f"wrote {result.path} ({len(result.exported)} signal(s))")
 
 
-@app.callback()
-def _root(
-    version: Annotated[bool, typer.Option("--version", help="print the version and exit")] = False,
-) -> None:
-    if version:
+def _print_version(value: bool) -> None:
+    """``--version`` is eager: it prints and exits before Typer asks for a command."""
+    if value:
         from balancectl import __version__
 
         typer.echo(__version__)
         raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", help="print the version and exit", is_eager=True, callback=_print_version
+        ),
+    ] = False,
+) -> None:
+    """Experiment runner for humanoid balance control: PyBullet or MuJoCo plant, Pinocchio model,
+    HDF5 logs."""
 
 
 def _terminate(signum: int, frame: object) -> None:

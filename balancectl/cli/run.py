@@ -8,6 +8,7 @@ from __future__ import annotations
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from balancectl.cli.exits import (
     EXIT_FELL,
@@ -18,11 +19,21 @@ from balancectl.cli.exits import (
     failure,
 )
 from balancectl.cli.exits import console as exits_console
+from balancectl.cli.output import json_text
+
+if TYPE_CHECKING:
+    from balancectl.runner import RunResult
 
 
 def run_and_report(
-    scenario: Path, out: Path | None, sets: list[str], force: bool, fail_on_fall: bool
+    scenario: Path,
+    out: Path | None,
+    sets: list[str],
+    force: bool,
+    fail_on_fall: bool,
+    json_out: bool = False,
 ) -> int:
+    """Run, show progress on stderr, print the summary (or ``--json``) on stdout; the exit code."""
     console = exits_console()
     try:
         from balancectl.runner import run
@@ -62,20 +73,10 @@ def run_and_report(
             result = run(loaded, out, force, quiet)
     except Exception as exc:  # (Ctrl-C and SIGTERM end the run itself, with its log)
         return failure(console, exc)
-    m = result.metrics
-    print(f"status      {result.status}" + (f" ({result.reason})" if result.reason else ""))
-    print(
-        f"t_end       {result.t_end:.3f} s   real-time factor {m.get('real_time_factor', float('nan')):.2f}"
-    )
-    for key in (
-        "joint_error_norm_end",
-        "joint_error_norm_max",
-        "com_error_rms",
-        "momentum_error_rms",
-        "cop_margin_min",
-    ):
-        print(f"{key:<22}{m.get(key, float('nan')):.4g}")
-    print(f"log         {result.path}")
+    if json_out:
+        print(json_text(_result_data(result)))
+    else:
+        print(summary_text(result))
     if result.status == "interrupted":
         return EXIT_TERMINATED if result.signal == signal.SIGTERM else EXIT_INTERRUPTED
     if result.status == "error":
@@ -83,3 +84,40 @@ def run_and_report(
     if fail_on_fall and result.status in ("fell", "diverged"):
         return EXIT_FELL
     return EXIT_OK
+
+
+# The metrics the run's text summary shows, in this order (every metric is in --json and the log).
+SUMMARY_METRICS = (
+    "joint_error_norm_end",
+    "joint_error_norm_max",
+    "com_error_rms",
+    "momentum_error_rms",
+    "cop_margin_min",
+)
+
+
+def _result_data(r: RunResult) -> dict[str, Any]:
+    return {
+        "status": r.status,
+        "reason": r.reason,
+        "t_end": r.t_end,
+        "wall_time": r.wall_time,
+        "log": str(r.path),
+        "metrics": r.metrics,
+    }
+
+
+def summary_text(result: RunResult) -> str:
+    """The text summary of a run: status, end time, a few metrics with their units, the log."""
+    from balancectl.analysis.metric_units import format_metric
+
+    r = _result_data(result)
+    m = r["metrics"]
+    lines = [
+        f"status      {r['status']}" + (f" ({r['reason']})" if r["reason"] else ""),
+        f"t_end       {format_metric('t_end', r['t_end'])}   real-time factor "
+        f"{format_metric('real_time_factor', m.get('real_time_factor'), 3)}",
+    ]
+    lines += [f"{key:<22}{format_metric(key, m.get(key))}" for key in SUMMARY_METRICS]
+    lines.append(f"log         {r['log']}")
+    return "\n".join(lines)

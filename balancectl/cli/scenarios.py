@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-import yaml
 
 from balancectl.errors import BalancectlError, UnknownNameError
 from balancectl.paths import scenarios_dir, shipped_scenarios
@@ -27,6 +26,8 @@ _REFERENCE_KEYS = ("extends", "scenario")
 
 
 def _read(path: Path) -> dict:
+    import yaml  # here, not at the top: `balancectl --help` does not need it
+
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:

@@ -144,6 +144,14 @@ class RunLog:
             key.strip("/"), tuple(ds.shape[1:]), self.units(key), self.joint_names
         )
 
+    def shape(self, key: str) -> tuple[int, ...]:
+        """The shape of a time series as the reader returns it: (T, *per-row shape)."""
+        return (self._n, *self._dataset(key).shape[1:])
+
+    def dtype(self, key: str) -> str:
+        """The dtype of a time series (``float64``, ``bool``, ...)."""
+        return str(self._dataset(key).dtype)
+
     def signals_under(self, group: str) -> list[str]:
         """The time series at or under ``group`` (``"com"``, ``"contacts/l_sole"``, a dataset
         path; ``""`` for all); an error naming the groups there are when there is none."""

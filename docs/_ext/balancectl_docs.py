@@ -140,7 +140,14 @@ def scenario_markdown(schema: dict[str, Any]) -> str:
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for r in scenario_rows(schema):
-        cells = [f"`{r['key']}`", r["type"], r["default"], r["units"], r["bounds"], r["description"]]
+        cells = [
+            f"`{r['key']}`",
+            r["type"],
+            r["default"],
+            r["units"],
+            r["bounds"],
+            r["description"],
+        ]
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
