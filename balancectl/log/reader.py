@@ -145,7 +145,7 @@ class RunLog:
         )
 
     def shape(self, key: str) -> tuple[int, ...]:
-        """The shape of a time series as the reader returns it: (T, *per-row shape)."""
+        """The shape of a time series as the reader returns it: ``(T, *per_row_shape)``."""
         return (self._n, *self._dataset(key).shape[1:])
 
     def dtype(self, key: str) -> str:
