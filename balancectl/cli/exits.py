@@ -14,9 +14,7 @@ from __future__ import annotations
 import os
 import signal
 import traceback
-
-from rich.console import Console
-from rich.markup import escape
+from typing import TYPE_CHECKING
 
 from balancectl.cli.signals import (  # noqa: F401  (re-exported: 130, 143)
     EXIT_INTERRUPTED,
@@ -26,11 +24,24 @@ from balancectl.cli.signals import (  # noqa: F401  (re-exported: 130, 143)
 from balancectl.errors import BalancectlError, OutputLocationError, Terminated
 from balancectl.outputs import LOCATION_ERRNOS
 
+if TYPE_CHECKING:  # rich is imported when a message is printed, not by `balancectl --help`
+    from rich.console import Console
+
+
+def escape(text: str) -> str:
+    """``text`` with rich markup escaped (rich.markup.escape, imported on first use)."""
+    from rich.markup import escape as _escape
+
+    return _escape(text)
+
+
 EXIT_OK, EXIT_FELL, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def console() -> Console:
     """Where the commands write their errors and progress: stderr, no markup in messages."""
+    from rich.console import Console
+
     return Console(stderr=True, highlight=False, soft_wrap=True)
 
 
