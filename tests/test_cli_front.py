@@ -15,8 +15,8 @@ import pytest
 from typer.testing import CliRunner
 
 import balancectl
-from balancectl.log.metric_units import METRIC_UNITS, format_metric
 from balancectl.cli import app
+from balancectl.log.metric_units import METRIC_UNITS, format_metric
 from balancectl.paths import REPO_ROOT, results_dir
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
