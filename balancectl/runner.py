@@ -26,13 +26,13 @@ from typing import Any
 import numpy as np
 
 from balancectl.analysis.metrics import run_metrics
-from balancectl.controllers import controller_class
+from balancectl.controllers import controller_class, controller_settings
 from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
 from balancectl.errors import BalancectlError, LogWriteError, ScenarioError
 from balancectl.log import LogWriter
 from balancectl.log.claim import OutputClaim
-from balancectl.model.robot import Robot, load_robot
+from balancectl.model.robot import load_robot
 from balancectl.model.state import RobotState, rows_quat
 from balancectl.paths import results_dir
 from balancectl.scenario import LoadedScenario
@@ -81,15 +81,6 @@ def resolve_log_path(loaded: LoadedScenario, out: Path | None) -> Path:
     if loaded.scenario.log.path:
         return Path(loaded.scenario.log.path)
     return default_log_path(loaded.scenario.name)
-
-
-def _gains(robot: Robot, sc: Any) -> dict[str, Any]:
-    """Robot defaults, overridden by the scenario's non-null gains."""
-    gains = robot.config.gains(sc.controller.type)
-    block = getattr(sc.controller, "gains", None)
-    if block is not None:
-        gains.update({k: v for k, v in block.model_dump().items() if v is not None})
-    return gains
 
 
 def plant_options(sc: Any) -> PlantOptions:
@@ -163,15 +154,13 @@ class Simulation:
         self.allowed_links = {f.link for f in robot.config.feet.values()}
         self.allowed_links |= set(cfg.allowed_contact_links)
         self.references = References(sc.references)
-        options = sc.controller.model_dump(exclude={"type", "gains"})
         self.ctx = ControlContext(
             robot,
             self.contact_feet,
             self.welded,
             self.dt * self.steps_per_control,
             self.references,
-            _gains(robot, sc),
-            options,
+            controller_settings(robot, sc.controller),
         )
         self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
         self.tau_max = np.ascontiguousarray(cfg.tau_max, dtype=float)

@@ -161,6 +161,7 @@ def test_loop_gain_of_eq_22_is_the_reaction_ratio_times_k_of_minus_k_ob(icub, st
     with eq. (22) rolls the soles at -(a.I_C a / I_e)(K_oF - K_oB) phi on the hinge model
     (models/icub.yaml, k_of): the base task levels the base through the legs (omega_B^ref =
     K_oB e_oB, e_oB = e_oF after the re-anchoring) and the RAV level adds -K_oF e_oF."""
+    from balancectl.controllers import controller_settings
     from balancectl.controllers.base import ControlContext
     from balancectl.controllers.ramv import RamvController
     from balancectl.controllers.references import References
@@ -169,7 +170,8 @@ def test_loop_gain_of_eq_22_is_the_reaction_ratio_times_k_of_minus_k_ob(icub, st
     s = s.with_velocity(np.zeros(6 + icub.n))  # at rest
     mq = icub.model.compute(s)
     gains = icub.config.gains("ramv")
-    ctx = ControlContext(icub, feet, False, 1e-3, References({}), gains, {"rav": "roll_collocated"})
+    settings = controller_settings(icub, {"type": "ramv", "rav": "roll_collocated"})
+    ctx = ControlContext(icub, feet, False, 1e-3, References({}), settings)
     c = RamvController(ctx)
     c.ctx.references.reset(0.0, mq.p_com, s.R_world_base)
     c.reset(0.0, s, mq)

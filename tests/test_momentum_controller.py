@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from balancectl.analysis.linearize import WeldedClosedLoop
-from balancectl.controllers import controller_class
+from balancectl.controllers import controller_class, controller_settings
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.momentum import MomentumController, bar_quantities, lambda_and_pinv
 from balancectl.controllers.references import References
@@ -30,16 +30,10 @@ SIGNALS = {
 
 def _controller(robot, feet, welded, variant, state, gains=None, **options):
     refs = References(None)
-    ctx = ControlContext(
-        robot,
-        feet,
-        welded,
-        1e-3,
-        refs,
-        gains or robot.config.gains("momentum"),
-        {"variant": variant, **options},
-    )
-    ctrl = MomentumController(ctx)
+    q_d = options.pop("q_j_desired", None)
+    block = {"type": "momentum", "variant": variant, **options, "gains": gains or {}}
+    ctx = ControlContext(robot, feet, welded, 1e-3, refs, controller_settings(robot, block))
+    ctrl = MomentumController(ctx, q_j_desired=q_d)
     mq = robot.model.compute(state)
     refs.reset(0.0, mq.p_com, state.R_world_base)
     ctrl.reset(0.0, state, mq)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from balancectl.controllers import controller_settings
 from balancectl.controllers import momentum as mom
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.references import References
@@ -31,9 +32,9 @@ def _pair(robot, feet, variant, ref, s0):
     out = []
     for kernel in ("c", "python"):
         refs = References(spec)
-        opts = {"variant": variant, "posture_reference": ref, "kernel": kernel}
+        opts = {"type": "momentum", "variant": variant, "posture_reference": ref, "kernel": kernel}
         ctx = ControlContext(
-            robot, feet, len(feet) == 1, 1e-3, refs, robot.config.gains("momentum"), opts
+            robot, feet, len(feet) == 1, 1e-3, refs, controller_settings(robot, opts)
         )
         ctrl = mom.MomentumController(ctx)
         mq = robot.model.compute(s0)
@@ -210,10 +211,10 @@ def _fast_and_reference(robot, feet, variant, postural=None):
     out = []
     for fast in (True, False):
         refs = References(spec)
-        opts = {"variant": variant, "kernel": "c", "qp_solver": "daqp"}
+        opts = {"type": "momentum", "variant": variant, "kernel": "c", "qp_solver": "daqp"}
         if postural is not None:
             opts["postural"] = postural
-        ctx = ControlContext(robot, feet, False, 1e-3, refs, robot.config.gains("momentum"), opts)
+        ctx = ControlContext(robot, feet, False, 1e-3, refs, controller_settings(robot, opts))
         ctrl = mom.MomentumController(ctx)
         assert ctrl._fast  # the case the fast path takes
         ctrl._fast = fast
@@ -400,9 +401,11 @@ def test_fast_path_is_off_where_it_does_not_apply(icub):
         "python": (("left", "right"), False, {"kernel": "python"}, gains),
     }
     for name, (feet, welded, opts, g) in cases.items():
-        ctx = ControlContext(icub, feet, welded, 1e-3, References(spec), g, opts)
+        settings = controller_settings(icub, {"type": "momentum", **opts, "gains": g})
+        ctx = ControlContext(icub, feet, welded, 1e-3, References(spec), settings)
         assert not mom.MomentumController(ctx)._fast, name
-    ctx = ControlContext(icub, ("left", "right"), False, 1e-3, References(spec), gains, {})
+    settings = controller_settings(icub, {"type": "momentum", "gains": gains})
+    ctx = ControlContext(icub, ("left", "right"), False, 1e-3, References(spec), settings)
     assert mom.MomentumController(ctx)._fast
 
 

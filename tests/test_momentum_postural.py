@@ -11,9 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from balancectl.controllers import controller_settings
 from balancectl.controllers import momentum as mom
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.references import References
+from balancectl.errors import ScenarioError
 from balancectl.model.sampling import random_state
 
 FEET = [("left",), ("left", "right")]
@@ -24,9 +26,8 @@ def _controller(robot, feet, postural, kernel="python", s0=None, **options):
         {"com": {"type": "sinusoid", "axis": "y", "amplitude": 0.05, "frequency": 0.3}}
     )
     opts = {"variant": "corrected", "postural": postural, "kernel": kernel, **options}
-    ctx = ControlContext(
-        robot, feet, len(feet) == 1, 1e-3, refs, robot.config.gains("momentum"), opts
-    )
+    settings = controller_settings(robot, {"type": "momentum", **opts})
+    ctx = ControlContext(robot, feet, len(feet) == 1, 1e-3, refs, settings)
     ctrl = mom.MomentumController(ctx)
     if s0 is None:
         s0 = robot.standing_state(support="both" if len(feet) == 2 else feet[0])
@@ -148,8 +149,8 @@ def test_options_and_errors(icub):
     """Classical ignores the option (eq. 15c); unknown forms and keys are errors naming the key;
     postural_regularization overrides the form's defaults."""
     refs = References(None)
-    gains = icub.config.gains("momentum")
-    ctx = ControlContext(icub, ("left",), True, 1e-3, refs, gains, {"postural": "paper"})
+    settings = controller_settings(icub, {"type": "momentum", "postural": "paper"})
+    ctx = ControlContext(icub, ("left",), True, 1e-3, refs, settings)
     assert mom.MomentumController(ctx).postural == "diagonal"  # classical
     for opts, key in (
         ({"variant": "corrected", "postural": "matlab"}, "controller.postural"),
@@ -162,9 +163,8 @@ def test_options_and_errors(icub):
             "controller.postural_regularization",
         ),
     ):
-        ctx = ControlContext(icub, ("left",), True, 1e-3, refs, gains, opts)
-        with pytest.raises(mom.ControllerSetupError, match=key):
-            mom.MomentumController(ctx)
+        with pytest.raises(ScenarioError, match=key):
+            controller_settings(icub, {"type": "momentum", **opts})
     ctrl = _controller(
         icub,
         ("left",),

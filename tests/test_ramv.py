@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from balancectl.controllers import controller_settings
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.quasi_velocity import (
     contact_maps,
@@ -52,8 +53,7 @@ def controller(icub, rav="reaction_null_space", feet=("left", "right"), refs=Non
         False,
         1e-3,
         References(refs or {}),
-        icub.config.gains("ramv"),
-        {"rav": rav, "damping": DAMPING},
+        controller_settings(icub, {"type": "ramv", "rav": rav, "damping": DAMPING}),
     )
     return RamvController(ctx)
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.linalg import lapack
 
+from balancectl.controllers import controller_settings
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.quasi_velocity import (
     contact_maps,
@@ -52,8 +53,16 @@ def _pair(icub, rav, feet, s0, foot_yaw=False, damping=DAMPING):
             False,
             1e-3,
             References(REFS),
-            icub.config.gains("ramv"),
-            {"rav": rav, "damping": damping, "kernel": kernel, "foot_yaw": foot_yaw},
+            controller_settings(
+                icub,
+                {
+                    "type": "ramv",
+                    "rav": rav,
+                    "damping": damping,
+                    "kernel": kernel,
+                    "foot_yaw": foot_yaw,
+                },
+            ),
         )
         c = RamvController(ctx)
         mq = icub.model.compute(s0)
@@ -234,11 +243,10 @@ def test_the_fast_path_only_without_a_mobility_task(icub):
         ({"kernel": "fast", "rav_joints": "arms"}, References({}), "reference"),
         ({}, References({}), "fast"),
     ):
-        ctx = ControlContext(icub, *base, refs_, icub.config.gains("ramv"), options)
-        assert RamvController(ctx).kernel_name == name
-    ctx = ControlContext(icub, *base, References({}), icub.config.gains("ramv"), {"kernel": "c"})
+        settings = controller_settings(icub, {"type": "ramv", **options})
+        assert RamvController(ControlContext(icub, *base, refs_, settings)).kernel_name == name
     with pytest.raises(ScenarioError, match="controller.kernel"):
-        RamvController(ctx)
+        controller_settings(icub, {"type": "ramv", "kernel": "c"})
 
 
 def test_float_helpers_are_the_numpy_ones(rng):

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
+from balancectl.controllers import controller_settings
 from balancectl.controllers import wrench_qp as wq
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.momentum import MomentumController
@@ -25,9 +26,9 @@ def _captured_qp(robot, feet=("left", "right"), variant="corrected", setup=None)
     if setup is not None:
         s = setup(s)
     refs = References(None)
-    opts = {"variant": variant, "qp_solver": "daqp"}
+    block = {"type": "momentum", "variant": variant, "qp_solver": "daqp"}
     ctrl = MomentumController(
-        ControlContext(robot, feet, False, 1e-3, refs, robot.config.gains("momentum"), opts)
+        ControlContext(robot, feet, False, 1e-3, refs, controller_settings(robot, block))
     )
     mq = robot.model.compute(s)
     refs.reset(0.0, mq.p_com, s.R_world_base)

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
+from balancectl.controllers import controller_settings
 from balancectl.controllers.base import ControlContext
 from balancectl.controllers.momentum import (
     POSTURAL_FORMS,
@@ -76,11 +77,10 @@ def welded_controller(
     """A momentum controller for ``side`` welded at the world origin (Robot.standing_state), reset at
     the equilibrium: CoM reference x_com(q_j^d), postural reference q_j^d."""
     q_d = np.asarray(q_j_desired, dtype=float)
-    opts = dict(options or {})
-    opts.update(variant=variant, q_j_desired=q_d)
+    block = {**(options or {}), "type": "momentum", "variant": variant, "gains": dict(gains)}
     refs = References(None)
-    ctx = ControlContext(robot, (side,), True, 1e-3, refs, dict(gains), opts)
-    ctrl = MomentumController(ctx)
+    ctx = ControlContext(robot, (side,), True, 1e-3, refs, controller_settings(robot, block))
+    ctrl = MomentumController(ctx, q_j_desired=q_d)
     s_d = robot.standing_state(q_d, support=side)
     mq_d = robot.model.compute(s_d)
     refs.reset(0.0, mq_d.p_com, s_d.R_world_base)

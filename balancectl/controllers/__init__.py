@@ -12,17 +12,21 @@ Literal["<name>"]`` field), and one entry below.
 from __future__ import annotations
 
 import importlib
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
+
+from pydantic import ValidationError
 
 from balancectl.controllers.momentum_settings import MomentumSettings
 from balancectl.controllers.posture_pd_settings import PosturePDSettings
 from balancectl.controllers.ramv_settings import RamvSettings
-from balancectl.errors import UnknownNameError
+from balancectl.errors import ScenarioError, UnknownNameError
 from balancectl.fields import SettingsModel
 
 if TYPE_CHECKING:
     from balancectl.controllers.base import Controller
+    from balancectl.model.robot import Robot
 
 
 @dataclass(frozen=True)
@@ -61,3 +65,37 @@ def controller_class(type_name: str) -> type[Controller]:
             f"{entry.settings.__name__}"
         )
     return cls
+
+
+def controller_settings(robot: Robot, block: SettingsModel | Mapping[str, Any]) -> SettingsModel:
+    """The settings a controller is built with: ``block`` (a validated settings model, or a
+    mapping with its ``type``, validated here) with its null gains replaced by the robot's
+    defaults (``models/<robot>.yaml`` ``defaults.<type>``), the merged gain block validated by the
+    same gains model. A settings model without ``gains`` is returned as it is."""
+    if not isinstance(block, SettingsModel):
+        type_name = str(block.get("type"))
+        if type_name not in CONTROLLERS:
+            raise UnknownNameError("controller type", type_name, CONTROLLERS)
+        try:
+            block = CONTROLLERS[type_name].settings.model_validate(dict(block))
+        except ValidationError as exc:
+            raise ScenarioError(_messages("controller", exc)) from exc
+    gains = getattr(block, "gains", None)
+    if gains is None:
+        return block
+    type_name = str(block.type)
+    given = {k: v for k, v in gains.model_dump().items() if v is not None}
+    merged = {**robot.config.gains(type_name), **given}
+    try:
+        resolved = type(gains).model_validate(merged)
+    except ValidationError as exc:
+        where = f"controller.gains (with models/{robot.config.name}.yaml defaults.{type_name})"
+        raise ScenarioError(_messages(where, exc)) from exc
+    return block.model_copy(update={"gains": resolved})
+
+
+def _messages(where: str, exc: ValidationError) -> str:
+    """One line per validation error: ``<where>.<dotted key>: <message>``."""
+    return "\n".join(
+        f"{'.'.join([where, *map(str, err['loc'])])}: {err['msg']}" for err in exc.errors()
+    )

@@ -40,28 +40,40 @@ class Command:
 
 @dataclass(frozen=True)
 class ControlContext:
-    """What a controller knows of the experiment at reset."""
+    """What a controller knows of the experiment at reset.
+
+    ``settings`` is the controller's validated settings model (``Controller.settings_model``) as
+    the scenario gave it, with ``gains`` resolved: the robot's defaults (``models/<robot>.yaml``
+    ``defaults.<type>``) where the scenario leaves a gain null, validated by the same model
+    (:func:`balancectl.controllers.controller_settings` builds it). A controller reads typed
+    attributes (``settings.friction.mu``); every default lives in the settings model's fields."""
 
     robot: Robot
     contact_feet: tuple[str, ...]  # feet in contact with the ground (or welded)
     welded: bool  # Assumption 1 of Nava et al. 2016: the (single) stance foot is fixed to the world
     dt_control: float  # [s]
     references: Any  # balancectl.controllers.references.References
-    gains: dict[str, Any]  # the resolved gain block (robot defaults + scenario)
-    options: dict[str, Any]  # the rest of the scenario's controller block
+    settings: SettingsModel  # the controller's settings, gains resolved
 
 
 class Controller(ABC):
     """One balance controller: ``type_name`` is its scenario ``controller.type``, ``settings_model``
     the pydantic model of its settings (balancectl/controllers/<name>_settings.py). The registry
     (balancectl/controllers/__init__.py CONTROLLERS) names both; the runner finds the class with
-    :func:`balancectl.controllers.controller_class`."""
+    :func:`balancectl.controllers.controller_class`. What it logs under ``/controller`` and the
+    figures that draw it are declared beside its settings model (``signals``, ``plots``:
+    balancectl/controllers/signals.py); the log schema, ``plot`` and ``compare`` ask for them."""
 
     type_name: ClassVar[str]
     settings_model: ClassVar[type[SettingsModel]]
     actuation: ClassVar[Actuation] = "torque"
 
     def __init__(self, ctx: ControlContext) -> None:
+        if not isinstance(ctx.settings, self.settings_model):
+            raise TypeError(
+                f"{type(self).__name__}: settings of type {type(ctx.settings).__name__}, expected "
+                f"{self.settings_model.__name__} (balancectl.controllers.controller_settings)"
+            )
         self.ctx = ctx
         self.robot = ctx.robot
         self.n = ctx.robot.n

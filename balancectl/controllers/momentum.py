@@ -41,8 +41,8 @@ trace / rows used.
 
 from __future__ import annotations
 
-import operator
 import time
+import typing
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,7 +56,7 @@ from balancectl.controllers.base import (
     broadcast_gain,
 )
 from balancectl.controllers.momentum_raw import MomentumRaw
-from balancectl.controllers.momentum_settings import MomentumSettings
+from balancectl.controllers.momentum_settings import MomentumGainSettings, MomentumSettings
 from balancectl.controllers.wrench_qp import (
     CHECK_TOLERANCE,
     Friction,
@@ -83,9 +83,11 @@ except ImportError:  # pragma: no cover - a source tree without the built extens
 KERNELS = ("c", "python")
 G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
 PINV_FALLBACK_DAMPING = 1e-6  # [-] relative Tikhonov term of Lambda^+ at a singular stance only
-VARIANTS = ("classical", "corrected")
+VARIANTS: tuple[str, ...] = typing.get_args(MomentumSettings.model_fields["variant"].annotation)
 # The corrected variant's postural form (MomentumController docstring; classical is always eq. 15c).
-POSTURAL_FORMS = ("paper", "authors_matlab", "authors_simulink", "diagonal")
+POSTURAL_FORMS: tuple[str, ...] = typing.get_args(
+    typing.get_args(MomentumSettings.model_fields["postural"].annotation)[0]
+)
 # Defaults of each authors' form's regularisation: damping eps of Lambda^+ = Lambda^T (Lambda
 # Lambda^T + eps 1)^-1, absolute singular-value tolerance of pinv(N M_bar_j, tol) and the identity
 # terms c_p, c_d added to the stiffness and damping matrices (MomentumController docstring).
@@ -108,8 +110,9 @@ POSTURAL_DEFAULTS = {
         "identity_damping": 0.0,
     },
 }
-POSTURE_REFERENCES = ("fixed", "follow_com")
-DEFAULT_QP_SOLVER = "daqp"  # measured fastest with quadprog (see the note in the report/README)
+POSTURE_REFERENCES: tuple[str, ...] = typing.get_args(
+    MomentumSettings.model_fields["posture_reference"].annotation
+)
 
 
 def choose_kernel(requested: Any, n: int, k: int, module: Any = _momentum_kernel) -> Any | None:
@@ -397,14 +400,15 @@ class MomentumGains:
     kbar_d: np.ndarray  # (n,) [1/s]   corrected Kbar_d
 
 
-def resolve_gains(robot: Robot, gains: dict[str, Any], variant: str) -> MomentumGains:
-    """The gain block (robot defaults + scenario, each a scalar, list or joint-name mapping) as
-    arrays. Absent dampings: kd_com = 2 sqrt(kp_com), kbar_d = 2 sqrt(kbar_p) (critical damping),
-    kd_postural = 2 sqrt(kp_postural * diag M_bar_j(q_j^d)) set at reset (critical per joint)."""
+def resolve_gains(robot: Robot, gains: MomentumGainSettings, variant: str) -> MomentumGains:
+    """The resolved gain block (robot defaults + scenario, each a scalar, list or joint-name
+    mapping) as arrays. Absent dampings: kd_com = 2 sqrt(kp_com), kbar_d = 2 sqrt(kbar_p)
+    (critical damping), kd_postural = 2 sqrt(kp_postural * diag M_bar_j(q_j^d)) set at reset
+    (critical per joint)."""
     n, names = robot.n, robot.config.joints
 
     def optional(key: str, size: int) -> np.ndarray | None:
-        value = gains.get(key)
+        value = getattr(gains, key)
         if value is None:
             return None
         return broadcast_gain(
@@ -439,6 +443,29 @@ def resolve_gains(robot: Robot, gains: dict[str, Any], variant: str) -> Momentum
         kbar_p=kbar_p,
         kbar_d=2.0 * np.sqrt(kbar_p) if kbar_d is None else kbar_d,
     )
+
+
+def postural_form(settings: MomentumSettings) -> str:
+    """The postural term u_0 the controller uses: eq. (15c)'s (``diagonal``) for the classical
+    variant whatever ``postural`` says (the option is the corrected variant's), else
+    ``postural``, null meaning ``paper`` (eq. 23 as printed)."""
+    if settings.variant == "classical":
+        return "diagonal"
+    return settings.postural if settings.postural is not None else "paper"
+
+
+def postural_regularization(settings: MomentumSettings, form: str) -> dict[str, float]:
+    """eps, tol, c_p, c_d of an ``authors_*`` postural ``form``: the scenario's
+    ``postural_regularization`` where it sets them, the form's :data:`POSTURAL_DEFAULTS` where
+    it leaves them null; empty for the forms that have none."""
+    if form not in POSTURAL_DEFAULTS:
+        return {}
+    given = settings.postural_regularization
+    out = {}
+    for key, default in POSTURAL_DEFAULTS[form].items():
+        value = getattr(given, key)
+        out[key] = float(default if value is None else value)
+    return out
 
 
 # -- the controller ----------------------------------------------------------------------------
@@ -520,24 +547,18 @@ class MomentumController(Controller):
     settings_model = MomentumSettings
     actuation = "torque"
 
-    def __init__(self, ctx: ControlContext) -> None:
+    def __init__(self, ctx: ControlContext, q_j_desired: np.ndarray | None = None) -> None:
+        """``q_j_desired`` (n,) [rad], for programmatic use: the postural reference q_j^d(0)
+        (None: the posture at reset, as in Sec. III-B of the paper)."""
         super().__init__(ctx)
-        opts = ctx.options or {}
-        self.variant = str(opts.get("variant") or "classical")
-        if self.variant not in VARIANTS:
-            raise ControllerSetupError(
-                f"controller.variant: unknown variant {self.variant!r}; valid: {list(VARIANTS)}"
-            )
+        settings: MomentumSettings = ctx.settings  # type: ignore[assignment]
+        self.settings = settings
+        self.variant = settings.variant
         self.corrected = self.variant == "corrected"
-        self.qp_solver = check_solver(str(opts.get("qp_solver") or DEFAULT_QP_SOLVER))
-        fr = opts.get("friction") or {}
-        self.friction = Friction(
-            mu=float(fr.get("mu", 1.0 / 3.0)),
-            torsional_mu=float(fr.get("torsional_mu", 1.0 / 75.0)),
-            f_min=float(fr.get("f_min", 10.0)),
-        )
-        reg = opts.get("regularization")
-        self.regularization = 1e-6 if reg is None else float(reg)
+        self.qp_solver = check_solver(settings.qp_solver)
+        fr = settings.friction
+        self.friction = Friction(mu=fr.mu, torsional_mu=fr.torsional_mu, f_min=fr.f_min)
+        self.regularization = settings.regularization
         self.feet = tuple(ctx.contact_feet)
         if not self.feet or any(side not in self.robot.config.feet for side in self.feet):
             raise ControllerSetupError(
@@ -548,37 +569,13 @@ class MomentumController(Controller):
             raise ControllerSetupError(
                 "a welded stance (Assumption 1) needs exactly one contact foot"
             )
-        self.gains = resolve_gains(self.robot, ctx.gains or {}, self.variant)
-        self._K_p_list, self._K_i_list = self.gains.K_p.tolist(), self.gains.K_i.tolist()
-        self._q_d_option = opts.get("q_j_desired")
-        self.posture_reference = str(opts.get("posture_reference") or "fixed")
-        if self.posture_reference not in POSTURE_REFERENCES:
-            raise ControllerSetupError(
-                f"controller.posture_reference: unknown value {self.posture_reference!r}; "
-                f"valid: {list(POSTURE_REFERENCES)}"
-            )
+        self.gains = resolve_gains(self.robot, settings.gains, self.variant)
+        self._q_d_option = q_j_desired
+        self.posture_reference = settings.posture_reference
         self.follow_com = self.posture_reference == "follow_com"
-        postural = opts.get("postural")
-        if postural is not None and str(postural) not in POSTURAL_FORMS:
-            raise ControllerSetupError(
-                f"controller.postural: unknown form {postural!r}; valid: {list(POSTURAL_FORMS)}"
-            )
-        # classical is eq. (15c) whatever the option says (the option is the corrected variant's)
-        self.postural = (
-            "diagonal" if not self.corrected else str(postural) if postural is not None else "paper"
-        )
-        reg_opt = dict(opts.get("postural_regularization") or {})
-        unknown = set(reg_opt) - set(POSTURAL_DEFAULTS["authors_matlab"])
-        if unknown:
-            raise ControllerSetupError(
-                f"controller.postural_regularization: unknown keys {sorted(unknown)}; valid: "
-                f"{sorted(POSTURAL_DEFAULTS['authors_matlab'])}"
-            )
-        self.postural_regularization: dict[str, float] = {
-            k: float(reg_opt[k] if reg_opt.get(k) is not None else v)
-            for k, v in POSTURAL_DEFAULTS.get(self.postural, {}).items()
-        }
-        kernel_opt = opts.get("kernel")
+        self.postural = postural_form(settings)
+        self.postural_regularization = postural_regularization(settings, self.postural)
+        kernel_opt = settings.kernel
         if self.postural == "authors_simulink":
             if kernel_opt == "c":
                 raise ControllerSetupError(
@@ -591,7 +588,6 @@ class MomentumController(Controller):
         self._K_p = np.ascontiguousarray(self.gains.K_p, dtype=float)
         self._K_i = np.ascontiguousarray(self.gains.K_i, dtype=float)
         self.tau_max = self.robot.config.tau_max
-        self._tau_max_list = self.tau_max.tolist()
         self._has_ki_com = bool(np.any(self.gains.ki_com))
         # the whole tick on the C kernel (_evaluate_fast): its case, and a kernel that has it
         self._fast = (
@@ -620,7 +616,6 @@ class MomentumController(Controller):
         self._builder = WrenchQPBuilder(6 * len(self.feet), rows, self.tau_max, self.regularization)
         self._gravity_wrench = np.zeros(6)
         self._gravity_wrench[2] = self.robot.model.mass * G0  # m g e_3
-        self._gravity_wrench_list = self._gravity_wrench.tolist()
         self.q_j_desired = cfg.q_home.copy()
         self.kd_postural = (
             self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
@@ -700,6 +695,33 @@ class MomentumController(Controller):
         )
         return I_H
 
+    def momentum_rate_reference(
+        self, state: RobotState, mq: ModelQuantities, ref: Any, q_d: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(H^d, H~, I_H~, Hdot*) of eq. (11a) for the CoM reference ``ref`` (p, v, a):
+
+            H^d = [m xdot_com^d; 0],  H~ = H - H^d,  Hdot* = Hdot^d - K_p H~ - K_i I_H~,
+
+        Hdot^d = [m xddot_com^d; 0], I_H~ = [m (x_com - x_com^d); I_w] with I_w of eq. (22)
+        (corrected: J_G^w(q_j^d(0)) (q_j - q_j^d(0)), its matrix constant) or the running
+        integral of eq. (11b) (classical); ``ki_com`` (not in the paper) subtracts
+        ki_com m int (x_com - x_com^d) dt from the linear part. ``q_d`` is q_j^d(t)."""
+        m = mq.mass
+        if self.corrected:
+            e = state.q_j - (q_d if not self.follow_com else self.q_j_desired)
+            I_w = self.JG_omega_d @ e
+        else:
+            I_w = self._I_omega
+        H_d = np.zeros(6)
+        H_d[:3] = m * ref.v
+        H_tilde = mq.H - H_d
+        I_H = np.concatenate([(mq.p_com - ref.p) * m, I_w])
+        Hdot_star = -self._K_p * H_tilde - self._K_i * I_H
+        Hdot_star[:3] += m * ref.a  # Hdot^d (its angular part is 0)
+        if self._has_ki_com:
+            Hdot_star[:3] -= self.gains.ki_com * (m * self._I_com)
+        return H_d, H_tilde, I_H, Hdot_star
+
     # -- one tick ---------------------------------------------------------------------------
     def evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> MomentumTerms:
         """The tick's terms without advancing any integrator (the linearisation calls this)."""
@@ -767,43 +789,15 @@ class MomentumController(Controller):
         )  # fmt: skip
 
     def _evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> MomentumTerms:
-        """The tick: numpy and Python around the core (C kernel or Python path); the reference
-        of :meth:`_evaluate_fast`."""
-        g = self.gains
+        """The tick in numpy around the core (C kernel or Python path); the reference of
+        :meth:`_evaluate_fast`."""
         ref = self.ctx.references.com(t)
-        m = mq.mass
         q_d, dq_d = self.posture_target(ref.p, ref.v)
         e = state.q_j - q_d  # [q_j - q_j^d, qdot_j - qdot_j^d]: the postural errors
         de = state.dq_j - dq_d if self.follow_com else state.dq_j
-        if self.corrected:
-            # eq. (22) with its constant matrix: J_G^w(q_j^d(0)) (q_j - q_j^d(0))
-            I_w = self.JG_omega_d @ (e if not self.follow_com else state.q_j - self.q_j_desired)
-            I_w = I_w.tolist()
-        else:
-            I_w = self._I_omega.tolist()
         raw = mq.momentum_raw if self._kernel is not None else None  # also sets p_com and H
-        # The 6-vectors on Python floats (each numpy call costs 1-4 us here; elementwise
-        # arithmetic gives the same bits either way).
-        vx, vy, vz = ref.v.tolist()
-        H_d = [m * vx, m * vy, m * vz, 0.0, 0.0, 0.0]
-        H_tilde = [a - b for a, b in zip(mq.H.tolist(), H_d, strict=True)]
-        I_H = [(a - b) * m for a, b in zip(mq.p_com.tolist(), ref.p.tolist(), strict=True)] + I_w
-        # eq. (11a), with Hdot^d = [m xddot^d; 0]
-        Hdot_star = [
-            -kp * ht - ki * ih
-            for kp, ht, ki, ih in zip(self._K_p_list, H_tilde, self._K_i_list, I_H, strict=True)
-        ]
-        for i, a in enumerate(ref.a.tolist()):
-            Hdot_star[i] += m * a
-        if self._has_ki_com:
-            for i, (k_i, I_i) in enumerate(
-                zip(g.ki_com.tolist(), self._I_com.tolist(), strict=True)
-            ):
-                Hdot_star[i] -= k_i * (m * I_i)
-        # eq. (10): G f = Hdot + m g e_3
-        wrench_target = np.array(
-            [a + b for a, b in zip(Hdot_star, self._gravity_wrench_list, strict=True)]
-        )
+        H_d, H_tilde, I_H, Hdot_star = self.momentum_rate_reference(state, mq, ref, q_d)
+        wrench_target = Hdot_star + self._gravity_wrench  # eq. (10): G f = Hdot* + m g e_3
 
         if raw is not None:
             core = self._core_kernel(raw, mq, wrench_target, e, de)
@@ -812,18 +806,8 @@ class MomentumController(Controller):
         tau_c, T_f = core.torque_map
 
         if self.welded:  # eq. (13): f = J_bar_b^-T (Hdot* + m g e_3), J_bar_b^-T = [1, 0; -S(r), 1]
-            fx, fy, fz, mx, my, mz = wrench_target.tolist()
-            rx, ry, rz = core.r_feet[0].tolist()
-            f = np.array(
-                [
-                    fx,
-                    fy,
-                    fz,
-                    mx - (ry * fz - rz * fy),
-                    my - (rz * fx - rx * fz),
-                    mz - (rx * fy - ry * fx),
-                ]
-            )
+            f = wrench_target.copy()
+            f[3:] -= np.cross(core.r_feet[0], wrench_target[:3])
             solution = WrenchSolution(f, QPStatus.NOT_USED, 0.0, 0.0, -np.inf)
         else:
             R_T = self._R_T_blkdiag
@@ -859,10 +843,10 @@ class MomentumController(Controller):
         return MomentumTerms(
             tau,
             f,
-            np.array(H_tilde),
-            np.array(I_H),
-            np.array(Hdot_star),
-            np.array(H_d),
+            H_tilde,
+            I_H,
+            Hdot_star,
+            H_d,
             tau_0,
             ref.p,
             q_d,
@@ -1011,14 +995,7 @@ class MomentumController(Controller):
         terms = self.evaluate(t, state, mq)
         dt = self.ctx.dt_control
         if not self.corrected:  # eq. (11b), angular part (explicit Euler over the control period)
-            self._I_omega = np.array(
-                [
-                    I_w + dt * h
-                    for I_w, h in zip(
-                        self._I_omega.tolist(), terms.H_tilde[3:].tolist(), strict=True
-                    )
-                ]
-            )
+            self._I_omega = self._I_omega + dt * terms.H_tilde[3:]
         if self._has_ki_com:
             self._I_com = self._I_com + dt * (mq.p_com - terms.com_desired)
         sol = terms.solution
@@ -1031,7 +1008,7 @@ class MomentumController(Controller):
             Hdot_residual -= terms.Hdot_star
         n_saturated = terms.n_saturated
         if n_saturated is None:
-            n_saturated = sum(map(operator.gt, map(abs, terms.tau.tolist()), self._tau_max_list))
+            n_saturated = int(np.count_nonzero(np.abs(terms.tau) > self.tau_max))
         signals = {
             "H_tilde": terms.H_tilde,
             "I_H": terms.I_H,

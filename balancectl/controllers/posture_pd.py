@@ -17,7 +17,7 @@ from balancectl.controllers.base import (
     Controller,
     broadcast_gain,
 )
-from balancectl.controllers.posture_pd_settings import PosturePDSettings
+from balancectl.controllers.posture_pd_settings import PosturePDGainSettings, PosturePDSettings
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.state import RobotState
 
@@ -30,12 +30,13 @@ class PosturePD(Controller):
     def __init__(self, ctx: ControlContext) -> None:
         super().__init__(ctx)
         names = ctx.robot.config.joints
-        self.kp = broadcast_gain(ctx.gains.get("kp"), self.n, names, "controller.gains.kp")
-        self.kd = broadcast_gain(ctx.gains.get("kd"), self.n, names, "controller.gains.kd")
-        self.q_d = ctx.robot.config.q_home.copy()
+        gains: PosturePDGainSettings = ctx.settings.gains  # type: ignore[attr-defined]
+        self.kp = broadcast_gain(gains.kp, self.n, names, "controller.gains.kp")
+        self.kd = broadcast_gain(gains.kd, self.n, names, "controller.gains.kd")
+        self.q_d = ctx.robot.config.q_home.copy()  # q_j^d: the home posture
 
     def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
-        self.q_d = state.q_j.copy() if self.ctx.options.get("hold_initial") else self.q_d
+        """Nothing to set up: q_j^d is the robot's home posture."""
 
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
         feet = self.ctx.contact_feet

@@ -57,7 +57,7 @@ Which joints the RAV level moves: as written, J_bar_omega = J_omega N(J_c) N(J_b
 joint motion that keeps the feet and V_M. On iCub, whose base link is the pelvis, that includes the
 three torso joints (with the legs compensating their CoM shift), while Sec. 5 has "the legs and the
 upper body controlled by the first two components" on the paper's robot. The scenario option
-``rav_joints: arms`` (or the programmatic ``hold_upper_body``; default ``torso_and_arms``) adds
+``rav_joints: arms`` (or a subclass's ``hold_upper_body``; default ``torso_and_arms``) adds
 the torso joints to the mobility task of
 eq. (5) as joint-space directions (C_m rows 0, J_m rows the torso selection) with the reference
 V_bar = K_oB (theta_torso(0) - theta_torso), leaving the RAV level the arms only. Measured at home:
@@ -87,7 +87,7 @@ import functools
 import math
 import typing
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
@@ -107,7 +107,7 @@ from balancectl.controllers.quasi_velocity import (
     quasi_velocity,
     system_angular_velocity,
 )
-from balancectl.controllers.ramv_settings import RamvSettings
+from balancectl.controllers.ramv_settings import RamvGainSettings, RamvSettings
 from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.robot import Robot
@@ -378,11 +378,11 @@ class RamvGains:
     k_limits: float  # gradient-projection gain
 
 
-def resolve_gains(gains: dict[str, Any], robot_name: str) -> RamvGains:
-    """The merged gain block (robot defaults + scenario) as arrays."""
+def resolve_gains(gains: RamvGainSettings, robot_name: str) -> RamvGains:
+    """The resolved gain block (robot defaults + scenario) as arrays."""
 
     def required(key: str, size: int) -> np.ndarray:
-        value = gains.get(key)
+        value = getattr(gains, key)
         if value is None:
             raise ScenarioError(
                 f"controller.gains.{key}: no value, and robot {robot_name} has no default "
@@ -390,8 +390,7 @@ def resolve_gains(gains: dict[str, Any], robot_name: str) -> RamvGains:
             )
         return broadcast_gain(value, size, what=f"controller.gains.{key}")
 
-    k_rav = gains.get("k_rav")
-    k_limits = gains.get("k_limits")
+    k_rav, k_limits = gains.k_rav, gains.k_limits
     if k_limits is None:
         raise ScenarioError(
             f"controller.gains.k_limits: no value, and robot {robot_name} has no default "
@@ -432,9 +431,10 @@ class RamvTerms:
 class RamvController(Controller):
     """Kanamiya 2018, eq. (15), with the RAV inputs of eqs. (19)-(22) (module docstring).
 
-    ``ctx.options``: ``rav`` (one of :data:`RAV_MODES`), ``damping`` (delta of the pseudo-inverses),
-    ``servo`` (read by the runner) and, programmatically only, ``hold_upper_body`` (module
-    docstring). ``ctx.gains``: k_pc, k_ob, k_rav, k_of, k_sw, k_limits.
+    ``ctx.settings`` (:class:`RamvSettings`): ``rav`` (one of :data:`RAV_MODES`), ``damping``
+    (delta of the pseudo-inverses), ``servo`` (read by the runner), ``rav_joints``, ``foot_yaw``,
+    ``kernel``, ``anti_windup`` and the gains k_pc, k_ob, k_rav, k_of, k_sw, k_limits. A subclass
+    may set ``hold_upper_body`` (module docstring).
     """
 
     type_name = "ramv"
@@ -444,13 +444,11 @@ class RamvController(Controller):
 
     def __init__(self, ctx: ControlContext) -> None:
         super().__init__(ctx)
-        self.rav = str(ctx.options.get("rav", "reaction_null_space"))
-        if self.rav not in RAV_MODES:
-            raise ScenarioError(f"controller.rav: unknown mode {self.rav!r}; valid: {RAV_MODES}")
-        self.damping = float(ctx.options.get("damping", 1e-4))
-        if not self.damping > 0:
-            raise ScenarioError(f"controller.damping: expected > 0, got {self.damping}")
-        self.gains = resolve_gains(ctx.gains, ctx.robot.config.name)
+        settings: RamvSettings = ctx.settings  # type: ignore[assignment]
+        self.settings = settings
+        self.rav = settings.rav
+        self.damping = settings.damping  # delta of the pseudo-inverses [-] (> 0: the model's check)
+        self.gains = resolve_gains(settings.gains, ctx.robot.config.name)
         self.feet = tuple(ctx.contact_feet)
         if not self.feet:
             raise ScenarioError("controller ramv: needs at least one foot in contact")
@@ -465,28 +463,24 @@ class RamvController(Controller):
         self.q_j_desired = ctx.robot.config.q_home.copy()
         self.upper_body = (
             upper_body_joints(ctx.robot)
-            if ctx.options.get("hold_upper_body", self.hold_upper_body)
-            or ctx.options.get("rav_joints") == "arms"
+            if self.hold_upper_body or settings.rav_joints == "arms"
             else np.zeros(0, dtype=int)
         )
         self._S_upper = np.eye(self.n)[self.upper_body]
-        aw = dict(ctx.options.get("anti_windup") or {})
-        self.anti_windup = bool(aw.get("enabled", True))
-        margin = math.radians(float(aw.get("limit_margin_deg", 1.0)))
+        aw = settings.anti_windup
+        self.anti_windup = aw.enabled
+        margin = math.radians(aw.limit_margin_deg)
         self.q_ref_lower = np.minimum(self.q_lower + margin, 0.5 * (self.q_lower + self.q_upper))
         self.q_ref_upper = np.maximum(self.q_upper - margin, 0.5 * (self.q_lower + self.q_upper))
-        self.max_tracking_error = math.radians(float(aw.get("max_tracking_error_deg", 10.0)))
-        self.foot_yaw = bool(ctx.options.get("foot_yaw", False))
+        self.max_tracking_error = math.radians(aw.max_tracking_error_deg)
+        self.foot_yaw = settings.foot_yaw
         self._yaw0 = 0.0
         self.R_swing_desired: dict[str, np.ndarray] = {}
         self._support0 = (np.zeros(3), np.eye(3))
         self._support0_floats: tuple[list[float], tuple[float, ...]] = ([0.0] * 3, (0.0,) * 9)
         self._reset_done = False
-        kernel = str(ctx.options.get("kernel") or "fast")
-        if kernel not in KERNELS:
-            raise ScenarioError(f"controller.kernel: unknown value {kernel!r}; valid: {KERNELS}")
         # the fast path covers the law without a mobility task (no swing task, the torso free)
-        self.fast = kernel == "fast" and not self.swing_task and not self.upper_body.size
+        self.fast = settings.kernel == "fast" and not self.swing_task and not self.upper_body.size
         self.kernel_name = "fast" if self.fast else "reference"
         self._fast_terms = 0  # ticks the fast path served (the rest: det(I_C) = 0, the reference)
         sides = tuple(model.sole_frame_ids)
