@@ -208,11 +208,13 @@ def test_gains_resolution(icub):
     )
     c2 = _controller(icub, ("left",), True, "classical", s0, gains=gains)
     assert np.all(c2.gains.kp_postural == 7.0) and np.all(c2.kd_postural == 1.0)
-    bad = dict(gains)
-    del bad["kp_com"]
+    from balancectl.controllers.momentum import resolve_gains
+    from balancectl.controllers.momentum_settings import MomentumGainSettings
+
+    # a gain neither the scenario nor the robot gives (a robot without momentum defaults)
     with pytest.raises(ScenarioError, match=r"controller\.gains\.kp_com: no value"):
-        _controller(icub, ("left",), True, "classical", s0, gains=bad)
-    with pytest.raises(ScenarioError, match=r"unknown variant 'fancy'.*classical.*corrected"):
+        resolve_gains(icub, MomentumGainSettings(), "classical")
+    with pytest.raises(ScenarioError, match=r"controller\.variant: .*'classical' or 'corrected'"):
         _controller(icub, ("left",), True, "fancy", s0)
 
 

@@ -235,7 +235,7 @@ def test_plot_log_works_on_a_copied_log_without_scenario_or_robot_yaml(
 
 def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(two_feet, tmp_path):
     """RAM/V signals added to a copy of a real log, under varied spellings, are found through
-    RAMV_SIGNALS and give the 'ramv' figure: momentum split, Delta-omega vs its reference,
+    the RAM/V controller's declared names and aliases and give its 'ramv' figure: momentum split, Delta-omega vs its reference,
     omega_C vs omega_B, foot tilt."""
     copy = tmp_path / "ramv.h5"
     shutil.copy(two_feet, copy)
@@ -256,13 +256,13 @@ def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(t
             f.create_dataset(key, data=data)
     with RunLog(copy) as log:
         data = plots.RunData(log)
-        assert data.ramv_keys == {
+        assert data.controller_keys == {
             "omega_C": "controller/ramv/Omega_C",
             "omega_B": "controller/omega_B",
             "delta_omega": "controller/Delta_Omega",
             "delta_omega_ref": "controller/delta-omega-ref",
-            "L_crb": "controller/L_CRB",
-            "L_coupling": "controller/L_coupling",
+            "l_crb": "controller/L_CRB",
+            "l_coupling": "controller/L_coupling",
         }
         figs = plots.figures(log, only=["ramv"])
     axes = figs["ramv"].axes

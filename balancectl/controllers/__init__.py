@@ -5,19 +5,23 @@ module of its class (imported on first use by :func:`controller_class`: numpy, P
 QP solvers load only when a controller is built, not when a scenario is validated).
 
 Adding a controller: ``<name>.py`` with a :class:`balancectl.controllers.base.Controller` subclass
-(``type_name``, ``settings_model``), ``<name>_settings.py`` with its settings model (a ``type:
-Literal["<name>"]`` field), and one entry below.
+(``type_name``, ``settings_model``), ``<name>_settings.py`` with its settings model (a
+:class:`balancectl.signals.ControllerSettings` with a ``type: Literal["<name>"]`` field, and, as
+its class variables, the signals it logs and the figures that draw them), and one entry below.
+A controller defined elsewhere (a plug-in, a test) is added at run time by
+:func:`register_controller`: the scenario schema, the log, ``plot`` and ``compare`` then know it.
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
+from balancectl import signals
 from balancectl.controllers.momentum_settings import MomentumSettings
 from balancectl.controllers.posture_pd_settings import PosturePDSettings
 from balancectl.controllers.ramv_settings import RamvSettings
@@ -48,6 +52,30 @@ CONTROLLERS: dict[str, ControllerType] = {
     ),
     "ramv": ControllerType(RamvSettings, "balancectl.controllers.ramv", "RamvController"),
 }
+
+
+for _type_name, _entry in CONTROLLERS.items():
+    signals.declare(_type_name, _entry.settings)
+
+# Called after the registry changes (the scenario schema rebuilds its union of settings models).
+REGISTRY_LISTENERS: list[Callable[[], None]] = []
+
+
+def register_controller(type_name: str, entry: ControllerType) -> None:
+    """Add (or replace) controller ``type_name`` at run time: the registry line of a controller
+    defined outside this package. Its settings model's ``type`` must be ``Literal[type_name]``."""
+    CONTROLLERS[type_name] = entry
+    signals.declare(type_name, entry.settings)
+    for listener in REGISTRY_LISTENERS:
+        listener()
+
+
+def unregister_controller(type_name: str) -> None:
+    """Remove a controller :func:`register_controller` added."""
+    CONTROLLERS.pop(type_name, None)
+    signals.forget(type_name)
+    for listener in REGISTRY_LISTENERS:
+        listener()
 
 
 def controller_class(type_name: str) -> type[Controller]:

@@ -8,6 +8,13 @@ from typing import Literal
 from pydantic import Field
 
 from balancectl.fields import Gain3, Gain3OrZero, GainN, Number, SettingsModel, gain_field
+from balancectl.signals import (
+    LIN_ANG,
+    MOMENTUM_ELEMENTS,
+    ControllerSettings,
+    Signal,
+    named,
+)
 
 
 class MomentumGainSettings(SettingsModel):
@@ -62,7 +69,7 @@ class PosturalRegularization(SettingsModel):
     )
 
 
-class MomentumSettings(SettingsModel):
+class MomentumSettings(ControllerSettings):
     """Momentum-based balance control: a QP on the contact wrenches, then joint torques."""
 
     type: Literal["momentum"] = Field(description="Momentum-based controller.")
@@ -107,3 +114,34 @@ class MomentumSettings(SettingsModel):
             "at zero angular momentum with the feet fixed (not in the paper)."
         ),
     )
+
+
+# What the controller logs under /controller (balancectl/controllers/momentum.py, step).
+MomentumSettings.signals = (
+    Signal("H_tilde", "kg m/s; kg m^2/s", "H~ = H - H^d, eq. (11a)", (6,), MOMENTUM_ELEMENTS),
+    Signal(
+        "I_H",
+        "kg m; kg m^2",
+        "I_H~ = [m (x_com - x_com^d); I_omega], eqs. (11a), (22)",
+        (6,),
+        named(LIN_ANG[0], "kg m") + named(LIN_ANG[1], "kg m^2"),
+    ),
+    Signal(
+        "Hdot_star",
+        "N; N m",
+        "Hdot* = Hdot^d - K_p H~ - K_i I_H~, eq. (11a)",
+        (6,),
+        named(LIN_ANG[0], "N") + named(LIN_ANG[1], "N m"),
+    ),
+    Signal(
+        "Hdot_residual",
+        "N; N m",
+        "G f - m g e_3 - Hdot*: what the QP's eq. (16c) misses",
+        (6,),
+        named(LIN_ANG[0], "N") + named(LIN_ANG[1], "N m"),
+    ),
+    Signal("tau_0", "N m", "tau_0 = h_bar_j - J_bar_j^T f - u_0, eq. (15c)", ("n",)),
+    Signal("qp_status", "-", "status of the wrench QP (0: solved)", ()),
+    Signal("qp_solve_time", "s", "wall time of the wrench QP (wall clock)", ()),
+    Signal("tau_saturated", "-", "number of joints whose |tau| exceeds its limit", ()),
+)

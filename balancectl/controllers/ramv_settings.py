@@ -17,6 +17,16 @@ from balancectl.fields import (
     SettingsModel,
     gain_field,
 )
+from balancectl.signals import (
+    FOOT,
+    TWIST_ELEMENTS,
+    XYZ,
+    ControllerSettings,
+    Overlay,
+    Plot,
+    Signal,
+    named,
+)
 
 
 class RamvGainSettings(SettingsModel):
@@ -75,7 +85,7 @@ class AntiWindupSettings(SettingsModel):
     )
 
 
-class RamvSettings(SettingsModel):
+class RamvSettings(ControllerSettings):
     """Relative angular momentum/velocity (RAMV) balance control by joint velocities."""
 
     type: Literal["ramv"] = Field(description="RAMV controller.")
@@ -118,3 +128,135 @@ class RamvSettings(SettingsModel):
     anti_windup: AntiWindupSettings = Field(
         default_factory=AntiWindupSettings, description="Bounds on the integrated joint reference."
     )
+
+
+# What the controller logs under /controller (balancectl/controllers/ramv.py, step), the
+# figure that draws it (balancectl/analysis/plots/ramv.py) and the overlay of compare.
+_RAD_S = "rad/s"
+RamvSettings.signals = (
+    Signal(
+        "V_M", "m/s; rad/s", "measured CRB twist [v_C; omega_B], eq. (11)", (6,), TWIST_ELEMENTS
+    ),
+    Signal(
+        "V_M_ref",
+        "m/s; rad/s",
+        "CRB twist reference [v_C^ref; omega_B^ref], eqs. (11)-(12)",
+        (6,),
+        TWIST_ELEMENTS,
+    ),
+    Signal(
+        "omega_C",
+        _RAD_S,
+        "measured CRB angular velocity omega_C",
+        (3,),
+        aliases=("omega_sys", "system_angular_velocity", "omega_system"),
+    ),
+    Signal(
+        "omega_B",
+        _RAD_S,
+        "base angular velocity omega_B",
+        (3,),
+        aliases=("omega_base", "base_angular_velocity"),
+    ),
+    Signal(
+        "delta_omega",
+        _RAD_S,
+        "Delta omega = omega_C - omega_B, Sec. 6",
+        (3,),
+        aliases=("domega", "d_omega", "rav", "relative_angular_velocity"),
+    ),
+    Signal(
+        "delta_omega_ref",
+        _RAD_S,
+        "the RAV input Delta omega^ref, eqs. (19)-(21)",
+        (3,),
+        aliases=(
+            "delta_omega_des",
+            "delta_omega_desired",
+            "delta_omega_d",
+            "domega_ref",
+            "rav_ref",
+            "rav_desired",
+        ),
+    ),
+    Signal(
+        "l_crb",
+        "kg m^2/s",
+        "I_C omega_B, the CRB part of the angular momentum, eq. (2)",
+        (3,),
+        aliases=("crb_angular_momentum", "angular_momentum_crb", "L_C_crb"),
+    ),
+    Signal(
+        "l_coupling",
+        "kg m^2/s",
+        "H_C theta_dot, the coupling angular momentum, eq. (2)",
+        (3,),
+        aliases=(
+            "L_coupl",
+            "coupling_angular_momentum",
+            "angular_momentum_coupling",
+            "L_C_coupling",
+        ),
+    ),
+    Signal("theta_dot_c", _RAD_S, "theta_dot^c = -J_c^+ C_c^T V_M^ref, eq. (15)", ("n",)),
+    Signal("theta_dot_m", _RAD_S, "theta_dot^m, the CRB-motion term of eq. (15)", ("n",)),
+    Signal("theta_dot_am", _RAD_S, "theta_dot^am, the RAV term of eq. (15)", ("n",)),
+    Signal("theta_dot_n", _RAD_S, "theta_dot^n, the null-space term of eq. (15)", ("n",)),
+    Signal("theta_dot", _RAD_S, "joint rates commanded, eq. (15)", ("n",)),
+    Signal(
+        "q_ref",
+        "rad",
+        "joint position reference of the servo (after the anti-windup clamp)",
+        ("n",),
+    ),
+    Signal(
+        "dq_ref",
+        _RAD_S,
+        "servo velocity reference: eq. (15)'s rates, 0 where q_ref is at its range",
+        ("n",),
+    ),
+    Signal(
+        "q_ref_clamped",
+        "-",
+        "per joint: 1 where the anti-windup clamp held q_ref this tick",
+        ("n",),
+    ),
+    Signal("e_pC", "m", "e_pC = r_C^des - r_C, eq. (12)", (3,)),
+    Signal("e_oB", "rad", "e_oB = log(R_B^des R_B^T), eq. (12)", (3,)),
+    Signal(
+        "e_oF",
+        "rad",
+        "tilt of the mean stance sole (eq. 22's e_oF)",
+        (3,),
+    ),
+    Signal(f"e_oF_{FOOT}", "rad", f"tilt of the sole {FOOT}", (3,)),
+    Signal(
+        "E_SW",
+        "m; rad",
+        "swing-foot error [p^des - p; log(R^des R^T)]",
+        (6,),
+        named(tuple(f"p_{a}" for a in XYZ), "m") + named(tuple(f"o_{a}" for a in XYZ), "rad"),
+    ),
+    Signal("V_SW_ref", "m/s; rad/s", "swing-foot twist reference V_SW^ref", (6,), TWIST_ELEMENTS),
+    Signal("omega_tilde", _RAD_S, "omega~ = J_omega (theta_dot^c + theta_dot^m), eq. (15)", (3,)),
+    Signal("contact_residual", "m/s, rad/s", "max |C_c^T V_M^ref + J_c theta_dot|", ()),
+    Signal("Jc_filtered", "-", "the filter of J_c^+ acted (a near-singular stance)", ()),
+)
+RamvSettings.plots = (
+    Plot(
+        "ramv",
+        "balancectl.analysis.plots.ramv:ramv_figure",
+        ("omega_C", "omega_B", "delta_omega", "delta_omega_ref", "l_crb", "l_coupling"),
+    ),
+)
+RamvSettings.overlays = (
+    Overlay(
+        "compare_ramv",
+        "delta_omega",
+        "delta_omega_ref",
+        "Δω",
+        _RAD_S,
+        "RAM/V relative angular velocity (reference dashed)",
+        "Δω^ref",
+    ),
+)

@@ -476,7 +476,8 @@ def read_table(
 def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[str]) -> dict:
     """Figures with every run on the same axes (stem -> Figure): ``compare_errors`` (joint error
     norm, CoM error norm, momentum error norms), ``compare_com`` (CoM per axis, desired dashed),
-    and ``compare_ramv`` (Delta-omega per axis) when a run has RAM/V signals."""
+    and the overlays the controllers declare (``compare_ramv``: Delta-omega per axis) when a run
+    has their signals."""
     import numpy as np
 
     from balancectl.analysis import plots
@@ -539,28 +540,48 @@ def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[st
         fig.suptitle(_overlay_title(runs, "Centre of mass (desired dashed)"))
         figs["compare_com"] = fig
 
-        if any(r.ramv("delta_omega") for r in runs):
-            fig = plots.new_figure(12.0, 7.0)
-            axes = fig.subplots(3, 1, sharex=True)
-            for run, color in zip(runs, colors, strict=True):
-                d, ref = run.ramv("delta_omega"), run.ramv("delta_omega_ref")
-                for i, ax in enumerate(axes):
-                    if d is not None and i < d[0].shape[1]:
-                        ax.plot(run.t, d[0][:, i], color=color, lw=1.2, label=run.label)
-                    if ref is not None and i < ref[0].shape[1]:
-                        ax.plot(run.t, ref[0][:, i], color=color, lw=0.9, ls="--")
-                    _overlay_events(ax, run, color)
-            for i, ax in enumerate(axes):
-                ax.set_ylabel(f"Δω {plots.AXIS_NAMES[i]} [rad/s]")
-                ax.grid(True, alpha=0.3)
-            axes[-1].set_xlabel("time [s]")
-            _overlay_legend(axes[0], runs, desired=True, desired_label="Δω^ref")
-            fig.suptitle(_overlay_title(runs, "RAM/V relative angular velocity (reference dashed)"))
-            figs["compare_ramv"] = fig
+        for overlay in _declared_overlays():
+            fig = _overlay_figure(runs, colors, overlay)
+            if fig is not None:
+                figs[overlay.name] = fig
         return figs
     finally:
         for log in logs:
             log.close()
+
+
+def _declared_overlays() -> list[Any]:
+    """Every controller's declared compare overlays (balancectl/signals.py Overlay)."""
+    from balancectl.signals import declared
+
+    return [o for settings in declared().values() for o in settings.overlays]
+
+
+def _overlay_figure(runs: Sequence[Any], colors: Sequence[str], overlay: Any) -> Any | None:
+    """A controller's declared overlay: its signal per element for every run (solid), its
+    reference dashed; None when no run has the signal."""
+    from balancectl.analysis import plots
+
+    if not any(r.signal(overlay.signal) for r in runs):
+        return None
+    fig = plots.new_figure(12.0, 7.0)
+    axes = fig.subplots(3, 1, sharex=True)
+    for run, color in zip(runs, colors, strict=True):
+        d = run.signal(overlay.signal)
+        ref = run.signal(overlay.reference) if overlay.reference else None
+        for i, ax in enumerate(axes):
+            if d is not None and i < d[0].shape[1]:
+                ax.plot(run.t, d[0][:, i], color=color, lw=1.2, label=run.label)
+            if ref is not None and i < ref[0].shape[1]:
+                ax.plot(run.t, ref[0][:, i], color=color, lw=0.9, ls="--")
+            _overlay_events(ax, run, color)
+    for i, ax in enumerate(axes):
+        ax.set_ylabel(f"{overlay.symbol} {plots.AXIS_NAMES[i]} [{overlay.units}]")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    _overlay_legend(axes[0], runs, desired=True, desired_label=overlay.reference_label)
+    fig.suptitle(_overlay_title(runs, overlay.title))
+    return fig
 
 
 def _overlay_events(ax: Any, run: Any, color: str) -> None:

@@ -140,8 +140,13 @@ class RunLog:
         """(name, units) of each element of a time series, in C order (``schema.signal_elements``):
         ``[("x", "m"), ("y", "m"), ("z", "m")]`` for ``com/position``, joint names for joints."""
         ds = self._dataset(key)
+        controller = self.attrs.get("controller")
         return schema.signal_elements(
-            key.strip("/"), tuple(ds.shape[1:]), self.units(key), self.joint_names
+            key.strip("/"),
+            tuple(ds.shape[1:]),
+            self.units(key),
+            self.joint_names,
+            controller if isinstance(controller, str) else None,
         )
 
     def signals_under(self, group: str) -> list[str]:

@@ -11,6 +11,8 @@ import itertools
 from enum import Enum
 from typing import NamedTuple
 
+from balancectl.signals import MOMENTUM_ELEMENTS, find_signal
+
 FORMAT = "balancectl-log"
 FORMAT_VERSION = 1
 
@@ -250,9 +252,7 @@ def _named(names: tuple[str, ...], units: str) -> tuple[tuple[str, str], ...]:
     return tuple((name, units) for name in names)
 
 
-_MOMENTUM = _named(tuple(f"linear_{a}" for a in _XYZ), "kg m/s") + _named(
-    tuple(f"angular_{a}" for a in _XYZ), "kg m^2/s"
-)
+_MOMENTUM = MOMENTUM_ELEMENTS
 _WRENCH = _named(("fx", "fy", "fz"), "N") + _named(("mx", "my", "mz"), "N m")
 SIGNAL_ELEMENTS: dict[str, tuple[tuple[str, str], ...]] = {
     "state/base_position": _named(_XYZ, "m"),
@@ -270,100 +270,48 @@ SIGNAL_ELEMENTS: dict[str, tuple[tuple[str, str], ...]] = {
 }
 
 
-# The controllers' own signals (``controller/<key>``, from ``Command.signals``): units, meaning and,
-# for vectors of a fixed layout, their elements. A ``signal_specs`` entry given to LogWriter wins.
-_LIN_ANG = tuple(f"linear_{a}" for a in _XYZ), tuple(f"angular_{a}" for a in _XYZ)
-_TWIST = tuple(f"v_{a}" for a in _XYZ), tuple(f"omega_{a}" for a in _XYZ)
-_CONTROLLER_SIGNALS: dict[str, tuple[str, str, tuple[tuple[str, str], ...] | None]] = {
-    # momentum-based controller (controllers/momentum.py), Nava et al. 2016
-    "H_tilde": ("kg m/s; kg m^2/s", "H~ = H - H^d, eq. (11a)", _MOMENTUM),
-    "I_H": (
-        "kg m; kg m^2",
-        "I_H~ = [m (x_com - x_com^d); I_omega], eqs. (11a), (22)",
-        _named(_LIN_ANG[0], "kg m") + _named(_LIN_ANG[1], "kg m^2"),
-    ),
-    "Hdot_star": (
-        "N; N m",
-        "Hdot* = Hdot^d - K_p H~ - K_i I_H~, eq. (11a)",
-        _named(_LIN_ANG[0], "N") + _named(_LIN_ANG[1], "N m"),
-    ),
-    "Hdot_residual": (
-        "N; N m",
-        "G f - m g e_3 - Hdot*: what the QP's eq. (16c) misses",
-        _named(_LIN_ANG[0], "N") + _named(_LIN_ANG[1], "N m"),
-    ),
-    "tau_0": ("N m", "tau_0 = h_bar_j - J_bar_j^T f - u_0, eq. (15c)", None),
-    "qp_status": ("-", "status of the wrench QP (0: solved)", None),
-    "qp_solve_time": ("s", "wall time of the wrench QP (wall clock)", None),
-    "tau_saturated": ("-", "number of joints whose |tau| exceeds its limit", None),
-    # RAM/V controller (controllers/ramv.py), Kanamiya 2018
-    "V_M": (
-        "m/s; rad/s",
-        "measured CRB twist [v_C; omega_B], eq. (11)",
-        _named(_TWIST[0], "m/s") + _named(_TWIST[1], "rad/s"),
-    ),
-    "V_M_ref": (
-        "m/s; rad/s",
-        "CRB twist reference [v_C^ref; omega_B^ref], eqs. (11)-(12)",
-        _named(_TWIST[0], "m/s") + _named(_TWIST[1], "rad/s"),
-    ),
-    "omega_C": ("rad/s", "measured CRB angular velocity omega_C", None),
-    "omega_B": ("rad/s", "base angular velocity omega_B", None),
-    "delta_omega": ("rad/s", "Delta omega = omega_C - omega_B, Sec. 6", None),
-    "delta_omega_ref": ("rad/s", "the RAV input Delta omega^ref, eqs. (19)-(21)", None),
-    "l_crb": ("kg m^2/s", "I_C omega_B, the CRB part of the angular momentum, eq. (2)", None),
-    "l_coupling": ("kg m^2/s", "H_C theta_dot, the coupling angular momentum, eq. (2)", None),
-    "theta_dot_c": ("rad/s", "theta_dot^c = -J_c^+ C_c^T V_M^ref, eq. (15)", None),
-    "theta_dot_m": ("rad/s", "theta_dot^m, the CRB-motion term of eq. (15)", None),
-    "theta_dot_am": ("rad/s", "theta_dot^am, the RAV term of eq. (15)", None),
-    "theta_dot_n": ("rad/s", "theta_dot^n, the null-space term of eq. (15)", None),
-    "theta_dot": ("rad/s", "joint rates commanded, eq. (15)", None),
-    "q_ref": ("rad", "joint position reference of the servo (after the anti-windup clamp)", None),
-    "dq_ref": (
-        "rad/s",
-        "servo velocity reference: eq. (15)'s rates, 0 where q_ref is at its range",
-        None,
-    ),
-    "q_ref_clamped": ("-", "per joint: 1 where the anti-windup clamp held q_ref this tick", None),
-    "e_pC": ("m", "e_pC = r_C^des - r_C, eq. (12)", None),
-    "e_oB": ("rad", "e_oB = log(R_B^des R_B^T), eq. (12)", None),
-    "e_oF": ("rad", "tilt of the mean stance sole (eq. 22's e_oF)", None),
-    "E_SW": (
-        "m; rad",
-        "swing-foot error [p^des - p; log(R^des R^T)]",
-        _named(tuple(f"p_{a}" for a in _XYZ), "m") + _named(tuple(f"o_{a}" for a in _XYZ), "rad"),
-    ),
-    "V_SW_ref": (
-        "m/s; rad/s",
-        "swing-foot twist reference V_SW^ref",
-        _named(_TWIST[0], "m/s") + _named(_TWIST[1], "rad/s"),
-    ),
-    "omega_tilde": ("rad/s", "omega~ = J_omega (theta_dot^c + theta_dot^m), eq. (15)", None),
-    "contact_residual": ("m/s, rad/s", "max |C_c^T V_M^ref + J_c theta_dot|", None),
-    "Jc_filtered": ("-", "the filter of J_c^+ acted (a near-singular stance)", None),
-}
-
-
-def _controller_entry(path: str) -> tuple[str, str, tuple[tuple[str, str], ...] | None] | None:
+# The controllers' own signals (``controller/<key>``, from ``Command.signals``) are declared by
+# each controller beside its settings model (balancectl/signals.py: units, meaning, elements); the
+# log's ``controller`` attribute says whose. A ``signal_specs`` entry given to LogWriter wins.
+def _controller_entry(
+    path: str, controller: str | None = None
+) -> tuple[str, str, tuple[tuple[str, str], ...] | None] | None:
     parts = path.split("/")
     if len(parts) != 2 or parts[0] != "controller":
         return None
-    key = parts[1]
-    if key.startswith("e_oF_") and key != "e_oF_":  # one per foot: e_oF_<foot>
-        return ("rad", f"tilt of the sole {key[5:]}", None)
-    return _CONTROLLER_SIGNALS.get(key)
+    found = find_signal(parts[1], controller)
+    return None if found is None else (found.units, found.description, found.elements)
 
 
-def controller_spec(path: str, shape: tuple[int, ...], dtype: str) -> SignalSpec | None:
-    """Units and meaning of a controller's own signal ``controller/<key>``, or None if unknown."""
-    entry = _controller_entry(path)
+def controller_spec(
+    path: str, shape: tuple[int, ...], dtype: str, controller: str | None = None
+) -> SignalSpec | None:
+    """Units and meaning of a controller's own signal ``controller/<key>`` as ``controller``
+    (a controller type; None: any) declares it, or None if none does."""
+    entry = _controller_entry(path, controller)
     if entry is None:
         return None
     return SignalSpec(entry[0], shape, entry[1], dtype)
 
 
+def controller_shape(path: str, controller: str | None, n_joints: int) -> tuple[int, ...] | None:
+    """The per-tick shape ``controller`` declares for ``controller/<key>`` (``"n"`` resolved),
+    or None when it declares none."""
+    parts = path.split("/")
+    if len(parts) != 2 or parts[0] != "controller":
+        return None
+    found = find_signal(parts[1], controller)
+    if found is None or found.shape is None:
+        return None
+    return resolve_shape(found.shape, n_joints)
+
+
 def signal_elements(
-    path: str, shape: tuple[int, ...], units: str, joint_names: list[str]
+    path: str,
+    shape: tuple[int, ...],
+    units: str,
+    joint_names: list[str],
+    controller: str | None = None,
 ) -> list[tuple[str, str]]:
     """(name, units) of every element of a time series ``path`` of per-tick ``shape``, in C order.
 
@@ -378,7 +326,7 @@ def signal_elements(
         key = f"{CONTACTS_GROUP}/<foot>/{parts[2]}"
     known = SIGNAL_ELEMENTS.get(key)
     if known is None:
-        entry = _controller_entry(path)
+        entry = _controller_entry(path, controller)
         known = entry[2] if entry is not None else None
     if known is not None and shape == (len(known),):
         return list(known)

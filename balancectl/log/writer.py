@@ -624,9 +624,17 @@ class LogWriter:
             if dtype is not expected_dtype:
                 raise LogFormatError(f"{where}: value of dtype {arr.dtype}, expected {spec.dtype}")
         else:
+            controller = self._root_attrs.get("controller")
+            controller = controller if isinstance(controller, str) else None
+            declared = schema.controller_shape(key, controller, len(self._joint_names))
+            if key not in self._extra_specs and declared is not None and arr.shape != declared:
+                raise LogFormatError(
+                    f"{where}: per-tick shape {arr.shape}, but controller {controller} declares "
+                    f"{declared} (its settings model's signals)"
+                )
             spec = (
                 self._extra_specs.get(key)
-                or schema.controller_spec(key, arr.shape, arr.dtype.name)
+                or schema.controller_spec(key, arr.shape, arr.dtype.name, controller)
                 or SignalSpec(schema.UNSPECIFIED_UNITS, arr.shape, "", arr.dtype.name)
             )
         return key, arr.shape, dtype, spec

@@ -18,7 +18,7 @@ from pydantic import (
     model_validator,
 )
 
-from balancectl.controllers import CONTROLLERS
+from balancectl.controllers import CONTROLLERS, REGISTRY_LISTENERS
 from balancectl.controllers.momentum_settings import (  # noqa: F401  (re-exported)
     FrictionSettings,
     MomentumGainSettings,
@@ -433,3 +433,14 @@ class Scenario(_Model):
 def json_schema() -> dict[str, Any]:
     """The JSON schema of a scenario file (for editors and ``balancectl schema``)."""
     return Scenario.model_json_schema()
+
+
+def _rebuild_controller_union() -> None:
+    """The ``controller`` field's union again, from the registry as it is now
+    (balancectl.controllers.register_controller calls it)."""
+    field = Scenario.model_fields["controller"]
+    field.annotation = Union[tuple(entry.settings for entry in CONTROLLERS.values())]  # type: ignore[assignment]  # noqa: UP007
+    Scenario.model_rebuild(force=True)
+
+
+REGISTRY_LISTENERS.append(_rebuild_controller_union)

@@ -19,11 +19,12 @@ Figures (the file stems) and their panels:
 * ``cop_zmp``: top view of the support polygon with each foot's CoP and the ZMP (measured, and
   desired from the desired wrenches) in the world, and their x and y over time.
 * ``joint_torques``: the applied torques, one panel per limb.
-* ``ramv`` (only when RAM/V signals exist, Kanamiya's relative angular momentum/velocity
+* the figures the controllers declare (``plots`` of their settings models, balancectl/signals.py),
+  each when the log has its signals: ``ramv`` (Kanamiya's relative angular momentum/velocity
   controller): the angular momentum split into its CRB and coupling parts, Delta-omega vs its
   reference, omega_C vs omega_B, foot tilt.
-* ``foot_tilt`` (runs without RAM/V signals whose soles tilt more than 1 deg): sole roll, pitch
-  and tilt from ``contacts/<foot>/sole_pose``.
+* ``foot_tilt`` (runs without a controller figure whose soles tilt more than 1 deg): sole roll,
+  pitch and tilt from ``contacts/<foot>/sole_pose``.
 
 Every figure has units on its axes, the scenario name, controller and status in its title, push
 windows shaded and a fall (or divergence) marked by a red line at the end. Figures are
@@ -35,10 +36,10 @@ from ``models/<robot>.yaml`` when that file exists where the log is plotted. Wit
 support polygon is the convex hull of the logged CoPs, and the panel says so, and the per-limb
 panels show all joints as one group.
 
-RAM/V signals are looked up under ``/controller/`` through :data:`RAMV_SIGNALS`: a canonical name
-and the spellings accepted for it, compared case-insensitively with ``_``, ``-`` and ``/``
-ignored, against the dataset's last path component (``controller/ramv/omega_C`` matches
-``omega_C``).
+A controller's signals are looked up under ``/controller/`` by their declared names and aliases
+(:func:`balancectl.analysis.plots.data.declared_spellings`), compared case-insensitively with
+``_``, ``-`` and ``/`` ignored, against the dataset's last path component
+(``controller/ramv/omega_C`` matches ``omega_C``).
 
 The figures live in modules by subject: ``tracking`` (momentum, joints, CoM, torques), ``contacts``
 (wrenches, CoP/ZMP), ``ramv`` (RAM/V, foot tilt), ``summary``; ``data`` reads the log and derives
@@ -59,8 +60,6 @@ from balancectl.analysis.plots.contacts import (
     draw_top_view,
 )
 from balancectl.analysis.plots.data import (
-    RAMV_SIGNALS,
-    RAMV_UNITS,
     RunData,
     SupportPolygon,
     convex_hull,
@@ -111,8 +110,8 @@ FIGURES = (
     ("contact_wrenches", contact_wrench_figure),
     ("cop_zmp", cop_zmp_figure),
     ("joint_torques", joint_torque_figure),
-    ("ramv", ramv_figure),
-    ("foot_tilt", lambda run: None if run.has_ramv else foot_tilt_figure(run)),
+    # here: the figures the controllers declare (RunData.controller_plots)
+    ("foot_tilt", lambda run: None if run.controller_plots() else foot_tilt_figure(run)),
 )
 
 
@@ -123,7 +122,8 @@ def figures(log: RunLog, only: Iterable[str] | None = None) -> dict[str, Figure]
     wanted = set(only) if only is not None else None
     run = RunData(log)
     out: dict[str, Figure] = {}
-    for name, build in FIGURES:
+    declared = [(p.name, p.function()) for p in run.controller_plots()]
+    for name, build in (*FIGURES[:-1], *declared, FIGURES[-1]):
         if wanted is not None and name not in wanted:
             continue
         fig = build(run)
@@ -186,8 +186,6 @@ __all__ = [
     "FOOT_COLORS",
     "FORMATS",
     "PUSH_COLOR",
-    "RAMV_SIGNALS",
-    "RAMV_UNITS",
     "RunData",
     "SupportPolygon",
     "com_figure",

@@ -1,6 +1,6 @@
 """What the figures read from one log (:class:`RunData`, read lazily and once) and the
 quantities derived from it: joint and momentum errors, CoPs and ZMP in the world, sole tilt, the
-support polygon, limb groups, and the RAM/V signal names."""
+support polygon, limb groups, and the controllers' declared signals under any accepted spelling."""
 
 from __future__ import annotations
 
@@ -15,50 +15,32 @@ import yaml
 
 from balancectl.errors import BalancectlError
 from balancectl.log.reader import RunLog
+from balancectl.signals import Plot, declared
 
 ENDINGS_MARKED = ("fell", "diverged", "error", "interrupted")  # statuses a figure marks
 
-# Canonical RAM/V signal -> accepted spellings (see the module docstring). Units are used when the
-# log's own ``units`` attribute is missing.
-RAMV_SIGNALS: dict[str, tuple[str, ...]] = {
-    "omega_C": ("omega_C", "omega_sys", "system_angular_velocity", "omega_system"),
-    "omega_B": ("omega_B", "omega_base", "base_angular_velocity"),
-    "delta_omega": ("delta_omega", "domega", "d_omega", "rav", "relative_angular_velocity"),
-    "delta_omega_ref": (
-        "delta_omega_ref",
-        "delta_omega_des",
-        "delta_omega_desired",
-        "delta_omega_d",
-        "domega_ref",
-        "rav_ref",
-        "rav_desired",
-    ),
-    "L_crb": ("L_crb", "l_CRB", "crb_angular_momentum", "angular_momentum_crb", "L_C_crb"),
-    "L_coupling": (
-        "L_coupling",
-        "L_coupl",
-        "coupling_angular_momentum",
-        "angular_momentum_coupling",
-        "L_C_coupling",
-    ),
-    "foot_tilt": ("foot_tilt", "sole_tilt", "foot_roll", "tilt"),
-}
-RAMV_UNITS = {
-    "omega_C": "rad/s",
-    "omega_B": "rad/s",
-    "delta_omega": "rad/s",
-    "delta_omega_ref": "rad/s",
-    "L_crb": "kg m^2/s",
-    "L_coupling": "kg m^2/s",
-    "foot_tilt": "rad",
-}
+# Other spellings of a foot tilt that a log of another tool may carry (drawn, dotted, over the
+# sole tilts). The controllers' own signals and their spellings are their declarations
+# (balancectl/signals.py, each controller's settings module).
+FOOT_TILT = "foot_tilt"
+FOOT_TILT_ALIASES = ("foot_tilt", "sole_tilt", "foot_roll", "tilt")
 
 
 def _norm_name(name: str) -> str:
     return "".join(ch for ch in name.lower() if ch.isalnum())
 
 
-_RAMV_LOOKUP = {_norm_name(a): canon for canon, aliases in RAMV_SIGNALS.items() for a in aliases}
+def declared_spellings() -> dict[str, tuple[str, str]]:
+    """Normalised spelling -> (declared signal name, its units), over every declaring
+    controller's signals and their aliases (the first declaration of a spelling wins)."""
+    table: dict[str, tuple[str, str]] = {}
+    for settings in declared().values():
+        for sig in settings.signals:
+            for spelling in (sig.name, *sig.aliases):
+                table.setdefault(_norm_name(spelling), (sig.name, sig.units))
+    for spelling in FOOT_TILT_ALIASES:
+        table.setdefault(_norm_name(spelling), (FOOT_TILT, "rad"))
+    return table
 
 
 # ------------------------------------------------------------------------------ data of a run
@@ -178,30 +160,36 @@ class RunData:
         return default if units in ("unspecified", "") else units
 
     @cached_property
-    def ramv_keys(self) -> dict[str, str]:
-        """Canonical RAM/V name -> dataset path, for the ones this log has."""
+    def controller_keys(self) -> dict[str, str]:
+        """Declared controller signal name (or ``foot_tilt``) -> dataset path, for the ones this
+        log has under ``/controller`` in any accepted spelling (:func:`declared_spellings`)."""
+        spellings = declared_spellings()
         found: dict[str, str] = {}
         for key in self.log.signals():
             if not key.startswith("controller/"):
                 continue
-            canon = _RAMV_LOOKUP.get(_norm_name(key.rsplit("/", 1)[-1]))
-            if canon is not None and canon not in found and self.get(key) is not None:
-                found[canon] = key
+            entry = spellings.get(_norm_name(key.rsplit("/", 1)[-1]))
+            if entry is not None and entry[0] not in found and self.get(key) is not None:
+                found[entry[0]] = key
         return found
 
-    def ramv(self, canon: str) -> tuple[np.ndarray, str] | None:
-        """A RAM/V signal as (T, k) and its units, or None."""
-        key = self.ramv_keys.get(canon)
+    def signal(self, name: str) -> tuple[np.ndarray, str] | None:
+        """A declared controller signal (by its declared name) as (T, k) and its units, or None."""
+        key = self.controller_keys.get(name)
         if key is None:
             return None
         data = self.get(key)
         if data is None:
             return None
-        return data.reshape(len(data), -1), self.units(key, RAMV_UNITS[canon])
+        spelling = declared_spellings().get(_norm_name(name))
+        default = spelling[1] if spelling is not None else "-"
+        return data.reshape(len(data), -1), self.units(key, default)
 
-    @property
-    def has_ramv(self) -> bool:
-        return any(k != "foot_tilt" for k in self.ramv_keys)
+    def controller_plots(self) -> list[Plot]:
+        """The declared figures (every controller's) whose signals this log has."""
+        have = set(self.controller_keys)
+        plots = [p for s in declared().values() for p in s.plots]
+        return [p for p in plots if have & set(p.signals)]
 
     @property
     def limbs(self) -> dict[str, list[str]]:

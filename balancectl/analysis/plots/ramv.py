@@ -45,7 +45,7 @@ def _tilt_row(axes: Sequence[Axes], run: RunData, last: bool) -> None:
             tilt = sole_tilt(run, foot)
             if tilt is not None:
                 ax.plot(run.t, np.degrees(tilt[:, k]), color=FOOT_COLORS[j % 4], label=foot)
-        signal = run.ramv("foot_tilt")
+        signal = run.signal("foot_tilt")
         if signal is not None and k < signal[0].shape[1]:
             scale = 180.0 / math.pi if signal[1] == "rad" else 1.0
             ax.plot(run.t, scale * signal[0][:, k], color="k", ls=":", label="controller")
@@ -56,15 +56,19 @@ def _tilt_row(axes: Sequence[Axes], run: RunData, last: bool) -> None:
 
 def ramv_figure(run: RunData) -> Figure | None:
     """RAM/V runs: angular momentum split l_C = L_CRB + L_coupling, Delta-omega vs its reference,
-    omega_C vs omega_B (Kanamiya, RAM/V), and the foot tilt. None without RAM/V signals."""
-    if not run.has_ramv:
+    omega_C vs omega_B (Kanamiya, RAM/V), and the foot tilt: the figure the RAM/V controller
+    declares (balancectl/controllers/ramv_settings.py). None without RAM/V signals."""
+    if not any(
+        run.signal(k)
+        for k in ("l_crb", "l_coupling", "delta_omega", "delta_omega_ref", "omega_C", "omega_B")
+    ):
         return None
     rows: list[str] = []
-    if run.ramv("L_crb") or run.ramv("L_coupling"):
+    if run.signal("l_crb") or run.signal("l_coupling"):
         rows.append("split")
-    if run.ramv("delta_omega") or run.ramv("delta_omega_ref"):
+    if run.signal("delta_omega") or run.signal("delta_omega_ref"):
         rows.append("delta")
-    if run.ramv("omega_C") or run.ramv("omega_B"):
+    if run.signal("omega_C") or run.signal("omega_B"):
         rows.append("omega")
     rows.append("tilt")
     fig = new_figure(13.0, 2.4 * len(rows) + 1.0)
@@ -76,18 +80,18 @@ def ramv_figure(run: RunData) -> Figure | None:
             _tilt_row(axes[r], run, last)
             continue
         if row == "split":
-            entries = [("L_CRB", run.ramv("L_crb"), "tab:blue", "-"),
-                       ("L_coupling", run.ramv("L_coupling"), "tab:orange", "-")]  # fmt: skip
+            entries = [("L_CRB", run.signal("l_crb"), "tab:blue", "-"),
+                       ("L_coupling", run.signal("l_coupling"), "tab:orange", "-")]  # fmt: skip
             if H is not None:
                 entries.insert(0, ("l_C (momentum/centroidal)", (H[:, 3:], "kg m^2/s"), "k", "-"))
             sym = "angular momentum"
         elif row == "delta":
-            entries = [("Δω", run.ramv("delta_omega"), "tab:blue", "-"),
-                       ("Δω^ref", run.ramv("delta_omega_ref"), "k", "--")]  # fmt: skip
+            entries = [("Δω", run.signal("delta_omega"), "tab:blue", "-"),
+                       ("Δω^ref", run.signal("delta_omega_ref"), "k", "--")]  # fmt: skip
             sym = "Δω"
         else:
-            entries = [("ω_C", run.ramv("omega_C"), "tab:blue", "-"),
-                       ("ω_B", run.ramv("omega_B"), "tab:green", "-")]  # fmt: skip
+            entries = [("ω_C", run.signal("omega_C"), "tab:blue", "-"),
+                       ("ω_B", run.signal("omega_B"), "tab:green", "-")]  # fmt: skip
             sym = "ω"
         units = next((e[1][1] for e in entries if e[1] is not None), "-")
         for k, ax in enumerate(axes[r]):

@@ -1,0 +1,138 @@
+"""What a controller declares beside its settings model: the signals it logs under
+``/controller`` (names, per-tick shapes, units, element names) and the figures that draw them.
+
+Light on purpose (no numpy, no h5py): the settings modules (balancectl/controllers/*_settings.py)
+declare with it, the log layer reads it. The shared machinery asks these declarations and names
+no controller's signal itself:
+
+* the log schema (balancectl/log/schema.py ``controller_spec``, ``signal_elements``): units,
+  descriptions and element names of ``/controller/<name>``;
+* ``balancectl plot`` (balancectl/analysis/plots): one figure per declared :class:`Plot` whose
+  signals the log has;
+* ``balancectl compare`` (balancectl/experiments/compare.py): one overlay figure per declared
+  :class:`Overlay` whose signal some run has.
+
+The table is filled by the controllers registry (balancectl/controllers/__init__.py), for each
+entry when it is imported and by ``register_controller``: :func:`declared` imports the registry
+on first use, the one place the declarations are discovered (as qpsolvers fills its solver table
+at import), so that a log read on its own still finds them.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Iterable
+from typing import Any, ClassVar, NamedTuple
+
+from balancectl.fields import SettingsModel
+
+FOOT = "<foot>"  # in a signal name: one signal per contact name (``e_oF_<foot>``)
+XYZ = ("x", "y", "z")
+
+
+def named(names: Iterable[str], units: str) -> tuple[tuple[str, str], ...]:
+    """(name, units) for each element name: the elements of a vector signal."""
+    return tuple((name, units) for name in names)
+
+
+LIN_ANG = tuple(f"linear_{a}" for a in XYZ), tuple(f"angular_{a}" for a in XYZ)
+TWIST = tuple(f"v_{a}" for a in XYZ), tuple(f"omega_{a}" for a in XYZ)
+MOMENTUM_ELEMENTS = named(LIN_ANG[0], "kg m/s") + named(LIN_ANG[1], "kg m^2/s")
+TWIST_ELEMENTS = named(TWIST[0], "m/s") + named(TWIST[1], "rad/s")
+
+
+class Signal(NamedTuple):
+    """One signal a controller logs under ``/controller/<name>`` (``Command.signals``)."""
+
+    name: str  # FOOT in it: one signal per contact name, FOOT also replaced in the description
+    units: str  # one string for the dataset ("N; N m": linear part; angular part)
+    description: str  # with the equation it comes from
+    shape: tuple[int | str, ...] | None = None  # per tick ("n": joints); None: not checked
+    elements: tuple[tuple[str, str], ...] | None = None  # (name, units) per element, if fixed
+    aliases: tuple[str, ...] = ()  # other spellings the figures accept (logs of other tools)
+
+    def for_name(self, name: str) -> Signal | None:
+        """This declaration as it applies to the logged ``name`` (a FOOT name filled in), or
+        None when it does not name it."""
+        if FOOT not in self.name:
+            return self if name == self.name else None
+        head, _, tail = self.name.partition(FOOT)
+        foot = name[len(head) : len(name) - len(tail)] if tail else name[len(head) :]
+        if not (name.startswith(head) and name.endswith(tail) and foot):
+            return None
+        return self._replace(name=name, description=self.description.replace(FOOT, foot))
+
+
+class Plot(NamedTuple):
+    """A figure of one run (``balancectl plot`` writes ``<name>.<format>``): ``draw`` is a
+    callable, or its ``"module:function"`` path (imported when plotted), taking the plot layer's
+    ``RunData`` and returning a matplotlib Figure, or None when the log lacks what it draws. It
+    is drawn for a log that has any of ``signals``."""
+
+    name: str
+    draw: str | Callable[[Any], Any]
+    signals: tuple[str, ...]
+
+    def function(self) -> Callable[[Any], Any]:
+        if callable(self.draw):
+            return self.draw
+        module, _, attr = self.draw.partition(":")
+        return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
+
+
+class Overlay(NamedTuple):
+    """A ``balancectl compare`` figure ``<name>``: ``signal`` of every run per element (solid),
+    with ``reference`` dashed, when some run has ``signal``."""
+
+    name: str
+    signal: str
+    reference: str | None
+    symbol: str  # the y label's symbol ("Δω")
+    units: str
+    title: str
+    reference_label: str = "desired"
+
+
+class ControllerSettings(SettingsModel):
+    """The base of a controller's settings model: its declarations as class variables (not
+    settings: they are neither validated nor dumped)."""
+
+    signals: ClassVar[tuple[Signal, ...]] = ()
+    plots: ClassVar[tuple[Plot, ...]] = ()
+    overlays: ClassVar[tuple[Overlay, ...]] = ()
+
+
+_DECLARED: dict[str, type[ControllerSettings]] = {}  # controller type -> settings model
+
+
+def declare(type_name: str, settings: type[SettingsModel]) -> None:
+    """Record the declarations of controller ``type_name`` (its settings model's class
+    variables; a model without them declares nothing)."""
+    if isinstance(settings, type) and issubclass(settings, ControllerSettings):
+        _DECLARED[type_name] = settings
+    else:
+        _DECLARED.pop(type_name, None)
+
+
+def forget(type_name: str) -> None:
+    _DECLARED.pop(type_name, None)
+
+
+def declared() -> dict[str, type[ControllerSettings]]:
+    """Controller type -> its settings model, for every declaring controller."""
+    importlib.import_module("balancectl.controllers")  # fills the table (module docstring)
+    return dict(_DECLARED)
+
+
+def find_signal(name: str, controller: str | None = None) -> Signal | None:
+    """The declaration of ``/controller/<name>`` by ``controller`` (the log's ``controller``
+    attribute), or, for a log whose controller declares nothing here (or None), by the first
+    controller that declares the name."""
+    table = declared()
+    order = [table[controller]] if controller in table else list(table.values())
+    for settings in order:
+        for signal in settings.signals:
+            found = signal.for_name(name)
+            if found is not None:
+                return found
+    return None
