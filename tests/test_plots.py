@@ -235,8 +235,8 @@ def test_plot_log_works_on_a_copied_log_without_scenario_or_robot_yaml(
 
 def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(two_feet, tmp_path):
     """RAM/V signals added to a copy of a real log, under varied spellings, are found through
-    the RAM/V controller's declared names and aliases and give its 'ramv' figure: momentum split, Delta-omega vs its reference,
-    omega_C vs omega_B, foot tilt."""
+    the RAM/V controller's declared names and aliases and give its 'ramv' figure: momentum
+    split, Delta-omega vs its reference, omega_C vs omega_B, foot tilt."""
     copy = tmp_path / "ramv.h5"
     shutil.copy(two_feet, copy)
     with h5py.File(copy, "a") as f:
@@ -256,7 +256,7 @@ def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(t
             f.create_dataset(key, data=data)
     with RunLog(copy) as log:
         data = plots.RunData(log)
-        assert data.controller_keys == {
+        expected = {
             "omega_C": "controller/ramv/Omega_C",
             "omega_B": "controller/omega_B",
             "delta_omega": "controller/Delta_Omega",
@@ -264,6 +264,9 @@ def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(t
             "l_crb": "controller/L_CRB",
             "l_coupling": "controller/L_coupling",
         }
+        found = data.controller_keys  # the momentum log's own signals too (H_tilde, ...)
+        assert {k: v for k, v in found.items() if k in expected} == expected
+        assert found["H_tilde"] == "controller/H_tilde"
         figs = plots.figures(log, only=["ramv"])
     axes = figs["ramv"].axes
     assert len(axes) == 12  # 4 rows (split, delta, omega, tilt) x 3 columns

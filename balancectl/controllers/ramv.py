@@ -132,6 +132,18 @@ RANK_TOL = 1e-6
 KERNELS = ("fast", "reference")
 
 
+_ONES3 = np.ones(3)
+_ONES3.flags.writeable = False
+
+
+class RavLaw(NamedTuple):
+    """Delta omega^ref = -K x (:meth:`RamvController.rav_law`): x is ``omega_B_ref`` (eq. 19
+    with K = 1), ``e_oB`` (eq. 21), ``e_oF`` (eq. 22) or ``zero`` (eq. 20: Delta omega^ref = 0)."""
+
+    input: str
+    K: np.ndarray  # (3,) [1/s] (ones for eq. 19)
+
+
 _NAN6 = np.full(6, np.nan)
 _NAN6.flags.writeable = False  # shared by every tick without a swing task
 
@@ -492,6 +504,7 @@ class RamvController(Controller):
         self._limit_upper_band = self.q_upper - band  # joint_limit_gradient's two thresholds
         self._limit_lower_band = self.q_lower + band
         self._gain_floats: tuple[RamvGains, tuple[list[float], ...]] | None = None
+        self._law_floats: tuple[np.ndarray, list[float]] | None = None
 
     def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
         """q_ref = measured q; the base-orientation reference re-anchored at the levelled base
@@ -541,24 +554,37 @@ class RamvController(Controller):
         R = R_S @ R_S0.T
         return p_S + R @ (com.p - p_S0), R @ com.v
 
+    def rav_law(self, e_oF_x: float, e_oF_y: float) -> RavLaw | None:
+        """The RAV input of the mode (Sec. 6-7) as Delta omega^ref = -K x: which input x and
+        which gain K (3,); None for ``off``. The one definition of the modes, which
+        :meth:`delta_omega_ref` (the reference) and the fast path both evaluate. (e_oF_x,
+        e_oF_y): the stance tilt, which the switched mode's choice reads."""
+        g = self.gains
+        if self.rav == "zero_angular_momentum":  # eq. (19), sign corrected (module docstring)
+            return RavLaw("omega_B_ref", _ONES3)
+        if self.rav == "reaction_null_space":  # eq. (20): Delta omega^ref = 0
+            return RavLaw("zero", _ONES3)
+        if self.rav == "roll_noncollocated":  # eq. (21)
+            return RavLaw("e_oB", g.k_ob if g.k_rav is None else g.k_rav)
+        if self.rav == "roll_collocated":  # eq. (22)
+            return RavLaw("e_oF", g.k_of)
+        if self.rav == "roll_collocated_switched":  # Sec. 7's "control switching"
+            if math.hypot(e_oF_x, e_oF_y) > math.radians(RAV_SWITCH_DEG):
+                return RavLaw("e_oF", g.k_of)  # eq. (22) while the soles roll
+            return RavLaw("omega_B_ref", _ONES3)  # eq. (19) once they are flat
+        return None
+
     def delta_omega_ref(
         self, omega_B_ref: np.ndarray, e_oB: np.ndarray, e_oF: np.ndarray
     ) -> np.ndarray | None:
-        """Delta omega^ref of the RAV mode (Sec. 6-7); None for ``off``."""
-        g = self.gains
-        if self.rav == "zero_angular_momentum":  # eq. (19), sign corrected (module docstring)
-            return -omega_B_ref
-        if self.rav == "reaction_null_space":  # eq. (20)
+        """Delta omega^ref = -K x of :meth:`rav_law` (Sec. 6-7); None for ``off``."""
+        law = self.rav_law(e_oF[0], e_oF[1])
+        if law is None:
+            return None
+        if law.input == "zero":
             return np.zeros(3)
-        if self.rav == "roll_noncollocated":  # eq. (21)
-            return -(g.k_ob if g.k_rav is None else g.k_rav) * e_oB
-        if self.rav == "roll_collocated":  # eq. (22)
-            return -g.k_of * e_oF
-        if self.rav == "roll_collocated_switched":  # Sec. 7's "control switching"
-            if math.hypot(e_oF[0], e_oF[1]) > math.radians(RAV_SWITCH_DEG):
-                return -g.k_of * e_oF  # eq. (22) while the soles roll
-            return -omega_B_ref  # eq. (19) once they are flat
-        return None
+        x = {"omega_B_ref": omega_B_ref, "e_oB": e_oB, "e_oF": e_oF}[law.input]
+        return -(law.K * x)
 
     def integrate_reference(
         self, theta_dot: np.ndarray, q: np.ndarray
@@ -653,21 +679,16 @@ class RamvController(Controller):
         kp, ko, kr, kf = self._gains_as_floats()
         vx, vy, vz = vdx + kp[0] * epx, vdy + kp[1] * epy, vdz + kp[2] * epz
         wx, wy, wz = wdx + ko[0] * obx, wdy + ko[1] * oby, wdz + ko[2] * obz
-        rav = self.rav  # delta_omega_ref
+        law = self.rav_law(ex, ey)  # delta_omega_ref's -K x, on floats
         dw: tuple[float, ...] | None
-        if rav == "zero_angular_momentum":
-            dw = (-wx, -wy, -wz)
-        elif rav == "reaction_null_space":
+        if law is None:
+            dw = None
+        elif law.input == "zero":
             dw = (0.0, 0.0, 0.0)
-        elif rav == "roll_noncollocated":
-            dw = (-(kr[0] * obx), -(kr[1] * oby), -(kr[2] * obz))
-        elif rav == "roll_collocated":
-            dw = (-(kf[0] * ex), -(kf[1] * ey), -(kf[2] * ez))
-        else:  # any other mode (off: None) as delta_omega_ref computes it
-            out = self.delta_omega_ref(
-                np.array((wx, wy, wz)), np.array((obx, oby, obz)), np.array((ex, ey, ez))
-            )
-            dw = None if out is None else tuple(out.tolist())
+        else:
+            x = {"omega_B_ref": (wx, wy, wz), "e_oB": (obx, oby, obz), "e_oF": (ex, ey, ez)}
+            K = self._law_gain_floats(law.K)
+            dw = tuple(-(k * v) for k, v in zip(K, x[law.input], strict=True))
         # -C_c^T V_M^ref: per sole -[v + omega x (p_F - p_C); omega]
         minus_b_floats: list[float] = []
         for side in self.feet:
@@ -760,6 +781,14 @@ class RamvController(Controller):
             I_com=np.array(raw.I_com).reshape(3, 3),
             H_C=raw.H_C,
         )
+
+    def _law_gain_floats(self, K: np.ndarray) -> list[float]:
+        """``K`` as Python floats, remade only when another array is asked for."""
+        cached = self._law_floats
+        if cached is None or cached[0] is not K:
+            cached = (K, K.tolist())
+            self._law_floats = cached
+        return cached[1]
 
     def _gains_as_floats(self) -> tuple[list[float], ...]:
         """(K_pC, K_oB, the gain of eq. (21), K_oF) as Python floats, for the gains as they are
