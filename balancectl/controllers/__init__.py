@@ -111,7 +111,7 @@ def controller_settings(robot: Robot, block: SettingsModel | Mapping[str, Any]) 
     gains = getattr(block, "gains", None)
     if gains is None:
         return block
-    type_name = str(block.type)
+    type_name = str(block.type)  # type: ignore[attr-defined]
     given = {k: v for k, v in gains.model_dump().items() if v is not None}
     merged = {**robot.config.gains(type_name), **given}
     try:

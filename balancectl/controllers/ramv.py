@@ -514,9 +514,9 @@ class RamvController(Controller):
         elif law.input == "zero":
             dw = (0.0, 0.0, 0.0)
         else:
-            x = {"omega_B_ref": (wx, wy, wz), "e_oB": (obx, oby, obz), "e_oF": (ex, ey, ez)}
+            inputs = {"omega_B_ref": (wx, wy, wz), "e_oB": (obx, oby, obz), "e_oF": (ex, ey, ez)}
             K = self._law_gain_floats(law.K)
-            dw = tuple(-(k * v) for k, v in zip(K, x[law.input], strict=True))
+            dw = tuple(-(k * v) for k, v in zip(K, inputs[law.input], strict=True))
         # -C_c^T V_M^ref: per sole -[v + omega x (p_F - p_C); omega]
         minus_b_floats: list[float] = []
         for side in self.feet:

@@ -541,9 +541,9 @@ def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[st
         figs["compare_com"] = fig
 
         for overlay in _declared_overlays():
-            fig = _overlay_figure(runs, colors, overlay)
-            if fig is not None:
-                figs[overlay.name] = fig
+            drawn = _overlay_figure(runs, colors, overlay)
+            if drawn is not None:
+                figs[overlay.name] = drawn
         return figs
     finally:
         for log in logs:
