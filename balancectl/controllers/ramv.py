@@ -89,8 +89,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
+from balancectl.controllers import ramv_fast as fast
 from balancectl.controllers import ramv_raw  # noqa: F401  (registers mq.ramv_raw)
 from balancectl.controllers.base import (
     Command,
@@ -127,7 +127,6 @@ from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.robot import Robot
 from balancectl.model.rotations import (
     exp_so3,
-    exp_so3_floats,
     log_so3,
     log_so3_floats,
     matmul3t_floats,
@@ -166,16 +165,7 @@ def sole_tilt(R_sole: np.ndarray) -> np.ndarray:
 
 def _tilt(zx: float, zy: float, zz: float) -> np.ndarray:
     """:func:`sole_tilt` of the normal (zx, zy, zz) (any length)."""
-    return np.array(_tilt_floats(zx, zy, zz))
-
-
-def _tilt_floats(zx: float, zy: float, zz: float) -> tuple[float, float, float]:
-    """:func:`_tilt` on Python floats (the same numbers)."""
-    s = math.hypot(zx, zy)  # |z x e_z|, with z x e_z = (zy, -zx, 0)
-    if s < 1e-12:
-        return 0.0, 0.0, 0.0
-    k = math.atan2(s, zz) / s
-    return zy * k, -zx * k, 0.0
+    return np.array(fast.tilt_floats(zx, zy, zz))
 
 
 def mean_tilt(mq: ModelQuantities, feet: tuple[str, ...]) -> np.ndarray:
@@ -462,49 +452,20 @@ class RamvController(Controller):
         (:func:`filtered_factors`)."""
         raw = mq.ramv_raw
         refs = self.ctx.references
-        fi = self._foot_index
-        # sole tilts: each foot's, and the mean stance normal's (mean_tilt: summed from 0 in order)
-        e_oF_f = {}
-        for side, i in fi.items():
-            R = raw.feet_R[i]
-            e_oF_f[side] = _tilt_floats(R[2], R[5], R[8])
-        zx = zy = zz = 0.0
-        for side in self.feet:
-            R = raw.feet_R[fi[side]]
-            zx, zy, zz = zx + R[2], zy + R[5], zz + R[8]
-        ex, ey, ez = _tilt_floats(zx, zy, zz)
-        # the CoM reference carried by the support frame (com_reference)
-        k = len(self.feet)
-        px, py, pz = raw.feet_p[fi[self.feet[0]]]
-        for side in self.feet[1:]:
-            a, b, c = raw.feet_p[fi[side]]
-            px, py, pz = px + a, py + b, pz + c
-        px, py, pz = px / k, py / k, pz / k
-        (p0x, p0y, p0z), R_S0 = self._support0_floats
-        R = matmul3t_floats(exp_so3_floats(-ex, -ey, -ez), R_S0)  # R_S R_S0^T
-        (cx, cy, cz), (cvx, cvy, cvz) = refs.com.floats(t)
-        dx, dy, dz = cx - p0x, cy - p0y, cz - p0z
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-        pdx = px + (r00 * dx + r01 * dy + r02 * dz)
-        pdy = py + (r10 * dx + r11 * dy + r12 * dz)
-        pdz = pz + (r20 * dx + r21 * dy + r22 * dz)
-        vdx = r00 * cvx + r01 * cvy + r02 * cvz
-        vdy = r10 * cvx + r11 * cvy + r12 * cvz
-        vdz = r20 * cvx + r21 * cvy + r22 * cvz
+        fi, feet = self._foot_index, self.feet
+        e_oF_f, (ex, ey, ez) = fast.sole_tilts(raw, fi, feet)
+        (pdx, pdy, pdz), (vdx, vdy, vdz) = fast.com_reference(
+            raw, fi, feet, self._support0_floats, refs.com.floats(t), (ex, ey, ez)
+        )
         if self.foot_yaw:
-            x = y = 0.0
-            for side in self.feet:
-                Rf = raw.feet_R[fi[side]]
-                x, y = x + Rf[0], y + Rf[3]
-            d = self._yaw0 - math.atan2(y, x)
-            ex, ey, ez = ex + 0.0, ey + 0.0, ez + math.atan2(math.sin(d), math.cos(d))
+            ex, ey, ez = ex + 0.0, ey + 0.0, ez + fast.yaw_error(raw, fi, feet, self._yaw0)
         # eqs. (11), (12)
         R_des, (wdx, wdy, wdz) = refs.base_orientation.floats(t)
         R_B = state.R_world_base.ravel().tolist()
         obx, oby, obz = log_so3_floats(matmul3t_floats(R_des, R_B))
         Cx, Cy, Cz = raw.p_com
         epx, epy, epz = pdx - Cx, pdy - Cy, pdz - Cz
-        kp, ko, kr, kf = self._gains_as_floats()
+        kp, ko = self._gains_as_floats()[:2]
         vx, vy, vz = vdx + kp[0] * epx, vdy + kp[1] * epy, vdz + kp[2] * epz
         wx, wy, wz = wdx + ko[0] * obx, wdy + ko[1] * oby, wdz + ko[2] * obz
         law = self.rav_law(ex, ey)  # delta_omega_ref's -K x, on floats
@@ -517,36 +478,10 @@ class RamvController(Controller):
             inputs = {"omega_B_ref": (wx, wy, wz), "e_oB": (obx, oby, obz), "e_oF": (ex, ey, ez)}
             K = self._law_gain_floats(law.K)
             dw = tuple(-(k * v) for k, v in zip(K, inputs[law.input], strict=True))
-        # -C_c^T V_M^ref: per sole -[v + omega x (p_F - p_C); omega]
-        minus_b_floats: list[float] = []
-        for side in self.feet:
-            fx, fy, fz = raw.feet_p[fi[side]]
-            rx, ry, rz = fx - Cx, fy - Cy, fz - Cz
-            minus_b_floats += (
-                -(vx + (wy * rz - wz * ry)),
-                -(vy + (wz * rx - wx * rz)),
-                -(vz + (wx * ry - wy * rx)),
-                -wx,
-                -wy,
-                -wz,
-            )
-        minus_b = np.array(minus_b_floats)
+        minus_b = fast.minus_contact_twist(raw, fi, feet, (vx, vy, vz), (wx, wy, wz))
         # eq. (15): J_c^+ = J_c^T G^-1 (filtered_pinv's unfiltered branch), G factorised once
         J_c = raw.J_c if self._stance_rows is None else raw.J_c.take(self._stance_rows, axis=0)
-        G = J_c @ J_c.T
-        X, info = lapack.dposv(G, J_c, lower=1)[1:]  # G^-1 J_c (c, n), G factorised once
-        # unfiltered iff G - delta 1 is positive definite (filtered_pinv's test). G^-1 = X X^T, so
-        # trace(G^-1) = |X|_F^2 >= 1 / lambda_min(G): |X|_F^2 delta < 1 proves it without a
-        # second factorisation; only otherwise is the test made as filtered_pinv makes it
-        delta = self.damping
-        if info == 0 and (
-            np.vdot(X, X) * delta < 1.0 or lapack.dpotrf(G - self._shift, lower=1)[1] == 0
-        ):
-            Y = Z = X  # J_c^+ = Y^T, and the row projector W W^T = J_c^T Z
-            filtered_c = False
-        else:  # filtered_pinv's eigen-decomposition branch
-            A_pinv, A_proj, filtered_c = filtered_factors(G, delta)
-            Y, Z = A_pinv @ J_c, A_proj @ J_c
+        Y, Z, filtered_c = fast.contact_factors(J_c, self._shift, self.damping)
         theta_c = minus_b @ Y  # -J_c^+ C_c^T V_M^ref
         I_inv = inv3_floats(raw.I_com)
         if I_inv is None:
@@ -558,26 +493,9 @@ class RamvController(Controller):
         )
         theta_u = -self.gains.k_limits * grad if grad.any() else None
         n = self.n
-        if dw is None:
-            theta_am = np.zeros(n)
-        else:
-            Jw_bar = J_omega - (J_omega @ J_c.T) @ Z  # J_omega N(J_c)
-            Gw_array = Jw_bar @ Jw_bar.T
-            Gw = Gw_array.ravel().tolist()
-            Gw_inv = inv3_floats(Gw) if positive_definite3(Gw, delta) else None
-            if Gw_inv is not None:  # unfiltered: (J_bar_omega J_bar_omega^T)^-1 by the adjugate
-                Aw_pinv = Aw_proj = Gw_inv
-            else:
-                factors = filtered_factors(Gw_array, delta)
-                Aw_pinv, Aw_proj = (tuple(F.ravel().tolist()) for F in factors[:2])
-            otx, oty, otz = omega_tilde.tolist()
-            theta_am = _matvec3(Aw_pinv, dw[0] - otx, dw[1] - oty, dw[2] - otz) @ Jw_bar
-        if theta_u is None:
-            theta_n = np.zeros(n)
-        else:  # N(J_c) N(J_bar_omega) theta_u = N(J_c) theta_u - J_bar_omega^+ J_bar_omega theta_u
-            theta_n = theta_u - (J_c @ theta_u) @ Z
-            if dw is not None:
-                theta_n -= _matvec3(Aw_proj, *(Jw_bar @ theta_u).tolist()) @ Jw_bar
+        theta_am, theta_n = fast.rav_and_null_space_rates(
+            J_omega, J_c, Z, omega_tilde, dw, theta_u, self.damping, n
+        )
         rates = JointRates(
             theta_c, np.zeros(n), theta_am, theta_n, omega_tilde, None, None, None, filtered_c
         )
