@@ -465,19 +465,10 @@ class RamvController(Controller):
         obx, oby, obz = log_so3_floats(matmul3t_floats(R_des, R_B))
         Cx, Cy, Cz = raw.p_com
         epx, epy, epz = pdx - Cx, pdy - Cy, pdz - Cz
-        kp, ko = self._gains_as_floats()[:2]
+        kp, ko = self._gains_as_floats()
         vx, vy, vz = vdx + kp[0] * epx, vdy + kp[1] * epy, vdz + kp[2] * epz
         wx, wy, wz = wdx + ko[0] * obx, wdy + ko[1] * oby, wdz + ko[2] * obz
-        law = self.rav_law(ex, ey)  # delta_omega_ref's -K x, on floats
-        dw: tuple[float, ...] | None
-        if law is None:
-            dw = None
-        elif law.input == "zero":
-            dw = (0.0, 0.0, 0.0)
-        else:
-            inputs = {"omega_B_ref": (wx, wy, wz), "e_oB": (obx, oby, obz), "e_oF": (ex, ey, ez)}
-            K = self._law_gain_floats(law.K)
-            dw = tuple(-(k * v) for k, v in zip(K, inputs[law.input], strict=True))
+        dw = self._delta_omega_ref_floats((wx, wy, wz), (obx, oby, obz), (ex, ey, ez))
         minus_b = fast.minus_contact_twist(raw, fi, feet, (vx, vy, vz), (wx, wy, wz))
         # eq. (15): J_c^+ = J_c^T G^-1 (filtered_pinv's unfiltered branch), G factorised once
         J_c = raw.J_c if self._stance_rows is None else raw.J_c.take(self._stance_rows, axis=0)
@@ -488,10 +479,7 @@ class RamvController(Controller):
             return None
         J_omega = np.array(I_inv).reshape(3, 3) @ raw.H_C  # eq. (9)
         omega_tilde = J_omega @ theta_c
-        grad = np.maximum(state.q_j - self._limit_upper_band, 0.0) + np.minimum(
-            state.q_j - self._limit_lower_band, 0.0
-        )
-        theta_u = -self.gains.k_limits * grad if grad.any() else None
+        theta_u = self._limit_input_fast(state.q_j)
         n = self.n
         theta_am, theta_n = fast.rav_and_null_space_rates(
             J_omega, J_c, Z, omega_tilde, dw, theta_u, self.damping, n
@@ -500,9 +488,6 @@ class RamvController(Controller):
             theta_c, np.zeros(n), theta_am, theta_n, omega_tilde, None, None, None, filtered_c
         )
         residual = J_c @ rates.total - minus_b
-        H = raw.H
-        lx, ly, lz = H[3:].tolist()
-        i00, i01, i02, i10, i11, i12, i20, i21, i22 = I_inv
         wB = state.omega_base
         return RamvTerms(
             rates=rates,
@@ -514,19 +499,34 @@ class RamvController(Controller):
             e_oF={side: np.array(e) for side, e in e_oF_f.items()},
             e_oF_stance=np.array((ex, ey, ez)),
             delta_omega_ref=np.full(3, np.nan) if dw is None else np.array(dw),
-            omega_C=np.array(
-                (
-                    i00 * lx + i01 * ly + i02 * lz,
-                    i10 * lx + i11 * ly + i12 * lz,
-                    i20 * lx + i21 * ly + i22 * lz,
-                )
-            ),
+            omega_C=_matvec3(I_inv, *raw.H[3:].tolist()),  # I_C^-1 l_C
             E_SW=_NAN6,
             V_SW_ref=_NAN6,
             contact_residual=float(np.abs(residual).max()),
             I_com=np.array(raw.I_com).reshape(3, 3),
             H_C=raw.H_C,
         )
+
+    def _delta_omega_ref_floats(
+        self, omega_B_ref: tuple[float, ...], e_oB: tuple[float, ...], e_oF: tuple[float, ...]
+    ) -> tuple[float, ...] | None:
+        """:meth:`delta_omega_ref` on Python floats (the fast path): -K x of :meth:`rav_law`."""
+        law = self.rav_law(e_oF[0], e_oF[1])
+        if law is None:
+            return None
+        if law.input == "zero":
+            return (0.0, 0.0, 0.0)
+        x = {"omega_B_ref": omega_B_ref, "e_oB": e_oB, "e_oF": e_oF}[law.input]
+        K = self._law_gain_floats(law.K)
+        return tuple(-(k * v) for k, v in zip(K, x, strict=True))
+
+    def _limit_input_fast(self, q: np.ndarray) -> np.ndarray | None:
+        """theta_dot_u = -k_limits grad U (:func:`joint_limit_gradient` with its thresholds
+        made once); None where no joint is near a limit (the null-space level is then 0)."""
+        grad = np.maximum(q - self._limit_upper_band, 0.0) + np.minimum(
+            q - self._limit_lower_band, 0.0
+        )
+        return -self.gains.k_limits * grad if grad.any() else None
 
     def _law_gain_floats(self, K: np.ndarray) -> list[float]:
         """``K`` as Python floats, remade only when another array is asked for."""
@@ -537,13 +537,12 @@ class RamvController(Controller):
         return cached[1]
 
     def _gains_as_floats(self) -> tuple[list[float], ...]:
-        """(K_pC, K_oB, the gain of eq. (21), K_oF) as Python floats, for the gains as they are
-        now (remade when ``self.gains`` is replaced)."""
+        """(K_pC, K_oB) as Python floats, for the gains as they are now (remade when
+        ``self.gains`` is replaced)."""
         g = self.gains
         cached = self._gain_floats
         if cached is None or cached[0] is not g:
-            k_rav = g.k_ob if g.k_rav is None else g.k_rav
-            cached = (g, (g.k_pc.tolist(), g.k_ob.tolist(), k_rav.tolist(), g.k_of.tolist()))
+            cached = (g, (g.k_pc.tolist(), g.k_ob.tolist()))
             self._gain_floats = cached
         return cached[1]
 
@@ -566,30 +565,7 @@ class RamvController(Controller):
         e_oF = {k: sole_tilt(f.R) for k, f in mq.feet.items()}
         dw_ref = self.delta_omega_ref(V_M_ref[3:], e_oB, e_oF_stance)
 
-        C_rows, J_rows, V_rows = [], [], []
-        V_SW_ref = np.full(6, np.nan)
-        E_SW = np.full(6, np.nan)
-        if self.swing_task:
-            side = self.swing[0]
-            foot = mq.feet[side]
-            sw = refs.swing_foot(t)
-            E_SW = np.concatenate([sw.p - foot.p, log_so3(self.R_swing_desired[side] @ foot.R.T)])
-            V_SW_ref = np.concatenate([sw.v, np.zeros(3)]) + g.k_sw * E_SW  # eq. (14)
-            maps = mobility_maps(mq, (side,))
-            C_rows.append(maps.C)
-            J_rows.append(maps.J)
-            V_rows.append(V_SW_ref)
-        if self.upper_body.size:  # the upper body moves with the base (module docstring)
-            k = self.upper_body.size
-            C_rows.append(np.zeros((6, k)))
-            J_rows.append(self._S_upper)
-            V_rows.append(
-                g.k_ob[0] * (self.q_j_desired[self.upper_body] - state.q_j[self.upper_body])
-            )
-        mobility = None
-        if J_rows:
-            mobility = TwistMaps(np.hstack(C_rows), np.vstack(J_rows))
-            V_bar_m_ref = np.concatenate(V_rows)
+        mobility, V_bar_m_ref, E_SW, V_SW_ref = self.mobility_task(t, state, mq)
         contact = contact_maps(mq, self.feet)
         J_omega = coupling_angular_velocity_jacobian(mq)
         theta_u = -g.k_limits * joint_limit_gradient(state.q_j, self.q_lower, self.q_upper)
@@ -599,7 +575,7 @@ class RamvController(Controller):
             J_omega,
             self.damping,
             mobility=mobility,
-            V_bar_m_ref=V_bar_m_ref if mobility is not None else None,
+            V_bar_m_ref=V_bar_m_ref,
             delta_omega_ref=dw_ref,
             theta_dot_u=theta_u,
         )
@@ -621,6 +597,39 @@ class RamvController(Controller):
             I_com=mq.I_com,
             H_C=mq.H_C,
         )
+
+    def mobility_task(
+        self, t: float, state: RobotState, mq: ModelQuantities
+    ) -> tuple[TwistMaps | None, np.ndarray | None, np.ndarray, np.ndarray]:
+        """(C_m, J_m) of eq. (5) with its reference V_bar^m_ref, and (E_SW, V_SW^ref): the swing
+        foot of eq. (14) (single stance with a ``references.swing_foot``; NaN without), then the
+        torso rows of ``rav_joints: arms`` (module docstring). (None, None, ...) without a
+        mobility task."""
+        g = self.gains
+        C_rows, J_rows, V_rows = [], [], []
+        V_SW_ref = np.full(6, np.nan)
+        E_SW = np.full(6, np.nan)
+        if self.swing_task:
+            side = self.swing[0]
+            foot = mq.feet[side]
+            sw = self.ctx.references.swing_foot(t)
+            E_SW = np.concatenate([sw.p - foot.p, log_so3(self.R_swing_desired[side] @ foot.R.T)])
+            V_SW_ref = np.concatenate([sw.v, np.zeros(3)]) + g.k_sw * E_SW  # eq. (14)
+            maps = mobility_maps(mq, (side,))
+            C_rows.append(maps.C)
+            J_rows.append(maps.J)
+            V_rows.append(V_SW_ref)
+        if self.upper_body.size:  # the upper body moves with the base (module docstring)
+            k = self.upper_body.size
+            C_rows.append(np.zeros((6, k)))
+            J_rows.append(self._S_upper)
+            V_rows.append(
+                g.k_ob[0] * (self.q_j_desired[self.upper_body] - state.q_j[self.upper_body])
+            )
+        if not J_rows:
+            return None, None, E_SW, V_SW_ref
+        mobility = TwistMaps(np.hstack(C_rows), np.vstack(J_rows))
+        return mobility, np.concatenate(V_rows), E_SW, V_SW_ref
 
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
         terms = self.evaluate(t, state, mq)
