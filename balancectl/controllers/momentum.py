@@ -42,7 +42,6 @@ trace / rows used.
 from __future__ import annotations
 
 import time
-import typing
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,7 +51,6 @@ from balancectl.controllers.base import (
     Command,
     ControlContext,
     Controller,
-    broadcast_gain,
 )
 from balancectl.controllers.momentum_lemma1 import (  # noqa: F401  (re-exported)
     PINV_FALLBACK_DAMPING,
@@ -69,7 +67,20 @@ from balancectl.controllers.momentum_lemma1 import (  # noqa: F401  (re-exported
     pinv_absolute,
 )
 from balancectl.controllers.momentum_raw import MomentumRaw
-from balancectl.controllers.momentum_settings import MomentumGainSettings, MomentumSettings
+from balancectl.controllers.momentum_settings import MomentumSettings
+from balancectl.controllers.momentum_setup import (  # noqa: F401  (re-exported)
+    KERNELS,
+    POSTURAL_DEFAULTS,
+    POSTURAL_FORMS,
+    POSTURE_REFERENCES,
+    VARIANTS,
+    ControllerSetupError,
+    MomentumGains,
+    choose_kernel,
+    postural_form,
+    postural_regularization,
+    resolve_gains,
+)
 from balancectl.controllers.wrench_qp import (
     CHECK_TOLERANCE,
     Friction,
@@ -82,9 +93,8 @@ from balancectl.controllers.wrench_qp import (
     sole_constraints,
     solve_wrench_qp,
 )
-from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.errors import BalancectlError
 from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities
-from balancectl.model.robot import Robot
 from balancectl.model.state import RobotState
 
 try:  # the C kernel of the per-tick linear algebra (setup.py builds it; the Python path is the reference)
@@ -92,154 +102,7 @@ try:  # the C kernel of the per-tick linear algebra (setup.py builds it; the Pyt
 except ImportError:  # pragma: no cover - a source tree without the built extension
     _momentum_kernel = None  # type: ignore[assignment]
 
-KERNELS = ("c", "python")
 G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
-VARIANTS: tuple[str, ...] = typing.get_args(MomentumSettings.model_fields["variant"].annotation)
-# The corrected variant's postural form (MomentumController docstring; classical is always eq. 15c).
-POSTURAL_FORMS: tuple[str, ...] = typing.get_args(
-    typing.get_args(MomentumSettings.model_fields["postural"].annotation)[0]
-)
-# Defaults of each authors' form's regularisation: damping eps of Lambda^+ = Lambda^T (Lambda
-# Lambda^T + eps 1)^-1, absolute singular-value tolerance of pinv(N M_bar_j, tol) and the identity
-# terms c_p, c_d added to the stiffness and damping matrices (MomentumController docstring).
-POSTURAL_DEFAULTS = {
-    # mex-wholebodymodel 8ba926e (2016-03-08, "updatings for IROS"),
-    # matlab-src/torqueBalancing_matlab/StackOfTask_balancing/gainsAndConstraints_SoT.m
-    "authors_matlab": {
-        "pinv_damping": 5e-6,
-        "pinv_tolerance": 1e-8,
-        "identity_stiffness": 0.1,
-        "identity_damping": 0.1,
-    },
-    # WBI-Toolbox-controllers, controllers/torqueBalancing/src/balancingController.m with
-    # app/robots/icubGazeboSim/gains.m (reg.pinvDamp 0.01, reg.pinvTol 1e-5, reg.impedances 0.1,
-    # reg.dampings 0)
-    "authors_simulink": {
-        "pinv_damping": 0.01,
-        "pinv_tolerance": 1e-5,
-        "identity_stiffness": 0.1,
-        "identity_damping": 0.0,
-    },
-}
-POSTURE_REFERENCES: tuple[str, ...] = typing.get_args(
-    MomentumSettings.model_fields["posture_reference"].annotation
-)
-
-
-def choose_kernel(requested: Any, n: int, k: int, module: Any = _momentum_kernel) -> Any | None:
-    """The C kernel module for a robot of ``n`` joints on ``k`` feet, or None for the Python path.
-
-    ``requested`` is ``controller.kernel``: None takes the C kernel when it is built and its stack
-    buffers hold the robot (``NMAX`` joints, ``KMAX`` feet, _momentum_kernel.c), the Python path
-    otherwise; ``c`` for a robot above those limits is an error naming them."""
-    kernel = str(requested or ("c" if module is not None else "python"))
-    if kernel not in KERNELS:
-        raise ControllerSetupError(
-            f"controller.kernel: unknown value {kernel!r}; valid: {list(KERNELS)}"
-        )
-    if kernel == "python":
-        return None
-    if module is None:
-        raise ControllerSetupError(
-            "controller.kernel: c, but balancectl.controllers._momentum_kernel is not built "
-            "(pip install -e . builds it; or set controller.kernel: python)"
-        )
-    n_max, k_max = int(module.NMAX), int(module.KMAX)
-    if n <= n_max and k <= k_max:
-        return module
-    if requested is None:
-        return None  # a robot the C kernel's buffers do not hold: the Python reference path
-    raise ControllerSetupError(
-        f"controller.kernel: c holds at most {n_max} joints and {k_max} feet "
-        f"(NMAX, KMAX of _momentum_kernel.c); this robot has {n} joints on {k} feet: "
-        "set controller.kernel: python"
-    )
-
-
-class ControllerSetupError(ScenarioError):
-    """The momentum controller cannot be built from the scenario's controller block."""
-
-
-# -- gains -------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class MomentumGains:
-    """Gains of eqs. (11), (15c) and (23), as diagonals."""
-
-    K_p: np.ndarray  # (6,) [kd_com (1/s); kp_ang (1/s)]
-    K_i: np.ndarray  # (6,) [kp_com (1/s^2); ki_ang (1/s^2)] (eq. 12 zeroes the angular part)
-    ki_com: np.ndarray  # (3,) [1/s^3] extra integral of the CoM error (0: none, as in the paper)
-    kp_postural: np.ndarray  # (n,) [N m/rad]   classical K_p^j
-    kd_postural: np.ndarray | None  # (n,) [N m s/rad] classical K_d^j; None: critical (reset)
-    kbar_p: np.ndarray  # (n,) [1/s^2] corrected Kbar_p
-    kbar_d: np.ndarray  # (n,) [1/s]   corrected Kbar_d
-
-
-def resolve_gains(robot: Robot, gains: MomentumGainSettings, variant: str) -> MomentumGains:
-    """The resolved gain block (robot defaults + scenario, each a scalar, list or joint-name
-    mapping) as arrays. Absent dampings: kd_com = 2 sqrt(kp_com), kbar_d = 2 sqrt(kbar_p)
-    (critical damping), kd_postural = 2 sqrt(kp_postural * diag M_bar_j(q_j^d)) set at reset
-    (critical per joint)."""
-    n, names = robot.n, robot.config.joints
-
-    def optional(key: str, size: int) -> np.ndarray | None:
-        value = getattr(gains, key)
-        if value is None:
-            return None
-        return broadcast_gain(
-            value, size, names if size == n else None, what=f"controller.gains.{key}"
-        )
-
-    def required(key: str, size: int) -> np.ndarray:
-        value = optional(key, size)
-        if value is None:
-            raise ScenarioError(
-                f"controller.gains.{key}: no value, and robot {robot.config.name} has no default "
-                f"(models/{robot.config.name}.yaml defaults.momentum.{key})"
-            )
-        return value
-
-    kp_com = required("kp_com", 3)
-    kbar_p = required("kbar_p", n)
-    kd_com = optional("kd_com", 3)
-    ki_com = optional("ki_com", 3)
-    ki_ang = optional("ki_ang", 3)
-    kbar_d = optional("kbar_d", n)
-    return MomentumGains(
-        K_p=np.concatenate(
-            [2.0 * np.sqrt(kp_com) if kd_com is None else kd_com, required("kp_ang", 3)]
-        ),
-        K_i=np.concatenate(
-            [kp_com, np.zeros(3) if (ki_ang is None or variant == "classical") else ki_ang]
-        ),
-        ki_com=np.zeros(3) if ki_com is None else ki_com,
-        kp_postural=required("kp_postural", n),
-        kd_postural=optional("kd_postural", n),
-        kbar_p=kbar_p,
-        kbar_d=2.0 * np.sqrt(kbar_p) if kbar_d is None else kbar_d,
-    )
-
-
-def postural_form(settings: MomentumSettings) -> str:
-    """The postural term u_0 the controller uses: eq. (15c)'s (``diagonal``) for the classical
-    variant whatever ``postural`` says (the option is the corrected variant's), else
-    ``postural``, null meaning ``paper`` (eq. 23 as printed)."""
-    if settings.variant == "classical":
-        return "diagonal"
-    return settings.postural if settings.postural is not None else "paper"
-
-
-def postural_regularization(settings: MomentumSettings, form: str) -> dict[str, float]:
-    """eps, tol, c_p, c_d of an ``authors_*`` postural ``form``: the scenario's
-    ``postural_regularization`` where it sets them, the form's :data:`POSTURAL_DEFAULTS` where
-    it leaves them null; empty for the forms that have none."""
-    if form not in POSTURAL_DEFAULTS:
-        return {}
-    given = settings.postural_regularization
-    out = {}
-    for key, default in POSTURAL_DEFAULTS[form].items():
-        value = getattr(given, key)
-        out[key] = float(default if value is None else value)
-    return out
 
 
 # -- the controller ----------------------------------------------------------------------------
@@ -371,6 +234,31 @@ class MomentumController(Controller):
             and self.qp_solver == "daqp"
             and not self._has_ki_com
         )
+        self._build_contact_constraints()
+        self._gravity_wrench = np.zeros(6)
+        self._gravity_wrench[2] = self.robot.model.mass * G0  # m g e_3
+        self._ones_n = np.ones(self.n)
+        self._zero_n = np.zeros(self.n)
+        self._before_reset()
+
+    def _before_reset(self) -> None:
+        """What :meth:`reset` sets, as it stands until then (q_j^d the home posture)."""
+        self.q_j_desired = self.robot.config.q_home.copy()
+        self.kd_postural = (
+            self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
+        )
+        self.JG_omega_d = np.zeros((3, self.n))
+        self.G_p = np.zeros((self.n, self.n))  # authors_matlab: u_0 = G_p e + G_d edot
+        self.G_d = np.zeros((self.n, self.n))
+        self.Q_com = np.zeros((self.n, 3))  # follow_com: q_j^d(t) - q_j^d(0) = Q_com dx_com^d
+        self._x_com_d0 = np.zeros(3)
+        self._I_omega = np.zeros(3)
+        self._I_com = np.zeros(3)
+        self._reset_done = False
+
+    def _build_contact_constraints(self) -> None:
+        """The QP's contact constraints (eqs. 17-19 per sole, :func:`sole_constraints`) as one
+        block-diagonal matrix over the feet, and the QP builder with its buffers."""
         cfg = self.robot.config
         self._sole = {
             side: sole_constraints(cfg.feet[side].rectangle, self.friction) for side in self.feet
@@ -388,22 +276,6 @@ class MomentumController(Controller):
         self._R_T_blkdiag = np.zeros((6 * k, 6 * k))
         self._d = np.concatenate([self._sole[side][1] for side in self.feet])
         self._builder = WrenchQPBuilder(6 * len(self.feet), rows, self.tau_max, self.regularization)
-        self._gravity_wrench = np.zeros(6)
-        self._gravity_wrench[2] = self.robot.model.mass * G0  # m g e_3
-        self.q_j_desired = cfg.q_home.copy()
-        self.kd_postural = (
-            self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
-        )
-        self.JG_omega_d = np.zeros((3, self.n))
-        self.G_p = np.zeros((self.n, self.n))  # authors_matlab: u_0 = G_p e + G_d edot
-        self.G_d = np.zeros((self.n, self.n))
-        self._ones_n = np.ones(self.n)
-        self.Q_com = np.zeros((self.n, 3))  # follow_com: q_j^d(t) - q_j^d(0) = Q_com dx_com^d
-        self._x_com_d0 = np.zeros(3)
-        self._I_omega = np.zeros(3)
-        self._I_com = np.zeros(3)
-        self._reset_done = False
-        self._zero_n = np.zeros(self.n)
 
     # -- set-up at the first tick ------------------------------------------------------------
     def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
@@ -579,23 +451,8 @@ class MomentumController(Controller):
             core = self._core_python(mq, wrench_target, e, de)
         tau_c, T_f = core.torque_map
 
-        if self.welded:  # eq. (13): f = J_bar_b^-T (Hdot* + m g e_3), J_bar_b^-T = [1, 0; -S(r), 1]
-            f = wrench_target.copy()
-            f[3:] -= np.cross(core.r_feet[0], wrench_target[:3])
-            solution = WrenchSolution(f, QPStatus.NOT_USED, 0.0, 0.0, -np.inf)
-        else:
-            R_T = self._R_T_blkdiag
-            for i, side in enumerate(self.feet):
-                RT = mq.feet[side].R.T if raw is None else raw.R_T[side]
-                R_T[6 * i : 6 * i + 3, 6 * i : 6 * i + 3] = RT
-                R_T[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6] = RT
-            C = self._builder.contact_rows  # the contact rows, written in place
-            np.matmul(self._C_sole_blkdiag, R_T, out=C)
-            # filled: the kernel wrote the cost and the rows into the builder's own buffers
-            filled = raw is not None and core.torque_map.T_f is self._builder.torque_rows
-            qp = self._builder.build(core.torque_map, core.G, wrench_target, C, self._d, filled)
-            solution = solve_wrench_qp(qp, self.qp_solver)
-            f = solution.f
+        solution = self._contact_wrenches(mq, raw, core, wrench_target)
+        f = solution.f
         Jf = T_f @ f
         np.negative(Jf, out=Jf)  # J_bar_j^T f
         if solution.status in (QPStatus.OK, QPStatus.NOT_USED):
@@ -628,6 +485,28 @@ class MomentumController(Controller):
             solution,
             core.G,
         )
+
+    def _contact_wrenches(
+        self, mq: ModelQuantities, raw: MomentumRaw | None, core: _Core, wrench_target: np.ndarray
+    ) -> WrenchSolution:
+        """The contact wrenches f for G f = ``wrench_target`` (= Hdot* + m g e_3): eq. (13) on a
+        welded foot, f = J_bar_b^-T wrench_target with J_bar_b^-T = [1, 0; -S(r), 1]; the QP of
+        eqs. (16)-(19) otherwise (its rows in the builder's buffers, which the C core filled)."""
+        if self.welded:
+            f = wrench_target.copy()
+            f[3:] -= np.cross(core.r_feet[0], wrench_target[:3])
+            return WrenchSolution(f, QPStatus.NOT_USED, 0.0, 0.0, -np.inf)
+        R_T = self._R_T_blkdiag
+        for i, side in enumerate(self.feet):
+            RT = mq.feet[side].R.T if raw is None else raw.R_T[side]
+            R_T[6 * i : 6 * i + 3, 6 * i : 6 * i + 3] = RT
+            R_T[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6] = RT
+        C = self._builder.contact_rows  # the contact rows, written in place
+        np.matmul(self._C_sole_blkdiag, R_T, out=C)
+        # filled: the kernel wrote the cost and the rows into the builder's own buffers
+        filled = raw is not None and core.torque_map.T_f is self._builder.torque_rows
+        qp = self._builder.build(core.torque_map, core.G, wrench_target, C, self._d, filled)
+        return solve_wrench_qp(qp, self.qp_solver)
 
     def _postural_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """The diagonals (gp, gd) of u_0 = gp * e + gd * edot (``diagonal``, ``classical``), or of
