@@ -9,11 +9,13 @@ y coordinate with amplitude 0.05 m and frequency 0.3 Hz").
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from balancectl.controllers.references_settings import ReferencesSettings, Sinusoid, SwingLift
 from balancectl.model.rotations import exp_so3, exp_so3_floats, matmul3_floats
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
@@ -26,12 +28,12 @@ class Sample:
     a: np.ndarray  # [m/s^2] ([rad/s^2])
 
 
-def _get(spec: Any, key: str, default: Any = None) -> Any:
-    if spec is None:
-        return default
-    if isinstance(spec, dict):
-        return spec.get(key, default)
-    return getattr(spec, key, default)
+def settings_of(spec: ReferencesSettings | Mapping[str, Any] | None) -> ReferencesSettings:
+    """``spec`` as the validated references model (a mapping is validated, None: every reference
+    constant)."""
+    if isinstance(spec, ReferencesSettings):
+        return spec
+    return ReferencesSettings.model_validate(dict(spec or {}))
 
 
 def smoothstep(t: float, T: float) -> tuple[float, float, float]:
@@ -69,17 +71,19 @@ RAMP_SHAPES = {"smoothstep": smoothstep, "exponential": exponential_ramp}
 class Trajectory3:
     """Constant or sinusoidal offset along one axis, added to an anchor set at reset."""
 
-    def __init__(self, spec: Any, scale: float = 1.0) -> None:
-        self.kind = _get(spec, "type", "constant")
-        self.axis = _AXIS[_get(spec, "axis", "x")] if self.kind == "sinusoid" else 0
-        amp = _get(spec, "amplitude", None)
-        if amp is None:
-            amp = np.radians(_get(spec, "amplitude_deg", 0.0))
-        self.amplitude = float(amp) * scale
-        self.frequency = float(_get(spec, "frequency", 0.0) or 0.0)
-        self.phase = float(_get(spec, "phase", 0.0) or 0.0)
-        self.ramp = float(_get(spec, "ramp", 0.0) or 0.0)
-        self._ramp_fn = RAMP_SHAPES[str(_get(spec, "ramp_shape", None) or "smoothstep")]
+    def __init__(self, spec: Any = None) -> None:
+        """``spec``: a references model with a ``sinusoid()`` (ComSinusoid, OrientationSinusoid,
+        SwingSinusoid), or anything else for a constant (ConstantReference, SwingLift, None)."""
+        sinusoid = spec.sinusoid() if hasattr(spec, "sinusoid") else None
+        self.kind = "sinusoid" if sinusoid is not None else "constant"
+        if sinusoid is None:
+            sinusoid = Sinusoid("x", 0.0, 0.0)
+        self.axis = _AXIS[sinusoid.axis] if self.kind == "sinusoid" else 0
+        self.amplitude = float(sinusoid.amplitude)
+        self.frequency = float(sinusoid.frequency)
+        self.phase = float(sinusoid.phase)
+        self.ramp = float(sinusoid.ramp)
+        self._ramp_fn = RAMP_SHAPES[sinusoid.ramp_shape]
         self.anchor = np.zeros(3)
         self.t0 = 0.0
 
@@ -152,16 +156,16 @@ class OrientationTrajectory:
 class References:
     """All references of a scenario; :meth:`reset` anchors them at the initial state."""
 
-    def __init__(self, spec: Any) -> None:
-        self.com = Trajectory3(_get(spec, "com"))
-        self.base_orientation = OrientationTrajectory(_get(spec, "base_orientation"))
-        swing = _get(spec, "swing_foot")
-        self.swing_kind = _get(swing, "type", None)
-        self.swing_lift = (
-            float(_get(swing, "height", 0.0) or 0.0),
-            float(_get(swing, "duration", 1.0) or 1.0),
-        )
-        self.swing = Trajectory3(swing if self.swing_kind == "sinusoid" else None)
+    def __init__(self, spec: ReferencesSettings | Mapping[str, Any] | None) -> None:
+        """``spec``: the scenario's ``references`` (a mapping is validated by its model)."""
+        settings = settings_of(spec)
+        self.com = Trajectory3(settings.com)
+        self.base_orientation = OrientationTrajectory(settings.base_orientation)
+        swing = settings.swing_foot
+        self.swing_kind = None if swing is None else swing.type
+        lift = swing if isinstance(swing, SwingLift) else None
+        self.swing_lift = (0.0, 1.0) if lift is None else (lift.height, lift.duration)
+        self.swing = Trajectory3(swing)
 
     def reset(
         self, t0: float, p_com: np.ndarray, R_base: np.ndarray, p_swing: np.ndarray | None = None

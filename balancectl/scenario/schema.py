@@ -35,6 +35,18 @@ from balancectl.controllers.ramv_settings import (  # noqa: F401  (re-exported)
     RamvSettings,
     ServoSettings,
 )
+from balancectl.controllers.references_settings import (  # noqa: F401  (re-exported)
+    Axis,
+    ComReference,
+    ComSinusoid,
+    ConstantReference,
+    OrientationReference,
+    OrientationSinusoid,
+    ReferencesSettings,
+    SwingLift,
+    SwingReference,
+    SwingSinusoid,
+)
 from balancectl.errors import ScenarioError, UnknownNameError
 from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabulary)
     Boolean,
@@ -160,91 +172,6 @@ class InitialState(_Model):
             "drawn from the scenario's seed (numpy default_rng(seed)); 0 = none. An ensemble "
             "(balancectl compare --ensemble N) runs seeds 0..N-1."
         ),
-    )
-
-
-Axis = Literal["x", "y", "z"]
-
-
-class ConstantReference(_Model):
-    """Hold the initial value."""
-
-    type: Literal["constant"] = Field(default="constant", description="Hold the initial value.")
-
-
-def _ramp_field() -> Any:
-    """The ``ramp`` option of the sinusoidal references (see controllers/references.py)."""
-    return Field(
-        default=0.0,
-        ge=0,
-        description="Amplitude ramp-in time [s]: the amplitude grows by a quintic smoothstep, so the "
-        "reference starts at rest (0 = none: the sinusoid starts at full speed).",
-    )
-
-
-class ComSinusoid(_Model):
-    """CoM reference: initial position + amplitude * sin(2 pi frequency t + phase) on one axis."""
-
-    type: Literal["sinusoid"] = Field(description="Sinusoid about the initial value.")
-    axis: Axis = Field(description="World axis.")
-    amplitude: Number = Field(description="Amplitude [m].")
-    frequency: Number = Field(gt=0, description="Frequency [Hz].")
-    phase: Number = Field(default=0.0, description="Phase [rad].")
-    ramp: Number = _ramp_field()
-    ramp_shape: Literal["smoothstep", "exponential"] = Field(
-        default="smoothstep",
-        description="'smoothstep': quintic over [0, ramp]; 'exponential': 1 - exp(-t/ramp), the "
-        "authors' MATLAB ramp (ramp = their time constant, 0.25 s).",
-    )
-
-
-class OrientationSinusoid(_Model):
-    """Base orientation reference: a sinusoidal rotation about one world axis."""
-
-    type: Literal["sinusoid"] = Field(description="Sinusoid about the initial orientation.")
-    axis: Axis = Field(description="World axis of rotation.")
-    amplitude_deg: Number = Field(description="Amplitude [deg].")
-    frequency: Number = Field(gt=0, description="Frequency [Hz].")
-    ramp: Number = _ramp_field()
-
-
-class SwingSinusoid(_Model):
-    """Swing foot reference: a sinusoid about its initial position on one axis."""
-
-    type: Literal["sinusoid"] = Field(description="Sinusoid about the initial position.")
-    axis: Axis = Field(description="World axis.")
-    amplitude: Number = Field(description="Amplitude [m].")
-    frequency: Number = Field(gt=0, description="Frequency [Hz].")
-
-
-class SwingLift(_Model):
-    """Swing foot reference: rise by ``height`` over ``duration`` and stay there."""
-
-    type: Literal["lift"] = Field(description="Lift the swing foot.")
-    height: Number = Field(gt=0, description="Lift height [m].")
-    duration: Number = Field(gt=0, description="Lift duration [s].")
-
-
-ComReference = Annotated[ConstantReference | ComSinusoid, Field(discriminator="type")]
-OrientationReference = Annotated[
-    ConstantReference | OrientationSinusoid,
-    Field(discriminator="type"),
-]
-SwingReference = Annotated[
-    ConstantReference | SwingSinusoid | SwingLift,
-    Field(discriminator="type"),
-]
-
-
-class ReferencesSettings(_Model):
-    """Desired trajectories."""
-
-    com: ComReference = Field(default_factory=ConstantReference, description="CoM reference.")
-    base_orientation: OrientationReference = Field(
-        default_factory=ConstantReference, description="Base orientation reference."
-    )
-    swing_foot: SwingReference | None = Field(
-        default=None, description="Swing foot reference (one-foot stance); null = none."
     )
 
 
