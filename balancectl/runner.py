@@ -107,6 +107,24 @@ def _versions(plant: Plant) -> dict[str, str]:
     return {"pinocchio_version": pinocchio.__version__, **plant.versions()}
 
 
+def _pushes(robot: Any, sc: Any) -> list[tuple[str, float, float, np.ndarray, np.ndarray]]:
+    """The scenario's pushes as (URDF link, t_start, t_end [s], force [N], point [m]); a link
+    that is neither an alias nor a URDF link is a scenario error naming the valid ones."""
+    cfg = robot.config
+    out = []
+    for i, p in enumerate(sc.pushes):
+        link = cfg.link_aliases.get(p.link, p.link)
+        if link not in robot.urdf_link_names:
+            raise ScenarioError(
+                f"pushes.{i}.link: unknown link {p.link!r}; valid: aliases {sorted(cfg.link_aliases)} "
+                f"or links {sorted(robot.urdf_link_names)}"
+            )
+        start = float(p.t_start)
+        end = float(p.t_start + p.duration)
+        out.append((link, start, end, np.asarray(p.force, float), np.asarray(p.point, float)))
+    return out
+
+
 class Simulation:
     """One scenario, built and ready to step (the runner's state, reusable by benchmarks)."""
 
@@ -122,29 +140,10 @@ class Simulation:
         self.n_steps = int(round(sc.duration / self.dt))
         self.s0 = initial_state(robot, sc)
         # Checked before the plant exists, so that a bad name costs no engine start.
-        pushed = []
-        for i, p in enumerate(sc.pushes):
-            link = cfg.link_aliases.get(p.link, p.link)
-            if link not in robot.urdf_link_names:
-                raise ScenarioError(
-                    f"pushes.{i}.link: unknown link {p.link!r}; valid: aliases {sorted(cfg.link_aliases)} "
-                    f"or links {sorted(robot.urdf_link_names)}"
-                )
-            pushed.append(link)
+        self.pushes = _pushes(robot, sc)
         feet = sc.stance.feet
         self.contact_feet: tuple[str, ...] = ("left", "right") if feet == "both" else (feet,)
         self.welded = sc.stance.stance_contact == "welded" and feet != "both"
-        self.pushes = []
-        for link, p in zip(pushed, sc.pushes, strict=True):
-            self.pushes.append(
-                (
-                    link,
-                    float(p.t_start),
-                    float(p.t_start + p.duration),
-                    np.asarray(p.force, float),
-                    np.asarray(p.point, float),
-                )
-            )
         unknown = sorted(set(cfg.allowed_contact_links) - robot.urdf_link_names)
         if unknown:
             raise ScenarioError(
