@@ -11,7 +11,7 @@ import itertools
 from enum import Enum
 from typing import NamedTuple
 
-from balancectl.signals import MOMENTUM_ELEMENTS, find_signal
+from balancectl.signals import MOMENTUM_ELEMENTS, declared, find_signal
 
 FORMAT = "balancectl-log"
 FORMAT_VERSION = 1
@@ -296,9 +296,9 @@ def controller_spec(
 
 def controller_shape(path: str, controller: str | None, n_joints: int) -> tuple[int, ...] | None:
     """The per-tick shape ``controller`` declares for ``controller/<key>`` (``"n"`` resolved),
-    or None when it declares none."""
+    or None when it declares none (or is not a registered controller: another tool's log)."""
     parts = path.split("/")
-    if len(parts) != 2 or parts[0] != "controller":
+    if len(parts) != 2 or parts[0] != "controller" or controller not in declared():
         return None
     found = find_signal(parts[1], controller)
     if found is None or found.shape is None:
