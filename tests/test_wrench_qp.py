@@ -178,7 +178,7 @@ def test_failing_solver_never_crashes(icub, monkeypatch):
     import daqp
 
     monkeypatch.setattr(qpsolvers, "solve_problem", boom)
-    monkeypatch.setattr(daqp, "solve", boom)  # the direct call of _solve_daqp too
+    monkeypatch.setattr(daqp, "solve", boom)  # the direct call of solve_daqp too
     sol = wq.solve_wrench_qp(qp, "daqp")
     assert sol.status == wq.QPStatus.FAILED
     assert "least squares" in sol.message
@@ -224,7 +224,7 @@ def test_direct_daqp_call_is_qpsolvers_daqp_bit_for_bit(icub):
     for qp, _, _ in cases:
         ref = qpsolvers.solve_problem(qp.problem, solver="daqp")
         m = qp.rows.shape[0] - qp.G.shape[0]
-        x = wq._solve_daqp(qp.rows, qp.rhs, qp.problem.P, qp.problem.q, m)
+        x = wq.solve_daqp(qp.rows, qp.rhs, qp.problem.P, qp.problem.q, m)
         if ref.found:
             found += 1
             assert x is not None and np.array_equal(x, ref.x)

@@ -18,7 +18,7 @@ from balancectl.model.rotations import skew
 PINV_FALLBACK_DAMPING = 1e-6  # [-] relative Tikhonov term of Lambda^+ at a singular stance only
 
 
-def _spd_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+def spd_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """A^-1 B for a symmetric positive definite A (one LAPACK dposv call: numpy's solve costs ~3x)."""
     _, x, info = lapack.dposv(A, B, lower=1)
     if info != 0:
@@ -172,18 +172,18 @@ def com_following_map(bar: BarQuantities) -> np.ndarray:
     solution is qdot_j = -M_bar_j^-1 J_bar_j^T (J_bar_j M_bar_j^-1 J_bar_j^T)^-1 J_bar_b[:, :3] xdot_com.
     Its angular momentum is zero, so J_G^w(q_j^d) Q = 0 and eq. (22)'s integral is unchanged
     along q_j^d(t) (tests/test_momentum_controller.py)."""
-    Lambda_T = _spd_solve(bar.M_bar_j, bar.J_bar_j.T)  # M_bar_j^-1 J_bar_j^T (n, 6k)
-    return -Lambda_T @ _spd_solve(bar.J_bar_j @ Lambda_T, bar.J_bar_b[:, :3])
+    Lambda_T = spd_solve(bar.M_bar_j, bar.J_bar_j.T)  # M_bar_j^-1 J_bar_j^T (n, 6k)
+    return -Lambda_T @ spd_solve(bar.J_bar_j @ Lambda_T, bar.J_bar_b[:, :3])
 
 
-def _chol(A: np.ndarray) -> np.ndarray:
+def cholesky(A: np.ndarray) -> np.ndarray:
     c, info = lapack.dpotrf(A, lower=1)
     if info != 0:
         raise np.linalg.LinAlgError(f"Cholesky factorisation failed (LAPACK dpotrf info {info})")
     return c
 
 
-def _chol_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cholesky_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
     x, info = lapack.dpotrs(c, b, lower=1)
     if info != 0:
         raise np.linalg.LinAlgError(f"Cholesky solve failed (LAPACK dpotrs info {info})")
@@ -193,15 +193,15 @@ def _chol_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
 def lambda_and_pinv(M_bar_j: np.ndarray, J_bar_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(Lambda, Lambda^+): Lambda = J_bar_j M_bar_j^-1 (eq. 14), Lambda^+ its exact right
     pseudo-inverse (damped only at a singular stance; module docstring)."""
-    Lambda_T = _chol_solve(_chol(M_bar_j), J_bar_j.T)  # (n, 6k) = M_bar_j^-1 J_bar_j^T
+    Lambda_T = cholesky_solve(cholesky(M_bar_j), J_bar_j.T)  # (n, 6k) = M_bar_j^-1 J_bar_j^T
     Lambda = Lambda_T.T
     LLt = Lambda @ Lambda_T
     c, info = lapack.dpotrf(LLt, lower=1)
     if info != 0:
         rows = LLt.shape[0]
         LLt.flat[:: rows + 1] += PINV_FALLBACK_DAMPING * np.trace(LLt) / rows
-        c = _chol(LLt)
-    Lambda_pinv = _chol_solve(c, Lambda).T  # (n, 6k)
+        c = cholesky(LLt)
+    Lambda_pinv = cholesky_solve(c, Lambda).T  # (n, 6k)
     return np.ascontiguousarray(Lambda), np.ascontiguousarray(Lambda_pinv)
 
 
@@ -211,10 +211,10 @@ def lambda_and_damped_pinv(
     """(Lambda, Lambda^+_eps): Lambda = J_bar_j M_bar_j^-1 (eq. 14) and the damped right inverse
     Lambda^T (Lambda Lambda^T + eps 1)^-1 of the authors' ``pinvDamped`` (an absolute eps, as in
     their code), used by the ``authors_*`` postural forms."""
-    Lambda_T = _chol_solve(_chol(M_bar_j), J_bar_j.T)
+    Lambda_T = cholesky_solve(cholesky(M_bar_j), J_bar_j.T)
     LLt = Lambda_T.T @ Lambda_T
     LLt.flat[:: LLt.shape[0] + 1] += eps
-    Lambda_pinv = _chol_solve(_chol(LLt), Lambda_T.T).T
+    Lambda_pinv = cholesky_solve(cholesky(LLt), Lambda_T.T).T
     return np.ascontiguousarray(Lambda_T.T), np.ascontiguousarray(Lambda_pinv)
 
 

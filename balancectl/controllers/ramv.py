@@ -110,20 +110,19 @@ from balancectl.controllers.ramv_rates import (  # noqa: F401  (re-exported)
     RANK_TOL,
     FilteredInverse,
     JointRates,
-    _matvec3,
-    _project_out,
-    _scaled_eye,
     filtered_factors,
     filtered_pinv,
     inv3_floats,
     joint_limit_gradient,
+    matvec3_floats,
     positive_definite3,
+    project_out,
     resolve_joint_rates,
+    scaled_eye,
 )
 from balancectl.controllers.ramv_settings import RamvSettings
 from balancectl.controllers.ramv_setup import (  # noqa: F401  (re-exported)
     RamvGains,
-    _tilt,
     mean_tilt,
     resolve_gains,
     sole_tilt,
@@ -244,7 +243,7 @@ class RamvController(Controller):
         self._foot_index = {k: i for i, k in enumerate(sides)}
         rows = [6 * sides.index(k) + r for k in self.feet for r in range(6)]
         self._stance_rows = None if rows == list(range(6 * len(sides))) else np.array(rows)
-        self._shift = _scaled_eye(6 * len(self.feet), self.damping)
+        self._shift = scaled_eye(6 * len(self.feet), self.damping)
         band = JOINT_LIMIT_MARGIN * (self.q_upper - self.q_lower)
         self._limit_upper_band = self.q_upper - band  # joint_limit_gradient's two thresholds
         self._limit_lower_band = self.q_lower + band
@@ -426,7 +425,7 @@ class RamvController(Controller):
             e_oF={side: np.array(e) for side, e in e_oF_f.items()},
             e_oF_stance=np.array((ex, ey, ez)),
             delta_omega_ref=np.full(3, np.nan) if dw is None else np.array(dw),
-            omega_C=_matvec3(I_inv, *raw.H[3:].tolist()),  # I_C^-1 l_C
+            omega_C=matvec3_floats(I_inv, *raw.H[3:].tolist()),  # I_C^-1 l_C
             E_SW=_NAN6,
             V_SW_ref=_NAN6,
             contact_residual=float(np.abs(residual).max()),

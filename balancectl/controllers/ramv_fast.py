@@ -15,9 +15,9 @@ import numpy as np
 from scipy.linalg import lapack
 
 from balancectl.controllers.ramv_rates import (
-    _matvec3,
     filtered_factors,
     inv3_floats,
+    matvec3_floats,
     positive_definite3,
 )
 from balancectl.model.rotations import exp_so3_floats, matmul3t_floats
@@ -165,10 +165,10 @@ def rav_and_null_space_rates(
             factors = filtered_factors(Gw_array, damping)
             Aw_pinv, Aw_proj = (tuple(F.ravel().tolist()) for F in factors[:2])
         otx, oty, otz = omega_tilde.tolist()
-        theta_am = _matvec3(Aw_pinv, dw[0] - otx, dw[1] - oty, dw[2] - otz) @ Jw_bar
+        theta_am = matvec3_floats(Aw_pinv, dw[0] - otx, dw[1] - oty, dw[2] - otz) @ Jw_bar
     if theta_u is None:
         return theta_am, np.zeros(n)
     theta_n = theta_u - (J_c @ theta_u) @ Z
     if Jw_bar is not None and Aw_proj is not None:
-        theta_n -= _matvec3(Aw_proj, *(Jw_bar @ theta_u).tolist()) @ Jw_bar
+        theta_n -= matvec3_floats(Aw_proj, *(Jw_bar @ theta_u).tolist()) @ Jw_bar
     return theta_am, theta_n

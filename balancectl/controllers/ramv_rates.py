@@ -44,7 +44,7 @@ def filtered_pinv(J: np.ndarray, damping: float) -> FilteredInverse:
     if rows == 0:
         return FilteredInverse(np.zeros((cols, 0)), np.zeros((cols, cols)), False)
     G = J @ J.T
-    _, info = lapack.dpotrf(G - _scaled_eye(rows, damping), lower=1)
+    _, info = lapack.dpotrf(G - scaled_eye(rows, damping), lower=1)
     if info == 0:
         c, info = lapack.dpotrf(G, lower=1)
         if info == 0:
@@ -61,7 +61,7 @@ def filtered_pinv(J: np.ndarray, damping: float) -> FilteredInverse:
 
 
 @functools.lru_cache(maxsize=32)
-def _scaled_eye(n: int, scale: float) -> np.ndarray:
+def scaled_eye(n: int, scale: float) -> np.ndarray:
     """scale * np.eye(n), made once per (n, scale) and read-only (shared)."""
     out = scale * np.eye(n)
     out.flags.writeable = False
@@ -90,7 +90,7 @@ def inv3_floats(A: tuple[float, ...] | list[float]) -> tuple[float, ...] | None:
     )
 
 
-def _matvec3(A: tuple[float, ...], x: float, y: float, z: float) -> np.ndarray:
+def matvec3_floats(A: tuple[float, ...], x: float, y: float, z: float) -> np.ndarray:
     """A (x, y, z) for a row-major 3x3 (9,) on Python floats, as an array (3,)."""
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = A
     return np.array(
@@ -126,7 +126,7 @@ def positive_definite3(G: tuple[float, ...] | list[float], shift: float) -> bool
     return g22 - shift - l20 * l20 - l21 * l21 > 0.0
 
 
-def _project_out(N: np.ndarray, P_row: np.ndarray) -> np.ndarray:
+def project_out(N: np.ndarray, P_row: np.ndarray) -> np.ndarray:
     """N - P_row: for P_row the projector onto a row space inside range(N) (that of J N), the
     projector N(J_c) N(J_bar) of eq. (15) as one symmetric matrix."""
     return N - P_row
@@ -172,7 +172,7 @@ def resolve_joint_rates(
     Jc = filtered_pinv(contact.J, damping)
     Cc_T_V = contact.C.T @ V_M_ref
     theta_c = -Jc.pinv @ Cc_T_V  # eq. (10)
-    N_c = _project_out(_scaled_eye(n, 1.0), Jc.row_projector)
+    N_c = project_out(scaled_eye(n, 1.0), Jc.row_projector)
     theta_m = np.zeros(n)
     N_cm = N_c
     if mobility is not None and mobility.J.shape[0]:
@@ -182,14 +182,14 @@ def resolve_joint_rates(
         V_tilde = V_bar_m_ref + J_m @ (Jc.pinv @ Cc_T_V) - mobility.C.T @ V_M_ref  # after eq. (13)
         Jm_bar = filtered_pinv(J_m @ N_c, damping)
         theta_m = Jm_bar.pinv @ V_tilde
-        N_cm = _project_out(N_c, Jm_bar.row_projector)
+        N_cm = project_out(N_c, Jm_bar.row_projector)
     omega_tilde = J_omega @ (theta_c + theta_m)
     theta_am = np.zeros(n)
     N_cmw = N_cm
     if delta_omega_ref is not None:
         Jw_bar = filtered_pinv(J_omega @ N_cm, damping)
         theta_am = Jw_bar.pinv @ (delta_omega_ref - omega_tilde)
-        N_cmw = _project_out(N_cm, Jw_bar.row_projector)
+        N_cmw = project_out(N_cm, Jw_bar.row_projector)
     theta_n = N_cmw @ theta_dot_u if theta_dot_u is not None else np.zeros(n)
     return JointRates(
         theta_c, theta_m, theta_am, theta_n, omega_tilde, N_c, N_cm, N_cmw, Jc.filtered

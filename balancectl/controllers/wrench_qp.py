@@ -21,7 +21,7 @@ always admit f_z = f_min with zero moments. If even that fails, the unconstraine
 wrench is returned with ``QPStatus.FAILED``. Nothing here raises on a bad tick.
 
 Every backend is called through ``qpsolvers.solve_problem``, except the default, daqp, on the
-full problem: :func:`_solve_daqp` makes the very ``daqp.solve`` call that qpsolvers' daqp backend
+full problem: :func:`solve_daqp` makes the very ``daqp.solve`` call that qpsolvers' daqp backend
 makes (inequality rows, then equality rows with sense 5, lower bounds -1e30), from the builder's
 rows, which are already stacked that way, and skips qpsolvers' per-call unpacking and stacking:
 ~95 of the ~115 us a tick spent in qpsolvers (``make bench``). tests/test_wrench_qp.py checks that
@@ -337,7 +337,7 @@ def _for_solver(problem: qpsolvers.Problem, solver: str) -> qpsolvers.Problem:
 _DAQP_SENSE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
 
-def _solve_daqp(
+def solve_daqp(
     rows: np.ndarray, rhs: np.ndarray, P: np.ndarray, q: np.ndarray, m: int
 ) -> np.ndarray | None:
     """daqp.solve as qpsolvers' daqp backend calls it, on rows = [G; A], rhs = [h; b] (m rows G)."""
@@ -373,7 +373,7 @@ def solve_wrench_qp(qp: WrenchQP, solver: str) -> WrenchSolution:
     tol = CHECK_TOLERANCE * max(1.0, max(map(abs, qp.wrench_target.tolist())))
     m = qp.rows.shape[0] - qp.G.shape[0]
     if solver == "daqp":
-        x = _solve_daqp(qp.rows, qp.rhs, qp.problem.P, qp.problem.q, m)
+        x = solve_daqp(qp.rows, qp.rhs, qp.problem.P, qp.problem.q, m)
     else:
         x = _solve(qp.problem, solver)
     if x is not None and _finite(x):
