@@ -294,10 +294,18 @@ class MomentumController(Controller):
         running integral of eq. (11b) (classical)."""
         I_H = np.empty(6)
         I_H[:3] = mq.mass * (mq.p_com - p_com_desired)
-        I_H[3:] = (
-            self.JG_omega_d @ (state.q_j - self.q_j_desired) if self.corrected else self._I_omega
-        )
+        I_H[3:] = self.angular_integral(state, self.q_j_desired)
         return I_H
+
+    def angular_integral(self, state: RobotState, q_d: np.ndarray) -> np.ndarray:
+        """I_w (3,) [kg m^2]: eq. (22) for the corrected variant, J_G^w(q_j^d(0)) (q_j -
+        q_j^d(0)) with its matrix constant (``q_d`` = q_j^d(t) is q_j^d(0) unless
+        ``follow_com``), else the running integral of eq. (11b), advanced by :meth:`step`."""
+        if self.corrected:
+            return self.JG_omega_d @ (
+                state.q_j - (q_d if not self.follow_com else self.q_j_desired)
+            )
+        return self._I_omega
 
     def momentum_rate_reference(
         self, state: RobotState, mq: ModelQuantities, ref: Any, q_d: np.ndarray
@@ -311,11 +319,7 @@ class MomentumController(Controller):
         integral of eq. (11b) (classical); ``ki_com`` (not in the paper) subtracts
         ki_com m int (x_com - x_com^d) dt from the linear part. ``q_d`` is q_j^d(t)."""
         m = mq.mass
-        if self.corrected:
-            e = state.q_j - (q_d if not self.follow_com else self.q_j_desired)
-            I_w = self.JG_omega_d @ e
-        else:
-            I_w = self._I_omega
+        I_w = self.angular_integral(state, q_d)
         H_d = np.zeros(6)
         H_d[:3] = m * ref.v
         H_tilde = mq.H - H_d

@@ -87,10 +87,7 @@ def evaluate_fast(
     q_d, dq_d = self.posture_target(ref.p, ref.v)
     e = state.q_j - q_d
     de = state.dq_j - dq_d if self.follow_com else state.dq_j
-    if self.corrected:  # eq. (22), as in _evaluate
-        I_w = self.JG_omega_d @ (e if not self.follow_com else state.q_j - self.q_j_desired)
-    else:
-        I_w = self._I_omega
+    I_w = self.angular_integral(state, q_d)  # eq. (22) or (11b)
     raw = mq.momentum_raw  # first: it sets p_com and H
     out = np.empty(30)  # [H^d, H~, I_H~, Hdot*, wrench target]
     k.target(
