@@ -25,12 +25,13 @@ from typing import Any
 
 import numpy as np
 
+from balancectl import signals
 from balancectl.analysis.metrics import run_metrics
 from balancectl.controllers import controller_class, controller_settings
 from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
 from balancectl.errors import BalancectlError, LogWriteError, ScenarioError
-from balancectl.log import LogWriter
+from balancectl.log import LogWriter, SignalSpec
 from balancectl.log.claim import OutputClaim
 from balancectl.model.robot import load_robot
 from balancectl.model.state import RobotState, rows_quat
@@ -122,6 +123,24 @@ def _pushes(robot: Any, sc: Any) -> list[tuple[str, float, float, np.ndarray, np
         start = float(p.t_start)
         end = float(p.t_start + p.duration)
         out.append((link, start, end, np.asarray(p.force, float), np.asarray(p.point, float)))
+    return out
+
+
+def controller_signal_specs(settings: Any, feet: list[str]) -> dict[str, SignalSpec]:
+    """``controller/<name>`` -> units, per-tick shape and meaning of every signal the controller
+    of ``settings`` declares (a ``<foot>`` name once per contact name in ``feet``): what the
+    runner gives the log writer."""
+    out: dict[str, SignalSpec] = {}
+    for declared in getattr(type(settings), "signals", ()):
+        names = (
+            [declared.name.replace(signals.FOOT, foot) for foot in feet]
+            if signals.FOOT in declared.name
+            else [declared.name]
+        )
+        for name in names:
+            sig = declared.for_name(name)
+            if sig is not None and sig.shape is not None:  # no shape: the writer's table
+                out[f"controller/{name}"] = SignalSpec(sig.units, sig.shape, sig.description)
     return out
 
 
@@ -521,6 +540,7 @@ def _open_log(path: Path, loaded: LoadedScenario, sim: Simulation, claim: Output
         urdf=robot.urdf.text,
         pushes=pushes,
         claim=claim,
+        signal_specs=controller_signal_specs(sc.controller, list(robot.config.feet)),
         overrides=loaded.overrides,  # the --set texts, kept apart in /provenance
     )
     return writer

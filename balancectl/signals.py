@@ -13,14 +13,15 @@ no controller's signal itself:
   :class:`Overlay` whose signal some run has.
 
 The table is filled by the controllers registry (balancectl/controllers/__init__.py), for each
-entry when it is imported and by ``register_controller``: :func:`declared` imports the registry
-on first use, the one place the declarations are discovered (as qpsolvers fills its solver table
-at import), so that a log read on its own still finds them.
+entry when the registry is imported and by ``register_controller`` (as qpsolvers fills its solver
+table at import). This module imports no controller: whoever needs the declarations imports the
+registry first (the scenario schema, hence the CLI and the runner, ``plot`` and ``compare`` do);
+a log read with ``balancectl.log`` alone finds the units and descriptions in its datasets'
+attributes, and its controller vectors' element names once the registry is imported.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Iterable
 from typing import Any, ClassVar, NamedTuple
 
@@ -73,12 +74,6 @@ class Plot(NamedTuple):
     draw: str | Callable[[Any], Any]
     signals: tuple[str, ...]
 
-    def function(self) -> Callable[[Any], Any]:
-        if callable(self.draw):
-            return self.draw
-        module, _, attr = self.draw.partition(":")
-        return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
-
 
 class Overlay(NamedTuple):
     """A ``balancectl compare`` figure ``<name>``: ``signal`` of every run per element (solid),
@@ -119,8 +114,8 @@ def forget(type_name: str) -> None:
 
 
 def declared() -> dict[str, type[ControllerSettings]]:
-    """Controller type -> its settings model, for every declaring controller."""
-    importlib.import_module("balancectl.controllers")  # fills the table (module docstring)
+    """Controller type -> its settings model, for every declaring controller registered so far
+    (module docstring)."""
     return dict(_DECLARED)
 
 

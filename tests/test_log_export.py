@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+import balancectl.controllers  # noqa: F401  (the registry: the controllers' declared signals)
 from balancectl.cli import app
 from balancectl.errors import BalancectlError, LogFormatError, UnknownNameError
 from balancectl.log import RunLog
@@ -350,7 +351,8 @@ def test_cli_export_writes_beside_the_log_and_exits_2_on_bad_input(
 
 
 def test_known_controller_signals_get_units_and_element_names(icub_log: Path) -> None:
-    """A controller's own signals take their units from schema (N m for tau_0, per joint)."""
+    """A controller's own signals take their units from its declaration, which the log schema
+    asks (N m for tau_0, per joint), once the registry is imported."""
     with RunLog(icub_log) as log:
         assert log.units("controller/tau_0") == "N m"
         assert log.elements("controller/tau_0") == [(j, "N m") for j in ICUB_JOINTS]

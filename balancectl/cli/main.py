@@ -388,6 +388,7 @@ def export_cmd(
 ) -> None:
     """Export a log for other tools: robot-log-visualizer's MAT v7.3 layout, or tidy CSV."""
     try:
+        import balancectl.controllers  # noqa: F401  (the registry: controllers' element names)
         from balancectl.log.export import export_log
 
         chosen = [s for s in signals.split(",") if s.strip()] if signals else None

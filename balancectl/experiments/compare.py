@@ -552,6 +552,7 @@ def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[st
 
 def _declared_overlays() -> list[Any]:
     """Every controller's declared compare overlays (balancectl/signals.py Overlay)."""
+    import balancectl.controllers  # noqa: F401  (the registry: fills the declarations' table)
     from balancectl.signals import declared
 
     return [o for settings in declared().values() for o in settings.overlays]

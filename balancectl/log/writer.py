@@ -626,8 +626,14 @@ class LogWriter:
         else:
             controller = self._root_attrs.get("controller")
             controller = controller if isinstance(controller, str) else None
-            declared = schema.controller_shape(key, controller, len(self._joint_names))
-            if key not in self._extra_specs and declared is not None and arr.shape != declared:
+            extra = self._extra_specs.get(key)
+            n = len(self._joint_names)
+            declared = (
+                schema.controller_shape(key, controller, n)
+                if extra is None
+                else schema.resolve_shape(extra.shape, n)
+            )
+            if declared is not None and arr.shape != declared:
                 raise LogFormatError(
                     f"{where}: per-tick shape {arr.shape}, but controller {controller} declares "
                     f"{declared} (its settings model's signals)"

@@ -48,9 +48,11 @@ the signals, ``style`` is the plumbing. The names below are re-exported here.
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from matplotlib.figure import Figure
 
@@ -122,7 +124,7 @@ def figures(log: RunLog, only: Iterable[str] | None = None) -> dict[str, Figure]
     wanted = set(only) if only is not None else None
     run = RunData(log)
     out: dict[str, Figure] = {}
-    declared = [(p.name, p.function()) for p in run.controller_plots()]
+    declared = [(p.name, _draw_function(p.draw)) for p in run.controller_plots()]
     for name, build in (*FIGURES[:-1], *declared, FIGURES[-1]):
         if wanted is not None and name not in wanted:
             continue
@@ -130,6 +132,15 @@ def figures(log: RunLog, only: Iterable[str] | None = None) -> dict[str, Figure]
         if fig is not None:
             out[name] = fig
     return out
+
+
+def _draw_function(draw: Any) -> Any:
+    """A declared plot's drawing function: the callable, or the one its ``"module:function"``
+    path names (imported now)."""
+    if callable(draw):
+        return draw
+    module, _, attr = str(draw).partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 def parse_formats(formats: str | Iterable[str]) -> list[str]:

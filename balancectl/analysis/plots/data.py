@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+import balancectl.controllers  # noqa: F401  (the registry: fills the declarations' table)
 from balancectl.errors import BalancectlError
 from balancectl.log.reader import RunLog
 from balancectl.signals import Plot, declared
