@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -26,8 +26,9 @@ from balancectl.controllers.wrench_qp import (
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.state import RobotState
 
-if TYPE_CHECKING:
-    from balancectl.controllers.momentum import MomentumController
+# The controller these functions read (balancectl.controllers.momentum.MomentumController; not
+# imported here: momentum.py imports this module).
+MomentumController = Any
 
 
 @dataclass(slots=True)
