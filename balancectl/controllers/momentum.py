@@ -307,6 +307,16 @@ class MomentumController(Controller):
             )
         return self._I_omega
 
+    def model_pass(self, mq: ModelQuantities) -> MomentumRaw:
+        """``mq.momentum_raw``, Pinocchio's one pass for the C kernel, taken before the tick reads
+        ``mq.H`` or ``mq.p_com``. The model keeps the first value a quantity gets, and this pass
+        computes H and p_com too (rounded unlike ``_kinematics``, ``_centroidal``: ~1e-16), so
+        calling it first gives the tick the pass's H and p_com, whatever order the code below
+        reads them in. What the runner read before the tick (p_com at the first tick, to anchor
+        the references) stays as read: one definition of H and p_com in the model layer would
+        remove that too, and would change the logs' last bits (benchmarks/compare_logs.py)."""
+        return mq.momentum_raw  # type: ignore[no-any-return]
+
     def momentum_rate_reference(
         self, state: RobotState, mq: ModelQuantities, ref: Any, q_d: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -354,7 +364,7 @@ class MomentumController(Controller):
         q_d, dq_d = self.posture_target(ref.p, ref.v)
         e = state.q_j - q_d  # [q_j - q_j^d, qdot_j - qdot_j^d]: the postural errors
         de = state.dq_j - dq_d if self.follow_com else state.dq_j
-        raw = mq.momentum_raw if self._kernel is not None else None  # also sets p_com and H
+        raw = self.model_pass(mq) if self._kernel is not None else None
         H_d, H_tilde, I_H, Hdot_star = self.momentum_rate_reference(state, mq, ref, q_d)
         wrench_target = Hdot_star + self._gravity_wrench  # eq. (10): G f = Hdot* + m g e_3
 

@@ -89,7 +89,7 @@ def evaluate_fast(
     e = state.q_j - q_d
     de = state.dq_j - dq_d if self.follow_com else state.dq_j
     I_w = self.angular_integral(state, q_d)  # eq. (22) or (11b)
-    raw = mq.momentum_raw  # first: it sets p_com and H
+    raw = self.model_pass(mq)  # before mq.H, mq.p_com (MomentumController.model_pass)
     out = np.empty(30)  # [H^d, H~, I_H~, Hdot*, wrench target]
     k.target(
         mq.mass, mq.H, mq.p_com, ref.p, ref.v, ref.a, I_w,
