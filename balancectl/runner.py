@@ -27,8 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from balancectl import signals
 from balancectl.analysis.metrics import run_metrics
-from balancectl.controllers import controller_class
+from balancectl.controllers import controller_class, controller_settings
 from balancectl.controllers.base import Command, ControlContext, Controller
 from balancectl.controllers.references import References
 from balancectl.errors import (
@@ -38,7 +39,7 @@ from balancectl.errors import (
     Terminated,
     UnknownNameError,
 )
-from balancectl.log import LogWriter
+from balancectl.log import LogWriter, SignalSpec
 from balancectl.log.claim import OutputClaim
 from balancectl.model.robot import Robot, load_robot
 from balancectl.model.state import RobotState, rows_quat
@@ -105,15 +106,6 @@ def resolve_log_path(loaded: LoadedScenario, out: Path | None) -> Path:
     return default_log_path(loaded.scenario.name)
 
 
-def _gains(robot: Robot, sc: Any) -> dict[str, Any]:
-    """Robot defaults, overridden by the scenario's non-null gains."""
-    gains = robot.config.gains(sc.controller.type)
-    block = getattr(sc.controller, "gains", None)
-    if block is not None:
-        gains.update({k: v for k, v in block.model_dump().items() if v is not None})
-    return gains
-
-
 def joint_damping(sc: Any, robot: Robot) -> np.ndarray:
     """The scenario's ``plant.joint_damping`` as D [N m s/rad] per joint, in the YAML's order:
     'urdf' = the prepared URDF's ``<dynamics damping>``; a number on every joint; a mapping
@@ -154,6 +146,45 @@ def _versions(plant: Plant) -> dict[str, str]:
     return {"pinocchio_version": pinocchio.__version__, **plant.versions()}
 
 
+def _pushes(robot: Any, sc: Any) -> list[tuple[str, float, float, np.ndarray, np.ndarray]]:
+    """The scenario's pushes as (URDF link, t_start, t_end [s], force [N], point [m]); a link
+    that is neither an alias nor a URDF link is a scenario error naming the valid ones."""
+    cfg = robot.config
+    out = []
+    for i, p in enumerate(sc.pushes):
+        link = cfg.link_aliases.get(p.link, p.link)
+        if link not in robot.urdf_link_names:
+            names = [*cfg.link_aliases, *robot.urdf_link_names]
+            close = difflib.get_close_matches(p.link, names, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ScenarioError(
+                f"pushes.{i}.link: unknown link {p.link!r}{hint}; valid: aliases"
+                f" {sorted(cfg.link_aliases)} or links {sorted(robot.urdf_link_names)}"
+            )
+        start = float(p.t_start)
+        end = float(p.t_start + p.duration)
+        out.append((link, start, end, np.asarray(p.force, float), np.asarray(p.point, float)))
+    return out
+
+
+def controller_signal_specs(settings: Any, feet: list[str]) -> dict[str, SignalSpec]:
+    """``controller/<name>`` -> units, per-tick shape and meaning of every signal the controller
+    of ``settings`` declares (a ``<foot>`` name once per contact name in ``feet``): what the
+    runner gives the log writer."""
+    out: dict[str, SignalSpec] = {}
+    for declared in getattr(type(settings), "signals", ()):
+        names = (
+            [declared.name.replace(signals.FOOT, foot) for foot in feet]
+            if signals.FOOT in declared.name
+            else [declared.name]
+        )
+        for name in names:
+            sig = declared.for_name(name)
+            if sig is not None and sig.shape is not None:  # no shape: the writer's table
+                out[f"controller/{name}"] = SignalSpec(sig.units, sig.shape, sig.description)
+    return out
+
+
 class Simulation:
     """One scenario, built and ready to step (the runner's state, reusable by benchmarks)."""
 
@@ -180,32 +211,10 @@ class Simulation:
         self.n_steps = int(round(sc.duration / self.dt))
         self.s0 = initial_state(robot, sc)
         # Checked before the plant exists, so that a bad name costs no engine start.
-        pushed = []
-        for i, p in enumerate(sc.pushes):
-            link = cfg.link_aliases.get(p.link, p.link)
-            if link not in robot.urdf_link_names:
-                names = [*cfg.link_aliases, *robot.urdf_link_names]
-                close = difflib.get_close_matches(p.link, names, n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
-                raise ScenarioError(
-                    f"pushes.{i}.link: unknown link {p.link!r}{hint}; valid: aliases"
-                    f" {sorted(cfg.link_aliases)} or links {sorted(robot.urdf_link_names)}"
-                )
-            pushed.append(link)
+        self.pushes = _pushes(robot, sc)
         feet = sc.stance.feet
         self.contact_feet: tuple[str, ...] = ("left", "right") if feet == "both" else (feet,)
         self.welded = sc.stance.stance_contact == "welded" and feet != "both"
-        self.pushes = []
-        for link, p in zip(pushed, sc.pushes, strict=True):
-            self.pushes.append(
-                (
-                    link,
-                    float(p.t_start),
-                    float(p.t_start + p.duration),
-                    np.asarray(p.force, float),
-                    np.asarray(p.point, float),
-                )
-            )
         unknown = sorted(set(cfg.allowed_contact_links) - robot.urdf_link_names)
         if unknown:
             raise ScenarioError(
@@ -215,16 +224,14 @@ class Simulation:
         self.allowed_links = {f.link for f in robot.config.feet.values()}
         self.allowed_links |= set(cfg.allowed_contact_links)
         self.references = References(sc.references)
-        options = sc.controller.model_dump(exclude={"type", "gains"})
         self.ctx = ControlContext(
             robot,
             self.contact_feet,
             self.welded,
             self.dt * self.steps_per_control,
             self.references,
-            _gains(robot, sc),
-            options,
-            joint_damping(sc, robot),
+            controller_settings(robot, sc.controller),
+            joint_damping=joint_damping(sc, robot),
         )
         self.controller: Controller = controller_class(sc.controller.type)(self.ctx)
         self.tau_max = np.ascontiguousarray(cfg.tau_max, dtype=float)
@@ -611,6 +618,7 @@ def _open_log(path: Path, loaded: LoadedScenario, sim: Simulation, claim: Output
         urdf=robot.urdf.text,
         pushes=pushes,
         claim=claim,
+        signal_specs=controller_signal_specs(sc.controller, list(robot.config.feet)),
         overrides=loaded.overrides,  # the --set texts, kept apart in /provenance
     )
     return writer

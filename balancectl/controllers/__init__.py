@@ -5,24 +5,32 @@ module of its class (imported on first use by :func:`controller_class`: numpy, P
 QP solvers load only when a controller is built, not when a scenario is validated).
 
 Adding a controller: ``<name>.py`` with a :class:`balancectl.controllers.base.Controller` subclass
-(``type_name``, ``settings_model``), ``<name>_settings.py`` with its settings model (a ``type:
-Literal["<name>"]`` field), and one entry below.
+(``type_name``, ``settings_model``), ``<name>_settings.py`` with its settings model (a
+:class:`balancectl.signals.ControllerSettings` with a ``type: Literal["<name>"]`` field, and, as
+its class variables, the signals it logs and the figures that draw them), and one entry below.
+A controller defined elsewhere (a plug-in, a test) is added at run time by
+:func:`register_controller`: the scenario schema, the log, ``plot`` and ``compare`` then know it.
 """
 
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+from pydantic import ValidationError
+
+from balancectl import signals
 from balancectl.controllers.momentum_settings import MomentumSettings
 from balancectl.controllers.posture_pd_settings import PosturePDSettings
 from balancectl.controllers.ramv_settings import RamvSettings
-from balancectl.errors import UnknownNameError
+from balancectl.errors import ScenarioError, UnknownNameError
 from balancectl.fields import SettingsModel
 
 if TYPE_CHECKING:
     from balancectl.controllers.base import Controller
+    from balancectl.model.robot import Robot
 
 
 @dataclass(frozen=True)
@@ -46,6 +54,30 @@ CONTROLLERS: dict[str, ControllerType] = {
 }
 
 
+for _type_name, _entry in CONTROLLERS.items():
+    signals.declare(_type_name, _entry.settings)
+
+# Called after the registry changes (the scenario schema rebuilds its union of settings models).
+REGISTRY_LISTENERS: list[Callable[[], None]] = []
+
+
+def register_controller(type_name: str, entry: ControllerType) -> None:
+    """Add (or replace) controller ``type_name`` at run time: the registry line of a controller
+    defined outside this package. Its settings model's ``type`` must be ``Literal[type_name]``."""
+    CONTROLLERS[type_name] = entry
+    signals.declare(type_name, entry.settings)
+    for listener in REGISTRY_LISTENERS:
+        listener()
+
+
+def unregister_controller(type_name: str) -> None:
+    """Remove a controller :func:`register_controller` added."""
+    CONTROLLERS.pop(type_name, None)
+    signals.forget(type_name)
+    for listener in REGISTRY_LISTENERS:
+        listener()
+
+
 def controller_class(type_name: str) -> type[Controller]:
     """The controller class of scenario ``controller.type`` ``type_name`` (its module imported
     now); checks that the class is the one its entry names, with the same settings model."""
@@ -61,3 +93,37 @@ def controller_class(type_name: str) -> type[Controller]:
             f"{entry.settings.__name__}"
         )
     return cls
+
+
+def controller_settings(robot: Robot, block: SettingsModel | Mapping[str, Any]) -> SettingsModel:
+    """The settings a controller is built with: ``block`` (a validated settings model, or a
+    mapping with its ``type``, validated here) with its null gains replaced by the robot's
+    defaults (``models/<robot>.yaml`` ``defaults.<type>``), the merged gain block validated by the
+    same gains model. A settings model without ``gains`` is returned as it is."""
+    if not isinstance(block, SettingsModel):
+        type_name = str(block.get("type"))
+        if type_name not in CONTROLLERS:
+            raise UnknownNameError("controller type", type_name, CONTROLLERS)
+        try:
+            block = CONTROLLERS[type_name].settings.model_validate(dict(block))
+        except ValidationError as exc:
+            raise ScenarioError(_messages("controller", exc)) from exc
+    gains = getattr(block, "gains", None)
+    if gains is None:
+        return block
+    type_name = str(block.type)  # type: ignore[attr-defined]
+    given = {k: v for k, v in gains.model_dump().items() if v is not None}
+    merged = {**robot.config.gains(type_name), **given}
+    try:
+        resolved = type(gains).model_validate(merged)
+    except ValidationError as exc:
+        where = f"controller.gains (with models/{robot.config.name}.yaml defaults.{type_name})"
+        raise ScenarioError(_messages(where, exc)) from exc
+    return block.model_copy(update={"gains": resolved})
+
+
+def _messages(where: str, exc: ValidationError) -> str:
+    """One line per validation error: ``<where>.<dotted key>: <message>``."""
+    return "\n".join(
+        f"{'.'.join([where, *map(str, err['loc'])])}: {err['msg']}" for err in exc.errors()
+    )

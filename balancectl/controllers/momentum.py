@@ -46,38 +46,58 @@ trace / rows used.
 
 from __future__ import annotations
 
-import operator
-import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.linalg import lapack
 
+from balancectl.controllers import momentum_fast as fast
 from balancectl.controllers.base import (
     Command,
     ControlContext,
     Controller,
-    broadcast_gain,
+)
+from balancectl.controllers.momentum_fast import MomentumTerms, TickCore
+from balancectl.controllers.momentum_lemma1 import (  # noqa: F401  (re-exported)
+    PINV_FALLBACK_DAMPING,
+    BarQuantities,
+    authors_postural_matrices,
+    bar_quantities,
+    centroidal_joint_map,
+    cholesky,
+    cholesky_solve,
+    com_following_map,
+    lambda_and_damped_pinv,
+    lambda_and_pinv,
+    pinv_absolute,
+    spd_solve,
 )
 from balancectl.controllers.momentum_raw import MomentumRaw
 from balancectl.controllers.momentum_settings import MomentumSettings
+from balancectl.controllers.momentum_setup import (  # noqa: F401  (re-exported)
+    KERNELS,
+    POSTURAL_DEFAULTS,
+    POSTURAL_FORMS,
+    POSTURE_REFERENCES,
+    VARIANTS,
+    ControllerSetupError,
+    MomentumGains,
+    choose_kernel,
+    postural_form,
+    postural_regularization,
+    resolve_gains,
+)
 from balancectl.controllers.wrench_qp import (
-    CHECK_TOLERANCE,
     Friction,
     QPStatus,
     TorqueMap,
     WrenchQPBuilder,
     WrenchSolution,
-    _solve_daqp,
     check_solver,
     sole_constraints,
     solve_wrench_qp,
 )
-from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.errors import BalancectlError
 from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities
-from balancectl.model.robot import Robot
-from balancectl.model.rotations import skew
 from balancectl.model.state import RobotState
 
 try:  # the C kernel of the per-tick linear algebra (setup.py builds it; the Python path is the reference)
@@ -85,416 +105,19 @@ try:  # the C kernel of the per-tick linear algebra (setup.py builds it; the Pyt
 except ImportError:  # pragma: no cover - a source tree without the built extension
     _momentum_kernel = None  # type: ignore[assignment]
 
-KERNELS = ("c", "python")
 G0 = float(-GRAVITY[2])  # [m/s^2] the paper's g (z up)
-PINV_FALLBACK_DAMPING = 1e-6  # [-] relative Tikhonov term of Lambda^+ at a singular stance only
-VARIANTS = ("classical", "corrected")
-# The corrected variant's postural form (MomentumController docstring; classical is always eq. 15c).
-POSTURAL_FORMS = ("paper", "authors_matlab", "authors_simulink", "diagonal")
-# Defaults of each authors' form's regularisation: damping eps of Lambda^+ = Lambda^T (Lambda
-# Lambda^T + eps 1)^-1, absolute singular-value tolerance of pinv(N M_bar_j, tol) and the identity
-# terms c_p, c_d added to the stiffness and damping matrices (MomentumController docstring).
-POSTURAL_DEFAULTS = {
-    # mex-wholebodymodel 8ba926e (2016-03-08, "updatings for IROS"),
-    # matlab-src/torqueBalancing_matlab/StackOfTask_balancing/gainsAndConstraints_SoT.m
-    "authors_matlab": {
-        "pinv_damping": 5e-6,
-        "pinv_tolerance": 1e-8,
-        "identity_stiffness": 0.1,
-        "identity_damping": 0.1,
-    },
-    # WBI-Toolbox-controllers, controllers/torqueBalancing/src/balancingController.m with
-    # app/robots/icubGazeboSim/gains.m (reg.pinvDamp 0.01, reg.pinvTol 1e-5, reg.impedances 0.1,
-    # reg.dampings 0)
-    "authors_simulink": {
-        "pinv_damping": 0.01,
-        "pinv_tolerance": 1e-5,
-        "identity_stiffness": 0.1,
-        "identity_damping": 0.0,
-    },
-}
-POSTURE_REFERENCES = ("fixed", "follow_com")
-DEFAULT_QP_SOLVER = "daqp"  # measured fastest with quadprog (see the note in the report/README)
-
-
-def choose_kernel(requested: Any, n: int, k: int, module: Any = _momentum_kernel) -> Any | None:
-    """The C kernel module for a robot of ``n`` joints on ``k`` feet, or None for the Python path.
-
-    ``requested`` is ``controller.kernel``: None takes the C kernel when it is built and its stack
-    buffers hold the robot (``NMAX`` joints, ``KMAX`` feet, _momentum_kernel.c), the Python path
-    otherwise; ``c`` for a robot above those limits is an error naming them."""
-    kernel = str(requested or ("c" if module is not None else "python"))
-    if kernel not in KERNELS:
-        raise ControllerSetupError(
-            f"controller.kernel: unknown value {kernel!r}; valid: {list(KERNELS)}"
-        )
-    if kernel == "python":
-        return None
-    if module is None:
-        raise ControllerSetupError(
-            "controller.kernel: c, but balancectl.controllers._momentum_kernel is not built "
-            "(pip install -e . builds it; or set controller.kernel: python)"
-        )
-    n_max, k_max = int(module.NMAX), int(module.KMAX)
-    if n <= n_max and k <= k_max:
-        return module
-    if requested is None:
-        return None  # a robot the C kernel's buffers do not hold: the Python reference path
-    raise ControllerSetupError(
-        f"controller.kernel: c holds at most {n_max} joints and {k_max} feet "
-        f"(NMAX, KMAX of _momentum_kernel.c); this robot has {n} joints on {k} feet: "
-        "set controller.kernel: python"
-    )
-
-
-def _spd_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """A^-1 B for a symmetric positive definite A (one LAPACK dposv call: numpy's solve costs ~3x)."""
-    _, x, info = lapack.dposv(A, B, lower=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(
-            f"dposv failed (LAPACK info {info}): matrix not positive definite"
-        )
-    return x
-
-
-class ControllerSetupError(ScenarioError):
-    """The momentum controller cannot be built from the scenario's controller block."""
-
-
-# -- Lemma 1 coordinates ----------------------------------------------------------------------
-@dataclass(slots=True)
-class BarQuantities:
-    """Lemma 1 of Nava et al. 2016 (eqs. 3-6) at one state, for the feet in contact.
-
-    Computed from the mixed-coordinate model by closed forms (cheaper than forming T^-T M T^-1 and
-    checked against :attr:`ModelQuantities.lemma1` in tests/test_momentum_controller.py). With
-    cX_B of eq. (4b), r_B = p_com - p_B, M_bar_b = diag(m 1_3, I) and the centroidal momentum
-    matrix A = J_G = M_bar_b [T_b T_bj] (Sec. IV: J_G T^-1 = [M_bar_b 0]):
-
-        M_b^-1 M_bj = cX_B^-1 M_bar_b^-1 A_j
-        M_bar_j = M_j - A_j^T M_bar_b^-1 A_j                           (6a, Schur complement)
-        h_bar_j = h_j - A_j^T M_bar_b^-1 cX_B^-T h_b                   (T_dot terms cancel)
-        J_bar_b = [1, -S(p_C - p_com); 0, 1],  J_bar_j = J_j - J_bar_b M_bar_b^-1 A_j    (6d)
-        J_bar_b M_bar_b^-1 h_bar_b - J_bar_dot nu_bar = J_bar_b M_bar_b^-1 cX_B^-T h_b - J_dot nu
-    """
-
-    mass: float  # [kg]
-    I_com_inv: np.ndarray  # (3, 3) inverse of the locked inertia I(q) of eq. (6a)
-    M_bar_j: np.ndarray  # (n, n)
-    h_bar_j: np.ndarray  # (n,)
-    J_bar_b: np.ndarray  # (6k, 6) stacked per foot
-    J_bar_j: np.ndarray  # (6k, n)
-    a_drift: np.ndarray  # (6k,) J_bar_b M_bar_b^-1 h_bar_b - J_bar_dot nu_bar
-    G: np.ndarray  # (6, 6k) = J_bar_b^T: the wrenches' net wrench at the CoM (eq. 10)
-    r_feet: np.ndarray  # (k, 3) p_C - p_com [m]
-
-    def Mb_inv_vec(self, x: np.ndarray) -> np.ndarray:
-        """M_bar_b^-1 x for a 6-vector x = [linear; angular]."""
-        out = np.empty(6)
-        np.divide(x[:3], self.mass, out=out[:3])
-        np.matmul(self.I_com_inv, x[3:], out=out[3:])
-        return out
-
-
-_J_BAR_B_TEMPLATE = {k: np.tile(np.eye(6), (k, 1)) for k in (1, 2)}
-# Flat indices in J_bar_b (6k x 6) of the entries of -S(r) of each foot, in the order of the values
-# (z, -y, -z, x, y, -x) that bar_quantities puts there.
-_J_BAR_B_SKEW = {
-    k: np.array(
-        [
-            6 * (6 * i + row) + col
-            for i in range(k)
-            for row, col in ((0, 4), (0, 5), (1, 3), (1, 5), (2, 3), (2, 4))
-        ]
-    )
-    for k in (1, 2)
-}
-
-
-def _inv3(I: np.ndarray) -> np.ndarray:
-    """Inverse of a 3x3 matrix by cofactors on Python floats (np.linalg.inv costs ~12 us here)."""
-    (a, b, c), (d, e, f), (g, h, i) = I.tolist()
-    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
-    k = 1.0 / (a * A + b * B + c * C)
-    return np.array(
-        [
-            [A * k, (c * h - b * i) * k, (b * f - c * e) * k],
-            [B * k, (a * i - c * g) * k, (c * d - a * f) * k],
-            [C * k, (b * g - a * h) * k, (a * e - b * d) * k],
-        ]
-    )
-
-
-def bar_quantities(
-    mq: ModelQuantities, feet: tuple[str, ...], wrench_at_com: np.ndarray | None = None
-) -> BarQuantities:
-    """:class:`BarQuantities` of ``mq`` for the contact ``feet`` (in that order). With
-    ``wrench_at_com`` = w (6,), ``a_drift`` is J_bar_b M_bar_b^-1 (h_bar_b - w) - J_bar_dot nu_bar
-    instead (the drift of eq. 15a once the contact wrenches give J_bar_b^T f = w). Written for speed
-    (each numpy call costs 1-4 us at this size): small vectors go through Python floats, matrix
-    products stay numpy's (whose sums BLAS orders its own way)."""
-    m = mq.mass
-    A_j = mq.A[:, 6:]
-    I_inv = _inv3(mq.I_com)
-    # cX_B^-T h_b: the base rows' bias as a wrench about the CoM, r_B = p_com - p_B
-    h = mq.h
-    hx, hy, hz, mx, my, mz = h[:6].tolist()
-    cx, cy, cz = mq.p_com.tolist()
-    bx, by, bz = mq.state.p_base.tolist()
-    rx, ry, rz = cx - bx, cy - by, cz - bz
-    wx, wy, wz = mx - (ry * hz - rz * hy), my - (rz * hx - rx * hz), mz - (rx * hy - ry * hx)
-    w_b = np.array([hx, hy, hz, wx, wy, wz])
-    MbinvA = np.empty((6, A_j.shape[1]))  # M_bar_b^-1 A_j
-    np.divide(A_j[:3], m, out=MbinvA[:3])
-    np.matmul(I_inv, A_j[3:], out=MbinvA[3:])
-    if wrench_at_com is not None:
-        fx, fy, fz, tx, ty, tz = wrench_at_com.tolist()
-        hx, hy, hz = hx - fx, hy - fy, hz - fz
-        wx, wy, wz = wx - tx, wy - ty, wz - tz
-    ax, ay, az = (I_inv @ np.array([wx, wy, wz])).tolist()
-    Mbinv_wb = np.array([hx / m, hy / m, hz / m, ax, ay, az])
-    M_bar_j = A_j.T @ MbinvA
-    np.subtract(mq.M_j, M_bar_j, out=M_bar_j)
-    h_bar_j = h[6:] - MbinvA.T @ w_b
-    k = len(feet)
-    r = []
-    skew_values: list[float] = []
-    for side in feet:
-        px, py, pz = mq.feet[side].p.tolist()
-        x, y, z = px - cx, py - cy, pz - cz
-        r.append((x, y, z))
-        skew_values += (z, -y, -z, x, y, -x)  # -S(r)
-    J_bar_b = _J_BAR_B_TEMPLATE[k].copy()
-    J_bar_b.put(_J_BAR_B_SKEW[k], skew_values)
-    if k == 1:
-        foot = mq.feet[feet[0]]
-        J, Jdot_nu = foot.J, foot.Jdot_nu
-    else:
-        J, Jdot_nu = mq.stacked_feet(feet)
-    J_j = J[:, 6:]
-    J_bar_j = J_bar_b @ MbinvA
-    np.subtract(J_j, J_bar_j, out=J_bar_j)
-    a_drift = J_bar_b @ Mbinv_wb
-    a_drift -= Jdot_nu
-    return BarQuantities(
-        m, I_inv, M_bar_j, h_bar_j, J_bar_b, J_bar_j, a_drift, J_bar_b.T, np.array(r)
-    )
-
-
-def centroidal_joint_map(robot: Robot, q_j: np.ndarray, side: str) -> np.ndarray:
-    """J_bar_G(q_j) of eq. (20): H = J_bar_G qdot_j when the sole ``side`` is fixed, at posture
-    ``q_j`` with that sole at the world origin, world-aligned (Robot.standing_state). (6, n)."""
-    s = robot.standing_state(np.asarray(q_j, dtype=float), support=side)
-    mq = robot.model.compute(s)
-    bar = bar_quantities(mq, (side,))
-    # J_bar_b^-1 = [1, S(r); 0, 1]; J_bar_G = -M_bar_b J_bar_b^-1 J_bar_j
-    Jb_inv = np.eye(6)
-    Jb_inv[:3, 3:] = skew(bar.r_feet[0])
-    M_bar_b = np.zeros((6, 6))
-    M_bar_b[:3, :3] = bar.mass * np.eye(3)
-    M_bar_b[3:, 3:] = mq.I_com
-    return -M_bar_b @ Jb_inv @ bar.J_bar_j
-
-
-def com_following_map(bar: BarQuantities) -> np.ndarray:
-    """Q (n, 3): the joint motion dq_j = Q dx_com of least M_bar_j-norm that moves the CoM by dx_com
-    at zero centroidal angular momentum with every contact foot of ``bar`` fixed.
-
-    In Lemma 1's coordinates nu_bar_b = M_bar_b^-1 H = [xdot_com; I^-1 H_w], so the feet stay fixed
-    (J_bar nu_bar = 0) at H_w = 0 iff J_bar_j qdot_j = -J_bar_b[:, :3] xdot_com; the least-norm
-    solution is qdot_j = -M_bar_j^-1 J_bar_j^T (J_bar_j M_bar_j^-1 J_bar_j^T)^-1 J_bar_b[:, :3] xdot_com.
-    Its angular momentum is zero, so J_G^w(q_j^d) Q = 0 and eq. (22)'s integral is unchanged
-    along q_j^d(t) (tests/test_momentum_controller.py)."""
-    Lambda_T = _spd_solve(bar.M_bar_j, bar.J_bar_j.T)  # M_bar_j^-1 J_bar_j^T (n, 6k)
-    return -Lambda_T @ _spd_solve(bar.J_bar_j @ Lambda_T, bar.J_bar_b[:, :3])
-
-
-def _chol(A: np.ndarray) -> np.ndarray:
-    c, info = lapack.dpotrf(A, lower=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"Cholesky factorisation failed (LAPACK dpotrf info {info})")
-    return c
-
-
-def _chol_solve(c: np.ndarray, b: np.ndarray) -> np.ndarray:
-    x, info = lapack.dpotrs(c, b, lower=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"Cholesky solve failed (LAPACK dpotrs info {info})")
-    return x
-
-
-def lambda_and_pinv(M_bar_j: np.ndarray, J_bar_j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(Lambda, Lambda^+): Lambda = J_bar_j M_bar_j^-1 (eq. 14), Lambda^+ its exact right
-    pseudo-inverse (damped only at a singular stance; module docstring)."""
-    Lambda_T = _chol_solve(_chol(M_bar_j), J_bar_j.T)  # (n, 6k) = M_bar_j^-1 J_bar_j^T
-    Lambda = Lambda_T.T
-    LLt = Lambda @ Lambda_T
-    c, info = lapack.dpotrf(LLt, lower=1)
-    if info != 0:
-        rows = LLt.shape[0]
-        LLt.flat[:: rows + 1] += PINV_FALLBACK_DAMPING * np.trace(LLt) / rows
-        c = _chol(LLt)
-    Lambda_pinv = _chol_solve(c, Lambda).T  # (n, 6k)
-    return np.ascontiguousarray(Lambda), np.ascontiguousarray(Lambda_pinv)
-
-
-def lambda_and_damped_pinv(
-    M_bar_j: np.ndarray, J_bar_j: np.ndarray, eps: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """(Lambda, Lambda^+_eps): Lambda = J_bar_j M_bar_j^-1 (eq. 14) and the damped right inverse
-    Lambda^T (Lambda Lambda^T + eps 1)^-1 of the authors' ``pinvDamped`` (an absolute eps, as in
-    their code), used by the ``authors_*`` postural forms."""
-    Lambda_T = _chol_solve(_chol(M_bar_j), J_bar_j.T)
-    LLt = Lambda_T.T @ Lambda_T
-    LLt.flat[:: LLt.shape[0] + 1] += eps
-    Lambda_pinv = _chol_solve(_chol(LLt), Lambda_T.T).T
-    return np.ascontiguousarray(Lambda_T.T), np.ascontiguousarray(Lambda_pinv)
-
-
-def pinv_absolute(A: np.ndarray, tol: float) -> np.ndarray:
-    """MATLAB's ``pinv(A, tol)``: the pseudo-inverse keeping the singular values above the
-    *absolute* tolerance ``tol`` (numpy's rcond is relative)."""
-    U, s, Vt = np.linalg.svd(A)
-    keep = s > tol
-    return (Vt[keep].T / s[keep]) @ U[:, keep].T
-
-
-def authors_postural_matrices(
-    M_bar_j: np.ndarray,
-    J_bar_j: np.ndarray,
-    k_p: np.ndarray,
-    k_d: np.ndarray,
-    reg: dict[str, float],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(G_p, G_d, Lambda^+_eps) of the authors' postural task at one state:
-
-        N_eps = 1 - Lambda^+_eps Lambda,  Lambda^+_eps = Lambda^T (Lambda Lambda^T + eps 1)^-1
-        G_p = (diag(k_p) pinv(N_eps M_bar_j, tol) + c_p 1) N_eps M_bar_j
-        G_d = (diag(k_d) pinv(N_eps M_bar_j, tol) + c_d 1) N_eps M_bar_j
-
-    so that u_0 = G_p (q_j - q_j^d) + G_d qdot_j. ``reg``: pinv_damping (eps), pinv_tolerance
-    (tol), identity_stiffness (c_p), identity_damping (c_d). With eps = 0 and tol large enough to
-    drop the 6k zero singular values, G_p = diag(k_p) P + c_p N M_bar_j with P the projector on the
-    row space of N_Lambda M_bar_j (rank n - 6k). With eps > 0 those singular values become small
-    but nonzero (iCub, left foot at home, eps 5e-6: 2e-7, 4e-8, 5e-9, 2e-11, 6e-12, 6e-12): the
-    ones above tol survive (2 of 6 at tol 1e-8, so P has rank 19 of 23), and the c_p term makes
-    G_p invertible, which is what keeps the equilibrium near q_j^d (README, Nava)."""
-    Lambda, Lambda_pinv = lambda_and_damped_pinv(M_bar_j, J_bar_j, float(reg["pinv_damping"]))
-    NM = M_bar_j - Lambda_pinv @ (Lambda @ M_bar_j)
-    P = pinv_absolute(NM, float(reg["pinv_tolerance"]))
-    n = M_bar_j.shape[0]
-    G_p = (k_p[:, None] * P + float(reg["identity_stiffness"]) * np.eye(n)) @ NM
-    G_d = (k_d[:, None] * P + float(reg["identity_damping"]) * np.eye(n)) @ NM
-    return G_p, G_d, Lambda_pinv
-
-
-# -- gains -------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class MomentumGains:
-    """Gains of eqs. (11), (15c) and (23), as diagonals."""
-
-    K_p: np.ndarray  # (6,) [kd_com (1/s); kp_ang (1/s)]
-    K_i: np.ndarray  # (6,) [kp_com (1/s^2); ki_ang (1/s^2)] (eq. 12 zeroes the angular part)
-    ki_com: np.ndarray  # (3,) [1/s^3] extra integral of the CoM error (0: none, as in the paper)
-    kp_postural: np.ndarray  # (n,) [N m/rad]   classical K_p^j
-    kd_postural: np.ndarray | None  # (n,) [N m s/rad] classical K_d^j; None: critical (reset)
-    kbar_p: np.ndarray  # (n,) [1/s^2] corrected Kbar_p
-    kbar_d: np.ndarray  # (n,) [1/s]   corrected Kbar_d
-
-
-def resolve_gains(robot: Robot, gains: dict[str, Any], variant: str) -> MomentumGains:
-    """The gain block (robot defaults + scenario, each a scalar, list or joint-name mapping) as
-    arrays. Absent dampings: kd_com = 2 sqrt(kp_com), kbar_d = 2 sqrt(kbar_p) (critical damping),
-    kd_postural = 2 sqrt(kp_postural * diag M_bar_j(q_j^d)) set at reset (critical per joint)."""
-    n, names = robot.n, robot.config.joints
-
-    def optional(key: str, size: int) -> np.ndarray | None:
-        value = gains.get(key)
-        if value is None:
-            return None
-        return broadcast_gain(
-            value, size, names if size == n else None, what=f"controller.gains.{key}"
-        )
-
-    def required(key: str, size: int) -> np.ndarray:
-        value = optional(key, size)
-        if value is None:
-            raise ScenarioError(
-                f"controller.gains.{key}: no value, and robot {robot.config.name} has no default "
-                f"(models/{robot.config.name}.yaml defaults.momentum.{key})"
-            )
-        return value
-
-    kp_com = required("kp_com", 3)
-    kbar_p = required("kbar_p", n)
-    kd_com = optional("kd_com", 3)
-    ki_com = optional("ki_com", 3)
-    ki_ang = optional("ki_ang", 3)
-    kbar_d = optional("kbar_d", n)
-    return MomentumGains(
-        K_p=np.concatenate(
-            [2.0 * np.sqrt(kp_com) if kd_com is None else kd_com, required("kp_ang", 3)]
-        ),
-        K_i=np.concatenate(
-            [kp_com, np.zeros(3) if (ki_ang is None or variant == "classical") else ki_ang]
-        ),
-        ki_com=np.zeros(3) if ki_com is None else ki_com,
-        kp_postural=required("kp_postural", n),
-        kd_postural=optional("kd_postural", n),
-        kbar_p=kbar_p,
-        kbar_d=2.0 * np.sqrt(kbar_p) if kbar_d is None else kbar_d,
-    )
 
 
 # -- the controller ----------------------------------------------------------------------------
-@dataclass(slots=True)
-class _Core:
-    """What the torque map of one tick needs (:meth:`MomentumController._core_python` or its C
-    kernel): tau = tau_c - J_bar_j^T f on (16c), tau_0 = h_u - J_bar_j^T f. The Python path keeps
-    its Lemma 1 quantities for the relaxed-QP case; the C path leaves them None."""
-
-    torque_map: TorqueMap  # (tau_c, T_f = -J_bar_j^T)
-    G: np.ndarray  # (6, 6k) J_bar_b^T
-    h_u: np.ndarray  # (n,) h_bar_j - u_0
-    r_feet: np.ndarray  # (k, 3) p_sole - p_com
-    bar: BarQuantities | None = None
-    Lambda: np.ndarray | None = None
-    Lambda_pinv: np.ndarray | None = None
-    u_0: np.ndarray | None = None
-
-
-@dataclass(slots=True)
-class MomentumTerms:
-    """Everything one tick computes (what :meth:`MomentumController.evaluate` returns). On the C
-    path ``torque_map.T_f`` and ``G`` are views of the QP builder's rows: valid until the next
-    tick of the same controller (copy them to keep them)."""
-
-    tau: np.ndarray  # (n,) [N m] eq. (15a), not saturated
-    f: np.ndarray  # (6k,) [N; N m] the contact wrenches, per foot in ctx.contact_feet order
-    H_tilde: np.ndarray  # (6,)
-    I_H: np.ndarray  # (6,) [kg m; kg m^2]
-    Hdot_star: np.ndarray  # (6,)
-    H_d: np.ndarray  # (6,)
-    tau_0: np.ndarray  # (n,) eq. (15c)
-    com_desired: np.ndarray  # (3,)
-    q_j_desired: np.ndarray  # (n,) [rad] q_j^d(t) (posture_target)
-    torque_map: TorqueMap
-    solution: WrenchSolution
-    G: np.ndarray = field(repr=False)  # (6, 6k) J_bar_b^T (eq. 10)
-    # G f - m g e_3 - Hdot* and the count of |tau| > tau_max, when the tick computed them (the
-    # fast path); MomentumController.step computes them otherwise
-    Hdot_residual: np.ndarray | None = field(default=None, repr=False)
-    n_saturated: int | None = None
-
-
 class MomentumController(Controller):
     """Nava et al. 2016, eqs. (11)-(19) (``classical``) and Lemma 2, eqs. (22)-(23) (``corrected``).
 
-    ``ctx.options``: ``variant`` (classical | corrected), ``qp_solver`` (a qpsolvers name),
+    ``ctx.settings`` (MomentumSettings): ``variant`` (classical | corrected), ``qp_solver`` (a qpsolvers name),
     ``kernel`` (``c``, the default when the extension is built, or ``python``: the same tick by
     numpy, the reference the C kernel is tested against),
     ``friction`` {mu, torsional_mu, f_min}, ``regularization`` (Tikhonov weight on the wrenches in
-    the QP cost), ``posture_reference`` (fixed | follow_com: :meth:`posture_target`), and, for
+    the QP cost), ``posture_reference`` (fixed | follow_com: :meth:`posture_target`),
+    ``compensate_joint_damping`` (:meth:`damping_compensated`), and, for
     programmatic use, ``q_j_desired`` (n,) [rad]: the postural reference q_j^d(0) (default: the
     posture at reset, as in Sec. III-B of the paper).
 
@@ -525,24 +148,18 @@ class MomentumController(Controller):
     settings_model = MomentumSettings
     actuation = "torque"
 
-    def __init__(self, ctx: ControlContext) -> None:
+    def __init__(self, ctx: ControlContext, q_j_desired: np.ndarray | None = None) -> None:
+        """``q_j_desired`` (n,) [rad], for programmatic use: the postural reference q_j^d(0)
+        (None: the posture at reset, as in Sec. III-B of the paper)."""
         super().__init__(ctx)
-        opts = ctx.options or {}
-        self.variant = str(opts.get("variant") or "classical")
-        if self.variant not in VARIANTS:
-            raise ControllerSetupError(
-                f"controller.variant: unknown variant {self.variant!r}; valid: {list(VARIANTS)}"
-            )
+        settings: MomentumSettings = ctx.settings  # type: ignore[assignment]
+        self.settings = settings
+        self.variant = settings.variant
         self.corrected = self.variant == "corrected"
-        self.qp_solver = check_solver(str(opts.get("qp_solver") or DEFAULT_QP_SOLVER))
-        fr = opts.get("friction") or {}
-        self.friction = Friction(
-            mu=float(fr.get("mu", 1.0 / 3.0)),
-            torsional_mu=float(fr.get("torsional_mu", 1.0 / 75.0)),
-            f_min=float(fr.get("f_min", 10.0)),
-        )
-        reg = opts.get("regularization")
-        self.regularization = 1e-6 if reg is None else float(reg)
+        self.qp_solver = check_solver(settings.qp_solver)
+        fr = settings.friction
+        self.friction = Friction(mu=fr.mu, torsional_mu=fr.torsional_mu, f_min=fr.f_min)
+        self.regularization = settings.regularization
         self.feet = tuple(ctx.contact_feet)
         if not self.feet or any(side not in self.robot.config.feet for side in self.feet):
             raise ControllerSetupError(
@@ -553,37 +170,13 @@ class MomentumController(Controller):
             raise ControllerSetupError(
                 "a welded stance (Assumption 1) needs exactly one contact foot"
             )
-        self.gains = resolve_gains(self.robot, ctx.gains or {}, self.variant)
-        self._K_p_list, self._K_i_list = self.gains.K_p.tolist(), self.gains.K_i.tolist()
-        self._q_d_option = opts.get("q_j_desired")
-        self.posture_reference = str(opts.get("posture_reference") or "fixed")
-        if self.posture_reference not in POSTURE_REFERENCES:
-            raise ControllerSetupError(
-                f"controller.posture_reference: unknown value {self.posture_reference!r}; "
-                f"valid: {list(POSTURE_REFERENCES)}"
-            )
+        self.gains = resolve_gains(self.robot, settings.gains, self.variant)
+        self._q_d_option = q_j_desired
+        self.posture_reference = settings.posture_reference
         self.follow_com = self.posture_reference == "follow_com"
-        postural = opts.get("postural")
-        if postural is not None and str(postural) not in POSTURAL_FORMS:
-            raise ControllerSetupError(
-                f"controller.postural: unknown form {postural!r}; valid: {list(POSTURAL_FORMS)}"
-            )
-        # classical is eq. (15c) whatever the option says (the option is the corrected variant's)
-        self.postural = (
-            "diagonal" if not self.corrected else str(postural) if postural is not None else "paper"
-        )
-        reg_opt = dict(opts.get("postural_regularization") or {})
-        unknown = set(reg_opt) - set(POSTURAL_DEFAULTS["authors_matlab"])
-        if unknown:
-            raise ControllerSetupError(
-                f"controller.postural_regularization: unknown keys {sorted(unknown)}; valid: "
-                f"{sorted(POSTURAL_DEFAULTS['authors_matlab'])}"
-            )
-        self.postural_regularization: dict[str, float] = {
-            k: float(reg_opt[k] if reg_opt.get(k) is not None else v)
-            for k, v in POSTURAL_DEFAULTS.get(self.postural, {}).items()
-        }
-        kernel_opt = opts.get("kernel")
+        self.postural = postural_form(settings)
+        self.postural_regularization = postural_regularization(settings, self.postural)
+        kernel_opt = settings.kernel
         if self.postural == "authors_simulink":
             if kernel_opt == "c":
                 raise ControllerSetupError(
@@ -596,7 +189,6 @@ class MomentumController(Controller):
         self._K_p = np.ascontiguousarray(self.gains.K_p, dtype=float)
         self._K_i = np.ascontiguousarray(self.gains.K_i, dtype=float)
         self.tau_max = self.robot.config.tau_max
-        self._tau_max_list = self.tau_max.tolist()
         self._has_ki_com = bool(np.any(self.gains.ki_com))
         # the whole tick on the C kernel (_evaluate_fast): its case, and a kernel that has it
         self._fast = (
@@ -606,6 +198,38 @@ class MomentumController(Controller):
             and self.qp_solver == "daqp"
             and not self._has_ki_com
         )
+        self._build_contact_constraints()
+        self._gravity_wrench = np.zeros(6)
+        self._gravity_wrench[2] = self.robot.model.mass * G0  # m g e_3
+        self._ones_n = np.ones(self.n)
+        self._zero_n = np.zeros(self.n)
+        # controller.compensate_joint_damping: the plant's D (None: nothing to compensate)
+        D = ctx.joint_damping
+        self.D_comp = (
+            np.asarray(D, dtype=float).copy()
+            if settings.compensate_joint_damping and D is not None and np.any(D)
+            else None
+        )
+        self._before_reset()
+
+    def _before_reset(self) -> None:
+        """What :meth:`reset` sets, as it stands until then (q_j^d the home posture)."""
+        self.q_j_desired = self.robot.config.q_home.copy()
+        self.kd_postural = (
+            self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
+        )
+        self.JG_omega_d = np.zeros((3, self.n))
+        self.G_p = np.zeros((self.n, self.n))  # authors_matlab: u_0 = G_p e + G_d edot
+        self.G_d = np.zeros((self.n, self.n))
+        self.Q_com = np.zeros((self.n, 3))  # follow_com: q_j^d(t) - q_j^d(0) = Q_com dx_com^d
+        self._x_com_d0 = np.zeros(3)
+        self._I_omega = np.zeros(3)
+        self._I_com = np.zeros(3)
+        self._reset_done = False
+
+    def _build_contact_constraints(self) -> None:
+        """The QP's contact constraints (eqs. 17-19 per sole, :func:`sole_constraints`) as one
+        block-diagonal matrix over the feet, and the QP builder with its buffers."""
         cfg = self.robot.config
         self._sole = {
             side: sole_constraints(cfg.feet[side].rectangle, self.friction) for side in self.feet
@@ -623,31 +247,6 @@ class MomentumController(Controller):
         self._R_T_blkdiag = np.zeros((6 * k, 6 * k))
         self._d = np.concatenate([self._sole[side][1] for side in self.feet])
         self._builder = WrenchQPBuilder(6 * len(self.feet), rows, self.tau_max, self.regularization)
-        self._gravity_wrench = np.zeros(6)
-        self._gravity_wrench[2] = self.robot.model.mass * G0  # m g e_3
-        self._gravity_wrench_list = self._gravity_wrench.tolist()
-        self.q_j_desired = cfg.q_home.copy()
-        self.kd_postural = (
-            self.gains.kd_postural if self.gains.kd_postural is not None else np.zeros(self.n)
-        )
-        self.JG_omega_d = np.zeros((3, self.n))
-        self.G_p = np.zeros((self.n, self.n))  # authors_matlab: u_0 = G_p e + G_d edot
-        self.G_d = np.zeros((self.n, self.n))
-        self._ones_n = np.ones(self.n)
-        self.Q_com = np.zeros((self.n, 3))  # follow_com: q_j^d(t) - q_j^d(0) = Q_com dx_com^d
-        self._x_com_d0 = np.zeros(3)
-        self._I_omega = np.zeros(3)
-        self._I_com = np.zeros(3)
-        self._reset_done = False
-        self._zero_n = np.zeros(self.n)
-        # controller.compensate_joint_damping: the plant's D (None: nothing to compensate)
-        D = ctx.joint_damping
-        compensate = bool(opts.get("compensate_joint_damping", True))
-        self.D_comp = (
-            np.asarray(D, dtype=float).copy()
-            if compensate and D is not None and np.any(D)
-            else None
-        )
 
     # -- set-up at the first tick ------------------------------------------------------------
     def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
@@ -708,10 +307,51 @@ class MomentumController(Controller):
         running integral of eq. (11b) (classical)."""
         I_H = np.empty(6)
         I_H[:3] = mq.mass * (mq.p_com - p_com_desired)
-        I_H[3:] = (
-            self.JG_omega_d @ (state.q_j - self.q_j_desired) if self.corrected else self._I_omega
-        )
+        I_H[3:] = self.angular_integral(state, self.q_j_desired)
         return I_H
+
+    def angular_integral(self, state: RobotState, q_d: np.ndarray) -> np.ndarray:
+        """I_w (3,) [kg m^2]: eq. (22) for the corrected variant, J_G^w(q_j^d(0)) (q_j -
+        q_j^d(0)) with its matrix constant (``q_d`` = q_j^d(t) is q_j^d(0) unless
+        ``follow_com``), else the running integral of eq. (11b), advanced by :meth:`step`."""
+        if self.corrected:
+            return self.JG_omega_d @ (
+                state.q_j - (q_d if not self.follow_com else self.q_j_desired)
+            )
+        return self._I_omega
+
+    def model_pass(self, mq: ModelQuantities) -> MomentumRaw:
+        """``mq.momentum_raw``, Pinocchio's one pass for the C kernel, taken before the tick reads
+        ``mq.H`` or ``mq.p_com``. The model keeps the first value a quantity gets, and this pass
+        computes H and p_com too (rounded unlike ``_kinematics``, ``_centroidal``: ~1e-16), so
+        calling it first gives the tick the pass's H and p_com, whatever order the code below
+        reads them in. What the runner read before the tick (p_com at the first tick, to anchor
+        the references) stays as read: one definition of H and p_com in the model layer would
+        remove that too, and would change the logs' last bits (benchmarks/compare_logs.py)."""
+        return mq.momentum_raw  # type: ignore[no-any-return]
+
+    def momentum_rate_reference(
+        self, state: RobotState, mq: ModelQuantities, ref: Any, q_d: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(H^d, H~, I_H~, Hdot*) of eq. (11a) for the CoM reference ``ref`` (p, v, a):
+
+            H^d = [m xdot_com^d; 0],  H~ = H - H^d,  Hdot* = Hdot^d - K_p H~ - K_i I_H~,
+
+        Hdot^d = [m xddot_com^d; 0], I_H~ = [m (x_com - x_com^d); I_w] with I_w of eq. (22)
+        (corrected: J_G^w(q_j^d(0)) (q_j - q_j^d(0)), its matrix constant) or the running
+        integral of eq. (11b) (classical); ``ki_com`` (not in the paper) subtracts
+        ki_com m int (x_com - x_com^d) dt from the linear part. ``q_d`` is q_j^d(t)."""
+        m = mq.mass
+        I_w = self.angular_integral(state, q_d)
+        H_d = np.zeros(6)
+        H_d[:3] = m * ref.v
+        H_tilde = mq.H - H_d
+        I_H = np.concatenate([(mq.p_com - ref.p) * m, I_w])
+        Hdot_star = -self._K_p * H_tilde - self._K_i * I_H
+        Hdot_star[:3] += m * ref.a  # Hdot^d (its angular part is 0)
+        if self._has_ki_com:
+            Hdot_star[:3] -= self.gains.ki_com * (m * self._I_com)
+        return H_d, H_tilde, I_H, Hdot_star
 
     # -- one tick ---------------------------------------------------------------------------
     def evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> MomentumTerms:
@@ -727,96 +367,19 @@ class MomentumController(Controller):
     def _evaluate_fast(
         self, t: float, state: RobotState, mq: ModelQuantities
     ) -> MomentumTerms | None:
-        """:meth:`_evaluate` on the C kernel from end to end, for the common case (two feet or one
-        foot on the ground, the daqp QP, no CoM integral): eq. (11a) and the wrench target
-        (``_momentum_kernel.target``, the same bits as :meth:`_evaluate`), the core, the QP's rows
-        (``qp_rows``), daqp, the acceptance check (``qp_check``) and eqs. (15a), (15c)
-        (``post``), with the few Python objects a tick needs. None when the QP's solution is not
-        accepted: then :meth:`_evaluate` does the tick (the relaxation and its fallbacks). The
-        rows and the torques differ from :meth:`_evaluate`'s by rounding only (C loops against
-        numpy's BLAS; tests/test_momentum_kernel.py)."""
-        k = self._kernel
-        assert k is not None
-        ref = self.ctx.references.com(t)
-        q_d, dq_d = self.posture_target(ref.p, ref.v)
-        e = state.q_j - q_d
-        de = state.dq_j - dq_d if self.follow_com else state.dq_j
-        if self.corrected:  # eq. (22), as in _evaluate
-            I_w = self.JG_omega_d @ (e if not self.follow_com else state.q_j - self.q_j_desired)
-        else:
-            I_w = self._I_omega
-        raw = mq.momentum_raw  # first: it sets p_com and H
-        out = np.empty(30)  # [H^d, H~, I_H~, Hdot*, wrench target]
-        k.target(
-            mq.mass, mq.H, mq.p_com, ref.p, ref.v, ref.a, I_w,
-            self._K_p, self._K_i, self._gravity_wrench, out,
-        )  # fmt: skip
-        wrench_target = out[24:]
-        core = self._core_kernel(raw, mq, wrench_target, e, de)
-        tau_c, T_f = core.torque_map
-        b = self._builder
-        feet = raw.T_sole
-        k.qp_rows(
-            self._C_sole_blkdiag, feet[self.feet[0]], feet[self.feet[-1]], self._d,
-            self.tau_max, tau_c, T_f, wrench_target, b.rows, b.rhs,
-        )  # fmt: skip
-        t0 = time.perf_counter()
-        f = _solve_daqp(b.rows, b.rhs, b.cost_P, b.cost_q, b.n_inequality)
-        if f is None:
-            return None
-        ok, eq, ineq = k.qp_check(b.rows, b.rhs, f, b.n_inequality, CHECK_TOLERANCE)
-        if not ok:
-            return None
-        solution = WrenchSolution(f, QPStatus.OK, time.perf_counter() - t0, eq, ineq)
-        n = self.n
-        tau, tau_0, residual = np.empty(n), np.empty(n), np.empty(6)
-        n_saturated = k.post(
-            T_f, f, tau_c, core.h_u, core.G, self._gravity_wrench, out[18:24], self.tau_max,
-            tau, tau_0, residual,
-        )  # fmt: skip
-        return MomentumTerms(
-            tau, f, out[6:12], out[12:18], out[18:24], out[0:6], tau_0, ref.p, q_d,
-            core.torque_map, solution, core.G, residual, n_saturated,
-        )  # fmt: skip
+        """The tick on the C kernel, or None (:func:`momentum_fast.evaluate_fast`)."""
+        return fast.evaluate_fast(self, t, state, mq)
 
     def _evaluate(self, t: float, state: RobotState, mq: ModelQuantities) -> MomentumTerms:
-        """The tick: numpy and Python around the core (C kernel or Python path); the reference
-        of :meth:`_evaluate_fast`."""
-        g = self.gains
+        """The tick in numpy around the core (C kernel or Python path); the reference of
+        :meth:`_evaluate_fast`."""
         ref = self.ctx.references.com(t)
-        m = mq.mass
         q_d, dq_d = self.posture_target(ref.p, ref.v)
         e = state.q_j - q_d  # [q_j - q_j^d, qdot_j - qdot_j^d]: the postural errors
         de = state.dq_j - dq_d if self.follow_com else state.dq_j
-        if self.corrected:
-            # eq. (22) with its constant matrix: J_G^w(q_j^d(0)) (q_j - q_j^d(0))
-            I_w = self.JG_omega_d @ (e if not self.follow_com else state.q_j - self.q_j_desired)
-            I_w = I_w.tolist()
-        else:
-            I_w = self._I_omega.tolist()
-        raw = mq.momentum_raw if self._kernel is not None else None  # also sets p_com and H
-        # The 6-vectors on Python floats (each numpy call costs 1-4 us here; elementwise
-        # arithmetic gives the same bits either way).
-        vx, vy, vz = ref.v.tolist()
-        H_d = [m * vx, m * vy, m * vz, 0.0, 0.0, 0.0]
-        H_tilde = [a - b for a, b in zip(mq.H.tolist(), H_d, strict=True)]
-        I_H = [(a - b) * m for a, b in zip(mq.p_com.tolist(), ref.p.tolist(), strict=True)] + I_w
-        # eq. (11a), with Hdot^d = [m xddot^d; 0]
-        Hdot_star = [
-            -kp * ht - ki * ih
-            for kp, ht, ki, ih in zip(self._K_p_list, H_tilde, self._K_i_list, I_H, strict=True)
-        ]
-        for i, a in enumerate(ref.a.tolist()):
-            Hdot_star[i] += m * a
-        if self._has_ki_com:
-            for i, (k_i, I_i) in enumerate(
-                zip(g.ki_com.tolist(), self._I_com.tolist(), strict=True)
-            ):
-                Hdot_star[i] -= k_i * (m * I_i)
-        # eq. (10): G f = Hdot + m g e_3
-        wrench_target = np.array(
-            [a + b for a, b in zip(Hdot_star, self._gravity_wrench_list, strict=True)]
-        )
+        raw = self.model_pass(mq) if self._kernel is not None else None
+        H_d, H_tilde, I_H, Hdot_star = self.momentum_rate_reference(state, mq, ref, q_d)
+        wrench_target = Hdot_star + self._gravity_wrench  # eq. (10): G f = Hdot* + m g e_3
 
         if raw is not None:
             core = self._core_kernel(raw, mq, wrench_target, e, de)
@@ -824,33 +387,8 @@ class MomentumController(Controller):
             core = self._core_python(mq, wrench_target, e, de)
         tau_c, T_f = core.torque_map
 
-        if self.welded:  # eq. (13): f = J_bar_b^-T (Hdot* + m g e_3), J_bar_b^-T = [1, 0; -S(r), 1]
-            fx, fy, fz, mx, my, mz = wrench_target.tolist()
-            rx, ry, rz = core.r_feet[0].tolist()
-            f = np.array(
-                [
-                    fx,
-                    fy,
-                    fz,
-                    mx - (ry * fz - rz * fy),
-                    my - (rz * fx - rx * fz),
-                    mz - (rx * fy - ry * fx),
-                ]
-            )
-            solution = WrenchSolution(f, QPStatus.NOT_USED, 0.0, 0.0, -np.inf)
-        else:
-            R_T = self._R_T_blkdiag
-            for i, side in enumerate(self.feet):
-                RT = mq.feet[side].R.T if raw is None else raw.R_T[side]
-                R_T[6 * i : 6 * i + 3, 6 * i : 6 * i + 3] = RT
-                R_T[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6] = RT
-            C = self._builder.contact_rows  # the contact rows, written in place
-            np.matmul(self._C_sole_blkdiag, R_T, out=C)
-            # filled: the kernel wrote the cost and the rows into the builder's own buffers
-            filled = raw is not None and core.torque_map.T_f is self._builder.torque_rows
-            qp = self._builder.build(core.torque_map, core.G, wrench_target, C, self._d, filled)
-            solution = solve_wrench_qp(qp, self.qp_solver)
-            f = solution.f
+        solution = self._contact_wrenches(mq, raw, core, wrench_target)
+        f = solution.f
         Jf = T_f @ f
         np.negative(Jf, out=Jf)  # J_bar_j^T f
         if solution.status in (QPStatus.OK, QPStatus.NOT_USED):
@@ -872,10 +410,10 @@ class MomentumController(Controller):
         return MomentumTerms(
             tau,
             f,
-            np.array(H_tilde),
-            np.array(I_H),
-            np.array(Hdot_star),
-            np.array(H_d),
+            H_tilde,
+            I_H,
+            Hdot_star,
+            H_d,
             tau_0,
             ref.p,
             q_d,
@@ -883,6 +421,32 @@ class MomentumController(Controller):
             solution,
             core.G,
         )
+
+    def _contact_wrenches(
+        self,
+        mq: ModelQuantities,
+        raw: MomentumRaw | None,
+        core: TickCore,
+        wrench_target: np.ndarray,
+    ) -> WrenchSolution:
+        """The contact wrenches f for G f = ``wrench_target`` (= Hdot* + m g e_3): eq. (13) on a
+        welded foot, f = J_bar_b^-T wrench_target with J_bar_b^-T = [1, 0; -S(r), 1]; the QP of
+        eqs. (16)-(19) otherwise (its rows in the builder's buffers, which the C core filled)."""
+        if self.welded:
+            f = wrench_target.copy()
+            f[3:] -= np.cross(core.r_feet[0], wrench_target[:3])
+            return WrenchSolution(f, QPStatus.NOT_USED, 0.0, 0.0, -np.inf)
+        R_T = self._R_T_blkdiag
+        for i, side in enumerate(self.feet):
+            RT = mq.feet[side].R.T if raw is None else raw.R_T[side]
+            R_T[6 * i : 6 * i + 3, 6 * i : 6 * i + 3] = RT
+            R_T[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6] = RT
+        C = self._builder.contact_rows  # the contact rows, written in place
+        np.matmul(self._C_sole_blkdiag, R_T, out=C)
+        # filled: the kernel wrote the cost and the rows into the builder's own buffers
+        filled = raw is not None and core.torque_map.T_f is self._builder.torque_rows
+        qp = self._builder.build(core.torque_map, core.G, wrench_target, C, self._d, filled)
+        return solve_wrench_qp(qp, self.qp_solver)
 
     def _postural_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """The diagonals (gp, gd) of u_0 = gp * e + gd * edot (``diagonal``, ``classical``), or of
@@ -894,7 +458,7 @@ class MomentumController(Controller):
 
     def _core_python(
         self, mq: ModelQuantities, wrench_target: np.ndarray, e: np.ndarray, de: np.ndarray
-    ) -> _Core:
+    ) -> TickCore:
         """Lemma 1, Lambda and Lambda^+, u_0 (eq. 15c, or eq. 23 for corrected) and the torque map,
         by numpy: the reference path."""
         # a_drift here is J_bar_b M_bar_b^-1 (h_bar_b - wrench_target) - J_bar_dot nu_bar
@@ -907,7 +471,7 @@ class MomentumController(Controller):
                 self.kd_postural,
                 self.postural_regularization,
             )
-            Lambda = np.ascontiguousarray(_chol_solve(_chol(bar.M_bar_j), bar.J_bar_j.T).T)
+            Lambda = np.ascontiguousarray(cholesky_solve(cholesky(bar.M_bar_j), bar.J_bar_j.T).T)
             u_0 = G_p @ e
             u_0 += G_d @ de
         elif self.postural == "authors_matlab":
@@ -924,7 +488,7 @@ class MomentumController(Controller):
         Lu += bar.a_drift
         h_u = bar.h_bar_j - u_0
         tau_c = h_u + Lambda_pinv @ Lu
-        return _Core(
+        return TickCore(
             TorqueMap(tau_c, bar.J_bar_j.T * -1.0),
             bar.G,
             h_u,
@@ -965,60 +529,9 @@ class MomentumController(Controller):
         wrench_target: np.ndarray,
         e: np.ndarray,
         de: np.ndarray,
-    ) -> _Core:
-        """:meth:`_core_python` by the C kernel (balancectl/controllers/_momentum_kernel.c), from
-        Pinocchio's raw outputs; T_f and G are written straight into the QP builder's rows."""
-        n, k = self.n, len(self.feet)
-        b = self._builder
-        if self.welded or len(b.torque_rows) != n:
-            T_f, G = np.empty((n, 6 * k)), np.empty((6, 6 * k))
-        else:
-            T_f, G = b.torque_rows, b.momentum_rows
-        tau_c, h_u, r_feet = np.empty(n), np.empty(n), np.empty((k, 3))
-        J0, acc0, p0 = raw.feet[self.feet[0]]
-        J1, acc1, p1 = raw.feet[self.feet[-1]]
-        gp, gd = self._postural_gains()
-        paper = self.postural == "paper"
-        if self.postural == "authors_matlab":
-            # u_0 = G_p e + G_d edot here; the kernel's diagonal form with gp = 1, gd = 0 passes
-            # it through unchanged (1 * u_0 + 0 * edot is u_0 to the bit)
-            e = self.G_p @ e
-            e += self.G_d @ de
-            gp, gd = self._ones_n, self._zero_n
-        status = self._kernel.core(  # type: ignore[union-attr]
-            raw.vidx,
-            raw.M_pin,
-            raw.nle,
-            raw.Ag,
-            raw.R,
-            raw.p_com,
-            raw.p_base,
-            k,
-            J0,
-            J1,
-            acc0,
-            acc1,
-            p0,
-            p1,
-            wrench_target,
-            e,
-            de,
-            gp,
-            gd,
-            mq.mass,
-            paper,
-            self.regularization,
-            tau_c,
-            T_f,
-            G,
-            h_u,
-            b.cost_P,
-            b.cost_q,
-            r_feet,
-            raw.a0,
-        )
-        del status  # 1: the damped Lambda^+ of a singular stance (as lambda_and_pinv)
-        return _Core(TorqueMap(tau_c, T_f), G, h_u, r_feet)
+    ) -> TickCore:
+        """:meth:`_core_python` by the C kernel (:func:`momentum_fast.core_kernel`)."""
+        return fast.core_kernel(self, raw, mq, wrench_target, e, de)
 
     def damping_compensated(self, tau: np.ndarray, dq_j: np.ndarray) -> np.ndarray:
         """tau + D qdot_j (controller.compensate_joint_damping): the plant applies tau - D qdot_j
@@ -1034,14 +547,7 @@ class MomentumController(Controller):
         terms = self.evaluate(t, state, mq)
         dt = self.ctx.dt_control
         if not self.corrected:  # eq. (11b), angular part (explicit Euler over the control period)
-            self._I_omega = np.array(
-                [
-                    I_w + dt * h
-                    for I_w, h in zip(
-                        self._I_omega.tolist(), terms.H_tilde[3:].tolist(), strict=True
-                    )
-                ]
-            )
+            self._I_omega = self._I_omega + dt * terms.H_tilde[3:]
         if self._has_ki_com:
             self._I_com = self._I_com + dt * (mq.p_com - terms.com_desired)
         sol = terms.solution
@@ -1055,7 +561,7 @@ class MomentumController(Controller):
         tau = self.damping_compensated(terms.tau, state.dq_j)
         n_saturated = terms.n_saturated if tau is terms.tau else None
         if n_saturated is None:
-            n_saturated = sum(map(operator.gt, map(abs, tau.tolist()), self._tau_max_list))
+            n_saturated = int(np.count_nonzero(np.abs(tau) > self.tau_max))
         signals = {
             "H_tilde": terms.H_tilde,
             "I_H": terms.I_H,

@@ -57,7 +57,7 @@ Which joints the RAV level moves: as written, J_bar_omega = J_omega N(J_c) N(J_b
 joint motion that keeps the feet and V_M. On iCub, whose base link is the pelvis, that includes the
 three torso joints (with the legs compensating their CoM shift), while Sec. 5 has "the legs and the
 upper body controlled by the first two components" on the paper's robot. The scenario option
-``rav_joints: arms`` (or the programmatic ``hold_upper_body``; default ``torso_and_arms``) adds
+``rav_joints: arms`` (or a subclass's ``hold_upper_body``; default ``torso_and_arms``) adds
 the torso joints to the mobility task of
 eq. (5) as joint-space directions (C_m rows 0, J_m rows the torso selection) with the reference
 V_bar = K_oB (theta_torso(0) - theta_torso), leaving the RAV level the arms only. Measured at home:
@@ -83,21 +83,19 @@ the identity while the stance soles stay flat and still (every case of the paper
 
 from __future__ import annotations
 
-import functools
 import math
 import typing
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
+from balancectl.controllers import ramv_fast as fast
 from balancectl.controllers import ramv_raw  # noqa: F401  (registers mq.ramv_raw)
 from balancectl.controllers.base import (
     Command,
     ControlContext,
     Controller,
-    broadcast_gain,
 )
 from balancectl.controllers.quasi_velocity import (
     TwistMaps,
@@ -107,13 +105,33 @@ from balancectl.controllers.quasi_velocity import (
     quasi_velocity,
     system_angular_velocity,
 )
+from balancectl.controllers.ramv_rates import (  # noqa: F401  (re-exported)
+    JOINT_LIMIT_MARGIN,
+    RANK_TOL,
+    FilteredInverse,
+    JointRates,
+    filtered_factors,
+    filtered_pinv,
+    inv3_floats,
+    joint_limit_gradient,
+    matvec3_floats,
+    positive_definite3,
+    project_out,
+    resolve_joint_rates,
+    scaled_eye,
+)
 from balancectl.controllers.ramv_settings import RamvSettings
+from balancectl.controllers.ramv_setup import (  # noqa: F401  (re-exported)
+    RamvGains,
+    mean_tilt,
+    resolve_gains,
+    sole_tilt,
+    upper_body_joints,
+)
 from balancectl.errors import BalancectlError, ScenarioError
 from balancectl.model.pinocchio_model import ModelQuantities
-from balancectl.model.robot import Robot
 from balancectl.model.rotations import (
     exp_so3,
-    exp_so3_floats,
     log_so3,
     log_so3_floats,
     matmul3t_floats,
@@ -124,287 +142,24 @@ RAV_MODES: tuple[str, ...] = typing.get_args(RamvSettings.model_fields["rav"].an
 # roll_collocated_switched: eq. (22) while the stance soles are tilted by more than this [deg]
 # (the flat criterion of analysis/claims.time_to_flat), eq. (19) otherwise.
 RAV_SWITCH_DEG = 0.5
-# Fraction of each joint's range, at either end, where the joint-limit potential acts. [-]
-JOINT_LIMIT_MARGIN = 0.1
-# Singular values below RANK_TOL * sigma_max are taken as zero in the projectors' bases. [-]
-RANK_TOL = 1e-6
 # controller.kernel: the tick's two code paths (RamvController.evaluate_fast, .evaluate_reference)
 KERNELS = ("fast", "reference")
 
 
+_ONES3 = np.ones(3)
+_ONES3.flags.writeable = False
+
+
+class RavLaw(NamedTuple):
+    """Delta omega^ref = -K x (:meth:`RamvController.rav_law`): x is ``omega_B_ref`` (eq. 19
+    with K = 1), ``e_oB`` (eq. 21), ``e_oF`` (eq. 22) or ``zero`` (eq. 20: Delta omega^ref = 0)."""
+
+    input: str
+    K: np.ndarray  # (3,) [1/s] (ones for eq. 19)
+
+
 _NAN6 = np.full(6, np.nan)
 _NAN6.flags.writeable = False  # shared by every tick without a swing task
-
-
-# -- linear algebra ----------------------------------------------------------------------------
-class FilteredInverse(NamedTuple):
-    """A pseudo-inverse and the orthogonal projector onto the row space of the matrix inverted."""
-
-    pinv: np.ndarray  # (cols, rows) J^+ (module docstring: exact for sigma >= sqrt(delta))
-    row_projector: np.ndarray  # (cols, cols) W W^T = 1 - N(J), W an orthonormal row-space basis
-    filtered: bool  # some sigma_i < sqrt(delta): the filter acted
-
-
-def filtered_pinv(J: np.ndarray, damping: float) -> FilteredInverse:
-    """J^+ = V diag(sigma / max(sigma^2, damping)) U^T and W W^T (module docstring).
-
-    With G = J J^T = U diag(sigma^2) U^T, J^+ = J^T U diag(1 / max(sigma^2, delta)) U^T. When
-    G - delta 1 is positive definite (a Cholesky factorisation succeeds) no sigma is filtered and
-    J^+ = J^T G^-1 exactly; otherwise the eigen-decomposition of G is used. (Two Cholesky
-    factorisations of a 12x12 cost a tenth of an SVD here.) The projector W W^T = J^+_exact J is
-    formed from the unfiltered inverse on the numerical row space (sigma > RANK_TOL sigma_max)."""
-    rows, cols = J.shape
-    if rows == 0:
-        return FilteredInverse(np.zeros((cols, 0)), np.zeros((cols, cols)), False)
-    G = J @ J.T
-    _, info = lapack.dpotrf(G - _scaled_eye(rows, damping), lower=1)
-    if info == 0:
-        c, info = lapack.dpotrf(G, lower=1)
-        if info == 0:
-            X, info = lapack.dpotrs(c, J, lower=1)  # G^-1 J
-            if info == 0:
-                return FilteredInverse(np.ascontiguousarray(X.T), J.T @ X, False)
-    lam, U = np.linalg.eigh(G)
-    lam = np.maximum(lam, 0.0)
-    JtU = J.T @ U
-    pinv = (JtU / np.maximum(lam, damping)) @ U.T
-    keep = lam > (RANK_TOL**2) * max(float(lam[-1]), 1e-300)
-    W = JtU[:, keep] / np.sqrt(lam[keep])
-    return FilteredInverse(pinv, W @ W.T, bool(np.any(lam < damping)))
-
-
-@functools.lru_cache(maxsize=32)
-def _scaled_eye(n: int, scale: float) -> np.ndarray:
-    """scale * np.eye(n), made once per (n, scale) and read-only (shared)."""
-    out = scale * np.eye(n)
-    out.flags.writeable = False
-    return out
-
-
-def inv3_floats(A: tuple[float, ...] | list[float]) -> tuple[float, ...] | None:
-    """A^-1 of a row-major 3x3 (9,) on Python floats, by the adjugate (None when det(A) = 0):
-    the closed form for I_C^-1 of eq. (9) and (J_bar_omega J_bar_omega^T)^-1."""
-    a, b, c, d, e, f, g, h, i = A
-    c00, c01, c02 = e * i - f * h, c * h - b * i, b * f - c * e
-    det = a * c00 + d * c01 + g * c02
-    if det == 0.0:
-        return None
-    k = 1.0 / det
-    return (
-        c00 * k,
-        c01 * k,
-        c02 * k,
-        (f * g - d * i) * k,
-        (a * i - c * g) * k,
-        (c * d - a * f) * k,
-        (d * h - e * g) * k,
-        (b * g - a * h) * k,
-        (a * e - b * d) * k,
-    )
-
-
-def _matvec3(A: tuple[float, ...], x: float, y: float, z: float) -> np.ndarray:
-    """A (x, y, z) for a row-major 3x3 (9,) on Python floats, as an array (3,)."""
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = A
-    return np.array(
-        (a00 * x + a01 * y + a02 * z, a10 * x + a11 * y + a12 * z, a20 * x + a21 * y + a22 * z)
-    )
-
-
-def filtered_factors(G: np.ndarray, damping: float) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(A_pinv, A_proj, filtered): :func:`filtered_pinv`'s eigen-decomposition branch for J with
-    G = J J^T, as J^+ = (A_pinv J)^T and W W^T = J^T A_proj J: A_pinv = U diag(1 / max(lambda,
-    delta)) U^T and A_proj = U_k diag(1 / lambda_k) U_k^T over the numerical row space (lambda_k >
-    RANK_TOL^2 lambda_max). The fast path's form: the (rows, rows) factors, no (n, n) product."""
-    lam, U = np.linalg.eigh(G)
-    lam = np.maximum(lam, 0.0)
-    A_pinv = (U / np.maximum(lam, damping)) @ U.T
-    keep = lam > (RANK_TOL**2) * max(float(lam[-1]), 1e-300)
-    Uk = U[:, keep]
-    return A_pinv, (Uk / lam[keep]) @ Uk.T, bool(np.any(lam < damping))
-
-
-def positive_definite3(G: tuple[float, ...] | list[float], shift: float) -> bool:
-    """Whether G - shift 1 (symmetric 3x3, row-major (9,)) is positive definite: its Cholesky
-    factorisation succeeds (every pivot > 0), the test filtered_pinv makes with LAPACK."""
-    g00, g01, g02, _, g11, g12, _, _, g22 = G
-    d0 = g00 - shift
-    if not d0 > 0.0:
-        return False
-    l10, l20 = g01 / math.sqrt(d0), g02 / math.sqrt(d0)
-    d1 = g11 - shift - l10 * l10
-    if not d1 > 0.0:
-        return False
-    l21 = (g12 - l20 * l10) / math.sqrt(d1)
-    return g22 - shift - l20 * l20 - l21 * l21 > 0.0
-
-
-def _project_out(N: np.ndarray, P_row: np.ndarray) -> np.ndarray:
-    """N - P_row: for P_row the projector onto a row space inside range(N) (that of J N), the
-    projector N(J_c) N(J_bar) of eq. (15) as one symmetric matrix."""
-    return N - P_row
-
-
-# -- eq. (15) ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class JointRates:
-    """The four levels of eq. (15) and what they were built from."""
-
-    c: np.ndarray  # (n,) theta_dot^c = -J_c^+ C_c^T V_M^ref            [rad/s]
-    m: np.ndarray  # (n,) theta_dot^m = J_bar_m^+ V~^m_ref
-    am: np.ndarray  # (n,) theta_dot^am = J_bar_omega^+ (Delta omega^ref - omega~)
-    n: np.ndarray  # (n,) theta_dot^n = N(J_c) N(J_bar_m) N(J_bar_omega) theta_dot_u
-    omega_tilde: np.ndarray  # (3,) omega~ = J_omega (theta_dot^c + theta_dot^m) [rad/s]
-    # the projectors, None from RamvController.evaluate_fast (which forms none):
-    N_c: np.ndarray | None  # (n, n) N(J_c)
-    N_cm: np.ndarray | None  # (n, n) N(J_c) N(J_bar_m)
-    N_cmw: np.ndarray | None  # (n, n) N(J_c) N(J_bar_m) N(J_bar_omega) (= N_cm without theta^am)
-    filtered_c: bool  # the filter of J_c^+ acted (a near-singular stance): (4) is then inexact
-
-    @property
-    def total(self) -> np.ndarray:
-        return self.c + self.m + self.am + self.n
-
-
-def resolve_joint_rates(
-    contact: TwistMaps,
-    V_M_ref: np.ndarray,
-    J_omega: np.ndarray,
-    damping: float,
-    mobility: TwistMaps | None = None,
-    V_bar_m_ref: np.ndarray | None = None,
-    delta_omega_ref: np.ndarray | None = None,
-    theta_dot_u: np.ndarray | None = None,
-) -> JointRates:
-    """Eq. (15) of Kanamiya 2018 (eq. 13 when ``delta_omega_ref`` is None: no theta_dot^am).
-
-    ``contact``: (C_c, J_c) of eq. (4); ``mobility``: (C_m, J_m) of eq. (5) with the reference
-    ``V_bar_m_ref`` (eta,) of eq. (14), or None (no mobility task: theta_dot^m = 0);
-    ``J_omega`` (3, n) of eq. (9); ``theta_dot_u`` (n,) the null-space input (None: 0)."""
-    n = contact.J.shape[1]
-    Jc = filtered_pinv(contact.J, damping)
-    Cc_T_V = contact.C.T @ V_M_ref
-    theta_c = -Jc.pinv @ Cc_T_V  # eq. (10)
-    N_c = _project_out(_scaled_eye(n, 1.0), Jc.row_projector)
-    theta_m = np.zeros(n)
-    N_cm = N_c
-    if mobility is not None and mobility.J.shape[0]:
-        if V_bar_m_ref is None:
-            raise BalancectlError("resolve_joint_rates: a mobility task needs V_bar_m_ref")
-        J_m = mobility.J
-        V_tilde = V_bar_m_ref + J_m @ (Jc.pinv @ Cc_T_V) - mobility.C.T @ V_M_ref  # after eq. (13)
-        Jm_bar = filtered_pinv(J_m @ N_c, damping)
-        theta_m = Jm_bar.pinv @ V_tilde
-        N_cm = _project_out(N_c, Jm_bar.row_projector)
-    omega_tilde = J_omega @ (theta_c + theta_m)
-    theta_am = np.zeros(n)
-    N_cmw = N_cm
-    if delta_omega_ref is not None:
-        Jw_bar = filtered_pinv(J_omega @ N_cm, damping)
-        theta_am = Jw_bar.pinv @ (delta_omega_ref - omega_tilde)
-        N_cmw = _project_out(N_cm, Jw_bar.row_projector)
-    theta_n = N_cmw @ theta_dot_u if theta_dot_u is not None else np.zeros(n)
-    return JointRates(
-        theta_c, theta_m, theta_am, theta_n, omega_tilde, N_c, N_cm, N_cmw, Jc.filtered
-    )
-
-
-def joint_limit_gradient(
-    q: np.ndarray, lower: np.ndarray, upper: np.ndarray, margin: float = JOINT_LIMIT_MARGIN
-) -> np.ndarray:
-    """grad U (n,) [rad] of U = 1/2 sum d_i^2, d_i = how far joint i is inside the outer ``margin``
-    fraction of its range [lower, upper] (positive near the upper limit, negative near the lower)."""
-    band = margin * (upper - lower)
-    return np.maximum(q - (upper - band), 0.0) + np.minimum(q - (lower + band), 0.0)
-
-
-def sole_tilt(R_sole: np.ndarray) -> np.ndarray:
-    """e_oF (3,) [rad]: the world rotation vector of the smallest rotation taking the sole normal
-    R_sole e_z to the world e_z, i.e. log(R^des R^T) with R^des the sole levelled (yaw kept)."""
-    return _tilt(*R_sole[:, 2].tolist())
-
-
-def _tilt(zx: float, zy: float, zz: float) -> np.ndarray:
-    """:func:`sole_tilt` of the normal (zx, zy, zz) (any length)."""
-    return np.array(_tilt_floats(zx, zy, zz))
-
-
-def _tilt_floats(zx: float, zy: float, zz: float) -> tuple[float, float, float]:
-    """:func:`_tilt` on Python floats (the same numbers)."""
-    s = math.hypot(zx, zy)  # |z x e_z|, with z x e_z = (zy, -zx, 0)
-    if s < 1e-12:
-        return 0.0, 0.0, 0.0
-    k = math.atan2(s, zz) / s
-    return zy * k, -zx * k, 0.0
-
-
-def mean_tilt(mq: ModelQuantities, feet: tuple[str, ...]) -> np.ndarray:
-    """e_oF of the mean normal of the soles ``feet`` (both stance feet of a double stance)."""
-    zx = zy = zz = 0.0  # the normals summed on Python floats, from 0 as before
-    for k in feet:
-        x, y, z = mq.feet[k].R[:, 2].tolist()
-        zx, zy, zz = zx + x, zy + y, zz + z
-    return _tilt(zx, zy, zz)  # _tilt needs only the direction of the summed normals
-
-
-def upper_body_joints(robot: Robot) -> np.ndarray:
-    """Indices (balancectl order) of the controlled joints between the base and the link the
-    robot calls ``torso`` (``link_aliases``): iCub's torso_pitch, torso_roll, torso_yaw."""
-    cfg = robot.config
-    link = cfg.link_aliases.get("torso")
-    if link is None:
-        return np.zeros(0, dtype=int)
-    m = robot.model.model
-    fid = m.getFrameId(link)
-    if fid >= m.nframes:
-        raise BalancectlError(f"robot {cfg.name}: no link {link!r} (link_aliases.torso)")
-    names, j = [], m.frames[fid].parentJoint
-    while j > 0:
-        names.append(m.names[j])
-        j = m.parents[j]
-    return np.array(sorted(cfg.joints.index(k) for k in names if k in cfg.joints), dtype=int)
-
-
-# -- gains -------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class RamvGains:
-    """Diagonal gains [1/s] of eqs. (11), (12), (14), (21), (22) and of the joint limits."""
-
-    k_pc: np.ndarray  # (3,) K_pC
-    k_ob: np.ndarray  # (3,) K_oB
-    k_rav: np.ndarray | None  # (3,) the separate RAV gain of eq. (21); None: K_oB, as written
-    k_of: np.ndarray  # (3,) K_oF
-    k_sw: np.ndarray  # (6,) K_SW [linear; angular]
-    k_limits: float  # gradient-projection gain
-
-
-def resolve_gains(gains: dict[str, Any], robot_name: str) -> RamvGains:
-    """The merged gain block (robot defaults + scenario) as arrays."""
-
-    def required(key: str, size: int) -> np.ndarray:
-        value = gains.get(key)
-        if value is None:
-            raise ScenarioError(
-                f"controller.gains.{key}: no value, and robot {robot_name} has no default "
-                f"(models/{robot_name}.yaml defaults.ramv.{key})"
-            )
-        return broadcast_gain(value, size, what=f"controller.gains.{key}")
-
-    k_rav = gains.get("k_rav")
-    k_limits = gains.get("k_limits")
-    if k_limits is None:
-        raise ScenarioError(
-            f"controller.gains.k_limits: no value, and robot {robot_name} has no default "
-            f"(models/{robot_name}.yaml defaults.ramv.k_limits)"
-        )
-    return RamvGains(
-        k_pc=required("k_pc", 3),
-        k_ob=required("k_ob", 3),
-        k_rav=None if k_rav is None else broadcast_gain(k_rav, 3, what="controller.gains.k_rav"),
-        k_of=required("k_of", 3),
-        k_sw=required("k_sw", 6),
-        k_limits=float(k_limits),
-    )
 
 
 # -- the controller ----------------------------------------------------------------------------
@@ -432,9 +187,10 @@ class RamvTerms:
 class RamvController(Controller):
     """Kanamiya 2018, eq. (15), with the RAV inputs of eqs. (19)-(22) (module docstring).
 
-    ``ctx.options``: ``rav`` (one of :data:`RAV_MODES`), ``damping`` (delta of the pseudo-inverses),
-    ``servo`` (read by the runner) and, programmatically only, ``hold_upper_body`` (module
-    docstring). ``ctx.gains``: k_pc, k_ob, k_rav, k_of, k_sw, k_limits.
+    ``ctx.settings`` (:class:`RamvSettings`): ``rav`` (one of :data:`RAV_MODES`), ``damping``
+    (delta of the pseudo-inverses), ``servo`` (read by the runner), ``rav_joints``, ``foot_yaw``,
+    ``kernel``, ``anti_windup`` and the gains k_pc, k_ob, k_rav, k_of, k_sw, k_limits. A subclass
+    may set ``hold_upper_body`` (module docstring).
     """
 
     type_name = "ramv"
@@ -444,13 +200,11 @@ class RamvController(Controller):
 
     def __init__(self, ctx: ControlContext) -> None:
         super().__init__(ctx)
-        self.rav = str(ctx.options.get("rav", "reaction_null_space"))
-        if self.rav not in RAV_MODES:
-            raise ScenarioError(f"controller.rav: unknown mode {self.rav!r}; valid: {RAV_MODES}")
-        self.damping = float(ctx.options.get("damping", 1e-4))
-        if not self.damping > 0:
-            raise ScenarioError(f"controller.damping: expected > 0, got {self.damping}")
-        self.gains = resolve_gains(ctx.gains, ctx.robot.config.name)
+        settings: RamvSettings = ctx.settings  # type: ignore[assignment]
+        self.settings = settings
+        self.rav = settings.rav
+        self.damping = settings.damping  # delta of the pseudo-inverses [-] (> 0: the model's check)
+        self.gains = resolve_gains(settings.gains, ctx.robot.config.name)
         self.feet = tuple(ctx.contact_feet)
         if not self.feet:
             raise ScenarioError("controller ramv: needs at least one foot in contact")
@@ -465,39 +219,36 @@ class RamvController(Controller):
         self.q_j_desired = ctx.robot.config.q_home.copy()
         self.upper_body = (
             upper_body_joints(ctx.robot)
-            if ctx.options.get("hold_upper_body", self.hold_upper_body)
-            or ctx.options.get("rav_joints") == "arms"
+            if self.hold_upper_body or settings.rav_joints == "arms"
             else np.zeros(0, dtype=int)
         )
         self._S_upper = np.eye(self.n)[self.upper_body]
-        aw = dict(ctx.options.get("anti_windup") or {})
-        self.anti_windup = bool(aw.get("enabled", True))
-        margin = math.radians(float(aw.get("limit_margin_deg", 1.0)))
+        aw = settings.anti_windup
+        self.anti_windup = aw.enabled
+        margin = math.radians(aw.limit_margin_deg)
         self.q_ref_lower = np.minimum(self.q_lower + margin, 0.5 * (self.q_lower + self.q_upper))
         self.q_ref_upper = np.maximum(self.q_upper - margin, 0.5 * (self.q_lower + self.q_upper))
-        self.max_tracking_error = math.radians(float(aw.get("max_tracking_error_deg", 10.0)))
-        self.foot_yaw = bool(ctx.options.get("foot_yaw", False))
+        self.max_tracking_error = math.radians(aw.max_tracking_error_deg)
+        self.foot_yaw = settings.foot_yaw
         self._yaw0 = 0.0
         self.R_swing_desired: dict[str, np.ndarray] = {}
         self._support0 = (np.zeros(3), np.eye(3))
         self._support0_floats: tuple[list[float], tuple[float, ...]] = ([0.0] * 3, (0.0,) * 9)
         self._reset_done = False
-        kernel = str(ctx.options.get("kernel") or "fast")
-        if kernel not in KERNELS:
-            raise ScenarioError(f"controller.kernel: unknown value {kernel!r}; valid: {KERNELS}")
         # the fast path covers the law without a mobility task (no swing task, the torso free)
-        self.fast = kernel == "fast" and not self.swing_task and not self.upper_body.size
+        self.fast = settings.kernel == "fast" and not self.swing_task and not self.upper_body.size
         self.kernel_name = "fast" if self.fast else "reference"
         self._fast_terms = 0  # ticks the fast path served (the rest: det(I_C) = 0, the reference)
         sides = tuple(model.sole_frame_ids)
         self._foot_index = {k: i for i, k in enumerate(sides)}
         rows = [6 * sides.index(k) + r for k in self.feet for r in range(6)]
         self._stance_rows = None if rows == list(range(6 * len(sides))) else np.array(rows)
-        self._shift = _scaled_eye(6 * len(self.feet), self.damping)
+        self._shift = scaled_eye(6 * len(self.feet), self.damping)
         band = JOINT_LIMIT_MARGIN * (self.q_upper - self.q_lower)
         self._limit_upper_band = self.q_upper - band  # joint_limit_gradient's two thresholds
         self._limit_lower_band = self.q_lower + band
         self._gain_floats: tuple[RamvGains, tuple[list[float], ...]] | None = None
+        self._law_floats: tuple[np.ndarray, list[float]] | None = None
 
     def reset(self, t: float, state: RobotState, mq: ModelQuantities) -> None:
         """q_ref = measured q; the base-orientation reference re-anchored at the levelled base
@@ -547,24 +298,37 @@ class RamvController(Controller):
         R = R_S @ R_S0.T
         return p_S + R @ (com.p - p_S0), R @ com.v
 
+    def rav_law(self, e_oF_x: float, e_oF_y: float) -> RavLaw | None:
+        """The RAV input of the mode (Sec. 6-7) as Delta omega^ref = -K x: which input x and
+        which gain K (3,); None for ``off``. The one definition of the modes, which
+        :meth:`delta_omega_ref` (the reference) and the fast path both evaluate. (e_oF_x,
+        e_oF_y): the stance tilt, which the switched mode's choice reads."""
+        g = self.gains
+        if self.rav == "zero_angular_momentum":  # eq. (19), sign corrected (module docstring)
+            return RavLaw("omega_B_ref", _ONES3)
+        if self.rav == "reaction_null_space":  # eq. (20): Delta omega^ref = 0
+            return RavLaw("zero", _ONES3)
+        if self.rav == "roll_noncollocated":  # eq. (21)
+            return RavLaw("e_oB", g.k_ob if g.k_rav is None else g.k_rav)
+        if self.rav == "roll_collocated":  # eq. (22)
+            return RavLaw("e_oF", g.k_of)
+        if self.rav == "roll_collocated_switched":  # Sec. 7's "control switching"
+            if math.hypot(e_oF_x, e_oF_y) > math.radians(RAV_SWITCH_DEG):
+                return RavLaw("e_oF", g.k_of)  # eq. (22) while the soles roll
+            return RavLaw("omega_B_ref", _ONES3)  # eq. (19) once they are flat
+        return None
+
     def delta_omega_ref(
         self, omega_B_ref: np.ndarray, e_oB: np.ndarray, e_oF: np.ndarray
     ) -> np.ndarray | None:
-        """Delta omega^ref of the RAV mode (Sec. 6-7); None for ``off``."""
-        g = self.gains
-        if self.rav == "zero_angular_momentum":  # eq. (19), sign corrected (module docstring)
-            return -omega_B_ref
-        if self.rav == "reaction_null_space":  # eq. (20)
+        """Delta omega^ref = -K x of :meth:`rav_law` (Sec. 6-7); None for ``off``."""
+        law = self.rav_law(e_oF[0], e_oF[1])
+        if law is None:
+            return None
+        if law.input == "zero":
             return np.zeros(3)
-        if self.rav == "roll_noncollocated":  # eq. (21)
-            return -(g.k_ob if g.k_rav is None else g.k_rav) * e_oB
-        if self.rav == "roll_collocated":  # eq. (22)
-            return -g.k_of * e_oF
-        if self.rav == "roll_collocated_switched":  # Sec. 7's "control switching"
-            if math.hypot(e_oF[0], e_oF[1]) > math.radians(RAV_SWITCH_DEG):
-                return -g.k_of * e_oF  # eq. (22) while the soles roll
-            return -omega_B_ref  # eq. (19) once they are flat
-        return None
+        x = {"omega_B_ref": omega_B_ref, "e_oB": e_oB, "e_oF": e_oF}[law.input]
+        return -(law.K * x)
 
     def integrate_reference(
         self, theta_dot: np.ndarray, q: np.ndarray
@@ -614,134 +378,42 @@ class RamvController(Controller):
         (:func:`filtered_factors`)."""
         raw = mq.ramv_raw
         refs = self.ctx.references
-        fi = self._foot_index
-        # sole tilts: each foot's, and the mean stance normal's (mean_tilt: summed from 0 in order)
-        e_oF_f = {}
-        for side, i in fi.items():
-            R = raw.feet_R[i]
-            e_oF_f[side] = _tilt_floats(R[2], R[5], R[8])
-        zx = zy = zz = 0.0
-        for side in self.feet:
-            R = raw.feet_R[fi[side]]
-            zx, zy, zz = zx + R[2], zy + R[5], zz + R[8]
-        ex, ey, ez = _tilt_floats(zx, zy, zz)
-        # the CoM reference carried by the support frame (com_reference)
-        k = len(self.feet)
-        px, py, pz = raw.feet_p[fi[self.feet[0]]]
-        for side in self.feet[1:]:
-            a, b, c = raw.feet_p[fi[side]]
-            px, py, pz = px + a, py + b, pz + c
-        px, py, pz = px / k, py / k, pz / k
-        (p0x, p0y, p0z), R_S0 = self._support0_floats
-        R = matmul3t_floats(exp_so3_floats(-ex, -ey, -ez), R_S0)  # R_S R_S0^T
-        (cx, cy, cz), (cvx, cvy, cvz) = refs.com.floats(t)
-        dx, dy, dz = cx - p0x, cy - p0y, cz - p0z
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-        pdx = px + (r00 * dx + r01 * dy + r02 * dz)
-        pdy = py + (r10 * dx + r11 * dy + r12 * dz)
-        pdz = pz + (r20 * dx + r21 * dy + r22 * dz)
-        vdx = r00 * cvx + r01 * cvy + r02 * cvz
-        vdy = r10 * cvx + r11 * cvy + r12 * cvz
-        vdz = r20 * cvx + r21 * cvy + r22 * cvz
+        fi, feet = self._foot_index, self.feet
+        e_oF_f, (ex, ey, ez) = fast.sole_tilts(raw, fi, feet)
+        (pdx, pdy, pdz), (vdx, vdy, vdz) = fast.com_reference(
+            raw, fi, feet, self._support0_floats, refs.com.floats(t), (ex, ey, ez)
+        )
         if self.foot_yaw:
-            x = y = 0.0
-            for side in self.feet:
-                Rf = raw.feet_R[fi[side]]
-                x, y = x + Rf[0], y + Rf[3]
-            d = self._yaw0 - math.atan2(y, x)
-            ex, ey, ez = ex + 0.0, ey + 0.0, ez + math.atan2(math.sin(d), math.cos(d))
+            ex, ey, ez = ex + 0.0, ey + 0.0, ez + fast.yaw_error(raw, fi, feet, self._yaw0)
         # eqs. (11), (12)
         R_des, (wdx, wdy, wdz) = refs.base_orientation.floats(t)
         R_B = state.R_world_base.ravel().tolist()
         obx, oby, obz = log_so3_floats(matmul3t_floats(R_des, R_B))
         Cx, Cy, Cz = raw.p_com
         epx, epy, epz = pdx - Cx, pdy - Cy, pdz - Cz
-        kp, ko, kr, kf = self._gains_as_floats()
+        kp, ko = self._gains_as_floats()
         vx, vy, vz = vdx + kp[0] * epx, vdy + kp[1] * epy, vdz + kp[2] * epz
         wx, wy, wz = wdx + ko[0] * obx, wdy + ko[1] * oby, wdz + ko[2] * obz
-        rav = self.rav  # delta_omega_ref
-        dw: tuple[float, ...] | None
-        if rav == "zero_angular_momentum":
-            dw = (-wx, -wy, -wz)
-        elif rav == "reaction_null_space":
-            dw = (0.0, 0.0, 0.0)
-        elif rav == "roll_noncollocated":
-            dw = (-(kr[0] * obx), -(kr[1] * oby), -(kr[2] * obz))
-        elif rav == "roll_collocated":
-            dw = (-(kf[0] * ex), -(kf[1] * ey), -(kf[2] * ez))
-        else:  # any other mode (off: None) as delta_omega_ref computes it
-            out = self.delta_omega_ref(
-                np.array((wx, wy, wz)), np.array((obx, oby, obz)), np.array((ex, ey, ez))
-            )
-            dw = None if out is None else tuple(out.tolist())
-        # -C_c^T V_M^ref: per sole -[v + omega x (p_F - p_C); omega]
-        minus_b_floats: list[float] = []
-        for side in self.feet:
-            fx, fy, fz = raw.feet_p[fi[side]]
-            rx, ry, rz = fx - Cx, fy - Cy, fz - Cz
-            minus_b_floats += (
-                -(vx + (wy * rz - wz * ry)),
-                -(vy + (wz * rx - wx * rz)),
-                -(vz + (wx * ry - wy * rx)),
-                -wx,
-                -wy,
-                -wz,
-            )
-        minus_b = np.array(minus_b_floats)
+        dw = self._delta_omega_ref_floats((wx, wy, wz), (obx, oby, obz), (ex, ey, ez))
+        minus_b = fast.minus_contact_twist(raw, fi, feet, (vx, vy, vz), (wx, wy, wz))
         # eq. (15): J_c^+ = J_c^T G^-1 (filtered_pinv's unfiltered branch), G factorised once
         J_c = raw.J_c if self._stance_rows is None else raw.J_c.take(self._stance_rows, axis=0)
-        G = J_c @ J_c.T
-        X, info = lapack.dposv(G, J_c, lower=1)[1:]  # G^-1 J_c (c, n), G factorised once
-        # unfiltered iff G - delta 1 is positive definite (filtered_pinv's test). G^-1 = X X^T, so
-        # trace(G^-1) = |X|_F^2 >= 1 / lambda_min(G): |X|_F^2 delta < 1 proves it without a
-        # second factorisation; only otherwise is the test made as filtered_pinv makes it
-        delta = self.damping
-        if info == 0 and (
-            np.vdot(X, X) * delta < 1.0 or lapack.dpotrf(G - self._shift, lower=1)[1] == 0
-        ):
-            Y = Z = X  # J_c^+ = Y^T, and the row projector W W^T = J_c^T Z
-            filtered_c = False
-        else:  # filtered_pinv's eigen-decomposition branch
-            A_pinv, A_proj, filtered_c = filtered_factors(G, delta)
-            Y, Z = A_pinv @ J_c, A_proj @ J_c
+        Y, Z, filtered_c = fast.contact_factors(J_c, self._shift, self.damping)
         theta_c = minus_b @ Y  # -J_c^+ C_c^T V_M^ref
         I_inv = inv3_floats(raw.I_com)
         if I_inv is None:
             return None
         J_omega = np.array(I_inv).reshape(3, 3) @ raw.H_C  # eq. (9)
         omega_tilde = J_omega @ theta_c
-        grad = np.maximum(state.q_j - self._limit_upper_band, 0.0) + np.minimum(
-            state.q_j - self._limit_lower_band, 0.0
-        )
-        theta_u = -self.gains.k_limits * grad if grad.any() else None
+        theta_u = self._limit_input_fast(state.q_j)
         n = self.n
-        if dw is None:
-            theta_am = np.zeros(n)
-        else:
-            Jw_bar = J_omega - (J_omega @ J_c.T) @ Z  # J_omega N(J_c)
-            Gw_array = Jw_bar @ Jw_bar.T
-            Gw = Gw_array.ravel().tolist()
-            Gw_inv = inv3_floats(Gw) if positive_definite3(Gw, delta) else None
-            if Gw_inv is not None:  # unfiltered: (J_bar_omega J_bar_omega^T)^-1 by the adjugate
-                Aw_pinv = Aw_proj = Gw_inv
-            else:
-                factors = filtered_factors(Gw_array, delta)
-                Aw_pinv, Aw_proj = (tuple(F.ravel().tolist()) for F in factors[:2])
-            otx, oty, otz = omega_tilde.tolist()
-            theta_am = _matvec3(Aw_pinv, dw[0] - otx, dw[1] - oty, dw[2] - otz) @ Jw_bar
-        if theta_u is None:
-            theta_n = np.zeros(n)
-        else:  # N(J_c) N(J_bar_omega) theta_u = N(J_c) theta_u - J_bar_omega^+ J_bar_omega theta_u
-            theta_n = theta_u - (J_c @ theta_u) @ Z
-            if dw is not None:
-                theta_n -= _matvec3(Aw_proj, *(Jw_bar @ theta_u).tolist()) @ Jw_bar
+        theta_am, theta_n = fast.rav_and_null_space_rates(
+            J_omega, J_c, Z, omega_tilde, dw, theta_u, self.damping, n
+        )
         rates = JointRates(
             theta_c, np.zeros(n), theta_am, theta_n, omega_tilde, None, None, None, filtered_c
         )
         residual = J_c @ rates.total - minus_b
-        H = raw.H
-        lx, ly, lz = H[3:].tolist()
-        i00, i01, i02, i10, i11, i12, i20, i21, i22 = I_inv
         wB = state.omega_base
         return RamvTerms(
             rates=rates,
@@ -753,13 +425,7 @@ class RamvController(Controller):
             e_oF={side: np.array(e) for side, e in e_oF_f.items()},
             e_oF_stance=np.array((ex, ey, ez)),
             delta_omega_ref=np.full(3, np.nan) if dw is None else np.array(dw),
-            omega_C=np.array(
-                (
-                    i00 * lx + i01 * ly + i02 * lz,
-                    i10 * lx + i11 * ly + i12 * lz,
-                    i20 * lx + i21 * ly + i22 * lz,
-                )
-            ),
+            omega_C=matvec3_floats(I_inv, *raw.H[3:].tolist()),  # I_C^-1 l_C
             E_SW=_NAN6,
             V_SW_ref=_NAN6,
             contact_residual=float(np.abs(residual).max()),
@@ -767,14 +433,42 @@ class RamvController(Controller):
             H_C=raw.H_C,
         )
 
+    def _delta_omega_ref_floats(
+        self, omega_B_ref: tuple[float, ...], e_oB: tuple[float, ...], e_oF: tuple[float, ...]
+    ) -> tuple[float, ...] | None:
+        """:meth:`delta_omega_ref` on Python floats (the fast path): -K x of :meth:`rav_law`."""
+        law = self.rav_law(e_oF[0], e_oF[1])
+        if law is None:
+            return None
+        if law.input == "zero":
+            return (0.0, 0.0, 0.0)
+        x = {"omega_B_ref": omega_B_ref, "e_oB": e_oB, "e_oF": e_oF}[law.input]
+        K = self._law_gain_floats(law.K)
+        return tuple(-(k * v) for k, v in zip(K, x, strict=True))
+
+    def _limit_input_fast(self, q: np.ndarray) -> np.ndarray | None:
+        """theta_dot_u = -k_limits grad U (:func:`joint_limit_gradient` with its thresholds
+        made once); None where no joint is near a limit (the null-space level is then 0)."""
+        grad = np.maximum(q - self._limit_upper_band, 0.0) + np.minimum(
+            q - self._limit_lower_band, 0.0
+        )
+        return -self.gains.k_limits * grad if grad.any() else None
+
+    def _law_gain_floats(self, K: np.ndarray) -> list[float]:
+        """``K`` as Python floats, remade only when another array is asked for."""
+        cached = self._law_floats
+        if cached is None or cached[0] is not K:
+            cached = (K, K.tolist())
+            self._law_floats = cached
+        return cached[1]
+
     def _gains_as_floats(self) -> tuple[list[float], ...]:
-        """(K_pC, K_oB, the gain of eq. (21), K_oF) as Python floats, for the gains as they are
-        now (remade when ``self.gains`` is replaced)."""
+        """(K_pC, K_oB) as Python floats, for the gains as they are now (remade when
+        ``self.gains`` is replaced)."""
         g = self.gains
         cached = self._gain_floats
         if cached is None or cached[0] is not g:
-            k_rav = g.k_ob if g.k_rav is None else g.k_rav
-            cached = (g, (g.k_pc.tolist(), g.k_ob.tolist(), k_rav.tolist(), g.k_of.tolist()))
+            cached = (g, (g.k_pc.tolist(), g.k_ob.tolist()))
             self._gain_floats = cached
         return cached[1]
 
@@ -797,30 +491,7 @@ class RamvController(Controller):
         e_oF = {k: sole_tilt(f.R) for k, f in mq.feet.items()}
         dw_ref = self.delta_omega_ref(V_M_ref[3:], e_oB, e_oF_stance)
 
-        C_rows, J_rows, V_rows = [], [], []
-        V_SW_ref = np.full(6, np.nan)
-        E_SW = np.full(6, np.nan)
-        if self.swing_task:
-            side = self.swing[0]
-            foot = mq.feet[side]
-            sw = refs.swing_foot(t)
-            E_SW = np.concatenate([sw.p - foot.p, log_so3(self.R_swing_desired[side] @ foot.R.T)])
-            V_SW_ref = np.concatenate([sw.v, np.zeros(3)]) + g.k_sw * E_SW  # eq. (14)
-            maps = mobility_maps(mq, (side,))
-            C_rows.append(maps.C)
-            J_rows.append(maps.J)
-            V_rows.append(V_SW_ref)
-        if self.upper_body.size:  # the upper body moves with the base (module docstring)
-            k = self.upper_body.size
-            C_rows.append(np.zeros((6, k)))
-            J_rows.append(self._S_upper)
-            V_rows.append(
-                g.k_ob[0] * (self.q_j_desired[self.upper_body] - state.q_j[self.upper_body])
-            )
-        mobility = None
-        if J_rows:
-            mobility = TwistMaps(np.hstack(C_rows), np.vstack(J_rows))
-            V_bar_m_ref = np.concatenate(V_rows)
+        mobility, V_bar_m_ref, E_SW, V_SW_ref = self.mobility_task(t, state, mq)
         contact = contact_maps(mq, self.feet)
         J_omega = coupling_angular_velocity_jacobian(mq)
         theta_u = -g.k_limits * joint_limit_gradient(state.q_j, self.q_lower, self.q_upper)
@@ -830,7 +501,7 @@ class RamvController(Controller):
             J_omega,
             self.damping,
             mobility=mobility,
-            V_bar_m_ref=V_bar_m_ref if mobility is not None else None,
+            V_bar_m_ref=V_bar_m_ref,
             delta_omega_ref=dw_ref,
             theta_dot_u=theta_u,
         )
@@ -852,6 +523,39 @@ class RamvController(Controller):
             I_com=mq.I_com,
             H_C=mq.H_C,
         )
+
+    def mobility_task(
+        self, t: float, state: RobotState, mq: ModelQuantities
+    ) -> tuple[TwistMaps | None, np.ndarray | None, np.ndarray, np.ndarray]:
+        """(C_m, J_m) of eq. (5) with its reference V_bar^m_ref, and (E_SW, V_SW^ref): the swing
+        foot of eq. (14) (single stance with a ``references.swing_foot``; NaN without), then the
+        torso rows of ``rav_joints: arms`` (module docstring). (None, None, ...) without a
+        mobility task."""
+        g = self.gains
+        C_rows, J_rows, V_rows = [], [], []
+        V_SW_ref = np.full(6, np.nan)
+        E_SW = np.full(6, np.nan)
+        if self.swing_task:
+            side = self.swing[0]
+            foot = mq.feet[side]
+            sw = self.ctx.references.swing_foot(t)
+            E_SW = np.concatenate([sw.p - foot.p, log_so3(self.R_swing_desired[side] @ foot.R.T)])
+            V_SW_ref = np.concatenate([sw.v, np.zeros(3)]) + g.k_sw * E_SW  # eq. (14)
+            maps = mobility_maps(mq, (side,))
+            C_rows.append(maps.C)
+            J_rows.append(maps.J)
+            V_rows.append(V_SW_ref)
+        if self.upper_body.size:  # the upper body moves with the base (module docstring)
+            k = self.upper_body.size
+            C_rows.append(np.zeros((6, k)))
+            J_rows.append(self._S_upper)
+            V_rows.append(
+                g.k_ob[0] * (self.q_j_desired[self.upper_body] - state.q_j[self.upper_body])
+            )
+        if not J_rows:
+            return None, None, E_SW, V_SW_ref
+        mobility = TwistMaps(np.hstack(C_rows), np.vstack(J_rows))
+        return mobility, np.concatenate(V_rows), E_SW, V_SW_ref
 
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
         terms = self.evaluate(t, state, mq)

@@ -640,9 +640,23 @@ class LogWriter:
             if dtype is not expected_dtype:
                 raise LogFormatError(f"{where}: value of dtype {arr.dtype}, expected {spec.dtype}")
         else:
+            controller = self._root_attrs.get("controller")
+            controller = controller if isinstance(controller, str) else None
+            extra = self._extra_specs.get(key)
+            n = len(self._joint_names)
+            declared = (
+                schema.controller_shape(key, controller, n)
+                if extra is None
+                else schema.resolve_shape(extra.shape, n)
+            )
+            if declared is not None and arr.shape != declared:
+                raise LogFormatError(
+                    f"{where}: per-tick shape {arr.shape}, but controller {controller} declares "
+                    f"{declared} (its settings model's signals)"
+                )
             spec = (
                 self._extra_specs.get(key)
-                or schema.controller_spec(key, arr.shape, arr.dtype.name)
+                or schema.controller_spec(key, arr.shape, arr.dtype.name, controller)
                 or SignalSpec(schema.UNSPECIFIED_UNITS, arr.shape, "", arr.dtype.name)
             )
         return key, arr.shape, dtype, spec

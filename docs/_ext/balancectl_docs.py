@@ -216,10 +216,27 @@ def log_markdown() -> str:
 
 
 def _controller_signal_lines(S: Any) -> list[str]:
-    """The controllers' declared signals, from the log schema's controller table."""
-    lines = ["| key | units | meaning |", "| --- | --- | --- |"]
-    for key, (units, meaning, _elements) in S.controller_signal_table().items():
-        lines.append(f"| `controller/{key}` | {units} | {meaning} |")
+    """Every registered controller's declared signals (balancectl/signals.py), a table each."""
+    import balancectl.controllers  # noqa: F401  (fills the declarations: the registry)
+    from balancectl.signals import declared
+
+    lines: list[str] = []
+    for controller, settings in sorted(declared().items()):
+        lines += [
+            f"### `{controller}`",
+            "",
+            "| dataset | units | shape | meaning |",
+            "| --- | --- | --- | --- |",
+        ]
+        for sig in getattr(settings, "signals", ()):
+            shape = "(T, " + ", ".join(map(str, sig.shape)) + ")" if sig.shape else "(T, ...)"
+            if sig.shape == ():
+                shape = "(T,)"
+            name = sig.name.replace("<", "&lt;").replace(">", "&gt;")
+            lines.append(
+                f"| `controller/{name}` | {sig.units} | {shape} | {_cell(sig.description)} |"
+            )
+        lines.append("")
     return lines
 
 
