@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test demo lint bench bench-engines clean
+.PHONY: help setup test demo lint bench bench-engines clean browser
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
@@ -16,7 +16,18 @@ $(STAMP): pyproject.toml setup.py balancectl/controllers/_momentum_kernel.c bala
 	$(BIN)/pip install --quiet -e '.[dev,video,pandas,rlv]'
 	touch $(STAMP)
 
-setup: $(STAMP) ## make .venv and install balancectl with its dev and test extras
+setup: $(STAMP) browser ## make .venv and install balancectl with its dev and test extras
+
+# The browser tests (tests/test_replay.py, tests/test_report.py) look at pages with Debian's
+# headless chromium. Installed with apt when root; otherwise a message, and those tests skip.
+browser: ## install Debian's chromium for the browser tests (needs root)
+	@if command -v chromium >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	else \
+		echo "note: chromium is not installed and this is not root: the browser tests will be"; \
+		echo "      skipped. Install it as root: apt-get install -y chromium"; \
+	fi
 
 test: setup ## run the whole test suite
 	$(BIN)/pytest -q

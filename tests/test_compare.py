@@ -173,3 +173,46 @@ def test_compare_runs_on_dask_where_asked(tmp_path):
             assert log.status == "completed"
     data = json.loads((tmp_path / "compare.json").read_text())
     assert [run["label"] for run in data["runs"]] == ["seed=1", "seed=2"]
+
+
+def test_ensemble_members_share_a_colour_median_and_band(compared):
+    """Runs labelled as members of one ensemble ("<variant> #<seed>") are drawn as one median line
+    and one min-max band, both in that variant's colour; the median and band are those of the
+    members' |q_j - q_j^d| on the rows they share, and the legend names exactly these."""
+    import numpy as np
+    from matplotlib.collections import PolyCollection
+
+    from balancectl.analysis import plots
+    from balancectl.log.reader import RunLog
+
+    runs = compared.runs.entries
+    labels = ["both #0", "both #1"]
+    figs = compare.overlay_figures([r.path for r in runs], labels, log_y=False)
+    ax = figs["compare_errors"].axes[0]
+    lines = ax.get_lines()
+    assert [ln.get_label() for ln in lines] == ["both"]
+    bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert len(bands) == 1
+    series = []
+    for r in runs:
+        with RunLog(r.path) as log:
+            series.append(plots.joint_error_norm(plots.RunData(log, r.label)))
+    n = min(len(s) for s in series)
+    stack = np.vstack([s[:n] for s in series])
+    np.testing.assert_allclose(lines[0].get_ydata(), np.median(stack, axis=0))
+    ys = bands[0].get_paths()[0].vertices[:, 1]
+    assert np.isclose(ys.max(), stack.max()) and np.isclose(ys.min(), stack.min())
+    legend = [t.get_text() for t in figs["compare_errors"].axes[1].get_legend().get_texts()]
+    assert legend == ["both: median", "both: min–max of 2 runs"]
+
+
+def test_log_y_when_curves_differ_by_more_than_100x():
+    """The automatic log axis: RMS 0.0011 beside 0.28 (Nava's |H~| on the two variants) is
+    log; 0.01 beside 0.5 is not."""
+    import numpy as np
+
+    t = np.linspace(0, 1, 50)
+    assert compare.needs_log_y([0.0011 * np.ones_like(t), 0.28 * np.sin(t)])
+    assert not compare.needs_log_y([0.01 * np.ones_like(t), 0.5 * np.ones_like(t)])
+    assert not compare.needs_log_y([np.zeros_like(t), np.ones_like(t)])
+    assert compare.variant_groups(["a #0", "b", "a #1"]) == [("a", [0, 2]), ("b", [1])]

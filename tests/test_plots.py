@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -290,3 +291,56 @@ def test_cli_plot_missing_log_exits_2(tmp_path):
     assert r.exit_code == 2
     assert "nope.h5: no such file" in r.output
     assert "Traceback" not in r.output
+
+
+def _legend_texts(fig) -> list[str]:
+    return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+
+
+def test_wrench_legend_names_desired_only_when_logged(two_feet, tmp_path):
+    """With wrench_desired logged the legend has "desired (dashed)"; a copy of the log without it
+    gets no such entry, and the title says no desired wrench was logged."""
+    import h5py
+
+    assert "desired (dashed)" in _legend_texts(_figures(two_feet)["contact_wrenches"])
+    copy = tmp_path / "run.h5"
+    copy.write_bytes(two_feet.read_bytes())
+    with h5py.File(copy, "a") as f:
+        for foot in ("left", "right"):
+            del f[f"contacts/{foot}/wrench_desired"]
+    fig = _figures(copy)["contact_wrenches"]
+    assert not any("desired" in t for t in _legend_texts(fig))
+    assert "no desired wrench logged" in fig._suptitle.get_text()
+
+
+def test_torque_plot_draws_each_joints_limit(two_feet, two_figs):
+    """Each limb panel has +-tau_max of each of its joints (models/icub.yaml) as horizontal
+    lines, and the legend says so."""
+    from balancectl.model.config import load_robot_config
+
+    limits = load_robot_config("icub").torque_limits
+    fig = two_figs["joint_torques"]
+    legs = [ax for ax in fig.axes if ax.get_ylabel().startswith("left leg")]
+    assert legs
+    levels = sorted(
+        {
+            round(float(ln.get_ydata()[0]), 6)
+            for ln in legs[0].get_lines()
+            if ln.get_linestyle() == ":"
+        }
+    )
+    joints = ["l_hip_pitch", "l_hip_roll", "l_hip_yaw", "l_knee", "l_ankle_pitch", "l_ankle_roll"]
+    expected = sorted({round(s * limits[j], 6) for j in joints for s in (1, -1)})
+    assert levels == expected
+    assert "torque limit ±τ_max" in _legend_texts(fig)
+
+
+def test_summary_metrics_have_units_and_top_view_markers_are_explained(two_figs):
+    """The summary sheet's /metrics carry units (t_end in s, cop_margin_min in m); the top view's
+    legends explain the o and x markers."""
+    fig = two_figs["summary"]
+    text = "\n".join(t.get_text() for ax in fig.axes for t in ax.texts)
+    assert re.search(r"t_end\s+\S+ s\b", text) and re.search(r"cop_margin_min\s+\S+ m\b", text)
+    for stem in ("summary", "cop_zmp"):
+        texts = _legend_texts(two_figs[stem])
+        assert "start (o)" in texts and "end (x)" in texts, stem

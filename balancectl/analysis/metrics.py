@@ -32,6 +32,26 @@ def _finite_rows(x: np.ndarray) -> np.ndarray:
     return np.all(np.isfinite(x), axis=1)
 
 
+# Units of the summary numbers :func:`run_metrics` returns ("-": a ratio or a count; absent: text).
+# The momentum errors are norms over [linear; angular], whose units differ.
+METRIC_UNITS: dict[str, str] = {
+    "t_end": "s",
+    "fall_time": "s",
+    "joint_error_norm_end": "rad",
+    "joint_error_norm_max": "rad",
+    "com_error_rms": "m",
+    "com_error_max": "m",
+    "momentum_error_rms": "kg m/s; kg m^2/s",
+    "momentum_linear_error_rms": "kg m/s",
+    "momentum_angular_error_rms": "kg m^2/s",
+    "cop_margin_min": "m",
+    "joint_limit_fraction": "-",
+    "real_time_factor": "-",
+    "wall_time": "s",
+    "recovery_time": "s",
+}
+
+
 def run_metrics(
     robot: Robot, series: Series, status: str, t_end: float, wall: float
 ) -> dict[str, Any]:

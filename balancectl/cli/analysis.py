@@ -60,6 +60,8 @@ def compare_and_report(
     formats: str,
     ensemble: int = 1,
     scheduler: str | None = None,
+    log_y: bool | None = None,
+    replay: bool = False,
 ) -> int:
     console = _console()
     if not inputs:
@@ -84,7 +86,7 @@ def compare_and_report(
         from balancectl.experiments.compare import compare_logs, compare_scenario
 
         if is_logs:
-            result = compare_logs(inputs, out, formats)
+            result = compare_logs(inputs, out, formats, log_y=log_y)
         else:
             from balancectl.outputs import check_writable
             from balancectl.paths import results_dir
@@ -113,7 +115,15 @@ def compare_and_report(
                 on_plan=announce,
                 ensemble=ensemble,
                 scheduler=scheduler,
+                log_y=log_y,
             )
+        if replay:
+            from balancectl.viz.replay import save_replays
+
+            result.written += save_replays([r.path for r in result.runs.entries])
+        from balancectl.report.compare_page import write_compare_report
+
+        result.written.append(write_compare_report(result))
     except BaseException as exc:  # mapped to an exit code, or re-raised
         return _failure(console, exc)
     if result.ensembles:

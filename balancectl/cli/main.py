@@ -249,8 +249,24 @@ def compare_cmd(
         ),
     ] = 1,
     scheduler: DaskScheduler = None,
+    log_y: Annotated[
+        bool | None,
+        typer.Option(
+            "--log-y/--linear-y",
+            help="error plots on a log (or linear) y axis; default: log where the curves' RMS"
+            " differ by more than 100x",
+            show_default=False,
+        ),
+    ] = None,
+    replay: Annotated[
+        bool,
+        typer.Option(
+            "--replay", help="also save each run's 3-D replay (run.viser beside its log), linked"
+        ),
+    ] = False,
 ) -> None:
-    """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays."""
+    """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays,
+    report.html."""
     from balancectl.cli.analysis import compare_and_report
 
     raise typer.Exit(
@@ -264,6 +280,8 @@ def compare_cmd(
             formats,
             ensemble,
             scheduler=scheduler,
+            log_y=log_y,
+            replay=replay,
         )
     )
 
@@ -282,6 +300,42 @@ def render_cmd(
     from balancectl.cli.analysis import render_and_report
 
     raise typer.Exit(render_and_report(log, out, fps, size, speed, workers))
+
+
+@app.command("replay")
+def replay_cmd(
+    logs: Annotated[
+        list[Path] | None, typer.Argument(help="run log(s) (run.h5); two or more: compared")
+    ] = None,
+    compare: Annotated[
+        bool,
+        typer.Option(
+            "--compare", help="show two or more logs together (as giving several does): --layout"
+        ),
+    ] = False,
+    layout: Annotated[
+        str, typer.Option(help="several logs: 'side' (shifted along y) or 'ghost' (overlaid)")
+    ] = "side",
+    port: Annotated[
+        int, typer.Option(help="port on 127.0.0.1 (the next free one if taken)")
+    ] = 8080,
+    save: Annotated[
+        Path | None,
+        typer.Option("--save", help="write a .viser recording (viser's static client plays it)"),
+    ] = None,
+    fps: Annotated[float, typer.Option(help="--save: frames per second of the recording")] = 30.0,
+    speed: Annotated[float, typer.Option(help="--save: simulated seconds per second")] = 1.0,
+    play: Annotated[
+        Path | None,
+        typer.Option("--play", help="serve viser's static client playing this .viser recording"),
+    ] = None,
+) -> None:
+    """The run in 3-D in the browser (viser, 127.0.0.1 only): the robot's meshes moving along its
+    log, a time slider, play/pause, speed, and overlays (CoM and its reference, CoP, support
+    rectangles, contact forces, pushes, sole frames)."""
+    from balancectl.cli.replay import replay_and_report
+
+    raise typer.Exit(replay_and_report(logs or [], port, layout, save, fps, speed, play, compare))
 
 
 @app.command("sweep")

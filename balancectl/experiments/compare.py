@@ -27,6 +27,7 @@ import datetime as _dt
 import json
 import math
 import os
+import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -246,12 +247,69 @@ def read_table(
 
 
 # -------------------------------------------------------------------------------- figures
-def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[str]) -> dict:
+# Curves of one panel whose typical sizes (RMS) differ by more than this ratio get a log y axis
+# (classical's |H~| RMS 0.0011 beside corrected's 0.28 is a flat line on a linear axis).
+LOG_Y_RATIO = 100.0
+_MEMBER = re.compile(r"^(.*) #\d+$")  # "variant=classical #2": member 2 of an ensemble
+
+
+def variant_groups(labels: Sequence[str]) -> list[tuple[str, list[int]]]:
+    """The runs grouped by variant: ensemble members (``"<variant> #<seed>"``) together, every
+    other run alone; in order of first appearance."""
+    groups: dict[str, list[int]] = {}
+    for i, label in enumerate(labels):
+        m = _MEMBER.match(label)
+        groups.setdefault(m.group(1) if m else label, []).append(i)
+    return list(groups.items())
+
+
+def needs_log_y(curves: Sequence[Any]) -> bool:
+    """True when the curves' RMS values differ by more than :data:`LOG_Y_RATIO`."""
+    import numpy as np
+
+    rms = []
+    for c in curves:
+        x = np.asarray(c, dtype=float)
+        x = x[np.isfinite(x)]
+        if len(x):
+            rms.append(float(np.sqrt(np.mean(x**2))))
+    positive = [r for r in rms if r > 0]
+    return len(positive) >= 2 and max(positive) > LOG_Y_RATIO * min(positive)
+
+
+def _band(ax: Any, runs: Sequence[Any], series: Sequence[Any], color: str, label: str) -> bool:
+    """One variant on ``ax``: a single run as a line; an ensemble as its median (line) and
+    min-max band (shaded) over the rows every member has. False when it has nothing to draw."""
+    import numpy as np
+
+    pairs = [(r, s) for r, s in zip(runs, series, strict=True) if s is not None]
+    if not pairs:
+        return False
+    if len(pairs) == 1:
+        r, s = pairs[0]
+        ax.plot(r.t, s, color=color, lw=1.2, label=label)
+        return True
+    n = min(len(s) for _, s in pairs)
+    t = pairs[0][0].t[:n]
+    stack = np.vstack([np.asarray(s[:n], dtype=float) for _, s in pairs])
+    ax.fill_between(
+        t, np.nanmin(stack, axis=0), np.nanmax(stack, axis=0), color=color, alpha=0.22, lw=0
+    )
+    ax.plot(t, np.nanmedian(stack, axis=0), color=color, lw=1.4, label=label)
+    return True
+
+
+def overlay_figures(
+    paths: Sequence[str | os.PathLike[str]], labels: Sequence[str], log_y: bool | None = None
+) -> dict:
     """Figures with every run on the same axes (stem -> Figure): ``compare_errors`` (joint error
     norm, CoM error norm, momentum error norms), ``compare_com`` (CoM per axis, desired dashed),
-    and ``compare_ramv`` (Delta-omega per axis) when a run has RAM/V signals. (Over 60 lines
-    until the RAM/V figure moves behind the controller's plot hook, issue 22 item 2: its block
-    stays here until then.)"""
+    and ``compare_ramv`` (Delta-omega per axis) when a run has RAM/V signals. (The RAM/V block
+    stays here until the RAM/V figure moves behind the controller's plot hook, issue 22 item 2.)
+
+    One colour per variant; an ensemble's members (``--ensemble N``) are drawn as their median
+    and min-max band. ``log_y``: the error panels on a log axis (None: where the curves' RMS
+    differ by more than :data:`LOG_Y_RATIO`)."""
     import numpy as np
 
     from balancectl.analysis import plots
@@ -260,15 +318,19 @@ def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[st
     logs = [RunLog(p) for p in paths]
     try:
         runs = [plots.RunData(log, label) for log, label in zip(logs, labels, strict=True)]
-        colors = [f"C{i % 10}" for i in range(len(runs))]
+        groups = variant_groups(labels)
+        colors = [""] * len(runs)
+        for g, (_, members) in enumerate(groups):
+            for i in members:
+                colors[i] = f"C{g % 10}"
         figs = {}
 
         fig = plots.new_figure(13.0, 8.0)
         axes = fig.subplots(2, 2, sharex=True).ravel()
         titles = ["|q_j − q_j^d|", "|x_G − x_G^d|", "|H_L − H_L^d|", "|H_ω − H_ω^d|"]
         units = ["rad", "mm", "kg m/s", "kg m²/s"]
-        has_data = [False] * 4
-        for run, color in zip(runs, colors, strict=True):
+        per_run: list[list[Any]] = []
+        for run in runs:
             series: list[Any] = [plots.joint_error_norm(run), None, None, None]
             x, x_d = run.get("com/position"), run.get("com/position_desired")
             if x is not None and x_d is not None:
@@ -277,32 +339,54 @@ def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[st
             if got is not None and got[1]:
                 series[2] = np.linalg.norm(got[0][:, :3], axis=1)
                 series[3] = np.linalg.norm(got[0][:, 3:], axis=1)
-            for k, (ax, data) in enumerate(zip(axes, series, strict=True)):
-                if data is not None:
-                    ax.plot(run.t, data, color=color, lw=1.2, label=run.label)
-                    has_data[k] = True
-                _overlay_events(ax, run, color)
+            per_run.append(series)
+        drawn: set[str] = set()
         for k, ax in enumerate(axes):
+            curves = [s[k] for s in per_run if s[k] is not None]
+            for name, members in groups:
+                if _band(
+                    ax,
+                    [runs[i] for i in members],
+                    [per_run[i][k] for i in members],
+                    colors[members[0]],
+                    name,
+                ):
+                    drawn.add(name)
+            for run, color in zip(runs, colors, strict=True):
+                _overlay_events(ax, run, color)
             ax.set_title(titles[k])
-            ax.set_ylabel(f"{titles[k]} [{units[k]}]")
             ax.grid(True, alpha=0.3)
             if k >= 2:
                 ax.set_xlabel("time [s]")
-            if not has_data[k]:
+            if not curves:
                 plots.note(ax, "not in these logs (no desired value logged)")
-        _overlay_legend(axes[1], runs)
+                ax.set_ylabel(f"{titles[k]} [{units[k]}]")
+                continue
+            log_axis = needs_log_y(curves) if log_y is None else log_y
+            if log_axis and any(np.nanmax(c) > 0 for c in curves):
+                ax.set_yscale("log")
+            ax.set_ylabel(f"{titles[k]} [{units[k]}]" + (" (log)" if log_axis else ""))
+        _overlay_legend(axes[1], runs, groups, colors, drawn=drawn)
         fig.suptitle(_overlay_title(runs, "Errors"))
         figs["compare_errors"] = fig
 
         fig = plots.new_figure(12.0, 8.0)
         axes = fig.subplots(3, 1, sharex=True)
-        for run, color in zip(runs, colors, strict=True):
-            x, x_d = run.get("com/position"), run.get("com/position_desired")
-            for i, ax in enumerate(axes):
-                if x is not None:
-                    ax.plot(run.t, x[:, i], color=color, lw=1.2, label=run.label)
-                if x_d is not None:
-                    ax.plot(run.t, x_d[:, i], color=color, lw=0.9, ls="--")
+        has_desired = False
+        drawn = set()  # the names of the variants drawn in this figure
+        for i, ax in enumerate(axes):
+            for name, members in groups:
+                color = colors[members[0]]
+                xs = [runs[j].get("com/position") for j in members]
+                xds = [runs[j].get("com/position_desired") for j in members]
+                mr = [runs[j] for j in members]
+                if _band(ax, mr, [None if x is None else x[:, i] for x in xs], color, name):
+                    drawn.add(name)
+                first = next(((r, x) for r, x in zip(mr, xds, strict=True) if x is not None), None)
+                if first is not None:  # the members share the reference: one dashed line
+                    has_desired = True
+                    ax.plot(first[0].t, first[1][:, i], color=color, lw=0.9, ls="--")
+            for run, color in zip(runs, colors, strict=True):
                 _overlay_events(ax, run, color)
         for i, ax in enumerate(axes):
             ax.set_ylabel(f"CoM {plots.AXIS_NAMES[i]} [m]")
@@ -310,26 +394,40 @@ def overlay_figures(paths: Sequence[str | os.PathLike[str]], labels: Sequence[st
             ax.ticklabel_format(axis="y", useOffset=False)
             plots.min_span(ax, plots.COM_MIN_SPAN)
         axes[-1].set_xlabel("time [s]")
-        _overlay_legend(axes[0], runs, desired=True)
-        fig.suptitle(_overlay_title(runs, "Centre of mass (desired dashed)"))
+        _overlay_legend(axes[0], runs, groups, colors, desired=has_desired, drawn=drawn)
+        what = "Centre of mass (desired dashed)" if has_desired else "Centre of mass"
+        fig.suptitle(_overlay_title(runs, what))
         figs["compare_com"] = fig
 
         if any(r.ramv("delta_omega") for r in runs):
             fig = plots.new_figure(12.0, 7.0)
             axes = fig.subplots(3, 1, sharex=True)
-            for run, color in zip(runs, colors, strict=True):
-                d, ref = run.ramv("delta_omega"), run.ramv("delta_omega_ref")
-                for i, ax in enumerate(axes):
-                    if d is not None and i < d[0].shape[1]:
-                        ax.plot(run.t, d[0][:, i], color=color, lw=1.2, label=run.label)
+            drawn = set()
+            for i, ax in enumerate(axes):
+                for name, members in groups:
+                    color = colors[members[0]]
+                    mr = [runs[j] for j in members]
+                    ds = [r.ramv("delta_omega") for r in mr]
+                    refs = [r.ramv("delta_omega_ref") for r in mr]
+                    if _band(
+                        ax,
+                        mr,
+                        [d[0][:, i] if d is not None and i < d[0].shape[1] else None for d in ds],
+                        color,
+                        name,
+                    ):
+                        drawn.add(name)
+                    ref = next((r for r in refs if r is not None), None)
                     if ref is not None and i < ref[0].shape[1]:
-                        ax.plot(run.t, ref[0][:, i], color=color, lw=0.9, ls="--")
+                        k = refs.index(ref)
+                        ax.plot(mr[k].t, ref[0][:, i], color=color, lw=0.9, ls="--")
+                for run, color in zip(runs, colors, strict=True):
                     _overlay_events(ax, run, color)
             for i, ax in enumerate(axes):
                 ax.set_ylabel(f"Δω {plots.AXIS_NAMES[i]} [rad/s]")
                 ax.grid(True, alpha=0.3)
             axes[-1].set_xlabel("time [s]")
-            _overlay_legend(axes[0], runs, desired=True, desired_label="Δω^ref")
+            _overlay_legend(axes[0], runs, groups, colors, True, "Δω^ref", drawn=drawn)
             fig.suptitle(_overlay_title(runs, "RAM/V relative angular velocity (reference dashed)"))
             figs["compare_ramv"] = fig
         return figs
@@ -349,25 +447,42 @@ def _overlay_events(ax: Any, run: Any, color: str) -> None:
 
 
 def _overlay_legend(
-    ax: Any, runs: Sequence[Any], desired: bool = False, desired_label: str = "desired"
+    ax: Any,
+    runs: Sequence[Any],
+    groups: Sequence[tuple[str, list[int]]],
+    colors: Sequence[str],
+    desired: bool = False,
+    desired_label: str = "desired",
+    drawn: set[str] | None = None,
 ) -> None:
-    """One entry per run, then what the line styles, shading and dotted lines mean."""
+    """One entry per variant drawn (``drawn``: their names; None: all; an ensemble: its median
+    and its band), then what the line styles, shading and dotted lines mean, each only when
+    drawn."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     from balancectl.analysis.plots import PUSH_COLOR
 
-    handles: list[Any] = [
-        Line2D([], [], color=f"C{i % 10}", lw=1.2, label=r.label) for i, r in enumerate(runs)
-    ]
+    handles: list[Any] = []
+    for name, members in groups:
+        if drawn is not None and name not in drawn:
+            continue
+        color = colors[members[0]]
+        if len(members) > 1:
+            handles.append(Line2D([], [], color=color, lw=1.4, label=f"{name}: median"))
+            handles.append(
+                Patch(color=color, alpha=0.22, label=f"{name}: min–max of {len(members)} runs")
+            )
+        else:
+            handles.append(Line2D([], [], color=color, lw=1.2, label=name))
     if desired:
         handles.append(Line2D([], [], color="0.3", ls="--", lw=0.9, label=desired_label))
     if any(r.push_windows for r in runs):
         handles.append(Patch(color=PUSH_COLOR, alpha=0.25, label="push"))
     for i, r in enumerate(runs):
         if r.ended_badly:
-            label = f"{r.label}: {r.status} at {r.end_time:.2f} s"
-            handles.append(Line2D([], [], color=f"C{i % 10}", ls=":", label=label))
+            label = f"{r.label}: {r.status} at {r.end_time:.2f} s (dotted)"
+            handles.append(Line2D([], [], color=colors[i], ls=":", label=label))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
 
 
@@ -403,8 +518,10 @@ def compare_logs(
     labels: Sequence[str] | None = None,
     overrides: Sequence[tuple[str, ...]] | None = None,
     figures: bool = True,
+    log_y: bool | None = None,
 ) -> CompareResult:
-    """Table (CSV, JSON) and overlay figures of finished logs."""
+    """Table (CSV, JSON) and overlay figures of finished logs (``log_y``: see
+    :func:`overlay_figures`)."""
     from balancectl.analysis.plots import parse_formats, save_figures
 
     if not paths:
@@ -419,7 +536,9 @@ def compare_logs(
     out = Path(out_dir)
     written = runs.table().write(out)
     if figures:
-        figs = overlay_figures([r.path for r in runs.entries], [r.label for r in runs.entries])
+        figs = overlay_figures(
+            [r.path for r in runs.entries], [r.label for r in runs.entries], log_y=log_y
+        )
         written += save_figures(figs, out, fmts)
     return CompareResult(runs, out, written)
 
@@ -438,6 +557,7 @@ def compare_scenario(
     ensemble: int = 1,
     engine: BatchEngine | None = None,
     scheduler: str | None = None,
+    log_y: bool | None = None,
 ) -> CompareResult:
     """Run the variants of ``scenario`` in parallel, then :func:`compare_logs` on their logs.
     ``on_plan(variants, processes)`` is called once they are validated, before they run.
@@ -473,6 +593,7 @@ def compare_scenario(
         labels=[o.variant.label for o in finished],
         overrides=[o.variant.overrides for o in finished],
         figures=figures,
+        log_y=log_y,
     )
     result.outcomes = outcomes
     if ensemble > 1:

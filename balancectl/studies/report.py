@@ -4,7 +4,6 @@ column "engines agree"."""
 
 from __future__ import annotations
 
-import html
 from pathlib import Path
 
 from balancectl.studies.runs import Section
@@ -68,27 +67,6 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
             md += [f"![{caption}]({path.relative_to(out)})", f"*{caption}*", ""]
     (out / "index.md").write_text("\n".join(md) + "\n")
 
-    h = [
-        "<!doctype html><meta charset='utf-8'><title>balancectl demo</title>",
-        "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse}"
-        "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}pre{background:#f4f4f4}</style>",
-        f"<h1>balancectl demo</h1><p>Made by <code>make demo</code> in {wall / 60:.1f} min.</p><h2>Claims</h2>",
-        "<table><tr>" + "".join(f"<th>{html.escape(x)}</th>" for x in head) + "</tr>",
-    ]
-    for source, statement, plant, by in rows:
-        cells = [html.escape(source), html.escape(statement), html.escape(plant)]
-        for e in engines:
-            c = by.get(e)
-            cells += [html.escape(c.measured), f"<b>{c.verdict}</b>"] if c else [_not_run(e), "—"]
-        cells.append(html.escape(_agree_cell(by, engines)).replace("**", ""))
-        h.append("<tr>" + "".join(f"<td>{x}</td>" for x in cells) + "</tr>")
-    h.append("</table>")
-    for s in sections:
-        h.append(f"<h2>{html.escape(s.title)}</h2><p>Reproduces: {html.escape(s.paper)}</p>")
-        for t in s.text:
-            h.append(f"<pre>{html.escape(t)}</pre>")
-        for caption, path in s.figures:
-            h.append(
-                f"<figure><img src='{path.relative_to(out)}'><figcaption>{html.escape(caption)}</figcaption></figure>"
-            )
-    (out / "index.html").write_text("\n".join(h) + "\n")
+    from balancectl.report.demo_page import write_demo_index
+
+    write_demo_index(out, sections, engines, rows, wall)

@@ -62,16 +62,16 @@ def contact_wrench_figure(run: RunData) -> Figure:
     handles = [
         Line2D([], [], color=AXIS_COLORS[i], label=f"{AXIS_NAMES[i]} component") for i in range(3)
     ]
-    handles += [
-        Line2D([], [], color="0.3", label="measured", **MEASURED),
-        Line2D([], [], color="0.3", label="desired", **DESIRED),
-    ]
+    # the legend names only what is drawn: "desired (dashed)" when a desired wrench was logged
+    has_desired = any(run.get(f"contacts/{foot}/wrench_desired") is not None for foot in feet)
+    handles.append(Line2D([], [], color="0.3", label="measured", **MEASURED))
+    if has_desired:
+        handles.append(Line2D([], [], color="0.3", label="desired (dashed)", **DESIRED))
     axes[0, -1].legend(
         handles=[*handles, *event_handles(run)], loc="upper left", bbox_to_anchor=(1.01, 1)
     )
-    fig.suptitle(
-        run.title("Contact wrenches at the sole origins (world axes): measured vs desired")
-    )
+    what = "measured vs desired" if has_desired else "measured (no desired wrench logged)"
+    fig.suptitle(run.title(f"Contact wrenches at the sole origins (world axes): {what}"))
     return fig
 
 
@@ -133,9 +133,20 @@ def draw_top_view(ax: Axes, run: RunData, compact: bool = False) -> None:
     ax.set_title(title, fontsize=9)
 
 
+def endpoint_handles(ax: Axes) -> list[Line2D]:
+    """Legend entries explaining the top view's markers, when :func:`_endpoints` drew any."""
+    if not getattr(ax, "_balancectl_endpoints", False):
+        return []
+    return [
+        Line2D([], [], marker="o", color="0.3", ms=4, ls="none", label="start (o)"),
+        Line2D([], [], marker="x", color="0.3", ms=6, ls="none", label="end (x)"),
+    ]
+
+
 def _endpoints(ax: Axes, xy: np.ndarray, color: str) -> None:
     ok = np.flatnonzero(np.isfinite(xy).all(axis=1))
     if ok.size:
+        ax._balancectl_endpoints = True  # type: ignore[attr-defined]
         ax.plot(*xy[ok[0]], marker="o", color=color, ms=4, ls="none")
         ax.plot(*xy[ok[-1]], marker="x", color=color, ms=6, ls="none")
 
@@ -168,6 +179,6 @@ def cop_zmp_figure(run: RunData) -> Figure:
         time_axis(ax, run, f"world {AXIS_NAMES[k]} [m]", last=k == 1)
         min_span(ax, COM_MIN_SPAN)
     polygon = [h for h in top.get_legend_handles_labels()[0] if isinstance(h, Polygon)]
-    legend(ax_x, [*polygon, *event_handles(run)], outside=True, fontsize=8)
+    legend(ax_x, [*polygon, *endpoint_handles(top), *event_handles(run)], outside=True, fontsize=8)
     fig.suptitle(run.title("Centres of pressure and ZMP"))
     return fig

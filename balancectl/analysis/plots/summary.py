@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from balancectl.analysis.plots.contacts import draw_top_view
+from balancectl.analysis.plots.contacts import draw_top_view, endpoint_handles
 from balancectl.analysis.plots.data import RunData, joint_error_norm, momentum_error
 from balancectl.analysis.plots.style import (
     AXIS_COLORS,
@@ -28,11 +28,14 @@ def _metrics_text(run: RunData) -> str:
     metrics = run.log.metrics
     if not metrics:
         return "no /metrics in this log"
+    from balancectl.analysis.metrics import METRIC_UNITS
+
     lines = []
     for key in sorted(metrics):
         value = metrics[key]
         if isinstance(value, float):
-            text = f"{value:.4g}"
+            units = METRIC_UNITS.get(key, "")
+            text = f"{value:.4g}" + (f" {units}" if units and units != "-" else "")
         else:
             text = str(value)
             if len(text) > METRIC_TEXT_CHARS:  # e.g. the list of joints that met a limit
@@ -114,7 +117,7 @@ def summary_figure(run: RunData) -> Figure:
     legend(ax_f, fontsize=8)
 
     draw_top_view(ax_top, run, compact=True)
-    legend(ax_top, outside=True, fontsize=8)
+    legend(ax_top, endpoint_handles(ax_top), outside=True, fontsize=8)
 
     ax_m.axis("off")
     ax_m.text(0.0, 1.0, _metrics_text(run), family="monospace", fontsize=8.5, va="top",

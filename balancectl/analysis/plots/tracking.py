@@ -3,8 +3,11 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from balancectl.analysis.plots.data import RunData, joint_error_norm, joint_groups, momentum_error
 from balancectl.analysis.plots.style import (
@@ -106,6 +109,17 @@ def com_figure(run: RunData) -> Figure:
     return fig
 
 
+def torque_limits(run: RunData) -> dict[str, float]:
+    """[N m] each joint's torque limit from ``models/<robot>.yaml`` (empty when unreadable)."""
+    from balancectl.errors import BalancectlError
+    from balancectl.model.config import load_robot_config
+
+    try:
+        return dict(load_robot_config(str(run.attrs.get("robot", ""))).torque_limits)
+    except BalancectlError:
+        return {}
+
+
 def joint_torque_figure(run: RunData) -> Figure:
     """Applied joint torques, one panel per limb."""
     groups = joint_groups(run.joint_names, run.limbs)
@@ -113,12 +127,25 @@ def joint_torque_figure(run: RunData) -> Figure:
     units = run.units("control/joint_torques", "N m")
     fig = new_figure(10.0, max(4.0, 1.9 * len(groups) + 1.0))  # one group: all joints
     axes = np.atleast_1d(fig.subplots(len(groups), 1, sharex=True))
+    limits = torque_limits(run)
     for k, (ax, (group, idx)) in enumerate(zip(axes, groups.items(), strict=True)):
+        extra: list[Any] = []
         for n, i in enumerate(idx):
             if tau is not None:
                 ax.plot(run.t, tau[:, i], color=f"C{n}", lw=1.0, label=run.joint_names[i])
+        # each joint's limit +-tau_max (models/<robot>.yaml torque_limits), in its colour, dotted:
+        # how near the torques come to their limits, in one view
+        drawn = False
+        for n, i in enumerate(idx):
+            lim = limits.get(run.joint_names[i])
+            if lim is not None and tau is not None:
+                for sign in (1, -1):
+                    ax.axhline(sign * lim, color=f"C{n}", ls=":", lw=0.9)
+                drawn = True
+        if drawn:
+            extra.append(Line2D([], [], color="0.3", ls=":", label="torque limit ±τ_max"))
         time_axis(ax, run, f"{group} [{units}]", last=k == len(groups) - 1)
-        legend(ax, event_handles(run) if k == 0 else (), outside=True, fontsize=7)
+        legend(ax, [*extra, *(event_handles(run) if k == 0 else ())], outside=True, fontsize=7)
     if tau is None:
         note(axes[0], "no control/joint_torques in this log")
     fig.suptitle(run.title("Applied joint torques"))

@@ -1,0 +1,1 @@
+"""Looking at runs: the 3-D replay (viser) and its robot meshes."""
