@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test demo docs lint bench bench-engines clean
+.PHONY: help setup test demo docs lint bench bench-engines clean browser
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
@@ -16,7 +16,20 @@ $(STAMP): pyproject.toml setup.py balancectl/controllers/_momentum_kernel.c bala
 	$(BIN)/pip install --quiet -e '.[dev,video,pandas,rlv]'
 	touch $(STAMP)
 
-setup: $(STAMP) ## make .venv and install balancectl with its dev and test extras
+setup: $(STAMP) browser ## make .venv and install balancectl with its dev and test extras
+
+# Debian packages some tests use: chromium (the browser tests, tests/test_replay.py and
+# tests/test_report.py, look at pages with it headless) and hdf5-tools (tests/test_log_repair.py
+# checks the repair's superblock against h5clear). Installed with apt when root; otherwise a
+# message, and those tests skip saying how.
+browser: ## install Debian's chromium and hdf5-tools for the tests that use them (needs root)
+	@if command -v chromium >/dev/null 2>&1 && command -v h5clear >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium hdf5-tools; \
+	else \
+		echo "note: chromium or hdf5-tools is missing and this is not root: the browser tests and"; \
+		echo "      the h5clear check will be skipped. As root: apt-get install -y chromium hdf5-tools"; \
+	fi
 
 test: setup ## run the whole test suite
 	$(BIN)/pytest -q

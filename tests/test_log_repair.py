@@ -203,7 +203,10 @@ def test_runlog_says_why_a_repair_failed(tmp_path: Path, monkeypatch: pytest.Mon
     assert_plain_h5py_reads_every_row(path, rows)
 
 
-@pytest.mark.skipif(shutil.which("h5clear") is None, reason="h5clear (Debian hdf5-tools) absent")
+@pytest.mark.skipif(  # CI installs it (make browser): there a missing h5clear fails
+    shutil.which("h5clear") is None and not os.environ.get("CI"),
+    reason="h5clear (Debian hdf5-tools) absent: apt-get install hdf5-tools",
+)
 def test_the_superblock_rewrite_is_what_h5clear_writes(tmp_path: Path) -> None:
     """On the crafted stale-EOA log, clearing the flags and raising the end of allocation to the
     file size gives the very bytes of ``h5clear -s --increment=0`` (HDF5's own tool)."""

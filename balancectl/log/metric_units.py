@@ -21,14 +21,14 @@ METRIC_UNITS: dict[str, str] = {
     "joint_error_norm_max": "rad",
     "com_error_rms": "m",
     "com_error_max": "m",
-    "momentum_error_rms": "kg m/s | kg m^2/s",
+    "momentum_error_rms": "kg m/s; kg m^2/s",
     "momentum_linear_error_rms": "kg m/s",
     "momentum_angular_error_rms": "kg m^2/s",
     "cop_margin_min": "m",
     "joint_limit_fraction": "",
     "joints_at_limit": "",
     "recovery_time": "s",
-    "real_time_factor": "x",
+    "real_time_factor": "",  # simulated s per wall-clock s
     "wall_time": "s",
 }
 
