@@ -157,3 +157,17 @@ def test_python_api_names():
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=LIMIT
     )
     assert proc.returncode == 0, proc.stderr
+
+
+def test_compare_json_is_the_table_alone(short_log, tmp_path):
+    """``compare --json`` on two logs: stdout is compare.json's table and nothing else; the
+    human table (without --json) prints metrics with units in their labels and n/a for NaN."""
+    out, _ = short_log
+    proc = _cli("compare", str(out), str(out), "--out", str(tmp_path / "c"), "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    written = json.loads((tmp_path / "c" / "compare.json").read_text())
+    assert data == written
+    text = _cli("compare", str(out), str(out), "--out", str(tmp_path / "d"))
+    assert "cop_margin_min [m]" in text.stdout and "n/a" in text.stdout
+    assert " nan " not in text.stdout

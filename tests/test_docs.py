@@ -16,6 +16,7 @@ from balancectl.scenario import json_schema
 
 ROOT = Path(__file__).resolve().parents[1]
 LINK = re.compile(r"\]\(([^)\s]+)\)")
+OUTSIDE = re.compile(r"\.\./shared|\.\./\.\./")  # a path a clone does not have (DESIGN.md was one)
 
 
 @pytest.fixture(scope="module")
@@ -119,4 +120,16 @@ def test_no_link_leaves_the_repository() -> None:
             resolved = (page.parent / path).resolve()
             if "://" in target or not resolved.is_relative_to(ROOT) or not resolved.exists():
                 bad.append(f"{page.relative_to(ROOT)}: {target}")
+        bad += [f"{page.relative_to(ROOT)}: {m}" for m in OUTSIDE.findall(page.read_text())]
     assert bad == []
+
+
+def test_readme_is_a_front_door():
+    """README.md: at most 200 lines, and every doc page it points to is in the site's toctree
+    (docs/index.md), so the built site holds what the README promises."""
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 200
+    index = (ROOT / "docs" / "index.md").read_text()
+    for target in LINK.findall(readme):
+        if target.startswith("docs/") and target.endswith(".md") and "/reference/" not in target:
+            assert target[len("docs/") : -len(".md")] in index, target

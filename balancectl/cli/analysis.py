@@ -62,6 +62,7 @@ def compare_and_report(
     scheduler: str | None = None,
     log_y: bool | None = None,
     replay: bool = False,
+    json_out: bool = False,
 ) -> int:
     console = _console()
     if not inputs:
@@ -129,10 +130,16 @@ def compare_and_report(
     if result.ensembles:
         from balancectl.experiments.ensemble import ensemble_table
 
-        table = ensemble_table(result.ensembles).to_rich()
-        Console(width=_table_width(len(result.ensembles))).print(table)
+        table = ensemble_table(result.ensembles)
+        width = _table_width(len(result.ensembles))
     else:
-        Console(width=_table_width(len(result.runs.entries))).print(result.runs.table().to_rich())
+        table, width = result.runs.table(), _table_width(len(result.runs.entries))
+    if json_out:  # the table's JSON (compare.json's, or compare_ensemble.json's) alone on stdout
+        from balancectl.cli.output import json_text
+
+        print(json_text(table.to_json_data()))
+    else:
+        Console(width=width).print(table.to_rich())
     for path in result.written:
         console.print(f"wrote {path}")
     statuses = [r.status for r in result.runs.entries]

@@ -307,6 +307,9 @@ def compare_cmd(
             "--replay", help="also save each run's 3-D replay (run.viser beside its log), linked"
         ),
     ] = False,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="the metric table as JSON on stdout (as compare.json)")
+    ] = False,
 ) -> None:
     """Run variants of a scenario in parallel (or take finished logs); table of /metrics, overlays,
     report.html."""
@@ -325,6 +328,7 @@ def compare_cmd(
             scheduler=scheduler,
             log_y=log_y,
             replay=replay,
+            json_out=json_out,
         )
     )
 

@@ -75,16 +75,28 @@ def csv_value(v: Any) -> str:
 
 
 def rich_cell(metric: str, v: Any) -> str:
-    """A value for a rich table cell: ``-`` for none, 4 significant digits, status in colour."""
+    """A value for a rich table cell: ``n/a`` where the metric does not apply (missing or NaN),
+    4 significant digits, status in colour (the units are in the row's or column's label)."""
     if v is None:
-        return "-"
+        return "n/a"
     if isinstance(v, bool):
         return "[red]yes[/red]" if (v and metric == "fell") else ("yes" if v else "no")
     if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.4g}"
+        return "n/a" if math.isnan(v) else f"{v:.4g}"
     if metric == "status" and v != "completed":
         return f"[red]{v}[/red]"
     return str(v)
+
+
+def _with_units(label: str) -> str:
+    """A metric's row label with its units (``cop_margin_min [m]``, the bracket escaped from rich's
+    markup); other labels as they are."""
+    from rich.markup import escape
+
+    from balancectl.log.metric_units import metric_units
+
+    units = metric_units(label)
+    return escape(f"{label} [{units}]") if units else label
 
 
 @dataclass(frozen=True)
@@ -170,7 +182,7 @@ class ResultTable:
             for r in shown:
                 table.add_column(str(head.get(r)), justify="right", overflow="fold")
             for c in cols:
-                table.add_row(c.header or c.name, *(c.text(r) for r in shown))
+                table.add_row(_with_units(c.header or c.name), *(c.text(r) for r in shown))
         else:
             for c in cols:
                 table.add_column(c.header or c.name, justify=c.justify, overflow="fold")  # type: ignore[arg-type]
