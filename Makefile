@@ -34,8 +34,9 @@ browser: ## install Debian's chromium and hdf5-tools for the tests that use them
 test: setup ## run the whole test suite
 	$(BIN)/pytest -q
 
-demo: setup ## the main job: reproduce the papers' figures into results/demo/
+demo: setup ## the main job: reproduce the papers' figures into results/demo/, then the docs with its verdicts
 	$(BIN)/python -m balancectl.demo
+	$(MAKE) --no-print-directory docs
 
 docs: setup ## the documentation site -> results/docs/index.html (warnings are errors)
 	$(BIN)/python -m sphinx -W --keep-going -q -b html docs results/docs

@@ -133,3 +133,33 @@ def test_readme_is_a_front_door():
     for target in LINK.findall(readme):
         if target.startswith("docs/") and target.endswith(".md") and "/reference/" not in target:
             assert target[len("docs/") : -len(".md")] in index, target
+
+
+def test_paper_pages_take_their_verdicts_from_the_demo(tmp_path):
+    """The paper pages' verdict tables are generated from ``make demo``'s claims.json (written by
+    the demo's report beside index.md), each claim on its paper's page, never copied by hand."""
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    import balancectl_docs
+
+    from balancectl.studies.claims import Claim
+    from balancectl.studies.report import write_claims_json
+
+    nava = Claim("Nava Fig. 3", "classical grows", "0.096 -> 0.239 rad", True)
+    kana = Claim("Kanamiya Sec. 7", "collocated flattens", "diverged 5/5", False)
+    rows = [
+        (
+            "Nava Fig. 3",
+            nava.statement,
+            "1000 Hz, no joint damping",
+            {"pybullet": nava, "mujoco": nava},
+        ),
+        ("Kanamiya Sec. 7", kana.statement, "1000 Hz, D = 1 N m s/rad", {"pybullet": kana}),
+    ]
+    path = tmp_path / "claims.json"
+    write_claims_json(path, ["pybullet", "mujoco"], rows, 600.0)
+    page = balancectl_docs.claims_markdown("nava2016", path)
+    assert "| Nava Fig. 3 | classical grows | 1000 Hz, no joint damping |" in page
+    assert page.count("**agrees**") == 2 and "Kanamiya" not in page and "| yes |" in page
+    other = balancectl_docs.claims_markdown("kanamiya2018", path)
+    assert "**disagrees**" in other and "not run" in other and "Nava" not in other
+    assert "No `make demo` output" in balancectl_docs.claims_markdown("nava2016", tmp_path / "x")

@@ -40,6 +40,36 @@ def _not_run(engine: str) -> str:
     return f"not run on {engine}"
 
 
+CLAIMS_JSON = "claims.json"  # beside index.md: the claims table as data (the docs' paper pages)
+
+
+def write_claims_json(path: Path, engines: list[str], rows: list, wall: float) -> None:
+    """The claims table as JSON: per row its source, claim, plant and, per engine, what was
+    measured and the verdict; the docs build reads it into each paper's page
+    (docs/_ext/balancectl_docs.py), so that no verdict there is copied by hand."""
+    import json
+
+    data = {
+        "wall_time_min": round(wall / 60, 2),
+        "engines": engines,
+        "claims": [
+            {
+                "source": source,
+                "claim": statement,
+                "plant": plant,
+                "engines": {
+                    e: {"measured": c.measured, "verdict": c.verdict}
+                    for e, c in by.items()
+                    if e in engines
+                },
+                "engines_agree": _agree_cell(by, engines).strip("*"),
+            }
+            for source, statement, plant, by in rows
+        ],
+    }
+    path.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
+
+
 def write_index(out: Path, sections: list[Section], wall: float) -> None:
     md = [
         "# balancectl demo",
@@ -66,6 +96,7 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         for caption, path in s.figures:
             md += [f"![{caption}]({path.relative_to(out)})", f"*{caption}*", ""]
     (out / "index.md").write_text("\n".join(md) + "\n")
+    write_claims_json(out / CLAIMS_JSON, engines, rows, wall)
 
     from balancectl.report.demo_page import write_demo_index
 

@@ -292,6 +292,55 @@ def cli_markdown() -> str:
     return "\n".join(out) + "\n"
 
 
+# --- the demo's verdicts ----------------------------------------------------------------------
+
+# Which claims belong to which paper page: the claim's source starts with one of these.
+PAPER_SOURCES = {
+    "nava2016": ("Nava", "README (explanation)"),
+    "kanamiya2018": ("Kanamiya",),
+}
+
+
+def demo_claims_path() -> Path:
+    """Where ``make demo`` leaves its claims (studies/report.py ``CLAIMS_JSON``)."""
+    from balancectl.paths import results_dir
+    from balancectl.studies.report import CLAIMS_JSON
+
+    return results_dir() / "demo" / CLAIMS_JSON
+
+
+def claims_markdown(paper: str, path: Path) -> str:
+    """The verdicts of ``paper``'s claims from the last ``make demo`` (a row per claim and plant,
+    a verdict per engine), or how to make them when there is no demo output."""
+    import json
+
+    if not path.is_file():
+        return (
+            "*No `make demo` output was found when these pages were built: `make demo` runs every "
+            "claim and rebuilds this site with its verdicts.*\n"
+        )
+    data = json.loads(path.read_text())
+    engines = data["engines"]
+    head = ["source", "claim", "plant", *(f"{e}: measured" for e in engines)]
+    head += [f"{e}: verdict" for e in engines] + ["engines agree"]
+    lines = [
+        f"From the last `make demo` ({data['wall_time_min']:g} min; `results/demo/claims.json`):",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + " --- |" * len(head),
+    ]
+    for row in data["claims"]:
+        if not row["source"].startswith(PAPER_SOURCES[paper]):
+            continue
+        by = row["engines"]
+        cells = [row["source"], row["claim"], row["plant"]]
+        cells += [by[e]["measured"] if e in by else "not run" for e in engines]
+        cells += [f"**{by[e]['verdict']}**" if e in by else "—" for e in engines]
+        cells.append(row["engines_agree"])
+        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 # --- Sphinx hook ---------------------------------------------------------------------------------
 
 
@@ -309,6 +358,10 @@ def generate(out_dir: Path) -> list[Path]:
         "scenario_keys.md": scenario_markdown(json_schema()),
         "log_layout.md": log_markdown(),
         "cli.md": cli_markdown(),
+        **{
+            f"claims_{paper}.md": claims_markdown(paper, demo_claims_path())
+            for paper in PAPER_SOURCES
+        },
     }
     paths = []
     for name, text in pages.items():
