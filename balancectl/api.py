@@ -2,12 +2,14 @@
 
     from balancectl import load_scenario, run, compare, RunLog
 
-    loaded = load_scenario("scenarios/nava_two_feet.yaml", ["duration=2", "controller.gains.K_p=5"])
-    result = run(loaded, out="results/mine/run.h5")      # RunResult: status, log path, metrics
-    log = RunLog(result.log_path)                         # read any signal back
-    log.signal("momentum/centroidal")                     # (T, 6) array
+    loaded = load_scenario("scenarios/nava_two_feet.yaml",
+                           ["duration=2", "controller.gains.kp_com=[40,40,10]"])
+    result = run(loaded, out="results/mine/run.h5")      # RunResult: status, path, metrics
+    with RunLog(result.path) as log:                      # read any signal back
+        H = log["momentum/centroidal"]                    # (T, 6) array
     cmp = compare("scenarios/nava_two_feet.yaml", ["controller.variant=classical,corrected"],
-                  out="results/mine_cmp")                 # both variants in parallel, one table
+                  overrides=["duration=2"], out="results/mine_cmp")
+    cmp.runs.table().to_json_data()                       # every metric of both runs
 
 Everything here is the library the command line calls (``balancectl run`` is :func:`run`,
 ``balancectl compare`` is :func:`compare`); errors are :class:`balancectl.errors.BalancectlError`
@@ -53,7 +55,7 @@ def run(
             raise TypeError("overrides apply to a scenario path; pass them to load_scenario")
         loaded = scenario
     else:
-        loaded = load_scenario(scenario, overrides)
+        loaded = load_scenario(Path(scenario), overrides)
     return _run(loaded, Path(out) if out is not None else None, force=force)
 
 

@@ -109,14 +109,19 @@ def resolve_log_path(loaded: LoadedScenario, out: Path | None) -> Path:
 def joint_damping(sc: Any, robot: Robot) -> np.ndarray:
     """The scenario's ``plant.joint_damping`` as D [N m s/rad] per joint, in the YAML's order:
     'urdf' = the prepared URDF's ``<dynamics damping>``; a number on every joint; a mapping
-    overrides the URDF's value of the joints it names."""
+    overrides the URDF's value of the joints it names (a name that is not a joint of the robot:
+    a scenario error naming the key, made file:line by ``check_scenario``)."""
     setting = sc.plant.joint_damping
     if isinstance(setting, str):  # 'urdf' (the schema allows no other string)
         return robot.urdf_joint_damping.copy()
     if isinstance(setting, dict):
         d = robot.urdf_joint_damping.copy()
+        joints = list(robot.config.joints)
         for joint, value in setting.items():
-            d[robot.config.joints.index(joint)] = value
+            if joint not in joints:
+                error = UnknownNameError("joint", joint, joints, where=f"robot {sc.robot}")
+                raise ScenarioError(f"plant.joint_damping.{joint}: {error}")
+            d[joints.index(joint)] = value
         return d
     return np.full(robot.n, float(setting))
 

@@ -20,13 +20,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from balancectl import RunLog, load_scenario, run  # noqa: E402
+from balancectl.model.config import load_robot_config  # noqa: E402
 from balancectl.paths import scenarios_dir  # noqa: E402
 
 SCENARIO = scenarios_dir() / "nava_two_feet.yaml"
 DURATION = 2.0  # [s]
-# The CoM position gain K_i^L of Nava et al. 2016 eq. (11a) [1/s^2] per axis: iCub's default in
-# models/icub.yaml (the public robotology torque-balancing values).
-KP_COM = [50.0, 50.0, 10.0]
+# The CoM position gain K_i^L of Nava et al. 2016 eq. (11a) [1/s^2] per axis: iCub's default,
+# read from models/icub.yaml (the public robotology torque-balancing values).
+KP_COM = [float(k) for k in load_robot_config("icub").gains("momentum")["kp_com"]]
 
 
 def main(out: Path) -> Path:

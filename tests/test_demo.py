@@ -9,7 +9,7 @@ from balancectl import demo
 
 
 def _plant_ok(cell: str) -> bool:
-    """A plant cell as demo.plant_label writes it: '<rate> Hz, <joint damping>'."""
+    """A plant cell as balancectl.studies.runs.plant_label writes it: '<rate> Hz, <joint damping>'."""
     return re.fullmatch(r" \d+(\.\d+)? Hz, (no joint damping|D = [^|]+) ", cell) is not None
 
 

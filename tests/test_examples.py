@@ -28,3 +28,27 @@ def test_compare_gain_example(tmp_path):
             rms[label] = float(line.rsplit("RMS", 1)[1].split()[0])
     assert set(rms) == {"kp_com as given", "kp_com / 4"}
     assert rms["kp_com / 4"] >= rms["kp_com as given"]
+
+
+def _python_blocks(page: Path) -> list[str]:
+    import re
+
+    return re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
+
+
+def test_the_python_snippets_of_the_readme_and_getting_started_run(tmp_path):
+    """Each ```python block of README.md and docs/getting-started.md runs as written (from a
+    folder holding the shipped scenarios, as a checkout does)."""
+    root = EXAMPLES.parent
+    (tmp_path / "scenarios").symlink_to(root / "scenarios")
+    blocks = [
+        *_python_blocks(root / "README.md"),
+        *_python_blocks(root / "docs" / "getting-started.md"),
+    ]
+    assert len(blocks) >= 2
+    for code in blocks:
+        proc = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path
+        )
+        assert proc.returncode == 0, code + proc.stderr[-2000:]
+        assert "completed" in proc.stdout

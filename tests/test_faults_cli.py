@@ -374,13 +374,13 @@ def test_run_of_a_scenario_validate_refuses_exits_2_with_file_and_line(tmp_path:
 
 
 def test_the_rigid_engine_servo_is_refused_where_the_engine_has_none(tmp_path: Path) -> None:
-    """The table of sim/engine_options.py holds the engines whose plant implements its own
+    """The table of engine_options.py holds the engines whose plant implements its own
     position servo (Plant.apply_position_servo overridden), and validate refuses
     rigid_engine on the others with file:line."""
     from typing import get_args
 
+    from balancectl.engine_options import POSITION_SERVO_ENGINES
     from balancectl.scenario.schema import PlantEngine
-    from balancectl.sim.engine_options import POSITION_SERVO_ENGINES
     from balancectl.sim.plant import Plant, engine_installed, plant_class
 
     for engine in get_args(PlantEngine):

@@ -100,8 +100,10 @@ def test_unknown_joint_and_bad_values_name_file_line_and_key(tmp_path):
         "    l_knee: 0.5\n"
         "    l_kne: 1.0\n"
     )
+    from balancectl.runner import check_scenario  # names against the robot: validate's 2nd pass
+
     with pytest.raises(InvalidScenarioError) as err:
-        load_scenario(f)
+        check_scenario(load_scenario(f))
     text = str(err.value)
     assert "s.yaml:5 plant.joint_damping.l_kne:" in text and "unknown joint 'l_kne'" in text
     for value, key in (("-1", ""), ("abc", ""), ("{l_knee: -2}", ".l_knee")):

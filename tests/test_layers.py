@@ -118,11 +118,9 @@ def test_no_import_circle_between_modules():
 # Private names imported across modules before this test, in packages other owners are reworking
 # (issue 22's controllers and log items, issue 20's scenario items); nothing may join them.
 KNOWN_PRIVATE = {
-    "balancectl.controllers.momentum imports balancectl.controllers.wrench_qp._solve_daqp",
     "balancectl.controllers.momentum_raw imports balancectl.model.pinocchio_model._LWA",
     "balancectl.controllers.ramv_raw imports balancectl.model.pinocchio_model._LWA",
     "balancectl.log.reader imports balancectl.log.writer._abandon",
-    "balancectl.scenario.loader imports balancectl.scenario.yaml_reader._too_large",
 }
 
 

@@ -251,6 +251,10 @@ def sweep_and_report(
     or whose worker died, 130 interrupted (re-run the same command to resume)."""
     console = _console()
     try:
+        from balancectl.scenario.yaml_reader import read_capped
+
+        # a FIFO, a device, a folder or an oversized file: refused before Dask is even imported
+        read_capped(scenario, str(scenario))
         from balancectl.experiments.sweep import (
             DEFAULT_PLOTS,
             is_sweep_file,

@@ -219,8 +219,12 @@ def validate_cmd(
     ] = False,
 ) -> None:
     """Check scenario files; print every error as file:line key: message. Exit 0 (valid) or 2."""
-    from balancectl.runner import check_scenario
     from balancectl.scenario import validate_files
+
+    def check_scenario(loaded):  # the runner (Pinocchio) imported only for a file that parsed
+        from balancectl.runner import check_scenario as check
+
+        check(loaded)
 
     issues = validate_files(files, check=check_scenario)
     if json_out:

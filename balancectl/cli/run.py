@@ -35,10 +35,10 @@ def run_and_report(
     """Run, show progress on stderr, print the summary (or ``--json``) on stdout; the exit code."""
     console = exits_console()
     try:
-        from balancectl.runner import run
         from balancectl.scenario import load_scenario
 
-        loaded = load_scenario(scenario, sets)
+        loaded = load_scenario(scenario, sets)  # a bad file fails before Pinocchio is imported
+        from balancectl.runner import run
     except BaseException as exc:  # Ctrl-C and SIGTERM too (one line, 130 / 143)
         return failure(console, exc)
     try:

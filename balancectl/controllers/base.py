@@ -65,7 +65,7 @@ class Controller(ABC):
     (balancectl/controllers/__init__.py CONTROLLERS) names both; the runner finds the class with
     :func:`balancectl.controllers.controller_class`. What it logs under ``/controller`` and the
     figures that draw it are declared beside its settings model (``signals``, ``plots``:
-    balancectl/controllers/signals.py); the log schema, ``plot`` and ``compare`` ask for them."""
+    balancectl/signals.py); the log schema, ``plot`` and ``compare`` ask for them."""
 
     type_name: ClassVar[str]
     settings_model: ClassVar[type[SettingsModel]]

@@ -140,7 +140,7 @@ from balancectl.model.state import RobotState
 
 RAV_MODES: tuple[str, ...] = typing.get_args(RamvSettings.model_fields["rav"].annotation)
 # roll_collocated_switched: eq. (22) while the stance soles are tilted by more than this [deg]
-# (the flat criterion of analysis/claims.time_to_flat), eq. (19) otherwise.
+# (the flat criterion of studies/kanamiya2018/claims.py time_to_flat), eq. (19) otherwise.
 RAV_SWITCH_DEG = 0.5
 # controller.kernel: the tick's two code paths (RamvController.evaluate_fast, .evaluate_reference)
 KERNELS = ("fast", "reference")

@@ -400,9 +400,9 @@ def overlay_figures(
         figs["compare_com"] = fig
 
         for overlay in _declared_overlays():
-            drawn = _overlay_figure(runs, groups, colors, overlay)
-            if drawn is not None:
-                figs[overlay.name] = drawn
+            overlay_fig = _overlay_figure(runs, groups, colors, overlay)
+            if overlay_fig is not None:
+                figs[overlay.name] = overlay_fig
         return figs
     finally:
         for log in logs:
@@ -441,9 +441,10 @@ def _overlay_figure(
             if _band(ax, mr, series, color, name):
                 drawn.add(name)
             refs = [r.signal(overlay.reference) if overlay.reference else None for r in mr]
-            k = next((j for j, ref in enumerate(refs) if ref is not None), None)
-            if k is not None and i < refs[k][0].shape[1]:
-                ax.plot(mr[k].t, refs[k][0][:, i], color=color, lw=0.9, ls="--")
+            k = next((j for j, r in enumerate(refs) if r is not None), None)
+            ref = refs[k] if k is not None else None
+            if k is not None and ref is not None and i < ref[0].shape[1]:
+                ax.plot(mr[k].t, ref[0][:, i], color=color, lw=0.9, ls="--")
         for run, color in zip(runs, colors, strict=True):
             _overlay_events(ax, run, color)
         ax.set_ylabel(f"{overlay.symbol} {plots.AXIS_NAMES[i]} [{overlay.units}]")

@@ -49,7 +49,8 @@ def demo_page(
         rows.append(row)
     page_sections = [Section("Claims", tables=[Table(header, rows, id="claims")])]
     for s in sections:
-        title = f"{s.title} ({s.engine})" if getattr(s, "engine", "") else s.title
+        engine = getattr(s, "engine", "")
+        title = f"{s.title} ({engine})" if engine and not s.title.endswith(engine) else s.title
         claims = [
             [
                 c.source,

@@ -34,13 +34,13 @@ from balancectl.scenario.yaml_reader import (  # noqa: F401  (re-exported)
     LineMap,
     Location,
     StrictLoader,
-    _too_large,
     display_path,
     dotted,
     expanded_size,
     not_regular,
     parse_yaml,
     read_capped,
+    too_large,
 )
 
 

@@ -50,6 +50,7 @@ from balancectl.controllers.references_settings import (  # noqa: F401  (re-expo
     SwingReference,
     SwingSinusoid,
 )
+from balancectl.engine_options import engine_option_issues
 from balancectl.errors import ScenarioError, UnknownNameError
 from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabulary)
     Boolean,
@@ -67,7 +68,6 @@ from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabu
     show,
 )
 from balancectl.paths import MAX_NAME_CHARS, available_robots, is_plain_name, models_dir
-from balancectl.sim.engine_options import engine_option_issues
 
 # A ratio of rates (physics steps per control or log tick) counts as whole within this. [-]
 RATE_RATIO_TOL = 1e-9
@@ -379,20 +379,6 @@ class Scenario(_Model):
             raise fail(f"{error} (the *.yaml files in {models_dir()})")
         return robot
 
-    @model_validator(mode="after")
-    def _damped_joints_exist(self) -> Scenario:
-        """plant.joint_damping's mapping names joints of the robot."""
-        damping = self.plant.joint_damping
-        if isinstance(damping, dict):
-            from balancectl.model.config import load_robot_config
-
-            joints = load_robot_config(self.robot).joints
-            for joint in damping:
-                if joint not in joints:
-                    error = UnknownNameError("joint", joint, joints, where=f"robot {self.robot}")
-                    raise fail(str(error), key=f"/plant.joint_damping.{joint}")
-        return self
-
     @field_validator("dt_sim")
     @classmethod
     def _duration_holds_a_step(cls, dt_sim: float, info: ValidationInfo) -> float:
@@ -448,7 +434,7 @@ class Scenario(_Model):
 
     @model_validator(mode="after")
     def _engine_accepts_the_options(self) -> Scenario:
-        """Options the chosen engine cannot honour (sim/engine_options.py), refused here so that
+        """Options the chosen engine cannot honour (engine_options.py), refused here so that
         ``validate`` finds them with file:line before any engine starts."""
         c = self.contact
         servo = getattr(self.controller, "servo", None)

@@ -104,7 +104,7 @@ def read_capped(path: Path, file: str) -> str:
             message = f"cannot read: {not_regular(file, st.st_mode)}"
             raise InvalidScenarioError([ScenarioIssue(file, None, "", message)])
         if st.st_size > MAX_FILE_BYTES:
-            raise InvalidScenarioError([_too_large(file, st.st_size)])
+            raise InvalidScenarioError([too_large(file, st.st_size)])
         chunks: list[bytes] = []
         left = MAX_FILE_BYTES + 1  # one byte more than allowed: a file that grew is seen
         while left > 0:
@@ -120,7 +120,7 @@ def read_capped(path: Path, file: str) -> str:
         os.close(fd)
     data = b"".join(chunks)
     if len(data) > MAX_FILE_BYTES:
-        raise InvalidScenarioError([_too_large(file, len(data))])
+        raise InvalidScenarioError([too_large(file, len(data))])
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -146,7 +146,7 @@ def parse_yaml(text: str, file: str) -> tuple[Any, LineMap]:
     """Parse one YAML document; return the data and the line of every mapping key and sequence
     item. Raises InvalidScenarioError for syntax errors and duplicate keys (all of them)."""
     if len(text) > MAX_FILE_BYTES:
-        raise InvalidScenarioError([_too_large(file, len(text))])
+        raise InvalidScenarioError([too_large(file, len(text))])
     depth = _flow_depth(text)
     if depth > MAX_DEPTH:
         message = f"invalid YAML: [ and {{ nested {depth} deep; the limit is {MAX_DEPTH}"
@@ -201,7 +201,7 @@ def _flow_depth(text: str) -> int:
     return deepest
 
 
-def _too_large(file: str, size: int) -> ScenarioIssue:
+def too_large(file: str, size: int) -> ScenarioIssue:
     return ScenarioIssue(
         file, None, "", f"{size} bytes; a scenario file may have at most {MAX_FILE_BYTES}"
     )

@@ -47,11 +47,11 @@ if not os.environ.get("DISPLAY"):
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from balancectl.engine_options import engine_option_issues  # noqa: E402
 from balancectl.errors import BalancectlError, SimulationError, UnknownNameError  # noqa: E402
 from balancectl.model.robot import Robot  # noqa: E402
 from balancectl.model.rotations import rpy_to_matrix  # noqa: E402
 from balancectl.model.state import RobotState, quat_rows, unit_quat  # noqa: E402
-from balancectl.sim.engine_options import engine_option_issues  # noqa: E402
 from balancectl.sim.plant import FootContact, Plant, PlantError, PlantOptions  # noqa: E402
 
 # Contact and constraint softness. MuJoCo's constraints are soft by design: each one is a
@@ -119,9 +119,14 @@ class MuJoCoPlant(Plant):
         for j in spec.joints:
             # MuJoCo's damping is a polynomial in the joint velocity (linear, then higher terms):
             # the linear coefficient is options.joint_damping, the rest 0 (not the import's)
-            coeffs = np.zeros_like(np.asarray(j.damping, dtype=float))
-            coeffs[0] = damping.get(j.name, 0.0)
-            j.damping = coeffs
+            # (older MuJoCo: a scalar, the linear coefficient alone)
+            d = damping.get(j.name, 0.0)
+            if np.ndim(j.damping) == 0:
+                j.damping = d
+            else:
+                coeffs = np.zeros_like(np.asarray(j.damping, dtype=float))
+                coeffs[0] = d
+                j.damping = coeffs
             j.frictionloss = 0.0  # a URDF <dynamics friction> (TALOS): dry friction in MuJoCo only
             j.solref_limit = solref
             j.solimp_limit = list(SOLIMP)

@@ -17,15 +17,20 @@ def _cell(text: str) -> str:
 def _claim_rows(
     sections: list[Section],
 ) -> tuple[list[str], list[tuple[str, str, str, dict]]]:
-    """(engines, rows): the claims merged by (source, statement, plant) over the engines, in the
-    order of first appearance; each row's dict maps an engine to its Claim."""
+    """(engines, rows): the claims merged over the engines by (source, statement, plant, section)
+    in the order of first appearance, each statement naming its section (two sections may judge
+    the same claim on different runs: the public gains and the authors' set-up, say); each row's
+    dict maps an engine to its Claim."""
     engines: list[str] = []
     rows: dict[tuple[str, str, str], dict] = {}
     for s in sections:
+        base = s.title.removesuffix(f" — {s.engine}") if s.engine else s.title
+        where = base.rsplit(" — ", 1)[-1]
         for c in s.claims:
             if s.engine and s.engine not in engines:
                 engines.append(s.engine)
-            rows.setdefault((c.source, c.statement, s.plant or "—"), {})[s.engine] = c
+            key = (c.source, f"{c.statement} ({where})", s.plant or "—")
+            rows.setdefault(key, {})[s.engine] = c
     return engines, [(src, st, plant, by) for (src, st, plant), by in rows.items()]
 
 
