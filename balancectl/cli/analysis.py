@@ -60,6 +60,7 @@ def compare_and_report(
     formats: str,
     ensemble: int = 1,
     scheduler: str | None = None,
+    reuse: bool = False,
 ) -> int:
     console = _console()
     if not inputs:
@@ -94,7 +95,10 @@ def compare_and_report(
 
             def progress(outcome, done: int, total: int) -> None:
                 what = outcome.status or f"no log: {outcome.error}"
-                console.print(f"[{done}/{total}] {outcome.variant.label}: {escape(str(what))}")
+                cache = " (from the cache)" if outcome.cached else ""
+                console.print(
+                    f"[{done}/{total}] {outcome.variant.label}: {escape(str(what))}{cache}"
+                )
 
             def announce(variants, processes: int) -> None:
                 console.print(
@@ -113,6 +117,7 @@ def compare_and_report(
                 on_plan=announce,
                 ensemble=ensemble,
                 scheduler=scheduler,
+                reuse=reuse,
             )
     except BaseException as exc:  # mapped to an exit code, or re-raised
         return _failure(console, exc)
@@ -125,6 +130,8 @@ def compare_and_report(
         Console(width=_table_width(len(result.runs.entries))).print(result.runs.table().to_rich())
     for path in result.written:
         console.print(f"wrote {path}")
+    if result.cached:
+        console.print(f"{len(result.cached)} of {len(result.outcomes)} runs from the cache")
     statuses = [r.status for r in result.runs.entries]
     if result.failed:
         for o in result.failed:

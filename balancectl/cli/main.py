@@ -282,6 +282,15 @@ def compare_cmd(
     ] = None,
     workers: Workers = None,
     force: Annotated[bool, typer.Option("--force", help="overwrite existing logs")] = False,
+    reuse: Annotated[
+        bool,
+        typer.Option(
+            "--reuse",
+            help="keep a variant's log already at its path when it is the same run (same "
+            "resolved scenario, git commit and diff, engine versions; completed, fell or "
+            "diverged); run the others again",
+        ),
+    ] = False,
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
     ensemble: Annotated[
         int,
@@ -307,6 +316,7 @@ def compare_cmd(
             formats,
             ensemble,
             scheduler=scheduler,
+            reuse=reuse,
         )
     )
 

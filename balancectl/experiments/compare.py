@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import math
 import os
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -35,15 +34,15 @@ from typing import Any
 import yaml
 
 from balancectl.errors import BalancectlError
-from balancectl.experiments.engine import BatchEngine, LocalEngine, Task, TaskResult, make_engine
+from balancectl.experiments.engine import BatchEngine, LocalEngine, make_engine
 from balancectl.experiments.ensemble import EnsembleStats, ensemble_stats, write_ensembles
+from balancectl.experiments.plan import plan_runs, run_plan
 from balancectl.experiments.table import Column, ResultTable, ordered_metrics
 from balancectl.experiments.variants import (
     Variant,
     VariantOutcome,
     key_label,
     plan_variants,
-    run_variant,
 )
 
 # Keys of the resolved scenario that never name a difference worth a label.
@@ -67,34 +66,20 @@ def run_variants(
     progress: ProgressFn | None = None,
     engine: BatchEngine | None = None,
     scheduler: str | None = None,
+    reuse: bool = False,
 ) -> list[VariantOutcome]:
     """Run every variant on ``engine`` (default: ``workers`` local processes, at most one per
-    variant, ``workers=1`` in this process; with ``scheduler``, Dask: :func:`.engine.make_engine`);
-    the outcomes come back in the order of ``variants``."""
-    scenario = str(Path(scenario).resolve())
-    tasks = [
-        Task(run_variant, (scenario, v.overrides, str(v.log_path), force), "variant", "variant")
-        for v in variants
-    ]
-    outcomes: list[VariantOutcome | None] = [None] * len(variants)
-    done = 0
-
-    def record(i: int, result: TaskResult) -> None:
-        nonlocal done
-        data = result.data or {"status": None, "error": result.error, "wall_time": math.nan}
-        outcomes[i] = VariantOutcome(variants[i], data["status"], data["error"], data["wall_time"])
-        done += 1
-        if progress is not None:
-            progress(outcomes[i], done, len(variants))  # type: ignore[arg-type]
-
+    variant, ``workers=1`` in this process; with ``scheduler``, Dask: :func:`.engine.make_engine`),
+    longest first (:mod:`.plan`); ``reuse``: a variant whose log at its path is the same run
+    (:mod:`.cache`) is taken from it, not run. The outcomes come back in the order of
+    ``variants``."""
+    runs = plan_runs([(scenario, v) for v in variants], reuse)
     if engine is not None:
-        engine.run(tasks, record)
-        return [o for o in outcomes if o is not None]
+        return run_plan(runs, engine, force, progress)
     n = n_processes(workers, len(variants))
     own = make_engine(n, scheduler) if scheduler else LocalEngine(n, in_process=n == 1)
     with own:
-        own.run(tasks, record)
-    return [o for o in outcomes if o is not None]
+        return run_plan(runs, own, force, progress)
 
 
 # ---------------------------------------------------------------------------------- table
@@ -395,6 +380,11 @@ class CompareResult:
     def failed(self) -> list[VariantOutcome]:
         return [o for o in self.outcomes if o.error is not None]
 
+    @property
+    def cached(self) -> list[VariantOutcome]:
+        """The variants taken from the run cache (``reuse=True``), not run."""
+        return [o for o in self.outcomes if o.cached]
+
 
 def compare_logs(
     paths: Sequence[str | os.PathLike[str]],
@@ -438,28 +428,32 @@ def compare_scenario(
     ensemble: int = 1,
     engine: BatchEngine | None = None,
     scheduler: str | None = None,
+    reuse: bool = False,
 ) -> CompareResult:
     """Run the variants of ``scenario`` in parallel, then :func:`compare_logs` on their logs.
     ``on_plan(variants, processes)`` is called once they are validated, before they run.
     ``ensemble`` N > 1: N seeded members per variant (:func:`plan_variants`), summarised as
     median and range (``result.ensembles``, ``compare_ensemble.json``/``.csv``). ``engine``: the
     batch engine to run them on (default: ``workers`` local processes, or Dask with ``scheduler``,
-    made and closed here)."""
+    made and closed here). ``reuse``: a variant whose log already at its path is the same run
+    (the same resolved scenario, code and engine versions: :mod:`.cache`) is not run again
+    (``result.cached``); a log there that is not (another run, interrupted, damaged) is run
+    again and overwritten, without ``force``."""
     from balancectl.analysis.plots import parse_formats
 
     formats = parse_formats(formats)  # a bad format fails before the runs
     variants, out = plan_variants(scenario, varies, sets, out_dir, ensemble)
-    if not force:
+    if not force and not reuse:
         existing = [str(v.log_path) for v in variants if v.log_path.exists()]
         if existing:
             raise BalancectlError(
                 f"{existing[0]} exists ({len(existing)} log(s) in all); pass --force to"
-                " overwrite, or --out another folder"
+                " overwrite, --reuse to keep the logs of the same runs, or --out another folder"
             )
     if on_plan is not None:
         slots = engine.slots() if engine is not None else n_processes(workers, len(variants))
         on_plan(variants, slots)
-    outcomes = run_variants(scenario, variants, workers, force, progress, engine, scheduler)
+    outcomes = run_variants(scenario, variants, workers, force, progress, engine, scheduler, reuse)
     finished = [o for o in outcomes if o.error is None and o.variant.log_path.is_file()]
     if not finished:
         errors = "; ".join(f"{o.variant.label}: {o.error}" for o in outcomes)

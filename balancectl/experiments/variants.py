@@ -50,6 +50,7 @@ class VariantOutcome:
     status: str | None = None  # the run's status; None when the worker failed before a log
     error: str | None = None
     wall_time: float = math.nan  # [s]
+    cached: bool = False  # taken from the run cache (its log already there), not run
 
 
 def key_label(keys: Sequence[str], values: Sequence[Any]) -> str:

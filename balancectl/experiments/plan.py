@@ -1,0 +1,157 @@
+"""A plan of runs, of one scenario or of many: every run known before any starts, the ones the run
+cache (:mod:`.cache`) already holds taken from it, the others sent to one batch engine longest
+first, so that the last run to start is a short one and no core waits on a long run begun late.
+
+    from balancectl.experiments.plan import plan_runs, run_plan
+    runs = plan_runs([(scenario, variant), ...], reuse=True)   # keys and estimates
+    outcomes = run_plan(runs, engine, progress=ProgressLine("demo", engine.slots()))
+
+The estimate of a run's wall time is its physics steps (``duration / dt_sim``) times its plant
+engine's cost per step, :data:`STEP_COST_MS` (``make bench``: the whole loop per physics step, by
+the mean, two-feet momentum controller, README "Performance"); it orders the runs and gives the
+time left, nothing else.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from balancectl.experiments.cache import RunKey, planned_key, reusable
+from balancectl.experiments.engine import BatchEngine, Task, TaskResult
+from balancectl.experiments.variants import Variant, VariantOutcome, run_variant
+
+# [ms] wall time per physics step by plant engine (``make bench``, momentum_two_feet, whole loop,
+# mean, on the 2-core machine: README "Performance"); an engine not listed gets DEFAULT_STEP_COST_MS.
+STEP_COST_MS = {"pybullet": 0.42, "mujoco": 0.30}
+DEFAULT_STEP_COST_MS = 0.5
+
+ProgressFn = Callable[[VariantOutcome, int, int], None]
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One run of a plan: the scenario file, the variant (overrides, log path), its estimated
+    wall time and, when the cache is asked, its key."""
+
+    scenario: str  # absolute path
+    variant: Variant
+    estimate: float  # [s] estimated wall time
+    key: RunKey | None = None  # None: run it whatever is at its path
+
+
+def estimate_wall(scenario: Any) -> float:
+    """[s] the estimated wall time of a run of ``scenario`` (a validated Scenario)."""
+    cost = STEP_COST_MS.get(scenario.plant.engine, DEFAULT_STEP_COST_MS)
+    return scenario.duration / scenario.dt_sim * cost * 1e-3
+
+
+def plan_runs(items: Sequence[tuple[str | Path, Variant]], reuse: bool = False) -> list[PlannedRun]:
+    """The planned runs of ``(scenario file, variant)`` pairs, each loaded (validated) once."""
+    from balancectl.scenario import load_scenario
+
+    out = []
+    for scenario, variant in items:
+        path = str(Path(scenario).resolve())
+        loaded = load_scenario(path, list(variant.overrides))
+        key = planned_key(loaded) if reuse else None
+        out.append(PlannedRun(path, variant, estimate_wall(loaded.scenario), key))
+    return out
+
+
+def run_plan(
+    runs: Sequence[PlannedRun],
+    engine: BatchEngine,
+    force: bool = False,
+    progress: ProgressFn | None = None,
+) -> list[VariantOutcome]:
+    """Every planned run's outcome, in the order of ``runs``: a run with a key whose log is
+    reusable (:func:`.cache.reusable`) is taken from the cache (``outcome.cached``, reported
+    first); the others go to ``engine`` longest estimate first. A run with a key overwrites a
+    stale log at its path (it is the same run's place); one without needs ``force`` for that."""
+    outcomes: list[VariantOutcome | None] = [None] * len(runs)
+    done = 0
+
+    def report(i: int, outcome: VariantOutcome) -> None:
+        nonlocal done
+        outcomes[i] = outcome
+        done += 1
+        if progress is not None:
+            progress(outcome, done, len(runs))
+
+    todo = []
+    for i, r in enumerate(runs):
+        hit = reusable(r.variant.log_path, r.key) if r.key is not None else None
+        if hit is not None and hit.ok:
+            report(i, VariantOutcome(r.variant, hit.status, None, math.nan, cached=True))
+        else:
+            todo.append(i)
+    todo.sort(key=lambda i: -runs[i].estimate)  # stable: equal estimates keep the plan's order
+    tasks = [
+        Task(
+            run_variant,
+            (
+                runs[i].scenario,
+                runs[i].variant.overrides,
+                str(runs[i].variant.log_path),
+                force or runs[i].key is not None,
+            ),
+            "variant",
+            "variant",
+        )
+        for i in todo
+    ]
+
+    def record(k: int, result: TaskResult) -> None:
+        data = result.data or {"status": None, "error": result.error, "wall_time": math.nan}
+        v = runs[todo[k]].variant
+        report(todo[k], VariantOutcome(v, data["status"], data["error"], data["wall_time"]))
+
+    engine.run(tasks, record)
+    return [o for o in outcomes if o is not None]
+
+
+class ProgressLine:
+    """A progress line for a whole plan: ``[demo] 12/80 runs (30 from the cache), 3.2 min,
+    ~6.1 min left``; the time left is the estimate of the runs not done yet over the slots,
+    scaled by how the estimates of the runs done so far compare with the time they took."""
+
+    def __init__(
+        self,
+        runs: Sequence[PlannedRun],
+        slots: int,
+        prefix: str = "[plan]",
+        stream: TextIO | None = None,
+    ) -> None:
+        self.estimates = {r.variant.log_path: r.estimate for r in runs}
+        self.slots = max(1, slots)
+        self.prefix = prefix
+        self.stream = stream or sys.stdout
+        self.t0 = time.perf_counter()
+        self.cached = 0
+        self.ran_estimate = 0.0  # [s] the estimates of the runs simulated so far
+        self.left_estimate = sum(self.estimates.values())
+
+    def __call__(self, outcome: VariantOutcome, done: int, total: int) -> None:
+        est = self.estimates.get(outcome.variant.log_path, 0.0)
+        self.left_estimate -= est
+        if outcome.cached:
+            self.cached += 1
+        else:
+            self.ran_estimate += est
+        elapsed = time.perf_counter() - self.t0
+        rate = elapsed / (self.ran_estimate / self.slots) if self.ran_estimate > 0 else 1.0
+        left = max(0.0, self.left_estimate) / self.slots * rate
+        what = outcome.status or f"no log: {outcome.error}"
+        print(
+            f"{self.prefix} {done}/{total} runs ({self.cached} from the cache), "
+            f"{elapsed / 60:.1f} min, ~{left / 60:.1f} min left: {outcome.variant.log_path} "
+            f"{what}{' (cache)' if outcome.cached else ''}",
+            file=self.stream,
+            flush=True,
+        )

@@ -1,0 +1,169 @@
+"""The run cache (``compare --reuse``, ``make demo``): a run whose log at its path is the same run
+(resolved scenario, code, engine versions; ended by itself, /metrics there) is not run again;
+anything else at its path is."""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import h5py
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from balancectl.cli import app
+from balancectl.experiments import cache, compare
+from balancectl.experiments.engine import LocalEngine
+from balancectl.experiments.plan import plan_runs, run_plan
+from balancectl.experiments.variants import Variant
+from balancectl.log import RunLog, schema
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+ONE_FOOT = SCENARIOS / "nava_one_foot.yaml"
+VARY = ["controller.variant=classical,corrected"]
+SETS = ["duration=0.05"]
+
+
+def _stamp(path: Path) -> tuple[int, int, int]:
+    st = path.stat()
+    return st.st_ino, st.st_mtime_ns, st.st_size
+
+
+def _same(a: dict, b: dict) -> bool:
+    def eq(x, y):
+        return (isinstance(x, float) and math.isnan(x) and math.isnan(y)) or x == y
+
+    return a.keys() == b.keys() and all(eq(a[k], b[k]) for k in a)
+
+
+@pytest.fixture()
+def first(tmp_path):
+    """The two Nava variants, 0.05 s each, in this process."""
+    return compare.compare_scenario(
+        ONE_FOOT, VARY, SETS, tmp_path / "cmp", workers=1, figures=False
+    )
+
+
+def _again(out: Path, sets=SETS):
+    return compare.compare_scenario(ONE_FOOT, VARY, sets, out, workers=1, figures=False, reuse=True)
+
+
+def test_a_reused_run_is_not_simulated_again_and_gives_the_same_metrics(first):
+    """Every log is the same run: none is re-run (same inode, mtime, size), same metrics."""
+    logs = [r.path for r in first.runs.entries]
+    before = [_stamp(p) for p in logs]
+    again = _again(first.out_dir)
+    assert [o.cached for o in again.outcomes] == [True, True]
+    assert [o.status for o in again.outcomes] == ["completed", "completed"]
+    assert [_stamp(p) for p in logs] == before
+    for a, b in zip(first.runs.entries, again.runs.entries, strict=True):
+        assert _same(a.metrics, b.metrics)
+    assert not compare.compare_scenario(  # without --reuse nothing is taken from the cache
+        ONE_FOOT, VARY, SETS, first.out_dir, workers=1, figures=False, force=True
+    ).cached
+
+
+def test_another_set_reruns_and_the_cli_says_how_many_came_from_the_cache(first):
+    """A changed --set gain is another run: both variants run again (their logs replaced); then
+    the CLI with --reuse takes both from the cache and says so."""
+    logs = [r.path for r in first.runs.entries]
+    before = [_stamp(p) for p in logs]
+    again = _again(first.out_dir, [*SETS, "controller.gains.kp_com=[40,40,40]"])
+    assert [o.cached for o in again.outcomes] == [False, False]
+    assert all(_stamp(p) != b for p, b in zip(logs, before, strict=True))
+    with RunLog(logs[0]) as log:
+        assert "kp_com" in "".join(log.provenance["overrides"])
+    args = ["compare", str(ONE_FOOT), "--vary", VARY[0], "--out", str(first.out_dir), "--reuse"]
+    args += [x for s in SETS for x in ("--set", s)]
+    args += ["--set", "controller.gains.kp_com=[40,40,40]", "--workers", "1"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert "2 of 2 runs from the cache" in r.output
+
+
+def _scenario_copy(folder: Path, name: str) -> Path:
+    path = folder / f"{name}.yaml"
+    path.write_text(ONE_FOOT.read_text().replace("name: nava_one_foot", f"name: {name}"))
+    return path
+
+
+def test_changing_one_scenarios_gain_reruns_only_its_runs(tmp_path):
+    """A plan of two scenario files (two runs each); one file's gain is edited: only its two
+    runs run again, the other file's logs are untouched."""
+    a = _scenario_copy(tmp_path, "a")
+    b = _scenario_copy(tmp_path, "b")
+
+    def items():
+        out = []
+        for sc in (a, b):
+            for v in ("classical", "corrected"):
+                overrides = (*SETS, f"controller.variant={v}")
+                log = tmp_path / "logs" / sc.stem / v / "run.h5"
+                out.append((sc, Variant((("variant", v),), overrides, log)))
+        return out
+
+    with LocalEngine(1, in_process=True) as engine:
+        ran = run_plan(plan_runs(items(), reuse=True), engine)
+        assert [o.cached for o in ran] == [False] * 4
+        stamps = [_stamp(o.variant.log_path) for o in ran]
+        gain = "  variant: classical\n  gains:\n    kp_com: [40, 40, 40]\n"
+        b.write_text(b.read_text().replace("  variant: classical\n", gain))
+        again = run_plan(plan_runs(items(), reuse=True), engine)
+    assert [o.cached for o in again] == [True, True, False, False]
+    after = [_stamp(o.variant.log_path) for o in again]
+    assert after[:2] == stamps[:2] and all(
+        x != y for x, y in zip(after[2:], stamps[2:], strict=True)
+    )
+    with RunLog(again[2].variant.log_path) as log:
+        assert yaml.safe_load(log.resolved_yaml)["controller"]["gains"]["kp_com"] == [40] * 3
+
+
+def _set_attr(path: Path, group: str, key: str, value: str) -> None:
+    with h5py.File(path, "r+") as f:
+        (f[group] if group else f).attrs[key] = value
+
+
+def _flip_a_byte(path: Path) -> None:
+    with h5py.File(path, "r") as f:
+        ds = f[schema.TIME]
+        offset = ds.id.get_chunk_info(0).byte_offset
+    with path.open("r+b") as fh:
+        fh.seek(offset + 3)
+        byte = fh.read(1)
+        fh.seek(offset + 3)
+        fh.write(bytes([byte[0] ^ 0xFF]))
+
+
+@pytest.mark.parametrize(
+    "spoil",
+    ["interrupted", "damaged", "other_commit", "other_diff", "no_metrics"],
+)
+def test_a_log_that_is_not_the_same_finished_run_is_run_again(first, tmp_path, spoil):
+    """Interrupted, damaged, from another commit or diff, or without /metrics: run again (the
+    other variant's log is reused)."""
+    log = first.runs.entries[0].path
+    if spoil == "interrupted":
+        _set_attr(log, schema.STATUS_GROUP, schema.STATUS_ATTR_STATUS, "interrupted")
+    elif spoil == "damaged":
+        _flip_a_byte(log)
+        with pytest.raises(Exception, match="damaged log"):
+            RunLog(log)
+    elif spoil == "other_commit":
+        _set_attr(log, "", schema.ATTR_GIT_COMMIT, "0" * 40)
+    elif spoil == "other_diff":
+        _set_attr(log, "", schema.ATTR_GIT_DIFF_SHA256, "0" * 64)
+    else:
+        with h5py.File(log, "r+") as f:
+            del f[schema.METRICS_GROUP]
+    key = plan_runs([(ONE_FOOT, first.outcomes[0].variant)], reuse=True)[0].key
+    verdict = cache.reusable(log, key)
+    assert not verdict.ok
+    keep = tmp_path / "spoiled.h5"
+    shutil.copy(log, keep)
+    again = _again(first.out_dir)
+    assert [o.cached for o in again.outcomes] == [False, True]
+    with RunLog(log) as fresh:
+        assert fresh.status == "completed" and fresh.metrics
+        assert cache.reusable(log, key).ok
