@@ -13,9 +13,18 @@ too (PyBullet's own rigid servo, ``rigid_engine``, is not in the demo).
 
 Sections: the model report; Nava et al. 2016 one foot (Figs. 1, 2, 4, with the appendix's
 eigenvalues), uneven postural gains, two feet (Figs. 3, 5); Kanamiya 2018 RAV modes (Sec. 6) and
-foot-roll recovery (Sec. 7); a rendered replay. Every run goes through ``balancectl compare``'s
-engine, on one batch engine for the whole demo (a process per core). ``BALANCECTL_DEMO_SCALE``
-(default 1) scales the simulated durations (the tests run the demo at a small scale).
+foot-roll recovery (Sec. 7); a rendered replay. ``BALANCECTL_DEMO_SCALE`` (default 1) scales
+the simulated durations (the tests run the demo at a small scale).
+
+One plan for the whole demo: every run of every section on every engine is collected first (each
+study's ``demo_compares``), the runs the run cache already holds are taken from it
+(:mod:`balancectl.experiments.cache`: a log at the run's path from the same resolved scenario,
+code and engine versions, ended by itself), the others go to one batch engine (a process per
+core) longest first, with one progress line per run for the whole plan (runs done / total, time
+left); then the sections are built from the logs (each study's ``demo_sections``, whose compares
+find every run in the cache). ``--fresh`` (``python -m balancectl.demo --fresh``) or
+``BALANCECTL_DEMO_FRESH=1`` runs every run again. index.md says, per section, how many of its runs
+came from the cache.
 """
 
 from __future__ import annotations
@@ -26,14 +35,15 @@ import sys
 import time
 from pathlib import Path
 
-from balancectl.paths import results_dir
+from balancectl.experiments.engine import BatchEngine
+from balancectl.paths import results_dir, scenarios_dir
 from balancectl.studies import kanamiya2018, nava2016
 from balancectl.studies.runs import DemoRuns, Section
 
 # The plant engines every claim is checked on.
 ENGINES = ("pybullet", "mujoco")
-# The studies' demo sections, in the order of index.md.
-STUDIES = (nava2016.demo_sections, kanamiya2018.demo_sections)
+# The studies (each with demo_compares and demo_sections), in the order of index.md.
+STUDIES = (nava2016, kanamiya2018)
 
 
 def engines() -> list[str]:
@@ -43,6 +53,42 @@ def engines() -> list[str]:
 
 def scale() -> float:
     return float(os.environ.get("BALANCECTL_DEMO_SCALE", "1"))
+
+
+def fresh(argv: list[str]) -> bool:
+    """``--fresh`` or ``BALANCECTL_DEMO_FRESH=1``: run every run again, ignoring the run cache."""
+    return "--fresh" in argv or os.environ.get("BALANCECTL_DEMO_FRESH", "") not in ("", "0")
+
+
+def run_plan(all_runs: list[DemoRuns], batch: BatchEngine, reuse: bool) -> None:
+    """Run every study's runs on every engine as one plan (module docstring); record per compare
+    how many came from the cache in each DemoRuns' ``from_cache``."""
+    from balancectl.experiments import plan
+
+    items, owners = [], []
+    for runs in all_runs:
+        for study in STUDIES:
+            for spec in study.demo_compares(runs):
+                for variant in runs.variants(spec):
+                    items.append((scenarios_dir() / spec.scenario, variant))
+                    owners.append((runs, spec.name))
+    planned = plan.plan_runs(items)
+    slots = batch.slots()
+    print(
+        f"[demo] plan: {len(planned)} runs, ~{sum(r.estimate for r in planned) / slots / 60:.1f}"
+        f" min on {slots} process(es) if none is in the cache"
+        + ("" if reuse else " (--fresh: the cache is not used)"),
+        flush=True,
+    )
+    progress = plan.ProgressLine(planned, slots, "[demo]")
+    outcomes = plan.run_plan(planned, batch, force=True, progress=progress, reuse=reuse)
+    for runs in all_runs:
+        runs.from_cache.clear()
+        runs.run_keys.clear()
+    for (runs, name), run, outcome in zip(owners, planned, outcomes, strict=True):
+        cached, total = runs.from_cache.get(name, (0, 0))
+        runs.from_cache[name] = (cached + outcome.cached, total + 1)
+        runs.run_keys.setdefault(name, []).append(run.key.digest)
 
 
 def model_section(out: Path, plants: list[str]) -> Section:
@@ -58,29 +104,34 @@ def model_section(out: Path, plants: list[str]) -> Section:
 def study_sections(runs: DemoRuns) -> list[Section]:
     """Every study's sections on ``runs.plant``."""
     print(f"[demo] engine {runs.plant}", flush=True)
-    sections = [s for study in STUDIES for s in study(runs)]
+    sections = [s for study in STUDIES for s in study.demo_sections(runs)]
     for s in sections:
         s.engine = runs.plant or ""
     return sections
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     from balancectl.experiments.engine import LocalEngine
     from balancectl.studies.kanamiya2018.sections import replay_section
     from balancectl.studies.report import write_index
 
+    argv = sys.argv[1:] if argv is None else argv
     t0 = time.perf_counter()
     out = results_dir() / "demo"
     out.mkdir(parents=True, exist_ok=True)
     plants = engines()
     sections = [model_section(out, plants)]
     with LocalEngine() as batch:
+        all_runs = []
         for i, plant in enumerate(plants):
             where = out if i == 0 else out / plant
             where.mkdir(parents=True, exist_ok=True)
-            ran = study_sections(DemoRuns(where, plant, scale(), batch))
+            all_runs.append(DemoRuns(where, plant, scale(), batch))
+        run_plan(all_runs, batch, reuse=not fresh(argv))
+        for i, runs in enumerate(all_runs):
+            ran = study_sections(runs)
             for s in ran if i > 0 else ():
-                s.title += f" — {plant}"
+                s.title += f" — {runs.plant}"
             sections += ran
     logs = sorted((out / "ramv_foot_roll").rglob("run.h5"))
     collocated = [p for p in logs if "collocated" in str(p) and "noncollocated" not in str(p)]

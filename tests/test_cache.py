@@ -105,12 +105,12 @@ def test_changing_one_scenarios_gain_reruns_only_its_runs(tmp_path):
         return out
 
     with LocalEngine(1, in_process=True) as engine:
-        ran = run_plan(plan_runs(items(), reuse=True), engine)
+        ran = run_plan(plan_runs(items()), engine, reuse=True)
         assert [o.cached for o in ran] == [False] * 4
         stamps = [_stamp(o.variant.log_path) for o in ran]
         gain = "  variant: classical\n  gains:\n    kp_com: [40, 40, 40]\n"
         b.write_text(b.read_text().replace("  variant: classical\n", gain))
-        again = run_plan(plan_runs(items(), reuse=True), engine)
+        again = run_plan(plan_runs(items()), engine, reuse=True)
     assert [o.cached for o in again] == [True, True, False, False]
     after = [_stamp(o.variant.log_path) for o in again]
     assert after[:2] == stamps[:2] and all(
@@ -157,7 +157,7 @@ def test_a_log_that_is_not_the_same_finished_run_is_run_again(first, tmp_path, s
     else:
         with h5py.File(log, "r+") as f:
             del f[schema.METRICS_GROUP]
-    key = plan_runs([(ONE_FOOT, first.outcomes[0].variant)], reuse=True)[0].key
+    key = plan_runs([(ONE_FOOT, first.outcomes[0].variant)])[0].key
     verdict = cache.reusable(log, key)
     assert not verdict.ok
     keep = tmp_path / "spoiled.h5"

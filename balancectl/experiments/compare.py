@@ -73,13 +73,13 @@ def run_variants(
     longest first (:mod:`.plan`); ``reuse``: a variant whose log at its path is the same run
     (:mod:`.cache`) is taken from it, not run. The outcomes come back in the order of
     ``variants``."""
-    runs = plan_runs([(scenario, v) for v in variants], reuse)
+    runs = plan_runs([(scenario, v) for v in variants])
     if engine is not None:
-        return run_plan(runs, engine, force, progress)
+        return run_plan(runs, engine, force, progress, reuse)
     n = n_processes(workers, len(variants))
     own = make_engine(n, scheduler) if scheduler else LocalEngine(n, in_process=n == 1)
     with own:
-        return run_plan(runs, own, force, progress)
+        return run_plan(runs, own, force, progress, reuse)
 
 
 # ---------------------------------------------------------------------------------- table

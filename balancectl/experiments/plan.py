@@ -3,8 +3,8 @@ cache (:mod:`.cache`) already holds taken from it, the others sent to one batch 
 first, so that the last run to start is a short one and no core waits on a long run begun late.
 
     from balancectl.experiments.plan import plan_runs, run_plan
-    runs = plan_runs([(scenario, variant), ...], reuse=True)   # keys and estimates
-    outcomes = run_plan(runs, engine, progress=ProgressLine("demo", engine.slots()))
+    runs = plan_runs([(scenario, variant), ...])      # keys and estimates
+    outcomes = run_plan(runs, engine, reuse=True, progress=ProgressLine(runs, engine.slots()))
 
 The estimate of a run's wall time is its physics steps (``duration / dt_sim``) times its plant
 engine's cost per step, :data:`STEP_COST_MS` (``make bench``: the whole loop per physics step, by
@@ -37,12 +37,12 @@ ProgressFn = Callable[[VariantOutcome, int, int], None]
 @dataclass(frozen=True)
 class PlannedRun:
     """One run of a plan: the scenario file, the variant (overrides, log path), its estimated
-    wall time and, when the cache is asked, its key."""
+    wall time and its run cache key."""
 
     scenario: str  # absolute path
     variant: Variant
     estimate: float  # [s] estimated wall time
-    key: RunKey | None = None  # None: run it whatever is at its path
+    key: RunKey
 
 
 def estimate_wall(scenario: Any) -> float:
@@ -51,7 +51,7 @@ def estimate_wall(scenario: Any) -> float:
     return scenario.duration / scenario.dt_sim * cost * 1e-3
 
 
-def plan_runs(items: Sequence[tuple[str | Path, Variant]], reuse: bool = False) -> list[PlannedRun]:
+def plan_runs(items: Sequence[tuple[str | Path, Variant]]) -> list[PlannedRun]:
     """The planned runs of ``(scenario file, variant)`` pairs, each loaded (validated) once."""
     from balancectl.scenario import load_scenario
 
@@ -59,8 +59,7 @@ def plan_runs(items: Sequence[tuple[str | Path, Variant]], reuse: bool = False) 
     for scenario, variant in items:
         path = str(Path(scenario).resolve())
         loaded = load_scenario(path, list(variant.overrides))
-        key = planned_key(loaded) if reuse else None
-        out.append(PlannedRun(path, variant, estimate_wall(loaded.scenario), key))
+        out.append(PlannedRun(path, variant, estimate_wall(loaded.scenario), planned_key(loaded)))
     return out
 
 
@@ -69,11 +68,12 @@ def run_plan(
     engine: BatchEngine,
     force: bool = False,
     progress: ProgressFn | None = None,
+    reuse: bool = False,
 ) -> list[VariantOutcome]:
-    """Every planned run's outcome, in the order of ``runs``: a run with a key whose log is
+    """Every planned run's outcome, in the order of ``runs``: with ``reuse``, a run whose log is
     reusable (:func:`.cache.reusable`) is taken from the cache (``outcome.cached``, reported
-    first); the others go to ``engine`` longest estimate first. A run with a key overwrites a
-    stale log at its path (it is the same run's place); one without needs ``force`` for that."""
+    first); the others go to ``engine`` longest estimate first. With ``reuse`` a stale log at a
+    run's path is overwritten (it is the same run's place); without, that needs ``force``."""
     outcomes: list[VariantOutcome | None] = [None] * len(runs)
     done = 0
 
@@ -86,7 +86,7 @@ def run_plan(
 
     todo = []
     for i, r in enumerate(runs):
-        hit = reusable(r.variant.log_path, r.key) if r.key is not None else None
+        hit = reusable(r.variant.log_path, r.key) if reuse else None
         if hit is not None and hit.ok:
             report(i, VariantOutcome(r.variant, hit.status, None, math.nan, cached=True))
         else:
@@ -99,7 +99,7 @@ def run_plan(
                 runs[i].scenario,
                 runs[i].variant.overrides,
                 str(runs[i].variant.log_path),
-                force or runs[i].key is not None,
+                force or reuse,
             ),
             "variant",
             "variant",

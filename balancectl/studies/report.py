@@ -41,13 +41,27 @@ def _not_run(engine: str) -> str:
     return f"not run on {engine}"
 
 
+def cache_line(s: Section) -> str:
+    """``"3 of 6 runs from the cache"`` (the demo's plan found their logs from the same runs), or
+    '' for a section without runs."""
+    if s.from_cache is None:
+        return ""
+    cached, total = s.from_cache
+    return f"{cached} of {total} runs from the cache"
+
+
+def cache_summary(sections: list[Section]) -> str:
+    """The whole demo's :func:`cache_line`."""
+    counts = [s.from_cache for s in sections if s.from_cache is not None]
+    if not counts:
+        return ""
+    return f"{sum(c for c, _ in counts)} of {sum(n for _, n in counts)} runs from the cache"
+
+
 def write_index(out: Path, sections: list[Section], wall: float) -> None:
-    md = [
-        "# balancectl demo",
-        "",
-        f"Made by `make demo` in {wall / 60:.1f} min. Logs and figures under `results/demo/`.",
-        "",
-    ]
+    summary = cache_summary(sections)
+    made = f"Made by `make demo` in {wall / 60:.1f} min" + (f" ({summary})" if summary else "")
+    md = ["# balancectl demo", "", f"{made}. Logs and figures under `results/demo/`.", ""]
     engines, rows = _claim_rows(sections)
     head = ["source", "claim", "plant (control rate, joint damping)"]
     for e in engines:
@@ -63,6 +77,8 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         md.append("| " + " | ".join(cells) + " |")
     for s in sections:
         md += ["", f"## {s.title}", "", f"Reproduces: {s.paper}", ""]
+        if cache_line(s):
+            md += [cache_line(s) + ".", ""]
         md += [t + "\n" for t in s.text]
         for caption, path in s.figures:
             md += [f"![{caption}]({path.relative_to(out)})", f"*{caption}*", ""]
@@ -72,7 +88,8 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         "<!doctype html><meta charset='utf-8'><title>balancectl demo</title>",
         "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:3px 6px}img{max-width:100%}pre{background:#f4f4f4}</style>",
-        f"<h1>balancectl demo</h1><p>Made by <code>make demo</code> in {wall / 60:.1f} min.</p><h2>Claims</h2>",
+        f"<h1>balancectl demo</h1><p>{html.escape(made).replace('`make demo`', '<code>make demo</code>')}.</p>"
+        "<h2>Claims</h2>",
         "<table><tr>" + "".join(f"<th>{html.escape(x)}</th>" for x in head) + "</tr>",
     ]
     for source, statement, plant, by in rows:
@@ -85,6 +102,8 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
     h.append("</table>")
     for s in sections:
         h.append(f"<h2>{html.escape(s.title)}</h2><p>Reproduces: {html.escape(s.paper)}</p>")
+        if cache_line(s):
+            h.append(f"<p>{html.escape(cache_line(s))}.</p>")
         for t in s.text:
             h.append(f"<pre>{html.escape(t)}</pre>")
         for caption, path in s.figures:

@@ -1,7 +1,13 @@
-"""What every study's demo sections share: the :class:`Section` they fill, and :class:`DemoRuns`,
-how they run their variants (``balancectl compare``'s engine, on one plant engine, at one scale of
-the simulated durations, on one batch engine for the whole demo) and the tables and figures they
-take from the compare.
+"""What every study's demo sections share: the :class:`Section` they fill, the
+:class:`CompareSpec` of each compare a section reads, and :class:`DemoRuns`, how they run their
+variants (``balancectl compare``'s engine, on one plant engine, at one scale of the simulated
+durations, on one batch engine for the whole demo, through the run cache) and the tables and
+figures they take from the compare.
+
+A study says which runs its sections read (``demo_compares(runs)``: a CompareSpec per compare)
+apart from how a section is built from their logs (``demo_sections(runs)``), so that the demo can
+run every section's runs as one plan first (``balancectl/demo.py``); a section's compare then finds
+each of its runs in the run cache (:mod:`balancectl.experiments.cache`) and only reads the logs.
 
 The plant engine is an argument (``DemoRuns.plant``), never a global: a section run on MuJoCo is
 the same code with ``plant="mujoco"``.
@@ -9,8 +15,9 @@ the same code with ``plant="mujoco"``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +34,38 @@ class Section:
     claims: list = field(default_factory=list)
     engine: str = ""  # the plant engine of its runs
     plant: str = ""  # the plant of its runs as their logs record it: control rate, joint damping
+    from_cache: tuple[int, int] | None = None  # (runs taken from the run cache, runs) of the plan
+
+
+@dataclass(frozen=True)
+class CompareSpec:
+    """``balancectl compare scenarios/SCENARIO --vary VARY --set duration=... --set EXTRA...
+    [--ensemble N]`` of a section, into ``out/name``; ``duration`` [s] at scale 1."""
+
+    name: str
+    scenario: str
+    vary: str
+    duration: float
+    extra: tuple[str, ...] = ()
+    ensemble: int = 1
+
+
+def section_json(sec: Section) -> dict[str, Any]:
+    """``sec`` as plain JSON data (its figures' paths as text, its claims as dicts)."""
+    data = asdict(sec)
+    data["figures"] = [[caption, str(path)] for caption, path in sec.figures]
+    return data
+
+
+def section_from_json(data: dict[str, Any]) -> Section:
+    """The Section :func:`section_json` wrote."""
+    from balancectl.studies.claims import Claim
+
+    sec = Section(**{k: v for k, v in data.items() if k not in ("figures", "claims")})
+    sec.figures = [(caption, Path(path)) for caption, path in data["figures"]]
+    sec.claims = [Claim(**c) for c in data["claims"]]
+    sec.from_cache = tuple(data["from_cache"]) if data.get("from_cache") else None  # type: ignore[assignment]
+    return sec
 
 
 # The metrics of a section's table (``balancectl compare``'s, read from each log's /metrics).
@@ -45,12 +84,17 @@ ENSEMBLE_KEYS = ("status", "t_end", "com_error_rms", "momentum_error_rms", "join
 @dataclass(frozen=True)
 class DemoRuns:
     """Where and how a study's sections run: the output folder, the plant engine (None: each
-    scenario's own), the scale of the simulated durations and the batch engine."""
+    scenario's own), the scale of the simulated durations and the batch engine. ``from_cache``:
+    {compare name: (runs taken from the run cache, runs)}, filled by the demo's plan (else by each
+    compare); ``run_keys``: {compare name: the run cache key digest of each of its runs}, filled by
+    the demo's plan (:meth:`section`)."""
 
     out: Path
     plant: str | None = None
     scale: float = 1.0
     batch: BatchEngine | None = None
+    from_cache: dict[str, tuple[int, int]] = field(default_factory=dict, compare=False)
+    run_keys: dict[str, list[str]] = field(default_factory=dict, compare=False)
 
     def sets(self, duration: float, extra: Sequence[str] = ()) -> list[str]:
         """``--set`` overrides of a section's runs: the scaled duration, the plant engine."""
@@ -59,28 +103,57 @@ class DemoRuns:
             sets.append(f"plant.engine={self.plant}")
         return sets
 
-    def compare(
-        self,
-        name: str,
-        scenario: str,
-        vary: str,
-        duration: float,
-        extra: Sequence[str] = (),
-        ensemble: int = 1,
-    ) -> Any:
-        """``balancectl compare scenarios/SCENARIO --vary VARY`` into ``out/name``."""
+    def variants(self, spec: CompareSpec) -> list[Any]:
+        """The variants (:class:`balancectl.experiments.variants.Variant`) the compare of
+        ``spec`` runs, validated, with their log paths."""
+        from balancectl.experiments.variants import plan_variants
+
+        return plan_variants(
+            scenarios_dir() / spec.scenario,
+            [spec.vary],
+            self.sets(spec.duration, spec.extra),
+            self.out / spec.name,
+            spec.ensemble,
+        )[0]
+
+    def compare(self, spec: CompareSpec) -> Any:
+        """``balancectl compare --reuse`` of ``spec`` into ``out/name``: a run whose log is
+        already there from the same run (the demo's plan ran it) is read, not run."""
         from balancectl.experiments.compare import compare_scenario
 
-        return compare_scenario(
-            scenarios_dir() / scenario,
-            [vary],
-            self.sets(duration, extra),
-            self.out / name,
+        result = compare_scenario(
+            scenarios_dir() / spec.scenario,
+            [spec.vary],
+            self.sets(spec.duration, spec.extra),
+            self.out / spec.name,
             force=True,
             formats=("png",),
-            ensemble=ensemble,
+            ensemble=spec.ensemble,
             engine=self.batch,
+            reuse=True,
         )
+        self.from_cache.setdefault(spec.name, (len(result.cached), len(result.outcomes)))
+        return result
+
+    def section(self, name: str, build: Callable[[], Section]) -> Section:
+        """``build()``, the section that reads compare ``name``, kept in ``out/name/section.json``
+        with the key digests of its runs; read back instead of built again when every one of its
+        runs came from the run cache, with the same keys, and every figure it shows is there (a
+        section is a function of its logs and of the code, and the keys name both)."""
+        store = self.out / name / "section.json"
+        keys = self.run_keys.get(name)
+        cached, total = self.from_cache.get(name, (0, -1))
+        if keys is not None and cached == total and store.is_file():
+            data = json.loads(store.read_text())
+            sec = section_from_json(data["section"])
+            if data["runs"] == keys and all(path.is_file() for _, path in sec.figures):
+                print(f"[demo] {name}: every run from the cache, the section as built", flush=True)
+                sec.from_cache = (cached, total)
+                return sec
+        sec = build()
+        if keys is not None:
+            store.write_text(json.dumps({"runs": keys, "section": section_json(sec)}, indent=1))
+        return sec
 
     def logs(self, result: Any) -> dict[str, Path]:
         """{value of the varied key: log} of a compare's variants."""

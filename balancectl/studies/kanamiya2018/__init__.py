@@ -10,7 +10,7 @@ RAM/V controller (eq. 15) with its RAV inputs (eqs. 19-22), and the foot-roll re
 
 from __future__ import annotations
 
-from balancectl.studies.runs import DemoRuns, Section
+from balancectl.studies.runs import CompareSpec, DemoRuns, Section
 
 
 def demo_sections(runs: DemoRuns) -> list[Section]:
@@ -18,3 +18,10 @@ def demo_sections(runs: DemoRuns) -> list[Section]:
     from balancectl.studies.kanamiya2018.sections import sections as run_sections
 
     return run_sections(runs)
+
+
+def demo_compares(runs: DemoRuns) -> list[CompareSpec]:
+    """The compares the demo sections read (their runs), for the demo's plan."""
+    from balancectl.studies.kanamiya2018.sections import compares
+
+    return compares(runs)

@@ -29,7 +29,7 @@ from balancectl.studies.kanamiya2018.claims import (
     sole_tilt_deg,
     time_to_flat,
 )
-from balancectl.studies.runs import DemoRuns, Section, ensemble_table, plant_label
+from balancectl.studies.runs import CompareSpec, DemoRuns, Section, ensemble_table, plant_label
 
 
 def tilt_overlay(logs: dict[str, Path], path: Path, title: str) -> Path:
@@ -83,17 +83,30 @@ def _what(case: Case, n: int) -> str:
     return f"{ACTUATOR}, {case.stance}, {n} perturbed runs"
 
 
+PERTURBED = f"initial_state.perturbation={PERTURBATION:g}"  # the --set of every ensemble
+
+
+def compare_spec(case: Case) -> CompareSpec:
+    """The ensemble compare of ``case``."""
+    return CompareSpec(
+        case.name, case.scenario, case.vary, case.duration, (PERTURBED,), ensemble=ENSEMBLE
+    )
+
+
+def compares(runs: DemoRuns) -> list[CompareSpec]:
+    """The compares of every Kanamiya section, in order (the runs they read)."""
+    return [compare_spec(case) for case in (RAV_MODES, *FOOT_ROLL)]
+
+
 def _ensemble(case: Case, runs: DemoRuns) -> tuple[Section, dict[str, list[Path]]]:
     """Run the case's ensembles; the section with its table, and {variant: [log per seed]}."""
     print(f"[demo] {case.name} (ensembles of {ENSEMBLE})", flush=True)
     sec = Section(case.title, case.reproduces)
-    perturbation = f"initial_state.perturbation={PERTURBATION:g}"
-    result = runs.compare(
-        case.name, case.scenario, case.vary, case.duration, (perturbation,), ensemble=ENSEMBLE
-    )
+    result = runs.compare(compare_spec(case))
+    sec.from_cache = runs.from_cache.get(case.name)
     head = (
         f"`balancectl compare scenarios/{case.scenario} --vary {case.vary} --ensemble {ENSEMBLE} "
-        f"--set {perturbation} `"
+        f"--set {PERTURBED} `"
         f" (median [min, max] of {ENSEMBLE} perturbed runs):\n"
     )
     sec.text.append("\n".join([head, *ensemble_table(result)]))
@@ -205,7 +218,9 @@ def foot_roll_section(case: Case, runs: DemoRuns) -> Section:
 
 def sections(runs: DemoRuns) -> list[Section]:
     """Every Kanamiya section, in order."""
-    return [rav_modes_section(runs), *(foot_roll_section(case, runs) for case in FOOT_ROLL)]
+    first = runs.section(RAV_MODES.name, lambda: rav_modes_section(runs))
+    rolls = [runs.section(c.name, lambda c=c: foot_roll_section(c, runs)) for c in FOOT_ROLL]
+    return [first, *rolls]
 
 
 def replay_section(out: Path, log_path: Path) -> Section:

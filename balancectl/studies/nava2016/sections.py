@@ -1,5 +1,6 @@
 """Nava et al. 2016's demo sections: each :data:`~.claims.CASES` entry run as a ``balancectl
-compare``, its table and figures, and its claims judged by their rules."""
+compare`` (:func:`compares`: the runs, for the demo's plan), its table and figures, and its claims
+judged by their rules (:func:`sections`: built from the logs)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,13 @@ from balancectl.studies.nava2016.claims import (
     momentum_to_zero,
     per_period,
 )
-from balancectl.studies.runs import DemoRuns, Section, metrics_table, plant_label
+from balancectl.studies.runs import (
+    CompareSpec,
+    DemoRuns,
+    Section,
+    metrics_table,
+    plant_label,
+)
 
 
 def eigen_text(res: dict) -> str:
@@ -60,6 +67,16 @@ def judge(case: Case, variant: str, m: Measure) -> list[Claim]:
     return claims
 
 
+def compare_spec(case: Case) -> CompareSpec:
+    """The compare of ``case``."""
+    return CompareSpec(case.name, case.scenario, case.vary, case.duration, case.extra)
+
+
+def compares(runs: DemoRuns) -> list[CompareSpec]:
+    """The compares of every Nava section, in order (the runs they read)."""
+    return [compare_spec(case) for case in CASES]
+
+
 def case_section(case: Case, runs: DemoRuns) -> Section:
     """Run ``case`` and judge its claims: the section of index.md."""
     from balancectl.analysis.linearize import analyze
@@ -73,7 +90,8 @@ def case_section(case: Case, runs: DemoRuns) -> Section:
             "Linearisation about (q_j^d, 0), left foot welded (`balancectl analyze scenarios/"
             f"{case.scenario}`):\n\n" + eigen_text(res)
         )
-    result = runs.compare(case.name, case.scenario, case.vary, case.duration, case.extra)
+    result = runs.compare(compare_spec(case))
+    sec.from_cache = runs.from_cache.get(case.name)
     sets = "".join(f" --set {e}" for e in case.extra)
     sec.text.append(
         f"`balancectl compare scenarios/{case.scenario} --vary {case.vary}{sets}`:\n\n"
@@ -95,4 +113,4 @@ def case_section(case: Case, runs: DemoRuns) -> Section:
 
 def sections(runs: DemoRuns) -> list[Section]:
     """Every Nava section (:data:`~.claims.CASES`), in order."""
-    return [case_section(case, runs) for case in CASES]
+    return [runs.section(case.name, lambda case=case: case_section(case, runs)) for case in CASES]
