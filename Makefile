@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test demo docs lint bench bench-engines clean
+.PHONY: help setup test demo docs lint bench bench-engines bench-demo clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
@@ -38,5 +38,8 @@ bench: setup ## performance figures -> results/bench.json
 bench-engines: setup ## local processes vs a local Dask cluster for 2-8 runs -> results/bench_engines.json
 	$(BIN)/python -m benchmarks.engines
 
+bench-demo: setup ## make demo cold (--fresh) and warm (run cache), both engines and PyBullet alone -> results/bench_demo.json
+	$(BIN)/python -m benchmarks.demo
+
 clean: ## remove the venv and generated results
-	rm -rf $(VENV) results/*/ results/bench.json results/bench_engines.json
+	rm -rf $(VENV) results/*/ results/bench.json results/bench_engines.json results/bench_demo*

@@ -1,0 +1,107 @@
+"""``make bench-demo``: the wall time of ``make demo`` (``python -m balancectl.demo``) cold
+(``--fresh``: every run simulated again) and warm (right after: every run from the run cache), on
+both engines and on PyBullet alone (``BALANCECTL_DEMO_ENGINES``), each in its own process as a user
+meets it. For each: the seconds, the runs from the cache (index.md's "N of M runs from the cache")
+and whether the warm demo's claims table (every verdict and measured figure) is the cold one's.
+Printed, and written to results/bench_demo.json with the load average before and after each
+demo (a shared machine's figures say little: measure on a quiet one).
+
+    .venv/bin/python -m benchmarks.demo [--engines pybullet,mujoco --engines pybullet] [--scale 1]
+
+The demos write where ``make demo`` writes (results/demo/, or ``BALANCECTL_RESULTS``); their
+output goes to results/bench_demo_<engines>_<cold|warm>.log.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from balancectl.paths import results_dir
+
+ENGINE_SETS = ("pybullet,mujoco", "pybullet")
+TIMEOUT_S = 3 * 3600.0  # [s] per demo
+
+
+def claims_rows(index_md: Path) -> list[str]:
+    """The rows of index.md's claims table (source, claim, plant, measured and verdict per
+    engine, engines agree)."""
+    lines = index_md.read_text().splitlines()
+    start = lines.index("## Claims")
+    rows = []
+    for line in lines[start + 1 :]:
+        if line.startswith("## "):
+            break
+        if line.startswith("| ") and not line.startswith("| source"):
+            rows.append(line)
+    return rows
+
+
+def from_cache(index_md: Path) -> str:
+    """index.md's ``N of M runs from the cache`` for the whole demo ('' if it says none)."""
+    found = re.search(r"\((\d+ of \d+ runs from the cache)\)", index_md.read_text())
+    return found.group(1) if found else ""
+
+
+def one_demo(engines: str, scale: float, fresh: bool, log: Path) -> dict:
+    """Run one demo in a new process; its wall time [s], load averages, what index.md says."""
+    env = {**os.environ, "BALANCECTL_DEMO_ENGINES": engines, "BALANCECTL_DEMO_SCALE": f"{scale:g}"}
+    env.pop("BALANCECTL_DEMO_FRESH", None)
+    cmd = [sys.executable, "-m", "balancectl.demo", *(["--fresh"] if fresh else [])]
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    with log.open("w") as out:
+        code = subprocess.run(
+            cmd, env=env, stdout=out, stderr=subprocess.STDOUT, timeout=TIMEOUT_S, check=False
+        ).returncode
+    wall = time.perf_counter() - t0
+    if code != 0:
+        raise SystemExit(f"{' '.join(cmd)} (engines {engines}) exited {code}; see {log}")
+    index = results_dir() / "demo" / "index.md"
+    return {
+        "seconds": round(wall, 2),
+        "load_average": {"start": load0, "end": os.getloadavg()[0]},
+        "from_cache": from_cache(index),
+        "claims": claims_rows(index),
+        "log": str(log),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--engines", action="append", help="engine sets (default: both, pybullet)")
+    parser.add_argument(
+        "--scale",
+        type=float,
+        default=float(os.environ.get("BALANCECTL_DEMO_SCALE", "1")),
+        help="BALANCECTL_DEMO_SCALE of the demos (default: that variable, else 1)",
+    )
+    args = parser.parse_args(argv)
+    out = results_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    figures: dict = {"cpu_count": os.cpu_count(), "scale": args.scale, "demo": {}}
+    for engines in args.engines or ENGINE_SETS:
+        stem = engines.replace(",", "+")
+        cold = one_demo(engines, args.scale, True, out / f"bench_demo_{stem}_cold.log")
+        warm = one_demo(engines, args.scale, False, out / f"bench_demo_{stem}_warm.log")
+        same = cold.pop("claims") == warm.pop("claims")
+        figures["demo"][engines] = {"cold": cold, "warm": warm, "warm_claims_identical": same}
+        print(
+            f"make demo, engines {engines}, scale {args.scale:g}: cold (--fresh) "
+            f"{cold['seconds'] / 60:.2f} min (load {cold['load_average']['start']:.2f}), warm "
+            f"{warm['seconds']:.1f} s ({warm['from_cache']}), claims identical: {same}",
+            flush=True,
+        )
+    (out / "bench_demo.json").write_text(json.dumps(figures, indent=2) + "\n")
+    print(f"wrote {out / 'bench_demo.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
