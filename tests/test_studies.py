@@ -84,3 +84,79 @@ def test_every_section_runs_on_the_plant_engine_it_is_given(section, tmp_path, m
 def test_the_studies_presets_are_their_controllers():
     assert PRESETS["classical"] == ("controller.variant=classical",)
     assert PRESETS["ramv"] == ("controller={type: ramv, rav: reaction_null_space}",)
+
+
+def _started(builders, runs, monkeypatch) -> list:
+    """The compares the section builders start (each stopped at its compare)."""
+    started = []
+
+    def compare(self, spec):
+        started.append(spec)
+        raise _Stop
+
+    monkeypatch.setattr(DemoRuns, "compare", compare)
+    for build in builders:
+        with pytest.raises(_Stop):
+            build(runs)
+    return started
+
+
+def test_a_studys_compares_are_the_ones_its_sections_start(tmp_path, monkeypatch):
+    """demo_compares (the demo's plan) lists exactly the compares the sections start, in order,
+    so the plan runs what the sections read; each variant's log under out/<compare name>."""
+    from balancectl.studies import kanamiya2018, nava2016
+
+    runs = DemoRuns(tmp_path, "mujoco", 0.01)
+    nava_builders = [lambda r, c=c: nava_sections.case_section(c, r) for c in nava.CASES]
+    kanamiya_builders = [
+        kanamiya_sections.rav_modes_section,
+        *(lambda r, c=c: kanamiya_sections.foot_roll_section(c, r) for c in kanamiya.FOOT_ROLL),
+    ]
+    for study, builders in ((nava2016, nava_builders), (kanamiya2018, kanamiya_builders)):
+        planned = study.demo_compares(runs)
+        assert _started(builders, runs, monkeypatch) == planned
+        for spec in planned:
+            variants = runs.variants(spec)
+            assert variants and all(
+                v.log_path.is_relative_to(tmp_path / spec.name) for v in variants
+            )
+            assert all("plant.engine=mujoco" in v.overrides for v in variants)
+
+
+def test_a_section_is_read_back_only_when_every_run_is_the_same_and_came_from_the_cache(tmp_path):
+    """DemoRuns.section keeps what build() made; it reads it back (build not called) when the
+    plan's keys are the stored ones and every run came from the cache, and builds it again when a
+    key changed, a run was simulated, or a figure is gone."""
+    from balancectl.studies.claims import Claim
+    from balancectl.studies.runs import Section
+
+    figure = tmp_path / "cmp" / "f.png"
+    figure.parent.mkdir()
+    figure.write_bytes(b"png")
+    built = []
+
+    def build():
+        built.append(1)
+        sec = Section("t", "Fig. 1", ["| a |"], [("cap", figure)], plant="100 Hz")
+        sec.claims = [Claim("Nava Fig. 1", "holds", f"{len(built)} s", True)]
+        return sec
+
+    runs = DemoRuns(tmp_path)
+    runs.run_keys["cmp"], runs.from_cache["cmp"] = ["k1", "k2"], (0, 2)
+    first = runs.section("cmp", build)
+    runs.from_cache["cmp"] = (2, 2)
+    again = runs.section("cmp", build)
+    assert len(built) == 1
+    assert again.claims == first.claims and again.figures == first.figures
+    assert again.text == first.text and again.plant == first.plant
+    assert again.from_cache == (2, 2)
+    runs.run_keys["cmp"] = ["k1", "k3"]  # a scenario or the code changed
+    runs.section("cmp", build)
+    assert len(built) == 2
+    runs.from_cache["cmp"] = (1, 2)  # a run was simulated (its log was interrupted, say)
+    runs.section("cmp", build)
+    assert len(built) == 3
+    runs.from_cache["cmp"] = (2, 2)
+    figure.unlink()
+    runs.section("cmp", build)
+    assert len(built) == 4
