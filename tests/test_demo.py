@@ -19,7 +19,7 @@ def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
     a measured figure), and every image it links exists."""
     monkeypatch.setenv("BALANCECTL_DEMO_SCALE", "0.03")
     monkeypatch.setattr(demo, "results_dir", lambda: tmp_path)
-    assert demo.main() == 0
+    assert demo.main(["--fresh"]) == 0
     out = tmp_path / "demo"
     md = (out / "index.md").read_text()
     assert (out / "index.html").read_text().startswith("<!doctype html>")
@@ -46,3 +46,15 @@ def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
     assert all((out / p).exists() for p in images)
     assert any(p.endswith(".gif") for p in images)
     assert "spectral abscissa" in md
+    # the first demo ran every run; a second one takes every run from the run cache (no log
+    # rewritten) and writes the same claims, saying so per section
+    counts = re.findall(r"^(\d+) of (\d+) runs from the cache\.$", md, re.M)
+    assert counts and all(c == "0" for c, _ in counts)
+    logs = sorted(out.rglob("run.h5"))
+    stamps = [(p.stat().st_ino, p.stat().st_mtime_ns) for p in logs]
+    assert demo.main([]) == 0
+    warm = (out / "index.md").read_text()
+    again = re.findall(r"^(\d+) of (\d+) runs from the cache\.$", warm, re.M)
+    assert again == [(n, n) for _, n in counts]
+    assert [(p.stat().st_ino, p.stat().st_mtime_ns) for p in logs] == stamps
+    assert [r for r in warm.splitlines() if r in rows] == rows

@@ -8,13 +8,14 @@ first, so that the last run to start is a short one and no core waits on a long 
 
 The estimate of a run's wall time is its physics steps (``duration / dt_sim``) times its plant
 engine's cost per step, :data:`STEP_COST_MS` (``make bench``: the whole loop per physics step, by
-the mean, two-feet momentum controller, README "Performance"); it orders the runs and gives the
-time left, nothing else.
+the mean, two-feet momentum controller, README "Performance"), plus a fixed cost per run
+(:data:`RUN_OVERHEAD_S`); it orders the runs and gives the time left, nothing else.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -30,6 +31,9 @@ from balancectl.experiments.variants import Variant, VariantOutcome, run_variant
 # mean, on the 2-core machine: README "Performance"); an engine not listed gets DEFAULT_STEP_COST_MS.
 STEP_COST_MS = {"pybullet": 0.42, "mujoco": 0.30}
 DEFAULT_STEP_COST_MS = 0.5
+# [s] per run whatever its length: a worker loads the model and the plant and creates the log
+# (about 1 s a run in the demo at BALANCECTL_DEMO_SCALE=0.01, 98 runs on 2 cores).
+RUN_OVERHEAD_S = 1.0
 
 ProgressFn = Callable[[VariantOutcome, int, int], None]
 
@@ -46,12 +50,13 @@ class PlannedRun:
 
 
 def estimate_wall(scenario: Any) -> float:
-    """[s] the estimated wall time of a run of ``scenario`` (a validated Scenario)."""
+    """[s] the estimated wall time of a run of ``scenario`` (a validated Scenario): its physics
+    steps times its engine's cost per step, plus RUN_OVERHEAD_S."""
     cost = STEP_COST_MS.get(scenario.plant.engine, DEFAULT_STEP_COST_MS)
-    return scenario.duration / scenario.dt_sim * cost * 1e-3
+    return RUN_OVERHEAD_S + scenario.duration / scenario.dt_sim * cost * 1e-3
 
 
-def plan_runs(items: Sequence[tuple[str | Path, Variant]]) -> list[PlannedRun]:
+def plan_runs(items: Sequence[tuple[str | os.PathLike[str], Variant]]) -> list[PlannedRun]:
     """The planned runs of ``(scenario file, variant)`` pairs, each loaded (validated) once."""
     from balancectl.scenario import load_scenario
 

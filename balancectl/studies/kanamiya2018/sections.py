@@ -4,6 +4,7 @@ claims judged on the ensemble; and a rendered replay of the collocated recovery.
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -218,8 +219,8 @@ def foot_roll_section(case: Case, runs: DemoRuns) -> Section:
 
 def sections(runs: DemoRuns) -> list[Section]:
     """Every Kanamiya section, in order."""
-    first = runs.section(RAV_MODES.name, lambda: rav_modes_section(runs))
-    rolls = [runs.section(c.name, lambda c=c: foot_roll_section(c, runs)) for c in FOOT_ROLL]
+    first = runs.section(RAV_MODES.name, partial(rav_modes_section, runs))
+    rolls = [runs.section(c.name, partial(foot_roll_section, c, runs)) for c in FOOT_ROLL]
     return [first, *rolls]
 
 

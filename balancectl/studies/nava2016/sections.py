@@ -4,6 +4,7 @@ judged by their rules (:func:`sections`: built from the logs)."""
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 from balancectl.paths import scenarios_dir
@@ -113,4 +114,4 @@ def case_section(case: Case, runs: DemoRuns) -> Section:
 
 def sections(runs: DemoRuns) -> list[Section]:
     """Every Nava section (:data:`~.claims.CASES`), in order."""
-    return [runs.section(case.name, lambda case=case: case_section(case, runs)) for case in CASES]
+    return [runs.section(case.name, partial(case_section, case, runs)) for case in CASES]
