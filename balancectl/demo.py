@@ -136,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     logs = sorted((out / "ramv_foot_roll").rglob("run.h5"))
     collocated = [p for p in logs if "collocated" in str(p) and "noncollocated" not in str(p)]
     if collocated:
-        sections.append(replay_section(out, collocated[0]))
+        cached, total = all_runs[0].from_cache.get("ramv_foot_roll", (0, -1))
+        sections.append(replay_section(out, collocated[0], reuse=cached == total))
     wall = time.perf_counter() - t0
     write_index(out, sections, wall)
     for s in sections:

@@ -224,13 +224,18 @@ def sections(runs: DemoRuns) -> list[Section]:
     return [first, *rolls]
 
 
-def replay_section(out: Path, log_path: Path) -> Section:
-    """A rendered replay of ``log_path`` (the collocated foot-roll recovery)."""
+def replay_section(out: Path, log_path: Path, reuse: bool = False) -> Section:
+    """A rendered replay of ``log_path`` (the collocated foot-roll recovery). ``reuse`` (the log
+    came from the run cache, so from this code): a replay rendered after the log was written is
+    kept (any change of the code would have run the log again, after that replay)."""
     from balancectl.analysis.render import render_log
 
-    print("[demo] rendering a replay", flush=True)
     gif = out / "replay_foot_roll_collocated.gif"
-    render_log(log_path, gif, fps=12.0, size=(320, 240))
+    if reuse and gif.is_file() and gif.stat().st_mtime_ns > log_path.stat().st_mtime_ns:
+        print(f"[demo] the replay of {log_path} is up to date", flush=True)
+    else:
+        print("[demo] rendering a replay", flush=True)
+        render_log(log_path, gif, fps=12.0, size=(320, 240))
     return Section(
         "Replay",
         "—",
