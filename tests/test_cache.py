@@ -19,6 +19,7 @@ from balancectl.experiments.engine import LocalEngine
 from balancectl.experiments.plan import plan_runs, run_plan
 from balancectl.experiments.variants import Variant
 from balancectl.log import RunLog, schema
+from balancectl.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 ONE_FOOT = SCENARIOS / "nava_one_foot.yaml"
@@ -167,3 +168,41 @@ def test_a_log_that_is_not_the_same_finished_run_is_run_again(first, tmp_path, s
     with RunLog(log) as fresh:
         assert fresh.status == "completed" and fresh.metrics
         assert cache.reusable(log, key).ok
+
+
+class _Recording(LocalEngine):
+    """This process's engine, recording the order in which it is given the runs' logs."""
+
+    def __init__(self) -> None:
+        super().__init__(1, in_process=True)
+        self.order: list[str] = []
+
+    def run(self, tasks, done=None):
+        self.order = [Path(t.args[2]).parent.name for t in tasks]
+        return super().run(tasks, done)
+
+
+def test_a_plan_runs_longest_first_and_its_progress_line_counts_the_cache(tmp_path, capsys):
+    """The runs go to the engine longest estimate first (physics steps x the engine's cost per
+    step); the progress line counts runs done, from the cache, and the time left."""
+    from balancectl.experiments.plan import ProgressLine, estimate_wall
+
+    durations = {"short": 0.02, "long": 0.06, "mid": 0.04}
+    items = [
+        (ONE_FOOT, Variant((), (f"duration={d}",), tmp_path / name / "run.h5"))
+        for name, d in durations.items()
+    ]
+    runs = plan_runs(items)
+    by_name = {r.variant.log_path.parent.name: r.estimate for r in runs}
+    assert by_name["long"] > by_name["mid"] > by_name["short"] > 0
+    assert by_name["long"] == estimate_wall(load_scenario(ONE_FOOT, ["duration=0.06"]).scenario)
+    engine = _Recording()
+    run_plan(runs, engine, reuse=True, progress=ProgressLine(runs, 1, "[t]"))
+    assert engine.order == ["long", "mid", "short"]
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1].startswith("[t] 3/3 runs (0 from the cache)") and "min left" in lines[-1]
+    (tmp_path / "short" / "run.h5").unlink()
+    run_plan(runs, engine, reuse=True, progress=ProgressLine(runs, 1, "[t]"))
+    assert engine.order == ["short"]
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1].startswith("[t] 3/3 runs (2 from the cache)")
