@@ -39,27 +39,37 @@ def _same(a: dict, b: dict) -> bool:
     return a.keys() == b.keys() and all(eq(a[k], b[k]) for k in a)
 
 
+@pytest.fixture(scope="module")
+def pristine(tmp_path_factory):
+    """The two Nava variants, 0.05 s each, run once in this process."""
+    out = tmp_path_factory.mktemp("pristine") / "cmp"
+    return compare.compare_scenario(ONE_FOOT, VARY, SETS, out, workers=1, figures=False)
+
+
 @pytest.fixture()
-def first(tmp_path):
-    """The two Nava variants, 0.05 s each, in this process."""
-    return compare.compare_scenario(
-        ONE_FOOT, VARY, SETS, tmp_path / "cmp", workers=1, figures=False
-    )
+def first(pristine, tmp_path):
+    """A copy of the pristine compare's folder, read as a compare with --reuse (the copies are
+    the same runs: none is run)."""
+    shutil.copytree(pristine.out_dir, tmp_path / "cmp")
+    result = _again(tmp_path / "cmp")
+    assert [o.cached for o in result.outcomes] == [True, True]
+    return result
 
 
 def _again(out: Path, sets=SETS):
     return compare.compare_scenario(ONE_FOOT, VARY, sets, out, workers=1, figures=False, reuse=True)
 
 
-def test_a_reused_run_is_not_simulated_again_and_gives_the_same_metrics(first):
-    """Every log is the same run: none is re-run (same inode, mtime, size), same metrics."""
+def test_a_reused_run_is_not_simulated_again_and_gives_the_same_metrics(pristine, first):
+    """Every log is the same run: none is re-run (same inode, mtime, size), and the metrics are
+    those of the run that made it."""
     logs = [r.path for r in first.runs.entries]
     before = [_stamp(p) for p in logs]
     again = _again(first.out_dir)
     assert [o.cached for o in again.outcomes] == [True, True]
     assert [o.status for o in again.outcomes] == ["completed", "completed"]
     assert [_stamp(p) for p in logs] == before
-    for a, b in zip(first.runs.entries, again.runs.entries, strict=True):
+    for a, b in zip(pristine.runs.entries, again.runs.entries, strict=True):
         assert _same(a.metrics, b.metrics)
     assert not compare.compare_scenario(  # without --reuse nothing is taken from the cache
         ONE_FOOT, VARY, SETS, first.out_dir, workers=1, figures=False, force=True
