@@ -63,6 +63,7 @@ def compare_and_report(
     log_y: bool | None = None,
     replay: bool = False,
     json_out: bool = False,
+    reuse: bool = False,
 ) -> int:
     console = _console()
     if not inputs:
@@ -97,7 +98,10 @@ def compare_and_report(
 
             def progress(outcome, done: int, total: int) -> None:
                 what = outcome.status or f"no log: {outcome.error}"
-                console.print(f"[{done}/{total}] {outcome.variant.label}: {escape(str(what))}")
+                cache = " (from the cache)" if outcome.cached else ""
+                console.print(
+                    f"[{done}/{total}] {outcome.variant.label}: {escape(str(what))}{cache}"
+                )
 
             def announce(variants, processes: int) -> None:
                 console.print(
@@ -117,6 +121,7 @@ def compare_and_report(
                 ensemble=ensemble,
                 scheduler=scheduler,
                 log_y=log_y,
+                reuse=reuse,
             )
         if replay:
             from balancectl.viz.replay import save_replays
@@ -142,6 +147,8 @@ def compare_and_report(
         Console(width=width).print(table.to_rich())
     for path in result.written:
         console.print(f"wrote {path}")
+    if result.cached:
+        console.print(f"{len(result.cached)} of {len(result.outcomes)} runs from the cache")
     statuses = [r.status for r in result.runs.entries]
     if result.failed:
         for o in result.failed:

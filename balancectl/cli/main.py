@@ -286,6 +286,15 @@ def compare_cmd(
     ] = None,
     workers: Workers = None,
     force: Annotated[bool, typer.Option("--force", help="overwrite existing logs")] = False,
+    reuse: Annotated[
+        bool,
+        typer.Option(
+            "--reuse",
+            help="keep a variant's log already at its path when it is the same run (same "
+            "resolved scenario, git commit and diff, engine versions; completed, fell or "
+            "diverged); run the others again",
+        ),
+    ] = False,
     formats: Annotated[str, typer.Option("--format", help="figure formats: png,pdf,svg")] = "png",
     ensemble: Annotated[
         int,
@@ -333,6 +342,7 @@ def compare_cmd(
             log_y=log_y,
             replay=replay,
             json_out=json_out,
+            reuse=reuse,
         )
     )
 

@@ -75,13 +75,27 @@ def write_claims_json(path: Path, engines: list[str], rows: list, wall: float) -
     path.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
 
 
+def cache_line(s: Section) -> str:
+    """``"3 of 6 runs from the cache"`` (the demo's plan found their logs from the same runs), or
+    '' for a section without runs."""
+    if s.from_cache is None:
+        return ""
+    cached, total = s.from_cache
+    return f"{cached} of {total} runs from the cache"
+
+
+def cache_summary(sections: list[Section]) -> str:
+    """The whole demo's :func:`cache_line`."""
+    counts = [s.from_cache for s in sections if s.from_cache is not None]
+    if not counts:
+        return ""
+    return f"{sum(c for c, _ in counts)} of {sum(n for _, n in counts)} runs from the cache"
+
+
 def write_index(out: Path, sections: list[Section], wall: float) -> None:
-    md = [
-        "# balancectl demo",
-        "",
-        f"Made by `make demo` in {wall / 60:.1f} min. Logs and figures under `results/demo/`.",
-        "",
-    ]
+    summary = cache_summary(sections)
+    made = f"Made by `make demo` in {wall / 60:.1f} min" + (f" ({summary})" if summary else "")
+    md = ["# balancectl demo", "", f"{made}. Logs and figures under `results/demo/`.", ""]
     engines, rows = _claim_rows(sections)
     head = ["source", "claim", "plant (control rate, joint damping)"]
     for e in engines:
@@ -97,6 +111,8 @@ def write_index(out: Path, sections: list[Section], wall: float) -> None:
         md.append("| " + " | ".join(cells) + " |")
     for s in sections:
         md += ["", f"## {s.title}", "", f"Reproduces: {s.paper}", ""]
+        if cache_line(s):
+            md += [cache_line(s) + ".", ""]
         md += [t + "\n" for t in s.text]
         for caption, path in s.figures:
             md += [f"![{caption}]({path.relative_to(out)})", f"*{caption}*", ""]

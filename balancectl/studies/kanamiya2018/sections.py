@@ -4,6 +4,7 @@ claims judged on the ensemble; and a rendered replay of the collocated recovery.
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,7 @@ from balancectl.studies.kanamiya2018.claims import (
     sole_tilt_deg,
     time_to_flat,
 )
-from balancectl.studies.runs import DemoRuns, Section, ensemble_table, plant_label
+from balancectl.studies.runs import CompareSpec, DemoRuns, Section, ensemble_table, plant_label
 
 
 def tilt_overlay(logs: dict[str, Path], path: Path, title: str) -> Path:
@@ -83,17 +84,30 @@ def _what(case: Case, n: int) -> str:
     return f"{ACTUATOR}, {case.stance}, {n} perturbed runs"
 
 
+PERTURBED = f"initial_state.perturbation={PERTURBATION:g}"  # the --set of every ensemble
+
+
+def compare_spec(case: Case) -> CompareSpec:
+    """The ensemble compare of ``case``."""
+    return CompareSpec(
+        case.name, case.scenario, case.vary, case.duration, (PERTURBED,), ensemble=ENSEMBLE
+    )
+
+
+def compares(runs: DemoRuns) -> list[CompareSpec]:
+    """The compares of every Kanamiya section, in order (the runs they read)."""
+    return [compare_spec(case) for case in (RAV_MODES, *FOOT_ROLL)]
+
+
 def _ensemble(case: Case, runs: DemoRuns) -> tuple[Section, dict[str, list[Path]]]:
     """Run the case's ensembles; the section with its table, and {variant: [log per seed]}."""
     print(f"[demo] {case.name} (ensembles of {ENSEMBLE})", flush=True)
     sec = Section(case.title, case.reproduces)
-    perturbation = f"initial_state.perturbation={PERTURBATION:g}"
-    result = runs.compare(
-        case.name, case.scenario, case.vary, case.duration, (perturbation,), ensemble=ENSEMBLE
-    )
+    result = runs.compare(compare_spec(case))
+    sec.from_cache = runs.from_cache.get(case.name)
     head = (
         f"`balancectl compare scenarios/{case.scenario} --vary {case.vary} --ensemble {ENSEMBLE} "
-        f"--set {perturbation} `"
+        f"--set {PERTURBED} `"
         f" (median [min, max] of {ENSEMBLE} perturbed runs):\n"
     )
     sec.text.append("\n".join([head, *ensemble_table(result)]))
@@ -205,16 +219,23 @@ def foot_roll_section(case: Case, runs: DemoRuns) -> Section:
 
 def sections(runs: DemoRuns) -> list[Section]:
     """Every Kanamiya section, in order."""
-    return [rav_modes_section(runs), *(foot_roll_section(case, runs) for case in FOOT_ROLL)]
+    first = runs.section(RAV_MODES.name, partial(rav_modes_section, runs))
+    rolls = [runs.section(c.name, partial(foot_roll_section, c, runs)) for c in FOOT_ROLL]
+    return [first, *rolls]
 
 
-def replay_section(out: Path, log_path: Path) -> Section:
-    """A rendered replay of ``log_path`` (the collocated foot-roll recovery)."""
+def replay_section(out: Path, log_path: Path, reuse: bool = False) -> Section:
+    """A rendered replay of ``log_path`` (the collocated foot-roll recovery). ``reuse`` (the log
+    came from the run cache, so from this code): a replay rendered after the log was written is
+    kept (any change of the code would have run the log again, after that replay)."""
     from balancectl.analysis.render import render_log
 
-    print("[demo] rendering a replay", flush=True)
     gif = out / "replay_foot_roll_collocated.gif"
-    render_log(log_path, gif, fps=12.0, size=(320, 240))
+    if reuse and gif.is_file() and gif.stat().st_mtime_ns > log_path.stat().st_mtime_ns:
+        print(f"[demo] the replay of {log_path} is up to date", flush=True)
+    else:
+        print("[demo] rendering a replay", flush=True)
+        render_log(log_path, gif, fps=12.0, size=(320, 240))
     return Section(
         "Replay",
         "—",
