@@ -397,9 +397,20 @@ def test_the_rigid_engine_servo_is_refused_where_the_engine_has_none(tmp_path: P
 
 
 # ------------------------------------------- scenario files that are not files (item 7)
+def _vm_hwm_kb(pid: int) -> int:
+    """The peak resident size of process ``pid`` since its exec (/proc/<pid>/status VmHWM, kB);
+    0 once it has exited."""
+    with contextlib.suppress(OSError):
+        for row in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if row.startswith("VmHWM:"):
+                return int(row.split()[1])
+    return 0
+
+
 def run_bounded(args: list[object], limit: float) -> tuple[subprocess.CompletedProcess, int]:
-    """The CLI with a time limit of ``limit`` s; also its peak memory (ru_maxrss, kB), from
-    wait4 on this one child."""
+    """The CLI with a time limit of ``limit`` s; also its peak memory (kB): VmHWM polled while it
+    runs. Not wait4's ru_maxrss: Linux carries the forking parent's peak across fork and exec into
+    it, so a child of a pytest that has grown to 1.2 GB reports 1.2 GB whatever it did."""
     proc = subprocess.Popen(
         [*CLI, *map(str, args)],
         stdout=subprocess.PIPE,
@@ -408,9 +419,11 @@ def run_bounded(args: list[object], limit: float) -> tuple[subprocess.CompletedP
         cwd=REPO_ROOT,
     )
     deadline = time.monotonic() + limit
+    peak_kb = 0
     try:
         while True:
-            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            peak_kb = max(peak_kb, _vm_hwm_kb(proc.pid))
+            pid, status, _usage = os.wait4(proc.pid, os.WNOHANG)
             if pid:
                 break
             assert time.monotonic() < deadline, f"{args} ran for more than {limit} s"
@@ -421,7 +434,7 @@ def run_bounded(args: list[object], limit: float) -> tuple[subprocess.CompletedP
         if proc.returncode is None:
             proc.kill()
             proc.wait()
-    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), usage.ru_maxrss
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), peak_kb
 
 
 def test_dev_zero_and_a_fifo_as_the_scenario_exit_2_at_once(tmp_path: Path) -> None:
