@@ -561,6 +561,7 @@ def main() -> None:
     try:
         app()
     except SystemExit as exc:
+        _settled()
         # typer turned an interrupt the command left to it into a silent Exit(130)
         interrupt = signals.interrupt_of(exc) if exc.code == EXIT_INTERRUPTED else None
         if interrupt is not None:
@@ -570,7 +571,20 @@ def main() -> None:
             sys.exit(signals.report_signal(late))
         raise
     except KeyboardInterrupt as exc:  # (Terminated too)
+        _settled()
         sys.exit(signals.report(exc))
+    _settled()
+
+
+def _settled() -> None:
+    """The command has ended (its exit code decided): a Ctrl-C or SIGTERM from now on is ignored,
+    so that it cannot reach Python's own shutdown, which would end the process by the signal with
+    no message (a signal that came while the command ran was caught before this: one line, 130 or
+    143)."""
+    import signal as os_signal  # (``signals`` here is balancectl/cli/signals.py)
+
+    os_signal.signal(os_signal.SIGINT, os_signal.SIG_IGN)
+    os_signal.signal(os_signal.SIGTERM, os_signal.SIG_IGN)
 
 
 __all__ = ["app", "main", "Path"]
