@@ -185,17 +185,22 @@ def catches_sigterm(pid: int) -> bool:
     return False
 
 
-def signalled(args: list[object], sig: int, when: float | Path, out: Path | None = None):
-    """Run the CLI, send ``sig`` ``when`` seconds after it catches SIGTERM (or once the file
-    ``when`` has content), and
-    return (returncode, stderr lines but progress and notes, leftovers below ``out``)."""
-    proc = subprocess.Popen(
+def popen_cli(args: list[object]) -> subprocess.Popen:
+    """The CLI started from the checkout, stdout and stderr captured as text."""
+    return subprocess.Popen(
         [*CLI, *map(str, args)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         cwd=REPO_ROOT,
     )
+
+
+def signalled(args: list[object], sig: int, when: float | Path, out: Path | None = None):
+    """Run the CLI, send ``sig`` ``when`` seconds after it catches SIGTERM (or once the file
+    ``when`` has content), and
+    return (returncode, stderr lines but progress and notes, leftovers below ``out``)."""
+    proc = popen_cli(args)
     try:
         deadline = time.monotonic() + LIMIT
         if isinstance(when, Path):
@@ -411,13 +416,7 @@ def run_bounded(args: list[object], limit: float) -> tuple[subprocess.CompletedP
     """The CLI with a time limit of ``limit`` s; also its peak memory (kB): VmHWM polled while it
     runs. Not wait4's ru_maxrss: Linux carries the forking parent's peak across fork and exec into
     it, so a child of a pytest that has grown to 1.2 GB reports 1.2 GB whatever it did."""
-    proc = subprocess.Popen(
-        [*CLI, *map(str, args)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=REPO_ROOT,
-    )
+    proc = popen_cli(args)
     deadline = time.monotonic() + limit
     peak_kb = 0
     try:
