@@ -31,8 +31,8 @@ browser: ## install Debian's chromium and hdf5-tools for the tests that use them
 		echo "      the h5clear check will be skipped. As root: apt-get install -y chromium hdf5-tools"; \
 	fi
 
-test: setup ## run the whole test suite
-	$(BIN)/pytest -q
+test: setup ## run the whole test suite (one worker per core, longest files first: tests/conftest.py)
+	$(BIN)/pytest -q -n auto --dist loadfile
 
 demo: setup ## the main job: reproduce the papers' figures into results/demo/, then the docs with its verdicts
 	$(BIN)/python -m balancectl.demo

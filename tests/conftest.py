@@ -25,3 +25,25 @@ def icub() -> Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20161021)
+
+
+# The longest test files first (seconds each in `pytest -n 2 --durations=0`), so that under
+# `make test`'s `-n auto --dist loadfile` the two workers start on them and no long file is left to
+# run alone at the end. Only the order changes; every test still runs.
+LONGEST_FIRST = (
+    "test_demo.py",
+    "test_ramv.py",
+    "test_nava_forms_pybullet.py",
+    "test_runner.py",
+    "test_replay.py",
+    "test_sweep.py",
+    "test_maxpush.py",
+    "test_report.py",
+    "test_render.py",
+    "test_wheel.py",
+)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept
