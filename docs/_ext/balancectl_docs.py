@@ -12,6 +12,31 @@ At ``builder-inited`` it writes, into ``docs/_generated/`` (never committed):
   walked as the Click command tree Typer builds (sphinx-click does not know Typer's own Click).
 
 Nothing in these pages is written by hand, so none of it can drift.
+
+The study prose reads its figures at build time too, from the outputs of ``make demo`` (the folder
+``BALANCECTL_DEMO_RESULTS``, else ``<results>/demo``) and ``make bench``
+(``BALANCECTL_BENCH_JSON``, else ``<results>/bench.json``), and its inputs from the scenario files:
+
+* ``{demo}`FILE:KEY;FORMAT``` -- a value of a JSON file of the demo folder, e.g.
+  ``{demo}`nava_one_foot/compare.json:runs[variant=classical].metrics.momentum_error_rms;.3g```
+  (``;``, not ``|``, before the format: a role sits in table cells).
+  KEY is dotted; ``[N]`` indexes a list, ``[TEXT]`` picks the list item whose ``label`` (or
+  ``source``) is TEXT, or the dict key TEXT (keys with dots); a final ``#N`` / ``#min`` / ``#max``
+  takes the N-th / least / largest number written in a text value (a claim's ``measured``), in
+  its first ``;``-separated clause that has numbers (``#C:N``: in clause C); exponents (``m^2``)
+  and digits inside names (``q_1``) are not numbers.
+  FORMAT is a Python format spec (default ``.3g``; ``%`` for fractions);
+* ``{bench}`KEY;FORMAT``` -- a value of ``bench.json``;
+* ``{scenario}`NAME:KEY;FORMAT``` -- a key of ``scenarios/NAME.yaml`` as validated (defaults and
+  ``extends`` included);
+* the ``demo-source`` / ``bench-source`` directives: once at the top of a page, which run (commit,
+  date) its figures come from, or that there was none;
+* the ``demo-figure`` directive: a figure ``make demo`` wrote (copied into the build), or a note
+  saying which command writes it when the demo folder does not have it.
+
+Without the outputs (CI, a fresh checkout) a value renders as "(run make demo)"; a FILE that is
+there without the KEY is a build warning (an error under ``-W``): the page asks for something the
+demo no longer writes.
 """
 
 from __future__ import annotations
@@ -301,12 +326,36 @@ PAPER_SOURCES = {
 }
 
 
+DEMO_ENV = "BALANCECTL_DEMO_RESULTS"
+BENCH_ENV = "BALANCECTL_BENCH_JSON"
+
+
+def demo_dir() -> Path:
+    """The folder of ``make demo``'s outputs the pages read: ``BALANCECTL_DEMO_RESULTS``, else
+    ``<results>/demo`` (``BALANCECTL_RESULTS`` or the checkout's ``results/``)."""
+    import os
+
+    from balancectl.paths import results_dir
+
+    env = os.environ.get(DEMO_ENV)
+    return Path(env) if env else results_dir() / "demo"
+
+
+def bench_json_path() -> Path:
+    """``make bench``'s figures: ``BALANCECTL_BENCH_JSON``, else ``<results>/bench.json``."""
+    import os
+
+    from balancectl.paths import results_dir
+
+    env = os.environ.get(BENCH_ENV)
+    return Path(env) if env else results_dir() / "bench.json"
+
+
 def demo_claims_path() -> Path:
     """Where ``make demo`` leaves its claims (studies/report.py ``CLAIMS_JSON``)."""
-    from balancectl.paths import results_dir
     from balancectl.studies.report import CLAIMS_JSON
 
-    return results_dir() / "demo" / CLAIMS_JSON
+    return demo_dir() / CLAIMS_JSON
 
 
 def claims_markdown(paper: str, path: Path) -> str:
@@ -339,6 +388,270 @@ def claims_markdown(paper: str, path: Path) -> str:
         cells.append(row["engines_agree"])
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+
+# --- figures read at build time: the {demo}, {bench} and {scenario} roles ------------------------
+
+MISSING_DEMO = "(run make demo)"
+MISSING_BENCH = "(run make bench)"
+NOT_IN_RUN = "(not in this make demo run)"
+_SEGMENT = re.compile(r"\[([^\]]*)\]|([^.\[\]]+)")
+_NUMBER = re.compile(r"(?<![\w^.])[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
+_NUMBER_PICK = re.compile(r"#(?:(\d+):)?(-?\d+|min|max)$")
+
+
+class SpecError(ValueError):
+    """A role's text that names nothing in an output that is there (the build warns)."""
+
+
+def split_spec(text: str) -> tuple[str, str, str]:
+    """``"FILE:KEY;FMT"`` -> (FILE, KEY, FMT); FMT defaults to ``.3g``."""
+    body, _, fmt = text.strip().partition(";")
+    file, sep, key = body.partition(":")
+    if not sep:
+        file, key = "", body
+    return file.strip(), key.strip(), fmt.strip() or ".3g"
+
+
+def walk_key(data: Any, key: str) -> Any:
+    """The value at a dotted KEY (see the module docstring) of parsed JSON/YAML data."""
+    pick = _NUMBER_PICK.search(key)
+    if pick:
+        key = key[: pick.start()]
+    value = data
+    for match in _SEGMENT.finditer(key):
+        bracket, plain = match.groups()
+        part = plain if plain is not None else bracket
+        if isinstance(value, list):
+            if part.lstrip("-").isdigit():
+                try:
+                    value = value[int(part)]
+                except IndexError:
+                    raise SpecError(f"no item {part} in a list of {len(value)}") from None
+                continue
+            found = [
+                item
+                for item in value
+                if isinstance(item, dict) and part in (item.get("label"), item.get("source"))
+            ]
+            if not found:
+                raise SpecError(f"no list item labelled {part!r}")
+            value = found[0]
+        elif isinstance(value, dict):
+            if part not in value:
+                raise SpecError(f"no key {part!r} (there are: {', '.join(map(str, value))})")
+            value = value[part]
+        else:
+            raise SpecError(f"{part!r} asked of a {type(value).__name__}")
+    if pick:
+        clauses = [[float(n) for n in _NUMBER.findall(c)] for c in str(value).split(";")]
+        if pick.group(1) is not None:
+            numbers = clauses[int(pick.group(1))] if int(pick.group(1)) < len(clauses) else []
+        else:
+            numbers = next((c for c in clauses if c), [])
+        if not numbers:
+            raise SpecError(f"no number in {value!r}")
+        which = pick.group(2)
+        if which in ("min", "max"):
+            return min(numbers) if which == "min" else max(numbers)
+        try:
+            return numbers[int(which)]
+        except IndexError:
+            raise SpecError(f"no number #{which} in {value!r}") from None
+    return value
+
+
+def format_value(value: Any, fmt: str) -> str:
+    """A value as the page shows it: numbers by the format spec (lists item by item), text as is,
+    null (a metric that does not apply) as n/a."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        if fmt.endswith("%"):
+            return format(value, fmt)
+        text = format(value, fmt)
+        return text.replace("e-0", "e-").replace("e+0", "e").replace("e+", "e")
+    if isinstance(value, list):
+        return ", ".join(format_value(v, fmt) for v in value)
+    return str(value)
+
+
+def _load_json(path: Path) -> Any:
+    return json.loads(path.read_text())
+
+
+def demo_value(text: str, root: Path | None = None) -> tuple[str, Path | None]:
+    """What ``{demo}`text``` renders, and the file it read (None: no demo output at all)."""
+    root = demo_dir() if root is None else root
+    file, key, fmt = split_spec(text)
+    if not file.endswith(".json"):
+        raise SpecError(f"{text!r}: FILE:KEY with FILE a .json of the demo folder")
+    path = root / file
+    if not path.is_file():
+        # a partial demo (one engine, BALANCECTL_DEMO_ENGINES) leaves some sections out
+        return (NOT_IN_RUN if (root / "claims.json").is_file() else MISSING_DEMO), None
+    return format_value(walk_key(_load_json(path), key), fmt), path
+
+
+def bench_value(text: str, path: Path | None = None) -> tuple[str, Path | None]:
+    path = bench_json_path() if path is None else path
+    _, key, fmt = split_spec(text)
+    if not path.is_file():
+        return MISSING_BENCH, None
+    return format_value(walk_key(_load_json(path), key), fmt), path
+
+
+def scenario_value(text: str) -> tuple[str, Path]:
+    from balancectl.paths import scenarios_dir
+    from balancectl.scenario import load_scenario
+
+    name, key, fmt = split_spec(text)
+    path = scenarios_dir() / f"{name.removesuffix('.yaml')}.yaml"
+    if not path.is_file():
+        raise SpecError(f"{text!r}: no scenario {path}")
+    data = load_scenario(path).scenario.model_dump(mode="json")
+    return format_value(walk_key(data, key), fmt), path
+
+
+def provenance(root: Path | None = None) -> str:
+    """One sentence: which ``make demo`` run the page's figures come from (commit, date, time)."""
+    root = demo_dir() if root is None else root
+    claims = root / "claims.json"
+    if not claims.is_file():
+        return (
+            "No `make demo` output was found when this page was built: every figure read from it "
+            f"shows {MISSING_DEMO}. `make demo` runs every study and rebuilds the site with them."
+        )
+    data = _load_json(claims)
+    commit, when, dirty = "unknown", "", ""
+    logs = sorted(root.glob("*/*/run.h5")) + sorted(root.glob("*/*/*/run.h5"))
+    if logs:
+        try:
+            import h5py
+
+            with h5py.File(logs[0], "r") as f:
+                commit = str(f.attrs.get("git_commit", "unknown"))[:12]
+                when = str(f.attrs.get("created_utc", ""))
+                dirty = " (with uncommitted changes)" if str(f.attrs.get("git_dirty")) == "True" else ""
+        except (OSError, ImportError):
+            pass
+    engines = ", ".join(data.get("engines", []))
+    return (
+        f"The figures on this page are read, when the site is built, from the `make demo` run in "
+        f"`{root}` (commit `{commit}`{dirty}{', runs from ' + when if when else ''}; engines "
+        f"{engines}; the last pass took {data.get('wall_time_min', 0):g} min, cached runs "
+        "included). Inputs (rates, gains, pushes) are read from the scenario files."
+    )
+
+
+def bench_provenance(path: Path | None = None) -> str:
+    path = bench_json_path() if path is None else path
+    if not path.is_file():
+        return (
+            "No `make bench` output (`results/bench.json`) was found when this page was built: "
+            f"every figure read from it shows {MISSING_BENCH}. Measure on a quiet machine."
+        )
+    data = _load_json(path)
+    load = data.get("load_average", {})
+    return (
+        f"The timings on this page are read from `{path}` (`make bench`, "
+        f"{data.get('cpu_count', '?')} core(s), load average {load.get('start', '?')} at the "
+        f"start, {load.get('end', '?')} at the end)."
+    )
+
+
+def _make_role(getter: Any) -> Any:
+    from docutils import nodes
+
+    def role(name, rawtext, text, lineno, inliner, options=None, content=None):  # noqa: ANN001
+        env = inliner.document.settings.env
+        try:
+            value, path = getter(text)
+        except SpecError as exc:
+            msg = inliner.reporter.warning(f"{{{name}}}`{text}`: {exc}", line=lineno)
+            return [inliner.problematic(rawtext, rawtext, msg)], [msg]
+        if path is not None:
+            env.note_dependency(str(path))
+        else:
+            env.note_dependency(str(demo_claims_path()))  # re-read once the demo has run
+        node = nodes.inline(value, value, classes=["demo-value", f"demo-{name}"])
+        if value in (MISSING_DEMO, MISSING_BENCH, NOT_IN_RUN):
+            node["classes"].append("demo-missing")
+        return [node], []
+
+    return role
+
+
+def _paper_role(name, rawtext, text, lineno, inliner, options=None, content=None):  # noqa: ANN001
+    """``{paper}`K_oF = 10``` -- a value as the paper prints it (cited, not measured)."""
+    from docutils import nodes
+
+    return [nodes.inline(text, text, classes=["paper-value"])], []
+
+
+def _directives() -> dict[str, Any]:
+    import shutil
+
+    from docutils import nodes
+    from docutils.parsers.rst import Directive, directives
+
+    class DemoSource(Directive):
+        """A paragraph naming the run the page's figures come from."""
+
+        def run(self):  # noqa: ANN202
+            env = self.state.document.settings.env
+            env.note_dependency(str(demo_claims_path()))
+            text = provenance()
+            return [nodes.note("", *self._parse(text))]
+
+        def _parse(self, text: str) -> list:
+            from docutils.statemachine import StringList
+
+            box = nodes.container()
+            self.state.nested_parse(StringList([text]), self.content_offset, box)
+            return list(box.children)
+
+    class BenchSource(DemoSource):
+        def run(self):  # noqa: ANN202
+            self.state.document.settings.env.note_dependency(str(bench_json_path()))
+            return [nodes.note("", *self._parse(bench_provenance()))]
+
+    class DemoFigure(DemoSource):
+        """``demo-figure`` PATH (relative to the demo folder), the caption as content."""
+
+        required_arguments = 1
+        has_content = True
+        option_spec = {"width": directives.unchanged}
+
+        def run(self):  # noqa: ANN202
+            env = self.state.document.settings.env
+            rel = self.arguments[0]
+            src = demo_dir() / rel
+            env.note_dependency(str(src if src.is_file() else demo_claims_path()))
+            caption = " ".join(self.content) or rel
+            if not src.is_file():
+                text = (
+                    f"*Figure `results/demo/{rel}` ({caption.rstrip('.')}): written by "
+                    "`make demo`, not present when this site was built.*"
+                )
+                return self._parse(text)
+            dest = Path(env.srcdir) / "_generated" / "demo" / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            if not dest.is_file() or dest.read_bytes() != src.read_bytes():
+                shutil.copyfile(src, dest)
+            image = nodes.image(uri=f"/_generated/demo/{rel}", alt=caption)
+            if "width" in self.options:
+                image["width"] = self.options["width"]
+            figure = nodes.figure("", image)
+            cap = self._parse(caption + f" (`results/demo/{rel}`)")
+            if cap and isinstance(cap[0], nodes.paragraph):
+                figure += nodes.caption("", "", *cap[0].children)
+            return [figure]
+
+    return {"demo-source": DemoSource, "bench-source": BenchSource, "demo-figure": DemoFigure}
 
 
 # --- Sphinx hook ---------------------------------------------------------------------------------
@@ -376,4 +689,10 @@ def _on_builder_inited(app: Any) -> None:
 
 def setup(app: Any) -> dict[str, Any]:
     app.connect("builder-inited", _on_builder_inited)
+    app.add_role("demo", _make_role(demo_value))
+    app.add_role("bench", _make_role(bench_value))
+    app.add_role("scenario", _make_role(scenario_value))
+    app.add_role("paper", _paper_role)
+    for name, directive in _directives().items():
+        app.add_directive(name, directive)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
