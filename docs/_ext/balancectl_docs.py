@@ -25,7 +25,8 @@ The study prose reads its figures at build time too, from the outputs of ``make 
   takes the N-th / least / largest number written in a text value (a claim's ``measured``), in
   its first ``;``-separated clause that has numbers (``#C:N``: in clause C); exponents (``m^2``)
   and digits inside names (``q_1``) are not numbers.
-  FORMAT is a Python format spec (default ``.3g``; ``%`` for fractions);
+  FORMAT is a Python format spec (default ``.3g``; ``%`` for fractions); an ensemble's
+  ``{median, min, max}`` renders as median [min, max], a status count ``{"fell": 3}`` as 3 fell;
 * ``{bench}`KEY;FORMAT``` -- a value of ``bench.json``;
 * ``{scenario}`NAME:KEY;FORMAT``` -- a key of ``scenarios/NAME.yaml`` as validated (defaults and
   ``extends`` included);
@@ -476,6 +477,13 @@ def format_value(value: Any, fmt: str) -> str:
         return text.replace("e-0", "e-").replace("e+0", "e").replace("e+", "e")
     if isinstance(value, list):
         return ", ".join(format_value(v, fmt) for v in value)
+    if isinstance(value, dict) and {"median", "min", "max"} <= value.keys():  # an ensemble
+        if value["median"] is None:
+            return "n/a"
+        lo, mid, hi = (format_value(value[k], fmt) for k in ("min", "median", "max"))
+        return mid if lo == hi else f"{mid} [{lo}, {hi}]"
+    if isinstance(value, dict) and all(isinstance(v, int) for v in value.values()):  # statuses
+        return ", ".join(f"{v} {k}" for k, v in value.items())
     return str(value)
 
 
