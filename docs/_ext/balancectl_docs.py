@@ -484,6 +484,8 @@ def format_value(value: Any, fmt: str) -> str:
         return mid if lo == hi else f"{mid} [{lo}, {hi}]"
     if isinstance(value, dict) and all(isinstance(v, int) for v in value.values()):  # statuses
         return ", ".join(f"{v} {k}" for k, v in value.items())
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {format_value(v, fmt)}" for k, v in value.items())
     return str(value)
 
 
