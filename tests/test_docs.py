@@ -163,3 +163,167 @@ def test_paper_pages_take_their_verdicts_from_the_demo(tmp_path):
     other = balancectl_docs.claims_markdown("kanamiya2018", path)
     assert "**disagrees**" in other and "not run" in other and "Nava" not in other
     assert "No `make demo` output" in balancectl_docs.claims_markdown("nava2016", tmp_path / "x")
+
+
+# --- the study pages' figures come from the outputs, never from the page -------------------------
+
+STUDY_PAGES = ("papers/nava2016.md", "papers/kanamiya2018.md", "engines.md", "performance.md")
+FENCE = re.compile(r"^(```|~~~).*?^\1\s*$", re.DOTALL | re.MULTILINE)
+ROLE = re.compile(r"\{[\w-]+\}`[^`]*`")
+CODE = re.compile(r"`[^`]*`")
+REFERENCE = re.compile(  # equation, figure, section... numbers and versions are not figures
+    r"(?:eqs?\.|Eqs?\.|Figs?\.|Sec\.|Lemma|Table|icub-models|version)\s*\(?[\d.,\s–-]+\)?"
+    r"|\(\d+[a-z]?\)"
+)
+VERSION = re.compile(r"\b\d+\.\d+\.\d+\b")
+DECIMAL = re.compile(r"(?<![\w.^])[-−+]?(?:\d+\.\d+|\d*\.?\d+[eE][-−+]?\d+)\b")
+ALLOWED: dict[str, set[str]] = {}  # page -> reviewed bare numbers (none needed today)
+
+
+def bare_numbers(text: str) -> list[str]:
+    """The decimal figures of a page's prose: code blocks, roles, code spans, equation / figure /
+    section references and version strings taken out first."""
+    text = FENCE.sub(" ", text)
+    text = ROLE.sub(" ", text)
+    text = CODE.sub(" ", text)
+    text = REFERENCE.sub(" ", text)
+    text = VERSION.sub(" ", text)
+    return DECIMAL.findall(text)
+
+
+def test_scan_finds_a_hand_number():
+    """The scan itself: a figure typed into prose is found, the forms that are not figures are not."""
+    page = "RMS 0.0018 and 3e-5; eq. (15), Figs. 4, 5, {demo}`a.json:b;.2f`, `--set x=0.5`, 3.2.0\n"
+    assert bare_numbers(page) == ["0.0018", "3e-5"]
+
+
+@pytest.mark.parametrize("page", STUDY_PAGES)
+def test_study_pages_carry_no_hand_numbers(page: str) -> None:
+    """Every decimal figure on the study pages is read from ``make demo`` / ``make bench`` output
+    or a scenario file by a role ({demo}, {bench}, {scenario}), or is a paper's printed value
+    ({paper}); a bare one is a number typed by hand, which drifts."""
+    found = bare_numbers((ROOT / "docs" / page).read_text())
+    assert [n for n in found if n not in ALLOWED.get(page, set())] == []
+
+
+def _fake_demo(root: Path) -> None:
+    """A small results/demo folder: claims.json, one section with a compare, and a figure."""
+    import json
+
+    (root / "sec").mkdir(parents=True)
+    claims = {"wall_time_min": 1.5, "engines": ["pybullet"], "claims": []}
+    (root / "claims.json").write_text(json.dumps(claims))
+    section = {
+        "section": {
+            "claims": [
+                {
+                    "source": "Nava Fig. 2",
+                    "measured": "status completed; per-period [rad]: "
+                    "0.125, 0.5, 0.25; joints on a limit in 7% of the rows",
+                }
+            ]
+        }
+    }
+    (root / "sec" / "section.json").write_text(json.dumps(section))
+    compare = {
+        "runs": [
+            {
+                "label": "variant=classical",
+                "metrics": {
+                    "momentum_error_rms": 0.004321,
+                    "joint_limit_fraction": 0.25,
+                    "cop_margin_min": None,
+                },
+            }
+        ]
+    }
+    (root / "sec" / "compare.json").write_text(json.dumps(compare))
+    ensemble = {
+        "variants": [
+            {
+                "label": "rav=off",
+                "status": {"fell": 3},
+                "metrics": {"t_end": {"median": 1.5, "min": 1.25, "max": 1.75}},
+            }
+        ]
+    }
+    (root / "sec" / "compare_ensemble.json").write_text(json.dumps(ensemble))
+    import shutil as _shutil
+
+    _shutil.copyfile(ROOT / "docs" / "_ext" / "balancectl_docs.py", root / "sec" / "fig.png")
+
+
+def test_demo_roles_read_a_results_folder(tmp_path: Path, monkeypatch) -> None:
+    """The roles' values are the folder's: picked by label, by index and by number in a text;
+    formatted by the spec; an ensemble as median [min, max]; n/a for null; without the folder,
+    the "(run make demo)" placeholder; a key the folder lacks is an error."""
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    import balancectl_docs as D
+
+    demo = tmp_path / "demo"
+    _fake_demo(demo)
+    monkeypatch.setenv(D.DEMO_ENV, str(demo))
+    value = lambda spec: D.demo_value(spec)[0]  # noqa: E731
+    assert value("sec/compare.json:runs[variant=classical].metrics.momentum_error_rms;.2g") == (
+        "0.0043"
+    )
+    assert value("sec/compare.json:runs[0].metrics.joint_limit_fraction;.0%") == "25%"
+    assert value("sec/compare.json:runs[0].metrics.cop_margin_min") == "n/a"
+    measured = "sec/section.json:section.claims[Nava Fig. 2].measured"
+    assert [value(measured + k) for k in ("#0", "#-1", "#min", "#max", "#2:0")] == [
+        "0.125",
+        "0.25",
+        "0.125",
+        "0.5",
+        "7",
+    ]
+    assert value("sec/compare_ensemble.json:variants[rav=off].metrics.t_end") == "1.5 [1.25, 1.75]"
+    assert value("sec/compare_ensemble.json:variants[rav=off].status") == "3 fell"
+    assert value("other/compare.json:runs") == D.NOT_IN_RUN  # a section this run did not make
+    with pytest.raises(D.SpecError, match="no key"):
+        value("sec/compare.json:runs[0].metrics.no_such_metric")
+    assert "1.5 min" in D.provenance()
+    monkeypatch.setenv(D.DEMO_ENV, str(tmp_path / "none"))
+    assert value("sec/compare.json:runs[0].metrics.joint_limit_fraction") == D.MISSING_DEMO
+    assert "No `make demo` output" in D.provenance()
+    bench = tmp_path / "bench.json"
+    bench.write_text('{"loop_ratio_median": {"ramv@mujoco": 2.345}}')
+    assert D.bench_value("loop_ratio_median[ramv@mujoco];.2f", bench)[0] == "2.35"
+    assert D.bench_value("x", tmp_path / "no.json")[0] == D.MISSING_BENCH
+    assert D.scenario_value("nava_one_foot:references.com.frequency;g")[0] == "0.3"
+
+
+def test_site_shows_the_demo_figures_and_values(tmp_path: Path) -> None:
+    """A docs build pointed at a fake demo folder renders its values and copies its figures in
+    (no warning); the same page built without it says "(run make demo)" (checked by ``built``)."""
+    demo = tmp_path / "demo"
+    _fake_demo(demo)
+    src = tmp_path / "docs"
+    shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("_generated", "_build"))
+    (src / "probe.md").write_text(
+        "---\norphan: true\n---\n# probe\n\n```{demo-source}\n```\n\n"
+        "rms {demo}`sec/compare.json:runs[variant=classical].metrics.momentum_error_rms;.3f`\n\n"
+        "```{demo-figure} sec/fig.png\nthe figure\n```\n\n```{demo-figure} sec/absent.png\ngone\n```\n"
+    )
+    env = {**__import__("os").environ, "BALANCECTL_DEMO_RESULTS": str(demo)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "-q", "-b", "html", str(src), str(tmp_path / "h")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert proc.returncode == 0 and proc.stderr.strip() == "", proc.stderr[-3000:]
+    page = _text(tmp_path / "h" / "probe.html")
+    assert "rms 0.004" in page and "1.5 min" in page and "not present when this site" in page
+    assert list((tmp_path / "h" / "_images").glob("fig*.png"))
+
+
+def test_study_pages_without_demo_output(built: Path) -> None:
+    """Built with no demo folder (CI), the study pages say so once at the top and show the
+    placeholder where a figure would be."""
+    for name in ("papers/nava2016.html", "papers/kanamiya2018.html", "engines.html"):
+        page = _text(built / "html" / name)
+        assert page.count("No `make demo` output was found when this page") <= 1
+        assert "No make demo output was found when this page" in page
+        assert "(run make demo)" in page

@@ -391,7 +391,6 @@ def claims_markdown(paper: str, path: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-
 # --- figures read at build time: the {demo}, {bench} and {scenario} roles ------------------------
 
 MISSING_DEMO = "(run make demo)"
@@ -545,7 +544,9 @@ def provenance(root: Path | None = None) -> str:
             with h5py.File(logs[0], "r") as f:
                 commit = str(f.attrs.get("git_commit", "unknown"))[:12]
                 when = str(f.attrs.get("created_utc", ""))
-                dirty = " (with uncommitted changes)" if str(f.attrs.get("git_dirty")) == "True" else ""
+                dirty = (
+                    " (with uncommitted changes)" if str(f.attrs.get("git_dirty")) == "True" else ""
+                )
         except (OSError, ImportError):
             pass
     engines = ", ".join(data.get("engines", []))
