@@ -22,8 +22,15 @@ OUTSIDE = re.compile(r"\.\./shared|\.\./\.\./")  # a path a clone does not have 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The site built from a copy of docs/ (the build writes docs/_generated/ beside its pages)."""
+    import os
+
     work = tmp_path_factory.mktemp("docs")
     src = work / "docs"
+    env = {  # a fresh checkout: no demo or bench output, whatever this machine has in results/
+        **os.environ,
+        "BALANCECTL_DEMO_RESULTS": str(work / "no-demo"),
+        "BALANCECTL_BENCH_JSON": str(work / "no-bench.json"),
+    }
     shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("_generated", "_build"))
     proc = subprocess.run(
         [
@@ -41,6 +48,7 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
         capture_output=True,
         text=True,
         timeout=300,
+        env=env,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stderr.strip() == "", proc.stderr[-3000:]  # zero warnings, not only no errors
@@ -171,10 +179,8 @@ STUDY_PAGES = ("papers/nava2016.md", "papers/kanamiya2018.md", "engines.md", "pe
 FENCE = re.compile(r"^(```|~~~).*?^\1\s*$", re.DOTALL | re.MULTILINE)
 ROLE = re.compile(r"\{[\w-]+\}`[^`]*`")
 CODE = re.compile(r"`[^`]*`")
-REFERENCE = re.compile(  # equation, figure, section... numbers and versions are not figures
-    r"(?:eqs?\.|Eqs?\.|Figs?\.|Sec\.|Lemma|Table|icub-models|version)\s*\(?[\d.,\s–-]+\)?"
-    r"|\(\d+[a-z]?\)"
-)
+# an equation, figure or section number (``Sec. 3.2``) is not a figure; a version string neither
+REFERENCE = re.compile(r"\b(?:[Ee]qs?\.|Figs?\.|Sec\.|Section|Table|Lemma)\s*\(?\d+(?:\.\d+)*")
 VERSION = re.compile(r"\b\d+\.\d+\.\d+\b")
 DECIMAL = re.compile(r"(?<![\w.^])[-−+]?(?:\d+\.\d+|\d*\.?\d+[eE][-−+]?\d+)\b")
 ALLOWED: dict[str, set[str]] = {}  # page -> reviewed bare numbers (none needed today)
@@ -193,8 +199,11 @@ def bare_numbers(text: str) -> list[str]:
 
 def test_scan_finds_a_hand_number():
     """The scan itself: a figure typed into prose is found, the forms that are not figures are not."""
-    page = "RMS 0.0018 and 3e-5; eq. (15), Figs. 4, 5, {demo}`a.json:b;.2f`, `--set x=0.5`, 3.2.0\n"
-    assert bare_numbers(page) == ["0.0018", "3e-5"]
+    page = (
+        "RMS 0.0018 and 3e-5; eq. (15), Sec. 3.2, Figs. 4, 5, {demo}`a.json:b;.2f`, {paper}`K = 1.5`,"
+        " `--set x=0.5`, icub-models 3.2.0, ×1.5\n```\nrun 2.5\n```\n"
+    )
+    assert bare_numbers(page) == ["0.0018", "3e-5", "1.5"]
 
 
 @pytest.mark.parametrize("page", STUDY_PAGES)
