@@ -536,6 +536,10 @@ def provenance(root: Path | None = None) -> str:
         )
     data = _load_json(claims)
     commit, when, dirty = "unknown", "", ""
+    from balancectl.paths import REPO_ROOT
+
+    shown = root.resolve()
+    shown = shown.relative_to(REPO_ROOT) if shown.is_relative_to(REPO_ROOT) else shown
     logs = sorted(root.glob("*/*/run.h5")) + sorted(root.glob("*/*/*/run.h5"))
     if logs:
         try:
@@ -552,7 +556,7 @@ def provenance(root: Path | None = None) -> str:
     engines = ", ".join(data.get("engines", []))
     return (
         f"The figures on this page are read, when the site is built, from the `make demo` run in "
-        f"`{root}` (commit `{commit}`{dirty}{', runs from ' + when if when else ''}; engines "
+        f"`{shown}` (commit `{commit}`{dirty}{', runs from ' + when if when else ''}; engines "
         f"{engines}; the last pass took {data.get('wall_time_min', 0):g} min, cached runs "
         "included). Inputs (rates, gains, pushes) are read from the scenario files."
     )
@@ -574,11 +578,44 @@ def bench_provenance(path: Path | None = None) -> str:
     )
 
 
+def outputs_signature() -> str:
+    """Which outputs a page read: the demo folder and bench file, and when each was last written
+    (a page read under another signature is read again: a demo run, or a build without it)."""
+
+    def stamp(path: Path) -> str:
+        return f"{path}@{path.stat().st_mtime_ns}" if path.is_file() else f"{path}@absent"
+
+    return stamp(demo_claims_path()) + "|" + stamp(bench_json_path())
+
+
+def _note_outputs(env: Any) -> None:
+    if not hasattr(env, "balancectl_outputs"):
+        env.balancectl_outputs = {}
+    env.balancectl_outputs[env.docname] = outputs_signature()
+
+
+def _outdated(app: Any, env: Any, added: Any, changed: Any, removed: Any) -> list[str]:
+    now = outputs_signature()
+    seen = getattr(env, "balancectl_outputs", {})
+    return [doc for doc, sig in seen.items() if sig != now and doc in env.found_docs]
+
+
+def _purge(app: Any, env: Any, docname: str) -> None:
+    getattr(env, "balancectl_outputs", {}).pop(docname, None)
+
+
+def _merge(app: Any, env: Any, docnames: Any, other: Any) -> None:
+    if not hasattr(env, "balancectl_outputs"):
+        env.balancectl_outputs = {}
+    env.balancectl_outputs.update(getattr(other, "balancectl_outputs", {}))
+
+
 def _make_role(getter: Any) -> Any:
     from docutils import nodes
 
     def role(name, rawtext, text, lineno, inliner, options=None, content=None):  # noqa: ANN001
         env = inliner.document.settings.env
+        _note_outputs(env)
         try:
             value, path = getter(text)
         except SpecError as exc:
@@ -615,6 +652,7 @@ def _directives() -> dict[str, Any]:
         def run(self):  # noqa: ANN202
             env = self.state.document.settings.env
             env.note_dependency(str(demo_claims_path()))
+            _note_outputs(env)
             text = provenance()
             return [nodes.note("", *self._parse(text))]
 
@@ -628,6 +666,7 @@ def _directives() -> dict[str, Any]:
     class BenchSource(DemoSource):
         def run(self):  # noqa: ANN202
             self.state.document.settings.env.note_dependency(str(bench_json_path()))
+            _note_outputs(self.state.document.settings.env)
             return [nodes.note("", *self._parse(bench_provenance()))]
 
     class DemoFigure(DemoSource):
@@ -641,6 +680,7 @@ def _directives() -> dict[str, Any]:
             env = self.state.document.settings.env
             rel = self.arguments[0]
             src = demo_dir() / rel
+            _note_outputs(env)
             env.note_dependency(str(src if src.is_file() else demo_claims_path()))
             caption = " ".join(self.content) or rel
             if not src.is_file():
@@ -700,6 +740,9 @@ def _on_builder_inited(app: Any) -> None:
 
 def setup(app: Any) -> dict[str, Any]:
     app.connect("builder-inited", _on_builder_inited)
+    app.connect("env-get-outdated", _outdated)
+    app.connect("env-purge-doc", _purge)
+    app.connect("env-merge-info", _merge)
     app.add_role("demo", _make_role(demo_value))
     app.add_role("bench", _make_role(bench_value))
     app.add_role("scenario", _make_role(scenario_value))
