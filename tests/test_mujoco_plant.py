@@ -267,7 +267,8 @@ def test_unsupported_contact_options_are_refused(icub):
 # MuJoCo against PyBullet: the posture baseline pushed forward (40 N for 0.1 s at t = 1 s),
 # 1.6 s. Measured: CoM and base trajectories differ by <= 2.1e-5 m, of which ~1e-5 m in z is
 # the two contact models' steady penetration (MuJoCo's soles ~0.8 um into the ground, PyBullet's
-# ~10 um: docs/engines_push_forward.png) and the rest the friction
+# ~10 um: `balancectl compare scenarios/push_forward.yaml --set duration=1.6
+# --vary plant.engine=pybullet,mujoco`) and the rest the friction
 # and solver difference (elliptic cone vs two clamped directions) through the push on a compliant
 # posture loop. Tolerance 2e-4 m: ten times the measured difference, 1% of the push's ~19 mm CoM
 # excursion (an engine that loses the push, or doubles it, fails).
