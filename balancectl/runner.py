@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from balancectl import signals
+from balancectl import signals, stops
 from balancectl.analysis.metrics import run_metrics
 from balancectl.controllers import controller_class, controller_settings
 from balancectl.controllers.base import Command, ControlContext, Controller
@@ -653,16 +653,23 @@ class _InterruptFlag:
         if threading.current_thread() is threading.main_thread():
             for signum in self.REASONS:
                 self._previous[signum] = signal.signal(signum, self._handler)
+        # in another thread (a Dask worker's) the signal reaches the run through stops.stop_runs
+        stops.register(self.stop)
 
     def _handler(self, signum: int, frame: Any) -> None:
-        self.raised = True
+        self.stop(signum)
+
+    def stop(self, signum: int) -> None:
+        """End the run at its next step as ``signum`` would (any thread)."""
         self.signum = self.signum or signum
+        self.raised = True
 
     @property
     def reason(self) -> str:
         return self.REASONS.get(self.signum or int(signal.SIGINT), self.REASONS[signal.SIGINT])
 
     def restore(self) -> None:
+        stops.unregister()
         for signum, previous in self._previous.items():
             signal.signal(signum, previous)
         self._previous = {}

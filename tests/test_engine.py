@@ -83,12 +83,16 @@ def _left(pids: list[int], within: float = 0.0) -> list[str]:
     return [Path(f"/proc/{p}/cmdline").read_text().replace("\0", " ") for p in pids if _alive(p)]
 
 
-def _compare(tmp_path: Path, sweep: bool = False) -> tuple[subprocess.Popen, list[Path]]:
+def _compare(
+    tmp_path: Path, sweep: bool = False, dask: bool = False
+) -> tuple[subprocess.Popen, list[Path]]:
     """``balancectl compare stand.yaml`` of two 30 s variants (``sweep``: ``balancectl sweep`` of
-    the same two points), once both runs are in their loop (both logs exist and have rows)."""
+    the same two points; ``dask``: on a local Dask cluster), once both runs are in their loop
+    (both logs exist and have rows)."""
     command = ["sweep", STAND, "--grid"] if sweep else ["compare", STAND, "--vary"]
+    scheduler = ["--scheduler", "dask"] if dask else []
     proc = subprocess.Popen(
-        [*CLI, *command, "seed=1,2", "--workers", "2", "--out", tmp_path],
+        [*CLI, *command, "seed=1,2", "--workers", "2", *scheduler, "--out", tmp_path],
         cwd=REPO_ROOT,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -147,6 +151,32 @@ def test_sigterm_to_the_command_alone_ends_its_runs_as_ctrl_c(tmp_path, sweep):
     for path in logs:
         with RunLog(path) as log:
             assert log.status == "interrupted" and "SIGTERM" in log.reason
+            assert log.time[-1] < 29.0
+        metrics = json.loads((path.parent / "metrics.json").read_text())
+        assert metrics["status"] == "interrupted"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+@pytest.mark.parametrize(
+    ("sweep", "signum"),
+    [(True, signal.SIGTERM), (False, signal.SIGINT)],
+    ids=["sweep-sigterm", "compare-sigint"],
+)
+def test_dask_signal_to_the_command_closes_its_runs_as_interrupted(tmp_path, sweep, signum):
+    """``--scheduler dask``: the runs sit in Dask worker threads, which no signal reaches; SIGTERM
+    (SIGINT) to the command's PID alone still closes both logs as interrupted by that signal with
+    their metrics.json (not cancelled mid-run as crash logs), exit 143 (130), within seconds."""
+    from balancectl.log import RunLog
+
+    proc, logs = _compare(tmp_path, sweep, dask=True)
+    t0 = time.monotonic()
+    proc.send_signal(signum)
+    assert proc.wait(LIMIT) == (143 if signum == signal.SIGTERM else 130)
+    assert time.monotonic() - t0 < 25.0  # the 30 s runs did not finish
+    cause = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
+    for path in logs:
+        with RunLog(path) as log:
+            assert log.status == "interrupted" and cause in log.reason, (log.status, log.reason)
             assert log.time[-1] < 29.0
         metrics = json.loads((path.parent / "metrics.json").read_text())
         assert metrics["status"] == "interrupted"

@@ -7,13 +7,15 @@ from typing import Any
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from balancectl.experiments.lifeline import guard_dask_worker
+from balancectl.experiments.lifeline import guard_dask_worker, stop_on_signals
 
 
 class DieWithParent(WorkerPlugin):
-    """Each worker process sets the parent-death signal and a PID watchdog (:mod:`.lifeline`)."""
+    """Each worker process sets the parent-death signal and a PID watchdog, and SIGINT/SIGTERM
+    stop the runs in its threads so that they close their logs (:mod:`.lifeline`)."""
 
     name = "balancectl-die-with-parent"
 
     def setup(self, worker: Any) -> None:
         guard_dask_worker()
+        stop_on_signals()

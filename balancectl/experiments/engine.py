@@ -29,7 +29,11 @@ its log as ``interrupted``, and exits at the latest ``lifeline.ORPHAN_GRACE_S`` 
 cluster's workers do the same (a worker plugin; they watch their parent's PID). Ctrl-C or SIGTERM
 in the parent (:class:`balancectl.errors.Terminated`) is forwarded to the busy workers as the same
 signal, their runs close as ``interrupted`` (``metrics.json`` beside each log), and the exception
-propagates once they have ended (or :data:`STOP_GRACE_S` passed).
+propagates once they have ended (or :data:`STOP_GRACE_S` passed). A Dask task runs in a worker's
+thread, which no signal reaches: the parent stops the runs of its tasks in flight through
+``Client.run`` (:func:`.lifeline.stop_tasks`), and a local Dask worker's own SIGINT/SIGTERM (a
+terminal's Ctrl-C reaches the whole process group) stops the runs in its threads
+(:func:`.lifeline.stop_on_signals`); either way they close as on the local engine.
 """
 
 from __future__ import annotations
@@ -375,8 +379,9 @@ class DaskEngine(BatchEngine):
         self.client.run(_import_runner)
 
     def run(self, tasks: Sequence[Task], done: DoneFn | None = None) -> list[TaskResult]:
-        """As :meth:`BatchEngine.run`; Ctrl-C cancels the tasks and raises KeyboardInterrupt
-        (closing a local cluster then stops its workers)."""
+        """As :meth:`BatchEngine.run`; Ctrl-C or SIGTERM stops the runs in flight, which close
+        their logs as ``interrupted`` (:meth:`_interrupt`), then raises it (closing a local
+        cluster then stops its workers)."""
         from distributed import as_completed
 
         results: list[TaskResult | None] = [None] * len(tasks)
@@ -404,11 +409,35 @@ class DaskEngine(BatchEngine):
                 if done is not None:
                     done(i, results[i])  # type: ignore[arg-type]
                 submit_more()
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM as Terminated
+            self._interrupt(
+                in_flight, signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+            )
+            raise
         except BaseException:
             for future in in_flight:
                 future.cancel()
             raise
         return [r if r is not None else TaskResult(error="not run") for r in results]
+
+    def _interrupt(self, in_flight: dict[Any, int], signum: int) -> None:
+        """Stop the runs of the tasks in flight as ``signum`` would (their worker threads never
+        see the signal: :func:`.lifeline.stop_tasks` on every worker) and wait for them to close
+        their logs (:data:`STOP_GRACE_S` at most, or until a second Ctrl-C); then cancel them."""
+        from distributed import wait
+
+        from balancectl.experiments.lifeline import stop_tasks
+
+        futures = list(in_flight)
+        try:
+            self.client.run(stop_tasks, [f.key for f in futures], int(signum), wait=True)
+            wait(futures, timeout=STOP_GRACE_S)
+        except KeyboardInterrupt:  # a second Ctrl-C: stop waiting
+            pass
+        except Exception:  # a worker gone, the wait timed out: the logs say what they can
+            pass
+        for future in futures:
+            future.cancel()
 
 
 def _local_cluster(workers: int, allowed_failures: int) -> Any:

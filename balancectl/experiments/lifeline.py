@@ -2,7 +2,12 @@
 (``prctl(PR_SET_PDEATHSIG, SIGTERM)``, through ctypes) and a watchdog thread, on a pipe whose other
 end only the parent holds (local workers) or on the parent's PID (Dask workers). An orphan gets
 SIGTERM, so that its run closes its log as ``interrupted``, and exits :data:`ORPHAN_GRACE_S` later
-whatever the run does. No import beyond the standard library: it runs first in a fresh worker."""
+whatever the run does. No import beyond the standard library: it runs first in a fresh worker.
+
+A run in a Dask worker's thread cannot take a signal itself (Python runs handlers in the main
+thread only): the worker's handler (:func:`stop_on_signals`) or the parent (:func:`stop_tasks`,
+through ``Client.run``) stops it through :mod:`balancectl.stops`, and it closes its log as
+``interrupted`` with its ``metrics.json`` as a run in the main thread does."""
 
 from __future__ import annotations
 
@@ -11,6 +16,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Iterable
 from typing import Any
 
 ORPHAN_GRACE_S = 5.0  # [s] an orphaned worker's run has this long to close its log, then it exits
@@ -69,3 +75,40 @@ def guard(parent: int, reader: Any | None) -> None:
 def guard_dask_worker() -> None:
     """In a local Dask worker process: die with the process that started the cluster."""
     guard(os.getppid(), None)
+
+
+# --------------------------------------------------------------------- runs a signal can stop
+def stop_tasks(keys: Iterable[str], signum: int, dask_worker: Any = None) -> int:
+    """In a Dask worker (``Client.run``): stop the runs of the tasks ``keys`` that it is running,
+    as ``signum`` would (:mod:`balancectl.stops`); another client's tasks on a shared cluster go
+    on. Returns how many were stopped."""
+    from balancectl.stops import stop_runs
+
+    wanted = set(keys)
+    active = dict(getattr(dask_worker, "active_threads", {}))
+    return stop_runs(signum, [ident for ident, key in active.items() if key in wanted])
+
+
+def stop_on_signals() -> None:
+    """In a Dask worker process's main thread: SIGINT and SIGTERM (a terminal's Ctrl-C reaches
+    every process of its group; the parent-death signal) stop the runs in its threads, which
+    then close their logs; with no run to stop, the signal does what it did before."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        previous = signal.getsignal(signum)
+        if previous is signal.SIG_IGN:
+            continue
+
+        def handler(signum: int, frame: Any, previous: Any = previous) -> None:
+            from balancectl.stops import stop_runs
+
+            if stop_runs(signum):
+                return
+            if callable(previous):
+                previous(signum, frame)
+                return
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+
+        signal.signal(signum, handler)
