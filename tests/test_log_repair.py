@@ -223,3 +223,82 @@ def test_the_superblock_rewrite_is_what_h5clear_writes(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     rewrite_superblock(path, flags=0, eof_address=os.path.getsize(path))
     assert path.read_bytes() == theirs.read_bytes()
+
+
+# argv: path. ``repair_log`` killed (SIGKILL) once its copy is written, before it is verified and
+# renamed over the log: what a kill at that moment leaves.
+KILLED_REPAIR = """
+import os, signal, sys
+from balancectl.log import reader
+def killed(*args):
+    os.kill(os.getpid(), signal.SIGKILL)
+reader._verify_plain = killed
+reader.repair_log(sys.argv[1])
+"""
+
+
+def killed_repair(path: Path) -> Path:
+    """``path`` (a crash log) with the work copy of a repair killed midway beside it; the log
+    itself byte-identical to before the repair."""
+    before = path.read_bytes()
+    proc = subprocess.run(
+        [sys.executable, "-c", KILLED_REPAIR, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=LIMIT,
+        cwd=REPO_ROOT,
+    )
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    work = path.with_name(path.name + REPAIRING_SUFFIX)
+    assert work.is_file() and path.read_bytes() == before
+    return work
+
+
+def test_log_repair_after_a_repair_killed_midway(tmp_path: Path) -> None:
+    """A repair killed midway leaves run.h5.repairing and the log unchanged; the next
+    ``log repair`` removes the leftover, says so in one line and repairs the log."""
+    path = tmp_path / "run.h5"
+    rows = stale_eoa_log(path)
+    work = killed_repair(path)
+    proc = cli("log", "repair", path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        f"{work}: removed, a copy left by a repair killed midway (the log beside it was never"
+        " changed by that repair)"
+    ]
+    assert proc.stdout.strip() == f"{path}: repaired; {rows} rows, status interrupted"
+    assert not work.exists()
+    assert_plain_h5py_reads_every_row(path, rows)
+
+
+def test_a_command_that_opens_the_log_clears_a_half_written_leftover(tmp_path: Path) -> None:
+    """A closed log with a half-copied run.h5.repairing beside it: ``log info`` (any command
+    that opens the log) removes the leftover with one line, the log byte-identical."""
+    path = tmp_path / "run.h5"
+    rows = stale_eoa_log(path)
+    assert repair_log(path)["repaired"]
+    before = path.read_bytes()
+    work = path.with_name(path.name + REPAIRING_SUFFIX)
+    work.write_bytes(before[: len(before) // 2])
+    proc = cli("log", "info", path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("\n") == 1 and f"{work}: removed" in proc.stderr
+    assert f"{rows}" in proc.stdout
+    assert not work.exists() and path.read_bytes() == before
+    proc = cli("log", "info", path)  # nothing left to say
+    assert (proc.returncode, proc.stderr) == (0, "")
+
+
+def test_a_leftover_without_its_log_is_kept(tmp_path: Path) -> None:
+    """The log gone, run.h5.repairing is the only copy left: kept byte for byte, and the
+    command's one line (exit 2) names it."""
+    path = tmp_path / "run.h5"
+    stale_eoa_log(path)
+    work = killed_repair(path)
+    path.unlink()
+    kept = work.read_bytes()
+    proc = cli("log", "repair", path)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1, proc.stderr
+    assert f"{path}: no such file ({work.name} beside it" in proc.stderr
+    assert work.read_bytes() == kept

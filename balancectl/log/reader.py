@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import sys
 from collections.abc import Iterable
 from pathlib import Path
 from types import TracebackType
@@ -32,7 +33,13 @@ from typing import Any
 import h5py
 import numpy as np
 
-from balancectl.errors import BalancectlError, LogFormatError, OutputBusyError, shorten
+from balancectl.errors import (
+    BalancectlError,
+    LogFormatError,
+    OutputBusyError,
+    OutputLocationError,
+    shorten,
+)
 from balancectl.log import schema
 from balancectl.log.checksum import SHA256_ATTR, bad_chunk, content_sha256
 from balancectl.log.claim import OutputClaim, writer_alive
@@ -381,6 +388,12 @@ def _check_file(path: Path) -> bool:
     if path.is_dir():
         raise BalancectlError(f"{path}: is a folder; expected a run log (run.h5)")
     if not path.is_file():
+        work = repairing_path(path)
+        if work.is_file():  # the only copy left: kept, never removed (clear_leftover_repair)
+            raise BalancectlError(
+                f"{path}: no such file ({work.name} beside it, left by a repair killed midway,"
+                f" was kept; check it with `balancectl log info {work}`)"
+            )
         raise BalancectlError(f"{path}: no such file")
     try:
         sb = check_complete(path)
@@ -464,6 +477,7 @@ def _open(path: Path) -> tuple[h5py.File, str | None]:
     Returns the file and, when the repair failed, why (the log is then read as it is, in
     SWMR-read mode: the repair never changed it, see :func:`repair_log`)."""
     open_for_write = _check_file(path)
+    clear_leftover_repair(path)
     repair_error: str | None = None
     if open_for_write and not writer_alive(path) and _writable(path):
         try:
@@ -505,6 +519,7 @@ def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     path = Path(path)
     open_for_write = _check_file(path)
+    clear_leftover_repair(path)
     if not open_for_write:
         with RunLog(path) as log:
             return {"repaired": False, "rows": len(log), "status": log.status}
@@ -516,7 +531,7 @@ def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
                 f"{path}: not enough free space to repair the log ({free} bytes free, a repaired"
                 f" copy needs {size + REPAIR_SPACE}); the log is unchanged and read as it is"
             )
-        work = path.with_name(path.name + REPAIRING_SUFFIX)
+        work = repairing_path(path)
         try:
             rows = _repair_copy(path, work)
             _fsync_folder(path.parent)
@@ -534,6 +549,45 @@ def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 REPAIRING_SUFFIX = ".repairing"
+
+
+def repairing_path(path: Path) -> Path:
+    """The work copy of a repair of ``path``: ``run.h5.repairing``."""
+    return path.with_name(path.name + REPAIRING_SUFFIX)
+
+
+def clear_leftover_repair(path: Path) -> str | None:
+    """Remove ``run.h5.repairing`` left by a repair killed midway (``kill -9``, a power cut) and
+    say so in one line on stderr; returns that line, or None when there was nothing to do.
+
+    Such a copy is never the newest valid state of the log: a repair changes only its copy of
+    the log and renames it over the log atomically, so while the log is there it is the state
+    the copy was made from (the repair is redone from it when needed), and the copy a
+    half-written or unverified derivative of it. The log itself is never touched here. When the
+    log is missing the copy is the only one left and is kept (:func:`_check_file` says so).
+    Under the log's claim, so that a repair at work right now keeps its copy; a folder that
+    cannot be written keeps it too (said in the line)."""
+    work = repairing_path(path)
+    if not os.path.lexists(work) or not path.is_file():
+        return None
+    if not _writable(path):
+        line = f"{work}: left by a repair killed midway; not removed (the folder is read-only)"
+    else:
+        try:
+            with OutputClaim(path):
+                work.unlink(missing_ok=True)
+        except OutputBusyError:
+            return None  # a repair (or a writer) holds the log now: the copy may be its own
+        except (OSError, OutputLocationError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) else str(exc)
+            line = f"{work}: left by a repair killed midway; cannot remove it: {why}"
+        else:
+            line = (
+                f"{work}: removed, a copy left by a repair killed midway (the log beside it"
+                " was never changed by that repair)"
+            )
+    print(line, file=sys.stderr, flush=True)
+    return line
 
 
 def _repair_copy(path: Path, work: Path) -> int:
