@@ -5,7 +5,8 @@ attributes must be equal, bit for bit (NaNs compared by their bytes, so a NaN eq
 Left out, because they describe the machine, the code or the wall clock rather than the run:
 ``/provenance``; the wall-clock signals of ``balancectl.log.schema.WALL_CLOCK_SIGNALS``; the root
 attributes of the writer's versions, the creation time, git and the host; the ``/metrics``
-attributes ``wall_time`` and ``real_time_factor``. Exit status 0 when equal, 1 otherwise (each
+attributes ``wall_time`` and ``real_time_factor``; ``/status`` ``attrs_sha256`` (the sha256 of
+all attributes, those included). Exit status 0 when equal, 1 otherwise (each
 difference printed), 2 on bad arguments.
 
 Used for issue 22's check that a refactoring leaves the logs of the shipped scenarios unchanged:
@@ -25,6 +26,7 @@ import h5py
 import numpy as np
 
 from balancectl.log import schema
+from balancectl.log.checksum import ATTRS_SHA256_ATTR
 
 SKIP_GROUPS = (schema.PROVENANCE_GROUP,)
 SKIP_DATASETS = tuple(s.strip("/") for s in schema.WALL_CLOCK_SIGNALS)
@@ -36,8 +38,12 @@ SKIP_ROOT_ATTRS = (
     schema.ATTR_PYBULLET_VERSION,
     "mujoco_version",
 )
-# per group: attributes measured with the wall clock
-SKIP_ATTRS = {schema.METRICS_GROUP: ("wall_time", "real_time_factor")}
+# per group: attributes measured with the wall clock, and the sha256 of all attributes (which
+# covers the creation time and the wall clock too)
+SKIP_ATTRS = {
+    schema.METRICS_GROUP: ("wall_time", "real_time_factor"),
+    schema.STATUS_GROUP: (ATTRS_SHA256_ATTR,),
+}
 KEEP_ROOT_ATTRS = (schema.ATTR_FORMAT, schema.ATTR_FORMAT_VERSION)  # part of the layout
 
 

@@ -171,3 +171,68 @@ def test_a_changed_byte_in_a_static_text_is_a_checksum_error(tmp_path: Path) -> 
         assert "soot_link" in f["model/urdf"].asstr()[()]
     with pytest.raises(LogFormatError, match=rf"damaged log: {path}: /model/urdf: sha256 checksum"):
         RunLog(path)
+
+
+def test_a_changed_byte_in_an_attribute_is_a_checksum_error(tmp_path: Path) -> None:
+    """One byte of a dataset's description attribute (a variable-length string in HDF5's global
+    heap, which no HDF5 checksum covers) changed: the sha256 of the attributes that close stored
+    no longer matches, and every reading command ends with one line, exit 2."""
+    from balancectl.log.schema import SIGNAL_SPECS
+
+    path = tmp_path / "run.h5"
+    write_rows(path, 10)
+    text = SIGNAL_SPECS["control/joint_torques"].description.encode()
+    raw = bytearray(path.read_bytes())
+    at = raw.find(text)
+    assert at > 0 and raw.count(text) == 1
+    raw[at] ^= 0x01  # joint torques -> koint torques
+    path.write_bytes(bytes(raw))
+    with h5py.File(path, "r") as f:  # HDF5 itself reads the changed text without complaint
+        assert f["control/joint_torques"].attrs["description"].startswith("k")
+    with pytest.raises(LogFormatError, match=rf"damaged log: {path}: attributes: sha256 checksum"):
+        RunLog(path)
+    for args in (("log", "info", path), ("plot", path, "--out", tmp_path / "plots")):
+        proc = cli(*args)
+        assert proc.returncode == 2, (args, proc.stderr)
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1, proc.stderr
+        assert f"damaged log: {path}: attributes: sha256 checksum mismatch" in lines[0]
+    assert not (tmp_path / "plots").exists() or not any((tmp_path / "plots").iterdir())
+
+
+def test_the_attributes_checksum_covers_every_attribute_and_old_logs_open(tmp_path: Path) -> None:
+    """Changing, adding or removing any attribute anywhere (root, /status, /metrics, a
+    dataset) changes the checksum; a log without it (closed before it existed) opens and
+    ``log info`` says "attributes unchecked", a new one "attributes checked"."""
+    from balancectl.log.checksum import ATTRS_SHA256_ATTR, attrs_sha256
+
+    path = tmp_path / "run.h5"
+    write_rows(path, 10)
+    with h5py.File(path, "r") as f:
+        sealed = f["status"].attrs[ATTRS_SHA256_ATTR].decode()
+        assert attrs_sha256(f) == sealed
+    edits = [
+        ("", "robot", "talos"),
+        ("status", "reason", "x"),
+        ("metrics", "com_rms_error", 0.0126),
+        ("time", "units", "ms"),
+        ("model/urdf", "extra", 1),
+    ]
+    for obj, key, value in edits:
+        copy = tmp_path / f"edit-{obj.replace('/', '-')}-{key}.h5"
+        copy.write_bytes(path.read_bytes())
+        with h5py.File(copy, "r+") as f:
+            f[obj or "/"].attrs[key] = value
+            assert attrs_sha256(f) != sealed, (obj, key)
+            del f[obj or "/"].attrs[key]
+            if key != "extra":
+                assert attrs_sha256(f) != sealed, (obj, key)  # removed
+    proc = cli("log", "info", path)
+    assert proc.returncode == 0 and "attributes checked (sha256)" in proc.stdout, proc.stderr
+    with h5py.File(path, "r+") as f:  # as a log closed before the attributes' sha256
+        del f["status"].attrs[ATTRS_SHA256_ATTR]
+    with RunLog(path) as log:
+        assert not log.attrs_checked and len(log) == 10
+    proc = cli("log", "info", path)
+    assert proc.returncode == 0, proc.stderr
+    assert "attributes unchecked" in proc.stdout

@@ -19,6 +19,7 @@ import pytest
 
 from balancectl.errors import BalancectlError, LogFormatError
 from balancectl.log import RunLog, provenance, schema
+from balancectl.log.checksum import ATTRS_SHA256_ATTR
 from balancectl.log.writer import metrics_json_path
 from balancectl.paths import REPO_ROOT
 from tests.test_log_writer import FEET, JOINTS, make_writer, standard_row
@@ -152,8 +153,10 @@ def test_a_log_without_provenance_reads_with_an_empty_one(tmp_path: Path) -> Non
         for key in schema.PROVENANCE_ATTRS:
             if key in f.attrs:
                 del f.attrs[key]
+        del f["status"].attrs[ATTRS_SHA256_ATTR]  # nor the sha256 of the attributes
     with RunLog(path) as log:
         assert log.provenance == {}
+        assert not log.attrs_checked
 
 
 def test_the_caller_cannot_pass_the_provenance_attributes(tmp_path: Path) -> None:

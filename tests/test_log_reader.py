@@ -10,6 +10,7 @@ import pytest
 
 from balancectl.errors import BalancectlError, LogFormatError
 from balancectl.log import LogWriter, RunLog, dataset_digest, schema
+from balancectl.log.checksum import ATTRS_SHA256_ATTR, seal_attrs
 
 JOINTS = ["l_hip_pitch", "l_knee", "r_hip_pitch", "r_knee"]
 FEET = ["l_sole", "r_sole"]
@@ -144,6 +145,7 @@ def test_series_of_unequal_length_are_cut_to_the_common_length(tmp_path: Path) -
             ds.resize(150, axis=0)
             ds[100:] = ds[:50]
         f["status"].attrs["t_end"] = np.nan  # no commit mark: lengths alone decide
+        del f["status"].attrs[ATTRS_SHA256_ATTR]  # a crash log: never closed, never sealed
     with RunLog(path) as log:
         assert len(log) == 100 and log.time.shape == (100,)
         assert all(log[k].shape[0] == 100 for k in log.signals())
@@ -157,6 +159,7 @@ def test_rows_after_the_t_end_commit_mark_are_ignored(tmp_path: Path) -> None:
     with h5py.File(path, "a") as f:
         f["status"].attrs["t_end"] = 49 * 1e-3
         f["status"].attrs["status"] = "interrupted"
+        del f["status"].attrs[ATTRS_SHA256_ATTR]  # a crash log: never closed, never sealed
     with RunLog(path) as log:
         assert len(log) == 50 and log["controller/I_H"].shape == (50, 3)
         assert log.t_end == log.time[-1] == 49 * 1e-3
@@ -168,6 +171,7 @@ def test_an_unknown_status_value_is_a_format_error(tmp_path: Path) -> None:
     write_log(path, 2)
     with h5py.File(path, "a") as f:
         f["status"].attrs["status"] = "ok"
+        seal_attrs(f)  # as another program would have written it
     with pytest.raises(LogFormatError, match=r"status is 'ok', expected one of \('completed'"):
         RunLog(path)
 

@@ -18,9 +18,12 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
+from typing import Any
 
 import h5py
 import numpy as np
+
+from balancectl.log.schema import STATUS_GROUP
 
 _BLOCK = 360  # words between two folds in H5_checksum_fletcher32
 
@@ -118,12 +121,67 @@ def _array_bytes(a: np.ndarray) -> bytes:
     return b"".join(parts)
 
 
+# Attributes (units, descriptions, the run's identity, /status, /metrics) are not datasets: no
+# filter covers them, and their variable-length strings live in HDF5's global heap, which HDF5
+# does not checksum (a changed byte there reads as another text). So ``close`` stores the sha256
+# of a canonical serialisation of every object's attributes (:func:`attrs_sha256`) in this
+# attribute of ``/status``, a fixed-length string inside its (compact, checksummed) object
+# header, and the reader compares. A log closed before it existed, or never closed (a crash
+# log), has none: its attributes are unchecked.
+ATTRS_SHA256_ATTR = "attrs_sha256"
+
+
+def attrs_sha256(f: h5py.File) -> str:
+    """sha256 (hex) of every object's attributes but ``/status`` ``attrs_sha256`` itself: the
+    objects (the root, then every group and dataset) in the order of their names, each one's
+    attributes in the order of theirs, each attribute as its name, stored dtype, shape and
+    value (texts as UTF-8, each with its length)."""
+    names: list[str] = []
+    f.visit(names.append)
+    h = hashlib.sha256()
+    for name in ["", *sorted(names)]:
+        obj = f[name] if name else f
+        keys = sorted(obj.attrs.keys())
+        if name == STATUS_GROUP:
+            keys = [k for k in keys if k != ATTRS_SHA256_ATTR]
+        h.update(_framed(f"/{name}".encode()) + len(keys).to_bytes(8, "little"))
+        for key in keys:
+            stored = obj.attrs.get_id(key)
+            head = f"{stored.dtype.str}{stored.shape}".encode()
+            h.update(_framed(key.encode()) + _framed(head) + _framed(_value_bytes(obj.attrs[key])))
+    return h.hexdigest()
+
+
+def seal_attrs(f: h5py.File) -> None:
+    """Store :func:`attrs_sha256` in ``/status`` ``attrs_sha256``: the last attribute a closed
+    (or repaired) log gets."""
+    f[STATUS_GROUP].attrs[ATTRS_SHA256_ATTR] = np.bytes_(attrs_sha256(f))
+
+
+def _framed(raw: bytes) -> bytes:
+    return len(raw).to_bytes(8, "little") + raw
+
+
+def _value_bytes(value: Any) -> bytes:
+    if isinstance(value, str):
+        return b"U" + value.encode("utf-8")
+    if isinstance(value, bytes):
+        return b"S" + value
+    a = np.asarray(value)
+    if a.dtype.names is not None:
+        return b"V" + b"".join(_array_bytes(np.asarray(a[n])) for n in a.dtype.names)
+    return a.dtype.str.encode() + _array_bytes(a)
+
+
 __all__ = [
+    "ATTRS_SHA256_ATTR",
     "SHA256_ATTR",
+    "attrs_sha256",
     "BadChunk",
     "bad_chunk",
     "content_sha256",
     "fletcher32",
     "has_fletcher32",
+    "seal_attrs",
     "stored_checksum_ok",
 ]

@@ -2,8 +2,10 @@
 
 Status, reason and simulated end time (``/status``), rows, the run's identity (robot, controller,
 scenario name, engine, rates), the scenario's duration, every time series with its shape, dtype and
-units, and the ``/metrics`` summary. Read through :class:`balancectl.log.reader.RunLog`, so a log
-left by a killed run is repaired first and a damaged one refused as every command refuses it.
+units, the ``/metrics`` summary and whether the log's attributes are checksummed (a log closed
+before their sha256 existed, or a crash log, says "attributes unchecked"). Read through
+:class:`balancectl.log.reader.RunLog`, so a log left by a killed run is repaired first and a
+damaged one refused as every command refuses it.
 """
 
 from __future__ import annotations
@@ -30,6 +32,15 @@ IDENTITY_ATTRS = (
     schema.ATTR_GIT_DIRTY,
     schema.ATTR_CREATED_UTC,
 )
+
+
+# The checksums line: the series' Fletcher-32 and the static datasets' sha256 are checked as
+# every command opens the log; the attributes' sha256 only in a log closed since it existed.
+CHECKSUMS = {
+    True: "attributes checked (sha256)",
+    False: "attributes unchecked (no sha256 of them: closed before balancectl stored one, or a"
+    " crash log)",
+}
 
 
 def log_info(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -62,6 +73,7 @@ def log_info(path: str | os.PathLike[str]) -> dict[str, Any]:
             "joints": len(log.joint_names),
             "signals": signals,
             "metrics": log.metrics,
+            "attrs_checked": log.attrs_checked,
         }
 
 
@@ -79,6 +91,7 @@ def format_info(info: dict[str, Any]) -> str:
     ]
     lines += [f"  {k:<18} {v}" for k, v in info["attrs"].items()]
     lines.append(f"  {'feet':<18} {', '.join(info['feet'])}; {info['joints']} joints")
+    lines.append(f"  {'checksums':<18} " + CHECKSUMS[bool(info["attrs_checked"])])
     lines.append(f"signals ({len(info['signals'])}):")
     width = max((len(s["path"]) for s in info["signals"]), default=0)
     for s in info["signals"]:

@@ -41,7 +41,14 @@ from balancectl.errors import (
     shorten,
 )
 from balancectl.log import schema
-from balancectl.log.checksum import SHA256_ATTR, bad_chunk, content_sha256
+from balancectl.log.checksum import (
+    ATTRS_SHA256_ATTR,
+    SHA256_ATTR,
+    attrs_sha256,
+    bad_chunk,
+    content_sha256,
+    seal_attrs,
+)
 from balancectl.log.claim import OutputClaim, writer_alive
 from balancectl.log.superblock import (
     SuperblockError,
@@ -67,7 +74,9 @@ class RunLog:
         # SWMR-read mode, unchanged on disk); None when it needed no repair or was repaired.
         self.repair_error: str | None = repair_error
         try:
-            self._check_format()
+            self._check_format()  # first: a newer format may check its attributes otherwise
+            if verify:
+                verify_attrs(self._file, self.path)
             self._read_status()
             self._signals = _signal_names(self._file)
             if verify:
@@ -93,6 +102,14 @@ class RunLog:
     def attrs(self) -> dict[str, Any]:
         """Root attributes: format, versions, robot, controller, dt_sim, ..."""
         return {k: _py(v) for k, v in self._file.attrs.items()}
+
+    @property
+    def attrs_checked(self) -> bool:
+        """Whether the log carries the sha256 of its attributes (``/status`` ``attrs_sha256``,
+        checked when it is opened with ``verify``): False for a log closed before balancectl
+        stored it, or never closed (a crash log)."""
+        g = self._file.get(schema.STATUS_GROUP)
+        return g is not None and ATTRS_SHA256_ATTR in g.attrs
 
     @property
     def metrics(self) -> dict[str, Any]:
@@ -431,6 +448,27 @@ def _damaged(
     return LogFormatError(f"damaged log: {path}: {where}: {text}")
 
 
+def verify_attrs(f: h5py.File, path: Path) -> None:
+    """Compare the sha256 of every object's attributes with the one ``close`` stored
+    (``checksum.attrs_sha256``; a log without it is left unchecked): a changed byte in a units
+    string, a description or a status raises ``damaged log: <path>: attributes: sha256 checksum
+    mismatch``."""
+    try:
+        g = f.get(schema.STATUS_GROUP)
+        if g is None or ATTRS_SHA256_ATTR not in g.attrs:
+            return
+        stored = str(_py(g.attrs[ATTRS_SHA256_ATTR]))
+        found = attrs_sha256(f)
+    except _H5_ERRORS as exc:
+        raise _damaged(path, "attributes", exc) from exc
+    if found != stored:
+        raise LogFormatError(
+            f"damaged log: {path}: attributes: sha256 checksum mismatch (stored"
+            f" {stored[:12]}..., content {found[:12]}...; an attribute's stored bytes changed"
+            " after the log was closed; copy the log again from its source)"
+        )
+
+
 def verify_datasets(f: h5py.File, path: Path) -> None:
     """Check every dataset of ``f``: a time series is read through HDF5's filter pipeline, at
     most VERIFY_READ_BYTES at a time, so that each chunk's Fletcher-32 checksum is checked (HDF5
@@ -606,7 +644,12 @@ def _repair_copy(path: Path, work: Path) -> int:
     except _H5_ERRORS as exc:
         raise LogFormatError(f"{work}: {shorten(exc)}") from exc
     try:
+        sealed = ATTRS_SHA256_ATTR in f.require_group(schema.STATUS_GROUP).attrs
+        if sealed:  # killed in close() after the seal: the attributes are checked first
+            verify_attrs(f, work)
         rows = _cut_to_committed(f)
+        if sealed:  # the repair changed /status: sealed again, over what was checked
+            seal_attrs(f)
         f.flush()  # a write failure raises here (in close() it may crash HDF5)
     except _H5_ERRORS as exc:
         from balancectl.log.writer import _abandon
@@ -632,6 +675,7 @@ def _verify_plain(work: Path, rows: int) -> None:
             for key in (*_signal_names(f), schema.TIME):
                 if key in f and f[key].shape[0] != rows:
                     raise LogFormatError(f"{work}: /{key} has {f[key].shape[0]} rows, not {rows}")
+            verify_attrs(f, work)
             verify_datasets(f, work)
     except _H5_ERRORS as exc:
         raise LogFormatError(f"{work}: a plain h5py read fails: {shorten(exc)}") from exc

@@ -64,8 +64,10 @@ needs the lzf filter plugin, and ``compression="gzip"`` is there for such users.
 Checksums: every time series carries HDF5's Fletcher-32 filter after its compression (a
 checksum of each chunk's stored bytes, checked by HDF5 whenever it reads the chunk), and every
 static dataset the sha256 of its content in its attribute ``sha256`` (``checksum.py``: those are
-variable-length strings for the most part, whose bytes no filter covers). ``RunLog`` checks both
-when it opens a log. Their cost per row: ``log_checksum_us_per_row`` in ``make bench``.
+variable-length strings for the most part, whose bytes no filter covers); ``close`` stores the
+sha256 of every object's attributes last, in ``/status`` ``attrs_sha256`` (their texts live in
+HDF5's global heap, unchecked by HDF5). ``RunLog`` checks all three when it opens a log. Their
+cost per row: ``log_checksum_us_per_row`` in ``make bench``.
 
 Determinism: nothing random or wall-clock is stored in a dataset (``track_times=False``); only
 the ``created_utc`` attribute and wall-clock signals (``control/solve_time``) differ between two
@@ -109,7 +111,7 @@ from balancectl.errors import (
 )
 from balancectl.log import provenance as provenance_module
 from balancectl.log import schema
-from balancectl.log.checksum import SHA256_ATTR, content_sha256
+from balancectl.log.checksum import SHA256_ATTR, content_sha256, seal_attrs
 from balancectl.log.claim import OutputClaim
 from balancectl.log.provenance import Provenance
 from balancectl.log.schema import RunStatus, SignalSpec
@@ -291,11 +293,11 @@ class LogWriter:
             if self._file is None:
                 # No time series: rewrite the small static file, atomically.
                 if self._failed is None:
-                    self._write_static_file(status, reason, self._metrics)
+                    self._write_static_file(status, reason, self._metrics, final=True)
                     written = (status, reason)
                     return
                 try:  # the datasets could not be created: the header says why, if it can
-                    self._write_static_file(RunStatus.ERROR.value, str(self._failed))
+                    self._write_static_file(RunStatus.ERROR.value, str(self._failed), final=True)
                     written = (RunStatus.ERROR.value, str(self._failed))
                 except LogWriteError:
                     pass  # the header of __init__ stays (status interrupted)
@@ -466,9 +468,14 @@ class LogWriter:
         return self._failed
 
     def _write_static_file(
-        self, status: str, reason: str, metrics: Mapping[str, AttrValue] | None = None
+        self,
+        status: str,
+        reason: str,
+        metrics: Mapping[str, AttrValue] | None = None,
+        final: bool = False,
     ) -> None:
-        """The static content alone at ``path``, written to ``.part`` and renamed (atomic)."""
+        """The static content alone at ``path``, written to ``.part`` and renamed (atomic);
+        ``final``: the closed log's, its attributes sealed (``seal_attrs``)."""
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -476,6 +483,8 @@ class LogWriter:
         self._check_space(2 * sum(len(t.encode()) for t in self._texts.values()), None)
         with self._memory_file() as mem:
             self._write_static(mem, status, reason, metrics)
+            if final:
+                seal_attrs(mem)
             mem.flush()
             image = mem.id.get_file_image()
         self._write_part(image, "the log's header")
@@ -832,6 +841,7 @@ def _set_final_attrs(
     status_group.attrs[schema.STATUS_ATTR_T_END] = np.float64(t_end)
     status_group.attrs[schema.STATUS_ATTR_REASON] = reason
     status_group.attrs[schema.STATUS_ATTR_STATUS] = status
+    seal_attrs(f)
     f.flush()
 
 
