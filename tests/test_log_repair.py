@@ -302,3 +302,28 @@ def test_a_leftover_without_its_log_is_kept(tmp_path: Path) -> None:
     assert proc.stderr.count("\n") == 1, proc.stderr
     assert f"{path}: no such file ({work.name} beside it" in proc.stderr
     assert work.read_bytes() == kept
+
+
+def test_a_log_killed_after_its_attributes_were_sealed(tmp_path: Path) -> None:
+    """Killed in close() after the sha256 of the attributes was stored, before HDF5 cleared its
+    flags: the repair checks that sha256 first, changes /status and seals again (the log then
+    opens, attributes checked); with an attribute changed it cannot be repaired, unchanged."""
+    from tests.test_log_writer import write_rows
+
+    path = tmp_path / "run.h5"
+    write_rows(path, 120, block_rows=BLOCK)
+    rewrite_superblock(path, flags=FLAG_WRITE | FLAG_SWMR_WRITE)  # as the killed close left it
+    bad = tmp_path / "bad.h5"
+    raw = bytearray(path.read_bytes())
+    at = raw.find(b"joint torques applied")
+    assert at > 0
+    raw[at] ^= 0x01
+    bad.write_bytes(bytes(raw))
+    done = repair_log(path)
+    assert (done["repaired"], done["rows"]) == (True, 120)
+    with RunLog(path) as log:
+        assert log.attrs_checked and log.status == "completed"
+    before = bad.read_bytes()
+    with pytest.raises(LogFormatError, match="cannot be repaired .*attributes: sha256 checksum"):
+        repair_log(bad)
+    assert bad.read_bytes() == before
