@@ -43,8 +43,9 @@ controller and engine for the others (``posture_pd@mujoco``); RAM/V runs on its 
   time series minus without it (rows of 25 iCub-sized datasets, 500-row blocks, append + flush +
   close, LOG_ROWS rows, the median of LOG_REPEATS alternated pairs); ``verify`` = what
   ``RunLog``'s reading of every dataset at open (each chunk's checksum, each static dataset's
-  sha256) adds per row. ``log_write_us_per_row`` gives both write figures. The scenarios log at
-  100 Hz, so a loop step carries a tenth of ``write``.
+  sha256, the sha256 of the attributes) adds per row. ``log_write_us_per_row`` gives both write
+  figures. The scenarios log at 100 Hz, so a loop step carries a tenth of ``write``. ``python -m
+  benchmarks.bench --only log_checksum`` measures these alone (``--rows``, ``--repeats``).
 
 ``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
@@ -533,11 +534,59 @@ def _load() -> float:
     return os.getloadavg()[0]
 
 
-def main() -> None:
+def _arguments(argv: list[str] | None) -> Any:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.bench",
+        description="balancectl's performance figures -> results/bench.json (make bench); on a"
+        " quiet machine only (load_average says whether it was).",
+    )
+    parser.add_argument(
+        "--only",
+        choices=["log_checksum"],
+        help="measure this figure alone (log_checksum_us_per_row and log_write_us_per_row),"
+        " printed and written to results/bench_log_checksum.json",
+    )
+    parser.add_argument(
+        "--rows", type=int, default=LOG_ROWS, help=f"rows per timed log (default {LOG_ROWS})"
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=LOG_REPEATS, help=f"pairs timed (default {LOG_REPEATS})"
+    )
+    return parser.parse_args(argv)
+
+
+def log_checksum_figures(
+    figures: dict[str, Any], tmp: Path, rows: int = LOG_ROWS, repeats: int = LOG_REPEATS
+) -> None:
+    """``log_checksum_us_per_row`` and ``log_write_us_per_row`` into ``figures``, printed."""
+    cost = log_checksum_cost(tmp, rows, repeats)
+    figures["log_checksum_us_per_row"] = {"write": cost["write"], "verify": cost["verify"]}
+    figures["log_write_us_per_row"] = {
+        "fletcher32": cost["write_with"],
+        "no_checksum": cost["write_without"],
+    }
+    print(
+        f"log checksums: +{cost['write']:.2f} us/row written ({cost['write_without']:.2f} ->"
+        f" {cost['write_with']:.2f}), +{cost['verify']:.2f} us/row verified at open"
+        f" ({rows} rows of {len(LOG_WIDTHS)} datasets, {repeats} pair(s))"
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = _arguments(argv)
     out = results_dir()
     out.mkdir(parents=True, exist_ok=True)
+    if args.only == "log_checksum":
+        figures: dict[str, Any] = {"load_average": {"start": _load()}}
+        log_checksum_figures(figures, out / "bench_runs" / "log_checksum", args.rows, args.repeats)
+        figures["load_average"]["end"] = _load()
+        (out / "bench_log_checksum.json").write_text(json.dumps(figures, indent=2))
+        print(f"wrote {out / 'bench_log_checksum.json'}")
+        return
     cores = os.cpu_count() or 1
-    figures: dict = {
+    figures = {
         "bare_step_ms": {},
         "bare_step_ms_idle": None,
         "loop_ms": {},
@@ -598,17 +647,7 @@ def main() -> None:
         for n, r in sweep_throughput([cores], engine).items():
             figures["sweep_runs_per_minute"][_key(str(n), engine)] = r["runs_per_minute"]
             figures["sweep_run_wall_s"][_key(str(n), engine)] = r["run_wall_s"]
-    cost = log_checksum_cost(out / "bench_runs" / "log_checksum")
-    figures["log_checksum_us_per_row"] = {"write": cost["write"], "verify": cost["verify"]}
-    figures["log_write_us_per_row"] = {
-        "fletcher32": cost["write_with"],
-        "no_checksum": cost["write_without"],
-    }
-    print(
-        f"log checksums: +{cost['write']:.2f} us/row written ({cost['write_without']:.2f} ->"
-        f" {cost['write_with']:.2f}), +{cost['verify']:.2f} us/row verified at open"
-        f" ({LOG_ROWS} rows of {len(LOG_WIDTHS)} datasets)"
-    )
+    log_checksum_figures(figures, out / "bench_runs" / "log_checksum", args.rows, args.repeats)
     figures["load_average"]["end"] = _load()
     print(f"load average (1 min) at the end {_load():.2f}")
     (out / "bench.json").write_text(json.dumps(figures, indent=2))

@@ -30,3 +30,16 @@ def test_log_checksum_cost_times_logs_that_differ_by_their_checksum(tmp_path):
     assert set(cost) == {"write", "verify", "write_with", "write_without"}
     assert all(np.isfinite(v) for v in cost.values())
     assert cost["write_with"] > 0 and cost["write_without"] > 0
+
+
+def test_bench_only_log_checksum_runs_and_writes_its_figures(tmp_path, monkeypatch):
+    """``python -m benchmarks.bench --only log_checksum`` (what the lead runs on a quiet
+    machine) runs alone and writes the two figures; their values are make bench's business."""
+    import json
+
+    monkeypatch.setenv("BALANCECTL_RESULTS", str(tmp_path))
+    bench.main(["--only", "log_checksum", "--rows", "600", "--repeats", "1"])
+    figures = json.loads((tmp_path / "bench_log_checksum.json").read_text())
+    assert set(figures["log_checksum_us_per_row"]) == {"write", "verify"}
+    assert set(figures["log_write_us_per_row"]) == {"fletcher32", "no_checksum"}
+    assert all(np.isfinite(v) for v in figures["log_checksum_us_per_row"].values())
