@@ -50,6 +50,10 @@ KEEP_ROOT_ATTRS = (schema.ATTR_FORMAT, schema.ATTR_FORMAT_VERSION)  # part of th
 def _bytes(value: Any) -> tuple[str, tuple[int, ...], bytes]:
     """(dtype, shape, raw bytes) of a dataset's or an attribute's value."""
     a = np.asarray(value)
+    if a.dtype.names is not None:  # a table (/disturbances/pushes): field by field, so that a
+        # text field compares by its text, not by the address of its Python object
+        fields = b"".join(repr((n, _bytes(a[n]))).encode() for n in a.dtype.names)
+        return "V", a.shape, fields
     if a.dtype.kind == "O":  # variable-length strings: compare their text
         return "O", a.shape, repr(a.tolist()).encode()
     return a.dtype.str, a.shape, np.ascontiguousarray(a).tobytes()

@@ -47,3 +47,21 @@ def test_one_ulp_differs_and_provenance_does_not(tmp_path, capsys):
     assert "/metrics attribute fall_time: differs" in diffs
     assert main([str(old), str(new)]) == 1
     assert "3 differences" in capsys.readouterr().out
+
+
+def test_a_table_with_a_text_field_compares_by_its_text(tmp_path):
+    """/disturbances/pushes (a table whose link is a variable-length string): equal tables are
+    equal whatever the address of their Python objects (compare once said "values differ" for
+    two writes of the same pushes); a changed link is a difference."""
+    dt = np.dtype([("link", h5py.string_dtype()), ("force", np.float64, (3,))])
+    paths = []
+    for name, link in (("a", "torso"), ("b", "torso"), ("c", "l_hand")):
+        path = tmp_path / f"{name}.h5"
+        table = np.zeros(2, dtype=dt)
+        table["link"] = [link, "r_hand"]
+        table["force"] = [[60.0, 0, 0], [0, -20.0, 0]]
+        with h5py.File(path, "w") as f:
+            f.create_dataset("disturbances/pushes", data=table)
+        paths.append(path)
+    assert compare(paths[0], paths[1]) == []
+    assert compare(paths[0], paths[2]) == ["/disturbances/pushes: values differ"]

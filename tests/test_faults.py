@@ -34,6 +34,8 @@ from balancectl.errors import (
     OutputLocationError,
 )
 from balancectl.log import RunLog, schema
+from balancectl.log import blocks as blocks_module
+from balancectl.log import space as space_module
 from balancectl.log import writer as writer_module
 from balancectl.log.claim import OutputClaim, lock_path, writer_alive
 from balancectl.log.reader import repair_log
@@ -260,7 +262,7 @@ def test_a_failed_hdf5_write_keeps_the_flushed_blocks(
     """A write that fails inside HDF5 (injected: ENOSPC from the third block's dataset write):
     append raises one LogWriteError naming the file; close neither raises again nor writes
     through the handle; the log holds exactly the two blocks flushed before."""
-    real = writer_module._write_block
+    real = blocks_module.write_block
     calls = {"n": 0}
 
     def fail_third_block(ds: h5py.Dataset, start: int, block: np.ndarray) -> None:
@@ -269,7 +271,7 @@ def test_a_failed_hdf5_write_keeps_the_flushed_blocks(
             raise OSError(errno.ENOSPC, "Can't write data (file write failed, errno = 28)")
         real(ds, start, block)
 
-    monkeypatch.setattr(writer_module, "_write_block", fail_third_block)
+    monkeypatch.setattr(blocks_module, "write_block", fail_third_block)
     path = tmp_path / "run.h5"
     w = make_writer(path, block_rows=10)
     with pytest.raises(LogWriteError) as info:
@@ -294,7 +296,7 @@ def test_a_full_disk_stops_the_writer_before_hdf5_writes(
     """The space reservation of a block fails (injected: fallocate says ENOSPC): nothing is
     written by HDF5; close writes /status error with the reason and /metrics when the final
     /status can have its room, and else leaves the committed rows as after kill -9."""
-    real = writer_module._fallocate_keep_size
+    real = space_module.fallocate_keep_size
     full = {"on": False}
 
     def fallocate(fd: int, offset: int, length: int) -> None:
@@ -302,7 +304,7 @@ def test_a_full_disk_stops_the_writer_before_hdf5_writes(
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real(fd, offset, length)
 
-    monkeypatch.setattr(writer_module, "_fallocate_keep_size", fallocate)
+    monkeypatch.setattr(space_module, "fallocate_keep_size", fallocate)
     path = tmp_path / "run.h5"
     w = make_writer(path, block_rows=10)
     for i in range(20):
@@ -376,7 +378,7 @@ main()
 """
 # HDF5 meets the full disk itself: the writer's space reservation switched off (a negative
 # length: fallocate refuses it, and the fallback free-space check always passes).
-RUN_CLI_NO_CHECK = "import balancectl.log.writer as w; w.SPACE_MARGIN = -(10**15)\n" + RUN_CLI
+RUN_CLI_NO_CHECK = "import balancectl.log.space as s; s.SPACE_MARGIN = -(10**15)\n" + RUN_CLI
 
 
 def test_full_disk_run_stops_with_status_error(tmp_path: Path) -> None:
@@ -642,7 +644,7 @@ def test_a_full_disk_at_the_last_flush_ends_as_a_full_disk(tmp_path: Path, monke
 
     monkeypatch.setattr(writer_module.LogWriter, "written", written)
     monkeypatch.setattr(writer_module.LogWriter, "_reserve", reserve)
-    monkeypatch.setattr(writer_module, "SPACE_MARGIN", 0)
+    monkeypatch.setattr(space_module, "SPACE_MARGIN", 0)
     loaded = load_scenario(STAND, ["duration=0.3"])
     with pytest.raises(LogWriteError, match="the disk is full") as caught:
         run(loaded, tmp_path / "out")

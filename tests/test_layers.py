@@ -120,7 +120,6 @@ def test_no_import_circle_between_modules():
 KNOWN_PRIVATE = {
     "balancectl.controllers.momentum_raw imports balancectl.model.pinocchio_model._LWA",
     "balancectl.controllers.ramv_raw imports balancectl.model.pinocchio_model._LWA",
-    "balancectl.log.reader imports balancectl.log.writer._abandon",
 }
 
 

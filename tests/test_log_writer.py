@@ -15,6 +15,7 @@ import pytest
 import balancectl
 from balancectl.errors import BalancectlError, LogFormatError
 from balancectl.log import LogWriter, RunLog, SignalSpec, dataset_digest, schema
+from balancectl.log import final as final_module
 from balancectl.log import writer as writer_module
 
 JOINTS = [f"joint_{i}" for i in range(7)]
@@ -369,7 +370,7 @@ def test_final_status_is_written_even_if_hdf5_refuses_attributes_under_swmr(
 ) -> None:
     """If writing /status under SWMR fails (an HDF5 build enforcing the documented restriction),
     close() reopens the file without SWMR and writes it there."""
-    real = writer_module._set_final_attrs
+    real = final_module.set_final_attrs
     calls: list[int] = []
 
     def refuse_first(*args: object) -> None:
@@ -378,7 +379,7 @@ def test_final_status_is_written_even_if_hdf5_refuses_attributes_under_swmr(
             raise OSError("attribute modification not allowed in SWMR mode")
         real(*args)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(writer_module, "_set_final_attrs", refuse_first)
+    monkeypatch.setattr(final_module, "set_final_attrs", refuse_first)
     path = tmp_path / "run.h5"
     w = make_writer(path)
     w.append(0.0, standard_row(0))

@@ -103,6 +103,16 @@ def content_sha256(ds: h5py.Dataset) -> str:
     return hashlib.sha256(_dataset_bytes(ds)).hexdigest()
 
 
+def seal_static(f: h5py.File) -> None:
+    """Store the sha256 of every dataset's content beside it (``SHA256_ATTR``, a fixed-length
+    string inside the checksummed object header): the static datasets are variable-length
+    strings for the most part, whose bytes no HDF5 filter covers."""
+    datasets: list[h5py.Dataset] = []
+    f.visititems(lambda _, obj: datasets.append(obj) if isinstance(obj, h5py.Dataset) else None)
+    for ds in datasets:
+        ds.attrs[SHA256_ATTR] = np.bytes_(content_sha256(ds))
+
+
 def _dataset_bytes(ds: h5py.Dataset) -> bytes:
     data = np.asarray(ds[()])
     head = f"{data.dtype.descr}{data.shape}".encode()
@@ -183,5 +193,6 @@ __all__ = [
     "fletcher32",
     "has_fletcher32",
     "seal_attrs",
+    "seal_static",
     "stored_checksum_ok",
 ]

@@ -652,9 +652,9 @@ def _repair_copy(path: Path, work: Path) -> int:
             seal_attrs(f)
         f.flush()  # a write failure raises here (in close() it may crash HDF5)
     except _H5_ERRORS as exc:
-        from balancectl.log.writer import _abandon
+        from balancectl.log.space import abandon
 
-        _abandon(f)
+        abandon(f)
         raise LogFormatError(f"{work}: {shorten(exc)}") from exc
     f.close()
     _verify_plain(work, rows)
