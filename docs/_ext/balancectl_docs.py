@@ -161,6 +161,7 @@ def _shape(shape: tuple) -> str:
 
 def log_markdown() -> str:
     from balancectl.log import schema as S
+    from balancectl.log.checksum import ATTRS_SHA256_ATTR, SHA256_ATTR
 
     out = [
         f"A run log is one HDF5 file (format `{S.FORMAT}`, version {S.FORMAT_VERSION}). "
@@ -178,7 +179,11 @@ def log_markdown() -> str:
         f"Attributes `{S.STATUS_ATTR_STATUS}` (one of "
         + ", ".join(f"`{s}`" for s in S.STATUSES)
         + f"), `{S.STATUS_ATTR_REASON}`, `{S.STATUS_ATTR_T_END}` [s]. Until the run closes the "
-        f"log it reads *interrupted*: \u201c{S.REASON_NO_FINAL_STATUS}\u201d.",
+        f"log it reads *interrupted*: \u201c{S.REASON_NO_FINAL_STATUS}\u201d. "
+        f"Written last when the run closes the log: `{ATTRS_SHA256_ATTR}`, the sha256 of every "
+        "object's attributes (`balancectl/log/checksum.py`, `attrs_sha256`), checked as every "
+        f"command opens the log; each static dataset carries the sha256 of its content "
+        f"(`{SHA256_ATTR}`), each time series HDF5's Fletcher-32 filter.",
         "",
         "## Datasets written once",
         "",
