@@ -481,6 +481,9 @@ def _run_claimed(
     if interrupt.raised:  # during the start-up: nothing written yet
         sim.close()
         interrupt.restore()
+        if threading.current_thread() is not threading.main_thread():
+            # a Dask worker's thread: a KeyboardInterrupt there would end the worker process
+            raise BalancectlError(f"{path}: {interrupt.reason} before the log was written")
         raise Terminated if interrupt.signum == signal.SIGTERM else KeyboardInterrupt
     try:
         writer = _open_log(path, loaded, sim, claim)

@@ -180,3 +180,34 @@ def test_dask_signal_to_the_command_closes_its_runs_as_interrupted(tmp_path, swe
             assert log.time[-1] < 29.0
         metrics = json.loads((path.parent / "metrics.json").read_text())
         assert metrics["status"] == "interrupted"
+
+
+def test_a_run_in_another_thread_is_stopped_through_the_stops_register(tmp_path):
+    """What a Dask worker does, without Dask: a run in a thread that is not the main one (no
+    signal reaches it) registers its stop; ``stops.stop_runs(SIGTERM)`` ends it at its next step,
+    its log closed as interrupted by SIGTERM with metrics.json; afterwards nothing is left
+    registered, and a stop with nothing registered stops nothing."""
+    import threading
+
+    from balancectl import stops
+    from balancectl.log import RunLog
+    from balancectl.runner import run
+    from balancectl.scenario import load_scenario
+
+    loaded = load_scenario(STAND, ["duration=30"])
+    out = tmp_path / "run.h5"
+    results: list = []
+    thread = threading.Thread(target=lambda: results.append(run(loaded, out)))
+    thread.start()
+    deadline = time.monotonic() + LIMIT
+    while not (out.is_file() and out.stat().st_size > 40_000):
+        assert time.monotonic() < deadline and thread.is_alive(), "the run did not start"
+        time.sleep(0.1)
+    assert stops.stop_runs(signal.SIGTERM, [thread.ident]) == 1
+    thread.join(LIMIT)
+    assert not thread.is_alive() and results[0].status == "interrupted"
+    with RunLog(out) as log:
+        assert log.status == "interrupted" and "SIGTERM" in log.reason
+        assert len(log) >= 1 and log.time[-1] < 29.0
+    assert json.loads((tmp_path / "metrics.json").read_text())["status"] == "interrupted"
+    assert stops.stop_runs(signal.SIGTERM) == 0
