@@ -27,7 +27,8 @@ log committed before the repair.
 starts ``repair_log`` on the copy in a child and kills the child at a uniform moment of
 REPAIR_SPAN times one repair's wall time (timed once, in this process) after its imports; the
 log must then be either byte-identical to the crash log or repaired (plain h5py, every
-committed row as written), and a second repair must succeed.
+committed row as written), and a second repair must succeed and leave no ``run.h5.repairing``
+(the killed repair's copy, removed by it).
 
 Outcomes: ``repaired`` (all of the above), ``clean`` (nothing to repair: killed before the
 first row, the header file closed), ``no_log`` (killed before ``run.h5`` existed),
@@ -144,6 +145,8 @@ def kill_repair(
         why = check_repaired(path, committed)
     except (BalancectlError, OSError, RuntimeError, KeyError, ValueError) as exc:
         why = f"the second repair: {exc}"
+    if why is None and any(p.name.endswith(".repairing") for p in work.iterdir()):
+        why = "the second repair left the killed repair's run.h5.repairing"
     if why is not None:
         return {**case, "outcome": "FAILED", "why": why}
     return {**case, "rows": done["rows"], "outcome": "untouched" if untouched else "repaired"}

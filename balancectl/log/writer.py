@@ -45,7 +45,7 @@ clean OSError; (2) before each block, and before the final ``/status``, the room
 (the raw size of the chunks it rewrites + ``SPACE_MARGIN``) is reserved past the end of the
 file (``_reserve``: fallocate keeping the size), and a full disk stops the writer before HDF5
 writes anything (``close`` then writes ``/status`` error with the reason, and ``/metrics``);
-(3) if an HDF5 write fails anyway (no fallocate), the handle is abandoned (``_abandon``): nothing
+(3) if an HDF5 write fails anyway (no fallocate), the handle is abandoned (``space.abandon``): nothing
 more is written through it. The file then holds what HDF5 had written; measured on a 250 kB
 tmpfs, HDF5 had already committed the index of the chunk it could not write, so those rows (up
 to a chunk) read as NaN and the reader drops them. Each raises one ``LogWriteError`` naming the
