@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from balancectl import signals
+from balancectl import signals, stops
 from balancectl.analysis.metrics import run_metrics
 from balancectl.controllers import controller_class, controller_settings
 from balancectl.controllers.base import Command, ControlContext, Controller
@@ -481,6 +481,9 @@ def _run_claimed(
     if interrupt.raised:  # during the start-up: nothing written yet
         sim.close()
         interrupt.restore()
+        if threading.current_thread() is not threading.main_thread():
+            # a Dask worker's thread: a KeyboardInterrupt there would end the worker process
+            raise BalancectlError(f"{path}: {interrupt.reason} before the log was written")
         raise Terminated if interrupt.signum == signal.SIGTERM else KeyboardInterrupt
     try:
         writer = _open_log(path, loaded, sim, claim)
@@ -653,16 +656,23 @@ class _InterruptFlag:
         if threading.current_thread() is threading.main_thread():
             for signum in self.REASONS:
                 self._previous[signum] = signal.signal(signum, self._handler)
+        # in another thread (a Dask worker's) the signal reaches the run through stops.stop_runs
+        stops.register(self.stop)
 
     def _handler(self, signum: int, frame: Any) -> None:
-        self.raised = True
+        self.stop(signum)
+
+    def stop(self, signum: int) -> None:
+        """End the run at its next step as ``signum`` would (any thread)."""
         self.signum = self.signum or signum
+        self.raised = True
 
     @property
     def reason(self) -> str:
         return self.REASONS.get(self.signum or int(signal.SIGINT), self.REASONS[signal.SIGINT])
 
     def restore(self) -> None:
+        stops.unregister()
         for signum, previous in self._previous.items():
             signal.signal(signum, previous)
         self._previous = {}

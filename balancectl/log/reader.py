@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import sys
 from collections.abc import Iterable
 from pathlib import Path
 from types import TracebackType
@@ -32,9 +33,22 @@ from typing import Any
 import h5py
 import numpy as np
 
-from balancectl.errors import BalancectlError, LogFormatError, OutputBusyError, shorten
+from balancectl.errors import (
+    BalancectlError,
+    LogFormatError,
+    OutputBusyError,
+    OutputLocationError,
+    shorten,
+)
 from balancectl.log import schema
-from balancectl.log.checksum import SHA256_ATTR, bad_chunk, content_sha256
+from balancectl.log.checksum import (
+    ATTRS_SHA256_ATTR,
+    SHA256_ATTR,
+    attrs_sha256,
+    bad_chunk,
+    content_sha256,
+    seal_attrs,
+)
 from balancectl.log.claim import OutputClaim, writer_alive
 from balancectl.log.superblock import (
     SuperblockError,
@@ -60,7 +74,9 @@ class RunLog:
         # SWMR-read mode, unchanged on disk); None when it needed no repair or was repaired.
         self.repair_error: str | None = repair_error
         try:
-            self._check_format()
+            self._check_format()  # first: a newer format may check its attributes otherwise
+            if verify:
+                verify_attrs(self._file, self.path)
             self._read_status()
             self._signals = _signal_names(self._file)
             if verify:
@@ -86,6 +102,14 @@ class RunLog:
     def attrs(self) -> dict[str, Any]:
         """Root attributes: format, versions, robot, controller, dt_sim, ..."""
         return {k: _py(v) for k, v in self._file.attrs.items()}
+
+    @property
+    def attrs_checked(self) -> bool:
+        """Whether the log carries the sha256 of its attributes (``/status`` ``attrs_sha256``,
+        checked when it is opened with ``verify``): False for a log closed before balancectl
+        stored it, or never closed (a crash log)."""
+        g = self._file.get(schema.STATUS_GROUP)
+        return g is not None and ATTRS_SHA256_ATTR in g.attrs
 
     @property
     def metrics(self) -> dict[str, Any]:
@@ -381,6 +405,12 @@ def _check_file(path: Path) -> bool:
     if path.is_dir():
         raise BalancectlError(f"{path}: is a folder; expected a run log (run.h5)")
     if not path.is_file():
+        work = repairing_path(path)
+        if work.is_file():  # the only copy left: kept, never removed (clear_leftover_repair)
+            raise BalancectlError(
+                f"{path}: no such file ({work.name} beside it, left by a repair killed midway,"
+                f" was kept; check it with `balancectl log info {work}`)"
+            )
         raise BalancectlError(f"{path}: no such file")
     try:
         sb = check_complete(path)
@@ -416,6 +446,27 @@ def _damaged(
     if "checksum" in text.lower():  # HDF5's own metadata checksums
         return LogFormatError(f"damaged log: {path}: {where}: checksum mismatch ({text})")
     return LogFormatError(f"damaged log: {path}: {where}: {text}")
+
+
+def verify_attrs(f: h5py.File, path: Path) -> None:
+    """Compare the sha256 of every object's attributes with the one ``close`` stored
+    (``checksum.attrs_sha256``; a log without it is left unchecked): a changed byte in a units
+    string, a description or a status raises ``damaged log: <path>: attributes: sha256 checksum
+    mismatch``."""
+    try:
+        g = f.get(schema.STATUS_GROUP)
+        if g is None or ATTRS_SHA256_ATTR not in g.attrs:
+            return
+        stored = str(_py(g.attrs[ATTRS_SHA256_ATTR]))
+        found = attrs_sha256(f)
+    except _H5_ERRORS as exc:
+        raise _damaged(path, "attributes", exc) from exc
+    if found != stored:
+        raise LogFormatError(
+            f"damaged log: {path}: attributes: sha256 checksum mismatch (stored"
+            f" {stored[:12]}..., content {found[:12]}...; an attribute's stored bytes changed"
+            " after the log was closed; copy the log again from its source)"
+        )
 
 
 def verify_datasets(f: h5py.File, path: Path) -> None:
@@ -464,6 +515,7 @@ def _open(path: Path) -> tuple[h5py.File, str | None]:
     Returns the file and, when the repair failed, why (the log is then read as it is, in
     SWMR-read mode: the repair never changed it, see :func:`repair_log`)."""
     open_for_write = _check_file(path)
+    clear_leftover_repair(path)
     repair_error: str | None = None
     if open_for_write and not writer_alive(path) and _writable(path):
         try:
@@ -505,6 +557,7 @@ def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     path = Path(path)
     open_for_write = _check_file(path)
+    clear_leftover_repair(path)
     if not open_for_write:
         with RunLog(path) as log:
             return {"repaired": False, "rows": len(log), "status": log.status}
@@ -516,7 +569,7 @@ def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
                 f"{path}: not enough free space to repair the log ({free} bytes free, a repaired"
                 f" copy needs {size + REPAIR_SPACE}); the log is unchanged and read as it is"
             )
-        work = path.with_name(path.name + REPAIRING_SUFFIX)
+        work = repairing_path(path)
         try:
             rows = _repair_copy(path, work)
             _fsync_folder(path.parent)
@@ -536,6 +589,45 @@ def repair_log(path: str | os.PathLike[str]) -> dict[str, Any]:
 REPAIRING_SUFFIX = ".repairing"
 
 
+def repairing_path(path: Path) -> Path:
+    """The work copy of a repair of ``path``: ``run.h5.repairing``."""
+    return path.with_name(path.name + REPAIRING_SUFFIX)
+
+
+def clear_leftover_repair(path: Path) -> str | None:
+    """Remove ``run.h5.repairing`` left by a repair killed midway (``kill -9``, a power cut) and
+    say so in one line on stderr; returns that line, or None when there was nothing to do.
+
+    Such a copy is never the newest valid state of the log: a repair changes only its copy of
+    the log and renames it over the log atomically, so while the log is there it is the state
+    the copy was made from (the repair is redone from it when needed), and the copy a
+    half-written or unverified derivative of it. The log itself is never touched here. When the
+    log is missing the copy is the only one left and is kept (:func:`_check_file` says so).
+    Under the log's claim, so that a repair at work right now keeps its copy; a folder that
+    cannot be written keeps it too (said in the line)."""
+    work = repairing_path(path)
+    if not os.path.lexists(work) or not path.is_file():
+        return None
+    if not _writable(path):
+        line = f"{work}: left by a repair killed midway; not removed (the folder is read-only)"
+    else:
+        try:
+            with OutputClaim(path):
+                work.unlink(missing_ok=True)
+        except OutputBusyError:
+            return None  # a repair (or a writer) holds the log now: the copy may be its own
+        except (OSError, OutputLocationError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) else str(exc)
+            line = f"{work}: left by a repair killed midway; cannot remove it: {why}"
+        else:
+            line = (
+                f"{work}: removed, a copy left by a repair killed midway (the log beside it"
+                " was never changed by that repair)"
+            )
+    print(line, file=sys.stderr, flush=True)
+    return line
+
+
 def _repair_copy(path: Path, work: Path) -> int:
     """The repair of ``path`` written to ``work`` and verified; returns the rows kept."""
     shutil.copyfile(path, work)
@@ -552,12 +644,17 @@ def _repair_copy(path: Path, work: Path) -> int:
     except _H5_ERRORS as exc:
         raise LogFormatError(f"{work}: {shorten(exc)}") from exc
     try:
+        sealed = ATTRS_SHA256_ATTR in f.require_group(schema.STATUS_GROUP).attrs
+        if sealed:  # killed in close() after the seal: the attributes are checked first
+            verify_attrs(f, work)
         rows = _cut_to_committed(f)
+        if sealed:  # the repair changed /status: sealed again, over what was checked
+            seal_attrs(f)
         f.flush()  # a write failure raises here (in close() it may crash HDF5)
     except _H5_ERRORS as exc:
-        from balancectl.log.writer import _abandon
+        from balancectl.log.space import abandon
 
-        _abandon(f)
+        abandon(f)
         raise LogFormatError(f"{work}: {shorten(exc)}") from exc
     f.close()
     _verify_plain(work, rows)
@@ -578,6 +675,7 @@ def _verify_plain(work: Path, rows: int) -> None:
             for key in (*_signal_names(f), schema.TIME):
                 if key in f and f[key].shape[0] != rows:
                     raise LogFormatError(f"{work}: /{key} has {f[key].shape[0]} rows, not {rows}")
+            verify_attrs(f, work)
             verify_datasets(f, work)
     except _H5_ERRORS as exc:
         raise LogFormatError(f"{work}: a plain h5py read fails: {shorten(exc)}") from exc
