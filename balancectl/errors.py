@@ -26,13 +26,17 @@ class ModelError(BalancectlError):
 class UnknownNameError(BalancectlError):
     """A name (robot, joint, link, frame, solver, ...) is not one of the valid ones."""
 
-    def __init__(self, kind: str, name: str, valid: Iterable[str], where: str = "") -> None:
+    def __init__(
+        self, kind: str, name: str, valid: Iterable[str], where: str = "", why: str = ""
+    ) -> None:
         self.kind = kind
         self.name = name
         self.valid = sorted(valid)
         self.where = where
+        self.why = why  # a plug-in of that name that could not be loaded: why (balancectl.plugins)
         prefix = f"{where}: " if where else ""
-        super().__init__(f"{prefix}unknown {kind} {name!r}. Available {kind} names: {self.valid}")
+        head = f"{why}." if why else f"unknown {kind} {name!r}."
+        super().__init__(f"{prefix}{head} Available {kind} names: {self.valid}")
 
 
 class ScenarioError(BalancectlError):

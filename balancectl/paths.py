@@ -70,8 +70,35 @@ def is_plain_name(name: str) -> bool:
 
 
 def available_robots() -> list[str]:
-    """Robot names: the stems of the YAML files in ``models_dir()``."""
-    return sorted(p.stem for p in models_dir().glob("*.yaml"))
+    """Robot names: the stems of the YAML files in ``models_dir()``, and the robots of the
+    installed plug-ins (``balancectl.robots`` entry points, balancectl/plugins.py)."""
+    return sorted({*_builtin_robots(), *_plugin_robots()})
+
+
+def robot_file(robot: str) -> Path | None:
+    """The YAML of robot ``robot``: ``models_dir()/<robot>.yaml``, else a plug-in's; None when
+    there is none (:func:`robot_unavailable` says why a plug-in's is not there)."""
+    own = models_dir() / f"{robot}.yaml"
+    if own.is_file():
+        return own
+    return _plugin_robots().get(robot)
+
+
+def robot_unavailable(robot: str) -> str:
+    """Why a plug-in robot ``robot`` could not be loaded ("" when no plug-in names it)."""
+    from balancectl import plugins
+
+    return plugins.unavailable(plugins.ROBOTS_GROUP, robot) or ""
+
+
+def _builtin_robots() -> set[str]:
+    return {p.stem for p in models_dir().glob("*.yaml")}
+
+
+def _plugin_robots() -> dict[str, Path]:
+    from balancectl import plugins
+
+    return plugins.robot_paths(_builtin_robots())
 
 
 def shipped_scenarios() -> dict[str, Path]:

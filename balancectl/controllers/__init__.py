@@ -8,8 +8,10 @@ Adding a controller: ``<name>.py`` with a :class:`balancectl.controllers.base.Co
 (``type_name``, ``settings_model``), ``<name>_settings.py`` with its settings model (a
 :class:`balancectl.signals.ControllerSettings` with a ``type: Literal["<name>"]`` field, and, as
 its class variables, the signals it logs and the figures that draw them), and one entry below.
-A controller defined elsewhere (a plug-in, a test) is added at run time by
-:func:`register_controller`: the scenario schema, the log, ``plot`` and ``compare`` then know it.
+A controller defined elsewhere (a test) is added at run time by :func:`register_controller`: the
+scenario schema, the log, ``plot`` and ``compare`` then know it. A controller of another
+installed distribution registers through its ``balancectl.controllers`` entry point
+(balancectl/plugins.py, docs/plugins.md), found when this registry is first imported.
 """
 
 from __future__ import annotations
@@ -21,11 +23,11 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from balancectl import signals
+from balancectl import plugins, signals
 from balancectl.controllers.momentum_settings import MomentumSettings
 from balancectl.controllers.posture_pd_settings import PosturePDSettings
 from balancectl.controllers.ramv_settings import RamvSettings
-from balancectl.errors import ScenarioError, UnknownNameError
+from balancectl.errors import BalancectlError, ScenarioError, UnknownNameError
 from balancectl.fields import SettingsModel
 
 if TYPE_CHECKING:
@@ -78,13 +80,22 @@ def unregister_controller(type_name: str) -> None:
         listener()
 
 
+def unknown_controller(type_name: str) -> BalancectlError:
+    """The error for a controller type not in the registry: why a plug-in's is unavailable, or
+    the list of the registered ones."""
+    why = plugins.unavailable(plugins.CONTROLLERS_GROUP, type_name)
+    if why:
+        return UnknownNameError("controller type", type_name, CONTROLLERS, why=why)
+    return UnknownNameError("controller type", type_name, CONTROLLERS)
+
+
 def controller_class(type_name: str) -> type[Controller]:
     """The controller class of scenario ``controller.type`` ``type_name`` (its module imported
     now); checks that the class is the one its entry names, with the same settings model."""
     try:
         entry = CONTROLLERS[type_name]
     except KeyError:
-        raise UnknownNameError("controller type", type_name, CONTROLLERS) from None
+        raise unknown_controller(type_name) from None
     cls: type[Controller] = getattr(importlib.import_module(entry.module), entry.class_name)
     if cls.type_name != type_name or cls.settings_model is not entry.settings:
         raise TypeError(
@@ -103,7 +114,7 @@ def controller_settings(robot: Robot, block: SettingsModel | Mapping[str, Any]) 
     if not isinstance(block, SettingsModel):
         type_name = str(block.get("type"))
         if type_name not in CONTROLLERS:
-            raise UnknownNameError("controller type", type_name, CONTROLLERS)
+            raise unknown_controller(type_name)
         try:
             block = CONTROLLERS[type_name].settings.model_validate(dict(block))
         except ValidationError as exc:
@@ -127,3 +138,8 @@ def _messages(where: str, exc: ValidationError) -> str:
     return "\n".join(
         f"{'.'.join([where, *map(str, err['loc'])])}: {err['msg']}" for err in exc.errors()
     )
+
+
+# The plug-ins' controllers (entry points of group balancectl.controllers), once per process.
+BUILTIN_CONTROLLERS = frozenset(CONTROLLERS)
+plugins.discover_controllers(set(BUILTIN_CONTROLLERS))

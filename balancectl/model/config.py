@@ -16,7 +16,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from balancectl.errors import ModelError, UnknownNameError
-from balancectl.paths import available_robots, models_dir
+from balancectl.paths import available_robots, models_dir, robot_file, robot_unavailable
 
 
 class _Strict(BaseModel):
@@ -176,21 +176,35 @@ class RobotConfig(_Strict):
 
 
 def load_robot_config(robot: str | Path) -> RobotConfig:
-    """Read ``models/<robot>.yaml`` (or a path to such a file)."""
+    """Read ``models/<robot>.yaml``, a plug-in robot's YAML (balancectl.plugins), or the YAML at
+    a path."""
     path = Path(robot)
     if path.suffix not in (".yaml", ".yml"):
-        path = models_dir() / f"{robot}.yaml"
-        if not path.exists():
-            raise UnknownNameError("robot", str(robot), available_robots(), where=str(models_dir()))
+        found = robot_file(str(robot))
+        if found is None:
+            raise UnknownNameError(
+                "robot",
+                str(robot),
+                available_robots(),
+                where=str(models_dir()),
+                why=robot_unavailable(str(robot)),
+            )
+        path = found
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise ModelError(f"{path}: cannot read robot description: {exc}") from exc
     try:
-        return RobotConfig.model_validate(data)
+        config = RobotConfig.model_validate(data)
     except ValidationError as exc:
         lines = [
             f"{path}: {'.'.join(str(p) for p in err['loc']) or '<root>'}: {err['msg']}"
             for err in exc.errors()
         ]
         raise ModelError("\n".join(lines)) from exc
+    if path != Path(robot) and path.parent != models_dir() and config.name != str(robot):
+        raise ModelError(  # a plug-in's robot: the entry point's name is the robot's
+            f"{path}: name: {config.name!r}, expected {str(robot)!r}: the name of its"
+            " balancectl.robots entry point"
+        )
+    return config

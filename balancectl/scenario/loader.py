@@ -329,11 +329,17 @@ def _message(error: ErrorDetails, path: DataPath, tp: Any, data: Any) -> tuple[D
         options = (
             ", ".join(map(repr, get_args(tp))) if get_origin(tp) is Literal else ctx["expected"]
         )
-        return path, f"expected one of {options}, got {got}"
+        why = _unavailable_plugin(path, error.get("input"))
+        return path, f"{why}; expected one of {options}" if why else (
+            f"expected one of {options}, got {got}"
+        )
     if kind in ("union_tag_invalid", "union_tag_not_found"):
         valid = _tags(tp) if _is_union(tp) else ctx.get("expected_tags", "")
         if kind == "union_tag_not_found":
             return (*path, "type"), f"required key missing; valid types: {valid}"
+        why = _unavailable_plugin(path, ctx["tag"])
+        if why:
+            return (*path, "type"), f"{why}; valid types: {valid}"
         return (*path, "type"), f"unknown type {ctx['tag']!r}; valid types: {valid}"
     if kind in _BOUNDS:
         bound = ctx[_BOUND_KEYS[kind]]
@@ -343,6 +349,24 @@ def _message(error: ErrorDetails, path: DataPath, tp: Any, data: Any) -> tuple[D
     if kind == "string_too_short":
         return path, "expected a non-empty string"
     return path, error["msg"]
+
+
+# The keys whose value names what a plug-in registers (balancectl.plugins' groups).
+_PLUGIN_KEYS = {
+    ("controller",): "balancectl.controllers",
+    ("plant", "engine"): "balancectl.engines",
+}
+
+
+def _unavailable_plugin(path: DataPath, name: Any) -> str | None:
+    """Why the plug-in ``name`` at ``path`` (a controller type, an engine) is unavailable, or
+    None when no plug-in of that name failed to load."""
+    group = _PLUGIN_KEYS.get(tuple(path))
+    if group is None or not isinstance(name, str):
+        return None
+    from balancectl import plugins
+
+    return plugins.unavailable(group, name)
 
 
 def issues_from_validation_error(

@@ -51,6 +51,7 @@ from balancectl.controllers.references_settings import (  # noqa: F401  (re-expo
     SwingSinusoid,
 )
 from balancectl.engine_options import engine_option_issues
+from balancectl.sim.engines import ENGINE_LISTENERS, ENGINES
 from balancectl.errors import ScenarioError, UnknownNameError
 from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabulary)
     Boolean,
@@ -67,7 +68,13 @@ from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabu
     gain_field,
     show,
 )
-from balancectl.paths import MAX_NAME_CHARS, available_robots, is_plain_name, models_dir
+from balancectl.paths import (
+    MAX_NAME_CHARS,
+    available_robots,
+    is_plain_name,
+    models_dir,
+    robot_unavailable,
+)
 
 # A ratio of rates (physics steps per control or log tick) counts as whole within this. [-]
 RATE_RATIO_TOL = 1e-9
@@ -217,8 +224,12 @@ class Contact(_Model):
     )
 
 
-# The engines of balancectl/sim/plant.py's registry (tests/test_plant.py pins the two lists equal).
-PlantEngine = Literal["pybullet", "mujoco", "mock"]
+# The engines of the registry (balancectl/sim/engines.py: the built-ins and the plug-ins'),
+# rebuilt when it changes (tests/test_plant.py pins the two lists equal).
+if TYPE_CHECKING:
+    PlantEngine = str
+else:
+    PlantEngine = Literal[tuple(ENGINES)]
 
 
 def _joint_damping(value: Any) -> Any:
@@ -254,7 +265,8 @@ class Plant(_Model):
         description=(
             "Physics engine: 'pybullet', 'mujoco' (the same URDF in MuJoCo, sim/mujoco_plant.py), "
             "or 'mock' (Pinocchio's forward dynamics with every foot "
-            "on the ground welded: no ground contact, no joint limits; for controller tests)."
+            "on the ground welded: no ground contact, no joint limits; for controller tests), "
+            "or a plug-in's (balancectl.engines entry points)."
         ),
     )
     joint_limits: Boolean = Field(
@@ -375,8 +387,11 @@ class Scenario(_Model):
     def _robot_exists(cls, robot: str) -> str:
         valid = available_robots()
         if robot not in valid:
-            error = UnknownNameError("robot", robot, valid)
-            raise fail(f"{error} (the *.yaml files in {models_dir()})")
+            error = UnknownNameError("robot", robot, valid, why=robot_unavailable(robot))
+            raise fail(
+                f"{error} (the *.yaml files in {models_dir()} and the plug-ins' robots, "
+                "balancectl.robots entry points)"
+            )
         return robot
 
     @field_validator("dt_sim")
@@ -480,3 +495,16 @@ def _rebuild_controller_union() -> None:
 
 
 REGISTRY_LISTENERS.append(_rebuild_controller_union)
+
+
+def _rebuild_plant_engine() -> None:
+    """``plant.engine``'s Literal again, from the engines' registry as it is now
+    (balancectl.sim.engines.register_engine calls it)."""
+    global PlantEngine
+    PlantEngine = Literal[tuple(ENGINES)]  # type: ignore[misc]
+    Plant.model_fields["engine"].annotation = PlantEngine
+    Plant.model_rebuild(force=True)
+    Scenario.model_rebuild(force=True)
+
+
+ENGINE_LISTENERS.append(_rebuild_plant_engine)

@@ -32,6 +32,12 @@ import numpy as np
 from balancectl.errors import BalancectlError
 from balancectl.model.robot import Robot
 from balancectl.model.state import RobotState
+from balancectl.sim.engines import (  # noqa: F401  (re-exported: the registry's names)
+    ENGINES,
+    INSTALL_HINTS,
+    register_engine,
+    unregister_engine,
+)
 
 
 class PlantError(BalancectlError):
@@ -45,8 +51,12 @@ class UnknownEngineError(PlantError):
         missing = [
             f"{e} ({INSTALL_HINTS.get(e, 'not installed')})" for e in ENGINES if e not in installed
         ]
+        from balancectl import plugins
+
+        why = plugins.unavailable(plugins.ENGINES_GROUP, name)
         super().__init__(
-            f"unknown engine {name!r}. Available engines: {installed}"
+            (f"{why}. " if why else f"unknown engine {name!r}. ")
+            + f"Available engines: {installed}"
             + (f"; known but not installed: {missing}" if missing else "")
         )
 
@@ -58,6 +68,7 @@ class EngineNotInstalledError(PlantError):
         super().__init__(
             f"engine {name!r} is not installed ({exc})"
             + (f"; install it with: {hint}" if hint else "")
+            + _plugin_note(name)
         )
 
 
@@ -231,29 +242,7 @@ class Plant(ABC):
         self.close()
 
 
-# -- the registry -----------------------------------------------------------------------------
-# name -> "module:Class", imported when first asked for (an engine's import costs ~0.1-1 s and
-# an uninstalled one must not stop the others). scenario/schema.py's PlantEngine lists the same
-# names (tests/test_plant.py pins it).
-ENGINES: dict[str, str] = {
-    "pybullet": "balancectl.sim.pybullet_plant:PyBulletPlant",
-    "mock": "balancectl.sim.mock_plant:MockPlant",
-    "mujoco": "balancectl.sim.mujoco_plant:MuJoCoPlant",
-}
-INSTALL_HINTS: dict[str, str] = {
-    "pybullet": "pip install pybullet",
-    "mock": "pip install pin (the mock plant is Pinocchio's forward dynamics)",
-    "mujoco": "pip install mujoco",
-}
-
-
-def register_engine(name: str, target: str, install_hint: str = "") -> None:
-    """Add an engine: ``target`` is ``"module:Class"`` of a :class:`Plant` subclass."""
-    ENGINES[name] = target
-    if install_hint:
-        INSTALL_HINTS[name] = install_hint
-
-
+# -- the registry (balancectl/sim/engines.py: light, the scenario schema reads it) ---------------
 def engine_installed(name: str) -> bool:
     try:
         plant_class(name)
@@ -268,12 +257,27 @@ def plant_class(name: str) -> type[Plant]:
         target = ENGINES[name]
     except KeyError:
         raise UnknownEngineError(name) from None
-    module, _, cls = target.partition(":")
+    module, _, attr = target.partition(":")
     try:
         mod = importlib.import_module(module)
     except ImportError as exc:
         raise EngineNotInstalledError(name, exc) from exc
-    return getattr(mod, cls)
+    cls = getattr(mod, attr, None)
+    if not (isinstance(cls, type) and issubclass(cls, Plant)) or cls.engine != name:
+        got = f"engine {cls.engine!r}" if isinstance(cls, type) else type(cls).__name__
+        raise PlantError(
+            f"engine {name!r}: {target} is not a balancectl.sim.plant.Plant subclass with"
+            f" engine = {name!r} (got {got})" + _plugin_note(name)
+        )
+    return cls
+
+
+def _plugin_note(name: str) -> str:
+    """ "; from <entry point ...>" for a plug-in's engine ("" for a built-in)."""
+    from balancectl import plugins
+
+    origin = plugins.ORIGINS.get((plugins.ENGINES_GROUP, name))
+    return f"; from {origin.describe()}" if origin else ""
 
 
 def make_plant(engine: str, robot: Robot, options: PlantOptions) -> Plant:

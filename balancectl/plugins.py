@@ -1,0 +1,258 @@
+"""Plug-ins: controllers, robots and plant engines registered by other installed distributions
+through entry points (docs/plugins.md is the reference). Three groups:
+
+* ``balancectl.controllers``: ``<type> = "pkg.module:OBJ"``, OBJ a
+  :class:`balancectl.controllers.ControllerType` whose settings model has ``type:
+  Literal["<type>"]``; loaded when the controllers registry is imported (the scenario schema's
+  union needs the settings models), the controller's own module only when one is built;
+* ``balancectl.robots``: ``<robot> = "pkg.module:OBJ"``, OBJ the path of a robot YAML (a ``str``
+  or ``Path``, or a callable without arguments returning one), like ``models/icub.yaml``; loaded
+  when a robot name is first looked up (:func:`robot_paths`);
+* ``balancectl.engines``: ``<engine> = "pkg.module:Class"``, a
+  :class:`balancectl.sim.plant.Plant` subclass with ``engine = "<engine>"``; the value is the
+  registry's target string (balancectl/sim/engines.py), imported only when a plant is built, as
+  the built-in engines are.
+
+The installed distributions are scanned once per process, for the three groups at once
+(:func:`entry_points`); only distributions whose ``entry_points.txt`` names a ``balancectl.``
+group are parsed. A plug-in that cannot be used (import error, wrong object, name mismatch, a
+built-in's name) never stops a command: :func:`warn` prints one line on stderr naming the entry
+point, its distribution and the error, and :func:`unavailable` then tells whoever asks for that
+name why it is not there. Built-ins win over a plug-in of the same name; of two plug-ins of one
+name, the first distribution on ``sys.path`` wins.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+CONTROLLERS_GROUP = "balancectl.controllers"
+ROBOTS_GROUP = "balancectl.robots"
+ENGINES_GROUP = "balancectl.engines"
+GROUPS = (CONTROLLERS_GROUP, ROBOTS_GROUP, ENGINES_GROUP)
+_KIND = {CONTROLLERS_GROUP: "controller type", ROBOTS_GROUP: "robot", ENGINES_GROUP: "engine"}
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where a registered name comes from: the distribution and its entry point."""
+
+    distribution: str
+    version: str
+    group: str
+    name: str
+    value: str  # "pkg.module:OBJ"
+
+    def describe(self) -> str:
+        """``entry point balancectl.robots 'r = pkg.m:R' of distribution pkg 1.0``."""
+        return (
+            f"entry point {self.group} '{self.name} = {self.value}' of distribution "
+            f"{self.distribution} {self.version}"
+        )
+
+
+@dataclass(frozen=True)
+class Found:
+    """One entry point of a ``balancectl.*`` group, with its distribution."""
+
+    entry_point: metadata.EntryPoint
+    origin: Origin
+
+
+# (group, name) -> origin of each name a plug-in registered, and why each refused one is not.
+ORIGINS: dict[tuple[str, str], Origin] = {}
+UNAVAILABLE: dict[tuple[str, str], str] = {}
+
+_SCANNED: dict[str, list[Found]] | None = None
+_WARNED: set[str] = set()
+
+
+def entry_points(group: str) -> list[Found]:
+    """The entry points of ``group`` in every installed distribution (scanned once per process
+    for the three groups; a distribution found twice on ``sys.path`` counts once, the first)."""
+    global _SCANNED
+    if _SCANNED is None:
+        _SCANNED = {g: [] for g in GROUPS}
+        seen: set[str] = set()
+        for dist in metadata.distributions():
+            name = dist.metadata["Name"] or "?"
+            key = name.lower().replace("-", "_").replace(".", "_")
+            if key in seen:
+                continue
+            seen.add(key)
+            text = dist.read_text("entry_points.txt")
+            if not text or "[balancectl." not in text:  # the cheap test: most have none
+                continue
+            for ep in dist.entry_points:
+                if ep.group in _SCANNED:
+                    origin = Origin(name, dist.version, ep.group, ep.name, ep.value)
+                    _SCANNED[ep.group].append(Found(ep, origin))
+    return list(_SCANNED[group])
+
+
+def rescan() -> None:
+    """Forget the scan (tests that install a plug-in while running)."""
+    global _SCANNED
+    _SCANNED = None
+
+
+def warn(origin: Origin, error: str) -> None:
+    """One line on stderr, once per process: ``origin`` is not used, and why. Not repeated by
+    the spawned worker processes of a run (their parent has said it)."""
+    line = f"{_KIND[origin.group]} {origin.name!r} of {origin.describe()}: {error}"
+    if line in _WARNED:
+        return
+    _WARNED.add(line)
+    mp = sys.modules.get("multiprocessing")
+    if mp is not None and mp.parent_process() is not None:
+        return
+    print(f"balancectl: warning: plug-in not loaded: {line}", file=sys.stderr, flush=True)
+
+
+def refuse(origin: Origin, error: str) -> None:
+    """Record that plug-in ``origin`` is unavailable and warn."""
+    UNAVAILABLE.setdefault((origin.group, origin.name), f"{origin.describe()} {error}")
+    warn(origin, error)
+
+
+def unavailable(group: str, name: str) -> str | None:
+    """Why plug-in ``name`` of ``group`` is unavailable (one sentence), or None."""
+    why = UNAVAILABLE.get((group, name))
+    return f"{_KIND[group]} {name!r} is unavailable: its {why}" if why else None
+
+
+def describe_error(exc: BaseException) -> str:
+    """``ModuleNotFoundError: No module named 'x'``."""
+    return f"{type(exc).__name__}: {exc}"
+
+
+def origin(group: str, name: str) -> Origin:
+    """The origin of registered ``name``: its plug-in's, or balancectl's own for a built-in."""
+    found = ORIGINS.get((group, name))
+    if found is not None:
+        return found
+    from balancectl import __version__
+
+    return Origin("balancectl", __version__, group, name, "")
+
+
+# -- the three groups -------------------------------------------------------------------------
+
+
+def discover_controllers(builtin: set[str]) -> None:
+    """Register every ``balancectl.controllers`` entry point (called once, by the registry at
+    its import; ``builtin``: the registry's own type names, which plug-ins cannot replace)."""
+    from balancectl.controllers import ControllerType, register_controller
+    from balancectl.signals import ControllerSettings
+
+    for found in entry_points(CONTROLLERS_GROUP):
+        o = found.origin
+        if (CONTROLLERS_GROUP, o.name) in ORIGINS or o.name in builtin:
+            owner = (
+                "a built-in"
+                if o.name in builtin
+                else f"already {ORIGINS[(o.group, o.name)].describe()}'s"
+            )
+            warn(o, f"ignored: {o.name!r} is {owner} controller type (the first one wins)")
+            continue
+        try:
+            obj = found.entry_point.load()
+        except Exception as exc:  # a plug-in's import may fail in any way
+            refuse(o, f"failed to import: {describe_error(exc)}")
+            continue
+        if not isinstance(obj, ControllerType):
+            refuse(
+                o,
+                f"is a {type(obj).__name__}, expected a balancectl.controllers.ControllerType"
+                " (settings model, module of the class, class name)",
+            )
+            continue
+        settings = obj.settings
+        if not (isinstance(settings, type) and issubclass(settings, ControllerSettings)):
+            refuse(
+                o,
+                f"settings {settings!r} is not a balancectl.signals.ControllerSettings subclass",
+            )
+            continue
+        literal = _type_literal(settings)
+        if literal != (o.name,):
+            got = f"Literal{list(literal)}" if literal else "no Literal 'type' field"
+            refuse(
+                o,
+                f"its settings model {settings.__name__} has {got}; the entry point's name must"
+                f" be its type: type: Literal[{o.name!r}]",
+            )
+            continue
+        ORIGINS[(CONTROLLERS_GROUP, o.name)] = o
+        register_controller(o.name, obj)
+
+
+def _type_literal(settings: type) -> tuple[Any, ...]:
+    """The values of a settings model's ``type: Literal[...]`` field (() without one)."""
+    from typing import Literal, get_args, get_origin
+
+    field = settings.model_fields.get("type")  # type: ignore[attr-defined]
+    if field is None or get_origin(field.annotation) is not Literal:
+        return ()
+    return get_args(field.annotation)
+
+
+_ROBOTS: dict[str, Path] | None = None
+
+
+def robot_paths(builtin: set[str]) -> dict[str, Path]:
+    """Robot name -> the path of its YAML, for every usable ``balancectl.robots`` entry point
+    (loaded on the first call; ``builtin``: the names of ``models/``, which win)."""
+    global _ROBOTS
+    if _ROBOTS is not None:
+        return {k: v for k, v in _ROBOTS.items() if k not in builtin}
+    _ROBOTS = {}
+    for found in entry_points(ROBOTS_GROUP):
+        o = found.origin
+        if o.name in _ROBOTS or o.name in builtin:
+            owner = "a built-in" if o.name in builtin else "another plug-in's"
+            warn(o, f"ignored: {o.name!r} is {owner} robot (the first one wins)")
+            continue
+        try:
+            obj = found.entry_point.load()
+            value = obj() if callable(obj) else obj
+        except Exception as exc:
+            refuse(o, f"failed to load: {describe_error(exc)}")
+            continue
+        if not isinstance(value, (str, Path)):
+            refuse(
+                o, f"is a {type(value).__name__}, expected the path of a robot YAML (str or Path)"
+            )
+            continue
+        path = Path(value)
+        if path.suffix not in (".yaml", ".yml") or not path.is_file():
+            refuse(o, f"{str(path)!r} is not a robot YAML file (an existing *.yaml)")
+            continue
+        ORIGINS[(ROBOTS_GROUP, o.name)] = o
+        _ROBOTS[o.name] = path
+    return dict(_ROBOTS)
+
+
+def discover_engines(builtin: set[str]) -> dict[str, str]:
+    """Engine name -> ``"module:Class"`` of every ``balancectl.engines`` entry point (nothing is
+    imported: the class is checked when a plant is built, as the built-ins' are)."""
+    engines: dict[str, str] = {}
+    for found in entry_points(ENGINES_GROUP):
+        o = found.origin
+        if o.name in engines or o.name in builtin:
+            owner = "a built-in" if o.name in builtin else "another plug-in's"
+            warn(o, f"ignored: {o.name!r} is {owner} engine (the first one wins)")
+            continue
+        ep = found.entry_point
+        if not ep.attr or ep.extras:
+            refuse(
+                o, f"{ep.value!r} is not 'module:Class' of a balancectl.sim.plant.Plant subclass"
+            )
+            continue
+        ORIGINS[(ENGINES_GROUP, o.name)] = o
+        engines[o.name] = f"{ep.module}:{ep.attr}"
+    return engines
