@@ -51,7 +51,6 @@ from balancectl.controllers.references_settings import (  # noqa: F401  (re-expo
     SwingSinusoid,
 )
 from balancectl.engine_options import engine_option_issues
-from balancectl.sim.engines import ENGINE_LISTENERS, ENGINES
 from balancectl.errors import ScenarioError, UnknownNameError
 from balancectl.fields import (  # noqa: F401  (re-exported: the schema's vocabulary)
     Boolean,
@@ -75,6 +74,7 @@ from balancectl.paths import (
     models_dir,
     robot_unavailable,
 )
+from balancectl.sim.engines import ENGINE_LISTENERS, ENGINES
 
 # A ratio of rates (physics steps per control or log tick) counts as whole within this. [-]
 RATE_RATIO_TOL = 1e-9
