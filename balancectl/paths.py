@@ -72,7 +72,7 @@ def is_plain_name(name: str) -> bool:
 def available_robots() -> list[str]:
     """Robot names: the stems of the YAML files in ``models_dir()``, and the robots of the
     installed plug-ins (``balancectl.robots`` entry points, balancectl/plugins.py)."""
-    return sorted({*_builtin_robots(), *_plugin_robots()})
+    return sorted({*_builtin_robots(), *plugin_robots()})
 
 
 def robot_file(robot: str) -> Path | None:
@@ -81,7 +81,7 @@ def robot_file(robot: str) -> Path | None:
     own = models_dir() / f"{robot}.yaml"
     if own.is_file():
         return own
-    return _plugin_robots().get(robot)
+    return plugin_robots().get(robot)
 
 
 def robot_unavailable(robot: str) -> str:
@@ -95,7 +95,8 @@ def _builtin_robots() -> set[str]:
     return {p.stem for p in models_dir().glob("*.yaml")}
 
 
-def _plugin_robots() -> dict[str, Path]:
+def plugin_robots() -> dict[str, Path]:
+    """Robot name -> YAML of the installed plug-ins' robots (not the built-ins' names)."""
     from balancectl import plugins
 
     return plugins.robot_paths(_builtin_robots())

@@ -72,6 +72,7 @@ from balancectl.paths import (
     available_robots,
     is_plain_name,
     models_dir,
+    plugin_robots,
     robot_unavailable,
 )
 from balancectl.sim.engines import ENGINE_LISTENERS, ENGINES
@@ -388,10 +389,8 @@ class Scenario(_Model):
         valid = available_robots()
         if robot not in valid:
             error = UnknownNameError("robot", robot, valid, why=robot_unavailable(robot))
-            raise fail(
-                f"{error} (the *.yaml files in {models_dir()} and the plug-ins' robots, "
-                "balancectl.robots entry points)"
-            )
+            plugged = " and the plug-ins' robots" if plugin_robots() else ""
+            raise fail(f"{error} (the *.yaml files in {models_dir()}{plugged})")
         return robot
 
     @field_validator("dt_sim")
