@@ -16,6 +16,7 @@ from typing import Annotated
 import typer
 
 from balancectl.cli import signals
+from balancectl.cli.controllers import controllers_app
 from balancectl.cli.exits import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -42,6 +43,7 @@ app.add_typer(model_app, name="model")
 log_app = typer.Typer(help="Maintain run logs (run.h5).", no_args_is_help=True)
 app.add_typer(log_app, name="log")
 app.add_typer(scenarios_app, name="scenarios")  # balancectl/cli/scenarios.py
+app.add_typer(controllers_app, name="controllers")  # balancectl/cli/controllers.py
 
 
 # --set, shared by every command that takes overrides (a scenario's KEY=VALUE, YAML values).
