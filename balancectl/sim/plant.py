@@ -264,7 +264,10 @@ def plant_class(name: str) -> type[Plant]:
         raise EngineNotInstalledError(name, exc) from exc
     cls = getattr(mod, attr, None)
     if not (isinstance(cls, type) and issubclass(cls, Plant)) or cls.engine != name:
-        got = f"engine {cls.engine!r}" if isinstance(cls, type) else type(cls).__name__
+        if isinstance(cls, type) and issubclass(cls, Plant):
+            got = f"engine {cls.engine!r}"
+        else:
+            got = cls.__name__ if isinstance(cls, type) else f"a {type(cls).__name__}"
         raise PlantError(
             f"engine {name!r}: {target} is not a balancectl.sim.plant.Plant subclass with"
             f" engine = {name!r} (got {got})" + _plugin_note(name)
