@@ -335,12 +335,21 @@ def test_a_plugin_controller_robot_and_engine_work_like_the_builtins(sites, tmp_
         assert f["controller/q_error_norm"].attrs["units"] == "rad"
         assert f["controller/q_error_norm"][-1] > 0  # it did act on something
 
-    r = _cli(tmp_path, site, "plot", str(log), "--out", str(tmp_path / "figs"))
+    r = _cli(tmp_path, site, "plot", str(log), "--out", str(tmp_path / "figs"), "--format", "png")
     assert r.returncode == 0, r.stdout + r.stderr
     assert (tmp_path / "figs" / "joint_pd_demo.png").stat().st_size > 1000
 
     cmp = tmp_path / "cmp"
-    args = ("compare", str(good), "--vary", "controller.kd=5,20", "--workers", "2")
+    args = (
+        "compare",
+        str(good),
+        "--vary",
+        "controller.kd=5,20",
+        "--workers",
+        "2",
+        "--format",
+        "png",
+    )
     r = _cli(tmp_path, site, *args, "--out", str(cmp))
     assert r.returncode == 0, r.stdout + r.stderr
     assert (cmp / "report.html").stat().st_size > 1000

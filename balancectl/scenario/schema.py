@@ -500,7 +500,7 @@ def _rebuild_plant_engine() -> None:
     """``plant.engine``'s Literal again, from the engines' registry as it is now
     (balancectl.sim.engines.register_engine calls it)."""
     global PlantEngine
-    PlantEngine = Literal[tuple(ENGINES)]  # type: ignore[misc]
+    PlantEngine = Literal[tuple(ENGINES)]  # type: ignore[assignment,valid-type]
     Plant.model_fields["engine"].annotation = PlantEngine
     Plant.model_rebuild(force=True)
     Scenario.model_rebuild(force=True)
