@@ -79,19 +79,25 @@ def entry_points(group: str) -> list[Found]:
         _SCANNED = {g: [] for g in GROUPS}
         seen: set[str] = set()
         for dist in metadata.distributions():
-            name = dist.metadata["Name"] or "?"
-            key = name.lower().replace("-", "_").replace(".", "_")
+            # the folder's name (``foo_bar-1.0.dist-info``) before the METADATA file: parsing
+            # every distribution's costs ~1 ms each
+            key = getattr(dist, "_normalized_name", None) or _normalized(dist.metadata["Name"])
             if key in seen:
                 continue
             seen.add(key)
             text = dist.read_text("entry_points.txt")
             if not text or "[balancectl." not in text:  # the cheap test: most have none
                 continue
+            name = dist.metadata["Name"] or key
             for ep in dist.entry_points:
                 if ep.group in _SCANNED:
                     origin = Origin(name, dist.version, ep.group, ep.name, ep.value)
                     _SCANNED[ep.group].append(Found(ep, origin))
     return list(_SCANNED[group])
+
+
+def _normalized(name: str | None) -> str:
+    return (name or "?").lower().replace("-", "_").replace(".", "_")
 
 
 def rescan() -> None:

@@ -46,6 +46,13 @@ controller and engine for the others (``posture_pd@mujoco``); RAM/V runs on its 
   sha256) adds per row. ``log_write_us_per_row`` gives both write figures. The scenarios log at
   100 Hz, so a loop step carries a tenth of ``write``.
 
+* ``plugin_scan_ms``: what finding the plug-ins costs a command (balancectl/plugins.py): the
+  median over PLUGIN_SCAN_REPEATS fresh processes of the one scan of the installed
+  distributions for the three ``balancectl.*`` entry-point groups, timed after the imports it
+  shares with the scenario schema (pydantic brings importlib.metadata); ``plugin_scan_dists`` is
+  how many distributions it looked at. ``balancectl --help`` and ``import balancectl`` do not
+  scan (tests/test_cli_front.py keeps them light).
+
 ``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
 
@@ -529,6 +536,34 @@ def log_checksum_cost(
     }
 
 
+PLUGIN_SCAN_REPEATS = 7
+_PLUGIN_SCAN = (
+    "import time, pydantic; from importlib import metadata; from balancectl import plugins;"
+    " t = time.perf_counter(); plugins.entry_points(plugins.CONTROLLERS_GROUP);"
+    " print((time.perf_counter() - t) * 1e3, len(list(metadata.distributions())))"
+)
+
+
+def plugin_scan_ms(repeats: int = PLUGIN_SCAN_REPEATS) -> tuple[float, int]:
+    """The median plug-in scan [ms] of ``repeats`` fresh processes, and the distributions seen."""
+    import subprocess
+    import sys
+
+    times, dists = [], 0
+    for _ in range(repeats):
+        proc = subprocess.run(
+            [sys.executable, "-c", _PLUGIN_SCAN],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=True,
+        )
+        ms, n = proc.stdout.split()
+        times.append(float(ms))
+        dists = int(n)
+    return statistics.median(times), dists
+
+
 def _load() -> float:
     return os.getloadavg()[0]
 
@@ -608,6 +643,12 @@ def main() -> None:
         f"log checksums: +{cost['write']:.2f} us/row written ({cost['write_without']:.2f} ->"
         f" {cost['write_with']:.2f}), +{cost['verify']:.2f} us/row verified at open"
         f" ({LOG_ROWS} rows of {len(LOG_WIDTHS)} datasets)"
+    )
+    scan_ms, scanned = plugin_scan_ms()
+    figures["plugin_scan_ms"], figures["plugin_scan_dists"] = scan_ms, scanned
+    print(
+        f"plug-in scan: {scan_ms:.2f} ms ({scanned} installed distributions, median of"
+        f" {PLUGIN_SCAN_REPEATS} processes)"
     )
     figures["load_average"]["end"] = _load()
     print(f"load average (1 min) at the end {_load():.2f}")
