@@ -11,7 +11,7 @@ import pytest
 from balancectl.model.sampling import random_state
 from balancectl.model.state import RobotState
 from balancectl.scenario import load_scenario
-from balancectl.scenario.schema import PlantEngine
+from balancectl.scenario import schema
 from balancectl.sim import plant as plant_module
 from balancectl.sim.agreement import forward_dynamics_error, round_trip_error
 from balancectl.sim.mock_plant import MockPlant
@@ -28,8 +28,12 @@ from tests.test_runner import SCENARIOS
 
 
 def test_schema_lists_the_registered_engines():
-    """plant.engine accepts exactly the engines of the registry."""
-    assert set(typing.get_args(PlantEngine)) == set(ENGINES)
+    """plant.engine accepts exactly the engines of the registry (the built-ins and any
+    installed plug-in's), in its Literal and in the JSON schema."""
+    assert {"pybullet", "mujoco", "mock"} <= set(ENGINES)
+    assert set(typing.get_args(schema.PlantEngine)) == set(ENGINES)
+    engine = schema.json_schema()["$defs"]["Plant"]["properties"]["engine"]
+    assert engine["enum"] == list(ENGINES)
 
 
 def test_unknown_engine_lists_the_available_ones():
