@@ -10,8 +10,7 @@ import pytest
 
 from balancectl.model.sampling import random_state
 from balancectl.model.state import RobotState
-from balancectl.scenario import load_scenario
-from balancectl.scenario import schema
+from balancectl.scenario import load_scenario, schema
 from balancectl.sim import plant as plant_module
 from balancectl.sim.agreement import forward_dynamics_error, round_trip_error
 from balancectl.sim.mock_plant import MockPlant
