@@ -158,12 +158,8 @@ def discover_controllers(builtin: set[str]) -> None:
     for found in entry_points(CONTROLLERS_GROUP):
         o = found.origin
         if (CONTROLLERS_GROUP, o.name) in ORIGINS or o.name in builtin:
-            owner = (
-                "a built-in"
-                if o.name in builtin
-                else f"already {ORIGINS[(o.group, o.name)].describe()}'s"
-            )
-            warn(o, f"ignored: {o.name!r} is {owner} controller type (the first one wins)")
+            owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
+            warn(o, f"ignored: {o.name!r} is already a registered controller type ({owner})")
             continue
         try:
             obj = found.entry_point.load()
@@ -181,7 +177,7 @@ def discover_controllers(builtin: set[str]) -> None:
         if not (isinstance(settings, type) and issubclass(settings, ControllerSettings)):
             refuse(
                 o,
-                f"settings {settings!r} is not a balancectl.signals.ControllerSettings subclass",
+                f"has settings {settings!r}, not a balancectl.signals.ControllerSettings subclass",
             )
             continue
         literal = _type_literal(settings)
@@ -189,8 +185,8 @@ def discover_controllers(builtin: set[str]) -> None:
             got = f"Literal{list(literal)}" if literal else "no Literal 'type' field"
             refuse(
                 o,
-                f"its settings model {settings.__name__} has {got}; the entry point's name must"
-                f" be its type: type: Literal[{o.name!r}]",
+                f"has the settings model {settings.__name__} with {got}; the entry point's name"
+                f" must be its type: type: Literal[{o.name!r}]",
             )
             continue
         ORIGINS[(CONTROLLERS_GROUP, o.name)] = o
@@ -220,8 +216,8 @@ def robot_paths(builtin: set[str]) -> dict[str, Path]:
     for found in entry_points(ROBOTS_GROUP):
         o = found.origin
         if o.name in _ROBOTS or o.name in builtin:
-            owner = "a built-in" if o.name in builtin else "another plug-in's"
-            warn(o, f"ignored: {o.name!r} is {owner} robot (the first one wins)")
+            owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
+            warn(o, f"ignored: {o.name!r} is already a robot ({owner})")
             continue
         try:
             obj = found.entry_point.load()
@@ -236,7 +232,7 @@ def robot_paths(builtin: set[str]) -> dict[str, Path]:
             continue
         path = Path(value)
         if path.suffix not in (".yaml", ".yml") or not path.is_file():
-            refuse(o, f"{str(path)!r} is not a robot YAML file (an existing *.yaml)")
+            refuse(o, f"gives {str(path)!r}, not an existing robot YAML file (*.yaml)")
             continue
         ORIGINS[(ROBOTS_GROUP, o.name)] = o
         _ROBOTS[o.name] = path
@@ -250,8 +246,8 @@ def discover_engines(builtin: set[str]) -> dict[str, str]:
     for found in entry_points(ENGINES_GROUP):
         o = found.origin
         if o.name in engines or o.name in builtin:
-            owner = "a built-in" if o.name in builtin else "another plug-in's"
-            warn(o, f"ignored: {o.name!r} is {owner} engine (the first one wins)")
+            owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
+            warn(o, f"ignored: {o.name!r} is already an engine ({owner})")
             continue
         ep = found.entry_point
         if not ep.attr or ep.extras:

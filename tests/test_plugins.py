@@ -371,8 +371,8 @@ def test_a_broken_plugin_warns_and_the_rest_works(sites, tmp_path):
     expect = {
         "missing_module": "ModuleNotFoundError: No module named 'broken_demo.nowhere'",
         "not_a_type": "expected a balancectl.controllers.ControllerType",
-        "renamed": "has Literal['other']; the entry point's name must be its type",
-        "momentum": "ignored: 'momentum' is a built-in controller type",
+        "renamed": "with Literal['other']; the entry point's name must be its type",
+        "momentum": "ignored: 'momentum' is already a registered controller type (built-ins win)",
     }
     for name, error in expect.items():
         line = [w for w in warnings if f"'{name} = broken_demo." in w]
@@ -395,7 +395,7 @@ def test_a_broken_plugin_warns_and_the_rest_works(sites, tmp_path):
     assert "controller type 'missing_module' is unavailable" in out[0]
     assert "No module named 'broken_demo.nowhere'" in out[0] and BROKEN_DIST in out[0]
     assert "no_robot.yaml:" in out[1] and " robot: robot 'no_file' is unavailable" in out[1]
-    assert "'/nonexistent/robot.yaml' is not a robot YAML file" in out[1]
+    assert "gives '/nonexistent/robot.yaml', not an existing robot YAML file" in out[1]
     # stderr: the controllers' warnings as before, and the robot's (robots load when looked up)
     more = sorted(set(r.stderr.splitlines()) - set(warnings))
     assert len(r.stderr.splitlines()) == len(warnings) + 1 and len(more) == 1, r.stderr
