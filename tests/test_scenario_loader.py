@@ -188,9 +188,11 @@ def test_unknown_or_missing_controller_type_lists_the_valid_types():
             axis: x
         """,
     )
+    from balancectl.controllers import CONTROLLERS  # the built-ins first, then any plug-in's
+
+    assert list(CONTROLLERS)[:3] == ["posture_pd", "momentum", "ramv"]
     assert errors(path) == [
-        "c.yaml:4 controller.type: unknown type 'mpc'; valid types: "
-        "['posture_pd', 'momentum', 'ramv']",
+        f"c.yaml:4 controller.type: unknown type 'mpc'; valid types: {list(CONTROLLERS)}",
         "c.yaml:6 references.com.type: required key missing; valid types: ['constant', 'sinusoid']",
     ]
 

@@ -327,7 +327,10 @@ def test_the_controller_block_is_the_registrys_union():
     )
     assert static is not None
     names = [name.strip() for name in static.group(1).split("|")]
-    assert names == [entry.settings.__name__ for entry in CONTROLLERS.values()]
+    # (the built-ins: an installed plug-in's model is in the registry, not in the static union)
+    from balancectl.controllers import BUILTIN_CONTROLLERS
+
+    assert names == [CONTROLLERS[name].settings.__name__ for name in BUILTIN_CONTROLLERS]
     wrong = ControllerType(RamvSettings, "balancectl.controllers.momentum", "MomentumController")
     CONTROLLERS["wrong"] = wrong
     try:

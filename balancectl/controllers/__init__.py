@@ -141,5 +141,5 @@ def _messages(where: str, exc: ValidationError) -> str:
 
 
 # The plug-ins' controllers (entry points of group balancectl.controllers), once per process.
-BUILTIN_CONTROLLERS = frozenset(CONTROLLERS)
+BUILTIN_CONTROLLERS = tuple(CONTROLLERS)  # the built-ins' type names, in the registry's order
 plugins.discover_controllers(set(BUILTIN_CONTROLLERS))
