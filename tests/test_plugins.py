@@ -262,7 +262,11 @@ def _git_status() -> str:
 
 def _cli(tmp_path: Path, sites: list[Path], *args: str) -> subprocess.CompletedProcess[str]:
     """``balancectl ARGS`` in a fresh process that sees this checkout and the plug-in folders."""
-    env = {**os.environ, "BALANCECTL_RESULTS": str(tmp_path / "results")}
+    env = {
+        **os.environ,
+        "BALANCECTL_RESULTS": str(tmp_path / "results"),
+        "BALANCECTL_CACHE": str(tmp_path / "cache"),  # the prepared URDFs
+    }
     env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), *map(str, sites)])
     return subprocess.run(
         [sys.executable, "-m", "balancectl.cli", *args],
@@ -400,6 +404,12 @@ def test_a_broken_plugin_warns_and_the_rest_works(sites, tmp_path):
     more = sorted(set(r.stderr.splitlines()) - set(warnings))
     assert len(r.stderr.splitlines()) == len(warnings) + 1 and len(more) == 1, r.stderr
     assert "robot 'no_file' of entry point balancectl.robots" in more[0]
+
+    # the good plug-in's robot, beside the broken one, for `model info` (Pinocchio and PyBullet)
+    r = _cli(tmp_path, both, "model", "info", "icub_demo", "--states", "1", "--json")
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert report["robot"] == "icub_demo" and 30.0 < report["mass"] < 36.0  # iCub's ~33 kg
 
 
 def test_an_engine_that_is_not_a_plant_is_refused_when_built():

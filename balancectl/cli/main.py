@@ -74,7 +74,9 @@ def _fail(exc: BaseException) -> None:
 
 @model_app.command("info")
 def model_info(
-    robot: Annotated[str, typer.Argument(help="robot name: a file models/<robot>.yaml")] = "icub",
+    robot: Annotated[
+        str, typer.Argument(help="robot name: a file models/<robot>.yaml, or a plug-in's robot")
+    ] = "icub",
     states: Annotated[int, typer.Option(help="random states for the agreement figures")] = 5,
     seed: Annotated[int, typer.Option(help="seed of the random states")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="print JSON instead of text")] = False,
