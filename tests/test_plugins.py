@@ -445,3 +445,22 @@ def test_the_schema_lists_a_registered_engine_and_forgets_an_unregistered_one():
     assert "mock_again" not in typing.get_args(schema.PlantEngine)
     with pytest.raises(ValueError, match="mock_again"):
         schema.Plant.model_validate({"engine": "mock_again"})
+
+
+def test_help_and_the_package_import_do_not_scan_for_plugins(sites, tmp_path):
+    """``import balancectl`` and the CLI's module (what ``balancectl --help`` loads) neither
+    scan the installed distributions nor import a plug-in, even with one installed; the
+    registry's import does both."""
+    code = (
+        "import sys, balancectl, balancectl.cli.main; "
+        "print(sorted(m for m in ('balancectl.plugins', 'importlib.metadata', "
+        "'balancectl.controllers', 'jointpd_demo') if m in sys.modules)); "
+        "import balancectl.controllers; print('jointpd_demo.settings' in sys.modules, "
+        "'jointpd_demo.controller' in sys.modules)"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO_ROOT), str(sites["good"])])}
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=LIMIT, env=env
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines() == ["[]", "True False"]  # settings only, not the class
