@@ -77,23 +77,61 @@ def entry_points(group: str) -> list[Found]:
     global _SCANNED
     if _SCANNED is None:
         _SCANNED = {g: [] for g in GROUPS}
-        seen: set[str] = set()
-        for dist in metadata.distributions():
-            # the folder's name (``foo_bar-1.0.dist-info``) before the METADATA file: parsing
-            # every distribution's costs ~1 ms each
-            key = getattr(dist, "_normalized_name", None) or _normalized(dist.metadata["Name"])
-            if key in seen:
-                continue
-            seen.add(key)
-            text = dist.read_text("entry_points.txt")
-            if not text or "[balancectl." not in text:  # the cheap test: most have none
-                continue
-            name = dist.metadata["Name"] or key
+        for dist in _distributions_with_plugins():
+            name = dist.metadata["Name"] or "?"
             for ep in dist.entry_points:
                 if ep.group in _SCANNED:
                     origin = Origin(name, dist.version, ep.group, ep.name, ep.value)
                     _SCANNED[ep.group].append(Found(ep, origin))
     return list(_SCANNED[group])
+
+
+def _distributions_with_plugins() -> list[metadata.Distribution]:
+    """The installed distributions whose ``entry_points.txt`` names a ``balancectl.`` group, in
+    ``sys.path`` order, the first of each name.
+
+    importlib.metadata's own ``entry_points()`` (or ``distributions()``) builds a path object per
+    distribution and parses every file; here the folders of ``sys.path`` are listed with
+    ``os.scandir`` and each ``*.dist-info``/``*.egg-info`` folder's ``entry_points.txt`` is read
+    as bytes and searched, and only those that match become Distribution objects (~150
+    distributions: a few ms instead of ~10; ``make bench``, ``plugin_scan_ms``). A distribution
+    importlib.metadata finds some other way (in a zip file, by a custom finder) is found by its
+    own scan, which runs when this one finds nothing on a path entry that is not a folder."""
+    import os
+
+    seen: set[str] = set()
+    found: list[metadata.Distribution] = []
+    others = False
+    for entry in sys.path:
+        folder = entry or "."
+        try:
+            listing = os.scandir(folder)
+        except OSError:  # missing, or a zip file: importlib.metadata's own scan below
+            others = others or os.path.isfile(folder)
+            continue
+        with listing:
+            infos = sorted(e.name for e in listing if e.name.endswith((".dist-info", ".egg-info")))
+        for info in infos:
+            key = _normalized(info.rpartition(".")[0].partition("-")[0])
+            if key in seen:
+                continue
+            seen.add(key)
+            try:
+                with open(os.path.join(folder, info, "entry_points.txt"), "rb") as f:
+                    text = f.read()
+            except OSError:
+                continue
+            if b"[balancectl." in text:
+                found.append(metadata.PathDistribution(Path(folder, info)))
+    if others:
+        for dist in metadata.distributions():
+            key = _normalized(dist.metadata["Name"])
+            if key not in seen:
+                seen.add(key)
+                text = dist.read_text("entry_points.txt") or ""
+                if "[balancectl." in text:
+                    found.append(dist)
+    return found
 
 
 def _normalized(name: str | None) -> str:
