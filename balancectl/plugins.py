@@ -26,9 +26,11 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # imported when a plug-in is found (pydantic may have imported it already)
+    from importlib import metadata
 
 CONTROLLERS_GROUP = "balancectl.controllers"
 ROBOTS_GROUP = "balancectl.robots"
@@ -99,6 +101,11 @@ def _distributions_with_plugins() -> list[metadata.Distribution]:
     own scan, which runs when this one finds nothing on a path entry that is not a folder."""
     import os
 
+    def distribution(path: Path) -> metadata.Distribution:
+        from importlib import metadata
+
+        return metadata.PathDistribution(path)
+
     seen: set[str] = set()
     found: list[metadata.Distribution] = []
     others = False
@@ -122,14 +129,15 @@ def _distributions_with_plugins() -> list[metadata.Distribution]:
             except OSError:
                 continue
             if b"[balancectl." in text:
-                found.append(metadata.PathDistribution(Path(folder, info)))
+                found.append(distribution(Path(folder, info)))
     if others:
+        from importlib import metadata
+
         for dist in metadata.distributions():
             key = _normalized(dist.metadata["Name"])
             if key not in seen:
                 seen.add(key)
-                text = dist.read_text("entry_points.txt") or ""
-                if "[balancectl." in text:
+                if "[balancectl." in (dist.read_text("entry_points.txt") or ""):
                     found.append(dist)
     return found
 
