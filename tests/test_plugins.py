@@ -464,3 +464,35 @@ def test_help_and_the_package_import_do_not_scan_for_plugins(sites, tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines() == ["[]", "True False"]  # settings only, not the class
+
+
+def _dist_info(files: dict[str, str], name: str, version: str) -> None:
+    info = f"{name.replace('-', '_')}-{version}.dist-info"
+    files[f"{info}/METADATA"] = f"Metadata-Version: 2.1\nName: {name}\nVersion: {version}\n"
+    files[f"{info}/entry_points.txt"] = f"[balancectl.robots]\nr_{version[0]} = m:R\n"
+
+
+def test_the_scan_takes_the_first_of_a_name_on_sys_path_and_reads_zips(tmp_path, monkeypatch):
+    """The fast scan (folders listed, entry_points.txt searched) keeps sys.path's order and the
+    first distribution of a name, and a zip on sys.path is read by importlib.metadata's scan."""
+    import zipfile
+
+    from balancectl import plugins
+
+    first: dict[str, str] = {}
+    second: dict[str, str] = {}
+    zipped: dict[str, str] = {}
+    _dist_info(first, "demo-x", "1.0")
+    _dist_info(second, "demo-x", "2.0")  # the same name later on sys.path: not taken
+    _dist_info(zipped, "demo-z", "3.0")
+    _write_package(tmp_path / "a", first)
+    _write_package(tmp_path / "b", second)
+    with zipfile.ZipFile(tmp_path / "c.zip", "w") as z:
+        for name, text in zipped.items():
+            z.writestr(name, text)
+    paths = [str(tmp_path / "a"), str(tmp_path / "b"), str(tmp_path / "c.zip")]
+    monkeypatch.setattr(sys, "path", paths)
+    found = [(d.metadata["Name"], d.version) for d in plugins._distributions_with_plugins()]
+    assert found == [("demo-x", "1.0"), ("demo-z", "3.0")]
+    monkeypatch.setattr(sys, "path", paths[:2])
+    assert [d.version for d in plugins._distributions_with_plugins()] == ["1.0"]
