@@ -297,8 +297,9 @@ def test_a_plugin_controller_robot_and_engine_work_like_the_builtins(sites, tmp_
     """Installed in another folder, the demo package's controller is listed with its package
     and version, validated by its own settings model (a bad key named), in the schema; it runs
     (on the plug-in's robot and engine) into a log whose declared signals carry units, its
-    declared figure is drawn, and ``compare`` runs it in spawned workers and writes the report;
-    nothing in the checkout changes."""
+    declared figure is drawn, and ``compare`` runs it in spawned workers and writes the report
+    (a broken plug-in beside it warns once, in the parent only); nothing in the checkout
+    changes."""
     before = _git_status()
     site = [sites["good"]]
 
@@ -354,8 +355,11 @@ def test_a_plugin_controller_robot_and_engine_work_like_the_builtins(sites, tmp_
         "--format",
         "png",
     )
-    r = _cli(tmp_path, site, *args, "--out", str(cmp))
+    # with the broken package installed too: its warnings once, not again by the 2 workers
+    r = _cli(tmp_path, [*site, sites["broken"]], *args, "--out", str(cmp))
     assert r.returncode == 0, r.stdout + r.stderr
+    warned = [w for w in r.stderr.splitlines() if w.startswith("balancectl: warning:")]
+    assert len(warned) == 5 and all(BROKEN_DIST in w for w in warned), r.stderr  # 4 + 1 robot
     assert (cmp / "report.html").stat().st_size > 1000
     table = json.loads((cmp / "compare.json").read_text())
     assert len(table["runs"]) == 2, table
