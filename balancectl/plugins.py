@@ -199,7 +199,7 @@ def discover_controllers(builtin: set[str]) -> None:
     """Register every ``balancectl.controllers`` entry point (called once, by the registry at
     its import; ``builtin``: the registry's own type names, which plug-ins cannot replace)."""
     from balancectl.controllers import ControllerType, register_controller
-    from balancectl.signals import ControllerSettings
+    from balancectl.fields import SettingsModel
 
     for found in entry_points(CONTROLLERS_GROUP):
         o = found.origin
@@ -220,10 +220,10 @@ def discover_controllers(builtin: set[str]) -> None:
             )
             continue
         settings = obj.settings
-        if not (isinstance(settings, type) and issubclass(settings, ControllerSettings)):
+        if not (isinstance(settings, type) and issubclass(settings, SettingsModel)):
             refuse(
                 o,
-                f"has settings {settings!r}, not a balancectl.signals.ControllerSettings subclass",
+                f"has settings {settings!r}, not a balancectl.fields.SettingsModel subclass",
             )
             continue
         literal = _type_literal(settings)
