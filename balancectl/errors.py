@@ -39,6 +39,15 @@ class UnknownNameError(BalancectlError):
         super().__init__(f"{prefix}{head} Available {kind} names: {self.valid}")
 
 
+class PluginError(BalancectlError):
+    """An installed plug-in's controller, robot or engine cannot be used (balancectl.plugins);
+    ``key``: the scenario key that names it (``controller.type``), if any."""
+
+    def __init__(self, message: str, key: str = "") -> None:
+        self.key = key
+        super().__init__(message)
+
+
 class ScenarioError(BalancectlError):
     """A scenario file is invalid. Holds every problem found, each with file, line and key."""
 

@@ -164,6 +164,7 @@ missing_module = "broken_demo.nowhere:CONTROLLER"
 not_a_type = "broken_demo.objects:NOT_A_TYPE"
 renamed = "broken_demo.objects:MISMATCH"
 momentum = "broken_demo.objects:MISMATCH"
+no_class = "broken_demo.objects:NO_CLASS"
 
 [project.entry-points."balancectl.robots"]
 no_file = "broken_demo.objects:NO_FILE"
@@ -192,6 +193,15 @@ class Other(ControllerSettings):
 
 
 MISMATCH = ControllerType(Other, "broken_demo.objects", "Other")
+
+
+class NoClass(ControllerSettings):
+    """Settings whose controller class is in a module that does not exist."""
+
+    type: Literal["no_class"]
+
+
+NO_CLASS = ControllerType(NoClass, "broken_demo.gone", "Controller")
 '''
 
 
@@ -392,18 +402,25 @@ def test_a_broken_plugin_warns_and_the_rest_works(sites, tmp_path):
     assert any(line.split()[:3] == [TYPE, DIST, VERSION] for line in listed), r.stdout
     assert any(line.split()[:2] == ["momentum", "balancectl"] for line in listed), r.stdout
     assert "unavailable: controller type 'missing_module' is unavailable" in r.stdout
+    # registered (its settings are fine), its class module missing: listed, and said so
+    no_class = [line for line in listed if line.startswith("no_class ")]
+    assert len(no_class) == 1 and BROKEN_DIST in no_class[0], r.stdout
+    assert "unavailable: ModuleNotFoundError: No module named 'broken_demo.gone'" in no_class[0]
 
     broken = _scenario(tmp_path / "broken.yaml", controller={"type": "missing_module"})
     no_robot = _scenario(tmp_path / "no_robot.yaml", robot="no_file")
+    no_class = _scenario(tmp_path / "no_class.yaml", controller={"type": "no_class"})
     good = _scenario(tmp_path / "good.yaml")
-    r = _cli(tmp_path, both, "validate", str(broken), str(no_robot), str(good))
+    r = _cli(tmp_path, both, "validate", str(broken), str(no_robot), str(no_class), str(good))
     assert r.returncode == 2
     out = r.stdout.splitlines()
-    assert len(out) == 2 and "broken.yaml:" in out[0] and "controller.type" in out[0], r.stdout
+    assert len(out) == 3 and "broken.yaml:" in out[0] and "controller.type" in out[0], r.stdout
     assert "controller type 'missing_module' is unavailable" in out[0]
     assert "No module named 'broken_demo.nowhere'" in out[0] and BROKEN_DIST in out[0]
     assert "no_robot.yaml:" in out[1] and " robot: robot 'no_file' is unavailable" in out[1]
     assert "gives '/nonexistent/robot.yaml', not an existing robot YAML file" in out[1]
+    assert out[2].startswith("no_class.yaml:2 controller.type: controller type 'no_class' of ")
+    assert "cannot import its class broken_demo.gone.Controller: ModuleNotFoundError" in out[2]
     # stderr: the controllers' warnings as before, and the robot's (robots load when looked up)
     more = sorted(set(r.stderr.splitlines()) - set(warnings))
     assert len(r.stderr.splitlines()) == len(warnings) + 1 and len(more) == 1, r.stderr

@@ -27,7 +27,7 @@ from balancectl import plugins, signals
 from balancectl.controllers.momentum_settings import MomentumSettings
 from balancectl.controllers.posture_pd_settings import PosturePDSettings
 from balancectl.controllers.ramv_settings import RamvSettings
-from balancectl.errors import BalancectlError, ScenarioError, UnknownNameError
+from balancectl.errors import BalancectlError, PluginError, ScenarioError, UnknownNameError
 from balancectl.fields import SettingsModel
 
 if TYPE_CHECKING:
@@ -96,12 +96,31 @@ def controller_class(type_name: str) -> type[Controller]:
         entry = CONTROLLERS[type_name]
     except KeyError:
         raise unknown_controller(type_name) from None
-    cls: type[Controller] = getattr(importlib.import_module(entry.module), entry.class_name)
-    if cls.type_name != type_name or cls.settings_model is not entry.settings:
-        raise TypeError(
-            f"{entry.module}.{entry.class_name}: type_name {cls.type_name!r} and settings_model "
-            f"{cls.settings_model.__name__} do not match the registry's {type_name!r} and "
-            f"{entry.settings.__name__}"
+    origin = plugins.ORIGINS.get((plugins.CONTROLLERS_GROUP, type_name))
+    try:
+        cls: type[Controller] = getattr(importlib.import_module(entry.module), entry.class_name)
+    except Exception as exc:
+        if origin is None:  # a built-in's: a bug, not the user's
+            raise
+        raise PluginError(
+            f"controller type {type_name!r} of {origin.describe()}: cannot import its class"
+            f" {entry.module}.{entry.class_name}: {plugins.describe_error(exc)}",
+            key="controller.type",
+        ) from exc
+    if (
+        getattr(cls, "type_name", None) != type_name
+        or getattr(cls, "settings_model", None) is not entry.settings
+    ):
+        message = (
+            f"{entry.module}.{entry.class_name}: type_name {getattr(cls, 'type_name', None)!r}"
+            f" and settings_model {getattr(cls, 'settings_model', None)!r} do not match the"
+            f" registry's {type_name!r} and {entry.settings.__name__}"
+        )
+        if origin is None:
+            raise TypeError(message)
+        raise PluginError(
+            f"controller type {type_name!r} of {origin.describe()}: {message}",
+            key="controller.type",
         )
     return cls
 

@@ -9,6 +9,7 @@ from typing import Any
 
 from balancectl import plugins, signals
 from balancectl.controllers import CONTROLLERS, controller_class, unknown_controller
+from balancectl.errors import PluginError
 
 
 def _first_line(doc: str | None) -> str:
@@ -27,7 +28,8 @@ def controller_rows() -> dict[str, Any]:
         try:
             actuation = str(controller_class(type_name).actuation)
         except Exception as exc:  # a plug-in's class module may fail in any way
-            actuation = f"unavailable: {plugins.describe_error(exc)}"
+            cause = exc.__cause__ if isinstance(exc, PluginError) and exc.__cause__ else exc
+            actuation = f"unavailable: {plugins.describe_error(cause)}"
         rows.append(
             {
                 "type": type_name,

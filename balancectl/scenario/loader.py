@@ -21,7 +21,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
-from balancectl.errors import BalancectlError, shorten
+from balancectl.errors import BalancectlError, PluginError, shorten
 from balancectl.scenario.overrides import OVERRIDE_FILE, apply_overrides
 from balancectl.scenario.schema import InvalidScenarioError, Scenario, ScenarioIssue, show
 from balancectl.scenario.yaml_reader import (  # noqa: F401  (re-exported)
@@ -214,6 +214,10 @@ def validate_files(
             check(loaded)
         except InvalidScenarioError as exc:
             issues.extend(exc.issues)
+        except PluginError as exc:  # a plug-in's class (balancectl.plugins), at its key
+            key = exc.key or "robot"
+            file, line = locate(loaded.lines, tuple(key.split(".")))
+            issues.append(ScenarioIssue(file, line, key, shorten(exc)))
         except BalancectlError as exc:  # the robot's description itself (models/<robot>.yaml)
             file, line = locate(loaded.lines, ("robot",))
             issues.append(ScenarioIssue(file, line, "robot", shorten(exc)))
