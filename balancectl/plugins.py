@@ -297,9 +297,7 @@ def discover_engines(builtin: set[str]) -> dict[str, str]:
             continue
         ep = found.entry_point
         if not ep.attr or ep.extras:
-            refuse(
-                o, f"{ep.value!r} is not 'module:Class' of a balancectl.sim.plant.Plant subclass"
-            )
+            refuse(o, f"has the value {ep.value!r}, not 'module:Class' of a Plant subclass")
             continue
         ORIGINS[(ENGINES_GROUP, o.name)] = o
         engines[o.name] = f"{ep.module}:{ep.attr}"

@@ -168,9 +168,11 @@ no_class = "broken_demo.objects:NO_CLASS"
 
 [project.entry-points."balancectl.robots"]
 no_file = "broken_demo.objects:NO_FILE"
+icub = "broken_demo.objects:NO_FILE"
 
 [project.entry-points."balancectl.engines"]
-not_a_plant = "broken_demo.objects:NOT_A_TYPE"
+mock = "broken_demo.objects:NOT_A_TYPE"
+bad_value = "broken_demo.objects"
 
 [tool.setuptools]
 packages = ["broken_demo"]
@@ -369,7 +371,8 @@ def test_a_plugin_controller_robot_and_engine_work_like_the_builtins(sites, tmp_
     r = _cli(tmp_path, [*site, sites["broken"]], *args, "--out", str(cmp))
     assert r.returncode == 0, r.stdout + r.stderr
     warned = [w for w in r.stderr.splitlines() if w.startswith("balancectl: warning:")]
-    assert len(warned) == 5 and all(BROKEN_DIST in w for w in warned), r.stderr  # 4 + 1 robot
+    assert all(BROKEN_DIST in w for w in warned), r.stderr
+    assert len(warned) == len(set(warned)) == 8, r.stderr  # 4 controllers, 2 robots, 2 engines
     assert (cmp / "report.html").stat().st_size > 1000
     table = json.loads((cmp / "compare.json").read_text())
     assert len(table["runs"]) == 2, table
@@ -410,21 +413,34 @@ def test_a_broken_plugin_warns_and_the_rest_works(sites, tmp_path):
     broken = _scenario(tmp_path / "broken.yaml", controller={"type": "missing_module"})
     no_robot = _scenario(tmp_path / "no_robot.yaml", robot="no_file")
     no_class = _scenario(tmp_path / "no_class.yaml", controller={"type": "no_class"})
+    no_engine = _scenario(tmp_path / "no_engine.yaml", plant={"engine": "bad_value"})
     good = _scenario(tmp_path / "good.yaml")
-    r = _cli(tmp_path, both, "validate", str(broken), str(no_robot), str(no_class), str(good))
+    files = (broken, no_robot, no_class, no_engine, good)
+    r = _cli(tmp_path, both, "validate", *map(str, files))
     assert r.returncode == 2
     out = r.stdout.splitlines()
-    assert len(out) == 3 and "broken.yaml:" in out[0] and "controller.type" in out[0], r.stdout
+    assert len(out) == 4 and "broken.yaml:" in out[0] and "controller.type" in out[0], r.stdout
     assert "controller type 'missing_module' is unavailable" in out[0]
     assert "No module named 'broken_demo.nowhere'" in out[0] and BROKEN_DIST in out[0]
     assert "no_robot.yaml:" in out[1] and " robot: robot 'no_file' is unavailable" in out[1]
     assert "gives '/nonexistent/robot.yaml', not an existing robot YAML file" in out[1]
     assert out[2].startswith("no_class.yaml:2 controller.type: controller type 'no_class' of ")
     assert "cannot import its class broken_demo.gone.Controller: ModuleNotFoundError" in out[2]
-    # stderr: the controllers' warnings as before, and the robot's (robots load when looked up)
-    more = sorted(set(r.stderr.splitlines()) - set(warnings))
-    assert len(r.stderr.splitlines()) == len(warnings) + 1 and len(more) == 1, r.stderr
-    assert "robot 'no_file' of entry point balancectl.robots" in more[0]
+    assert out[3].startswith("no_engine.yaml:9 plant.engine: engine 'bad_value' is unavailable")
+    assert "has the value 'broken_demo.objects', not 'module:Class'" in out[3]
+    assert "expected one of 'pybullet', 'mujoco', 'mock', 'mock_demo'" in out[3]
+    # stderr: each wrong entry point once, the robots' and engines' too (found when the
+    # scenario schema reads them)
+    lines = r.stderr.splitlines()
+    assert set(warnings) <= set(lines) and len(lines) == len(set(lines)) == 8, r.stderr
+    for kind, name, error in (
+        ("robot", "no_file", "gives '/nonexistent/robot.yaml', not an existing robot YAML"),
+        ("robot", "icub", "ignored: 'icub' is already a robot (built-ins win)"),
+        ("engine", "mock", "ignored: 'mock' is already an engine (built-ins win)"),
+        ("engine", "bad_value", "has the value 'broken_demo.objects', not 'module:Class'"),
+    ):
+        line = [w for w in lines if f"{kind} {name!r} of entry point balancectl.{kind}s" in w]
+        assert len(line) == 1 and error in line[0], (name, lines)
 
     # the good plug-in's robot, beside the broken one, for `model info` (Pinocchio and PyBullet)
     r = _cli(tmp_path, both, "model", "info", "icub_demo", "--states", "1", "--json")
