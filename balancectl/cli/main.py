@@ -16,6 +16,7 @@ from typing import Annotated
 import typer
 
 from balancectl.cli import signals
+from balancectl.cli.controllers import controllers_app
 from balancectl.cli.exits import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -42,6 +43,7 @@ app.add_typer(model_app, name="model")
 log_app = typer.Typer(help="Maintain run logs (run.h5).", no_args_is_help=True)
 app.add_typer(log_app, name="log")
 app.add_typer(scenarios_app, name="scenarios")  # balancectl/cli/scenarios.py
+app.add_typer(controllers_app, name="controllers")  # balancectl/cli/controllers.py
 
 
 # --set, shared by every command that takes overrides (a scenario's KEY=VALUE, YAML values).
@@ -72,7 +74,9 @@ def _fail(exc: BaseException) -> None:
 
 @model_app.command("info")
 def model_info(
-    robot: Annotated[str, typer.Argument(help="robot name: a file models/<robot>.yaml")] = "icub",
+    robot: Annotated[
+        str, typer.Argument(help="robot name: a file models/<robot>.yaml, or a plug-in's robot")
+    ] = "icub",
     states: Annotated[int, typer.Option(help="random states for the agreement figures")] = 5,
     seed: Annotated[int, typer.Option(help="seed of the random states")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="print JSON instead of text")] = False,

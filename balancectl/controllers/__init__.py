@@ -8,8 +8,10 @@ Adding a controller: ``<name>.py`` with a :class:`balancectl.controllers.base.Co
 (``type_name``, ``settings_model``), ``<name>_settings.py`` with its settings model (a
 :class:`balancectl.signals.ControllerSettings` with a ``type: Literal["<name>"]`` field, and, as
 its class variables, the signals it logs and the figures that draw them), and one entry below.
-A controller defined elsewhere (a plug-in, a test) is added at run time by
-:func:`register_controller`: the scenario schema, the log, ``plot`` and ``compare`` then know it.
+A controller defined elsewhere (a test) is added at run time by :func:`register_controller`: the
+scenario schema, the log, ``plot`` and ``compare`` then know it. A controller of another
+installed distribution registers through its ``balancectl.controllers`` entry point
+(balancectl/plugins.py, docs/plugins.md), found when this registry is first imported.
 """
 
 from __future__ import annotations
@@ -21,11 +23,11 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from balancectl import signals
+from balancectl import plugins, signals
 from balancectl.controllers.momentum_settings import MomentumSettings
 from balancectl.controllers.posture_pd_settings import PosturePDSettings
 from balancectl.controllers.ramv_settings import RamvSettings
-from balancectl.errors import ScenarioError, UnknownNameError
+from balancectl.errors import BalancectlError, PluginError, ScenarioError, UnknownNameError
 from balancectl.fields import SettingsModel
 
 if TYPE_CHECKING:
@@ -78,19 +80,47 @@ def unregister_controller(type_name: str) -> None:
         listener()
 
 
+def unknown_controller(type_name: str) -> BalancectlError:
+    """The error for a controller type not in the registry: why a plug-in's is unavailable, or
+    the list of the registered ones."""
+    why = plugins.unavailable(plugins.CONTROLLERS_GROUP, type_name)
+    if why:
+        return UnknownNameError("controller type", type_name, CONTROLLERS, why=why)
+    return UnknownNameError("controller type", type_name, CONTROLLERS)
+
+
 def controller_class(type_name: str) -> type[Controller]:
     """The controller class of scenario ``controller.type`` ``type_name`` (its module imported
     now); checks that the class is the one its entry names, with the same settings model."""
     try:
         entry = CONTROLLERS[type_name]
     except KeyError:
-        raise UnknownNameError("controller type", type_name, CONTROLLERS) from None
-    cls: type[Controller] = getattr(importlib.import_module(entry.module), entry.class_name)
-    if cls.type_name != type_name or cls.settings_model is not entry.settings:
-        raise TypeError(
-            f"{entry.module}.{entry.class_name}: type_name {cls.type_name!r} and settings_model "
-            f"{cls.settings_model.__name__} do not match the registry's {type_name!r} and "
-            f"{entry.settings.__name__}"
+        raise unknown_controller(type_name) from None
+    origin = plugins.ORIGINS.get((plugins.CONTROLLERS_GROUP, type_name))
+    try:
+        cls: type[Controller] = getattr(importlib.import_module(entry.module), entry.class_name)
+    except Exception as exc:
+        if origin is None:  # a built-in's: a bug, not the user's
+            raise
+        raise PluginError(
+            f"controller type {type_name!r} of {origin.describe()}: cannot import its class"
+            f" {entry.module}.{entry.class_name}: {plugins.describe_error(exc)}",
+            key="controller.type",
+        ) from exc
+    if (
+        getattr(cls, "type_name", None) != type_name
+        or getattr(cls, "settings_model", None) is not entry.settings
+    ):
+        message = (
+            f"{entry.module}.{entry.class_name}: type_name {getattr(cls, 'type_name', None)!r}"
+            f" and settings_model {getattr(cls, 'settings_model', None)!r} do not match the"
+            f" registry's {type_name!r} and {entry.settings.__name__}"
+        )
+        if origin is None:
+            raise TypeError(message)
+        raise PluginError(
+            f"controller type {type_name!r} of {origin.describe()}: {message}",
+            key="controller.type",
         )
     return cls
 
@@ -103,7 +133,7 @@ def controller_settings(robot: Robot, block: SettingsModel | Mapping[str, Any]) 
     if not isinstance(block, SettingsModel):
         type_name = str(block.get("type"))
         if type_name not in CONTROLLERS:
-            raise UnknownNameError("controller type", type_name, CONTROLLERS)
+            raise unknown_controller(type_name)
         try:
             block = CONTROLLERS[type_name].settings.model_validate(dict(block))
         except ValidationError as exc:
@@ -127,3 +157,8 @@ def _messages(where: str, exc: ValidationError) -> str:
     return "\n".join(
         f"{'.'.join([where, *map(str, err['loc'])])}: {err['msg']}" for err in exc.errors()
     )
+
+
+# The plug-ins' controllers (entry points of group balancectl.controllers), once per process.
+BUILTIN_CONTROLLERS = tuple(CONTROLLERS)  # the built-ins' type names, in the registry's order
+plugins.discover_controllers(set(BUILTIN_CONTROLLERS))
