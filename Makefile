@@ -10,10 +10,12 @@ STAMP := $(VENV)/.installed
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
 
-$(STAMP): pyproject.toml setup.py balancectl/controllers/_momentum_kernel.c balancectl/sim/_state_kernel.c balancectl/sim/_bullet_capi.c balancectl/sim/_state_convert.h balancectl/_buffers.h
+$(STAMP): pyproject.toml setup.py balancectl/controllers/_momentum_kernel.c balancectl/sim/_state_kernel.c balancectl/sim/_bullet_capi.c balancectl/sim/_state_convert.h balancectl/_buffers.h plugins/balancectl-tsid/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --upgrade --quiet pip
 	$(BIN)/pip install --quiet -e '.[dev,video,pandas,rlv]'
+	# the TSID baseline, a plug-in package (controller.type tsid, through its entry point)
+	$(BIN)/pip install --quiet --no-deps -e ./plugins/balancectl-tsid
 	touch $(STAMP)
 
 setup: $(STAMP) browser ## make .venv and install balancectl with its dev and test extras

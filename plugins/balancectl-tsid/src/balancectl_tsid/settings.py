@@ -18,7 +18,8 @@ asking for xddot = xddot^d - K_p e - K_d edot, met exactly, is the loop edd + K_
 whose natural frequency is omega and damping ratio zeta for K_p = omega^2, K_d = 2 zeta omega.
 The defaults are TSID's biped demo (exercizes/talos_conf.py, exercizes/tsid_biped.py): kp_com =
 kp_contact = 10 [1/s^2] with kd = 2 sqrt(kp), i.e. omega = sqrt(10) = 3.16 rad/s, zeta = 1;
-kp_am = 10 [1/s] on x and y, 0 on z; weights w_com 1, w_am 1e-3, w_posture 0.1, w_forceRef 1e-5;
+kp_am = 10 [1/s] on x and y, 0 on z; weights w_com 1, w_am 1e-3, w_forceRef 1e-5 (w_posture: see
+its field);
 mu 0.3, fMin 5 N, fMax 1000 N. Where the defaults depart from the demo, the field says why.
 """
 
@@ -75,7 +76,12 @@ class TsidWeights(SettingsModel):
 
     com: Positive = Field(default=1.0, description="CoM task weight [s^4/m^2].")
     posture: Number = Field(
-        default=0.1, ge=0, description="Posture task weight [s^4/rad^2] (TSID's demo 0.1)."
+        default=1e-3,
+        ge=0,
+        description="Posture task weight [s^4/rad^2]. TSID's demo has 0.1, with TALOS leg "
+        "postures 10-100x softer than its CoM task; with one posture frequency for every joint, "
+        "0.1 leaves the CoM at 30% of a reference step on iCub and 1e-3 at 97% "
+        "(tests/test_tsid.py measures it).",
     )
     am: Number = Field(
         default=1e-3,
