@@ -172,7 +172,9 @@ class TsidController(Controller):
         self.swing = tuple(side for side in cfg.feet if side not in self.feet)
         g = s.gains
         self.kp_com, self.kd_com = pd_gains(g.omega_com, g.zeta_com)
-        omega_j = broadcast_gain(g.omega_posture, self.n, cfg.joints, "controller.gains.omega_posture")
+        omega_j = broadcast_gain(
+            g.omega_posture, self.n, cfg.joints, "controller.gains.omega_posture"
+        )
         self.kp_j, self.kd_j = pd_gains(omega_j, g.zeta_posture)
         self.k_am = broadcast_gain(g.k_am, 3, None, "controller.gains.k_am")
         self.kp_c, self.kd_c = pd_gains(g.omega_contact, g.zeta_contact)
@@ -291,9 +293,7 @@ class TsidController(Controller):
         d[r0 + n :] = -self.tau_max - h[6:]
         C = np.concatenate([C[:r0], C_fmax, C[r0:]])
         d = np.concatenate([d[:r0], d_fmax, d[r0:]])
-        return TsidProblem(
-            H, g, A_eq, b_eq, C, d, 2 * n, M, h, Jc, X, a_com, a_contact
-        )
+        return TsidProblem(H, g, A_eq, b_eq, C, d, 2 * n, M, h, Jc, X, a_com, a_contact)
 
     def torques(self, p: TsidProblem, dv: np.ndarray, f: np.ndarray) -> np.ndarray:
         """tau = M_a dv + h_a - J_c,a^T f (``getActuatorForces``)."""

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from balancectl.fields import Boolean, Gain3OrZero, GainN, Number, Positive, SettingsModel
 from balancectl.signals import FOOT, XYZ, ControllerSettings, Overlay, Plot, Signal, named
@@ -117,6 +117,12 @@ class TsidContactSettings(SettingsModel):
         default=1000.0, description="Maximum total normal force per foot [N] (TSID's demo 1000)."
     )
 
+    @model_validator(mode="after")
+    def _ordered(self) -> TsidContactSettings:
+        if self.f_min > self.f_max:
+            raise ValueError(f"f_min {self.f_min} N exceeds f_max {self.f_max} N")
+        return self
+
 
 class TsidSettings(ControllerSettings):
     """TSID's inverse-dynamics formulation (InverseDynamicsFormulationAccForce): one QP a tick in
@@ -161,7 +167,13 @@ TsidSettings.signals = (
         (3,),
         named(XYZ, "m/s^2"),
     ),
-    Signal("L", "kg m^2/s", "centroidal angular momentum L (the AM task's)", (3,), named(XYZ, "kg m^2/s")),
+    Signal(
+        "L",
+        "kg m^2/s",
+        "centroidal angular momentum L (the AM task's)",
+        (3,),
+        named(XYZ, "kg m^2/s"),
+    ),
     Signal(
         f"f_{FOOT}",
         "N",
