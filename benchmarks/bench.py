@@ -46,6 +46,12 @@ controller and engine for the others (``posture_pd@mujoco``); RAM/V runs on its 
   sha256) adds per row. ``log_write_us_per_row`` gives both write figures. The scenarios log at
   100 Hz, so a loop step carries a tenth of ``write``.
 
+* ``tsid_tick_ms`` (per engine): the TSID plug-in's control tick (controller.type tsid,
+  plugins/balancectl-tsid: the model quantities and its one quadprog QP, ``Simulation.control``),
+  median and p90 over TSID_SECONDS of scenarios/stand.yaml, iCub on two feet; ``tsid_qp_ms``
+  the median of the QP alone (its logged ``qp_solve_time``). None when the plug-in is not
+  installed.
+
 ``load_average`` (1 min, at the start and the end) tells whether the machine was shared.
 """
 
@@ -82,6 +88,8 @@ QP_SCENARIO = "scenarios/nava_two_feet.yaml"  # the two-feet momentum controller
 QP_PROBLEMS = 300  # recorded over QP_SECONDS, one every QP_SECONDS / QP_PROBLEMS
 QP_SECONDS = 3.0
 QP_REPEATS = 5  # each problem solved this many times per backend (the median is kept)
+TSID_SCENARIO = "scenarios/stand.yaml"  # tsid_tick_ms: iCub on two feet, controller.type tsid
+TSID_SECONDS = 2.0
 SWEEP_SCENARIO = "scenarios/max_push_two_feet.yaml"
 SWEEP_POINTS = 8  # runs per worker count, all alike in length (every push is survived)
 SWEEP_SETS = ["duration=1.5", "pushes.0.t_start=0.5"]
@@ -229,6 +237,44 @@ def loop_ms(
         breakdown,
         median_ratio(ticks),
     )
+
+
+def tsid_tick_ms(engine: str = "pybullet") -> dict[str, float] | None:
+    """The TSID plug-in's tick [ms] (``Simulation.control``: model quantities + one QP), median
+    and p90 over TSID_SECONDS, and its QP's median; None without the plug-in."""
+    from balancectl.controllers import CONTROLLERS, register_controller
+    from balancectl.runner import Simulation
+    from balancectl.scenario import load_scenario
+
+    if "tsid" not in CONTROLLERS:  # found by its entry point once installed; else by hand
+        try:
+            from balancectl_tsid import ENTRY
+        except ImportError:
+            return None
+        register_controller("tsid", ENTRY)
+    sets = ["controller.type=tsid", f"plant.engine={engine}", f"duration={TSID_SECONDS}"]
+    sim = Simulation(load_scenario(ROOT / TSID_SCENARIO, sets))
+    ticks: list[float] = []
+    qp: list[float] = []
+    cmd = None
+    try:
+        for k in range(sim.n_steps):
+            if k % sim.steps_per_control == 0:
+                s = sim.plant.read_state()
+                t0 = time.perf_counter()
+                cmd, _, _ = sim.control(k * sim.dt, s, first=cmd is None)
+                ticks.append(time.perf_counter() - t0)
+                qp.append(float(cmd.signals["qp_solve_time"]))
+            sim.actuate(cmd)
+            sim.plant.step()
+    finally:
+        sim.close()
+    ticks_ms = 1e3 * np.asarray(ticks[1:])  # the first tick builds the references
+    return {
+        "median": float(np.median(ticks_ms)),
+        "p90": float(np.percentile(ticks_ms, 90)),
+        "qp_median": 1e3 * float(np.median(qp[1:])),
+    }
 
 
 def loop_floor(scenario: str, tmp: Path) -> tuple[float, float, str]:
@@ -577,6 +623,21 @@ def main() -> None:
         f"   ratio {floor_ms / floor_bare:.2f}   medians: {med[0]:.3f} / {med[1]:.3f} ms,"
         f" ratio {med[2]:.2f}   (two feet, no model or controller; {floor_status})"
     )
+    figures["tsid_tick_ms"] = {}
+    figures["tsid_tick_ms_p90"] = {}
+    figures["tsid_qp_ms"] = {}
+    for engine in ENGINES:
+        tsid = tsid_tick_ms(engine)
+        if tsid is None:
+            print("tsid: the plug-in balancectl-tsid is not installed (make setup installs it)")
+            break
+        figures["tsid_tick_ms"][engine] = tsid["median"]
+        figures["tsid_tick_ms_p90"][engine] = tsid["p90"]
+        figures["tsid_qp_ms"][engine] = tsid["qp_median"]
+        print(
+            f"TSID tick ({engine}) median {tsid['median']:.3f} ms   p90 {tsid['p90']:.3f} ms"
+            f"   QP median {tsid['qp_median']:.3f} ms"
+        )
     problems = record_qps()
     for solver, fig in qp_solve_ms(problems).items():
         figures["qp_solve_ms"][solver] = fig["median"]
