@@ -233,7 +233,8 @@ def _run(tmp_path, scenario, *sets):
         status = np.asarray(log["controller/qp_status"])
         metrics = dict(log.metrics)
         metrics["com_error_end"] = float(np.abs(np.asarray(log["controller/com_error"])[-1]).max())
-        return result.status, metrics, status
+    metrics["log"] = result.path
+    return result.status, metrics, status
 
 
 @pytest.mark.parametrize("engine", ["pybullet", "mujoco"])
@@ -247,6 +248,14 @@ def test_tsid_stands_and_recovers_a_push_on_both_engines(tmp_path, engine):
     assert np.all(qp == 0)
     assert metrics["com_error_max"] > 0.005  # the push did move it
     assert metrics["com_error_end"] < 0.002
+    if engine == "pybullet":  # its declared figure, with both feet's forces and CoPs
+        from typer.testing import CliRunner
+
+        from balancectl.cli import app
+
+        r = CliRunner().invoke(app, ["plot", str(metrics["log"]), "--out", str(tmp_path / "figs")])
+        assert r.exit_code == 0, r.output
+        assert (tmp_path / "figs" / "tsid.png").stat().st_size > 1000
 
 
 @pytest.mark.parametrize(

@@ -10,11 +10,19 @@ import numpy as np
 from balancectl.analysis.plots.style import AXIS_COLORS, AXIS_NAMES, FOOT_COLORS, new_figure
 
 
+def _foot_signal(run: Any, name: str) -> tuple[np.ndarray, str] | None:
+    """``/controller/<name>`` (a per-foot signal: ``cop_left``) as (T, k) and its units."""
+    data = run.get(f"controller/{name}")
+    if data is None:
+        return None
+    return data.reshape(len(data), -1), run.units(f"controller/{name}")
+
+
 def tsid_figure(run: Any) -> Any:
     """CoM error, each contact's normal force and CoP (sole frame), and the QP's active set,
     over time; None when the log has none of them."""
     com = run.signal("com_error")
-    feet = [k for k in run.feet if run.signal(f"cop_{k}") is not None]
+    feet = [k for k in run.feet if _foot_signal(run, f"cop_{k}") is not None]
     active = run.signal("qp_active")
     if com is None and not feet and active is None:
         return None
@@ -29,10 +37,10 @@ def tsid_figure(run: Any) -> Any:
         ax_com.legend(loc="upper right", fontsize=8)
     for j, side in enumerate(feet):
         color = FOOT_COLORS[j % len(FOOT_COLORS)]
-        wrench = run.signal(f"wrench_{side}")
+        wrench = _foot_signal(run, f"wrench_{side}")
         if wrench is not None:
             ax_fz.plot(t, wrench[0][:, 2], color=color, label=side)
-        cop, units = run.signal(f"cop_{side}")
+        cop, units = _foot_signal(run, f"cop_{side}")  # type: ignore[misc]
         ax_cop.plot(t, cop[:, 0], color=color, label=f"{side} x")
         ax_cop.plot(t, cop[:, 1], color=color, ls="--", label=f"{side} y")
         ax_cop.set_ylabel(f"CoP, sole frame [{units}]")
