@@ -186,7 +186,7 @@ def test_the_com_loop_has_the_documented_frequency_on_the_mock_plant(omega, zeta
     sets = [
         "controller.type=tsid",
         "plant.engine=mock",
-        "duration=2",
+        f"duration={max(1.2, 6.0 / omega):.2f}",  # (1 + w t) e^(-w t) = 1.7% at w t = 6
         f"controller.gains.omega_com={omega}",
         f"controller.gains.omega_posture={omega}",
         f"controller.gains.zeta_com={zeta}",

@@ -125,8 +125,10 @@ class TsidContactSettings(SettingsModel):
 
 
 class TsidSettings(ControllerSettings):
-    """TSID's inverse-dynamics formulation (InverseDynamicsFormulationAccForce): one QP a tick in
-    [dv; f], the floating-base dynamics and the contacts as equalities, the tasks as the cost."""
+    """TSID's inverse-dynamics balance controller, one quadprog QP a tick (plug-in).
+
+    TSID's InverseDynamicsFormulationAccForce: the QP in [dv; f], the floating-base dynamics and
+    the contacts as equalities, the tasks as the cost (balancectl_tsid/controller.py)."""
 
     type: Literal["tsid"] = Field(
         description="TSID's inverse-dynamics balance controller (plug-in balancectl-tsid)."
