@@ -239,9 +239,11 @@ def loop_ms(
     )
 
 
-def tsid_tick_ms(engine: str = "pybullet") -> dict[str, float] | None:
+def tsid_tick_ms(
+    engine: str = "pybullet", seconds: float = TSID_SECONDS
+) -> dict[str, float] | None:
     """The TSID plug-in's tick [ms] (``Simulation.control``: model quantities + one QP), median
-    and p90 over TSID_SECONDS, and its QP's median; None without the plug-in."""
+    and p90 over ``seconds`` of simulated time, and its QP's median; None without the plug-in."""
     from balancectl.controllers import CONTROLLERS, register_controller
     from balancectl.runner import Simulation
     from balancectl.scenario import load_scenario
@@ -252,7 +254,7 @@ def tsid_tick_ms(engine: str = "pybullet") -> dict[str, float] | None:
         except ImportError:
             return None
         register_controller("tsid", ENTRY)
-    sets = ["controller.type=tsid", f"plant.engine={engine}", f"duration={TSID_SECONDS}"]
+    sets = ["controller.type=tsid", f"plant.engine={engine}", f"duration={seconds}"]
     sim = Simulation(load_scenario(ROOT / TSID_SCENARIO, sets))
     ticks: list[float] = []
     qp: list[float] = []

@@ -272,3 +272,14 @@ def test_tsid_one_foot_and_talos_run_short(tmp_path, scenario, sets):
     status, metrics, qp = _run(tmp_path, scenario, "duration=1", *sets)
     assert status == "completed" and not metrics["fell"]
     assert np.all(qp == 0)
+
+
+def test_the_benchmark_times_real_tsid_ticks():
+    """benchmarks/bench.py tsid_tick_ms times the plug-in's ticks (make bench's business is the
+    values): finite, p90 >= median, the QP a part of the tick."""
+    from benchmarks import bench
+
+    got = bench.tsid_tick_ms("pybullet", seconds=0.05)
+    assert got is not None
+    assert 0 < got["median"] <= got["p90"]
+    assert 0 < got["qp_median"] < got["median"]
