@@ -72,7 +72,9 @@ def test_the_qp_solution_meets_the_dynamics_contacts_friction_and_torque_bounds(
         s = random_state(robot, rng, velocity=0.3, spread=0.15)
         mq = robot.model.compute(s)
         ctrl = _controller(robot, feet)
-        ctrl.ctx.references.reset(0.0, mq.p_com, s.R_world_base)
+        swing = [k for k in cfg.feet if k not in feet]
+        p_swing = mq.feet[swing[0]].p if swing else None
+        ctrl.ctx.references.reset(0.0, mq.p_com, s.R_world_base, p_swing)
         ctrl.reset(0.0, s, mq)
         problem = ctrl.build(0.0, s, mq)
         sol = ctrl.solve(problem)

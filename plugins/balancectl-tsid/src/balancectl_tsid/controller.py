@@ -24,8 +24,9 @@ generalised forces (``computeProblemData``: m_Jc = T^T J). With S the actuated-r
     posture  dv_j - (-K_p,j (q_j - q_j^0) - K_d,j qdot_j)  (task-joint-posture.cpp)
     AM       A_w dv - (-K_am L - Adot_w v), L = A_w v     (task-angular-momentum-equality.cpp:
              ``TaskAMEquality`` has no position term, dL^d = -K_p (L - L^d) + dL_ref)
-    foot     swing sole, as the contact motion task    (task-se3-equality.cpp, tsid_biped.py's
-             leftFootTask / rightFootTask)
+    foot     swing sole: J dv - (a^d - K_p e - K_d (J v - v^d) - Jdot v), the position
+             reference the scenario's references.swing_foot (held at its start by default),
+             the orientation held     (task-se3-equality.cpp, tsid_biped.py's leftFootTask)
     force    W (G_k f_k - w_ref,k), W = diag(1, 1, 1e-3, 2, 2, 2)  (``Contact6d`` force
              regularization task, m_weightForceRegTask)
 * inequalities (level 0):
@@ -52,6 +53,9 @@ Where this departs from TSID, and why:
   With the weight 1e-5 (1e-8 on the normal force) the two differ in no figure;
 * the torque bounds use the robot's limits x ``torque_scaling`` (1), not TSID demo's 1.45 x the
   URDF's effort limits: balancectl's runner saturates at the limits;
+* a welded stance foot (stance.stance_contact: welded) is a contact like any other: its
+  pyramid, normal-force bounds and sole stay, as on a real foot, though the plant would hold any
+  wrench there;
 * TSID's joint-bounds task is off in its biped demo (w_joint_bounds = 0) and absent here;
 * a QP that quadprog finds infeasible is solved again without the torque bounds (qp_status 1);
   if that fails too, the previous torque is held (qp_status 2). TSID returns the failure.
@@ -250,11 +254,14 @@ class TsidController(Controller):
             H[:nv, :nv] += w.am * A_w.T @ A_w
             g[:nv] += w.am * A_w.T @ (dL - mq.Adot_nu[3:6])
         if w.foot > 0:
-            for side in self.swing:
+            for side in self.swing:  # the scenario's swing reference (position), R held
                 foot = mq.feet[side]
-                p0, R0 = self.sole_ref[side]
-                e = pose_error(foot.p, foot.R, p0, R0)
-                a_f = -self.kp_foot * e - self.kd_foot * (foot.J @ nu)
+                sw = self.ctx.references.swing_foot(t)
+                R0 = self.sole_ref[side][1]
+                e = pose_error(foot.p, foot.R, sw.p, R0)
+                v_ref = np.concatenate([sw.v, np.zeros(3)])
+                a_ref = np.concatenate([sw.a, np.zeros(3)])
+                a_f = a_ref - self.kp_foot * e - self.kd_foot * (foot.J @ nu - v_ref)
                 H[:nv, :nv] += w.foot * foot.J.T @ foot.J
                 g[:nv] += w.foot * foot.J.T @ (a_f - foot.Jdot_nu)
         f_ref = np.zeros(6)
