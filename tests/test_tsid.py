@@ -250,14 +250,25 @@ def test_tsid_stands_and_recovers_a_push_on_both_engines(tmp_path, engine):
     assert np.all(qp == 0)
     assert metrics["com_error_max"] > 0.005  # the push did move it
     assert metrics["com_error_end"] < 0.002
-    if engine == "pybullet":  # its declared figure, with both feet's forces and CoPs
-        from typer.testing import CliRunner
+    if engine == "pybullet":  # its declared figure, found as balancectl plot finds it
+        from balancectl.analysis.plots.data import RunData
+        from balancectl.log import RunLog
 
-        from balancectl.cli import app
+        with RunLog(metrics["log"]) as log:
+            run = RunData(log)
+            (plot,) = [p for p in run.controller_plots() if p.name == "tsid"]
+            assert run.signal("com_error") is not None
+            fig = plot.draw if callable(plot.draw) else None
+            if fig is None:
+                import importlib
 
-        r = CliRunner().invoke(app, ["plot", str(metrics["log"]), "--out", str(tmp_path / "figs")])
-        assert r.exit_code == 0, r.output
-        assert (tmp_path / "figs" / "tsid.png").stat().st_size > 1000
+                module, name = str(plot.draw).split(":")
+                fig = getattr(importlib.import_module(module), name)
+            figure = fig(run)
+            ax_fz = figure.axes[1]
+            assert {line.get_label() for line in ax_fz.lines} == {"left", "right"}
+            figure.savefig(tmp_path / "tsid.png")
+        assert (tmp_path / "tsid.png").stat().st_size > 1000
 
 
 @pytest.mark.parametrize(
