@@ -19,6 +19,17 @@ LINK = re.compile(r"\]\(([^)\s]+)\)")
 OUTSIDE = re.compile(r"\.\./shared|\.\./\.\./")  # a path a clone does not have (DESIGN.md was one)
 
 
+def _copy_site(src: Path) -> None:
+    """docs/ into ``src``, and plugins/ beside it (docs/own_controller.md includes the TSID
+    plug-in's source by ../plugins/...)."""
+    shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("_generated", "_build"))
+    shutil.copytree(
+        ROOT / "plugins",
+        src.parent / "plugins",
+        ignore=shutil.ignore_patterns("*.egg-info", "__pycache__"),
+    )
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The site built from a copy of docs/ (the build writes docs/_generated/ beside its pages)."""
@@ -31,7 +42,7 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "BALANCECTL_DEMO_RESULTS": str(work / "no-demo"),
         "BALANCECTL_BENCH_JSON": str(work / "no-bench.json"),
     }
-    shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("_generated", "_build"))
+    _copy_site(src)
     proc = subprocess.run(
         [
             sys.executable,
@@ -308,7 +319,7 @@ def test_site_shows_the_demo_figures_and_values(tmp_path: Path) -> None:
     demo = tmp_path / "demo"
     _fake_demo(demo)
     src = tmp_path / "docs"
-    shutil.copytree(ROOT / "docs", src, ignore=shutil.ignore_patterns("_generated", "_build"))
+    _copy_site(src)
     (src / "probe.md").write_text(
         "---\norphan: true\n---\n# probe\n\n```{demo-source}\n```\n\n"
         "rms {demo}`sec/compare.json:runs[variant=classical].metrics.momentum_error_rms;.3f`\n\n"
