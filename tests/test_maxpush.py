@@ -37,7 +37,7 @@ def test_variants_are_presets_or_labelled_overrides():
     with pytest.raises(ScenarioError, match=r"expected a preset \['classical', 'corrected'"):
         maxpush.parse_variant("fancy", PRESETS)
     with pytest.raises(ScenarioError, match=r"expected \[LABEL:\] KEY=VALUE"):
-        maxpush.parse_variant("corrected")
+        maxpush.parse_variant("corrected", {})
 
 
 def test_directions_are_unit_vectors():

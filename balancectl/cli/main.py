@@ -280,6 +280,14 @@ def compare_cmd(
         list[str] | None,
         typer.Option("--vary", help="KEY=v1,v2,...: one run per value (repeatable)"),
     ] = None,
+    presets: Annotated[
+        str | None,
+        typer.Option(
+            "--preset",
+            help="NAME[,NAME...]: one run per preset of the studies (classical, corrected, "
+            "ramv, ...); the same as --vary preset=NAME,...",
+        ),
+    ] = None,
     sets: SetOverrides = None,
     out: Annotated[
         Path | None, typer.Option("--out", help="output folder for logs, table, figures")
@@ -331,7 +339,7 @@ def compare_cmd(
     raise typer.Exit(
         compare_and_report(
             inputs,
-            _parse_sets(vary),
+            _parse_sets(vary) + ([f"preset={presets}"] if presets else []),
             _parse_sets(sets),
             out,
             workers,
@@ -459,8 +467,8 @@ def max_push_cmd(
         list[str] | None,
         typer.Option(
             "--variant",
-            help="[LABEL:] KEY=VALUE[; ...], e.g. 'corrected: controller.variant=corrected'"
-            " (repeatable)",
+            help="a preset of the studies (classical, corrected, ramv, ...) or [LABEL:] "
+            "KEY=VALUE[; ...], e.g. 'soft: controller.gains.kp_com=5' (repeatable)",
         ),
     ] = None,
     sets: SetOverrides = None,

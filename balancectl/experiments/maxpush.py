@@ -7,10 +7,11 @@
     report.written                                          # max_push.csv, .json, .png
 
 A *variant* is a set of ``--set`` overrides applied after ``sets``: ``LABEL: KEY=VALUE; KEY=VALUE``
-(the label is optional), or the name of a preset the caller passes (``presets``: name ->
-overrides; the tool has none of its own: a study keeps its controllers' presets, e.g.
-:data:`balancectl.studies.PRESETS`). With no variant, the scenario as it is. Each trial replaces the scenario's
-pushes by one push of ``F u`` [N] (``u`` the unit ``direction``) on ``link``, at ``t_start``
+(the label is optional), or the name of a preset (``presets``: name -> overrides; default every
+study's, which the studies keep as data in ``studies/*/presets.yaml``,
+:func:`balancectl.experiments.presets.known_presets`). With no variant, the scenario as it is.
+Each trial replaces the scenario's pushes by one push of ``F u`` [N] (``u`` the unit
+``direction``) on ``link``, at ``t_start``
 (default: the scenario's first push's, else 1 s) for ``duration`` [s]; its impulse is
 ``F duration`` [N s]. A trial *survives* when its run ends ``completed`` (not fell, diverged).
 
@@ -48,6 +49,7 @@ from balancectl.experiments.points import (
     make_point,
     run_points,
 )
+from balancectl.experiments.presets import known_presets
 from balancectl.experiments.table import Column, ResultTable
 from balancectl.experiments.variants import key_label
 
@@ -64,9 +66,10 @@ class PushVariant:
 
 
 def parse_variant(text: str, presets: Presets | None = None) -> PushVariant:
-    """A name of ``presets``, or ``[LABEL:] KEY=VALUE[; KEY=VALUE ...]``. Raises ScenarioError."""
+    """A name of ``presets`` (default: every study's, :func:`.presets.known_presets`; ``{}``:
+    none), or ``[LABEL:] KEY=VALUE[; KEY=VALUE ...]``. Raises ScenarioError listing the names."""
     text = text.strip()
-    presets = presets or {}
+    presets = known_presets() if presets is None else presets
     if text in presets:
         return PushVariant(text, tuple(presets[text]))
     label, colon, rest = text.partition(":")
@@ -418,7 +421,8 @@ def max_push(
 ) -> MaxPushReport:
     """Bisect every variant's largest survivable push (module docstring), write the table and
     return it. ``verify``: trials above each failure bound (VERIFY_STEP apart) that test the
-    monotonicity the bisection assumes; ``presets``: the variant names ``variants`` may use.
+    monotonicity the bisection assumes; ``presets``: the variant names ``variants`` may use
+    (default: every study's, :func:`.presets.known_presets`).
     Raises ScenarioError for bad input (before any run)."""
     if duration <= 0:
         raise ScenarioError(f"--duration must be > 0 s, got {duration:g}")

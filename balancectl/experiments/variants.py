@@ -2,8 +2,10 @@
 that runs one (:func:`run_variant`, a :class:`balancectl.experiments.engine.Task` function).
 
 Each ``--vary KEY=v1,v2,...`` gives one value list (commas inside ``[...]`` or ``{...}`` do not
-split: ``pushes.0.force=[20,0,0],[40,0,0]``); several ``--vary`` make their Cartesian product. A
-variant is the scenario file with ``--set`` overrides, then its own ``KEY=value`` assignments;
+split: ``pushes.0.force=[20,0,0],[40,0,0]``); several ``--vary`` make their Cartesian product.
+The key ``preset`` names presets (``--vary preset=classical,ramv``, as ``compare --preset`` gives):
+each value stands for that preset's overrides (:mod:`.presets`; an unknown name lists the known
+ones). A variant is the scenario file with ``--set`` overrides, then its own ``KEY=value`` assignments;
 every variant is validated before any is run (:func:`plan_variants`). A worker gets only the
 scenario path, the override strings and the log path, and calls :func:`balancectl.runner.run`.
 """
@@ -104,6 +106,18 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-") or "variant"
 
 
+PRESET_KEY = "preset"  # --vary preset=NAME,...: each value a preset's overrides (compare --preset)
+
+
+def _assignment(key: str, value: str) -> tuple[str, ...]:
+    """The overrides of one ``--vary`` value: ``KEY=value``, or a preset's (key ``preset``)."""
+    if key == PRESET_KEY:
+        from balancectl.experiments.presets import expand_preset
+
+        return expand_preset(value)
+    return (f"{key}={value}",)
+
+
 def plan_variants(
     scenario: str | os.PathLike[str],
     varies: Sequence[str],
@@ -139,7 +153,7 @@ def plan_variants(
     variants: list[Variant] = []
     used: set[str] = set()
     for combo in product(*[[(k, v) for v in values] for k, values in parsed]):
-        overrides = (*sets, *(f"{k}={v}" for k, v in combo))
+        overrides = (*sets, *(o for k, v in combo for o in _assignment(k, v)))
         loaded = load_scenario(Path(scenario), list(overrides))  # validate before anything runs
         name = _slug("_".join(f"{k.rsplit('.', 1)[-1]}-{v}" for k, v in combo)) if combo else "base"
         while name in used:
