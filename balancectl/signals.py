@@ -7,10 +7,13 @@ no controller's signal itself:
 
 * the log schema (balancectl/log/schema.py ``controller_spec``, ``signal_elements``): units,
   descriptions and element names of ``/controller/<name>``;
-* ``balancectl plot`` (balancectl/analysis/plots): one figure per declared :class:`Plot` whose
-  signals the log has;
-* ``balancectl compare`` (balancectl/experiments/compare.py): one overlay figure per declared
-  :class:`Overlay` whose signal some run has.
+* ``balancectl plot`` (balancectl/analysis/plots): one figure per :class:`Plot` the log's
+  controller declares whose signals the log has;
+* ``balancectl compare`` (balancectl/experiments/compare.py): one overlay figure per
+  :class:`Overlay` a run's controller declares and logged, with the runs of that controller.
+
+A log's declarations are its own controller's (:func:`declarations_for`): another controller's
+figure is never drawn because it names a signal of the same name.
 
 The table is filled by the controllers registry (balancectl/controllers/__init__.py), for each
 entry when the registry is imported and by ``register_controller`` (as qpsolvers fills its solver
@@ -98,11 +101,13 @@ class ControllerSettings(SettingsModel):
 
 
 _DECLARED: dict[str, type[ControllerSettings]] = {}  # controller type -> settings model
+_REGISTERED: set[str] = set()  # every registered controller type (declaring or not)
 
 
 def declare(type_name: str, settings: type[SettingsModel]) -> None:
     """Record the declarations of controller ``type_name`` (its settings model's class
     variables; a model without them declares nothing)."""
+    _REGISTERED.add(type_name)
     if isinstance(settings, type) and issubclass(settings, ControllerSettings):
         _DECLARED[type_name] = settings
     else:
@@ -110,6 +115,7 @@ def declare(type_name: str, settings: type[SettingsModel]) -> None:
 
 
 def forget(type_name: str) -> None:
+    _REGISTERED.discard(type_name)
     _DECLARED.pop(type_name, None)
 
 
@@ -119,13 +125,21 @@ def declared() -> dict[str, type[ControllerSettings]]:
     return dict(_DECLARED)
 
 
+def declarations_for(controller: str | None) -> list[type[ControllerSettings]]:
+    """The declarations that apply to a log of ``controller`` (its ``controller`` attribute):
+    that controller's own when it is registered (none when it declares nothing), so a figure or
+    overlay is drawn for the log's controller only, never because another controller declares a
+    signal of the same name; every declaring controller's for a log of a controller not
+    registered here (another tool's log, its signals found by their declared spellings)."""
+    if controller in _REGISTERED:
+        return [_DECLARED[controller]] if controller in _DECLARED else []
+    return list(_DECLARED.values())
+
+
 def find_signal(name: str, controller: str | None = None) -> Signal | None:
     """The declaration of ``/controller/<name>`` by ``controller`` (the log's ``controller``
-    attribute), or, for a log whose controller declares nothing here (or None), by the first
-    controller that declares the name."""
-    table = declared()
-    order = [table[controller]] if controller in table else list(table.values())
-    for settings in order:
+    attribute; :func:`declarations_for`)."""
+    for settings in declarations_for(controller):
         for signal in settings.signals:
             found = signal.for_name(name)
             if found is not None:

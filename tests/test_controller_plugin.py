@@ -159,3 +159,72 @@ def test_a_declared_shape_is_checked_when_logging(plugin, tmp_path):
         row["controller/tau_torso"] = np.zeros(4)
         with pytest.raises(LogFormatError, match=r"tau_torso.*declares \(3,\)"):
             w.append(0.0, row)
+
+
+# A second controller logging signals of the same names, declaring its own figure and overlay.
+TWIN = "joint_pd_twin"
+
+
+def draw_twin(run):
+    """The twin's declared figure (drawn from the same signal name as the plug-in's)."""
+    from balancectl.analysis.plots.style import new_figure
+
+    got = run.signal("q_error_norm")
+    if got is None:
+        return None
+    fig = new_figure(8.0, 3.0)
+    fig.subplots().plot(run.t, got[0][:, 0])
+    return fig
+
+
+class TwinSettings(ControllerSettings):
+    """The plug-in's joint PD under another name."""
+
+    type: Literal["joint_pd_twin"] = Field(description="The test's second joint PD.")
+    kp: Positive = Field(default=300.0, description="Stiffness [N m/rad].")
+    kd: Positive = Field(default=10.0, description="Damping [N m s/rad].")
+
+
+TwinSettings.signals = JointPDSettings.signals
+TwinSettings.plots = (Plot("twin_pd", draw_twin, ("q_error_norm",)),)
+TwinSettings.overlays = (
+    Overlay("compare_twin_pd", "tau_torso", None, "tau", "N m", "the twin's joint torques"),
+)
+
+
+class TwinPD(JointPD):
+    type_name = TWIN
+    settings_model = TwinSettings
+
+
+def test_declared_figures_are_the_logs_controllers_only(plugin, tmp_path):
+    """Two controllers log q_error_norm and tau_torso: ``plot`` draws each log's own
+    controller's figure only, and ``compare`` each overlay with the runs of the controller
+    that declares it only (no figure for another controller's same-named signal)."""
+    from balancectl.experiments.compare import overlay_figures
+
+    register_controller(TWIN, ControllerType(TwinSettings, __name__, "TwinPD"))
+    try:
+        runner = CliRunner()
+        logs = {}
+        for ctrl in (TYPE, TWIN):
+            logs[ctrl] = tmp_path / ctrl / "run.h5"
+            scenario = _scenario(tmp_path).read_text().replace(TYPE, ctrl)
+            (tmp_path / f"{ctrl}.yaml").write_text(scenario)
+            r = runner.invoke(
+                app, ["run", str(tmp_path / f"{ctrl}.yaml"), "--out", str(logs[ctrl])]
+            )
+            assert r.exit_code == 0, r.output
+            figs = tmp_path / ctrl / "figs"
+            r = runner.invoke(app, ["plot", str(logs[ctrl]), "--out", str(figs), "--format", "png"])
+            assert r.exit_code == 0, r.output
+            drawn = {p.stem for p in figs.glob("*.png")}
+            own, other = ("joint_pd", "twin_pd") if ctrl == TYPE else ("twin_pd", "joint_pd")
+            assert own in drawn and other not in drawn, drawn
+        figs = overlay_figures([logs[TYPE], logs[TWIN]], ["pd", "twin"])
+        for name, label in (("compare_joint_pd", "pd"), ("compare_twin_pd", "twin")):
+            ax = figs[name].axes[0]
+            assert [t.get_text() for t in ax.get_legend().get_texts()] == [label]
+            assert len(ax.get_lines()) == 1  # the declaring controller's run alone
+    finally:
+        unregister_controller(TWIN)

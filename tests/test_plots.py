@@ -237,7 +237,9 @@ def test_plot_log_works_on_a_copied_log_without_scenario_or_robot_yaml(
 def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(two_feet, tmp_path):
     """RAM/V signals added to a copy of a real log, under varied spellings, are found through
     the RAM/V controller's declared names and aliases and give its 'ramv' figure: momentum
-    split, Delta-omega vs its reference, omega_C vs omega_B, foot tilt."""
+    split, Delta-omega vs its reference, omega_C vs omega_B, foot tilt. Only once the copy is a
+    RAM/V log: in the momentum controller's log they are no signal of its controller's (no
+    'ramv' figure), and in the RAM/V log the momentum controller's H_tilde is none either."""
     copy = tmp_path / "ramv.h5"
     shutil.copy(two_feet, copy)
     with h5py.File(copy, "a") as f:
@@ -256,6 +258,12 @@ def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(t
             assert data.shape[0] == T
             f.create_dataset(key, data=data)
     with RunLog(copy) as log:
+        assert log.attrs["controller"] == "momentum"
+        assert "ramv" not in plots.figures(log, only=["ramv"])
+        assert "l_crb" not in plots.RunData(log).controller_keys
+    with h5py.File(copy, "a") as f:
+        f.attrs["controller"] = "ramv"
+    with RunLog(copy) as log:
         data = plots.RunData(log)
         expected = {
             "omega_C": "controller/ramv/Omega_C",
@@ -265,9 +273,9 @@ def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(t
             "l_crb": "controller/L_CRB",
             "l_coupling": "controller/L_coupling",
         }
-        found = data.controller_keys  # the momentum log's own signals too (H_tilde, ...)
+        found = data.controller_keys
         assert {k: v for k, v in found.items() if k in expected} == expected
-        assert found["H_tilde"] == "controller/H_tilde"
+        assert "H_tilde" not in found  # the momentum controller's, not RAM/V's
         figs = plots.figures(log, only=["ramv"])
     axes = figs["ramv"].axes
     assert len(axes) == 12  # 4 rows (split, delta, omega, tilt) x 3 columns

@@ -384,7 +384,7 @@ def overlay_figures(
         fig.suptitle(_overlay_title(runs, what))
         figs["compare_com"] = fig
 
-        for overlay in _declared_overlays():
+        for overlay in _declared_overlays(runs):
             overlay_fig = _overlay_figure(runs, groups, colors, overlay)
             if overlay_fig is not None:
                 figs[overlay.name] = overlay_fig
@@ -394,12 +394,23 @@ def overlay_figures(
             log.close()
 
 
-def _declared_overlays() -> list[Any]:
-    """Every controller's declared compare overlays (balancectl/signals.py Overlay)."""
-    import balancectl.controllers  # noqa: F401  (the registry: fills the declarations' table)
-    from balancectl.signals import declared
+def _declared_overlays(runs: Sequence[Any]) -> list[Any]:
+    """The compare overlays (balancectl/signals.py Overlay) the runs' own controllers declare
+    for a signal they logged, each once, in the order of the runs."""
+    found: list[Any] = []
+    for run in runs:
+        found += [o for o in run.controller_overlays() if o not in found]
+    names = [o.name for o in found]
+    if len(set(names)) != len(names):
+        raise BalancectlError(f"two controllers declare different overlays of one name: {names}")
+    return found
 
-    return [o for settings in declared().values() for o in settings.overlays]
+
+def _overlay_signal(run: Any, overlay: Any, name: str | None) -> Any | None:
+    """``run``'s signal ``name`` for ``overlay``: None unless its own controller declares it."""
+    if name is None or overlay not in run.controller_overlays():
+        return None
+    return run.signal(name)
 
 
 def _overlay_figure(
@@ -412,7 +423,7 @@ def _overlay_figure(
     ensemble as its median and min-max band), its reference dashed; None when no run has it."""
     from balancectl.analysis import plots
 
-    if not any(r.signal(overlay.signal) for r in runs):
+    if not any(_overlay_signal(r, overlay, overlay.signal) for r in runs):
         return None
     fig = plots.new_figure(12.0, 7.0)
     axes = fig.subplots(3, 1, sharex=True)
@@ -421,11 +432,11 @@ def _overlay_figure(
         for name, members in groups:
             color = colors[members[0]]
             mr = [runs[j] for j in members]
-            ds = [r.signal(overlay.signal) for r in mr]
+            ds = [_overlay_signal(r, overlay, overlay.signal) for r in mr]
             series = [d[0][:, i] if d is not None and i < d[0].shape[1] else None for d in ds]
             if _band(ax, mr, series, color, name):
                 drawn.add(name)
-            refs = [r.signal(overlay.reference) if overlay.reference else None for r in mr]
+            refs = [_overlay_signal(r, overlay, overlay.reference) for r in mr]
             k = next((j for j, r in enumerate(refs) if r is not None), None)
             ref = refs[k] if k is not None else None
             if k is not None and ref is not None and i < ref[0].shape[1]:
@@ -435,7 +446,7 @@ def _overlay_figure(
         ax.set_ylabel(f"{overlay.symbol} {plots.AXIS_NAMES[i]} [{overlay.units}]")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    has_ref = bool(overlay.reference) and any(r.signal(overlay.reference) for r in runs)
+    has_ref = any(_overlay_signal(r, overlay, overlay.reference) for r in runs)
     _overlay_legend(
         axes[0],
         runs,

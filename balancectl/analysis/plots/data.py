@@ -16,7 +16,7 @@ import yaml
 import balancectl.controllers  # noqa: F401  (the registry: fills the declarations' table)
 from balancectl.errors import BalancectlError
 from balancectl.log.reader import RunLog
-from balancectl.signals import Plot, declared
+from balancectl.signals import Overlay, Plot, declarations_for
 
 ENDINGS_MARKED = ("fell", "diverged", "error", "interrupted")  # statuses a figure marks
 
@@ -31,11 +31,12 @@ def _norm_name(name: str) -> str:
     return "".join(ch for ch in name.lower() if ch.isalnum())
 
 
-def declared_spellings() -> dict[str, tuple[str, str]]:
-    """Normalised spelling -> (declared signal name, its units), over every declaring
-    controller's signals and their aliases (the first declaration of a spelling wins)."""
+def declared_spellings(controller: str | None = None) -> dict[str, tuple[str, str]]:
+    """Normalised spelling -> (declared signal name, its units), over the signals and aliases
+    of the declarations that apply to a log of ``controller`` (:func:`balancectl.signals.
+    declarations_for`: its own when it is registered; the first declaration of a spelling wins)."""
     table: dict[str, tuple[str, str]] = {}
-    for settings in declared().values():
+    for settings in declarations_for(controller):
         for sig in settings.signals:
             for spelling in (sig.name, *sig.aliases):
                 table.setdefault(_norm_name(spelling), (sig.name, sig.units))
@@ -82,6 +83,12 @@ class RunData:
     @property
     def name(self) -> str:
         return str(self.attrs.get("scenario_name") or self.scenario.get("name") or "run")
+
+    @property
+    def controller_type(self) -> str | None:
+        """The log's ``controller`` attribute (a registry name), None when it has none."""
+        ctrl = self.attrs.get("controller")
+        return None if ctrl is None else str(ctrl)
 
     @property
     def controller(self) -> str:
@@ -163,8 +170,9 @@ class RunData:
     @cached_property
     def controller_keys(self) -> dict[str, str]:
         """Declared controller signal name (or ``foot_tilt``) -> dataset path, for the ones this
-        log has under ``/controller`` in any accepted spelling (:func:`declared_spellings`)."""
-        spellings = declared_spellings()
+        log has under ``/controller`` in any spelling its controller accepts
+        (:func:`declared_spellings`)."""
+        spellings = declared_spellings(self.controller_type)
         found: dict[str, str] = {}
         for key in self.log.signals():
             if not key.startswith("controller/"):
@@ -182,15 +190,21 @@ class RunData:
         data = self.get(key)
         if data is None:
             return None
-        spelling = declared_spellings().get(_norm_name(name))
+        spelling = declared_spellings(self.controller_type).get(_norm_name(name))
         default = spelling[1] if spelling is not None else "-"
         return data.reshape(len(data), -1), self.units(key, default)
 
     def controller_plots(self) -> list[Plot]:
-        """The declared figures (every controller's) whose signals this log has."""
+        """The figures the log's controller declares whose signals this log has (another
+        controller's figure is not drawn, even for a signal of the same name)."""
         have = set(self.controller_keys)
-        plots = [p for s in declared().values() for p in s.plots]
+        plots = [p for s in declarations_for(self.controller_type) for p in s.plots]
         return [p for p in plots if have & set(p.signals)]
+
+    def controller_overlays(self) -> list[Overlay]:
+        """The ``compare`` overlays the log's controller declares whose signal this log has."""
+        overlays = [o for s in declarations_for(self.controller_type) for o in s.overlays]
+        return [o for o in overlays if o.signal in self.controller_keys]
 
     @property
     def limbs(self) -> dict[str, list[str]]:
