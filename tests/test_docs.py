@@ -142,23 +142,20 @@ def test_paper_pages_take_their_verdicts_from_the_demo(tmp_path):
     import balancectl_docs
 
     from balancectl.studies.claims import Claim
-    from balancectl.studies.report import write_claims_json
+    from balancectl.studies.report import claims_data, write_claims_json
+    from balancectl.studies.runs import Section
 
     nava = Claim("Nava Fig. 3", "classical grows", "0.096 -> 0.239 rad", True)
     kana = Claim("Kanamiya Sec. 7", "collocated flattens", "diverged 5/5", False)
-    rows = [
-        (
-            "Nava Fig. 3",
-            nava.statement,
-            "1000 Hz, no joint damping",
-            {"pybullet": nava, "mujoco": nava},
-        ),
-        ("Kanamiya Sec. 7", kana.statement, "1000 Hz, D = 1 N m s/rad", {"pybullet": kana}),
+    sections = [
+        Section("Two feet", "Fig. 3", claims=[nava], engine="pybullet", plant="1000 Hz, none"),
+        Section("Two feet", "Fig. 3", claims=[nava], engine="mujoco", plant="1000 Hz, none"),
+        Section("Roll", "Sec. 7", claims=[kana], engine="pybullet", plant="1000 Hz, D = 1"),
     ]
     path = tmp_path / "claims.json"
-    write_claims_json(path, ["pybullet", "mujoco"], rows, 600.0)
+    write_claims_json(path, claims_data(sections, 600.0))
     page = balancectl_docs.claims_markdown("nava2016", path)
-    assert "| Nava Fig. 3 | classical grows | 1000 Hz, no joint damping |" in page
+    assert "| Nava Fig. 3 | classical grows (Two feet) | 1000 Hz, none |" in page
     assert page.count("**agrees**") == 2 and "Kanamiya" not in page and "| yes |" in page
     other = balancectl_docs.claims_markdown("kanamiya2018", path)
     assert "**disagrees**" in other and "not run" in other and "Nava" not in other

@@ -208,8 +208,25 @@ def test_demo_index_renders_tables_contents_and_verdict_colours(tmp_path):
         ),
         NS(title="Two feet", paper="Fig. 3", text=[], figures=[], claims=[], engine="pybullet"),
     ]
-    rows = [(c.source, c.statement, "1000 Hz", {"pybullet": c, "mujoco": c}) for c in (ok, bad)]
-    path = write_demo_index(tmp_path, sections, ["pybullet", "mujoco"], rows, 60.0)
+    claims = {
+        "wall_time_min": 1.0,
+        "engines": ["pybullet", "mujoco"],
+        "claims": [
+            {
+                "source": c.source,
+                "claim": c.statement,
+                "plant": "1000 Hz",
+                "engines": {
+                    e: {"measured": c.measured, "verdict": c.verdict}
+                    for e in ("pybullet", "mujoco")
+                },
+                "engines_agree": "yes",
+            }
+            for c in (ok, bad)
+        ],
+    }
+    (tmp_path / "claims.json").write_text(json.dumps(claims))
+    path = write_demo_index(tmp_path, sections, tmp_path / "claims.json")
     text = path.read_text()
     parser = _Tables()
     parser.feed(text)
@@ -248,3 +265,51 @@ def test_compare_page_links_replay_recordings_beside_the_logs(tmp_path):
     assert rows[1][-1][0] == "a/run.viser" and rows[2][-1][0] == "—"
     assert rows[1][1] == ("completed", "good")
     assert parser.tables["metrics"][1][0][0] == "t_end [s]"
+
+
+def _md_table(lines: list[str], head: str) -> list[list[str]]:
+    """The Markdown table whose header row starts with ``head``: its rows' cells, the header's
+    too, ``**`` and escaped pipes undone (the separator row left out)."""
+    start = next(i for i, ln in enumerate(lines) if ln.startswith(head))
+    rows = []
+    for ln in lines[start:]:
+        if not ln.startswith("|"):
+            break
+        cells = [c.strip().replace("\\|", "|").strip("*") for c in re.split(r"(?<!\\)\|", ln)]
+        if not set("".join(cells)) <= set("- "):
+            rows.append(cells[1:-1])
+    return rows
+
+
+def test_demo_index_md_html_and_claims_json_are_one_table(tmp_path):
+    """The demo's claims table is computed once (studies/report.py claims_data -> claims.json):
+    index.md and index.html show the same cells (the engines' agreement included, a split claim
+    'no' in both), and index.html reads claims.json rather than judging again (an edited file
+    shows in the page)."""
+    from balancectl.report.demo_page import write_demo_index
+    from balancectl.studies.claims import Claim
+    from balancectl.studies.report import write_index
+    from balancectl.studies.runs import Section
+
+    same = Claim("Nava 2016 Fig. 2", "|H~| -> 0", "0.0011", True)
+    split = {e: Claim("Kanamiya Sec. 7", "x_G bounded", m, ok) for e, m, ok in
+             (("pybullet", "2.1 cm", False), ("mujoco", "0.4 cm", True))}  # fmt: skip
+    sections = [
+        Section("One foot", "Fig. 2", claims=[same, split[e]], engine=e, plant="1000 Hz")
+        for e in ("pybullet", "mujoco")
+    ] + [Section("Only PyBullet", "Fig. 5", claims=[same], engine="pybullet", plant="200 Hz")]
+    write_index(tmp_path, sections, 95.0)
+    data = json.loads((tmp_path / "claims.json").read_text())
+    assert [c["engines_agree"] for c in data["claims"]] == ["yes", "no", "—"]
+    md = _md_table((tmp_path / "index.md").read_text().splitlines(), "| source |")
+    parser = _Tables()
+    parser.feed((tmp_path / "index.html").read_text())
+    html = [[text for text, _ in row] for row in parser.tables["claims"]]
+    assert md == html
+    assert html[2][-1] == "no" and parser.tables["claims"][2][-1][1] == "bad"
+    assert html[3][5:] == ["not run on mujoco", "—", "—"]
+    data["claims"][1]["engines_agree"] = "yes"
+    (tmp_path / "claims.json").write_text(json.dumps(data))
+    parser = _Tables()
+    parser.feed(write_demo_index(tmp_path, sections, tmp_path / "claims.json").read_text())
+    assert parser.tables["claims"][2][-1] == ("yes", "good")
