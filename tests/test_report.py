@@ -298,6 +298,8 @@ def test_demo_index_md_html_and_claims_json_are_one_table(tmp_path):
         Section("One foot", "Fig. 2", claims=[same, split[e]], engine=e, plant="1000 Hz")
         for e in ("pybullet", "mujoco")
     ] + [Section("Only PyBullet", "Fig. 5", claims=[same], engine="pybullet", plant="200 Hz")]
+    for i, s in enumerate(sections):
+        s.from_cache = (i, 2)
     write_index(tmp_path, sections, 95.0)
     data = json.loads((tmp_path / "claims.json").read_text())
     assert [c["engines_agree"] for c in data["claims"]] == ["yes", "no", "—"]
@@ -313,3 +315,27 @@ def test_demo_index_md_html_and_claims_json_are_one_table(tmp_path):
     parser = _Tables()
     parser.feed(write_demo_index(tmp_path, sections, tmp_path / "claims.json").read_text())
     assert parser.tables["claims"][2][-1] == ("yes", "good")
+
+
+def test_demo_html_says_how_many_runs_came_from_the_cache(tmp_path):
+    """index.html carries index.md's "N of M runs from the cache": the whole demo's (from
+    claims.json) in the line that opens both, and each section's under its title."""
+    from balancectl.studies.claims import Claim
+    from balancectl.studies.report import write_index
+    from balancectl.studies.runs import Section
+
+    c = Claim("Nava 2016 Fig. 2", "|H~| -> 0", "0.0011", True)
+    sections = [
+        Section("One foot", "Fig. 2", claims=[c], engine="pybullet", from_cache=(3, 4)),
+        Section("Two feet", "Fig. 3", claims=[c], engine="pybullet", from_cache=(0, 2)),
+        Section("The model", "—"),
+    ]
+    write_index(tmp_path, sections, 95.0)
+    md = (tmp_path / "index.md").read_text()
+    html = (tmp_path / "index.html").read_text()
+    assert json.loads((tmp_path / "claims.json").read_text())["runs_from_cache"] == [3, 6]
+    made = "Made by `make demo` in 1.6 min (3 of 6 runs from the cache)"
+    assert made in md
+    assert "Made by <code>make demo</code> in 1.6 min (3 of 6 runs from the cache)" in html
+    for line in ("3 of 4 runs from the cache.", "0 of 2 runs from the cache."):
+        assert md.count(line) == 1 and html.count(line) == 1

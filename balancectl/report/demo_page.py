@@ -69,9 +69,10 @@ def _section(s: Any) -> Section:
         ]
         for c in s.claims
     ]
+    cached = cache_line(getattr(s, "from_cache", None))
     return Section(
         title,
-        text=[f"Reproduces: {s.paper}", *s.text],
+        text=[f"Reproduces: {s.paper}", *([cached + "."] if cached else []), *s.text],
         tables=[Table(["source", "claim", "plant", "measured", "verdict"], claims)]
         if claims
         else [],
@@ -83,7 +84,9 @@ def demo_page(out: Path, sections: Sequence[Any], claims: dict[str, Any]) -> Pag
     """``sections``: the demo's sections (``title``, ``paper``, ``text``, ``figures`` as
     (caption, path), ``claims``, ``engine``, ``plant``, ``from_cache``); ``claims``: the data
     of ``claims.json``."""
+    summary = cache_line(claims.get("runs_from_cache"))
     made = f"Made by `make demo` in {claims['wall_time_min']:.1f} min"
+    made += f" ({summary})" if summary else ""
     return Page(
         "balancectl demo",
         intro=[f"{made}. Logs and figures under `{out}`."],
