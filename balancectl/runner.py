@@ -460,6 +460,18 @@ def run(
         return _run_claimed(loaded, path, force, progress, claim)
 
 
+@dataclass
+class _Ending:
+    """How a run ends, filled as it goes: its status and reason, the last time stepped [s], and
+    the errors raised once the log is closed (a failed write; a scenario refused while running)."""
+
+    status: str = "completed"
+    reason: str = ""
+    t: float = 0.0
+    write_error: LogWriteError | None = None
+    bad_input: ScenarioError | None = None  # raised once the log is closed, like write_error
+
+
 def _run_claimed(
     loaded: LoadedScenario,
     path: Path,
@@ -473,6 +485,40 @@ def _run_claimed(
     # the log's header written to run.h5.part and renamed) ends the run before it writes a log
     # or, once the log exists, at its first step; neither lands inside a write (no .part left).
     interrupt = _InterruptFlag()
+    sim, writer = _start(loaded, path, claim, interrupt)
+    end = _Ending()
+    wall0 = time.perf_counter()
+    try:
+        _step_loop(sim, writer, interrupt, progress, end)
+    except KeyboardInterrupt:
+        end.status, end.reason = "interrupted", interrupt.reason
+    except LogWriteError as exc:
+        end.status, end.reason, end.write_error = "error", str(exc), exc
+    except ScenarioError as exc:  # the scenario, refused only once running: bad input (exit 2)
+        end.status, end.reason, end.bad_input = "error", str(exc), loaded.located(exc)
+    except BalancectlError as exc:
+        end.status, end.reason = "error", str(exc)
+    except Exception as exc:  # the log must still close with a status
+        end.status, end.reason = "error", f"{type(exc).__name__}: {exc}"
+    finally:
+        wall = time.perf_counter() - wall0
+        try:
+            metrics = _close_log(sim.robot, writer, end, wall)
+        finally:
+            interrupt.restore()
+            sim.close()
+    if end.write_error is not None:
+        raise end.write_error
+    if end.bad_input is not None:
+        raise end.bad_input
+    return RunResult(path, end.status, end.reason, end.t, wall, metrics, interrupt.signum)
+
+
+def _start(
+    loaded: LoadedScenario, path: Path, claim: OutputClaim, interrupt: _InterruptFlag
+) -> tuple[Simulation, LogWriter]:
+    """The simulation and its log, opened with Ctrl-C and SIGTERM as flags (``interrupt``); one
+    raised during the start-up ends the run here, before any log is written."""
     try:
         sim = Simulation(loaded)
     except BaseException:
@@ -488,99 +534,89 @@ def _run_claimed(
         sim.close()
         interrupt.restore()
         raise
-    sc, robot = sim.sc, sim.robot
-    status, reason = "completed", ""
-    write_error: LogWriteError | None = None
-    bad_input: ScenarioError | None = None  # raised once the log is closed, like write_error
-    wall0 = time.perf_counter()
-    t = 0.0
+    return sim, writer
+
+
+def _step_loop(
+    sim: Simulation,
+    writer: LogWriter,
+    interrupt: _InterruptFlag,
+    progress: ProgressFn | None,
+    end: _Ending,
+) -> None:
+    """The physics steps: control at the control rate, a log row at the log rate (and at a
+    stop), actuation and pushes every step. ``end.t`` follows the time; a stop (fall,
+    divergence) sets ``end.status``; Ctrl-C (a flag) raises KeyboardInterrupt between steps."""
+    robot, sc = sim.robot, sim.sc
+    cmd: Command | None = None
+    tau = np.zeros(robot.n)
+    solve_time = 0.0
+    q_d = robot.config.q_home
+    mq = None
+    plant, model = sim.plant, robot.model
+    steps_per_control, steps_per_log = sim.steps_per_control, sim.steps_per_log
+    # the engine's own servo reports its torques after the step; the PD servo's are its own
+    engine_servo = sim.controller.actuation == "servo" and sim.pd_servo() is None
+    for k in range(sim.n_steps + 1):
+        t = end.t = k * sim.dt
+        control_tick = k % steps_per_control == 0
+        log_tick = k % steps_per_log == 0
+        fresh = control_tick or log_tick or cmd is None
+        if fresh:
+            s = plant.read_state()
+        if control_tick or cmd is None:
+            cmd, mq, solve_time = sim.control(t, s, first=cmd is None)
+            q_d = cmd.q_j_desired if cmd.q_j_desired is not None else q_d
+            stop = sim.check_stop(s, cmd, q_d)
+        elif log_tick:
+            mq = model.compute(s)
+            stop = None
+        else:
+            stop = None
+        if log_tick or stop:
+            row = sim.log_row(s, mq, cmd, tau, solve_time, q_d)
+            writer.append(t, row)
+        if stop:
+            end.status, end.reason = stop
+            return
+        if k == sim.n_steps:
+            return
+        if interrupt.raised:
+            raise KeyboardInterrupt
+        applied = sim.actuate(cmd, s, mq) if fresh else sim.actuate(cmd)
+        tau = applied if applied is not None else tau
+        if sim.pushes:
+            sim.apply_pushes(t)
+        plant.step()
+        if engine_servo:
+            tau = plant.applied_torques()
+        if progress is not None and k % 100 == 0:
+            progress(t, float(sc.duration))
+
+
+def _close_log(robot: Any, writer: LogWriter, end: _Ending, wall: float) -> dict[str, Any]:
+    """The summary metrics from the rows as written (read back: the loop pays nothing per row
+    for them), then the log closed with ``end``'s status; returns the metrics. Runs with Ctrl-C
+    and SIGTERM still flags, so that they cannot land inside these HDF5 reads and writes."""
+    metrics: dict[str, Any] = {}
     try:
-        cmd: Command | None = None
-        tau = np.zeros(robot.n)
-        solve_time = 0.0
-        q_d = robot.config.q_home
-        mq = None
-        plant, model = sim.plant, robot.model
-        steps_per_control, steps_per_log = sim.steps_per_control, sim.steps_per_log
-        # the engine's own servo reports its torques after the step; the PD servo's are its own
-        engine_servo = sim.controller.actuation == "servo" and sim.pd_servo() is None
-        for k in range(sim.n_steps + 1):
-            t = k * sim.dt
-            control_tick = k % steps_per_control == 0
-            log_tick = k % steps_per_log == 0
-            fresh = control_tick or log_tick or cmd is None
-            if fresh:
-                s = plant.read_state()
-            if control_tick or cmd is None:
-                cmd, mq, solve_time = sim.control(t, s, first=cmd is None)
-                q_d = cmd.q_j_desired if cmd.q_j_desired is not None else q_d
-                stop = sim.check_stop(s, cmd, q_d)
-            elif log_tick:
-                mq = model.compute(s)
-                stop = None
-            else:
-                stop = None
-            if log_tick or stop:
-                row = sim.log_row(s, mq, cmd, tau, solve_time, q_d)
-                writer.append(t, row)
-            if stop:
-                status, reason = stop
-                break
-            if k == sim.n_steps:
-                break
-            if interrupt.raised:
-                raise KeyboardInterrupt
-            applied = sim.actuate(cmd, s, mq) if fresh else sim.actuate(cmd)
-            tau = applied if applied is not None else tau
-            if sim.pushes:
-                sim.apply_pushes(t)
-            plant.step()
-            if engine_servo:
-                tau = plant.applied_torques()
-            if progress is not None and k % 100 == 0:
-                progress(t, float(sc.duration))
-    except KeyboardInterrupt:
-        status, reason = "interrupted", interrupt.reason
-    except LogWriteError as exc:
-        status, reason, write_error = "error", str(exc), exc
-    except ScenarioError as exc:  # the scenario, refused only once running: bad input (exit 2)
-        status, reason, bad_input = "error", str(exc), loaded.located(exc)
-    except BalancectlError as exc:
-        status, reason = "error", str(exc)
-    except Exception as exc:  # the log must still close with a status
-        status, reason = "error", f"{type(exc).__name__}: {exc}"
-    finally:
-        wall = time.perf_counter() - wall0
-        metrics: dict[str, Any] = {}
         try:
-            try:
-                # from the rows as written (read back): the loop pays nothing per row for them;
-                # with Ctrl-C and SIGTERM still flags, so that they cannot land inside these HDF5
-                # reads and writes
-                try:
-                    metrics = run_metrics(robot, writer.written, status, t, wall)
-                except LogWriteError as exc:
-                    # the last rows' flush (written() flushes first) met a full disk: the run
-                    # ends as one whose block failed in the loop, its metrics from the rows kept
-                    status, reason = "error", str(exc)
-                    write_error = write_error or exc
-                    metrics = run_metrics(robot, writer.written, status, t, wall)
-                writer.set_metrics(metrics)
-            except Exception as exc:  # a log that cannot be read back still closes with its status
-                why = f"the summary metrics failed: {type(exc).__name__}: {exc}"
-                if status == "completed":
-                    status, reason = "error", why
-                else:
-                    reason = f"{reason}; {why}" if reason else why
-            writer.close(status, reason)
-        finally:
-            interrupt.restore()
-            sim.close()
-    if write_error is not None:
-        raise write_error
-    if bad_input is not None:
-        raise bad_input
-    return RunResult(path, status, reason, t, wall, metrics, interrupt.signum)
+            metrics = run_metrics(robot, writer.written, end.status, end.t, wall)
+        except LogWriteError as exc:
+            # the last rows' flush (written() flushes first) met a full disk: the run ends as
+            # one whose block failed in the loop, its metrics from the rows kept
+            end.status, end.reason = "error", str(exc)
+            end.write_error = end.write_error or exc
+            metrics = run_metrics(robot, writer.written, end.status, end.t, wall)
+        writer.set_metrics(metrics)
+    except Exception as exc:  # a log that cannot be read back still closes with its status
+        why = f"the summary metrics failed: {type(exc).__name__}: {exc}"
+        if end.status == "completed":
+            end.status, end.reason = "error", why
+        else:
+            end.reason = f"{end.reason}; {why}" if end.reason else why
+    writer.close(end.status, end.reason)
+    return metrics
 
 
 def _open_log(path: Path, loaded: LoadedScenario, sim: Simulation, claim: OutputClaim) -> LogWriter:

@@ -6,6 +6,7 @@
 # (the plant then had none).
 set -u
 base=$1; out=$2; shift 2; rc=0
+mkdir -p "$out"
 here=$(cd "$(dirname "$0")" && pwd)
 for s in nava_two_feet nava_one_foot ramv_rav_modes push_forward ramv_foot_roll stand; do
   balancectl run "$here/../scenarios/$s.yaml" --set duration=3 "$@" --out "$out/$s/run.h5" > "$out/$s.out" 2>&1 || true
