@@ -160,3 +160,29 @@ def test_a_section_is_read_back_only_when_every_run_is_the_same_and_came_from_th
     figure.unlink()
     runs.section("cmp", build)
     assert len(built) == 4
+
+
+@pytest.mark.parametrize(
+    ("sets", "label"),
+    [
+        ((), "PD servo (K, D: models/icub.yaml defaults.servo)"),
+        (
+            ("controller.servo.stiffness=500", "controller.servo.gravity_feedforward=true"),
+            "PD servo (K, D: models/icub.yaml defaults.servo but stiffness as set in the "
+            "scenario, gravity feed-forward)",
+        ),
+        (("controller.servo.type=rigid_engine",), "the engine's position servo (kp 0.5, kd 1)"),
+        (("controller={type: momentum}",), "joint torques"),
+    ],
+)
+def test_the_kanamiya_verdicts_name_the_actuator_their_logs_record(sets, label, tmp_path):
+    """The actuator a Kanamiya verdict names is read from the run's log (its actuation and
+    resolved controller.servo), not written by hand."""
+    from balancectl.paths import scenarios_dir
+    from balancectl.runner import run
+    from balancectl.scenario import load_scenario
+    from balancectl.studies.runs import actuator_label
+
+    loaded = load_scenario(scenarios_dir() / "ramv_stand.yaml", ["duration=0.01", *sets])
+    result = run(loaded, tmp_path / "run.h5")
+    assert actuator_label(result.path) == label

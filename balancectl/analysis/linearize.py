@@ -407,43 +407,61 @@ def linearize(
     if cross_check and has_closed_form(ctrl):
         A_cf = closed_form_A(ctrl)
         ev_cf = np.linalg.eigvals(A_cf)
-        split = split_spectrum(ctrl)
-        ev_split = np.concatenate([*split["channels"], split["postural"]])
-        scale = max(1.0, float(np.abs(A).max()))
-        res["closed_form"] = {
-            "A_max_abs_diff": float(np.abs(A - A_cf).max()),
-            "A_max_rel_diff": float(np.abs(A - A_cf).max() / scale),
-            "spectral_abscissa": float(ev_cf.real.max()),
-            "eigenvalue_distance": spectrum_distance(ev, ev_cf)[1],
-            "eigenvalue_distance_raw": spectrum_distance(ev, ev_cf)[0],
-        }
-        if variant == "corrected":
-            D_cf = equilibrium_shift_closed_form(ctrl)
-            res["closed_form"]["equilibrium_shift_rel_diff"] = float(
-                np.abs(D - D_cf).max() / np.abs(D_cf).max()
-            )
-            res["closed_form"]["equilibrium_shift_rad_per_cm"] = [
-                float(0.01 * np.linalg.norm(D_cf[:, i])) for i in range(3)
-            ]
-        res["split"] = {
-            "channels": [
-                {
-                    "channel": CHANNELS[k],
-                    "K_p": float(ctrl.gains.K_p[k]),
-                    "K_i": float(ctrl.gains.K_i[k]),
-                    "roots": [[float(r.real), float(r.imag)] for r in split["channels"][k]],
-                }
-                for k in range(6)
-            ],
-            "postural_eigenvalues": [
-                [float(e.real), float(e.imag)] for e in _sorted(split["postural"])
-            ],
-            "spectral_abscissa": float(ev_split.real.max()),
-            "eigenvalue_distance": spectrum_distance(ev_cf, ev_split)[1],
-            "eigenvalue_distance_raw": spectrum_distance(ev_cf, ev_split)[0],
-        }
+        res["closed_form"] = _closed_form_check(ctrl, A, ev, A_cf, ev_cf, D)
+        res["split"] = _split_check(ctrl, ev_cf)
     res["_A"] = A
     return res
+
+
+def _closed_form_check(
+    ctrl: MomentumController,
+    A: np.ndarray,
+    ev: np.ndarray,
+    A_cf: np.ndarray,
+    ev_cf: np.ndarray,
+    D: np.ndarray,
+) -> dict[str, Any]:
+    """The numerical A (eigenvalues ``ev``, equilibrium shift ``D``) against the appendix's closed
+    form ``A_cf`` (eigenvalues ``ev_cf``) and, for the corrected variant, eq. (22)'s shift."""
+    scale = max(1.0, float(np.abs(A).max()))
+    out: dict[str, Any] = {
+        "A_max_abs_diff": float(np.abs(A - A_cf).max()),
+        "A_max_rel_diff": float(np.abs(A - A_cf).max() / scale),
+        "spectral_abscissa": float(ev_cf.real.max()),
+        "eigenvalue_distance": spectrum_distance(ev, ev_cf)[1],
+        "eigenvalue_distance_raw": spectrum_distance(ev, ev_cf)[0],
+    }
+    if ctrl.variant == "corrected":
+        D_cf = equilibrium_shift_closed_form(ctrl)
+        out["equilibrium_shift_rel_diff"] = float(np.abs(D - D_cf).max() / np.abs(D_cf).max())
+        out["equilibrium_shift_rad_per_cm"] = [
+            float(0.01 * np.linalg.norm(D_cf[:, i])) for i in range(3)
+        ]
+    return out
+
+
+def _split_check(ctrl: MomentumController, ev_cf: np.ndarray) -> dict[str, Any]:
+    """The split spectrum (:func:`split_spectrum`: the momentum channels' roots and the postural
+    block) against the closed form's eigenvalues ``ev_cf``."""
+    split = split_spectrum(ctrl)
+    ev_split = np.concatenate([*split["channels"], split["postural"]])
+    return {
+        "channels": [
+            {
+                "channel": CHANNELS[k],
+                "K_p": float(ctrl.gains.K_p[k]),
+                "K_i": float(ctrl.gains.K_i[k]),
+                "roots": [[float(r.real), float(r.imag)] for r in split["channels"][k]],
+            }
+            for k in range(6)
+        ],
+        "postural_eigenvalues": [
+            [float(e.real), float(e.imag)] for e in _sorted(split["postural"])
+        ],
+        "spectral_abscissa": float(ev_split.real.max()),
+        "eigenvalue_distance": spectrum_distance(ev_cf, ev_split)[1],
+        "eigenvalue_distance_raw": spectrum_distance(ev_cf, ev_split)[0],
+    }
 
 
 # -- gains, scenarios, sweeps ------------------------------------------------------------------
@@ -522,7 +540,10 @@ def scenario_setup(
     scenario: Any,
 ) -> tuple[Robot, str, np.ndarray, dict[str, Any], dict[str, Any], list[str]]:
     """(robot, stance side, q_j^d, gains, options, notes) of a scenario, as the runner resolves them:
-    q_j^d = the scenario's initial posture, gains = robot defaults + the scenario's momentum gains."""
+    q_j^d = the scenario's initial posture; gains and options = the momentum controller's settings
+    as the runner builds them (:func:`balancectl.controllers.controller_settings`: the scenario's
+    gains over the robot's defaults, validated by the gains model), or the robot's defaults for a
+    scenario of another controller."""
     from balancectl.model.robot import load_robot
     from balancectl.sim.initial import initial_posture
 
@@ -543,8 +564,9 @@ def scenario_setup(
     options: dict[str, Any] = {}
     ctrl = scenario.controller
     if getattr(ctrl, "type", None) == "momentum":
-        gains.update({k: v for k, v in ctrl.gains.model_dump().items() if v is not None})
-        options = ctrl.model_dump(exclude={"type", "gains", "variant"})
+        settings = controller_settings(robot, ctrl)
+        gains = {k: v for k, v in settings.gains.model_dump().items() if v is not None}  # type: ignore[attr-defined]
+        options = settings.model_dump(exclude={"type", "gains", "variant"})
     else:
         notes.append(
             f"the scenario's controller is {getattr(ctrl, 'type', '?')}: momentum gains are the robot's defaults"
@@ -633,6 +655,40 @@ def _c(z: Sequence[float]) -> str:
     return f"{re:+.4f}" if abs(im) < 5e-5 else f"{re:+.4f}{im:+.4f}j"
 
 
+def _closed(key: str, fmt: str) -> Any:
+    """A row's cell from ``closed_form[key]`` (``-`` without the cross-check)."""
+    return lambda r: format(r["closed_form"][key], fmt) if "closed_form" in r else "-"
+
+
+def _shift(r: dict[str, Any]) -> str:
+    shift = r["equilibrium_shift"]
+    return "/".join(f"{v:.3f}" for v in shift["rad_per_cm"]) + ("" if shift["unique"] else " (min)")
+
+
+def _shift_closed(r: dict[str, Any]) -> str:
+    closed = r.get("closed_form", {})
+    if "equilibrium_shift_rad_per_cm" not in closed:
+        return "-"
+    return "/".join(f"{v:.3f}" for v in closed["equilibrium_shift_rad_per_cm"])
+
+
+# The rows of format_analysis's side-by-side table: (label, cell of one controller's result).
+_ROWS: tuple[tuple[str, Any], ...] = (
+    ("spectral abscissa [1/s]", lambda r: f"{r['spectral_abscissa']:+.6f}"),
+    ("Hurwitz", lambda r: "yes" if r["hurwitz"] else "no"),
+    ("zero eigenvalues", lambda r: str(r["zero_eigenvalues"])),
+    ("equilibrium |qdd|", lambda r: f"{r['equilibrium_residual']:.2e}"),
+    ("|A_num - A_closed|", _closed("A_max_abs_diff", ".2e")),
+    ("eig(A_num) vs closed", _closed("eigenvalue_distance", ".2e")),
+    ("q* shift [rad/cm] x,y,z", _shift),
+    ("  closed form", _shift_closed),
+    (
+        "closed vs split",
+        lambda r: f"{r['split']['eigenvalue_distance']:.2e}" if "split" in r else "-",
+    ),
+)
+
+
 def format_analysis(result: dict[str, Any], n_eigenvalues: int = 12) -> str:
     """The text report of :func:`analyze`: the controllers side by side."""
     ctrls = result["controllers"]
@@ -645,42 +701,7 @@ def format_analysis(result: dict[str, Any], n_eigenvalues: int = 12) -> str:
     ]
     w = max(26, *(len(c) + 2 for c in names))
     lines.append(" " * 24 + "".join(f"{c:>{w}}" for c in names))
-    rows = [
-        ("spectral abscissa [1/s]", lambda r: f"{r['spectral_abscissa']:+.6f}"),
-        ("Hurwitz", lambda r: "yes" if r["hurwitz"] else "no"),
-        ("zero eigenvalues", lambda r: str(r["zero_eigenvalues"])),
-        ("equilibrium |qdd|", lambda r: f"{r['equilibrium_residual']:.2e}"),
-        (
-            "|A_num - A_closed|",
-            lambda r: f"{r['closed_form']['A_max_abs_diff']:.2e}" if "closed_form" in r else "-",
-        ),
-        (
-            "eig(A_num) vs closed",
-            lambda r: (
-                f"{r['closed_form']['eigenvalue_distance']:.2e}" if "closed_form" in r else "-"
-            ),
-        ),
-        (
-            "q* shift [rad/cm] x,y,z",
-            lambda r: (
-                "/".join(f"{v:.3f}" for v in r["equilibrium_shift"]["rad_per_cm"])
-                + ("" if r["equilibrium_shift"]["unique"] else " (min)")
-            ),
-        ),
-        (
-            "  closed form",
-            lambda r: (
-                "/".join(f"{v:.3f}" for v in r["closed_form"]["equilibrium_shift_rad_per_cm"])
-                if "equilibrium_shift_rad_per_cm" in r.get("closed_form", {})
-                else "-"
-            ),
-        ),
-        (
-            "closed vs split",
-            lambda r: f"{r['split']['eigenvalue_distance']:.2e}" if "split" in r else "-",
-        ),
-    ]
-    for label, fn in rows:
+    for label, fn in _ROWS:
         lines.append(f"{label:<24}" + "".join(f"{fn(ctrls[c]):>{w}}" for c in names))
     lines.append(f"{'eigenvalues (largest re)':<24}")
     for i in range(n_eigenvalues):
@@ -689,7 +710,16 @@ def format_analysis(result: dict[str, Any], n_eigenvalues: int = 12) -> str:
             ev = ctrls[c]["eigenvalues"]
             cells.append(f"{_c(ev[i]) if i < len(ev) else '':>{w}}")
         lines.append(" " * 24 + "".join(cells))
-    for c in names:
+    lines += _mode_lines(ctrls)
+    if "sweep" in result:
+        lines += _sweep_lines(result["sweep"])
+    return "\n".join(lines)
+
+
+def _mode_lines(ctrls: dict[str, Any]) -> list[str]:
+    """Each controller's slowest, unstable and zero modes (format_analysis)."""
+    lines = []
+    for c in ctrls:
         lines.append("")
         lines.append(f"{c}: slowest / unstable / zero modes (joint-space shape, |x| = 1 rad)")
         for mode in ctrls[c]["modes"]:
@@ -699,18 +729,19 @@ def format_analysis(result: dict[str, Any], n_eigenvalues: int = 12) -> str:
                 f"  {mode['kind']:<8} lambda = {_c(mode['eigenvalue']):<20} CoM {mode['com_displacement']:.3f} m/rad, "
                 f"rotation |{np.linalg.norm(rot):.3f}| rad/rad; {top}"
             )
-    if "sweep" in result:
-        sw = result["sweep"]
-        lines += ["", f"spectral abscissa [1/s] over {sw['key']}"]
-        lines.append(f"{sw['key']:>16}" + "".join(f"{c:>16}" for c in sw["spectral_abscissa"]))
-        for i, v in enumerate(sw["values"]):
-            lines.append(
-                f"{v:>16.6g}"
-                + "".join(
-                    f"{sw['spectral_abscissa'][c][i]:>+16.6f}" for c in sw["spectral_abscissa"]
-                )
-            )
-    return "\n".join(lines)
+    return lines
+
+
+def _sweep_lines(sw: dict[str, Any]) -> list[str]:
+    """The sweep's spectral abscissa, a row per value (format_analysis)."""
+    lines = ["", f"spectral abscissa [1/s] over {sw['key']}"]
+    lines.append(f"{sw['key']:>16}" + "".join(f"{c:>16}" for c in sw["spectral_abscissa"]))
+    for i, v in enumerate(sw["values"]):
+        lines.append(
+            f"{v:>16.6g}"
+            + "".join(f"{sw['spectral_abscissa'][c][i]:>+16.6f}" for c in sw["spectral_abscissa"])
+        )
+    return lines
 
 
 def plot_sweep(result: dict[str, Any], path: Path | str) -> Path:

@@ -112,3 +112,20 @@ def broadcast_gain(
     if arr.size != n:
         raise ScenarioError(f"{what}: expected 1 or {n} numbers, got {arr.size}")
     return arr
+
+
+def required_gain(
+    gains: Any, key: str, n: int, robot_name: str, controller: str, names: list[str] | None = None
+) -> np.ndarray:
+    """``gains.<key>`` (a resolved gain block: the scenario's over the robot's defaults) as
+    :func:`broadcast_gain` makes it; a gain with no value is an error naming the robot's YAML
+    key that would give it its default (``models/<robot>.yaml defaults.<controller>.<key>``)."""
+    from balancectl.errors import ScenarioError
+
+    value = getattr(gains, key)
+    if value is None:
+        raise ScenarioError(
+            f"controller.gains.{key}: no value, and robot {robot_name} has no default "
+            f"(models/{robot_name}.yaml defaults.{controller}.{key})"
+        )
+    return broadcast_gain(value, n, names, what=f"controller.gains.{key}")

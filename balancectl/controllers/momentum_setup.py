@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from balancectl.controllers.base import broadcast_gain
+from balancectl.controllers.base import broadcast_gain, required_gain
 from balancectl.controllers.momentum_settings import MomentumGainSettings, MomentumSettings
 from balancectl.errors import ScenarioError
 from balancectl.model.robot import Robot
@@ -119,13 +119,9 @@ def resolve_gains(robot: Robot, gains: MomentumGainSettings, variant: str) -> Mo
         )
 
     def required(key: str, size: int) -> np.ndarray:
-        value = optional(key, size)
-        if value is None:
-            raise ScenarioError(
-                f"controller.gains.{key}: no value, and robot {robot.config.name} has no default "
-                f"(models/{robot.config.name}.yaml defaults.momentum.{key})"
-            )
-        return value
+        return required_gain(
+            gains, key, size, robot.config.name, "momentum", names if size == n else None
+        )
 
     kp_com = required("kp_com", 3)
     kbar_p = required("kbar_p", n)

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from balancectl.controllers import ramv_fast as fast
-from balancectl.controllers.base import broadcast_gain
+from balancectl.controllers.base import broadcast_gain, required_gain
 from balancectl.controllers.ramv_settings import RamvGainSettings
-from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.errors import BalancectlError
 from balancectl.model.pinocchio_model import ModelQuantities
 from balancectl.model.robot import Robot
 
@@ -72,20 +72,9 @@ def resolve_gains(gains: RamvGainSettings, robot_name: str) -> RamvGains:
     """The resolved gain block (robot defaults + scenario) as arrays."""
 
     def required(key: str, size: int) -> np.ndarray:
-        value = getattr(gains, key)
-        if value is None:
-            raise ScenarioError(
-                f"controller.gains.{key}: no value, and robot {robot_name} has no default "
-                f"(models/{robot_name}.yaml defaults.ramv.{key})"
-            )
-        return broadcast_gain(value, size, what=f"controller.gains.{key}")
+        return required_gain(gains, key, size, robot_name, "ramv")
 
-    k_rav, k_limits = gains.k_rav, gains.k_limits
-    if k_limits is None:
-        raise ScenarioError(
-            f"controller.gains.k_limits: no value, and robot {robot_name} has no default "
-            f"(models/{robot_name}.yaml defaults.ramv.k_limits)"
-        )
+    k_rav, k_limits = gains.k_rav, required("k_limits", 1)[0]
     return RamvGains(
         k_pc=required("k_pc", 3),
         k_ob=required("k_ob", 3),

@@ -200,6 +200,35 @@ def plant_label(log_path: Path) -> str:
     return f"{rate:g} Hz, {damping}"
 
 
+def actuator_label(log_path: Path) -> str:
+    """A run's joint actuator as its log records it (``actuation`` and the resolved scenario's
+    ``controller.servo``), e.g. 'PD servo (K, D: models/icub.yaml defaults.servo)'; 'joint
+    torques' for a torque-controlled run."""
+    import yaml
+
+    from balancectl.log import RunLog
+
+    with RunLog(log_path) as log:
+        actuation, robot = log.attrs.get("actuation"), log.attrs.get("robot")
+        controller = (yaml.safe_load(log.resolved_yaml) or {}).get("controller", {})
+    servo = controller.get("servo") or {}
+    if actuation != "servo":
+        return "joint torques"
+    if servo.get("type") == "rigid_engine":
+        return f"the engine's position servo (kp {servo['kp']:g}, kd {servo['kd']:g})"
+    given = [k for k in ("stiffness", "damping") if servo.get(k) is not None]
+    gains = (
+        "K, D as set in the scenario"
+        if len(given) == 2
+        else (
+            f"K, D: models/{robot}.yaml defaults.servo"
+            + (f" but {given[0]} as set in the scenario" if given else "")
+        )
+    )
+    ff = ", gravity feed-forward" if servo.get("gravity_feedforward") else ""
+    return f"PD servo ({gains}{ff})"
+
+
 def metrics_table(result: Any, keys: Sequence[str] = TABLE_KEYS) -> str:
     """A compare's metrics as a Markdown table, a row per run."""
     rows = ["| run | " + " | ".join(keys) + " |", "|" + " --- |" * (len(keys) + 1)]

@@ -22,7 +22,6 @@ FLAT_DEG = 0.5  # a sole is "flat" below 0.5 deg of tilt
 
 ENSEMBLE = 3  # seeded runs per variant
 PERTURBATION = 1e-4  # [rad] initial_state.perturbation of every run
-ACTUATOR = "PD servo (iCub's position gains, sim/actuator.py)"
 
 
 def rms_after(log: RunLog, values: np.ndarray, t0: float = 1.0) -> float:

@@ -18,7 +18,6 @@ from balancectl.studies.claims import (
     share,
 )
 from balancectl.studies.kanamiya2018.claims import (
-    ACTUATOR,
     ENSEMBLE,
     FACTOR,
     FLAT_DEG,
@@ -30,7 +29,14 @@ from balancectl.studies.kanamiya2018.claims import (
     sole_tilt_deg,
     time_to_flat,
 )
-from balancectl.studies.runs import CompareSpec, DemoRuns, Section, ensemble_table, plant_label
+from balancectl.studies.runs import (
+    CompareSpec,
+    DemoRuns,
+    Section,
+    actuator_label,
+    ensemble_table,
+    plant_label,
+)
 
 
 def tilt_overlay(logs: dict[str, Path], path: Path, title: str) -> Path:
@@ -80,8 +86,9 @@ def momentum_split_overlay(logs: dict[str, Path], path: Path) -> Path:
     return path
 
 
-def _what(case: Case, n: int) -> str:
-    return f"{ACTUATOR}, {case.stance}, {n} perturbed runs"
+def _what(case: Case, n: int, actuator: str) -> str:
+    """What a verdict names: the actuator (as the logs record it), the stance, the ensemble."""
+    return f"{actuator}, {case.stance}, {n} perturbed runs"
 
 
 PERTURBED = f"initial_state.perturbation={PERTURBATION:g}"  # the --set of every ensemble
@@ -99,8 +106,9 @@ def compares(runs: DemoRuns) -> list[CompareSpec]:
     return [compare_spec(case) for case in (RAV_MODES, *FOOT_ROLL)]
 
 
-def _ensemble(case: Case, runs: DemoRuns) -> tuple[Section, dict[str, list[Path]]]:
-    """Run the case's ensembles; the section with its table, and {variant: [log per seed]}."""
+def _ensemble(case: Case, runs: DemoRuns) -> tuple[Section, dict[str, list[Path]], str]:
+    """Run the case's ensembles; the section with its table, {variant: [log per seed]} and the
+    runs' actuator as their logs record it (:func:`actuator_label`; several joined by '; ')."""
     print(f"[demo] {case.name} (ensembles of {ENSEMBLE})", flush=True)
     sec = Section(case.title, case.reproduces)
     result = runs.compare(compare_spec(case))
@@ -113,7 +121,8 @@ def _ensemble(case: Case, runs: DemoRuns) -> tuple[Section, dict[str, list[Path]
     sec.text.append("\n".join([head, *ensemble_table(result)]))
     logs = runs.ensemble_logs(result)
     sec.plant = plant_label(next(iter(logs.values()))[0])
-    return sec, logs
+    actuator = "; ".join(sorted({actuator_label(p) for paths in logs.values() for p in paths}))
+    return sec, logs, actuator
 
 
 def _summaries(sec: Section, case: Case, first: dict[str, Path], runs: DemoRuns) -> None:
@@ -122,7 +131,9 @@ def _summaries(sec: Section, case: Case, first: dict[str, Path], runs: DemoRuns)
         sec.figures.append((f"{case.name}, {mode} (seed 0): summary", figure))
 
 
-def _beats(case: Case, spec: ClaimSpec, rms: dict[str, list[tuple[float, float]]]) -> Claim:
+def _beats(
+    case: Case, spec: ClaimSpec, rms: dict[str, list[tuple[float, float]]], actuator: str
+) -> Claim:
     """Rule ``beats_the_other_mode``: the variant's RMS of its own quantity (after 1 s) beats the
     other mode's by FACTOR or more, in >= ENSEMBLE_SHARE of the seeds."""
     k = 0 if spec.metric == "|l_C|" else 1
@@ -132,7 +143,7 @@ def _beats(case: Case, spec: ClaimSpec, rms: dict[str, list[tuple[float, float]]
     ratios = [o / max(m, 1e-12) for m, o in zip(own, other, strict=True)]
     ok = [r >= FACTOR for r in ratios]
     return Claim(
-        f"{spec.source}; {_what(case, len(own))}",
+        f"{spec.source}; {_what(case, len(own), actuator)}",
         spec.statement,
         f"RMS {spec.metric} {median_range(own)} vs {median_range(other)} kg m^2/s; ratio per seed "
         f"{median_range(ratios, '.0f')} (rule >= {FACTOR:g} in >= "
@@ -145,7 +156,7 @@ def rav_modes_section(runs: DemoRuns, case: Case = RAV_MODES) -> Section:
     """Sec. 6: eq. (19) against eq. (20), each on the other's quantity."""
     from balancectl.log import RunLog
 
-    sec, logs = _ensemble(case, runs)
+    sec, logs, actuator = _ensemble(case, runs)
     rms: dict[str, list[tuple[float, float]]] = {}
     for mode, paths in logs.items():
         rms[mode] = []
@@ -158,14 +169,16 @@ def rav_modes_section(runs: DemoRuns, case: Case = RAV_MODES) -> Section:
     split_png = momentum_split_overlay(first, runs.out / case.name / "momentum_split.png")
     caption = "RAV modes: centroidal vs coupling angular momentum (eq. 2), seed 0"
     sec.figures.insert(0, (caption, split_png))
-    sec.claims += [_beats(case, spec, rms) for spec in case.claims]
+    sec.claims += [_beats(case, spec, rms, actuator) for spec in case.claims]
     return sec
 
 
-def _roll_claim(case: Case, spec: ClaimSpec, statuses: list[str], flats: list[float]) -> Claim:
+def _roll_claim(
+    case: Case, spec: ClaimSpec, statuses: list[str], flats: list[float], actuator: str
+) -> Claim:
     """Rules ``falls`` (fell in >= ENSEMBLE_SHARE of the runs), ``recovers`` (completed and flat
     for good) and ``does_not_recover`` (its negation), each in >= ENSEMBLE_SHARE of the runs."""
-    source = f"{spec.source}; {_what(case, ENSEMBLE)}"
+    source = f"{spec.source}; {_what(case, ENSEMBLE, actuator)}"
     if spec.rule == "falls":
         measured = (
             f"fell in {statuses.count('fell')}/{len(statuses)} runs (rule: >= {ENSEMBLE_SHARE:.0%})"
@@ -189,7 +202,7 @@ def foot_roll_section(case: Case, runs: DemoRuns) -> Section:
     """Sec. 7: a roll under way, without the RAV term and with each RAV input."""
     from balancectl.log import RunLog
 
-    sec, logs = _ensemble(case, runs)
+    sec, logs, actuator = _ensemble(case, runs)
     rows = [
         "| RAV input | statuses | time to flat for good [s] | final tilt [deg] |",
         "| --- | --- | --- | --- |",
@@ -206,7 +219,9 @@ def foot_roll_section(case: Case, runs: DemoRuns) -> Section:
         counts = ", ".join(f"{statuses.count(x)} {x}" for x in sorted(set(statuses)))
         rows.append(f"| {mode} | {counts} | {median_range(flats)} | {median_range(tilts)} |")
     sec.text.append("\n".join(rows))
-    sec.claims += [_roll_claim(case, spec, *outcome[spec.variant]) for spec in case.claims]
+    sec.claims += [
+        _roll_claim(case, spec, *outcome[spec.variant], actuator) for spec in case.claims
+    ]
     first = {mode: paths[0] for mode, paths in logs.items()}
     title = f"{case.name}: sole tilt by RAV input (seed 0)"
     tilt_png = tilt_overlay(first, runs.out / case.name / "foot_tilt.png", title)

@@ -137,7 +137,6 @@ class Case:
     limits: bool = False  # the verdicts name the share of rows on a joint limit
     figures: tuple[tuple[str, str], ...] = ()  # (compare figure stem, caption)
     summaries: bool = False  # each variant's summary sheet
-    plant: str | None = None  # a key of PLANTS: the plant its runs use (None: the scenario's own)
 
 
 # The plants each Nava claim runs on (issue 21), as --set overrides: the ideal plant (the
@@ -160,9 +159,7 @@ def on_plant(case: Case, plant: str) -> Case:
     plant's, which keeps the scenario's name), its figure captions renamed."""
     name = case.name if plant == "ideal" else f"{case.name}_{plant}"
     figures = tuple((stem, caption.replace(case.name, name, 1)) for stem, caption in case.figures)
-    return replace(
-        case, name=name, extra=(*case.extra, *PLANTS[plant]), figures=figures, plant=plant
-    )
+    return replace(case, name=name, extra=(*case.extra, *PLANTS[plant]), figures=figures)
 
 
 def with_plants(*cases: Case) -> tuple[Case, ...]:
