@@ -1,6 +1,7 @@
 """The package's imports, read with ``ast`` from the source (every import statement, at module level
 or inside a function): no module outside ``balancectl/studies/`` and ``balancectl/demo.py`` imports
-a study; no two packages import each other and no package cycle exists (the layers run one way);
+a study; no import runs up the documented layer order (:data:`LAYERS`, docs/contributing.md) but
+the one allowed arrow; no two packages import each other and no package cycle exists;
 no module imports another module's private name; and no import circle between modules."""
 
 from __future__ import annotations
@@ -113,6 +114,76 @@ def test_the_packages_form_no_cycle():
 
 def test_no_import_circle_between_modules():
     assert _cycle(_edges()) == []
+
+
+# The documented layer order (docs/contributing.md), lowest first: a module imports only from
+# its own package or from a lower layer. Several layers on one line are side by side: none
+# imports another.
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("errors", "fields", "paths", "engine_options"),  # vocabulary: no balancectl import
+    ("outputs", "signals"),  # atomic writes; what a controller declares (fields only)
+    ("scenario",),  # YAML -> Scenario
+    ("model",),  # the robot: URDF, Pinocchio
+    ("controllers",),  # model + state -> command
+    ("sim",),  # the plants (engines), the actuator, initial states
+    ("log",),  # the HDF5 log: writer, reader, schema
+    ("analysis",),  # from logs alone: metrics, figures, linearisation, render
+    ("runner",),  # the loop: plant -> controller -> actuation -> log (and its metrics)
+    ("experiments",),  # what runs the runner: engine, table, compare, sweep, max-push, cache
+    ("report", "viz"),  # the HTML pages; the 3-D replay
+    ("cli", "studies"),  # the commands; the papers' studies (neither imports the other)
+    ("demo", "api"),  # make demo's driver; the Python API of ``import balancectl``
+    ("balancectl",),  # the package's __init__ (the API's names on first use)
+)
+RANK = {layer: i for i, names in enumerate(LAYERS) for layer in names}
+
+
+def _allowed_upward(name: str, target: str) -> bool:
+    """The one documented arrow against the order: the scenario schema's controller block is
+    the union of the controllers' settings models, taken from their registry
+    (``controllers/__init__.py``) and the light ``*_settings.py`` modules (pydantic models, no
+    controller class, no model), so that a controller added to the registry is a scenario
+    block without the scenario layer naming it."""
+    return name.startswith("balancectl.scenario") and (
+        target == "balancectl.controllers"
+        or (target.startswith("balancectl.controllers.") and target.endswith("_settings"))
+    )
+
+
+def test_every_layer_has_a_place_in_the_order():
+    """A new package or top-level module is given its layer here (and in the docs) first."""
+    assert {_layer(m) for m in MODULES} - set(RANK) == set()
+
+
+def test_no_import_runs_up_the_layers():
+    """Every import (module level or in a function) is of the module's own package or of a lower
+    layer, or is the scenario schema's import of the controllers' registry and settings models."""
+    up = sorted(
+        f"{name} imports {target}"
+        for name, targets in _edges().items()
+        for target in targets
+        if _layer(target) != _layer(name)
+        and RANK[_layer(target)] >= RANK[_layer(name)]
+        and not _allowed_upward(name, target)
+    )
+    assert up == []
+
+
+def test_the_layer_check_sees_an_upward_import():
+    """The check above on made-up edges: a controller importing the runner, the log importing
+    an experiment, the CLI importing a study (side by side) are found; the allowed arrow and a
+    downward import are not."""
+    made_up = {
+        ("balancectl.controllers.momentum", "balancectl.runner"): True,
+        ("balancectl.log.reader", "balancectl.experiments.cache"): True,
+        ("balancectl.cli.main", "balancectl.studies.runs"): True,
+        ("balancectl.scenario.schema", "balancectl.controllers.momentum"): True,
+        ("balancectl.scenario.schema", "balancectl.controllers.ramv_settings"): False,
+        ("balancectl.runner", "balancectl.log.writer"): False,
+    }
+    for (name, target), upward in made_up.items():
+        found = RANK[_layer(target)] >= RANK[_layer(name)] and not _allowed_upward(name, target)
+        assert found == upward, (name, target)
 
 
 # Private names imported across modules before this test, in packages other owners are reworking
