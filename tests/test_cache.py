@@ -5,7 +5,10 @@ anything else at its path is."""
 from __future__ import annotations
 
 import math
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -18,7 +21,7 @@ from balancectl.experiments import cache, compare
 from balancectl.experiments.engine import LocalEngine
 from balancectl.experiments.plan import plan_runs, run_plan
 from balancectl.experiments.variants import Variant
-from balancectl.log import RunLog, schema
+from balancectl.log import RunLog, provenance, schema
 from balancectl.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -149,11 +152,20 @@ def _flip_a_byte(path: Path) -> None:
 
 @pytest.mark.parametrize(
     "spoil",
-    ["interrupted", "damaged", "other_commit", "other_diff", "no_metrics"],
+    [
+        "interrupted",
+        "damaged",
+        "other_code",
+        "no_code_digest",
+        "other_python",
+        "other_environment",
+        "no_metrics",
+    ],
 )
 def test_a_log_that_is_not_the_same_finished_run_is_run_again(first, tmp_path, spoil):
-    """Interrupted, damaged, from another commit or diff, or without /metrics: run again (the
-    other variant's log is reused)."""
+    """Interrupted, damaged, made by other code (another code digest, none recorded, another
+    Python, another BALANCECTL_* environment), or without /metrics: run again (the other
+    variant's log is reused)."""
     log = first.runs.entries[0].path
     if spoil == "interrupted":
         _set_attr(log, schema.STATUS_GROUP, schema.STATUS_ATTR_STATUS, "interrupted")
@@ -161,10 +173,15 @@ def test_a_log_that_is_not_the_same_finished_run_is_run_again(first, tmp_path, s
         _flip_a_byte(log)
         with pytest.raises(Exception, match="damaged log"):
             RunLog(log)
-    elif spoil == "other_commit":
-        _set_attr(log, "", schema.ATTR_GIT_COMMIT, "0" * 40)
-    elif spoil == "other_diff":
-        _set_attr(log, "", schema.ATTR_GIT_DIFF_SHA256, "0" * 64)
+    elif spoil == "other_code":
+        _set_attr(log, schema.PROVENANCE_GROUP, "code_sha256", "0" * 64)
+    elif spoil == "no_code_digest":
+        with h5py.File(log, "r+") as f:
+            del f[schema.PROVENANCE_GROUP].attrs["code_sha256"]
+    elif spoil == "other_python":
+        _set_attr(log, schema.PROVENANCE_GROUP, "python_version", "3.0.0")
+    elif spoil == "other_environment":
+        _set_attr(log, schema.PROVENANCE_GROUP, "code_environment", '{"BALANCECTL_X": "1"}')
     else:
         with h5py.File(log, "r+") as f:
             del f[schema.METRICS_GROUP]
@@ -216,3 +233,82 @@ def test_a_plan_runs_longest_first_and_its_progress_line_counts_the_cache(tmp_pa
     assert engine.order == ["short"]
     lines = capsys.readouterr().out.splitlines()
     assert lines[-1].startswith("[t] 3/3 runs (2 from the cache)")
+
+
+def test_another_commit_or_diff_of_the_same_code_is_the_same_run(first):
+    """The git commit and diff are not the key: a log whose commit and diff differ (a commit or
+    an edit of README, docs/, tests/) but whose code digest is this code's is reused."""
+    log = first.runs.entries[0].path
+    _set_attr(log, "", schema.ATTR_GIT_COMMIT, "0" * 40)
+    _set_attr(log, "", schema.ATTR_GIT_DIFF_SHA256, "0" * 64)
+    key = plan_runs([(ONE_FOOT, first.outcomes[0].variant)])[0].key
+    assert cache.reusable(log, key).ok
+    with RunLog(log) as made:
+        assert made.provenance["code_sha256"] == key.code_sha256 == provenance.code_digest()
+
+
+def _tree(root: Path) -> Path:
+    """A copy of the package and models/ in ``root``, with a README, docs/ and tests/ beside."""
+    repo = Path(__file__).resolve().parents[1]
+    shutil.copytree(
+        repo / "balancectl", root / "balancectl", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    shutil.copytree(repo / "models", root / "models")
+    for name in ("README.md", "docs/index.md", "tests/test_x.py"):
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text("text\n")
+    return root
+
+
+def _planned_digest(root: Path) -> str:
+    """The run cache's code digest as a process running the code at ``root`` computes it."""
+    code = "from balancectl.experiments.cache import current_code; print(current_code()[0])"
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    env.pop("BALANCECTL_MODELS", None)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+def test_the_code_digest_keeps_docs_edits_and_sees_code_edits(tmp_path):
+    """The key's code part, computed by the code of a copied checkout: editing README, docs/ or
+    tests/ (or a byte-code cache) keeps it, so the cache keeps every run; editing a balancectl
+    .py file, a C source, a built extension, a robot model, or adding a module changes it."""
+    root = _tree(tmp_path)
+    digest = _planned_digest(root)
+    assert digest == provenance.code_digest(root / "balancectl", root / "models")
+    for keep in ("README.md", "docs/index.md", "tests/test_x.py"):
+        (root / keep).write_text("edited\n")
+    (root / "balancectl" / "__pycache__").mkdir(exist_ok=True)
+    (root / "balancectl" / "__pycache__" / "runner.cpython-311.pyc").write_bytes(b"x")
+    assert _planned_digest(root) == digest
+    seen = {digest}
+    for edit in (
+        "balancectl/runner.py",
+        "balancectl/controllers/_momentum_kernel.c",
+        "models/icub.yaml",
+        "balancectl/controllers/new_module.py",
+        next(p for p in (root / "balancectl").rglob("*.so")).relative_to(root),
+    ):
+        path = root / edit
+        path.write_bytes((path.read_bytes() if path.exists() else b"") + b"\n# edited\n")
+        now = provenance.code_digest(root / "balancectl", root / "models")
+        assert now not in seen, edit
+        seen.add(now)
+    assert _planned_digest(root) == now
+
+
+def test_the_code_files_are_the_package_and_the_models_only():
+    names = [name for name, _ in provenance.code_files()]
+    assert "balancectl/runner.py" in names and "models/icub.yaml" in names
+    assert any(n.endswith(".so") for n in names) and "balancectl/_buffers.h" in names
+    assert not [n for n in names if n.split("/")[0] not in ("balancectl", "models")]
+    assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
+    env = {
+        "BALANCECTL_PYBULLET_IO": "python",
+        "BALANCECTL_RESULTS": "/x",
+        "BALANCECTL_DEMO_SCALE": "1",
+    }
+    assert provenance.code_environment(env) == '{"BALANCECTL_PYBULLET_IO": "python"}'

@@ -7,19 +7,23 @@ again (``compare --reuse``, ``make demo``).
 
 A run is the same run when its **key** is the same: the resolved scenario (every default and
 override filled in, the plant engine ``plant.engine`` among them, compared as data, not as text),
-the code (``git_commit``, the sha256 of ``git diff --binary HEAD`` and the untracked file names,
-as :mod:`balancectl.log.provenance` records them) and the installed versions of
-:data:`CODE_PACKAGES` (Pinocchio, the plant engines, the robot models, balancectl). The planned
-key is computed from the scenario and this checkout; the log's key from what the log itself
-records (``/scenario/resolved_yaml``, the root attributes, ``/provenance/pip_freeze``), never from
-its file name.
+the content of what the run's code is (``code_sha256``: every file of the balancectl package --
+Python and C sources, stubs, the built extensions, data -- and the robot models folder;
+:func:`balancectl.log.provenance.code_files`), the Python version, the ``BALANCECTL_*``
+environment variables that can change a run, and the version of every installed distribution
+(``pip freeze``: Pinocchio, the plant engines, the robot models, numpy, ...). Not the git commit:
+a commit or an edit that changes only README, docs/ or tests/ keeps every run; one that changes
+a file of the package or of models/ (or a rebuilt extension) re-runs them all. The planned key is
+computed from the scenario and the code running now; the log's key from what the log itself
+records (``/scenario/resolved_yaml``, the ``/provenance`` attributes and ``pip_freeze``), never
+from its file name.
 
 A log is reused only when it opens as a valid log (:class:`balancectl.log.reader.RunLog` reads
 and checks every dataset: a damaged one is refused, a crash log is repaired and then reads
 ``interrupted``), its status is one of :data:`REUSABLE_STATUSES` (the run ended by itself: not
 ``interrupted`` or ``error``), its ``/metrics`` are there, and its key equals the planned one. A
-checkout without a git commit (an installed package) cannot tell its code apart, so nothing is
-reused there. Untracked files count by name only (their content is not in the key).
+log without a code digest (from before it was recorded) or a code digest that could not be
+computed is never reused.
 """
 
 from __future__ import annotations
@@ -28,7 +32,6 @@ import functools
 import hashlib
 import json
 import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,8 +41,6 @@ import yaml
 from balancectl.errors import BalancectlError
 from balancectl.log import schema
 
-# The distributions whose version is part of a run's key (normalised names, as in pip).
-CODE_PACKAGES = ("balancectl", "pin", "pybullet", "mujoco", "icub-models", "example-robot-data")
 # The statuses of a run that ended by itself; any other (interrupted, error) is run again.
 REUSABLE_STATUSES = (
     schema.RunStatus.COMPLETED.value,
@@ -53,33 +54,31 @@ class RunKey:
     """What makes two runs the same run (module docstring)."""
 
     scenario: str  # the resolved scenario as canonical JSON
-    git_commit: str | None
-    git_diff_sha256: str | None
-    git_untracked: tuple[str, ...]
-    versions: tuple[tuple[str, str | None], ...]  # (package, version or None) of CODE_PACKAGES
+    code_sha256: str | None  # provenance.code_digest(): the package's and models' files
+    python_version: str | None
+    environment: str | None  # provenance.code_environment(): the BALANCECTL_* variables
+    versions: tuple[str, ...]  # every installed distribution, name==version (pip freeze)
 
     @property
     def digest(self) -> str:
         """sha256 of the whole key (hex)."""
         text = json.dumps(
-            [
-                self.scenario,
-                self.git_commit,
-                self.git_diff_sha256,
-                self.git_untracked,
-                self.versions,
-            ]
+            [self.scenario, self.code_sha256, self.python_version, self.environment, self.versions]
         )
         return hashlib.sha256(text.encode()).hexdigest()
 
     def differences(self, other: RunKey) -> list[str]:
         """The parts of the key that differ from ``other``'s, by name."""
-        names = ("scenario", "git_commit", "git_diff_sha256", "git_untracked", "versions")
+        names = ("scenario", "code_sha256", "python_version", "environment", "versions")
         out = [n for n in names if getattr(self, n) != getattr(other, n)]
         if "scenario" in out:
             a, b = json.loads(self.scenario), json.loads(other.scenario)
             keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
             out[out.index("scenario")] = "scenario (" + ", ".join(keys) + ")"
+        if "versions" in out:
+            changed = sorted(set(self.versions) ^ set(other.versions))
+            names_changed = sorted({line.partition("==")[0] for line in changed})
+            out[out.index("versions")] = "versions (" + ", ".join(names_changed) + ")"
         return out
 
 
@@ -97,53 +96,42 @@ def canonical_scenario(resolved_yaml: str) -> str:
     return json.dumps(yaml.safe_load(resolved_yaml), sort_keys=True, separators=(",", ":"))
 
 
-def _norm(name: str) -> str:
-    return re.sub(r"[-_.]+", "-", name).lower()
-
-
-def _versions(freeze: list[str] | tuple[str, ...]) -> tuple[tuple[str, str | None], ...]:
-    found: dict[str, str] = {}
-    for line in freeze:
-        name, sep, version = line.partition("==")
-        if sep:
-            found.setdefault(_norm(name), version.strip())
-    return tuple((p, found.get(p)) for p in CODE_PACKAGES)
-
-
 @functools.lru_cache(maxsize=1)
-def current_code() -> tuple[str | None, str | None, tuple[str, ...], tuple]:
-    """(git commit, diff sha256, untracked names, versions) of the code running now, as the log
-    writer records them (the same functions); computed once per process."""
-    from balancectl.log.provenance import git_state, installed_distributions
-    from balancectl.log.writer import git_commit
-    from balancectl.paths import REPO_ROOT
+def current_code() -> tuple[str, str, str, tuple[str, ...]]:
+    """(code sha256, Python version, environment, installed distributions) of the code running
+    now, as the log writer records them (the same functions); computed once per process."""
+    from balancectl.log.provenance import dependencies, installed_distributions
 
-    commit = git_commit()
-    git = git_state(REPO_ROOT) if commit is not None else None
-    diff = git.diff_sha256 if git is not None else None
-    untracked = git.untracked if git is not None else ()
-    return commit, diff, tuple(untracked), _versions(installed_distributions())
+    deps = dependencies()
+    return (
+        deps["code_sha256"],
+        deps["python_version"],
+        deps["code_environment"],
+        tuple(installed_distributions()),
+    )
 
 
 def planned_key(loaded: Any) -> RunKey:
-    """The key of a run of ``loaded`` (a :class:`balancectl.scenario.LoadedScenario`) by this
-    checkout's code."""
-    commit, diff, untracked, versions = current_code()
-    return RunKey(canonical_scenario(loaded.resolved_yaml()), commit, diff, untracked, versions)
+    """The key of a run of ``loaded`` (a :class:`balancectl.scenario.LoadedScenario`) by the code
+    running now."""
+    code, python, environment, versions = current_code()
+    return RunKey(canonical_scenario(loaded.resolved_yaml()), code, python, environment, versions)
 
 
 def logged_key(log: Any) -> RunKey:
     """The key of the run a :class:`balancectl.log.reader.RunLog` records."""
     prov = log.provenance
-    attrs = log.attrs
-    commit = attrs.get(schema.ATTR_GIT_COMMIT)
-    diff = prov.get(schema.ATTR_GIT_DIFF_SHA256)
+
+    def text(name: str) -> str | None:
+        value = prov.get(name)
+        return None if value is None else str(value)
+
     return RunKey(
         canonical_scenario(log.resolved_yaml),
-        str(commit) if commit is not None else None,
-        str(diff) if diff is not None else None,
-        tuple(sorted(prov.get("git_untracked", ()))),
-        _versions(prov.get("pip_freeze", ())),
+        text("code_sha256"),
+        text("python_version"),
+        text("code_environment"),
+        tuple(prov.get("pip_freeze", ())),
     )
 
 
@@ -157,8 +145,8 @@ def reusable(log_path: str | os.PathLike[str], key: RunKey) -> Reuse:
     from balancectl.log.reader import RunLog
 
     path = Path(log_path)
-    if key.git_commit is None:
-        return Reuse(False, "no git commit: this code cannot be told apart from another")
+    if not key.code_sha256:
+        return Reuse(False, "no code digest: this code cannot be told apart from another")
     try:
         st = path.stat()
     except OSError:
@@ -189,7 +177,10 @@ def _judge(log: Any, key: RunKey) -> Reuse:
         return Reuse(False, f"a crash log that could not be repaired ({log.repair_error})", status)
     if not log.metrics:
         return Reuse(False, "no /metrics", status)
-    differ = logged_key(log).differences(key)
+    logged = logged_key(log)
+    if not logged.code_sha256:
+        return Reuse(False, "the log records no code digest", status)
+    differ = logged.differences(key)
     if differ:
         return Reuse(False, "a different run: " + ", ".join(differ) + " differ", status)
     return Reuse(True, f"same run, status {status}", status)

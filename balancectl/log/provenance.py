@@ -12,6 +12,14 @@ Collected by ``LogWriter`` when a log is created and written to the root attribu
   ``pip list --format=freeze`` prints, read with ``importlib.metadata`` (no pip subprocess per run).
 * **host**: host name, CPU model, core count, platform, the Python executable and ``sys.argv``.
 * **overrides**: the ``--set KEY=VALUE`` texts as given, apart from the resolved scenario.
+* **what the run depends on** (``/provenance`` attributes, the run cache's key,
+  :mod:`balancectl.experiments.cache`): ``code_sha256``, the digest of the content of every file
+  of the balancectl package (Python and C sources, stubs, the built extensions, data; not
+  ``__pycache__``) and of the robot models folder (:func:`code_files`), so that a change to
+  README, docs/ or tests/ leaves it as it is and any change to the code or the models does not;
+  ``python_version``; ``code_environment``, the ``BALANCECTL_*`` environment variables that can
+  change a run (:data:`ENVIRONMENT_IGNORED` lists those that only say where files go or act
+  through the resolved scenario).
 
 Nothing here raises: a missing git, a read-only checkout or an odd /proc gives empty values.
 """
@@ -33,7 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from balancectl.log import schema
-from balancectl.paths import REPO_ROOT
+from balancectl.paths import PACKAGE_DIR, REPO_ROOT, models_dir
 
 GIT_TIMEOUT = 10.0  # [s]
 
@@ -85,6 +93,7 @@ def collect(overrides: Sequence[str] = (), root: Path = REPO_ROOT) -> Provenance
     }
     if git is not None:
         host_attrs["git_diff_bytes"] = len(git.diff)
+    host_attrs.update(dependencies())
     return Provenance(
         overrides=tuple(str(o) for o in overrides),
         pip_freeze=installed_distributions(),
@@ -144,3 +153,68 @@ def cpu_model() -> str:
         if key.strip() in ("model name", "Processor", "cpu model") and value.strip():
             return value.strip()
     return platform.processor() or platform.machine()
+
+
+# BALANCECTL_* variables that cannot change a run: where its files go (results, the prepared-URDF
+# cache), and the demo's, which act through the scenarios they set (the resolved scenario is in
+# the key). Every other BALANCECTL_* variable is part of what a run depends on.
+ENVIRONMENT_IGNORED = ("BALANCECTL_RESULTS", "BALANCECTL_CACHE")
+ENVIRONMENT_IGNORED_PREFIXES = ("BALANCECTL_DEMO_",)
+SKIPPED_DIRS = ("__pycache__",)
+SKIPPED_SUFFIXES = (".pyc", ".pyo")
+
+
+def code_files(package: Path = PACKAGE_DIR, models: Path | None = None) -> list[tuple[str, Path]]:
+    """(name, file) of everything a run's code is: every file under ``package`` (sources, C
+    sources and headers, stubs, built extensions, data) but byte-code caches, and every file under
+    ``models`` (default :func:`balancectl.paths.models_dir`), sorted by name."""
+    models = models_dir() if models is None else models
+    found: dict[str, Path] = {}
+    for prefix, root in (("balancectl", package), ("models", models)):
+        if not root.is_dir():
+            continue
+        for path in root.rglob("*"):
+            rel = path.relative_to(root)
+            if (
+                path.is_file()
+                and not any(part in SKIPPED_DIRS for part in rel.parts)
+                and path.suffix not in SKIPPED_SUFFIXES
+            ):
+                found[f"{prefix}/{rel.as_posix()}"] = path
+    return sorted(found.items())
+
+
+def code_digest(package: Path = PACKAGE_DIR, models: Path | None = None) -> str:
+    """sha256 over the names and contents of :func:`code_files` (hex)."""
+    h = hashlib.sha256()
+    for name, path in code_files(package, models):
+        h.update(name.encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def code_environment(environ: dict[str, str] | None = None) -> str:
+    """The ``BALANCECTL_*`` variables a run depends on, as canonical JSON (module docstring)."""
+    env = os.environ if environ is None else environ
+    kept = {
+        k: v
+        for k, v in env.items()
+        if k.startswith("BALANCECTL_")
+        and k not in ENVIRONMENT_IGNORED
+        and not k.startswith(ENVIRONMENT_IGNORED_PREFIXES)
+    }
+    return json.dumps(kept, sort_keys=True)
+
+
+@functools.lru_cache(maxsize=1)
+def dependencies() -> dict[str, str]:
+    """What a run depends on beyond its scenario and the installed packages (module docstring),
+    computed once per process: code_sha256, python_version, code_environment."""
+    try:
+        digest = code_digest()
+    except OSError:  # a file that cannot be read: no digest, so no log of this code is reused
+        digest = ""
+    return {
+        "code_sha256": digest,
+        "python_version": platform.python_version(),
+        "code_environment": code_environment(),
+    }
