@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from balancectl.version import __version__
+
 __all__ = ["RunLog", "__version__", "compare", "load_scenario", "run"]
 
 if TYPE_CHECKING:

@@ -187,7 +187,7 @@ def origin(group: str, name: str) -> Origin:
     found = ORIGINS.get((group, name))
     if found is not None:
         return found
-    from balancectl import __version__
+    from balancectl.version import __version__
 
     return Origin("balancectl", __version__, group, name, "")
 
@@ -195,51 +195,7 @@ def origin(group: str, name: str) -> Origin:
 # -- the three groups -------------------------------------------------------------------------
 
 
-def discover_controllers(builtin: set[str]) -> None:
-    """Register every ``balancectl.controllers`` entry point (called once, by the registry at
-    its import; ``builtin``: the registry's own type names, which plug-ins cannot replace)."""
-    from balancectl.controllers import ControllerType, register_controller
-    from balancectl.fields import SettingsModel
-
-    for found in entry_points(CONTROLLERS_GROUP):
-        o = found.origin
-        if (CONTROLLERS_GROUP, o.name) in ORIGINS or o.name in builtin:
-            owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
-            warn(o, f"ignored: {o.name!r} is already a registered controller type ({owner})")
-            continue
-        try:
-            obj = found.entry_point.load()
-        except Exception as exc:  # a plug-in's import may fail in any way
-            refuse(o, f"failed to import: {describe_error(exc)}")
-            continue
-        if not isinstance(obj, ControllerType):
-            refuse(
-                o,
-                f"is a {type(obj).__name__}, expected a balancectl.controllers.ControllerType"
-                " (settings model, module of the class, class name)",
-            )
-            continue
-        settings = obj.settings
-        if not (isinstance(settings, type) and issubclass(settings, SettingsModel)):
-            refuse(
-                o,
-                f"has settings {settings!r}, not a balancectl.fields.SettingsModel subclass",
-            )
-            continue
-        literal = _type_literal(settings)
-        if literal != (o.name,):
-            got = f"Literal{list(literal)}" if literal else "no Literal 'type' field"
-            refuse(
-                o,
-                f"has the settings model {settings.__name__} with {got}; the entry point's name"
-                f" must be its type: type: Literal[{o.name!r}]",
-            )
-            continue
-        ORIGINS[(CONTROLLERS_GROUP, o.name)] = o
-        register_controller(o.name, obj)
-
-
-def _type_literal(settings: type) -> tuple[Any, ...]:
+def type_literal(settings: type) -> tuple[Any, ...]:
     """The values of a settings model's ``type: Literal[...]`` field (() without one)."""
     from typing import Literal, get_args, get_origin
 

@@ -120,7 +120,9 @@ def test_no_import_circle_between_modules():
 # its own package or from a lower layer. Several layers on one line are side by side: none
 # imports another.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "fields", "paths", "engine_options"),  # vocabulary: no balancectl import
+    ("errors", "fields", "engine_options", "version"),  # vocabulary: no balancectl import
+    ("plugins", "stops"),  # the entry-point scan; the runs a signal may stop
+    ("paths",),  # the folders, and the robots (plug-ins' too)
     ("outputs", "signals"),  # atomic writes; what a controller declares (fields only)
     ("scenario",),  # YAML -> Scenario
     ("model",),  # the robot: URDF, Pinocchio
@@ -139,7 +141,7 @@ RANK = {layer: i for i, names in enumerate(LAYERS) for layer in names}
 
 
 def _allowed_upward(name: str, target: str) -> bool:
-    """The one documented arrow against the order: the scenario schema's controller block is
+    """The documented arrows against the order: the scenario schema's controller block is
     the union of the controllers' settings models, taken from their registry
     (``controllers/__init__.py``) and the light ``*_settings.py`` modules (pydantic models, no
     controller class, no model), so that a controller added to the registry is a scenario
@@ -147,6 +149,7 @@ def _allowed_upward(name: str, target: str) -> bool:
     return name.startswith("balancectl.scenario") and (
         target == "balancectl.controllers"
         or (target.startswith("balancectl.controllers.") and target.endswith("_settings"))
+        or target == "balancectl.sim.engines"  # the engines' names (no engine is imported)
     )
 
 

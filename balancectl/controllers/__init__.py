@@ -161,4 +161,49 @@ def _messages(where: str, exc: ValidationError) -> str:
 
 # The plug-ins' controllers (entry points of group balancectl.controllers), once per process.
 BUILTIN_CONTROLLERS = tuple(CONTROLLERS)  # the built-ins' type names, in the registry's order
-plugins.discover_controllers(set(BUILTIN_CONTROLLERS))
+
+
+def _discover_plugins(builtin: set[str]) -> None:
+    """Register every ``balancectl.controllers`` entry point (called once, at this registry's
+    import; ``builtin``: the registry's own type names, which plug-ins cannot replace)."""
+    for found in plugins.entry_points(plugins.CONTROLLERS_GROUP):
+        o = found.origin
+        if (plugins.CONTROLLERS_GROUP, o.name) in plugins.ORIGINS or o.name in builtin:
+            owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
+            plugins.warn(
+                o, f"ignored: {o.name!r} is already a registered controller type ({owner})"
+            )
+            continue
+        try:
+            obj = found.entry_point.load()
+        except Exception as exc:  # a plug-in's import may fail in any way
+            plugins.refuse(o, f"failed to import: {plugins.describe_error(exc)}")
+            continue
+        if not isinstance(obj, ControllerType):
+            plugins.refuse(
+                o,
+                f"is a {type(obj).__name__}, expected a balancectl.controllers.ControllerType"
+                " (settings model, module of the class, class name)",
+            )
+            continue
+        settings = obj.settings
+        if not (isinstance(settings, type) and issubclass(settings, SettingsModel)):
+            plugins.refuse(
+                o,
+                f"has settings {settings!r}, not a balancectl.fields.SettingsModel subclass",
+            )
+            continue
+        literal = plugins.type_literal(settings)
+        if literal != (o.name,):
+            got = f"Literal{list(literal)}" if literal else "no Literal 'type' field"
+            plugins.refuse(
+                o,
+                f"has the settings model {settings.__name__} with {got}; the entry point's name"
+                f" must be its type: type: Literal[{o.name!r}]",
+            )
+            continue
+        plugins.ORIGINS[(plugins.CONTROLLERS_GROUP, o.name)] = o
+        register_controller(o.name, obj)
+
+
+_discover_plugins(set(BUILTIN_CONTROLLERS))
