@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from balancectl.analysis.metrics import run_metrics
+from balancectl.analysis.metrics import SETTLE_BAND, run_metrics, settle_time
 from balancectl.log import RunLog
 
 
@@ -24,6 +24,7 @@ def _rows(icub, n_rows: int = 3) -> dict[str, np.ndarray]:
     H = np.zeros((n_rows, 6))
     H[:, 3] = [1.0, 2.0, 2.0]
     rows = {
+        "time": np.arange(n_rows) * 0.001,
         "state/joint_positions": q,
         "control/joint_positions_desired": q_d,
         "com/position": com,
@@ -79,6 +80,7 @@ def test_a_logs_metrics_against_numpy_on_its_datasets(icub, tmp_path):
         q, q_d = log["state/joint_positions"], log["control/joint_positions_desired"]
         c, c_d = log["com/position"], log["com/position_desired"]
         H, H_d = log["momentum/centroidal"], log["momentum/desired"]
+        log_time = np.array(log.time)
         written = dict(log.metrics)
     je = np.linalg.norm(q - q_d, axis=1)
     assert written["joint_error_norm_end"] == pytest.approx(je[-1], rel=1e-12)
@@ -96,3 +98,36 @@ def test_a_logs_metrics_against_numpy_on_its_datasets(icub, tmp_path):
     assert written["joint_limit_fraction"] == pytest.approx(on)
     assert not np.isnan(ce).all() and not np.isnan(dH).all()  # the momentum controller logs both
     assert written["t_end"] == pytest.approx(1.2)
+    # settle time: the first logged time after which every row's CoM error is within the band,
+    # found here by a scan from the end (the metric takes the last row outside the band)
+    t = log_time
+    inside = ce <= SETTLE_BAND
+    k = len(ce)
+    while k > 0 and inside[k - 1]:
+        k -= 1
+    expected = math.nan if k == len(ce) else float(t[k])
+    if math.isnan(expected):
+        assert math.isnan(written["settle_time"])
+    else:
+        assert written["settle_time"] == expected
+
+
+def test_settle_time_by_its_definition():
+    """Settles at the row after the last one outside the band; never left: the first row's
+    time; outside at the end, or no finite row: NaN; NaN rows (no reference) are skipped."""
+    t = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
+    b = SETTLE_BAND
+    assert settle_time(t, np.array([0, 2 * b, 0, 2 * b, 0.5 * b])) == 0.4
+    assert settle_time(t, np.array([0, 2 * b, 0, 0.5 * b, b])) == 0.2
+    assert settle_time(t, np.full(5, 0.5 * b)) == 0.0
+    assert math.isnan(settle_time(t, np.array([0, 0, 0, 0, 2 * b])))
+    assert math.isnan(settle_time(t, np.full(5, np.nan)))
+    assert settle_time(t, np.array([np.nan, 2 * b, np.nan, 0.0, np.nan])) == 0.3
+
+
+def test_settle_time_only_for_a_completed_run(icub):
+    """A run that fell or diverged has no settle time, whatever its last rows say."""
+    rows = _rows(icub)
+    rows["com/position"] = rows["com/position_desired"].copy()
+    assert run_metrics(icub, rows.__getitem__, "completed", 0.002, 0.001)["settle_time"] == 0.0
+    assert math.isnan(run_metrics(icub, rows.__getitem__, "fell", 0.002, 0.001)["settle_time"])

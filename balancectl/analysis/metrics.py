@@ -19,6 +19,9 @@ from balancectl.model.robot import Robot
 # A joint within this distance of its URDF limit counts as on the limit (the engines enforce the
 # limits as constraints; the controllers' models do not know them) [rad].
 JOINT_LIMIT_MARGIN = 1e-3
+# "Settled": the CoM error |x_com - x_com^d| within this band [m] from a row to the end of the run
+# (the scorecard's time to settle, balancectl/experiments/scorecard.py).
+SETTLE_BAND = 0.005
 
 Series = Callable[[str], np.ndarray]  # signal path -> (T, ...) rows
 
@@ -32,11 +35,25 @@ def _finite_rows(x: np.ndarray) -> np.ndarray:
     return np.all(np.isfinite(x), axis=1)
 
 
+def settle_time(t: np.ndarray, error: np.ndarray, band: float = SETTLE_BAND) -> float:
+    """[s] the first logged time from which ``error`` (T,) stays <= ``band`` to the last row, over
+    the rows where it is finite: the time of the row after the last one outside the band (the
+    first row's time when none is); NaN when the last finite row is outside (not settled by the
+    end) or no row is finite (no reference logged)."""
+    ok = np.isfinite(error)
+    t, e = np.asarray(t, float)[ok], np.asarray(error, float)[ok]
+    if not len(e) or e[-1] > band:
+        return float("nan")
+    outside = np.nonzero(e > band)[0]
+    return float(t[0] if not len(outside) else t[outside[-1] + 1])
+
+
 def run_metrics(
     robot: Robot, series: Series, status: str, t_end: float, wall: float
 ) -> dict[str, Any]:
     """``/metrics`` of a run: joint error |q_j - q_j^d| at the end and its maximum, CoM and
-    centroidal momentum error RMS (and CoM max), the smallest CoP margin to the support rectangle
+    centroidal momentum error RMS (and CoM max), the CoM error's settle time (:func:`settle_time`,
+    a completed run only), the smallest CoP margin to the support rectangle
     over the rows in contact, the fraction of rows with a joint on its URDF limit (and which
     joints), fall time, real-time factor. ``series(key)`` gives the logged rows of a signal."""
     q = np.asarray(series("state/joint_positions"), dtype=float)
@@ -48,6 +65,11 @@ def run_metrics(
             series("com/position_desired"), float
         )
         ce = _row_norms(dc[_finite_rows(dc)])
+        settle = float("nan")
+        if status == "completed":
+            dc_all = np.full(rows, np.nan)
+            dc_all[_finite_rows(dc)] = ce
+            settle = settle_time(np.asarray(series("time"), float), dc_all)
         dH = np.asarray(series("momentum/centroidal"), float) - np.asarray(
             series("momentum/desired"), float
         )
@@ -77,6 +99,7 @@ def run_metrics(
         je = np.array([np.nan])
         ce = me = np.empty((0,))
         rows_at_limit, joints_at_limit, cop_margin = 0, [], np.inf
+        settle = float("nan")
     ce = ce if len(ce) else np.array([np.nan])
     me = me if len(me) else np.full((1, 6), np.nan)
     return {
@@ -88,6 +111,7 @@ def run_metrics(
         "joint_error_norm_max": float(np.max(je)),
         "com_error_rms": float(np.sqrt(np.mean(ce**2))),
         "com_error_max": float(np.max(ce)),
+        "settle_time": settle,
         "momentum_error_rms": float(np.sqrt(np.mean(np.sum(me**2, axis=1)))),
         "momentum_linear_error_rms": float(np.sqrt(np.mean(np.sum(me[:, :3] ** 2, axis=1)))),
         "momentum_angular_error_rms": float(np.sqrt(np.mean(np.sum(me[:, 3:] ** 2, axis=1)))),

@@ -36,6 +36,7 @@ METRIC_ORDER = (
     "joint_error_norm_max",
     "com_error_rms",
     "com_error_max",
+    "settle_time",
     "momentum_error_rms",
     "momentum_linear_error_rms",
     "momentum_angular_error_rms",

@@ -21,6 +21,7 @@ METRIC_UNITS: dict[str, str] = {
     "joint_error_norm_max": "rad",
     "com_error_rms": "m",
     "com_error_max": "m",
+    "settle_time": "s",  # the CoM error within analysis.metrics.SETTLE_BAND from then on
     "momentum_error_rms": "kg m/s; kg m^2/s",
     "momentum_linear_error_rms": "kg m/s",
     "momentum_angular_error_rms": "kg m^2/s",
