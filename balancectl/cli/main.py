@@ -500,6 +500,50 @@ def max_push_cmd(
     )
 
 
+@app.command("scorecard")
+def scorecard_cmd(
+    suite: Annotated[Path, typer.Argument(help="suite file (e.g. scenarios/suites/balance.yaml)")],
+    controller: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--controller",
+            help="a preset of the suite or a registered controller type (repeatable)",
+        ),
+    ] = None,
+    engine: Annotated[
+        str, typer.Option("--engine", help="plant engine: pybullet, mujoco or both")
+    ] = "pybullet",
+    workers: DaskWorkers = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="folder (default results/scorecard/<suite name>)"),
+    ] = None,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="scorecard.json on stdout (with --check: the plan)")
+    ] = False,
+    fresh: Annotated[
+        bool, typer.Option("--fresh", help="rerun every run (no run cache, no trial reused)")
+    ] = False,
+    check: Annotated[
+        bool,
+        typer.Option(
+            "--check",
+            help="resolve and check every trial's scenario, count the runs, estimate the time;"
+            " run nothing",
+        ),
+    ] = False,
+) -> None:
+    """Run a suite of balance trials for each controller (stand, CoM tracking, the largest push
+    survived, foot rolls, one foot) and write scorecard.json, .csv, .md and .html."""
+    from balancectl.cli.scorecard import scorecard_and_report
+
+    raise typer.Exit(
+        scorecard_and_report(
+            suite, _parse_sets(controller), engine, workers, out, json_out, fresh, check
+        )
+    )
+
+
 @app.command("export")
 def export_cmd(
     log: Annotated[Path, typer.Argument(help="run log (run.h5)")],

@@ -1,0 +1,99 @@
+"""``scorecard.html``: the scorecard of ``balancectl scorecard`` as one self-contained page
+(:mod:`balancectl.report.html`: inline style, figures embedded, no network, no JavaScript)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from balancectl.report.html import Cell, Figure, Page, Section, Table, write
+
+
+def _css(row: Any) -> str:
+    if row.error is not None:
+        return "bad"
+    return "good" if row.survived == 1.0 else ("warn" if row.survived > 0 else "bad")
+
+
+def scorecard_page(card: Any) -> Page:
+    """The page of a :class:`balancectl.experiments.scorecard.Scorecard`."""
+    from balancectl.experiments.scorecard import DETAIL_HEADER, detail_cells
+
+    cols = card.columns()
+    summary = Table(
+        ["trial", *(card.column_label(c, e) for c, e in cols)],
+        [
+            [t, *(Cell(card.row(t, c, e).outcome, _css(card.row(t, c, e))) for c, e in cols)]
+            for t in card.suite.spec.trials
+        ],
+        caption="survived / fell / diverged per trial; a push trial: the largest push survived"
+        " (force for its duration, and the impulse)",
+    )
+    details = Table(
+        DETAIL_HEADER,
+        [
+            [Cell(c, _css(r) if k == 3 else ("num" if k > 3 else "")) for k, c in enumerate(cells)]
+            for r, cells in ((r, detail_cells(r)) for r in card.rows)
+        ],
+    )
+    trials = Table(
+        ["trial", "stance", "duration [s]", "runs", "what it tests"],
+        [
+            [
+                name,
+                t.stance,
+                f"{t.duration:g}",
+                "max-push search" if t.max_push else str(t.ensemble),
+                t.description,
+            ]
+            for name, t in card.suite.spec.trials.items()
+        ],
+    )
+    controllers = Table(
+        ["controller", "overrides"],
+        [[c.name, "; ".join(c.overrides)] for c in card.controllers],
+    )
+    logs = Table(
+        ["trial", "controller", "engine", "logs"],
+        [[r.trial, r.controller, r.engine, " ".join(str(p) for p in r.logs)] for r in card.rows],
+    )
+    figures = [Figure(f"max-push search: {p.parent.name}", p) for p in card.figures]
+    sections = [
+        Section("Summary", tables=[summary]),
+        Section(
+            "Metrics",
+            text=[
+                "From each run's `/metrics` (an ensemble: the median of its members; a push "
+                "trial: the run of the largest push survived). CoM RMS error: RMS of "
+                "|x_com - x_com^d|; final posture error: |q_j - q_j^d| at the end; CoP margin: the "
+                "smallest distance of a CoP inside its sole (negative: outside); time to settle: "
+                "from the disturbance's end until |x_com - x_com^d| stays within 5 mm."
+            ],
+            tables=[details],
+        ),
+    ]
+    if figures:
+        sections.append(Section("Push searches", figures=figures))
+    sections += [
+        Section("Trials", tables=[trials]),
+        Section(
+            "Controllers",
+            tables=[controllers],
+            facts=[
+                ("suite", str(card.suite.path)),
+                ("engines", ", ".join(card.engines)),
+                ("runs", f"{card.runs} ({card.cached} from the cache)"),
+                ("wall time", f"{card.wall_time:.1f} s"),
+            ],
+        ),
+        Section("Logs", tables=[logs]),
+    ]
+    return Page(
+        f"Scorecard: {card.suite.spec.name}",
+        intro=[card.suite.spec.description] if card.suite.spec.description else [],
+        sections=sections,
+    )
+
+
+def write_scorecard_page(card: Any, path: Path) -> Path:
+    return write(scorecard_page(card), path)
