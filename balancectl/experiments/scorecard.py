@@ -284,18 +284,27 @@ DETAIL_HEADER = [
 
 def detail_cells(r: ScorecardRow) -> list[str]:
     """A row of the metrics table (Markdown and HTML): SI units, 3 significant digits."""
-    from balancectl.report.html import number_text
-
     return [
         r.trial,
         r.controller,
         r.engine,
         r.outcome,
-        number_text(r.survived, ".3g"),
-        number_text(r.max_force_N, ".4g"),
-        number_text(r.max_impulse_Ns, ".3g"),
-        *(number_text(r.value(m), ".3g") for m in ROW_METRICS),
+        f"{r.survived:.3g}",
+        "-" if r.max_force_N is None else f"{r.max_force_N:.4g}",
+        "-" if r.max_impulse_Ns is None else f"{r.max_impulse_Ns:.3g}",
+        *(_metric_text(r, m) for m in ROW_METRICS),
     ]
+
+
+def _metric_text(r: ScorecardRow, metric: str) -> str:
+    """3 significant digits; n/a where it does not apply (no CoM reference: the posture
+    baseline); a completed run whose CoM error never stays in the band: 'not settled'."""
+    v = r.value(metric)
+    if math.isfinite(v):
+        return f"{v:.3g}"
+    if metric == "settle_time" and math.isfinite(r.value("com_error_rms")) and r.survived > 0:
+        return "not settled"
+    return "n/a"
 
 
 def _short(r: ScorecardRow) -> str:
