@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test demo docs lint bench bench-engines bench-demo clean browser
+.PHONY: help setup test demo docs lint bench bench-engines bench-demo bench-scorecard clean browser
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN{FS=":.*## "}{printf "  %-8s %s\n", $$1, $$2}'
@@ -55,5 +55,8 @@ bench-engines: setup ## local processes vs a local Dask cluster for 2-8 runs -> 
 bench-demo: setup ## make demo cold (--fresh) and warm (run cache), both engines and PyBullet alone -> results/bench_demo.json
 	$(BIN)/python -m benchmarks.demo
 
+bench-scorecard: setup ## the default suite's scorecard for 4 controllers cold and warm -> results/bench_scorecard.json
+	$(BIN)/python -m benchmarks.scorecard
+
 clean: ## remove the venv and generated results
-	rm -rf $(VENV) results/*/ results/bench.json results/bench_engines.json results/bench_demo*
+	rm -rf $(VENV) results/*/ results/bench.json results/bench_engines.json results/bench_demo* results/bench_scorecard*
