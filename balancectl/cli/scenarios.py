@@ -46,6 +46,10 @@ def describe(path: Path) -> tuple[str, str]:
             break
         seen.add(base)
         path, data = base, {**_read(base), **{k: v for k, v in data.items() if k != "extends"}}
+    if "trials" in data and "stances" in data:
+        return "suite", f"scorecard suite of {len(data['trials'] or ())} trials: " + " ".join(
+            str(data.get("description", "")).split()
+        )[:60]
     if "grid" in data:
         grid = ", ".join(str(k) for k in data["grid"])
         return "sweep", f"sweep of {data.get('scenario', '?')} over {grid}"
@@ -69,8 +73,11 @@ def closure(name: str) -> list[Path]:
             continue
         out.append(path)
         data = _read(path)
-        for key in _REFERENCE_KEYS:
-            ref = data.get(key)
+        refs = [data.get(key) for key in _REFERENCE_KEYS]
+        stances = data.get("stances")  # a scorecard suite: each stance's base scenario
+        if isinstance(stances, dict):
+            refs += [s.get("scenario") for s in stances.values() if isinstance(s, dict)]
+        for ref in refs:
             if isinstance(ref, str) and ref.endswith((".yaml", ".yml")):
                 target = (path.parent / ref).resolve()
                 if target.is_relative_to(root) and target.exists():

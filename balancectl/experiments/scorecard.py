@@ -476,17 +476,19 @@ def run_scorecard(
     card = Scorecard(suite, list(controllers), list(engines), [], out)
     engine = make_engine(workers)
     try:
-        line = ProgressLine(planned, engine.slots(), "[scorecard]", _Say(say))
+        stream: Any = _Say(say)
+        line = ProgressLine(planned, engine.slots(), "[scorecard]", stream)
         outcomes = run_plan(planned, engine, force=fresh, progress=line, reuse=not fresh)
         by_log = {str(o.variant.log_path): o for o in outcomes}
         card.runs += len(outcomes)
         card.cached += sum(o.cached for o in outcomes)
         searches = {}
-        for trial, spec in suite.spec.trials.items():
+        for trial in suite.spec.trials:
             mine = [r for r in runs if r.trial == trial and r.max_push is not None]
             if not mine:
                 continue
-            mp = spec.max_push
+            mp = mine[0].max_push
+            assert mp is not None
             variants = [PushVariant(variant_label(r, engines), r.members[0]) for r in mine]
             say(f"[scorecard] {trial}: max-push search of {len(variants)} variant(s)")
 

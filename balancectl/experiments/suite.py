@@ -197,7 +197,8 @@ class Suite:
                     )
                 ]
             )
-        out, issues = [], []
+        out: list[ControllerChoice] = []
+        issues: list[ScenarioIssue] = []
         for name in names:
             if name in [c.name for c in out]:
                 issues.append(ScenarioIssue(self.file, None, "", f"--controller {name!r} twice"))
