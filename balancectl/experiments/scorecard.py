@@ -58,6 +58,7 @@ from balancectl.experiments.suite import (
 # The metrics a row takes from its runs' /metrics (the row's other figures are the push bound).
 ROW_METRICS = ("com_error_rms", "joint_error_norm_end", "cop_margin_min", "settle_time")
 SURVIVED = "completed"
+RESULT_STATUSES = ("completed", "fell", "diverged")  # a run that ended by itself
 
 
 @dataclass
@@ -557,6 +558,8 @@ def _plain_row(r: TrialRun, logs: list[Path], by_log: dict[str, Any]) -> Scoreca
             continue
         status, metrics = _log_metrics(log)
         row.statuses.append(status)
+        if status not in RESULT_STATUSES:  # error, interrupted: not a result of the controller
+            errors.append(f"{log}: the run ended {status}")
         for m in ROW_METRICS:
             row.members.setdefault(m, []).append(_number(metrics.get(m)))
     if errors:
