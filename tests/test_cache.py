@@ -135,8 +135,13 @@ def test_changing_one_scenarios_gain_reruns_only_its_runs(tmp_path):
 
 
 def _set_attr(path: Path, group: str, key: str, value: str) -> None:
+    """Change one attribute of a closed log as a writer would have written it (the attributes'
+    checksum stored again, log/checksum.py), so that only the attribute differs."""
+    from balancectl.log.checksum import seal_attrs
+
     with h5py.File(path, "r+") as f:
         (f[group] if group else f).attrs[key] = value
+        seal_attrs(f)
 
 
 def _flip_a_byte(path: Path) -> None:
@@ -300,11 +305,11 @@ def test_the_code_digest_keeps_docs_edits_and_sees_code_edits(tmp_path):
     assert _planned_digest(root) == now
 
 
-def test_the_code_files_are_the_package_and_the_models_only():
+def test_the_code_files_are_the_package_the_models_and_the_plugins_only():
     names = [name for name, _ in provenance.code_files()]
     assert "balancectl/runner.py" in names and "models/icub.yaml" in names
     assert any(n.endswith(".so") for n in names) and "balancectl/_buffers.h" in names
-    assert not [n for n in names if n.split("/")[0] not in ("balancectl", "models")]
+    assert not [n for n in names if n.split("/")[0] not in ("balancectl", "models", "plugin")]
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
     env = {
         "BALANCECTL_PYBULLET_IO": "python",
@@ -312,3 +317,30 @@ def test_the_code_files_are_the_package_and_the_models_only():
         "BALANCECTL_DEMO_SCALE": "1",
     }
     assert provenance.code_environment(env) == '{"BALANCECTL_PYBULLET_IO": "python"}'
+
+
+def test_a_plugins_code_is_in_the_digest(tmp_path, monkeypatch):
+    """A plug-in controller edited in place (an editable install keeps its version) is new code:
+    its package's files are in the digest, found from its entry point without importing it."""
+    from balancectl import plugins
+
+    site = tmp_path / "site"
+    (site / "myctl").mkdir(parents=True)
+    (site / "myctl" / "__init__.py").write_text("ENTRY = None\n")
+    (site / "myctl" / "controller.py").write_text("GAIN = 1.0\n")
+    info = site / "myctl-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: myctl\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[balancectl.controllers]\nmyctl = myctl:ENTRY\n")
+    monkeypatch.syspath_prepend(str(site))
+    plugins.rescan()
+    try:
+        names = dict(provenance.code_files())
+        assert names["plugin/myctl/myctl/controller.py"] == site / "myctl" / "controller.py"
+        before = provenance.code_digest()
+        (site / "myctl" / "controller.py").write_text("GAIN = 2.0\n")
+        assert provenance.code_digest() != before
+        assert "myctl" not in sys.modules  # located, not imported
+    finally:
+        monkeypatch.undo()
+        plugins.rescan()

@@ -164,13 +164,47 @@ SKIPPED_DIRS = ("__pycache__",)
 SKIPPED_SUFFIXES = (".pyc", ".pyo")
 
 
-def code_files(package: Path = PACKAGE_DIR, models: Path | None = None) -> list[tuple[str, Path]]:
+def plugin_code() -> list[tuple[str, Path]]:
+    """(name, folder or file) of every installed plug-in's code: the top-level package (or module)
+    of each ``balancectl.*`` entry point's value, located without importing it. A plug-in whose
+    package cannot be found is skipped (it cannot run either)."""
+    import importlib.util
+
+    from balancectl import plugins
+
+    roots: dict[str, Path] = {}
+    for group in plugins.GROUPS:
+        for found in plugins.entry_points(group):
+            top = found.entry_point.value.split(":")[0].split(".")[0].strip()
+            try:
+                spec = importlib.util.find_spec(top)
+            except (ImportError, ValueError):
+                continue
+            if spec is None or spec.origin is None and not spec.submodule_search_locations:
+                continue
+            locations = list(spec.submodule_search_locations or [])
+            root = Path(locations[0]) if locations else Path(str(spec.origin))
+            roots[f"plugin/{found.origin.distribution}/{top}"] = root
+    return sorted(roots.items())
+
+
+def code_files(
+    package: Path = PACKAGE_DIR, models: Path | None = None, plugins: bool = True
+) -> list[tuple[str, Path]]:
     """(name, file) of everything a run's code is: every file under ``package`` (sources, C
-    sources and headers, stubs, built extensions, data) but byte-code caches, and every file under
-    ``models`` (default :func:`balancectl.paths.models_dir`), sorted by name."""
+    sources and headers, stubs, built extensions, data) but byte-code caches, every file under
+    ``models`` (default :func:`balancectl.paths.models_dir`), and every file of each installed
+    plug-in's package (:func:`plugin_code`: a plug-in controller edited in place, an editable
+    install, is new code though its version is not), sorted by name."""
     models = models_dir() if models is None else models
+    roots = [("balancectl", package), ("models", models)]
+    if plugins:
+        roots += plugin_code()
     found: dict[str, Path] = {}
-    for prefix, root in (("balancectl", package), ("models", models)):
+    for prefix, root in roots:
+        if root.is_file():
+            found[prefix] = root
+            continue
         if not root.is_dir():
             continue
         for path in root.rglob("*"):
@@ -184,10 +218,12 @@ def code_files(package: Path = PACKAGE_DIR, models: Path | None = None) -> list[
     return sorted(found.items())
 
 
-def code_digest(package: Path = PACKAGE_DIR, models: Path | None = None) -> str:
+def code_digest(
+    package: Path = PACKAGE_DIR, models: Path | None = None, plugins: bool = True
+) -> str:
     """sha256 over the names and contents of :func:`code_files` (hex)."""
     h = hashlib.sha256()
-    for name, path in code_files(package, models):
+    for name, path in code_files(package, models, plugins):
         h.update(name.encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
     return h.hexdigest()
 
