@@ -2,8 +2,11 @@ name: ramv_single_stance
 description: >
   Kanamiya 2018, Sec. 4-5: the RAM/V controller (eq. 15) on the left foot (ground contact, the CoM
   over it), the right (swing) foot raised by a further 0.05 m over 2 s by the swing-leg task of
-  eq. (14) (orientation held), the CoM held. Swing-foot and CoM errors converge; the stance foot
-  stays flat.
+  eq. (14) (orientation held), the CoM held. Through an ideal position servo
+  (--set controller.servo.type=rigid_engine) the swing-foot and CoM errors converge and the stance
+  foot stays flat (tests/test_ramv.py); through the default PD joint servo (iCub's position gains,
+  models/icub.yaml defaults.servo) the run diverges before 3 s, with or without gravity
+  feed-forward (tests/test_ramv.py, the scorecard's one_foot row).
 robot: icub
 duration: 5.0
 dt_sim: 0.001

@@ -287,6 +287,24 @@ def test_single_stance_swing_and_com_errors_converge_stance_foot_flat(tmp_path_f
     assert _sole_tilt_deg(log, "left").max() < 0.2
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_single_stance_through_the_pd_servo_diverges(tmp_path_factory, feedforward):
+    """A finding, not the paper's claim: the same scenario through the default PD joint servo
+    (iCub's position gains, models/icub.yaml defaults.servo) leaves the joints more than
+    stop.max_joint_error from q_j^d before 3 s, with or without the servo's gravity
+    feed-forward, where the ideal servo above converges. A fix of the controller or of the servo
+    shows here first."""
+    result, log = _run(
+        tmp_path_factory,
+        "ramv_single_stance.yaml",
+        ["duration=3", f"controller.servo.gravity_feedforward={str(feedforward).lower()}"],
+        f"single_pd_{feedforward}",
+    )
+    assert result.status == "diverged", result.reason
+    assert 1.0 < log.time[-1] < 3.0
+
+
 @pytest.fixture(scope="module")
 def single_roll_logs(tmp_path_factory):
     sets = ["duration=3", RIGID]
