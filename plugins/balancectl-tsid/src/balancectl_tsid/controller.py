@@ -33,8 +33,9 @@ generalised forces (``computeProblemData``: m_Jc = T^T J). With S the actuated-r
     per corner and tangent t in {t1, t2}: |t . f_i| <= mu n . f_i     (``Contact6d::
         updateForceInequalityConstraints``: rows (+-t - mu n)^T f_i <= 0; n = e_z of the sole)
     f_min <= sum_i n . f_i <= f_max                                     (the 17th row)
-    -tau_max <= M_a dv + h_a - J_c,a^T f <= tau_max                     (task-actuation-bounds.cpp
-        added by ``addActuationTask``: rows in x through the actuated rows of D)
+    -tau_max <= M_a dv + h_a - J_c,a^T f + D qdot_j <= tau_max          (task-actuation-bounds.cpp
+        added by ``addActuationTask``: rows in x through the actuated rows of D; D qdot_j the
+        joint-damping compensation step() adds, so that the torque sent is within the limits)
   The CoP lies in the sole because every corner force has n . f_i >= 0 (sum of each pair of
   pyramid rows), so the CoP is a convex combination of the corners.
 * torques, ``InverseDynamicsFormulationAccForce::getActuatorForces``: tau = M_a dv + h_a -
@@ -58,7 +59,8 @@ Where this departs from TSID, and why:
   wrench there;
 * TSID's joint-bounds task is off in its biped demo (w_joint_bounds = 0) and absent here;
 * a QP that quadprog finds infeasible is solved again without the torque bounds (qp_status 1);
-  if that fails too, the previous torque is held (qp_status 2). TSID returns the failure.
+  if that fails too, the previous torque is held (qp_status 2); a Hessian quadprog finds not
+  positive definite holds it too (qp_status 3). TSID returns the failure.
 """
 
 from __future__ import annotations
@@ -81,6 +83,9 @@ from balancectl_tsid.settings import TsidSettings
 # (contact-6d.cpp, Contact6d::init: m_weightForceRegTask << 1, 1, 1e-3, 2, 2, 2).
 FORCE_REG_AXES = np.array([1.0, 1.0, 1e-3, 2.0, 2.0, 2.0])
 N_CORNERS = 4
+# qp_status (settings.py's signal): solved; solved without the torque bounds; infeasible even
+# without them; quadprog refused the Hessian as not positive definite. 2 and 3 hold the last tau.
+QP_SOLVED, QP_RELAXED, QP_INFEASIBLE, QP_NOT_POSITIVE_DEFINITE = 0, 1, 2, 3
 
 
 class TsidSetupError(BalancectlError):
@@ -144,6 +149,7 @@ class TsidProblem:
     X: list[np.ndarray]  # per contact (6, 12): f_k -> world wrench at the sole origin
     a_com_star: np.ndarray  # (3,) xddot^* of the CoM task
     a_contact_star: np.ndarray  # (6k,) a*_k of the contact tasks: J_k dv + Jdot_k v = a*_k
+    a_foot_star: dict[str, np.ndarray]  # swing foot -> (6,) a^* of its task (empty: none)
 
 
 @dataclass
@@ -151,7 +157,7 @@ class TsidSolution:
     dv: np.ndarray
     f: np.ndarray
     tau: np.ndarray
-    status: int  # 0 solved; 1 solved without torque bounds; 2 failed
+    status: int  # QP_SOLVED, QP_RELAXED, QP_INFEASIBLE or QP_NOT_POSITIVE_DEFINITE
     n_active: int
     solve_time: float
 
@@ -171,7 +177,8 @@ class TsidController(Controller):
         self.feet = tuple(ctx.contact_feet)
         if not self.feet or any(side not in cfg.feet for side in self.feet):
             raise TsidSetupError(
-                f"contact feet {self.feet}: expected one or two of {sorted(cfg.feet)}"
+                f"stance.feet: contact feet {list(self.feet)} for robot {cfg.name}, expected "
+                f"'both' or one of {sorted(cfg.feet)} (the feet of models/{cfg.name}.yaml)"
             )
         self.swing = tuple(side for side in cfg.feet if side not in self.feet)
         g = s.gains
@@ -205,14 +212,9 @@ class TsidController(Controller):
 
     # -- the QP
     def build(self, t: float, state: RobotState, mq: ModelQuantities) -> TsidProblem:
-        """The tick's QP (module docstring, (E1), (E2), the cost and the inequalities)."""
-        s, w = self.settings, self.settings.weights
-        n, nv = self.n, 6 + self.n
-        k = len(self.feet)
-        nf = 3 * N_CORNERS * k
-        nx = nv + nf
-        M, h, nu = mq.M, mq.h, state.nu
-        X, Jc_rows, a_c, Jdot_c, J_c6 = [], [], [], [], []
+        """The tick's QP: :meth:`equalities` (E1, E2), :meth:`cost`, :meth:`inequalities`."""
+        nu = state.nu
+        X, Jc_rows, a_c = [], [], []
         for side in self.feet:
             foot = mq.feet[side]
             Xk = np.zeros((6, 6))
@@ -223,21 +225,65 @@ class TsidController(Controller):
             Jc_rows.append(Xk.T @ foot.J)
             p0, R0 = self.sole_ref[side]
             e = pose_error(foot.p, foot.R, p0, R0)
-            a_c.append(-self.kp_c * e - self.kd_c * (foot.J @ nu))
-            Jdot_c.append(foot.Jdot_nu)
-            J_c6.append(foot.J)
+            a_c.append(-self.kp_c * e - self.kd_c * (foot.J @ nu))  # a*_k of (E2)
         Jc = np.concatenate(Jc_rows)
-        a_contact = np.concatenate(a_c)
-        # equalities: (E1) base rows of the dynamics, (E2) contact motion
-        A_eq = np.zeros((6 + 6 * k, nx))
+        A_eq, b_eq = self.equalities(mq, Jc, a_c)
+        H, g, a_com, a_foot = self.cost(t, state, mq)
+        C, d = self.inequalities(state, mq, Jc)
+        return TsidProblem(
+            H,
+            g,
+            A_eq,
+            b_eq,
+            C,
+            d,
+            2 * self.n,
+            mq.M,
+            mq.h,
+            Jc,
+            X,
+            a_com,
+            np.concatenate(a_c),
+            a_foot,
+        )
+
+    def equalities(
+        self, mq: ModelQuantities, Jc: np.ndarray, a_c: list[np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A_eq x = b_eq, x = [dv; f] (module docstring, TSID's level 0):
+
+        [M_u  -J_c,u^T] x = -h_u                  the 6 base rows of (D)          (E1)
+        [J_k  0] x = a*_k - Jdot_k v, each contact k                               (E2)
+        """
+        nv, k = 6 + self.n, len(self.feet)
+        A_eq = np.zeros((6 + 6 * k, nv + 12 * k))
         b_eq = np.zeros(6 + 6 * k)
-        A_eq[:6, :nv] = M[:6]
+        A_eq[:6, :nv] = mq.M[:6]
         A_eq[:6, nv:] = -Jc[:, :6].T
-        b_eq[:6] = -h[:6]
-        for i in range(k):
-            A_eq[6 + 6 * i : 12 + 6 * i, :nv] = J_c6[i]
-            b_eq[6 + 6 * i : 12 + 6 * i] = a_c[i] - Jdot_c[i]
-        # cost: H = sum w A^T A + eps 1, g = sum w A^T b
+        b_eq[:6] = -mq.h[:6]
+        for i, side in enumerate(self.feet):
+            foot = mq.feet[side]
+            A_eq[6 + 6 * i : 12 + 6 * i, :nv] = foot.J
+            b_eq[6 + 6 * i : 12 + 6 * i] = a_c[i] - foot.Jdot_nu
+        return A_eq, b_eq
+
+    def cost(
+        self, t: float, state: RobotState, mq: ModelQuantities
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """H, g of 1/2 x^T H x - g^T x = 1/2 sum_i w_i |A_i x - b_i|^2 + eps/2 |x|^2 + const:
+        H = sum w_i A_i^T A_i + eps 1, g = sum w_i A_i^T b_i, over the module docstring's tasks
+
+            CoM      A = [J_com 0],  b = xddot^* - Jdot_com v,
+                     xddot^* = xddot^d - K_p (x - x^d) - K_d (xdot - xdot^d)
+            posture  A = [0 1 0],    b = -K_p,j (q_j - q_j^0) - K_d,j qdot_j
+            AM       A = [A_w 0],    b = -K_am L - Adot_w v
+            foot     A = [J 0],      b = a^* - Jdot v, a^* = a^d - K_p e - K_d (J v - v^d)
+            force    A = [0 W G_k],  b = W w_ref,k
+
+        Also returns xddot^* and each swing foot's a^* (the tests' task residuals)."""
+        s, w, nu = self.settings, self.settings.weights, state.nu
+        n, nv, k = self.n, 6 + self.n, len(self.feet)
+        nx = nv + 12 * k
         H = np.zeros((nx, nx))
         g = np.zeros(nx)
         ref = self.ctx.references.com(t)
@@ -253,71 +299,86 @@ class TsidController(Controller):
             dL = -self.k_am * mq.H[3:6]
             H[:nv, :nv] += w.am * A_w.T @ A_w
             g[:nv] += w.am * A_w.T @ (dL - mq.Adot_nu[3:6])
-        if w.foot > 0:
-            for side in self.swing:  # the scenario's swing reference (position), R held
-                foot = mq.feet[side]
-                sw = self.ctx.references.swing_foot(t)
-                R0 = self.sole_ref[side][1]
-                e = pose_error(foot.p, foot.R, sw.p, R0)
-                v_ref = np.concatenate([sw.v, np.zeros(3)])
-                a_ref = np.concatenate([sw.a, np.zeros(3)])
-                a_f = a_ref - self.kp_foot * e - self.kd_foot * (foot.J @ nu - v_ref)
-                H[:nv, :nv] += w.foot * foot.J.T @ foot.J
-                g[:nv] += w.foot * foot.J.T @ (a_f - foot.Jdot_nu)
+        a_foot: dict[str, np.ndarray] = {}
+        for side in self.swing if w.foot > 0 else ():  # the scenario's swing position, R held
+            foot = mq.feet[side]
+            sw = self.ctx.references.swing_foot(t)
+            e = pose_error(foot.p, foot.R, sw.p, self.sole_ref[side][1])
+            v_ref = np.concatenate([sw.v, np.zeros(3)])
+            a_ref = np.concatenate([sw.a, np.zeros(3)])
+            a_foot[side] = a_ref - self.kp_foot * e - self.kd_foot * (foot.J @ nu - v_ref)
+            H[:nv, :nv] += w.foot * foot.J.T @ foot.J
+            g[:nv] += w.foot * foot.J.T @ (a_foot[side] - foot.Jdot_nu)
         f_ref = np.zeros(6)
         f_ref[2] = self.mass * -GRAVITY[2] / k
-        Wr = FORCE_REG_AXES
         for i, side in enumerate(self.feet):
-            A_r = Wr[:, None] * self.G[side]
+            A_r = FORCE_REG_AXES[:, None] * self.G[side]
             sl = slice(nv + 12 * i, nv + 12 * i + 12)
             H[sl, sl] += w.force_regularization * A_r.T @ A_r
-            g[sl] += w.force_regularization * A_r.T @ (Wr * f_ref)
+            g[sl] += w.force_regularization * A_r.T @ (FORCE_REG_AXES * f_ref)
         H[np.diag_indices(nx)] += s.hessian_regularization
-        # inequalities C x >= d: contact (17 rows per foot), then torque bounds (2n rows)
-        m_f = self.B.shape[0]
-        C = np.zeros((m_f * k + 2 * n, nx))
-        d = np.zeros(m_f * k + 2 * n)
-        c = s.contact
+        return H, g, a_com, a_foot
+
+    def tau_compensation(self, state: RobotState) -> np.ndarray:
+        """D qdot_j, the joint-damping torque step() adds to the QP's tau (zero when off)."""
+        return np.zeros(self.n) if self.D_comp is None else self.D_comp * state.dq_j
+
+    def inequalities(
+        self, state: RobotState, mq: ModelQuantities, Jc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """C x >= d: per contact the 16 pyramid rows -(+-t - mu n)^T f_i >= 0 and
+        sum n . f_i >= f_min, then per contact -sum n . f_i >= -f_max, then the 2n torque rows.
+        The torque sent is tau + tau_c (tau_c = D qdot_j, :meth:`tau_compensation`), so the rows
+        bound it, -tau_max <= tau + tau_c <= tau_max, with tau = T x + h_a, T = [M_a  -J_c,a^T]:
+
+            -T x >= h_a - (tau_max - tau_c),     T x >= -(tau_max + tau_c) - h_a
+        """
+        n, nv, k = self.n, 6 + self.n, len(self.feet)
+        nx, m_f = nv + 12 * k, self.B.shape[0]
+        C = np.zeros((m_f * k + k + 2 * n, nx))
+        d = np.zeros(m_f * k + k + 2 * n)
+        c = self.settings.contact
         for i in range(k):
             r, col = m_f * i, nv + 12 * i
             C[r : r + m_f - 1, col : col + 12] = -self.B[:-1]  # -(+-t - mu n)^T f >= 0
-            d[r : r + m_f - 1] = 0.0
             C[r + m_f - 1, col : col + 12] = self.B[-1]  # sum n . f >= f_min
             d[r + m_f - 1] = c.f_min
-        # sum n . f <= f_max is one more row per foot; appended here, before the torque rows
-        C_fmax = np.zeros((k, nx))
-        for i in range(k):
-            C_fmax[i, nv + 12 * i : nv + 12 * i + 12] = -self.B[-1]
-        d_fmax = np.full(k, -c.f_max)
-        # tau = M_a dv + h_a - J_c,a^T f: tau_max - tau >= 0, tau + tau_max >= 0
+            C[m_f * k + i, col : col + 12] = -self.B[-1]  # -sum n . f >= -f_max
+            d[m_f * k + i] = -c.f_max
         T = np.zeros((n, nx))
-        T[:, :nv] = M[6:]
+        T[:, :nv] = mq.M[6:]
         T[:, nv:] = -Jc[:, 6:].T
-        r0 = m_f * k
+        h_a, tau_c = mq.h[6:], self.tau_compensation(state)
+        r0 = m_f * k + k
         C[r0 : r0 + n] = -T
-        d[r0 : r0 + n] = h[6:] - self.tau_max
+        d[r0 : r0 + n] = h_a - (self.tau_max - tau_c)
         C[r0 + n :] = T
-        d[r0 + n :] = -self.tau_max - h[6:]
-        C = np.concatenate([C[:r0], C_fmax, C[r0:]])
-        d = np.concatenate([d[:r0], d_fmax, d[r0:]])
-        return TsidProblem(H, g, A_eq, b_eq, C, d, 2 * n, M, h, Jc, X, a_com, a_contact)
+        d[r0 + n :] = -(self.tau_max + tau_c) - h_a
+        return C, d
 
     def torques(self, p: TsidProblem, dv: np.ndarray, f: np.ndarray) -> np.ndarray:
         """tau = M_a dv + h_a - J_c,a^T f (``getActuatorForces``)."""
         return p.M[6:] @ dv + p.h[6:] - p.Jc[:, 6:].T @ f
 
     def solve(self, p: TsidProblem) -> TsidSolution:
-        """quadprog (Goldfarb-Idnani): equalities first (meq), then the inequalities; on
-        infeasibility once more without the torque rows (module docstring)."""
+        """quadprog (Goldfarb-Idnani): equalities first (meq), then the inequalities. quadprog
+        raises ValueError both for infeasible constraints ("constraints are inconsistent") and
+        for a Hessian that is not positive definite ("matrix G is not positive definite"): the
+        first is solved once more without the torque rows (qp_status 1, else 2), the second
+        cannot be helped by dropping rows (qp_status 3). Failed: the previous torque is held."""
         nv = 6 + self.n
         meq = p.A_eq.shape[0]
         t0 = time.perf_counter()
-        for status, rows in ((0, len(p.d_in)), (1, len(p.d_in) - p.n_torque)):
+        failed = QP_INFEASIBLE
+        for status, rows in ((QP_SOLVED, len(p.d_in)), (QP_RELAXED, len(p.d_in) - p.n_torque)):
             Cq = np.vstack([p.A_eq, p.C_in[:rows]]).T
             bq = np.concatenate([p.b_eq, p.d_in[:rows]])
             try:
                 x, _, _, _, _, iact = quadprog.solve_qp(p.H, p.g, Cq, bq, meq)
-            except ValueError:
+            except ValueError as error:
+                if "positive definite" in str(error):
+                    failed = QP_NOT_POSITIVE_DEFINITE
+                    break
                 continue
             dv, f = x[:nv], x[nv:]
             n_active = int(np.count_nonzero(iact > meq))  # iact is 1-based, 0 = unused
@@ -325,14 +386,14 @@ class TsidController(Controller):
             return TsidSolution(dv, f, tau, status, n_active, time.perf_counter() - t0)
         nf = p.H.shape[0] - nv
         return TsidSolution(
-            np.zeros(nv), np.zeros(nf), self.tau_last.copy(), 2, 0, time.perf_counter() - t0
+            np.zeros(nv), np.zeros(nf), self.tau_last.copy(), failed, 0, time.perf_counter() - t0
         )
 
     def step(self, t: float, state: RobotState, mq: ModelQuantities) -> Command:
         problem = self.build(t, state, mq)
         sol = self.solve(problem)
         self.tau_last = sol.tau
-        tau = sol.tau if self.D_comp is None else sol.tau + self.D_comp * state.dq_j
+        tau = sol.tau + self.tau_compensation(state)  # within the limits: inequalities()
         ref = self.ctx.references.com(t)
         signals: dict[str, object] = {
             "com_error": mq.p_com - ref.p,

@@ -197,10 +197,22 @@ TsidSettings.signals = (
         (2,),
         named(("x", "y"), "m"),
     ),
-    Signal("qp_status", "-", "0: solved; 1: solved without the torque bounds; 2: failed", ()),
+    Signal(
+        "qp_status",
+        "-",
+        "0: solved; 1: solved without the torque bounds (infeasible with them); 2: infeasible "
+        "without them too, last tau held; 3: quadprog found the Hessian not positive definite, "
+        "last tau held",
+        (),
+    ),
     Signal("qp_active", "-", "number of active inequalities (quadprog's active set)", ()),
     Signal("qp_solve_time", "s", "wall time of the QP (wall clock)", ()),
-    Signal("tau", "N m", "tau = M_a dv + h_a - J_a^T f (actuated rows)", ("n",)),
+    Signal(
+        "tau",
+        "N m",
+        "tau = M_a dv + h_a - J_a^T f (actuated rows; the torque sent adds D qdot_j)",
+        ("n",),
+    ),
 )
 TsidSettings.plots = (
     Plot(
