@@ -344,3 +344,47 @@ def test_study_pages_without_demo_output(built: Path) -> None:
         assert page.count("No `make demo` output was found when this page") <= 1
         assert "No make demo output was found when this page" in page
         assert "(run make demo)" in page
+
+
+SCORECARD_BLOCK = re.compile(
+    r"<!-- scorecard: (?P<cmd>.+?) -->\n(?P<body>.*?)<!-- /scorecard -->", re.S
+)
+OUTCOME = re.compile(  # balancectl/experiments/scorecard.py TrialResult.outcome ("error" is not)
+    r"^(completed|fell|diverged|\d+/\d+ survived|falls at the lowest push"
+    r"|(>= )?[0-9.]+ N \([0-9.]+ N s\))$"
+)
+
+
+def _first_table(text: str) -> list[str]:
+    """The rows of the first Markdown table in ``text``."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("|"))
+    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return lines[start:end]
+
+
+def test_the_readme_scorecard_is_the_default_suites_table():
+    """README's scorecard block is ``scorecard.md``'s summary table as the command it names
+    writes it: the trials of scenarios/suites/balance.yaml in order, a column per preset named
+    in the command, every cell an outcome. With that command's output at hand
+    (``BALANCECTL_SCORECARD_MD``, or results/scorecard/balance/scorecard.md), the table must be
+    that output's, cell for cell."""
+    import os
+
+    from balancectl.experiments.suite import load_suite
+
+    block = SCORECARD_BLOCK.search((ROOT / "README.md").read_text())
+    assert block, "README.md has no <!-- scorecard: COMMAND --> ... <!-- /scorecard --> block"
+    suite = load_suite(ROOT / "scenarios" / "suites" / "balance.yaml")
+    named = re.findall(r"--controller (\S+)", block["cmd"])
+    assert block["cmd"].startswith("balancectl scorecard scenarios/suites/balance.yaml")
+    assert named and set(named) <= set(suite.spec.controllers)
+    rows = [[c.strip() for c in row.strip("|").split("|")] for row in _first_table(block["body"])]
+    assert rows[0] == ["trial", *named]
+    assert [r[0] for r in rows[2:]] == list(suite.spec.trials)
+    assert all(OUTCOME.match(cell) for r in rows[2:] for cell in r[1:]), rows
+    output = Path(
+        os.environ.get("BALANCECTL_SCORECARD_MD", ROOT / "results/scorecard/balance/scorecard.md")
+    )
+    if output.is_file():
+        assert _first_table(block["body"]) == _first_table(output.read_text())
