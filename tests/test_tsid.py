@@ -1,7 +1,10 @@
 """The TSID plug-in (plugins/balancectl-tsid): its QP's solution checked against independent
 definitions (Pinocchio's RNEA in Pinocchio's own coordinates, the sole's classical acceleration,
-the friction pyramid and the sole rectangle, the torque limits), the CoM task's closed loop on the
-mock plant, and short runs on both engines, on iCub and TALOS, one foot and two."""
+the friction pyramid and the sole rectangle, the torque limits on the torque sent with the damping
+compensation), the contact, swing-foot and CoM task residuals with offset references against
+Pinocchio, the AM task's matrices against Pinocchio's centroidal momentum by finite differences,
+the CoM task's closed loop and steady state on the mock plant, and short runs on both engines, on
+iCub and TALOS, one foot and two."""
 
 from __future__ import annotations
 
@@ -42,7 +45,7 @@ def tsid_registered():
         unregister_controller("tsid")
 
 
-def _controller(robot, feet, settings=None):
+def _controller(robot, feet, settings=None, joint_damping=None):
     ctx = ControlContext(
         robot,
         feet,
@@ -50,6 +53,7 @@ def _controller(robot, feet, settings=None):
         1e-3,
         References(None),
         settings or TsidSettings(type="tsid"),
+        joint_damping,
     )
     return TsidController(ctx)
 
@@ -139,6 +143,184 @@ def test_tight_torque_bounds_are_met_and_active():
     assert fz >= 2 * settings.contact.f_min - 1e-9
 
 
+def _pinocchio_at(robot, s, dv):
+    """Pinocchio's model and data at the state s with the mixed-coordinate acceleration dv:
+    (model, data, q, v, a), kinematics to second order and frame placements computed
+    (nu_pin = S nu, a_pin = S dv + S_dot nu)."""
+    model = robot.model.model
+    data = model.createData()
+    q, v = robot.model.to_pinocchio(s)
+    a = robot.model.selection(s.R_world_base) @ dv
+    a[:3] -= s.R_world_base.T @ np.cross(s.omega_base, s.v_base)
+    pin.forwardKinematics(model, data, q, v, a)
+    pin.updateFramePlacements(model, data)
+    return model, data, q, v, a
+
+
+def _joint_torque_of_qp(robot, s, sol, feet):
+    """The actuated rows of RNEA(q, v, a) - sum_k J_k^T w_k (Pinocchio, w_k from the corner
+    forces by their definition) and the unactuated rows, which must vanish."""
+    model, data, q, v, a = _pinocchio_at(robot, s, sol.dv)
+    tau = pin.rnea(model, data, q, v, a)
+    for i, side in enumerate(feet):
+        fid = model.getFrameId(robot.config.feet[side].sole_frame)
+        R = data.oMf[fid].rotation
+        f = sol.f[12 * i : 12 * i + 12].reshape(4, 3)
+        F = sum(R @ f_i for f_i in f)
+        corners = robot.config.feet[side].rectangle.corners
+        Mo = sum(
+            np.cross(R @ np.array([x, y, 0.0]), R @ f_i)
+            for (x, y), f_i in zip(corners, f, strict=True)
+        )
+        tau -= pin.computeFrameJacobian(model, data, q, fid, _LWA).T @ np.concatenate([F, Mo])
+    return tau[robot.model.idx_v], tau[:6]
+
+
+def test_torque_bounds_hold_for_the_torque_sent_with_damping_compensation():
+    """Joint damping compensated (the default) with D qdot_j half the tight limits 0.02 x
+    tau_max, at a moving state: the torque step() sends, tau + D qdot_j, is within the limits
+    (the bounds active on some joint, where the QP's tau alone is beyond them), and the QP's
+    dynamics hold for the torque sent minus the compensation (Pinocchio's RNEA)."""
+    robot = load_robot("icub")
+    feet = ("left", "right")
+    s = random_state(robot, np.random.default_rng(5), velocity=0.3, spread=0.05)
+    mq = robot.model.compute(s)
+    scaling = 0.02
+    limit = scaling * robot.config.tau_max
+    dq = np.where(np.abs(s.dq_j) > 1e-3, s.dq_j, 1e-3)
+    D = 0.5 * limit / np.abs(dq)  # |D qdot_j| = limit / 2 wherever the joint moves
+    settings = TsidSettings(type="tsid", torque_scaling=scaling)
+    assert settings.compensate_joint_damping
+    ctrl = _controller(robot, feet, settings, joint_damping=D)
+    ctrl.ctx.references.reset(0.0, mq.p_com, s.R_world_base)
+    ctrl.reset(0.0, s, mq)
+    sol = ctrl.solve(ctrl.build(0.0, s, mq))
+    assert sol.status == 0
+    cmd = ctrl.step(0.0, s, mq)
+    assert cmd.signals["qp_status"] == 0
+    sent = cmd.tau
+    assert np.all(np.abs(sent) <= limit + 1e-9)
+    assert np.any(np.abs(np.abs(sent) - limit) < 1e-7 * limit)  # a bound is active
+    assert np.any(np.abs(cmd.signals["tau"]) > limit * (1 + 1e-3))  # the shift mattered
+    tau_a, tau_u = _joint_torque_of_qp(robot, s, sol, feet)
+    scale = max(1.0, np.abs(tau_a).max())
+    assert np.abs(tau_u).max() < 1e-7 * scale
+    assert np.abs(tau_a - (sent - D * s.dq_j)).max() < 1e-7 * scale
+
+
+@pytest.mark.parametrize("feet", [("left",), ("left", "right")])
+def test_task_residuals_with_offset_references_match_pinocchio(feet):
+    """References away from the state, so that every position term acts: each contact sole's
+    reference pose offset by 2 cm and 0.05 rad, the swing sole's position by 3 cm and its held
+    orientation by 0.05 rad, the CoM reference by 2 cm. Independently of the controller's
+    quantities (Pinocchio's frame placement, velocity and classical acceleration, LOCAL_WORLD_
+    ALIGNED, and its CoM acceleration, at the solved dv): each contact sole's acceleration is
+    -K_p e - K_d v with e = [p - p^0; log3(R R^0^T)] (a hard constraint, and K_p e not small), and
+    the swing-foot and CoM tasks' residuals a - a^* (a^* = -K_p e - K_d v, the references at rest)
+    are the controller's own (J dv + Jdot v - a^*) with the same a^*."""
+    robot = load_robot("icub")
+    cfg = robot.config
+    swing = [k for k in cfg.feet if k not in feet]
+    rng = np.random.default_rng(11)
+    s = random_state(robot, rng, velocity=0.3, spread=0.1)
+    mq = robot.model.compute(s)
+    ctrl = _controller(robot, feet)
+    g = ctrl.settings.gains
+    dc = np.array([0.02, -0.01, 0.01])
+    p_swing = mq.feet[swing[0]].p + np.array([0.0, 0.03, 0.02]) if swing else None
+    ctrl.ctx.references.reset(0.0, mq.p_com + dc, s.R_world_base, p_swing)
+    ctrl.reset(0.0, s, mq)
+    refs = {}
+    for side in cfg.feet:
+        p0, R0 = ctrl.sole_ref[side]
+        dp = np.array([0.02, -0.02, 0.01]) if side in feet else np.zeros(3)
+        refs[side] = (p0 + dp, R0 @ pin.exp3(np.array([0.05, -0.03, 0.04])))
+    ctrl.sole_ref = refs
+    problem = ctrl.build(0.0, s, mq)
+    sol = ctrl.solve(problem)
+    assert sol.status == 0
+    model, data, q, v, a = _pinocchio_at(robot, s, sol.dv)
+
+    def sole(side):
+        fid = model.getFrameId(cfg.feet[side].sole_frame)
+        M = data.oMf[fid]
+        vel = pin.getFrameVelocity(model, data, fid, _LWA).vector
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        return M.translation, M.rotation, vel, acc
+
+    kp_c, kd_c = g.omega_contact**2, 2 * g.zeta_contact * g.omega_contact
+    for side in feet:
+        p, R, vel, acc = sole(side)
+        p0, R0 = refs[side]
+        e = np.concatenate([p - p0, pin.log3(R @ R0.T)])
+        assert np.abs(kp_c * e).max() > 0.1  # [m/s^2]: the position term is exercised
+        assert np.abs(acc - (-kp_c * e - kd_c * vel)).max() < 1e-6 * kp_c
+    kp_f, kd_f = g.omega_foot**2, 2 * g.zeta_foot * g.omega_foot
+    for side in swing:
+        p, R, vel, acc = sole(side)
+        e = np.concatenate([p - p_swing, pin.log3(R @ refs[side][1].T)])
+        a_star = -kp_f * e - kd_f * vel
+        foot = mq.feet[side]
+        ours = foot.J @ sol.dv + foot.Jdot_nu - problem.a_foot_star[side]
+        assert np.abs(problem.a_foot_star[side] - a_star).max() < 1e-9 * kp_f
+        assert np.abs(ours - (acc - a_star)).max() < 1e-6 * kp_f
+    pin.centerOfMass(model, data, q, v, a)
+    kp, kd = g.omega_com**2, 2 * g.zeta_com * g.omega_com
+    a_star = -kp * (data.com[0] - (mq.p_com + dc)) - kd * data.vcom[0]
+    ours = mq.J_com @ sol.dv + mq.Jdot_nu_com - problem.a_com_star
+    assert np.abs(problem.a_com_star - a_star).max() < 1e-9 * kp
+    assert np.abs(ours - (data.acom[0] - a_star)).max() < 1e-6 * kp
+
+
+def test_the_am_task_matrices_are_pinocchio_centroidal_momentum():
+    """A_w nu and A_w dv + Adot_w nu (the AM task's rows of mq.A and mq.Adot_nu) against
+    Pinocchio's centroidal angular momentum L (pin.computeCentroidalMomentum, about the CoM,
+    world axes) at (q, v) and by a central difference along q(t) = q + (v t + a t^2 / 2),
+    v(t) = v + a t (a: Pinocchio's acceleration of a random dv)."""
+    robot = load_robot("talos")
+    rng = np.random.default_rng(7)
+    model = robot.model.model
+    data = model.createData()
+    for _ in range(3):
+        s = random_state(robot, rng, velocity=0.5, spread=0.2)
+        mq = robot.model.compute(s)
+        A_w, Adot_nu = mq.A[3:6], mq.Adot_nu[3:6]
+        dv = rng.normal(size=6 + robot.n)
+        _, _, q, v, a = _pinocchio_at(robot, s, dv)
+
+        def L(t, q=q, v=v, a=a):
+            qt = pin.integrate(model, q, v * t + 0.5 * a * t * t)
+            return pin.computeCentroidalMomentum(model, data, qt, v + a * t).angular.copy()
+
+        L0 = L(0.0)
+        assert np.abs(A_w @ s.nu - L0).max() < 1e-9 * max(1.0, np.abs(L0).max())
+        h = 1e-5
+        dL = (L(h) - L(-h)) / (2 * h)
+        scale = max(1.0, np.abs(dL).max())
+        assert np.abs(A_w @ dv + Adot_nu - dL).max() < 1e-6 * scale
+
+
+def test_a_hessian_not_positive_definite_is_its_own_status_and_bad_feet_name_the_key():
+    """quadprog's "matrix G is not positive definite" is qp_status 3 (QP_NOT_POSITIVE_DEFINITE,
+    the previous torque held), not the infeasible path; contact feet the robot lacks raise
+    TsidSetupError naming stance.feet and the robot's feet."""
+    from balancectl_tsid.controller import QP_NOT_POSITIVE_DEFINITE, TsidSetupError
+
+    robot = load_robot("icub")
+    s = robot.standing_state(robot.config.q_home, support="both")
+    mq = robot.model.compute(s)
+    ctrl = _controller(robot, ("left", "right"))
+    ctrl.ctx.references.reset(0.0, mq.p_com, s.R_world_base)
+    ctrl.reset(0.0, s, mq)
+    problem = ctrl.build(0.0, s, mq)
+    problem.H[0, 0] = -1.0
+    sol = ctrl.solve(problem)
+    assert sol.status == QP_NOT_POSITIVE_DEFINITE == 3
+    assert np.array_equal(sol.tau, ctrl.tau_last)
+    with pytest.raises(TsidSetupError, match=r"stance\.feet.*\['left', 'right'\]"):
+        _controller(robot, ("middle",))
+
+
 def test_f_min_above_f_max_is_refused():
     """contact.f_min > contact.f_max: a validation error naming both."""
     from pydantic import ValidationError
@@ -174,12 +356,34 @@ def _second_order_step(t, omega, zeta, y_ss):
     return y_ss * (1 + (s2 * np.exp(s1 * t) - s1 * np.exp(s2 * t)) / (s1 - s2))
 
 
-@pytest.mark.parametrize(("omega", "zeta"), [(np.sqrt(10.0), 1.0), (5.0, 0.7)])
-def test_the_com_loop_has_the_documented_frequency_on_the_mock_plant(omega, zeta):
+def _static_com_fraction(robot, mq, w_com, w_posture, step):
+    """The CoM task's steady state, independently of the QP: with the CoM and posture tasks at
+    one frequency (K_p alike) and both feet held, the closed loop rests where dv = 0 is the cost's
+    optimum, i.e. at the joint displacement dq = N z (N the null space of the stacked sole
+    Jacobians) that minimises w_com |J_com dq - step|^2 + w_posture |dq_j|^2 (first order in the
+    step); returns J_com dq along the step / |step|."""
+    from scipy.linalg import null_space
+
+    N = null_space(np.vstack([mq.feet[k].J for k in ("left", "right")]))
+    A = np.vstack([np.sqrt(w_com) * mq.J_com @ N, np.sqrt(w_posture) * N[6:]])
+    b = np.concatenate([step, np.zeros(robot.n)])
+    z = np.linalg.lstsq(A, b, rcond=None)[0]
+    return float(mq.J_com[1] @ N @ z / step[1])
+
+
+@pytest.mark.parametrize(
+    ("omega", "zeta", "w_posture", "documented"),
+    [(np.sqrt(10.0), 1.0, None, 0.97), (5.0, 0.7, None, 0.97), (np.sqrt(10.0), 1.0, 0.1, 0.30)],
+)
+def test_the_com_loop_has_the_documented_frequency_on_the_mock_plant(
+    omega, zeta, w_posture, documented
+):
     """A 5 mm step of the CoM reference along y, two feet welded (the mock plant): the CoM
     response fits a second-order step response with the settings' natural frequency and damping
-    ratio (posture at the same frequency, so that the blend of the two tasks keeps it), and with
-    the default weights it reaches > 95% of the step."""
+    ratio (posture at the same frequency, so that the blend of the two tasks keeps it); its final
+    value is the static blend of the CoM and posture tasks (:func:`_static_com_fraction`) within
+    1% of the step, and the fraction settings.py's weights.posture and docs/own_controller.md
+    state (97% at the default posture weight 1e-3, 30% at TSID demo's 0.1) within 1%."""
     from scipy.optimize import least_squares
 
     from balancectl.runner import Simulation
@@ -194,15 +398,19 @@ def test_the_com_loop_has_the_documented_frequency_on_the_mock_plant(omega, zeta
         f"controller.gains.zeta_com={zeta}",
         f"controller.gains.zeta_posture={zeta}",
     ]
+    if w_posture is not None:
+        sets.append(f"controller.weights.posture={w_posture}")
     sim = Simulation(load_scenario(ROOT / "scenarios" / "stand.yaml", sets))
     step = 0.005  # [m]
     sim.references.com = _Step([0.0, step, 0.0])
-    ts, ys, cmd = [], [], None
+    ts, ys, cmd, mq0 = [], [], None, None
     try:
+        weights = sim.controller.settings.weights
         for k in range(sim.n_steps):
             if k % sim.steps_per_control == 0:
                 s = sim.plant.read_state()
                 cmd, mq, _ = sim.control(k * sim.dt, s, first=cmd is None)
+                mq0 = mq if mq0 is None else mq0
                 assert cmd.signals["qp_status"] == 0
                 ts.append(k * sim.dt)
                 ys.append(mq.p_com[1])
@@ -220,7 +428,11 @@ def test_the_com_loop_has_the_documented_frequency_on_the_mock_plant(omega, zeta
     assert abs(w_fit / omega - 1) < 0.03, fit.x
     assert abs(z_fit / zeta - 1) < 0.05, fit.x
     assert np.sqrt(np.mean(fit.fun**2)) < 0.01 * step
-    assert y_ss > 0.95 * step
+    expected = _static_com_fraction(
+        sim.robot, mq0, weights.com, weights.posture, np.array([0.0, step, 0.0])
+    )
+    assert abs(y_ss / step - expected) < 0.01, (y_ss / step, expected)
+    assert abs(y_ss / step - documented) < 0.01, y_ss / step
 
 
 def _run(tmp_path, scenario, *sets):
