@@ -81,7 +81,8 @@ class TsidWeights(SettingsModel):
         description="Posture task weight [s^4/rad^2]. TSID's demo has 0.1, with TALOS leg "
         "postures 10-100x softer than its CoM task; with one posture frequency for every joint, "
         "0.1 leaves the CoM at 30% of a reference step on iCub and 1e-3 at 97% "
-        "(tests/test_tsid.py measures it).",
+        "(tests/test_tsid.py, test_the_com_loop_has_the_documented_frequency_on_the_mock_plant, "
+        "measures both).",
     )
     am: Number = Field(
         default=1e-3,
