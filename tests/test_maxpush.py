@@ -167,6 +167,25 @@ def test_repeated_search_reuses_its_runs(searched):
     assert [r.max_force for r in again.rows] == [r.max_force for r in report.rows]
 
 
+def test_a_trial_run_by_other_code_is_run_again(searched):
+    """The run cache's rule: a trial whose log records another code digest (as after an edit of
+    the package) runs again in a repeated search; every other trial is found done."""
+    from balancectl.experiments import cache
+    from balancectl.log import schema
+    from tests.test_cache import _set_attr
+
+    report, _ = searched
+    stale = report.rows[0].survived_log
+    _set_attr(stale, schema.PROVENANCE_GROUP, "code_sha256", "0" * 64)
+    seen: list = []
+    again = _run_search(report.out_dir, seen, figure=False)
+    rerun = [outcome.point.log_path for *_, outcome in seen if not outcome.skipped]
+    assert rerun == [stale] and len(seen) == 8
+    with RunLog(stale) as log:
+        assert log.provenance["code_sha256"] == cache.current_code()[0]
+    assert [r.max_force for r in again.rows] == [r.max_force for r in report.rows]
+
+
 def test_cli_rejects_bad_input_before_running(tmp_path):
     """A bad direction or a push past the end of the run: exit 2 with the reason."""
     runner = CliRunner()

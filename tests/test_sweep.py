@@ -141,6 +141,24 @@ def test_rerun_skips_complete_points_and_resumes_an_interrupted_one(swept, engin
     assert dataset_digest(victim.log_path) == before
 
 
+def test_a_point_run_by_other_code_is_run_again(swept, engine):
+    """The run cache's rule: a finished point whose log records another code digest (as after
+    an edit of the package) runs again, with this code's digest; the others are skipped."""
+    from balancectl.experiments import cache
+    from balancectl.log import schema
+    from tests.test_cache import _set_attr
+
+    victim = swept.outcomes[1].point
+    _set_attr(victim.log_path, schema.PROVENANCE_GROUP, "code_sha256", "0" * 64)
+    assert not sweep.log_is_complete(victim.log_path, victim.resolved_yaml)
+    again = sweep.run_sweep(MAX_PUSH, GRID, SETS, swept.plan.out_dir, engine=engine, plots=())
+    assert [o.skipped for o in again.outcomes] == [True, False, True, True]
+    assert again.outcomes[1].status == swept.outcomes[1].status
+    with RunLog(victim.log_path) as log:
+        assert log.provenance["code_sha256"] == cache.current_code()[0]
+    assert sweep.log_is_complete(victim.log_path, victim.resolved_yaml)
+
+
 def test_an_invalid_point_is_reported_and_the_rest_finish(tmp_path):
     """`balancectl sweep` with one invalid value: exit 2, the invalid point named with its
     scenario error, the valid point run (a table row each)."""

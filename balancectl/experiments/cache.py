@@ -1,8 +1,10 @@
 """The run cache: a planned run whose log, already at its path, was made by the same run is not run
-again (``compare --reuse``, ``make demo``).
+again (``compare --reuse``, ``make demo``, ``scorecard``; and the points of ``sweep`` and
+``max-push``, :func:`balancectl.experiments.points.log_is_complete`: one reuse rule for all).
 
     from balancectl.experiments.cache import planned_key, reusable
     key = planned_key(loaded)              # the resolved scenario and the code running now
+    key = resolved_key(resolved_yaml)      # the same, from the resolved scenario's text
     hit = reusable(log_path, key)          # Reuse(ok, why): ok -> the log stands for the run
 
 A run is the same run when its **key** is the same: the resolved scenario (every default and
@@ -114,8 +116,14 @@ def current_code() -> tuple[str, str, str, tuple[str, ...]]:
 def planned_key(loaded: Any) -> RunKey:
     """The key of a run of ``loaded`` (a :class:`balancectl.scenario.LoadedScenario`) by the code
     running now."""
+    return resolved_key(loaded.resolved_yaml())
+
+
+def resolved_key(resolved_yaml: str) -> RunKey:
+    """The key of a run of the resolved scenario ``resolved_yaml``
+    (``LoadedScenario.resolved_yaml()``) by the code running now."""
     code, python, environment, versions = current_code()
-    return RunKey(canonical_scenario(loaded.resolved_yaml()), code, python, environment, versions)
+    return RunKey(canonical_scenario(resolved_yaml), code, python, environment, versions)
 
 
 def logged_key(log: Any) -> RunKey:

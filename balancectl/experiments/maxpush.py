@@ -25,7 +25,8 @@ outcome), so the table notes any survival found there; the bound stays the large
 the smallest failure (a conservative figure). The trials are sweep points (:mod:`.points`): the
 batch engine runs them (:mod:`.engine`: local processes, or Dask with a ``scheduler``), each log
 is ``<out>/runs/<id>/run.h5`` named by the hash of its resolved scenario, and a repeated search
-reuses every trial already run. The bracket assumes survival is
+reuses every trial already run by the same code (the run cache's rule, :func:`.cache.reusable`;
+after a code change every trial runs again). The bracket assumes survival is
 monotone in F; a trial that contradicts it is kept in the note.
 """
 

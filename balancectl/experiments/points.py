@@ -5,7 +5,11 @@ A valid point is named by its *id*, the first 16 hex digits of the sha256 of its
 (``LoadedScenario.resolved_yaml()``), and its log is ``<out>/runs/<id>/run.h5``: two grid
 combinations that resolve to the same scenario share one run, and a later sweep of the same
 scenario into the same folder reuses every point it has in common. A point whose log is
-*complete* (``/status`` completed, fell or diverged, and the same resolved scenario) is skipped.
+*complete* is skipped: the log is the same run by the run cache's rule
+(:func:`balancectl.experiments.cache.reusable`: the run ended by itself -- completed, fell or
+diverged --, its ``/metrics`` are there, and the same resolved scenario run by the same code, the
+same Python, ``BALANCECTL_*`` environment and installed versions); a log made by other code is
+run again.
 A task (:func:`run_point`) receives only text: the resolved scenario, the scenario file as given
 (written to the log as ``/scenario/source_yaml``) and the log path.
 """
@@ -23,11 +27,12 @@ from pathlib import Path
 from typing import Any
 
 from balancectl.errors import BalancectlError, ScenarioError
+from balancectl.experiments import cache
 from balancectl.experiments.engine import BatchEngine, Task, TaskResult
 from balancectl.experiments.grid import GridAxis, parse_grid, value_label
 
-# A log whose /status is one of these is a finished run, and a re-run sweep skips its point.
-COMPLETE_STATUSES = ("completed", "fell", "diverged")
+# The statuses of a run that ended by itself (a log with another is run again; the run cache's).
+COMPLETE_STATUSES = cache.REUSABLE_STATUSES
 # Table statuses of points without a run status: the scenario is invalid, or no log was written.
 INVALID, FAILED = "invalid", "failed"
 POINT_ID_CHARS = (
@@ -177,16 +182,11 @@ def plan_sweep(
 
 
 def log_is_complete(path: Path | None, resolved_yaml: str | None) -> bool:
-    """The log at ``path`` ended (completed, fell or diverged) and holds this scenario."""
-    if path is None or not path.is_file():
+    """The log at ``path`` is a finished run of this resolved scenario by the code running now
+    (:func:`.cache.reusable` against :func:`.cache.resolved_key`: module docstring)."""
+    if path is None or resolved_yaml is None:
         return False
-    from balancectl.log import RunLog
-
-    try:
-        with RunLog(path) as log:
-            return log.status in COMPLETE_STATUSES and log.resolved_yaml == resolved_yaml
-    except (BalancectlError, OSError):
-        return False
+    return cache.reusable(path, cache.resolved_key(resolved_yaml)).ok
 
 
 # ----------------------------------------------------------------------------------- tasks
@@ -275,7 +275,8 @@ def run_points(
     progress: ProgressFn | None = None,
     task: TaskFn | None = None,
 ) -> list[PointOutcome]:
-    """Skip the points whose logs are complete (unless ``force``), run the others once each
+    """Skip the points whose logs are complete (:func:`log_is_complete`: the same run by the
+    code running now; unless ``force``), run the others once each
     (points that share an id share the run) on ``engine`` with ``task`` (default
     :func:`run_point`); outcomes in the order of ``points``."""
     total = len(points)

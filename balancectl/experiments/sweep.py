@@ -9,8 +9,10 @@
 
 The sweep's parts, one module each: the grid and the sweep file (:mod:`.grid`); the points, their
 ids, logs and tasks (:mod:`.points`: ``<out>/runs/<id>/run.h5``, ``out`` defaulting to
-``results/<scenario name>/sweep``; a point whose log is complete is skipped, so re-running an
-interrupted sweep resumes it; ``force=True`` reruns all); the batch engine (:mod:`.engine`); the
+``results/<scenario name>/sweep``; a point whose log is complete -- the same run by the run
+cache's rule, :func:`.cache.reusable`: the same resolved scenario and code, ended by itself -- is
+skipped, so re-running an interrupted sweep resumes it and a sweep after a code change runs again;
+``force=True`` reruns all); the batch engine (:mod:`.engine`); the
 figures (:mod:`.sweep_figures`). This module reads the table and drives the whole.
 
 Engine: by default ``workers`` local processes (one per core); ``scheduler="dask"`` a local Dask
