@@ -388,3 +388,26 @@ def test_the_readme_scorecard_is_the_default_suites_table():
     )
     if output.is_file():
         assert _first_table(block["body"]) == _first_table(output.read_text())
+
+
+def test_the_pages_say_when_demo_logs_come_from_other_code(tmp_path):
+    """The demo's provenance sentence counts the logs whose code digest is not this code's (the
+    run cache keeps logs across commits of the same code, so a commit alone does not say)."""
+    import h5py
+
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    import balancectl_docs as D
+
+    from balancectl.log.provenance import code_digest
+
+    logs = []
+    for name, digest in (("a", code_digest()), ("b", "0" * 64), ("c", None)):
+        path = tmp_path / name / "run.h5"
+        path.parent.mkdir()
+        with h5py.File(path, "w") as f:
+            group = f.create_group("provenance")
+            if digest is not None:
+                group.attrs["code_sha256"] = digest
+        logs.append(path)
+    assert D._staleness(logs[:1]) == " Every log was made by this checkout's code."
+    assert D._staleness(logs).startswith(" 2 of its 3 logs were made by other code")

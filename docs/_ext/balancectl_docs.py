@@ -564,6 +564,36 @@ def provenance(root: Path | None = None) -> str:
         f"`{shown}` (commit `{commit}`{dirty}{', runs from ' + when if when else ''}; engines "
         f"{engines}; the last pass took {data.get('wall_time_min', 0):g} min, cached runs "
         "included). Inputs (rates, gains, pushes) are read from the scenario files."
+        + _staleness(logs)
+    )
+
+
+def _staleness(logs: list[Path]) -> str:
+    """A sentence when some of the demo's logs were made by other code than this checkout's (their
+    /provenance code_sha256, the run cache's code digest, differs from this code's): the run
+    cache keeps logs across commits of the same code, so the commit above says not all."""
+    if not logs:
+        return ""
+    try:
+        import h5py
+
+        from balancectl.log import schema
+        from balancectl.log.provenance import code_digest
+
+        now = code_digest()
+        other = 0
+        for path in logs:
+            with h5py.File(path, "r") as f:
+                group = f.get(schema.PROVENANCE_GROUP)
+                made = group.attrs.get("code_sha256") if group is not None else None
+                other += str(made) != now
+    except (OSError, ImportError):
+        return ""
+    if not other:
+        return " Every log was made by this checkout's code."
+    return (
+        f" {other} of its {len(logs)} logs were made by other code than this checkout's (their"
+        " code digest differs): `make demo` runs those again."
     )
 
 
