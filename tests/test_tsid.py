@@ -508,3 +508,31 @@ def test_the_benchmark_times_real_tsid_ticks():
     assert got is not None
     assert 0 < got["median"] <= got["p90"]
     assert 0 < got["qp_median"] < got["median"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", ["pybullet", "mujoco"])
+def test_the_acceptance_command_stands_10_s(tmp_path, engine):
+    """Issue 25's command as a user types it: ``balancectl run scenarios/stand.yaml --set
+    controller.type=tsid`` for 10 s, found through the plug-in's entry point (the package
+    installed, as make setup installs it): completed, every QP solved with its bounds, the CoM
+    within 1 mm of its reference over the last 5 s."""
+    import subprocess
+    import sys
+
+    from balancectl.log import RunLog
+
+    out = tmp_path / "run.h5"
+    done = subprocess.run(
+        [sys.executable, "-m", "balancectl.cli", "run", str(ROOT / "scenarios" / "stand.yaml"),
+         "--set", "controller.type=tsid", "--set", "duration=10",
+         "--set", f"plant.engine={engine}", "--out", str(out)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    with RunLog(out) as log:
+        assert log.status == "completed" and log.attrs["controller"] == "tsid"
+        assert log.time[-1] > 9.99
+        assert np.all(np.asarray(log["controller/qp_status"]) == 0)
+        late = log.time > 5.0
+        assert np.abs(np.asarray(log["controller/com_error"])[late]).max() < 1e-3
