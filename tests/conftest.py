@@ -35,6 +35,8 @@ LONGEST_FIRST = (
     "test_ramv.py",
     "test_nava_forms_pybullet.py",
     "test_runner.py",
+    "test_tsid.py",
+    "test_plugins.py",
     "test_replay.py",
     "test_sweep.py",
     "test_maxpush.py",
