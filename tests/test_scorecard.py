@@ -36,6 +36,11 @@ controllers:
     controller: {{type: momentum, variant: classical}}
 trials:
   stand: {{stance: two_feet, duration: 0.3}}
+  nudged:
+    stance: two_feet
+    duration: 0.8
+    set:
+      pushes: [{{link: torso, t_start: 0.05, duration: 0.05, force: [100, 0, 0]}}]
   push_forward:
     stance: two_feet
     duration: 0.6
@@ -65,8 +70,10 @@ def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
 def test_a_tiny_suite_end_to_end_matches_its_logs_and_the_push_search(tmp_path):
     """Two built-in controllers (a preset and a bare controller type) through the CLI: every
     row's status and metrics are what its logs say (the final posture error and the CoM RMS
-    error recomputed from the logged time series), an ensemble's figures are its members'
-    medians, the push bound is max-push's; a rerun takes every run from the caches."""
+    error recomputed from the logged time series), an ensemble's figures are the medians of its
+    members that completed, every row's time to settle counts from the end of its last push (a
+    plain trial's too, from the log's pushes table), the push bound is max-push's; a rerun takes
+    every run from the caches."""
     suite = tmp_path / "tiny.yaml"
     suite.write_text(TINY.format(stand=SCENARIOS / "stand.yaml"))
     out = tmp_path / "card"
@@ -76,10 +83,10 @@ def test_a_tiny_suite_end_to_end_matches_its_logs_and_the_push_search(tmp_path):
     card = json.loads(r.stdout)
     assert card == json.loads((out / "scorecard.json").read_text())
     rows = {(row["trial"], row["controller"]): row for row in card["rows"]}
-    assert set(rows) == {
-        (t, c) for t in ("stand", "push_forward", "roll_toe") for c in ("classical", "posture_pd")
-    }
+    trial_names = ("stand", "nudged", "push_forward", "roll_toe")
+    assert set(rows) == {(t, c) for t in trial_names for c in ("classical", "posture_pd")}
     for (trial, _), row in rows.items():
+        _check_settle_time(row)
         if trial == "push_forward":
             continue
         statuses, je_end, com_rms = [], [], []
@@ -94,11 +101,14 @@ def test_a_tiny_suite_end_to_end_matches_its_logs_and_the_push_search(tmp_path):
         assert row["statuses"] == statuses
         assert len(statuses) == (2 if trial == "roll_toe" else 1)
         assert row["survived"] == sum(s == "completed" for s in statuses) / len(statuses)
-        assert row["joint_error_norm_end"] == pytest.approx(float(np.median(je_end)), rel=1e-9)
+        over = [i for i, s in enumerate(statuses) if s == "completed"] or range(len(statuses))
+        je_median = float(np.median([je_end[i] for i in over]))
+        assert row["joint_error_norm_end"] == pytest.approx(je_median, rel=1e-9)
         if math.isnan(com_rms[0]):
             assert row["com_error_rms"] is None  # the posture baseline has no CoM reference
         else:
-            assert row["com_error_rms"] == pytest.approx(float(np.median(com_rms)), rel=1e-9)
+            com_median = float(np.median([com_rms[i] for i in over]))
+            assert row["com_error_rms"] == pytest.approx(com_median, rel=1e-9)
     # the push bound: the largest force survived below the smallest failure, from the search's
     # own table and from the statuses of its trials' logs
     searches = json.loads((out / "max-push" / "push_forward" / "max_push.json").read_text())
@@ -126,6 +136,67 @@ def test_a_tiny_suite_end_to_end_matches_its_logs_and_the_push_search(tmp_path):
     assert again.returncode == 0, again.stderr
     n = card["runs"]
     assert f"{n} run(s) ({n} from the cache)" in again.stderr
+
+
+def _check_settle_time(row: dict) -> None:
+    """A row's time to settle against its logs: each run's logged settle time (from t = 0) less
+    the end of its last push (the log's /disturbances/pushes table), +inf for a run with a CoM
+    reference that did not settle; the median over all the runs (JSON: null when not finite)."""
+    logs = row["logs"][:1] if row["kind"] == "max_push" else row["logs"]
+    each = []
+    for log_path in logs:
+        with RunLog(log_path) as log:
+            end = max((p["t_start"] + p["duration"] for p in log.pushes), default=0.0)
+            settle, com = log.metrics["settle_time"], log.metrics["com_error_rms"]
+        if row["trial"] in ("nudged", "push_forward"):
+            assert end > 0
+        if row["trial"] == "nudged" and row["controller"] == "classical":
+            assert math.isfinite(settle) and settle > end  # leaves the band, and settles
+        if math.isfinite(settle):
+            each.append(max(0.0, settle - end))
+        elif math.isfinite(com):
+            each.append(math.inf)
+    if not each:  # no CoM reference: n/a
+        assert row["settle_time"] is None and row["settled"] is None
+        return
+    median = float(np.median(each))
+    assert row["settled"] == sum(math.isfinite(v) for v in each)
+    if math.isfinite(median):
+        assert row["settle_time"] == pytest.approx(median, rel=1e-9, abs=1e-12)
+    else:
+        assert row["settle_time"] is None
+
+
+def test_an_ensembles_settle_time_ranks_a_member_that_did_not_settle_last():
+    """Members settled at 0.8 s and not at all (+inf: outside the band at the end, or fell): the
+    median is 'not settled' when fewer than half settled, and the cell says how many did; the
+    other metrics are the medians of the members that completed."""
+    from balancectl.experiments.scorecard import ScorecardRow, _metric_text, _summarise
+
+    def row(statuses, settle, com):
+        r = ScorecardRow("t", "c", "pybullet", "ensemble", statuses=list(statuses))
+        r.members = {
+            "settle_time": list(settle),
+            "com_error_rms": list(com),
+            "joint_error_norm_end": list(com),
+            "cop_margin_min": list(com),
+        }
+        _summarise(r)
+        return r
+
+    inf = math.inf
+    r = row(["completed", "completed", "fell"], [0.8, inf, inf], [0.01, 0.03, 0.5])
+    assert r.value("settle_time") == inf and r.settled == 1
+    assert _metric_text(r, "settle_time") == "not settled (1/3 settled)"
+    assert r.value("com_error_rms") == pytest.approx(0.02)  # the fallen member's 0.5 left out
+    assert "median of the 2 of 3 members that completed" in r.note
+    r = row(["completed"] * 3, [0.8, 1.2, inf], [0.01, 0.02, 0.03])
+    assert r.value("settle_time") == 1.2 and _metric_text(r, "settle_time") == "1.2 (2/3 settled)"
+    r = row(["fell", "fell"], [inf, inf], [0.4, 0.6])
+    assert r.value("com_error_rms") == pytest.approx(0.5) and "none completed" in r.note
+    nan = math.nan
+    r = row(["completed"] * 2, [nan, nan], [nan, nan])  # no CoM reference
+    assert r.settled is None and _metric_text(r, "settle_time") == "n/a"
 
 
 @pytest.mark.parametrize(
@@ -200,7 +271,10 @@ def test_unknown_controller_and_missing_controller_type_error_before_running(tmp
 def test_the_default_suite_resolves_and_counts_its_runs():
     """``--check`` resolves and checks every trial's scenario for four controllers without running
     one, and counts the runs: each trial's ensemble (1 when none) and, for a push search,
-    2 + ceil(log2((high - low) / tol)) + verify trials, for each controller."""
+    2 + ceil(log2((high - low) / tol)) + verify trials, for each controller. The estimate bound
+    checks only the suite's size against the plan's cost model (plan.py's STEP_COST_MS per
+    physics step, RUN_OVERHEAD_S per run: what the 15 min budget allows); it is no measurement,
+    the real wall time is ``make bench-scorecard``'s (benchmarks/scorecard.py)."""
     names = ["classical", "corrected_paper", "corrected_simulink", "ramv"]
     args = ["scorecard", str(DEFAULT_SUITE), "--check", "--json"]
     r = CliRunner().invoke(app, [*args, *(a for n in names for a in ("--controller", n))])

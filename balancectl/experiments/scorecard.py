@@ -22,8 +22,9 @@ How each trial runs, on one batch engine (:mod:`.engine`) for the whole scorecar
 
 The metrics of a row are those the runs wrote (each log's ``/metrics``,
 :mod:`balancectl.analysis.metrics`; their units in :mod:`balancectl.log.metric_units`), of the run
-itself, of the median of the ensemble's members, or, for a push trial, of the run of the largest
-push survived:
+itself, of the median of the ensemble's members that completed (of all of them when none did: a
+fallen member's tracking error is not the controller's), or, for a push trial, of the run of the
+largest push survived:
 
 * ``status``: completed, fell or diverged (an ensemble: the count of each); ``survived``: the
   fraction of the trial's runs that completed (a push trial: 1 when the lowest force survived);
@@ -32,9 +33,13 @@ push survived:
   reference, the posture baseline); ``joint_error_norm_end`` [rad]: |q_j - q_j^d| at the end (the
   final posture error); ``cop_margin_min`` [m]: the smallest distance of a CoP inside its sole's
   rectangle (negative: outside) over the rows in contact;
-* ``settle_time`` [s]: from the end of the disturbance (the push's end; t = 0 otherwise) to the
-  time from which |x_com - x_com^d| stays within :data:`balancectl.analysis.metrics.SETTLE_BAND`
-  to the end of the run; NaN when it does not settle or the run did not complete.
+* ``settle_time`` [s]: from the end of the disturbance (the end of the last push of the run's
+  resolved scenario, :func:`disturbance_end`; t = 0 without a push) to the time from which
+  |x_com - x_com^d| stays within :data:`balancectl.analysis.metrics.SETTLE_BAND` to the end of
+  the run; +inf ("not settled") when it is outside the band at the end or the run did not
+  complete, NaN (n/a) without a CoM reference. An ensemble's is the median over *all* its members,
+  a member that did not settle ranking as +inf (so the median is "not settled" when fewer than
+  half settled), and ``settled`` counts the members that did.
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import statistics
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -78,6 +84,7 @@ class ScorecardRow:
     fail_force_N: float | None = None
     fail_status: str | None = None
     push_runs: int = 0
+    settled: int | None = None  # runs that settled (None: no CoM reference, or no run)
     note: str = ""
     error: str | None = None
 
@@ -96,9 +103,7 @@ class ScorecardRow:
         1 fell``); a push trial: the status of the bound's run ('-' when none survived)."""
         if self.error is not None and not self.statuses:
             return "error"
-        counts: dict[str, int] = {}
-        for s in self.statuses:
-            counts[s] = counts.get(s, 0) + 1
+        counts = _stats(self.statuses, {}).summary("status")
         if len(self.statuses) == 1:
             return self.statuses[0]
         return ", ".join(f"{n} {s}" for s, n in counts.items()) or "-"
@@ -139,6 +144,7 @@ class ScorecardRow:
             "fail_status": self.fail_status,
             "push_runs": self.push_runs,
             **{m: self.value(m) for m in ROW_METRICS},
+            "settled": self.settled,
             "members": {m: list(v) for m, v in self.members.items()},
             "logs": [str(p) for p in self.logs],
             "note": self.note,
@@ -179,6 +185,7 @@ class Scorecard:
             Column("max_impulse_Ns", lambda r: r.max_impulse_Ns),
             Column("fail_force_N", lambda r: r.fail_force_N, rich=False),
             *(Column(m, _metric_of(m)) for m in ROW_METRICS),
+            Column("settled", lambda r: r.settled, rich=False),
             Column("logs", lambda r: ";".join(str(p) for p in r.logs), rich=False),
             Column("note", lambda r: r.error or r.note, rich=False),
         ]
@@ -299,13 +306,13 @@ def detail_cells(r: ScorecardRow) -> list[str]:
 
 def _metric_text(r: ScorecardRow, metric: str) -> str:
     """3 significant digits; n/a where it does not apply (no CoM reference: the posture
-    baseline); a completed run whose CoM error never stays in the band: 'not settled'."""
+    baseline); a time to settle of +inf: 'not settled'; an ensemble's time to settle says how
+    many of its members settled."""
     v = r.value(metric)
-    if math.isfinite(v):
-        return f"{v:.3g}"
-    if metric == "settle_time" and math.isfinite(r.value("com_error_rms")) and r.survived > 0:
-        return "not settled"
-    return "n/a"
+    text = f"{v:.3g}" if math.isfinite(v) else "not settled" if v == math.inf else "n/a"
+    if metric == "settle_time" and r.kind == "ensemble" and r.settled is not None:
+        text += f" ({r.settled}/{len(r.statuses)} settled)"
+    return text
 
 
 def _short(r: ScorecardRow) -> str:
@@ -331,20 +338,37 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip("-") or "x"
 
 
-def _median(x: Sequence[float]) -> float:
-    v = sorted(a for a in x if isinstance(a, (int, float)) and math.isfinite(a))
-    if not v:
-        return math.nan
-    k = len(v)
-    return v[k // 2] if k % 2 else 0.5 * (v[k // 2 - 1] + v[k // 2])
+def _stats(statuses: Sequence[str], values: dict[str, list[float]]) -> Any:
+    """The runs as an :class:`.ensemble.EnsembleStats` (its status counts and medians)."""
+    from balancectl.experiments.ensemble import EnsembleStats
+
+    return EnsembleStats("", [], list(statuses), values)
 
 
-def _log_metrics(path: Path) -> tuple[str, dict[str, Any]]:
-    """(status, /metrics) of a log, as the run wrote them."""
+def disturbance_end(resolved_yaml: str) -> float:
+    """[s] the end of the last push of a resolved scenario (``t_start + duration``); 0 without
+    a push: where a run's time to settle is counted from."""
+    import yaml
+
+    pushes = (yaml.safe_load(resolved_yaml) or {}).get("pushes") or []
+    return max((float(p["t_start"]) + float(p["duration"]) for p in pushes), default=0.0)
+
+
+def _log_metrics(path: Path) -> tuple[str, dict[str, float]]:
+    """(status, ROW_METRICS) of a log, as the run wrote them, but the time to settle counted from
+    the end of the disturbance (:func:`disturbance_end`) and +inf when the run did not settle
+    (it ended outside the band, or did not complete) though it has a CoM reference."""
     from balancectl.log import RunLog
 
     with RunLog(path) as log:
-        return log.status, dict(log.metrics)
+        status, logged, resolved = log.status, dict(log.metrics), log.resolved_yaml
+    metrics = {m: _number(logged.get(m)) for m in ROW_METRICS}
+    settle = metrics["settle_time"]
+    if math.isfinite(settle):
+        metrics["settle_time"] = max(0.0, settle - disturbance_end(resolved))
+    elif math.isfinite(metrics["com_error_rms"]):  # a CoM reference, and no settling
+        metrics["settle_time"] = math.inf
+    return status, metrics
 
 
 def _number(v: Any) -> float:
@@ -561,13 +585,41 @@ def _plain_row(r: TrialRun, logs: list[Path], by_log: dict[str, Any]) -> Scoreca
         if status not in RESULT_STATUSES:  # error, interrupted: not a result of the controller
             errors.append(f"{log}: the run ended {status}")
         for m in ROW_METRICS:
-            row.members.setdefault(m, []).append(_number(metrics.get(m)))
+            row.members.setdefault(m, []).append(metrics[m])
     if errors:
         row.error = "; ".join(sorted(set(errors)))
-    row.metrics = {m: _median(v) for m, v in row.members.items()}
+    _summarise(row)
     if kind == "run":
         row.members = {}
     return row
+
+
+def _summarise(row: ScorecardRow) -> None:
+    """A row's metrics from its runs' (``row.members``, module docstring): the medians over the
+    runs that completed (all runs when none did), the time to settle over all runs (+inf for a
+    run that did not settle), and how many settled."""
+    if not row.statuses:
+        return
+    done = [i for i, s in enumerate(row.statuses) if s == SURVIVED] or list(
+        range(len(row.statuses))
+    )
+    over = {m: [v[i] for i in done] for m, v in row.members.items() if m != "settle_time"}
+    stats = _stats([row.statuses[i] for i in done], over)
+    row.metrics = {m: stats.summary(m)["median"] for m in over}
+    settle = row.members["settle_time"]
+    if all(math.isnan(v) for v in settle):  # no CoM reference
+        row.metrics["settle_time"] = math.nan
+    else:
+        row.metrics["settle_time"] = statistics.median(settle)
+        row.settled = sum(math.isfinite(v) for v in settle)
+    if row.kind == "ensemble":
+        k, n = sum(s == SURVIVED for s in row.statuses), len(row.statuses)
+        which = (
+            f"the {k} of {n} members that completed" if k else f"all {n} members (none completed)"
+        )
+        row.note = f"metrics: median of {which}" + (
+            "" if row.settled is None else f"; time to settle: {row.settled} of {n} settled"
+        )
 
 
 def _push_row(r: TrialRun, m: Any) -> ScorecardRow:
@@ -578,10 +630,9 @@ def _push_row(r: TrialRun, m: Any) -> ScorecardRow:
     if m.survived_log is not None:
         status, metrics = _log_metrics(m.survived_log)
         row.statuses, row.logs = [status], [m.survived_log]
-        row.metrics = {k: _number(metrics.get(k)) for k in ROW_METRICS}
-        end = r.max_push.t_start + r.max_push.duration  # type: ignore[union-attr]
-        settle = row.metrics["settle_time"] - end
-        row.metrics["settle_time"] = max(0.0, settle) if math.isfinite(settle) else math.nan
+        row.members = {k: [v] for k, v in metrics.items()}
+        _summarise(row)
+        row.members = {}
     if m.failed_log is not None:
         row.logs.append(m.failed_log)
     return row

@@ -63,11 +63,13 @@ def scorecard_page(card: Any) -> Page:
         Section(
             "Metrics",
             text=[
-                "From each run's `/metrics` (an ensemble: the median of its members; a push "
-                "trial: the run of the largest push survived). CoM RMS error: RMS of "
-                "|x_com - x_com^d|; final posture error: |q_j - q_j^d| at the end; CoP margin: the "
-                "smallest distance of a CoP inside its sole (negative: outside); time to settle: "
-                "from the disturbance's end until |x_com - x_com^d| stays within 5 mm."
+                "From each run's `/metrics` (an ensemble: the median of its members that "
+                "completed, of all when none did; a push trial: the run of the largest push "
+                "survived). CoM RMS error: RMS of |x_com - x_com^d|; final posture error: "
+                "|q_j - q_j^d| at the end; CoP margin: the smallest distance of a CoP inside its "
+                "sole (negative: outside); time to settle: from the end of the last push until "
+                "|x_com - x_com^d| stays within 5 mm (an ensemble: the median of all its members, "
+                "one that did not settle ranking last, and how many settled)."
             ],
             tables=[details],
         ),
