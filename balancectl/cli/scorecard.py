@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 from balancectl.cli.exits import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_OK
 from balancectl.cli.exits import console as _console
@@ -25,7 +26,6 @@ def scorecard_and_report(
     fresh: bool,
     check: bool,
 ) -> int:
-    from rich.console import Console
     from rich.markup import escape
 
     console = _console()
@@ -64,30 +64,44 @@ def scorecard_and_report(
     except BaseException as exc:  # mapped to an exit code, or re-raised
         return _failure(console, exc, "interrupted: re-run the same command to resume")
     if check:
-        data = {
-            "suite": str(suite.path),
-            "controllers": [c.name for c in chosen],
-            "engines": engines,
-            "trials": len(suite.spec.trials),
-            "plain_runs": report.plain_runs,
-            "push_trials_expected": report.push_trials,
-            "runs_expected": report.total,
-            "workers": report.workers,
-            "estimate_s": report.estimate_s,
-        }
-        if json_out:
-            import json
-
-            print(json.dumps(data, indent=2))
-        else:
-            print(
-                f"{suite.file}: valid; {len(suite.spec.trials)} trial(s) x {len(chosen)}"
-                f" controller(s) x {len(engines)} engine(s): {report.plain_runs} run(s) and"
-                f" ~{report.push_trials} max-push trial(s) = ~{report.total} runs, estimated"
-                f" {report.estimate_s / 60:.1f} min on {report.workers} worker(s)"
-                " (the plan's cost per physics step; slower controllers take longer)"
-            )
+        _print_check(suite, chosen, engines, report, json_out)
         return EXIT_OK
+    return _write_and_print(card, json_out, console)
+
+
+def _print_check(suite: Any, chosen: Any, engines: list[str], report: Any, json_out: bool) -> None:
+    """``--check``: the runs and the estimate, as a line or (``--json``) as JSON."""
+    data = {
+        "suite": str(suite.path),
+        "controllers": [c.name for c in chosen],
+        "engines": engines,
+        "trials": len(suite.spec.trials),
+        "plain_runs": report.plain_runs,
+        "push_trials_expected": report.push_trials,
+        "runs_expected": report.total,
+        "workers": report.workers,
+        "estimate_s": report.estimate_s,
+    }
+    if json_out:
+        import json
+
+        print(json.dumps(data, indent=2))
+    else:
+        print(
+            f"{suite.file}: valid; {len(suite.spec.trials)} trial(s) x {len(chosen)}"
+            f" controller(s) x {len(engines)} engine(s): {report.plain_runs} run(s) and"
+            f" ~{report.push_trials} max-push trial(s) = ~{report.total} runs, estimated"
+            f" {report.estimate_s / 60:.1f} min on {report.workers} worker(s)"
+            " (the plan's cost per physics step; slower controllers take longer)"
+        )
+
+
+def _write_and_print(card: Any, json_out: bool, console: Any) -> int:
+    """Write the scorecard, print its summary (or ``--json`` its JSON), the files, the runs and
+    every row that failed; the exit code."""
+    from rich.console import Console
+    from rich.markup import escape
+
     card.write()
     if json_out:
         print(card.written[0].read_text(encoding="utf-8"), end="")

@@ -476,9 +476,6 @@ def run_scorecard(
     """Run the suite (module docstring) and return its scorecard (not yet written: ``write``).
     Raises SuiteError for bad input before anything runs."""
     from balancectl.experiments.engine import make_engine
-    from balancectl.experiments.maxpush import PushVariant, max_push
-    from balancectl.experiments.plan import ProgressLine, plan_runs, run_plan
-    from balancectl.experiments.variants import Variant
     from balancectl.outputs import check_writable
 
     t0 = time.perf_counter()
@@ -490,71 +487,98 @@ def run_scorecard(
     out = Path(out_dir)
     check_writable(out)
     say = progress or (lambda text: None)
-    plain = [r for r in runs if r.max_push is None]
-    items = []
-    for r in plain:
-        for i, (overrides, log) in enumerate(zip(r.members, member_logs(r, out), strict=True)):
-            assignments = (("trial", r.trial), ("controller", r.controller), ("engine", r.engine))
-            member = i if len(r.members) > 1 else None
-            items.append((r.scenario, Variant(assignments, overrides, log, member)))
-    planned = plan_runs(items)
     card = Scorecard(suite, list(controllers), list(engines), [], out)
     engine = make_engine(workers)
     try:
-        stream: Any = _Say(say)
-        line = ProgressLine(planned, engine.slots(), "[scorecard]", stream)
-        outcomes = run_plan(planned, engine, force=fresh, progress=line, reuse=not fresh)
-        by_log = {str(o.variant.log_path): o for o in outcomes}
-        card.runs += len(outcomes)
-        card.cached += sum(o.cached for o in outcomes)
+        by_log = _run_plain(card, [r for r in runs if r.max_push is None], engine, fresh, say)
         searches = {}
         for trial in suite.spec.trials:
             mine = [r for r in runs if r.trial == trial and r.max_push is not None]
-            if not mine:
-                continue
-            mp = mine[0].max_push
-            assert mp is not None
-            variants = [PushVariant(variant_label(r, engines), r.members[0]) for r in mine]
-            say(f"[scorecard] {trial}: max-push search of {len(variants)} variant(s)")
-
-            def tick(round_: int, label: str, f: float, outcome: Any, trial: str = trial) -> None:
-                what = "done before" if outcome.skipped else outcome.table_status
-                say(f"[scorecard] {trial} round {round_} {label}: F = {f:.3f} N {what}")
-
-            report = max_push(
-                mine[0].scenario,
-                mp.link,
-                mp.direction,
-                mp.duration,
-                variants,
-                (),
-                mp.t_start,
-                mp.low,
-                mp.high,
-                mp.tol,
-                mp.max_force,
-                out / "max-push" / _slug(trial),
-                force=fresh,
-                progress=tick,
-                engine=engine,
-                verify=mp.verify,
-            )
-            searches[trial] = (report, mine)
-            card.figures += [p for p in report.written if p.suffix == ".png"]
-            for s in report.searches:
-                card.runs += len(s.trials)
-                card.cached += sum(t.outcome.skipped for t in s.trials)
+            if mine:
+                searches[trial] = _run_push_search(card, trial, mine, engine, fresh, say)
     finally:
         engine.close()
     for r in runs:
         if r.max_push is None:
             card.rows.append(_plain_row(r, member_logs(r, out), by_log))
         else:
-            report, mine = searches[r.trial]
-            (mrow,) = [m for m in report.rows if m.label == variant_label(r, engines)]
+            label = variant_label(r, engines)
+            (mrow,) = [m for m in searches[r.trial].rows if m.label == label]
             card.rows.append(_push_row(r, mrow))
     card.wall_time = time.perf_counter() - t0
     return card
+
+
+def _run_plain(
+    card: Scorecard, plain: Sequence[TrialRun], engine: Any, fresh: bool, say: ProgressFn
+) -> dict[str, Any]:
+    """Every member of every plain trial, one plan on ``engine`` (the run cache unless
+    ``fresh``); counts them in ``card``; their outcomes by log path."""
+    from balancectl.experiments.plan import ProgressLine, plan_runs, run_plan
+    from balancectl.experiments.variants import Variant
+
+    items = []
+    for r in plain:
+        for i, (overrides, log) in enumerate(
+            zip(r.members, member_logs(r, card.out_dir), strict=True)
+        ):
+            assignments = (("trial", r.trial), ("controller", r.controller), ("engine", r.engine))
+            member = i if len(r.members) > 1 else None
+            items.append((r.scenario, Variant(assignments, overrides, log, member)))
+    planned = plan_runs(items)
+    stream: Any = _Say(say)  # a text stream for ProgressLine
+    line = ProgressLine(planned, engine.slots(), "[scorecard]", stream)
+    outcomes = run_plan(planned, engine, force=fresh, progress=line, reuse=not fresh)
+    card.runs += len(outcomes)
+    card.cached += sum(o.cached for o in outcomes)
+    return {str(o.variant.log_path): o for o in outcomes}
+
+
+def _run_push_search(
+    card: Scorecard,
+    trial: str,
+    mine: Sequence[TrialRun],
+    engine: Any,
+    fresh: bool,
+    say: ProgressFn,
+) -> Any:
+    """The max-push search of one push trial, every controller and engine a variant, on
+    ``engine``; counts its trials (and those done before) and keeps its figure in ``card``;
+    its :class:`.maxpush.MaxPushReport`."""
+    from balancectl.experiments.maxpush import PushVariant, max_push
+
+    mp = mine[0].max_push
+    assert mp is not None
+    variants = [PushVariant(variant_label(r, card.engines), r.members[0]) for r in mine]
+    say(f"[scorecard] {trial}: max-push search of {len(variants)} variant(s)")
+
+    def tick(round_: int, label: str, f: float, outcome: Any) -> None:
+        what = "done before" if outcome.skipped else outcome.table_status
+        say(f"[scorecard] {trial} round {round_} {label}: F = {f:.3f} N {what}")
+
+    report = max_push(
+        mine[0].scenario,
+        mp.link,
+        mp.direction,
+        mp.duration,
+        variants,
+        (),
+        mp.t_start,
+        mp.low,
+        mp.high,
+        mp.tol,
+        mp.max_force,
+        card.out_dir / "max-push" / _slug(trial),
+        force=fresh,
+        progress=tick,
+        engine=engine,
+        verify=mp.verify,
+    )
+    card.figures += [p for p in report.written if p.suffix == ".png"]
+    for s in report.searches:
+        card.runs += len(s.trials)
+        card.cached += sum(t.outcome.skipped for t in s.trials)
+    return report
 
 
 class _Say:

@@ -184,19 +184,11 @@ class Suite:
         or a preset whose controller type is not installed."""
         from balancectl.controllers import CONTROLLERS
 
+        known = f"{sorted(self.spec.controllers)} or a registered controller type"
+        known += f" {sorted(CONTROLLERS)}"
         if not names:
-            raise SuiteError(
-                [
-                    ScenarioIssue(
-                        self.file,
-                        None,
-                        "",
-                        "name at least one --controller: a preset of the suite"
-                        f" {sorted(self.spec.controllers)} or a registered controller type"
-                        f" {sorted(CONTROLLERS)}",
-                    )
-                ]
-            )
+            why = f"name at least one --controller: a preset of the suite {known}"
+            raise SuiteError([ScenarioIssue(self.file, None, "", why)])
         out: list[ControllerChoice] = []
         issues: list[ScenarioIssue] = []
         for name in names:
@@ -204,49 +196,45 @@ class Suite:
                 issues.append(ScenarioIssue(self.file, None, "", f"--controller {name!r} twice"))
                 continue
             if name in self.spec.controllers:
-                preset = self.spec.controllers[name]
-                ctype = _controller_type(preset)
-                if ctype is None:
-                    issues.append(
-                        self.issue(
-                            ("controllers", name),
-                            "expected a controller block with its type (controller: {type: ...}"
-                            " or controller.type: ...)",
-                        )
-                    )
-                elif ctype not in CONTROLLERS:
-                    issues.append(
-                        self.issue(
-                            ("controllers", name),
-                            f"controller type {ctype!r} is not installed (registered types:"
-                            f" {sorted(CONTROLLERS)}); install the package that provides it"
-                            " (e.g. plugins/balancectl-tsid for 'tsid') or leave this preset out",
-                        )
-                    )
-                else:
-                    out.append(
-                        ControllerChoice(name, tuple(overrides_text(preset)), ctype, "preset")
-                    )
+                choice = self._preset(name, CONTROLLERS)
             elif name in CONTROLLERS:
-                out.append(
-                    ControllerChoice(
-                        name, (f"controller={value_text({'type': name})}",), name, "type"
-                    )
+                choice = ControllerChoice(
+                    name, (f"controller={value_text({'type': name})}",), name, "type"
                 )
             else:
-                issues.append(
-                    ScenarioIssue(
-                        self.file,
-                        None,
-                        "",
-                        f"--controller {name!r}: unknown; a preset of {self.file}"
-                        f" {sorted(self.spec.controllers)} or a registered controller type"
-                        f" {sorted(CONTROLLERS)}",
-                    )
+                choice = ScenarioIssue(
+                    self.file,
+                    None,
+                    "",
+                    f"--controller {name!r}: unknown; a preset of {self.file} {known}",
                 )
+            if isinstance(choice, ControllerChoice):
+                out.append(choice)
+            else:
+                issues.append(choice)
         if issues:
             raise SuiteError(issues)
         return out
+
+    def _preset(self, name: str, registered: Any) -> ControllerChoice | ScenarioIssue:
+        """The suite's preset ``name``, or the issue with it (no controller type, or one not
+        among the ``registered`` types)."""
+        preset = self.spec.controllers[name]
+        ctype = _controller_type(preset)
+        if ctype is None:
+            return self.issue(
+                ("controllers", name),
+                "expected a controller block with its type (controller: {type: ...}"
+                " or controller.type: ...)",
+            )
+        if ctype not in registered:
+            return self.issue(
+                ("controllers", name),
+                f"controller type {ctype!r} is not installed (registered types:"
+                f" {sorted(registered)}); install the package that provides it"
+                " (e.g. plugins/balancectl-tsid for 'tsid') or leave this preset out",
+            )
+        return ControllerChoice(name, tuple(overrides_text(preset)), ctype, "preset")
 
     def resolve(
         self, controllers: Sequence[ControllerChoice], engines: Sequence[str]
@@ -307,11 +295,24 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
     """Read and check a suite file (module docstring). Raises SuiteError with every issue as
     file:line key: message: the schema, an unknown stance, a stance's scenario that is missing
     or invalid (with its own file:line), a trial's push search on a run too short for it."""
-    from balancectl.scenario import load_scenario, parse_yaml
+    path = Path(path)
+    spec, lines = _read_spec(path)
+    suite = Suite(path.resolve(), spec, lines)
+    issues = [*_stance_issues(suite), *_trial_issues(suite)]
+    for pname, preset in spec.controllers.items():
+        if not preset:
+            issues.append(suite.issue(("controllers", pname), "expected overrides KEY: value"))
+    if issues:
+        raise SuiteError(issues)
+    return suite
+
+
+def _read_spec(path: Path) -> tuple[SuiteSpec, dict[tuple[Any, ...], tuple[str, int | None]]]:
+    """The suite file's schema-checked spec and its lines; SuiteError for the schema's issues."""
+    from balancectl.scenario import parse_yaml
     from balancectl.scenario.loader import display_path, dotted, locate
     from balancectl.scenario.yaml_reader import read_capped
 
-    path = Path(path)
     file = display_path(path)
     text = read_capped(path, file)
     data, lines = parse_yaml(text, file)
@@ -321,7 +322,7 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
             [ScenarioIssue(file, lines[()][1], "", f"expected a mapping (a suite), got {got}")]
         )
     try:
-        spec = SuiteSpec.model_validate(data)
+        return SuiteSpec.model_validate(data), lines
     except ValidationError as exc:
         issues = []
         for error in exc.errors():
@@ -330,9 +331,15 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
             issues.append(ScenarioIssue(*where, dotted(loc), _message(error, loc)))
         issues.sort(key=lambda i: i.line or 0)
         raise SuiteError(issues) from exc
-    suite = Suite(path.resolve(), spec, lines)
+
+
+def _stance_issues(suite: Suite) -> list[ScenarioIssue]:
+    """A stance whose scenario file is missing, or invalid with the stance's overrides."""
+    from balancectl.scenario import load_scenario
+    from balancectl.scenario.loader import display_path
+
     issues = []
-    for sname, stance in spec.stances.items():
+    for sname, stance in suite.spec.stances.items():
         scenario = suite.scenario_path(sname)
         if not scenario.is_file():
             issues.append(
@@ -347,6 +354,15 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
         except ScenarioError as exc:
             why = "; ".join(str(exc).splitlines())
             issues.append(suite.issue(("stances", sname), f"invalid base scenario: {why}"))
+    return issues
+
+
+def _trial_issues(suite: Suite) -> list[ScenarioIssue]:
+    """A trial of an unknown stance, or whose push search ends after the run or has a bad
+    direction."""
+    from balancectl.experiments.maxpush import parse_direction
+
+    spec, issues = suite.spec, []
     for tname, trial in spec.trials.items():
         if trial.stance not in spec.stances:
             issues.append(
@@ -356,7 +372,9 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
                 )
             )
         mp = trial.max_push
-        if mp is not None and mp.t_start + mp.duration > trial.duration:
+        if mp is None:
+            continue
+        if mp.t_start + mp.duration > trial.duration:
             issues.append(
                 suite.issue(
                     ("trials", tname, "max_push"),
@@ -364,19 +382,11 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
                     f" (duration {trial.duration:g} s)",
                 )
             )
-        if mp is not None:
-            from balancectl.experiments.maxpush import parse_direction
-
-            try:
-                parse_direction(mp.direction)
-            except ScenarioError as exc:
-                issues.append(suite.issue(("trials", tname, "max_push", "direction"), str(exc)))
-    for pname, preset in spec.controllers.items():
-        if not preset:
-            issues.append(suite.issue(("controllers", pname), "expected overrides KEY: value"))
-    if issues:
-        raise SuiteError(issues)
-    return suite
+        try:
+            parse_direction(mp.direction)
+        except ScenarioError as exc:
+            issues.append(suite.issue(("trials", tname, "max_push", "direction"), str(exc)))
+    return issues
 
 
 def _message(error: Any, loc: tuple[Any, ...]) -> str:
