@@ -32,6 +32,7 @@ monotone in F; a trial that contradicts it is kept in the note.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -451,19 +452,11 @@ def max_push(
     check_writable(out)  # read-only, unwritable or full: one line, before a cluster starts
     own = engine is None
     engine = engine or make_engine(workers, scheduler)
-    rounds = 0
     try:
-        plan = {i: [low, high] for i, s in enumerate(searches) if s.error is None}
-        while plan:
-            rounds += 1
-            trial = _Round(scenario, sets, out, (link, t_start, duration, u), searches, rounds)
-            trial.run(engine, plan, force, progress)
-            plan = _plan_round(searches, engine.slots(), max_force, tol)
-        checks = _check_round(searches, verify, VERIFY_STEP)
-        if checks:
-            rounds += 1
-            trial = _Round(scenario, sets, out, (link, t_start, duration, u), searches, rounds)
-            trial.run(engine, checks, force, progress)
+        new_round = functools.partial(_Round, scenario, sets, out, (link, t_start, duration, u))
+        rounds = _search(
+            new_round, searches, engine, (low, high, tol, max_force, verify), force, progress
+        )
     finally:
         if own:
             engine.close()
@@ -479,6 +472,32 @@ def max_push(
             {"max_push": max_push_figure(report_)}, out, parse_formats(formats)
         )
     return report_
+
+
+def _search(
+    new_round: Callable[..., _Round],
+    searches: Sequence[VariantSearch],
+    engine: BatchEngine,
+    bounds: tuple[float, float, float, float, int],
+    force: bool,
+    progress: ProgressFn | None,
+) -> int:
+    """The rounds of the search (module docstring) on ``engine``: ``low`` and ``high``, then
+    expansion and bisection until every bracket is within ``tol``, then the ``verify`` checks;
+    ``bounds`` = (low, high, tol, max_force, verify); ``new_round(searches, number)`` makes a
+    round. Returns the number of rounds."""
+    low, high, tol, max_force, verify = bounds
+    rounds = 0
+    plan = {i: [low, high] for i, s in enumerate(searches) if s.error is None}
+    while plan:
+        rounds += 1
+        new_round(searches, rounds).run(engine, plan, force, progress)
+        plan = _plan_round(searches, engine.slots(), max_force, tol)
+    checks = _check_round(searches, int(verify), VERIFY_STEP)
+    if checks:
+        rounds += 1
+        new_round(searches, rounds).run(engine, checks, force, progress)
+    return rounds
 
 
 def _variants(
