@@ -546,6 +546,7 @@ def provenance(root: Path | None = None) -> str:
     shown = root.resolve()
     shown = shown.relative_to(REPO_ROOT) if shown.is_relative_to(REPO_ROOT) else shown
     logs = sorted(root.glob("*/*/run.h5")) + sorted(root.glob("*/*/*/run.h5"))
+    logs += sorted(set(root.rglob("run.h5")) - set(logs))  # every other depth (engines, seeds)
     if logs:
         try:
             import h5py
