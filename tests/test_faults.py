@@ -37,6 +37,7 @@ from balancectl.log import RunLog, schema
 from balancectl.log import blocks as blocks_module
 from balancectl.log import space as space_module
 from balancectl.log import writer as writer_module
+from balancectl.log.checksum import seal_attrs
 from balancectl.log.claim import OutputClaim, lock_path, writer_alive
 from balancectl.log.reader import repair_log
 from balancectl.log.superblock import (
@@ -613,6 +614,7 @@ def test_the_sweep_table_shows_the_log_status_beside_a_short_error(tmp_path: Pat
     write_rows(point.log_path, 5)
     with h5py.File(point.log_path, "r+") as f:
         f["status"].attrs["status"] = "interrupted"
+        seal_attrs(f)  # as the run would have closed it
     dask = "the worker running this point died (" + "x" * 400 + ")"
     outcome = sweep.PointOutcome(point, error=dask)
     table = sweep.read_table(plan, [outcome])

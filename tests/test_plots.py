@@ -17,6 +17,7 @@ from balancectl.analysis import plots
 from balancectl.cli import app
 from balancectl.errors import BalancectlError
 from balancectl.log import RunLog
+from balancectl.log.checksum import seal_attrs
 from balancectl.runner import run
 from balancectl.scenario import load_scenario
 
@@ -257,12 +258,14 @@ def test_ramv_panels_appear_when_the_signals_exist_under_any_accepted_spelling(t
         for key, data in spelled.items():
             assert data.shape[0] == T
             f.create_dataset(key, data=data)
+        seal_attrs(f)  # as a writer of these signals would have closed it
     with RunLog(copy) as log:
         assert log.attrs["controller"] == "momentum"
         assert "ramv" not in plots.figures(log, only=["ramv"])
         assert "l_crb" not in plots.RunData(log).controller_keys
     with h5py.File(copy, "a") as f:
         f.attrs["controller"] = "ramv"
+        seal_attrs(f)
     with RunLog(copy) as log:
         data = plots.RunData(log)
         expected = {
@@ -319,6 +322,7 @@ def test_wrench_legend_names_desired_only_when_logged(two_feet, tmp_path):
     with h5py.File(copy, "a") as f:
         for foot in ("left", "right"):
             del f[f"contacts/{foot}/wrench_desired"]
+        seal_attrs(f)  # a log written without them
     fig = _figures(copy)["contact_wrenches"]
     assert not any("desired" in t for t in _legend_texts(fig))
     assert "no desired wrench logged" in fig._suptitle.get_text()

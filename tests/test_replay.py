@@ -18,6 +18,7 @@ import h5py
 import numpy as np
 import pytest
 
+from balancectl.log.checksum import seal_attrs
 from balancectl.viz import replay as viz
 from tests.chromium import Browser, free_port, require_chromium
 
@@ -96,6 +97,7 @@ def test_missing_signal_turns_its_overlay_off(push_log, tmp_path):
     with h5py.File(log, "a") as f:
         del f["com/position_desired"]
         del f["contacts/left/wrench"]
+        seal_attrs(f)  # a log written without them
     tr = viz.load_track(log)
     assert "CoM reference off: the log has no com/position_desired" in tr.notes
     assert "left contact force off: the log has no contacts/left/wrench" in tr.notes

@@ -102,7 +102,10 @@ def _write_and_print(card: Any, json_out: bool, console: Any) -> int:
     from rich.console import Console
     from rich.markup import escape
 
+    from balancectl.report.scorecard_page import write_scorecard_page
+
     card.write()
+    card.written.append(write_scorecard_page(card, Path(card.out_dir) / "scorecard.html"))
     if json_out:
         print(card.written[0].read_text(encoding="utf-8"), end="")
     else:

@@ -6,7 +6,7 @@ controllers on one or both plant engines, and its table.
     suite = load_suite("scenarios/suites/balance.yaml")
     card = run_scorecard(suite, ["classical", "ramv"], engines=["pybullet"], workers=2)
     card.rows[0].status, card.rows[0].com_error_rms
-    card.write()                     # scorecard.json, .csv, .md, .html in card.out_dir
+    card.write()                     # scorecard.json, .csv, .md in card.out_dir
 
 How each trial runs, on one batch engine (:mod:`.engine`) for the whole scorecard:
 
@@ -263,15 +263,13 @@ class Scorecard:
         return "\n".join(lines) + "\n"
 
     def write(self, out_dir: str | os.PathLike[str] | None = None) -> list[Path]:
-        """scorecard.json, scorecard.csv, scorecard.md and scorecard.html."""
-        from balancectl.report.scorecard_page import write_scorecard_page
-
+        """scorecard.json, scorecard.csv and scorecard.md (the HTML page is the report layer's:
+        balancectl/report/scorecard_page.py, written by the command)."""
         out = Path(out_dir or self.out_dir)
         csv_path, json_path = self.table().write(out)
         md = out / "scorecard.md"
         md.write_text(self.markdown(), encoding="utf-8")
-        page = write_scorecard_page(self, out / "scorecard.html")
-        self.written = [json_path, csv_path, md, page]
+        self.written = [json_path, csv_path, md]
         return self.written
 
 
