@@ -25,6 +25,7 @@ name, the first distribution on ``sys.path`` wins.
 from __future__ import annotations
 
 import sys
+from collections.abc import Container
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -205,6 +206,16 @@ def type_literal(settings: type) -> tuple[Any, ...]:
     return get_args(field.annotation)
 
 
+def taken(o: Origin, registered: Container[str], builtin: set[str], what: str) -> bool:
+    """Whether plug-in name ``o.name`` is already ``what`` (a built-in's, which wins, or an
+    earlier plug-in's on ``sys.path``, which wins too); warns once when it is."""
+    if o.name not in registered and o.name not in builtin:
+        return False
+    owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
+    warn(o, f"ignored: {o.name!r} is already {what} ({owner})")
+    return True
+
+
 _ROBOTS: dict[str, Path] | None = None
 
 
@@ -217,9 +228,7 @@ def robot_paths(builtin: set[str]) -> dict[str, Path]:
     _ROBOTS = {}
     for found in entry_points(ROBOTS_GROUP):
         o = found.origin
-        if o.name in _ROBOTS or o.name in builtin:
-            owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
-            warn(o, f"ignored: {o.name!r} is already a robot ({owner})")
+        if taken(o, _ROBOTS, builtin, "a robot"):
             continue
         try:
             obj = found.entry_point.load()
@@ -247,9 +256,7 @@ def discover_engines(builtin: set[str]) -> dict[str, str]:
     engines: dict[str, str] = {}
     for found in entry_points(ENGINES_GROUP):
         o = found.origin
-        if o.name in engines or o.name in builtin:
-            owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
-            warn(o, f"ignored: {o.name!r} is already an engine ({owner})")
+        if taken(o, engines, builtin, "an engine"):
             continue
         ep = found.entry_point
         if not ep.attr or ep.extras:

@@ -168,11 +168,7 @@ def _discover_plugins(builtin: set[str]) -> None:
     import; ``builtin``: the registry's own type names, which plug-ins cannot replace)."""
     for found in plugins.entry_points(plugins.CONTROLLERS_GROUP):
         o = found.origin
-        if (plugins.CONTROLLERS_GROUP, o.name) in plugins.ORIGINS or o.name in builtin:
-            owner = "built-ins win" if o.name in builtin else "the first one on sys.path wins"
-            plugins.warn(
-                o, f"ignored: {o.name!r} is already a registered controller type ({owner})"
-            )
+        if plugins.taken(o, CONTROLLERS, builtin, "a registered controller type"):
             continue
         try:
             obj = found.entry_point.load()

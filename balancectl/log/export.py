@@ -46,10 +46,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-import balancectl
 from balancectl.errors import BalancectlError, LogFormatError, UnknownNameError
 from balancectl.log.reader import RunLog
 from balancectl.outputs import atomic_output, check_writable, write_atomic
+from balancectl.version import __version__
 
 FORMATS = ("rlv", "csv")
 SUFFIXES = {"rlv": ".mat", "csv": ".csv"}
@@ -267,7 +267,7 @@ def export_rlv(
                 result.exported[key] = channel
             mat.char(f, "version", RLV_VERSION)
             mat.finish()
-            f.attrs["balancectl_version"] = balancectl.__version__
+            f.attrs["balancectl_version"] = __version__
             f.attrs["balancectl_source_log"] = str(Path(log_path).resolve())
             f.attrs["balancectl_status"] = log.status
             f.flush()
@@ -343,7 +343,7 @@ def _mat_header() -> bytes:
     stamp = time.strftime("%a %b %d %H:%M:%S %Y", time.gmtime())
     text = (
         f"MATLAB 7.3 MAT-file, Platform: {platform.system()}, Created on: {stamp}"
-        f" HDF5 schema 1.00 . balancectl {balancectl.__version__}"
+        f" HDF5 schema 1.00 . balancectl {__version__}"
     ).encode("ascii", "replace")[:116]
     header = text.ljust(116, b" ") + b"\x00" * 8 + b"\x00\x02" + b"IM"
     return header.ljust(MAT_USERBLOCK, b"\x00")

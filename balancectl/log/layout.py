@@ -19,7 +19,6 @@ from typing import Any
 import h5py
 import numpy as np
 
-import balancectl
 from balancectl.errors import LogFormatError, UnknownNameError
 from balancectl.log import provenance as provenance_module
 from balancectl.log import schema
@@ -27,6 +26,7 @@ from balancectl.log.checksum import seal_static
 from balancectl.log.provenance import Provenance
 from balancectl.log.schema import SignalSpec
 from balancectl.paths import REPO_ROOT
+from balancectl.version import __version__
 
 # SWMR needs the HDF5 1.10 file format at least; a low bound of v110 keeps files readable by
 # HDF5 1.10 and later instead of requiring the newest library.
@@ -311,7 +311,7 @@ def root_attrs(attrs: Mapping[str, AttrValue]) -> dict[str, AttrValue]:
         schema.ATTR_FORMAT: schema.FORMAT,
         schema.ATTR_FORMAT_VERSION: np.int64(schema.FORMAT_VERSION),
         schema.ATTR_CREATED_UTC: datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        schema.ATTR_BALANCECTL_VERSION: balancectl.__version__,
+        schema.ATTR_BALANCECTL_VERSION: __version__,
         schema.ATTR_PYTHON_VERSION: platform.python_version(),
         schema.ATTR_NUMPY_VERSION: np.__version__,
         schema.ATTR_H5PY_VERSION: h5py.__version__,
