@@ -73,6 +73,7 @@ import pinocchio as pin
 import quadprog
 
 from balancectl.controllers.base import Command, ControlContext, Controller, broadcast_gain
+from balancectl.controllers.references import Sample
 from balancectl.errors import BalancectlError
 from balancectl.model.pinocchio_model import GRAVITY, ModelQuantities
 from balancectl.model.rotations import skew
@@ -150,6 +151,7 @@ class TsidProblem:
     a_com_star: np.ndarray  # (3,) xddot^* of the CoM task
     a_contact_star: np.ndarray  # (6k,) a*_k of the contact tasks: J_k dv + Jdot_k v = a*_k
     a_foot_star: dict[str, np.ndarray]  # swing foot -> (6,) a^* of its task (empty: none)
+    com_ref: Sample  # the tick's CoM reference (p, v, a), evaluated once: the task and the log
 
 
 @dataclass
@@ -228,7 +230,8 @@ class TsidController(Controller):
             a_c.append(-self.kp_c * e - self.kd_c * (foot.J @ nu))  # a*_k of (E2)
         Jc = np.concatenate(Jc_rows)
         A_eq, b_eq = self.equalities(mq, Jc, a_c)
-        H, g, a_com, a_foot = self.cost(t, state, mq)
+        com_ref = self.ctx.references.com(t)
+        H, g, a_com, a_foot = self.cost(t, state, mq, com_ref)
         C, d = self.inequalities(state, mq, Jc)
         return TsidProblem(
             H,
@@ -245,6 +248,7 @@ class TsidController(Controller):
             a_com,
             np.concatenate(a_c),
             a_foot,
+            com_ref,
         )
 
     def equalities(
@@ -268,7 +272,7 @@ class TsidController(Controller):
         return A_eq, b_eq
 
     def cost(
-        self, t: float, state: RobotState, mq: ModelQuantities
+        self, t: float, state: RobotState, mq: ModelQuantities, ref: Sample
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """H, g of 1/2 x^T H x - g^T x = 1/2 sum_i w_i |A_i x - b_i|^2 + eps/2 |x|^2 + const:
         H = sum w_i A_i^T A_i + eps 1, g = sum w_i A_i^T b_i, over the module docstring's tasks
@@ -280,13 +284,13 @@ class TsidController(Controller):
             foot     A = [J 0],      b = a^* - Jdot v, a^* = a^d - K_p e - K_d (J v - v^d)
             force    A = [0 W G_k],  b = W w_ref,k
 
-        Also returns xddot^* and each swing foot's a^* (the tests' task residuals)."""
+        ``ref``: the tick's CoM reference (x^d, xdot^d, xddot^d). Also returns xddot^* and each
+        swing foot's a^* (the tests' task residuals)."""
         s, w, nu = self.settings, self.settings.weights, state.nu
         n, nv, k = self.n, 6 + self.n, len(self.feet)
         nx = nv + 12 * k
         H = np.zeros((nx, nx))
         g = np.zeros(nx)
-        ref = self.ctx.references.com(t)
         a_com = ref.a - self.kp_com * (mq.p_com - ref.p) - self.kd_com * (mq.v_com - ref.v)
         J = mq.J_com
         H[:nv, :nv] += w.com * J.T @ J
@@ -394,7 +398,7 @@ class TsidController(Controller):
         sol = self.solve(problem)
         self.tau_last = sol.tau
         tau = sol.tau + self.tau_compensation(state)  # within the limits: inequalities()
-        ref = self.ctx.references.com(t)
+        ref = problem.com_ref
         signals: dict[str, object] = {
             "com_error": mq.p_com - ref.p,
             "com_acc_residual": mq.J_com @ sol.dv + mq.Jdot_nu_com - problem.a_com_star,
