@@ -51,7 +51,9 @@ setup(
     cmdclass={"build_py": build_py},
     ext_modules=[
         _extension(
-            "balancectl.controllers._momentum_kernel", "balancectl/controllers/_momentum_kernel.c"
+            "balancectl.controllers._momentum_kernel",
+            "balancectl/controllers/_momentum_kernel.c",
+            ("-O3",),
         ),
         _extension("balancectl.sim._state_kernel", "balancectl/sim/_state_kernel.c"),
         # PyBulletPlant's plant I/O through Bullet's client C API (sim/bullet_capi.py)

@@ -72,7 +72,7 @@ def test_robots_above_the_kernels_buffers_take_the_python_path():
     z = np.zeros
     args = [
         np.arange(6, nv, dtype=np.int64), np.eye(nv), z(nv), z((6, nv)), np.eye(3), z(3), z(3), 1,
-        z((6, nv)), z((6, nv)), z(6), z(6), z(3), z(3), z(6), z(n), z(n), z(n), z(n),
+        z((6, nv)), z((6, nv)), z(6), z(6), z((4, 4)), z((4, 4)), z(6), z(n), z(n), z(n), z(n),
         1.0, False, 0.0, z(n), z((n, 6)), z((6, 6)), z(n), z((6, 6)), z(6), z((1, 3)), z(3),
     ]  # fmt: skip
     with pytest.raises(ValueError, match=f"{n} joints: 1 to {k.NMAX} supported"):
@@ -114,7 +114,7 @@ def test_kernel_rejects_bad_arguments(icub):
     z = np.zeros
     args = [
         np.arange(6, nv, dtype=np.int64), np.eye(nv), z(nv), z((6, nv)), np.eye(3), z(3), z(3), 1,
-        z((6, nv)), z((6, nv)), z(6), z(6), z(3), z(3), z(6), z(n), z(n), z(n), z(n),
+        z((6, nv)), z((6, nv)), z(6), z(6), z((4, 4)), z((4, 4)), z(6), z(n), z(n), z(n), z(n),
         1.0, False, 0.0, z(n), z((n, 6)), z((6, 6)), z(n), z((6, 6)), z(6), z((1, 3)), z(3),
     ]  # fmt: skip
     bad_size = list(args)

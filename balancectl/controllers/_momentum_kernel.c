@@ -8,7 +8,7 @@
  * target, qp_rows, qp_check and post (at the end of the file) are the rest of the tick around
  * the QP, for MomentumController._evaluate_fast (the reference: MomentumController._evaluate).
  *
- * core(vidx, M_pin, x, Ag, R, p_com, p_base, k, J0, J1, acc0, acc1, p0, p1, wrench_target,
+ * core(vidx, M_pin, x, Ag, R, p_com, p_base, k, J0, J1, acc0, acc1, T0, T1, wrench_target,
  *      e, de, gp, gd, mass, corrected, reg,                              -- inputs
  *      tau_c, T_f, G, h_u, P, qv, r_feet,                                -- outputs, written
  *      a0)                                                               -- input
@@ -20,7 +20,8 @@
  *   R (3, 3)             R_world_base
  *   J0, J1 (6, nv)       sole Jacobians, LOCAL_WORLD_ALIGNED (J1 unused when k = 1)
  *   acc0, acc1 (6,)      their classical accelerations at Pinocchio's acceleration 0
- *   p0, p1 (3,)          sole positions [m]
+ *   T0, T1 (4, 4)        sole poses world <- sole (homogeneous): only the position p_sole
+ *                        [m], T[0:3, 3], is read
  *   wrench_target (6,)   Hdot* + m g e_3 (eq. 10 / 16c)
  *   e, de (n,)           q_j - q_j^d and qdot_j - qdot_j^d
  *   gp, gd (n,)          classical: K_p^j, K_d^j; corrected: Kbar_p, Kbar_d (eq. 23)
@@ -153,7 +154,7 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     const int nv = (int)(b.view[2].len / 8);
     const int r = 6 * k;
     const Py_ssize_t sizes[NARGS] = {n,  nv * nv, nv, 6 * nv, 9, 3, 3, 0, 6 * nv, 6 * nv,
-                                     6,  6,       3,  3,      6, n, n, n, n,      0,  0,
+                                     6,  6,       16, 16,     6, n, n, n, n,      0,  0,
                                      0,  n,       n * r,      6 * r, n, r * r, r, 3 * k, 3};
     for (int i = 1; i < NARGS; i++) {
         if (i == 2 || i == 7 || (i >= 19 && i <= 21)) continue;
@@ -170,7 +171,7 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     const double *R = b.view[4].buf, *p_com = b.view[5].buf, *p_base = b.view[6].buf;
     const double *Jf[KMAX] = {b.view[8].buf, b.view[9].buf};
     const double *accf[KMAX] = {b.view[10].buf, b.view[11].buf};
-    const double *pf[KMAX] = {b.view[12].buf, b.view[13].buf};
+    const double *Tsole[KMAX] = {b.view[12].buf, b.view[13].buf}; /* p_sole = T[0:3, 3] */
     const double *wt = b.view[14].buf, *e = b.view[15].buf, *de = b.view[16].buf;
     const double *gp = b.view[17].buf, *gd = b.view[18].buf;
     double *tau_c = b.view[22].buf, *T_f = b.view[23].buf, *G = b.view[24].buf;
@@ -253,7 +254,8 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     }
     double Jbar[RMAX][NMAX], a_drift[RMAX];
     for (int f = 0; f < k; f++) {
-        double fx = pf[f][0] - p_com[0], fy = pf[f][1] - p_com[1], fz = pf[f][2] - p_com[2];
+        const double *T = Tsole[f];
+        double fx = T[3] - p_com[0], fy = T[7] - p_com[1], fz = T[11] - p_com[2];
         r_feet[3 * f] = fx;
         r_feet[3 * f + 1] = fy;
         r_feet[3 * f + 2] = fz;

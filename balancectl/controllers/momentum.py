@@ -438,7 +438,7 @@ class MomentumController(Controller):
             return WrenchSolution(f, QPStatus.NOT_USED, 0.0, 0.0, -np.inf)
         R_T = self._R_T_blkdiag
         for i, side in enumerate(self.feet):
-            RT = mq.feet[side].R.T if raw is None else raw.R_T[side]
+            RT = mq.feet[side].R.T if raw is None else raw.T_sole[side][:3, :3].T
             R_T[6 * i : 6 * i + 3, 6 * i : 6 * i + 3] = RT
             R_T[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6] = RT
         C = self._builder.contact_rows  # the contact rows, written in place

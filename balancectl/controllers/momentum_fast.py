@@ -141,8 +141,8 @@ def core_kernel(
     else:
         T_f, G = b.torque_rows, b.momentum_rows
     tau_c, h_u, r_feet = np.empty(n), np.empty(n), np.empty((k, 3))
-    J0, acc0, p0 = raw.feet[self.feet[0]]
-    J1, acc1, p1 = raw.feet[self.feet[-1]]
+    J0, acc0 = raw.feet[self.feet[0]]
+    J1, acc1 = raw.feet[self.feet[-1]]
     gp, gd = self._postural_gains()
     paper = self.postural == "paper"
     if self.postural == "authors_matlab":
@@ -164,8 +164,8 @@ def core_kernel(
         J1,
         acc0,
         acc1,
-        p0,
-        p1,
+        raw.T_sole[self.feet[0]],
+        raw.T_sole[self.feet[-1]],
         wrench_target,
         e,
         de,

@@ -37,9 +37,9 @@ class MomentumRaw(NamedTuple):
     R: np.ndarray  # (3, 3) R_world_base
     p_com: np.ndarray  # (3,)
     p_base: np.ndarray  # (3,)
-    feet: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]  # side -> (J_lwa, acc at 0, p)
-    R_T: dict[str, np.ndarray]  # side -> (3, 3) R_world_sole^T
-    T_sole: dict[str, np.ndarray]  # side -> (4, 4) the sole's homogeneous pose (world <- sole)
+    feet: dict[str, tuple[np.ndarray, np.ndarray]]  # side -> (J_lwa, acc at 0)
+    # side -> (4, 4) the sole's homogeneous pose (world <- sole): R_world_sole and p_sole
+    T_sole: dict[str, np.ndarray]
     a0: np.ndarray  # (3,) the nonzero part of Pinocchio's acceleration S_dot nu at nu_dot = 0
 
 
@@ -47,41 +47,36 @@ def compute_momentum_raw(pm: PinocchioModel, mq: ModelQuantities) -> None:
     """:class:`MomentumRaw`, and p_com and H = A nu (= Ag v) with it, in one pass: one
     computeAllTerms (M, h, Ag, the joint Jacobians, the CoM) at Pinocchio's acceleration 0;
     the kernel adds the S_dot nu terms (h_pin + M_pin a0, J_dot nu = acc + J a0). Every array
-    is a copy (the group is cached on ``mq``; views of ``pin.Data`` would change under it)."""
+    taken from ``pin.Data`` is a copy (the group is cached on ``mq``; views of ``pin.Data`` would
+    change under it); a0 is a view of ``mq``'s own array. As few Python-level calls as the
+    kernel allows (each costs ~1 us inside the control loop): the sole's pose is passed whole."""
     model, data = pm.model, pm.data
     q, v = mq._q, mq._v
     pin.computeAllTerms(model, data, q, v)
-    feet, R_T, T_sole = {}, {}, {}
+    feet, T_sole = {}, {}
     for side, fid in pm.sole_frame_ids.items():
-        T = pin.updateFramePlacement(model, data, fid).homogeneous  # (a copy)
+        T_sole[side] = pin.updateFramePlacement(model, data, fid).homogeneous  # (a copy)
         # .vector is a view into the Motion that owns it (no reference kept): copy it while
         # `acc` holds the Motion (a temporary's .vector was measured to change under us)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
-        feet[side] = (
-            pin.getFrameJacobian(model, data, fid, _LWA),
-            acc.vector.copy(),
-            T[:3, 3].copy(),
-        )
-        R_T[side] = T[:3, :3].T
-        T_sole[side] = T
+        feet[side] = (pin.getFrameJacobian(model, data, fid, _LWA), acc.vector.copy())
     p_com = data.com[0].copy()
     Ag = np.ascontiguousarray(data.Ag)  # Eigen's column-major storage: a C-ordered copy
     H = np.empty(6)
     _momentum_kernel.matvec(Ag, v, H)
-    raw = MomentumRaw(
+    state = mq.state
+    mq.__dict__["momentum_raw"] = MomentumRaw(
         pm._vidx64,
         np.ascontiguousarray(data.M),  # a C-ordered copy; the kernel reads its upper triangle,
         data.nle.copy(),  # the one Pinocchio's C++ writes
         Ag,
-        mq.state.R_world_base,
+        state.R_world_base,
         p_com,
-        mq.state.p_base,
+        state.p_base,
         feet,
-        R_T,
         T_sole,
-        mq._a0[:3].copy(),
+        mq._a0[:3],
     )
-    mq.__dict__["momentum_raw"] = raw
     # p_com and H as computed first (_kinematics, _centroidal have them too, rounded otherwise):
     # a quantity of ModelQuantities never changes once read
     mq.__dict__.setdefault("p_com", p_com)
