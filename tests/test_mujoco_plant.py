@@ -363,3 +363,62 @@ def test_render_says_which_renderer_drew(tmp_path):
     assert pb.renderer == "pybullet" and pb.frames == 2
     auto = render_log(log, tmp_path / "auto.gif", fps=10.0, size=(64, 48))
     assert auto.renderer == ("pybullet" if MuJoCoScene.available() else "mujoco")
+
+
+_STATE_FIELDS = ("p_base", "quat_world_base", "R_world_base", "v_base", "omega_base", "q_j", "dq_j")
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in divide:RuntimeWarning")
+def test_c_state_read_equals_the_python_path(icub, rng):
+    """read_state's C conversion (_state_kernel.mujoco_state) gives its Python reference's bits on
+    random qpos / qvel (the quaternion not unit), a state of fresh arrays each call; a non-finite
+    or zero quaternion takes the reference path (NaNs as numpy makes them)."""
+    from balancectl.sim import mujoco_plant as module
+
+    assert module._state_kernel is not None  # CI builds the extension
+    p = MuJoCoPlant(icub, PlantOptions(ground=False))
+    try:
+        assert p.kernel_name == "c"
+        assert MuJoCoPlant(icub, PlantOptions(ground=False), kernel=False).kernel_name == "python"
+        for trial in range(20):
+            p.reset(random_state(icub, rng, velocity=2.0, spread=0.5))
+            p.d.qpos[3:7] *= 0.5 + rng.random()  # MuJoCo's quaternion drifts from unit length
+            c, py = p.read_state(), p._read_state_python()
+            for name in _STATE_FIELDS:
+                a, b = getattr(c, name), getattr(py, name)
+                assert a.shape == b.shape and a.tobytes() == b.tobytes(), (trial, name)
+            again = p.read_state()
+            assert not np.shares_memory(again.q_j, c.q_j)  # a state the caller keeps stays
+        for bad in (np.nan, np.inf):
+            p.d.qvel[p.idx_v[2]] = bad
+            c, py = p.read_state(), p._read_state_python()
+            for name in _STATE_FIELDS:
+                np.testing.assert_array_equal(getattr(c, name), getattr(py, name))
+        p.d.qvel[:] = 0.0
+        p.d.qpos[3:7] = 0.0  # a zero quaternion: the reference path's NaN rotation
+        c, py = p.read_state(), p._read_state_python()
+        np.testing.assert_array_equal(c.omega_base, py.omega_base)
+        assert np.isnan(c.omega_base).all()
+    finally:
+        p.close()
+
+
+def test_c_state_read_rejects_bad_arguments(icub):
+    """Wrong sizes, dtypes or addresses raise (never a read past a buffer)."""
+    from balancectl.sim import _state_kernel as k
+
+    n = icub.n
+    qpos, qvel, out = np.zeros(7 + n), np.zeros(6 + n), np.zeros(25 + 2 * n)
+    iq, iv = np.arange(7, 7 + n, dtype=np.int64), np.arange(6, 6 + n, dtype=np.int64)
+    qpos[3] = 1.0
+    assert k.mujoco_state(qpos, qvel, 0, 0, iq, iv, out)
+    with pytest.raises(ValueError, match="sizes"):
+        k.mujoco_state(qpos, qvel, 0, 0, iq, iv, out[:-1])
+    with pytest.raises(ValueError, match="sizes"):
+        k.mujoco_state(qpos, qvel, 1 + n, 0, iq, iv, out)
+    with pytest.raises(ValueError, match="out of range"):
+        k.mujoco_state(qpos, qvel, 0, 0, iq + 1, iv, out)
+    with pytest.raises(TypeError, match="int64"):
+        k.mujoco_state(qpos, qvel, 0, 0, iq.astype(float), iv, out)
+    with pytest.raises(TypeError, match="7 arguments"):
+        k.mujoco_state(qpos, qvel, 0, 0, iq, iv)

@@ -13,6 +13,16 @@
  *   v_base (3), omega_base (3), q_j (n), dq_j (n)].
  *   Returns False (out unspecified) when a value is not finite or the quaternion is zero: the
  *   caller then takes the numpy path, which propagates NaN as numpy does.
+ *
+ * mujoco_state(qpos, qvel, qa, va, idx_q, idx_v, out) -> bool
+ *   MuJoCoPlant.read_state's conversion (its reference: MuJoCoPlant._read_state_python, which
+ *   tests/test_mujoco_plant.py checks this against, bit for bit): qpos, qvel float64, MjData's
+ *   own arrays; qa, va the free joint's addresses in them; idx_q, idx_v (n,) int64 the joints'
+ *   addresses; out (25 + 2n,) as for state(), but for omega_B: quat = unit(qpos[qa+3:qa+7] as
+ *   xyzw), R its rows; out[19:22] is left as it was, for the caller's numpy R @ qvel[va+3:va+6]
+ *   (the reference's product: BLAS sums in its own order, measured to differ from the plain sum
+ *   in the last bit). Returns False (out unspecified) for a non-finite value in qpos/qvel's used entries or a zero
+ *   quaternion: the caller takes the Python path.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -104,6 +114,76 @@ fail:
     return result;
 }
 
+static PyObject *mujoco_state(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "mujoco_state() takes 7 arguments");
+        return NULL;
+    }
+    const Py_ssize_t qa = PyLong_AsSsize_t(args[2]), va = PyLong_AsSsize_t(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer v[5];
+    PyObject *const bufs[5] = {args[0], args[1], args[4], args[5], args[6]};
+    int got = 0;
+    PyObject *result = NULL;
+    for (; got < 5; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (got == 4 ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(bufs[got], &v[got], flags) != 0) goto done;
+        const char *fmt = v[got].format ? v[got].format : "B";
+        int ok = (got == 2 || got == 3) ? (native_format(fmt, 'q') || native_format(fmt, 'l'))
+                                        : native_format(fmt, 'd');
+        if (!ok || v[got].itemsize != 8) {
+            got++;
+            PyErr_SetString(PyExc_TypeError,
+                            "mujoco_state: float64 qpos, qvel, out and int64 idx_q, idx_v expected");
+            goto done;
+        }
+    }
+    const Py_ssize_t nq = v[0].len / 8, nv = v[1].len / 8, n = v[2].len / 8;
+    if (v[3].len != v[2].len || v[4].len != (25 + 2 * n) * 8 || qa < 0 || qa + 7 > nq || va < 0 ||
+        va + 6 > nv) {
+        PyErr_SetString(PyExc_ValueError, "mujoco_state: inconsistent sizes or addresses");
+        goto done;
+    }
+    const double *qpos = v[0].buf, *qvel = v[1].buf;
+    const long long *iq = v[2].buf, *iv = v[3].buf;
+    double *out = v[4].buf;
+    for (Py_ssize_t i = 0; i < n; i++)
+        if (iq[i] < 0 || iq[i] >= nq || iv[i] < 0 || iv[i] >= nv) {
+            PyErr_SetString(PyExc_ValueError, "mujoco_state: a joint address out of range");
+            goto done;
+        }
+    int finite = 1;
+    for (int i = 0; i < 7; i++) finite &= isfinite(qpos[qa + i]) != 0;
+    for (int i = 0; i < 6; i++) finite &= isfinite(qvel[va + i]) != 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const double q = qpos[iq[i]], dq = qvel[iv[i]];
+        out[25 + i] = q;
+        out[25 + n + i] = dq;
+        finite &= isfinite(q) && isfinite(dq);
+    }
+    /* MuJoCo's quaternion is [w, x, y, z]; balancectl's [x, y, z, w] */
+    double *quat = out + 3, R[3][3];
+    quat[0] = qpos[qa + 4], quat[1] = qpos[qa + 5], quat[2] = qpos[qa + 6], quat[3] = qpos[qa + 3];
+    if (!finite || quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3] == 0.0) {
+        result = Py_False;
+        goto done;
+    }
+    unit(quat);
+    quat_rows(quat, R); /* (normalises once more, as state.quat_rows) */
+    for (int a = 0; a < 3; a++) {
+        out[a] = qpos[qa + a];
+        for (int c = 0; c < 3; c++) out[7 + 3 * a + c] = R[a][c];
+        out[16 + a] = qvel[va + a];
+        out[22 + a] = 0.0; /* padding */
+    }
+    result = Py_True;
+done:
+    Py_XINCREF(result);
+    for (int i = 0; i < got; i++) PyBuffer_Release(&v[i]);
+    return result;
+}
+
 /* Two float64 C-contiguous buffers of one size (both held on success, none on failure). */
 static int get_pair(PyObject *a, PyObject *b, Py_buffer *va, Py_buffer *vb, const char *what) {
     const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
@@ -173,13 +253,15 @@ static PyObject *scan(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
 static PyMethodDef methods[] = {
     {"scan", (PyCFunction)(void (*)(void))scan, METH_FASTCALL,
      "The runner's stop checks: (finite, max |tau|/tau_max, |q_j - q_d|) (see the source)."},
+    {"mujoco_state", (PyCFunction)(void (*)(void))mujoco_state, METH_FASTCALL,
+     "MuJoCo's qpos, qvel -> balancectl's state (see the source)."},
     {"state", (PyCFunction)(void (*)(void))state, METH_FASTCALL,
      "PyBullet's base (inertial frame) and joint states -> balancectl's state (see the source)."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_state_kernel", "C path of balancectl.sim.pybullet_plant.PyBulletPlant.read_state.", -1,
+    PyModuleDef_HEAD_INIT, "_state_kernel", "C paths of PyBulletPlant.read_state, MuJoCoPlant.read_state and the stop checks.", -1,
     methods, NULL, NULL, NULL, NULL,
 };
 

@@ -54,6 +54,11 @@ from balancectl.model.rotations import rpy_to_matrix  # noqa: E402
 from balancectl.model.state import RobotState, quat_rows, unit_quat  # noqa: E402
 from balancectl.sim.plant import FootContact, Plant, PlantError, PlantOptions  # noqa: E402
 
+try:  # read_state's conversion in C (setup.py builds it; _read_state_python is the reference)
+    from balancectl.sim import _state_kernel
+except ImportError:  # pragma: no cover - a source tree without the built extension
+    _state_kernel = None  # type: ignore[assignment]
+
 # Contact and constraint softness. MuJoCo's constraints are soft by design: each one is a
 # mass-spring-damper with time constant timeconst and damping ratio dampratio (solref), and an
 # impedance d in (0, 1) (solimp: the fraction of the constraint force that is "rigid"). PyBullet's
@@ -91,7 +96,11 @@ class MuJoCoPlant(Plant):
 
     engine = "mujoco"
 
-    def __init__(self, robot: Robot, options: PlantOptions | None = None) -> None:
+    def __init__(
+        self, robot: Robot, options: PlantOptions | None = None, kernel: bool = True
+    ) -> None:
+        """``kernel``: read_state's conversion in C (balancectl/sim/_state_kernel.c) when built;
+        False takes its Python reference (:meth:`_read_state_python`)."""
         options = PlantOptions() if options is None else options
         super().__init__(robot, options)
         c = options.contact
@@ -189,6 +198,18 @@ class MuJoCoPlant(Plant):
         self._body_name = {i: name for name, i in self.body_index.items()}
         self._geom_body = m.geom_bodyid.tolist()
         self._kinematics_current = False  # d.xpos/xmat/xipos are those of d.qpos
+        # MjData's arrays, viewed once (each attribute access builds a new view, ~1 us in the
+        # loop): MjData never reallocates them
+        self._qpos, self._qvel, self._qfrc = self.d.qpos, self.d.qvel, self.d.qfrc_applied
+        self._idx_q64 = np.ascontiguousarray(self.idx_q, dtype=np.int64)
+        self._idx_v64 = np.ascontiguousarray(self.idx_v, dtype=np.int64)
+        self._omega_body = self._qvel[self._va + 3 : self._va + 6]  # the free joint's, body axes
+        self._state_kernel = _state_kernel if kernel else None
+
+    @property
+    def kernel_name(self) -> str:
+        """read_state's path: ``c`` (balancectl/sim/_state_kernel.c) or ``python``."""
+        return "c" if self._state_kernel is not None else "python"
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, s: RobotState) -> None:
@@ -207,8 +228,26 @@ class MuJoCoPlant(Plant):
         self._contacts = None
 
     def read_state(self) -> RobotState:
-        """The state in balancectl's conventions: omega_B = R qvel[3:6] (body -> world axes)."""
-        qpos, qvel, qa, va = self.d.qpos, self.d.qvel, self._qa, self._va
+        """The state in balancectl's conventions: omega_B = R qvel[3:6] (body -> world axes); in C
+        (_state_kernel.mujoco_state, the same bits as :meth:`_read_state_python`) when built."""
+        k = self._state_kernel
+        if k is not None:
+            n = len(self._idx_q64)
+            buf = np.empty(25 + 2 * n)
+            qpos, qvel, iq, iv = self._qpos, self._qvel, self._idx_q64, self._idx_v64
+            if k.mujoco_state(qpos, qvel, self._qa, self._va, iq, iv, buf):
+                s = RobotState.__new__(RobotState)  # views of one fresh buffer (layout: the C)
+                s.p_base, s.quat_world_base = buf[0:3], buf[3:7]
+                s.R_world_base = buf[7:16].reshape(3, 3)
+                s.v_base, s.omega_base = buf[16:19], buf[19:22]
+                s.q_j, s.dq_j = buf[25 : 25 + n], buf[25 + n :]
+                np.matmul(s.R_world_base, self._omega_body, out=s.omega_base)  # numpy's bits
+                return s
+        return self._read_state_python()
+
+    def _read_state_python(self) -> RobotState:
+        """read_state's reference path (and the path of a non-finite state)."""
+        qpos, qvel, qa, va = self._qpos, self._qvel, self._qa, self._va
         w, x, y, z = qpos[qa + 3 : qa + 7].tolist()
         if not math.isfinite(w + x + y + z) or w * w + x * x + y * y + z * z == 0.0:
             return RobotState(  # the plain path: NaNs stay NaNs for the runner's stop check
@@ -234,10 +273,10 @@ class MuJoCoPlant(Plant):
     # -- inputs ------------------------------------------------------------------------------
     def apply_torques(self, tau: np.ndarray) -> None:
         """Joint torques as MuJoCo's qfrc_applied (held until changed, as PyBullet's motors)."""
-        self.d.qfrc_applied[self.idx_v] = tau
+        self._qfrc[self.idx_v] = tau
 
     def applied_torques(self) -> np.ndarray:
-        return self.d.qfrc_applied[self.idx_v]
+        return self._qfrc[self.idx_v]
 
     def apply_wrench(self, link: str, force: np.ndarray, point_in_link: np.ndarray) -> None:
         """``xfrc_applied`` of the link's body: MuJoCo takes a world force and torque at the body's
@@ -378,12 +417,8 @@ class MuJoCoPlant(Plant):
         con = d.contact
         bodyid, names = self._geom_body, self._body_name
         out = set()
-        for g1, g2, adr in zip(
-            con.geom1[:n].tolist(),
-            con.geom2[:n].tolist(),
-            con.efc_address[:n].tolist(),
-            strict=True,
-        ):
+        # the (geom1, geom2) pairs in one array (con.geom): fewer views than geom1 and geom2
+        for (g1, g2), adr in zip(con.geom[:n].tolist(), con.efc_address[:n].tolist(), strict=True):
             if adr >= 0 and (g1 == floor or g2 == floor):
                 out.add(names[bodyid[g2 if g1 == floor else g1]])
         return out
