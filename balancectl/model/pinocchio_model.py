@@ -300,13 +300,28 @@ class PinocchioModel:
     # -- coordinates -------------------------------------------------------------------------
     def to_pinocchio(self, s: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of Pinocchio's free-flyer model for a balancectl state."""
-        if self._tree_order is None:
-            return self._to_pinocchio_indexed(s)
+        q, v, _ = self._coordinates(s)
+        return q, v
+
+    def _coordinates(self, s: RobotState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, v, a0): :meth:`to_pinocchio` and Pinocchio's acceleration a0 = S_dot nu at
+        nu_dot = 0 (:meth:`compute`), from one reading of the base's rotation and velocities."""
         # v[:6] = blkdiag(R^T, R^T) [v_B; omega_B] on Python floats: each component is the sum
         # R[0, i] x + R[1, i] y + R[2, i] z in that order, the bits of numpy's R^T @ x.
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = s.R_world_base.tolist()
         vx, vy, vz = s.v_base.tolist()
         wx, wy, wz = s.omega_base.tolist()
+        # nu_dot_pin = S nu_dot + S_dot nu; with nu_dot = 0 the Pinocchio acceleration is S_dot nu:
+        # a0[:3] = -R^T (omega x v_B), on Python floats (the bits of numpy's product, as above).
+        cx, cy, cz = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx
+        a0 = self._zero_v.copy()
+        a0[:3] = (
+            -r00 * cx + -r10 * cy + -r20 * cz,
+            -r01 * cx + -r11 * cy + -r21 * cz,
+            -r02 * cx + -r12 * cy + -r22 * cz,
+        )
+        if self._tree_order is None:
+            return (*self._to_pinocchio_indexed(s), a0)
         q = np.concatenate((s.p_base, s.quat_world_base, s.q_j.take(self._tree_order)))
         v = np.concatenate(
             (
@@ -321,7 +336,7 @@ class PinocchioModel:
                 s.dq_j.take(self._tree_order),
             )
         )
-        return q, v
+        return q, v, a0
 
     def _to_pinocchio_indexed(self, s: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`to_pinocchio` for any joint layout."""
@@ -368,19 +383,7 @@ class PinocchioModel:
     # -- the per-tick computation ------------------------------------------------------------
     def compute(self, s: RobotState) -> ModelQuantities:
         """:class:`ModelQuantities` at the state ``s`` (each quantity computed on first access)."""
-        q, v = self.to_pinocchio(s)
-        # nu_dot_pin = S nu_dot + S_dot nu; with nu_dot = 0 the Pinocchio acceleration is S_dot nu:
-        # a0[:3] = -R^T (omega x v_B), on Python floats (the bits of numpy's product, as above).
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = s.R_world_base.tolist()
-        wx, wy, wz = s.omega_base.tolist()
-        vx, vy, vz = s.v_base.tolist()
-        cx, cy, cz = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx
-        a0 = self._zero_v.copy()
-        a0[:3] = (
-            -r00 * cx + -r10 * cy + -r20 * cz,
-            -r01 * cx + -r11 * cy + -r21 * cz,
-            -r02 * cx + -r12 * cy + -r22 * cz,
-        )
+        q, v, a0 = self._coordinates(s)
         return ModelQuantities(self, s, q, v, a0)
 
     # The groups of ModelQuantities (_GROUPS). Products with S stay dense (BLAS orders their sums
