@@ -201,6 +201,7 @@ class MuJoCoPlant(Plant):
         # MjData's arrays, viewed once (each attribute access builds a new view, ~1 us in the
         # loop): MjData never reallocates them
         self._qpos, self._qvel, self._qfrc = self.d.qpos, self.d.qvel, self.d.qfrc_applied
+        self._xpos, self._xmat = self.d.xpos, self.d.xmat
         self._idx_q64 = np.ascontiguousarray(self.idx_q, dtype=np.int64)
         self._idx_v64 = np.ascontiguousarray(self.idx_v, dtype=np.int64)
         self._omega_body = self._qvel[self._va + 3 : self._va + 6]  # the free joint's, body axes
@@ -353,7 +354,8 @@ class MuJoCoPlant(Plant):
         con = d.contact
         g1s, g2s = con.geom1[:n].tolist(), con.geom2[:n].tolist()
         adrs, dims = con.efc_address[:n].tolist(), con.dim[:n].tolist()
-        efc = d.efc_force
+        # each MjData / contact array read once, as Python floats (a view per access otherwise)
+        efc, frames, points = d.efc_force.tolist(), con.frame[:n].tolist(), con.pos[:n].tolist()
         bodyid = self._geom_body
         for i in range(n):
             g1, g2, adr = g1s[i], g2s[i], adrs[i]
@@ -361,8 +363,8 @@ class MuJoCoPlant(Plant):
                 continue
             robot_geom, sign = (g2, 1.0) if g1 == floor else (g1, -1.0)
             dim = dims[i]
-            f = efc[adr : adr + dim].tolist() + [0.0] * (6 - dim)
-            n0, n1, n2, t0, t1, t2, u0, u1, u2 = con.frame[i].tolist()
+            f = efc[adr : adr + dim] + [0.0] * (6 - dim)
+            n0, n1, n2, t0, t1, t2, u0, u1, u2 = frames[i]
             a, b, c = sign * f[0], sign * f[1], sign * f[2]
             e, g, h = sign * f[3], sign * f[4], sign * f[5]
             wrench = (
@@ -373,7 +375,7 @@ class MuJoCoPlant(Plant):
                 e * n1 + g * t1 + h * u1,
                 e * n2 + g * t2 + h * u2,
             )
-            out.append((bodyid[robot_geom], tuple(con.pos[i].tolist()), wrench))
+            out.append((bodyid[robot_geom], tuple(points[i]), wrench))
         return out
 
     _contacts: list[tuple[int, tuple[float, ...], tuple[float, ...]]] | None = None
@@ -437,7 +439,7 @@ class MuJoCoPlant(Plant):
         """World pose of the link's body frame (= its URDF frame: the import keeps link frames)."""
         b = self._body(link)
         self._kinematics()
-        return self.d.xpos[b].copy(), self.d.xmat[b].reshape(3, 3).copy()
+        return self._xpos[b].copy(), self._xmat[b].reshape(3, 3).copy()
 
     # -- the engine's own view of the robot (sim/agreement.py) -------------------------------
     def mass_and_com(self) -> tuple[float, np.ndarray]:
