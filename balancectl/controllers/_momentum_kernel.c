@@ -239,8 +239,11 @@ static PyObject *core(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         }
     }
     static __thread double Mb[NMAX * NMAX], L[NMAX * NMAX];
+    /* the Cholesky below reads the lower triangle and the diagonal only; the upper one is formed
+     * for eq. (23) (corrected), which multiplies by the whole M_bar_j (each entry by the same
+     * formula either way: the same bits) */
     for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++) {
+        for (int j = 0; j < (corrected ? n : i + 1); j++) {
             long long p = vidx[i], q = vidx[j];
             double s = p <= q ? M_pin[p * nv + q] : M_pin[q * nv + p];
             for (int a = 0; a < 6; a++) s -= A_j[a][i] * MbinvA[a][j];
