@@ -429,3 +429,28 @@ def test_a_value_that_is_not_a_number_names_the_signal(tmp_path: Path) -> None:
     w.close("completed")
     with pytest.raises(BalancectlError, match="the log is closed"):
         w.append(1e-3, standard_row(1))
+
+
+def test_first_row_reuses_the_header_image_with_the_same_content(tmp_path: Path) -> None:
+    """The first row builds the file from the header's image (written by __init__, the same
+    static content and status): the log is the one that writing the static content again gives,
+    every dataset, attribute and checksum (benchmarks/compare_logs.py), and RunLog verifies it."""
+    from benchmarks.compare_logs import compare
+
+    paths = [tmp_path / "reused.h5", tmp_path / "written.h5"]
+    for path in paths:
+        w = make_writer(path, block_rows=50)
+        assert w._header is not None and w._header[:2] == (
+            schema.RunStatus.INTERRUPTED.value,
+            schema.REASON_NO_FINAL_STATUS,
+        )
+        if path.name == "written.h5":
+            w._header = None  # the static content written anew at the first row
+        for i in range(120):
+            w.append(i * 1e-3, standard_row(i))
+        w.set_metrics({"n_ticks": 120})
+        w.close("completed")
+    assert compare(str(paths[1]), str(paths[0])) == []
+    for path in paths:
+        with RunLog(path) as log:
+            assert log.status == "completed" and len(log["time"]) == 120

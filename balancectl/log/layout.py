@@ -125,6 +125,19 @@ def memory_file(name: str | Path) -> h5py.File:
     return h5py.File(f"{name}", "w", driver="core", backing_store=False, libver=LIBVER)
 
 
+_LIBVER_BOUNDS = {"v110": h5py.h5f.LIBVER_V110, "latest": h5py.h5f.LIBVER_LATEST}
+
+
+def memory_file_from(name: str | Path, image: bytes) -> h5py.File:
+    """:func:`memory_file` holding a copy of the file image ``image`` (``get_file_image`` of
+    one), open for writing: what was written into that file, without writing it again."""
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_libver_bounds(*(_LIBVER_BOUNDS[v] for v in LIBVER))  # as memory_file's
+    fapl.set_fapl_core(backing_store=False)
+    fapl.set_file_image(image)
+    return h5py.File(h5py.h5f.open(f"{name}".encode(), h5py.h5f.ACC_RDWR, fapl=fapl))
+
+
 def series_filters(compression: str, fletcher32: bool) -> dict[str, Any]:
     """The filters of every time series: shuffle, ``compression``, then Fletcher-32 (HDF5 checks
     each chunk's stored bytes when it reads the chunk, so a changed byte is an error ("damaged

@@ -90,6 +90,7 @@ writes, the one-line errors, an abandoned handle), ``checksum.py`` (the seals) a
 from __future__ import annotations
 
 import errno
+import math
 import os
 import time
 from collections.abc import Mapping, Sequence
@@ -120,6 +121,7 @@ from balancectl.log.layout import (
     create_series,
     git_commit,
     memory_file,
+    memory_file_from,
     series_filters,
     series_layout,
 )
@@ -180,6 +182,7 @@ class LogWriter:
             provenance=provenance,
         )
         self._metrics: dict[str, AttrValue] = {}
+        self._header: tuple[str, str, bytes] | None = None  # see _write_static_file
         self._init_state(block_rows)
         # One writer per path for the whole run (claim.py); a caller (the runner) may hold it.
         self._claim = claim if claim is not None else OutputClaim(self.path)
@@ -456,6 +459,9 @@ class LogWriter:
             image = mem.id.get_file_image()
         self._write_part(image, "the log's header")
         os.replace(self._part, self.path)
+        if not final and metrics is None and math.isnan(self._t_end):
+            # the header the first row starts from (_start_series), kept with what it says
+            self._header = (status, reason, image)
 
     def _write_part(self, image: bytes, what: str) -> None:
         """``image`` to ``<path>.part``, synced; LogWriteError (the part removed) on failure."""
@@ -484,10 +490,15 @@ class LogWriter:
         layout = [series_layout(self.path, self._static, key, v) for key, v in signals.items()]
         # Built in memory, written to .part by plain Python I/O, opened, SWMR on, renamed: a
         # full disk fails a Python write (a clean OSError), never HDF5's own flush or close.
-        with memory_file(f"{self._part}.memory") as mem:
-            self._static.write(
-                mem, RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS, self._t_end
-            )
+        status, reason = RunStatus.INTERRUPTED.value, schema.REASON_NO_FINAL_STATUS
+        header = self._header
+        # the static content as the header file has it (the same call's bytes, kept by
+        # _write_static_file): opened from its image, not written again (~15 ms of HDF5 calls)
+        reuse = header is not None and header[:2] == (status, reason) and math.isnan(self._t_end)
+        name = f"{self._part}.memory"
+        with memory_file_from(name, header[2]) if reuse and header else memory_file(name) as mem:
+            if not reuse:
+                self._static.write(mem, status, reason, self._t_end)
             filters = series_filters(self._compression, self._fletcher32)
             create_series(mem, layout, self._block_rows, filters)
             mem.flush()
