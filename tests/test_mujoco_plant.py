@@ -422,3 +422,25 @@ def test_c_state_read_rejects_bad_arguments(icub):
         k.mujoco_state(qpos, qvel, 0, 0, iq.astype(float), iv, out)
     with pytest.raises(TypeError, match="7 arguments"):
         k.mujoco_state(qpos, qvel, 0, 0, iq, iv)
+
+
+def test_torques_written_by_the_gather_equal_the_scatter(icub, rng):
+    """apply_torques' gather into qfrc_applied's joint block (the joints fill it in the iCub
+    model) writes what the scatter by idx_v writes; other inputs take the scatter."""
+    p = MuJoCoPlant(icub, PlantOptions(ground=False))
+    try:
+        assert p._torque_order is not None
+        for _ in range(5):
+            tau = rng.normal(size=icub.n)
+            p.apply_torques(tau)
+            fast = p.d.qfrc_applied.copy()
+            p.d.qfrc_applied[:] = 0.0
+            p.d.qfrc_applied[p.idx_v] = tau
+            assert fast.tobytes() == p.d.qfrc_applied.tobytes()
+            np.testing.assert_array_equal(p.applied_torques(), tau)
+        p.apply_torques(np.arange(icub.n))  # integers: the scatter converts them
+        np.testing.assert_array_equal(p.applied_torques(), np.arange(icub.n))
+        with pytest.raises(ValueError):
+            p.apply_torques(np.zeros(icub.n - 1))
+    finally:
+        p.close()

@@ -205,6 +205,12 @@ class MuJoCoPlant(Plant):
         self._idx_q64 = np.ascontiguousarray(self.idx_q, dtype=np.int64)
         self._idx_v64 = np.ascontiguousarray(self.idx_v, dtype=np.int64)
         self._omega_body = self._qvel[self._va + 3 : self._va + 6]  # the free joint's, body axes
+        # the joints' torques: a gather into qfrc_applied's contiguous joint block when the joints
+        # fill it (then qfrc[j0 + k] = tau[order[k]]), a scatter by idx_v otherwise
+        j0, order = 6 + self._va, np.argsort(self.idx_v)
+        block = np.array_equal(self.idx_v[order], np.arange(j0, j0 + cfg.n)) and m.nv == j0 + cfg.n
+        self._torque_order = order if block else None
+        self._qfrc_joints = self._qfrc[j0 : j0 + cfg.n]
         self._state_kernel = _state_kernel if kernel else None
 
     @property
@@ -274,6 +280,11 @@ class MuJoCoPlant(Plant):
     # -- inputs ------------------------------------------------------------------------------
     def apply_torques(self, tau: np.ndarray) -> None:
         """Joint torques as MuJoCo's qfrc_applied (held until changed, as PyBullet's motors)."""
+        order = self._torque_order
+        if order is not None and isinstance(tau, np.ndarray) and tau.dtype == np.float64:
+            if tau.shape == order.shape:  # (anything else: the scatter's own error)
+                np.take(tau, order, out=self._qfrc_joints)
+                return
         self._qfrc[self.idx_v] = tau
 
     def applied_torques(self) -> np.ndarray:
