@@ -40,8 +40,10 @@ def _extension(module: str, source: str, flags: tuple[str, ...] = (), **kw: list
         sources=[source],
         depends=["balancectl/_buffers.h", "balancectl/sim/_state_convert.h"],
         # -ffp-contract=off: no fused multiply-adds anywhere (aarch64, -march=native): each C
-        # path's sums in its Python reference's order, hence its bits where a test expects them
-        extra_compile_args=["-O2", "-ffp-contract=off", *flags],
+        # path's sums in its Python reference's order, hence its bits where a test expects them.
+        # -O3 (Python's own default) vectorises the independent loops only: without -ffast-math
+        # no sum is reordered, so the bits are -O2's (the momentum core: ~21 -> ~16 us a tick)
+        extra_compile_args=["-O3", "-ffp-contract=off", *flags],
         optional=True,
         **kw,
     )
@@ -51,9 +53,7 @@ setup(
     cmdclass={"build_py": build_py},
     ext_modules=[
         _extension(
-            "balancectl.controllers._momentum_kernel",
-            "balancectl/controllers/_momentum_kernel.c",
-            ("-O3",),
+            "balancectl.controllers._momentum_kernel", "balancectl/controllers/_momentum_kernel.c"
         ),
         _extension("balancectl.sim._state_kernel", "balancectl/sim/_state_kernel.c"),
         # PyBulletPlant's plant I/O through Bullet's client C API (sim/bullet_capi.py)

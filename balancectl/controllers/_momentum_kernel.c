@@ -485,8 +485,8 @@ static void releaseall(Py_buffer *v, int nb) {
  *   out[12:18] I_H~
  *   out[18:24] Hdot* = -K_p H~ - K_i I_H~ + [m xddot^d; 0]
  *   out[24:30] Hdot* + m g e_3 (the wrench target of (16c))
- * The operations and their order are evaluate's, elementwise (no contraction: -O2 on x86-64 has no
- * FMA), so the same bits. m is a Python float. */
+ * The operations and their order are evaluate's, elementwise (no contraction: setup.py builds
+ * with -ffp-contract=off, no FMA), so the same bits. m is a Python float. */
 static PyObject *target(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     if (nargs != 11) {
