@@ -444,3 +444,43 @@ def test_torques_written_by_the_gather_equal_the_scatter(icub, rng):
             p.apply_torques(np.zeros(icub.n - 1))
     finally:
         p.close()
+
+
+def _links_scanned(p):
+    """The robot bodies in active contact with the ground, from d.contact by its definition."""
+    d, floor = p.d, p.floor
+    out = set()
+    for i in range(d.ncon):
+        c = d.contact[i]
+        g1, g2 = int(c.geom1), int(c.geom2)
+        if c.efc_address >= 0 and floor in (g1, g2):
+            out.add(p._body_name[p._geom_body[g2 if g1 == floor else g1]])
+    return out
+
+
+def test_ground_contact_links_reuse_only_the_same_contacts(icub):
+    """The stop check's contact links are reused only for byte-identical contacts (geom pairs and
+    constraint rows): after every step of a drop and a kick they equal a scan by definition, the
+    reuse taken most steps and left when the contacts change."""
+    p = MuJoCoPlant(icub, PlantOptions())
+    try:
+        s = icub.standing_state(support="both")
+        s.p_base = s.p_base + np.array([0.0, 0.0, 0.02])  # dropped: the contacts change
+        p.reset(s)
+        p.refresh_contacts()
+        keys, hits = set(), 0
+        for k in range(400):
+            p.apply_torques(np.zeros(icub.n))
+            if 200 <= k < 220:  # a kick lifts the left foot
+                p.apply_wrench(
+                    icub.config.feet["left"].link, np.array([0.0, 0.0, 400.0]), np.zeros(3)
+                )
+            p.step()
+            before = p._last_links
+            assert p.ground_contact_links() == _links_scanned(p), k
+            hits += p._last_links is before and before is not None
+            if p._last_links is not None:
+                keys.add(p._last_links[0])
+        assert len(keys) > 1 and hits > 200  # reused, and left when the contacts changed
+    finally:
+        p.close()

@@ -428,13 +428,22 @@ class MuJoCoPlant(Plant):
         if floor < 0 or n == 0:
             return set()
         con = d.contact
+        pairs, adrs = con.geom[:n], con.efc_address[:n]
+        # the same contacts as at the last scan (geom pairs and constraint rows, byte for byte):
+        # the same links, without the scan
+        key = pairs.tobytes() + adrs.tobytes()
+        last = self._last_links
+        if last is not None and last[0] == key:
+            return set(last[1])
         bodyid, names = self._geom_body, self._body_name
         out = set()
-        # the (geom1, geom2) pairs in one array (con.geom): fewer views than geom1 and geom2
-        for (g1, g2), adr in zip(con.geom[:n].tolist(), con.efc_address[:n].tolist(), strict=True):
+        for (g1, g2), adr in zip(pairs.tolist(), adrs.tolist(), strict=True):
             if adr >= 0 and (g1 == floor or g2 == floor):
                 out.add(names[bodyid[g2 if g1 == floor else g1]])
+        self._last_links = (key, frozenset(out))
         return out
+
+    _last_links: tuple[bytes, frozenset[str]] | None = None
 
     @property
     def link_names(self) -> tuple[str, ...]:
