@@ -363,3 +363,124 @@ def test_render_says_which_renderer_drew(tmp_path):
     assert pb.renderer == "pybullet" and pb.frames == 2
     auto = render_log(log, tmp_path / "auto.gif", fps=10.0, size=(64, 48))
     assert auto.renderer == ("pybullet" if MuJoCoScene.available() else "mujoco")
+
+
+_STATE_FIELDS = ("p_base", "quat_world_base", "R_world_base", "v_base", "omega_base", "q_j", "dq_j")
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in divide:RuntimeWarning")
+def test_c_state_read_equals_the_python_path(icub, rng):
+    """read_state's C conversion (_state_kernel.mujoco_state) gives its Python reference's bits on
+    random qpos / qvel (the quaternion not unit), a state of fresh arrays each call; a non-finite
+    or zero quaternion takes the reference path (NaNs as numpy makes them)."""
+    from balancectl.sim import mujoco_plant as module
+
+    assert module._state_kernel is not None  # CI builds the extension
+    p = MuJoCoPlant(icub, PlantOptions(ground=False))
+    try:
+        assert p.kernel_name == "c"
+        assert MuJoCoPlant(icub, PlantOptions(ground=False), kernel=False).kernel_name == "python"
+        for trial in range(20):
+            p.reset(random_state(icub, rng, velocity=2.0, spread=0.5))
+            p.d.qpos[3:7] *= 0.5 + rng.random()  # MuJoCo's quaternion drifts from unit length
+            c, py = p.read_state(), p._read_state_python()
+            for name in _STATE_FIELDS:
+                a, b = getattr(c, name), getattr(py, name)
+                assert a.shape == b.shape and a.tobytes() == b.tobytes(), (trial, name)
+            again = p.read_state()
+            assert not np.shares_memory(again.q_j, c.q_j)  # a state the caller keeps stays
+        for bad in (np.nan, np.inf):
+            p.d.qvel[p.idx_v[2]] = bad
+            c, py = p.read_state(), p._read_state_python()
+            for name in _STATE_FIELDS:
+                np.testing.assert_array_equal(getattr(c, name), getattr(py, name))
+        p.d.qvel[:] = 0.0
+        p.d.qpos[3:7] = 0.0  # a zero quaternion: the reference path's NaN rotation
+        c, py = p.read_state(), p._read_state_python()
+        np.testing.assert_array_equal(c.omega_base, py.omega_base)
+        assert np.isnan(c.omega_base).all()
+    finally:
+        p.close()
+
+
+def test_c_state_read_rejects_bad_arguments(icub):
+    """Wrong sizes, dtypes or addresses raise (never a read past a buffer)."""
+    from balancectl.sim import _state_kernel as k
+
+    n = icub.n
+    qpos, qvel, out = np.zeros(7 + n), np.zeros(6 + n), np.zeros(25 + 2 * n)
+    iq, iv = np.arange(7, 7 + n, dtype=np.int64), np.arange(6, 6 + n, dtype=np.int64)
+    qpos[3] = 1.0
+    assert k.mujoco_state(qpos, qvel, 0, 0, iq, iv, out)
+    with pytest.raises(ValueError, match="sizes"):
+        k.mujoco_state(qpos, qvel, 0, 0, iq, iv, out[:-1])
+    with pytest.raises(ValueError, match="sizes"):
+        k.mujoco_state(qpos, qvel, 1 + n, 0, iq, iv, out)
+    with pytest.raises(ValueError, match="out of range"):
+        k.mujoco_state(qpos, qvel, 0, 0, iq + 1, iv, out)
+    with pytest.raises(TypeError, match="int64"):
+        k.mujoco_state(qpos, qvel, 0, 0, iq.astype(float), iv, out)
+    with pytest.raises(TypeError, match="7 arguments"):
+        k.mujoco_state(qpos, qvel, 0, 0, iq, iv)
+
+
+def test_torques_written_by_the_gather_equal_the_scatter(icub, rng):
+    """apply_torques' gather into qfrc_applied's joint block (the joints fill it in the iCub
+    model) writes what the scatter by idx_v writes; other inputs take the scatter."""
+    p = MuJoCoPlant(icub, PlantOptions(ground=False))
+    try:
+        assert p._torque_order is not None
+        for _ in range(5):
+            tau = rng.normal(size=icub.n)
+            p.apply_torques(tau)
+            fast = p.d.qfrc_applied.copy()
+            p.d.qfrc_applied[:] = 0.0
+            p.d.qfrc_applied[p.idx_v] = tau
+            assert fast.tobytes() == p.d.qfrc_applied.tobytes()
+            np.testing.assert_array_equal(p.applied_torques(), tau)
+        p.apply_torques(np.arange(icub.n))  # integers: the scatter converts them
+        np.testing.assert_array_equal(p.applied_torques(), np.arange(icub.n))
+        with pytest.raises(ValueError):
+            p.apply_torques(np.zeros(icub.n - 1))
+    finally:
+        p.close()
+
+
+def _links_scanned(p):
+    """The robot bodies in active contact with the ground, from d.contact by its definition."""
+    d, floor = p.d, p.floor
+    out = set()
+    for i in range(d.ncon):
+        c = d.contact[i]
+        g1, g2 = int(c.geom1), int(c.geom2)
+        if c.efc_address >= 0 and floor in (g1, g2):
+            out.add(p._body_name[p._geom_body[g2 if g1 == floor else g1]])
+    return out
+
+
+def test_ground_contact_links_reuse_only_the_same_contacts(icub):
+    """The stop check's contact links are reused only for byte-identical contacts (geom pairs and
+    constraint rows): after every step of a drop and a kick they equal a scan by definition, the
+    reuse taken most steps and left when the contacts change."""
+    p = MuJoCoPlant(icub, PlantOptions())
+    try:
+        s = icub.standing_state(support="both")
+        s.p_base = s.p_base + np.array([0.0, 0.0, 0.02])  # dropped: the contacts change
+        p.reset(s)
+        p.refresh_contacts()
+        keys, hits = set(), 0
+        for k in range(400):
+            p.apply_torques(np.zeros(icub.n))
+            if 200 <= k < 220:  # a kick lifts the left foot
+                p.apply_wrench(
+                    icub.config.feet["left"].link, np.array([0.0, 0.0, 400.0]), np.zeros(3)
+                )
+            p.step()
+            before = p._last_links
+            assert p.ground_contact_links() == _links_scanned(p), k
+            hits += p._last_links is before and before is not None
+            if p._last_links is not None:
+                keys.add(p._last_links[0])
+        assert len(keys) > 1 and hits > 200  # reused, and left when the contacts changed
+    finally:
+        p.close()

@@ -54,6 +54,11 @@ from balancectl.model.rotations import rpy_to_matrix  # noqa: E402
 from balancectl.model.state import RobotState, quat_rows, unit_quat  # noqa: E402
 from balancectl.sim.plant import FootContact, Plant, PlantError, PlantOptions  # noqa: E402
 
+try:  # read_state's conversion in C (setup.py builds it; _read_state_python is the reference)
+    from balancectl.sim import _state_kernel
+except ImportError:  # pragma: no cover - a source tree without the built extension
+    _state_kernel = None  # type: ignore[assignment]
+
 # Contact and constraint softness. MuJoCo's constraints are soft by design: each one is a
 # mass-spring-damper with time constant timeconst and damping ratio dampratio (solref), and an
 # impedance d in (0, 1) (solimp: the fraction of the constraint force that is "rigid"). PyBullet's
@@ -91,7 +96,11 @@ class MuJoCoPlant(Plant):
 
     engine = "mujoco"
 
-    def __init__(self, robot: Robot, options: PlantOptions | None = None) -> None:
+    def __init__(
+        self, robot: Robot, options: PlantOptions | None = None, kernel: bool = True
+    ) -> None:
+        """``kernel``: read_state's conversion in C (balancectl/sim/_state_kernel.c) when built;
+        False takes its Python reference (:meth:`_read_state_python`)."""
         options = PlantOptions() if options is None else options
         super().__init__(robot, options)
         c = options.contact
@@ -189,6 +198,25 @@ class MuJoCoPlant(Plant):
         self._body_name = {i: name for name, i in self.body_index.items()}
         self._geom_body = m.geom_bodyid.tolist()
         self._kinematics_current = False  # d.xpos/xmat/xipos are those of d.qpos
+        # MjData's arrays, viewed once (each attribute access builds a new view, ~1 us in the
+        # loop): MjData never reallocates them
+        self._qpos, self._qvel, self._qfrc = self.d.qpos, self.d.qvel, self.d.qfrc_applied
+        self._xpos, self._xmat = self.d.xpos, self.d.xmat
+        self._idx_q64 = np.ascontiguousarray(self.idx_q, dtype=np.int64)
+        self._idx_v64 = np.ascontiguousarray(self.idx_v, dtype=np.int64)
+        self._omega_body = self._qvel[self._va + 3 : self._va + 6]  # the free joint's, body axes
+        # the joints' torques: a gather into qfrc_applied's contiguous joint block when the joints
+        # fill it (then qfrc[j0 + k] = tau[order[k]]), a scatter by idx_v otherwise
+        j0, order = 6 + self._va, np.argsort(self.idx_v)
+        block = np.array_equal(self.idx_v[order], np.arange(j0, j0 + cfg.n)) and m.nv == j0 + cfg.n
+        self._torque_order = order if block else None
+        self._qfrc_joints = self._qfrc[j0 : j0 + cfg.n]
+        self._state_kernel = _state_kernel if kernel else None
+
+    @property
+    def kernel_name(self) -> str:
+        """read_state's path: ``c`` (balancectl/sim/_state_kernel.c) or ``python``."""
+        return "c" if self._state_kernel is not None else "python"
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, s: RobotState) -> None:
@@ -207,8 +235,26 @@ class MuJoCoPlant(Plant):
         self._contacts = None
 
     def read_state(self) -> RobotState:
-        """The state in balancectl's conventions: omega_B = R qvel[3:6] (body -> world axes)."""
-        qpos, qvel, qa, va = self.d.qpos, self.d.qvel, self._qa, self._va
+        """The state in balancectl's conventions: omega_B = R qvel[3:6] (body -> world axes); in C
+        (_state_kernel.mujoco_state, the same bits as :meth:`_read_state_python`) when built."""
+        k = self._state_kernel
+        if k is not None:
+            n = len(self._idx_q64)
+            buf = np.empty(25 + 2 * n)
+            qpos, qvel, iq, iv = self._qpos, self._qvel, self._idx_q64, self._idx_v64
+            if k.mujoco_state(qpos, qvel, self._qa, self._va, iq, iv, buf):
+                s = RobotState.__new__(RobotState)  # views of one fresh buffer (layout: the C)
+                s.p_base, s.quat_world_base = buf[0:3], buf[3:7]
+                s.R_world_base = buf[7:16].reshape(3, 3)
+                s.v_base, s.omega_base = buf[16:19], buf[19:22]
+                s.q_j, s.dq_j = buf[25 : 25 + n], buf[25 + n :]
+                np.matmul(s.R_world_base, self._omega_body, out=s.omega_base)  # numpy's bits
+                return s
+        return self._read_state_python()
+
+    def _read_state_python(self) -> RobotState:
+        """read_state's reference path (and the path of a non-finite state)."""
+        qpos, qvel, qa, va = self._qpos, self._qvel, self._qa, self._va
         w, x, y, z = qpos[qa + 3 : qa + 7].tolist()
         if not math.isfinite(w + x + y + z) or w * w + x * x + y * y + z * z == 0.0:
             return RobotState(  # the plain path: NaNs stay NaNs for the runner's stop check
@@ -234,10 +280,15 @@ class MuJoCoPlant(Plant):
     # -- inputs ------------------------------------------------------------------------------
     def apply_torques(self, tau: np.ndarray) -> None:
         """Joint torques as MuJoCo's qfrc_applied (held until changed, as PyBullet's motors)."""
-        self.d.qfrc_applied[self.idx_v] = tau
+        order = self._torque_order
+        if order is not None and isinstance(tau, np.ndarray) and tau.dtype == np.float64:
+            if tau.shape == order.shape:  # (anything else: the scatter's own error)
+                np.take(tau, order, out=self._qfrc_joints)
+                return
+        self._qfrc[self.idx_v] = tau
 
     def applied_torques(self) -> np.ndarray:
-        return self.d.qfrc_applied[self.idx_v]
+        return self._qfrc[self.idx_v]
 
     def apply_wrench(self, link: str, force: np.ndarray, point_in_link: np.ndarray) -> None:
         """``xfrc_applied`` of the link's body: MuJoCo takes a world force and torque at the body's
@@ -314,7 +365,8 @@ class MuJoCoPlant(Plant):
         con = d.contact
         g1s, g2s = con.geom1[:n].tolist(), con.geom2[:n].tolist()
         adrs, dims = con.efc_address[:n].tolist(), con.dim[:n].tolist()
-        efc = d.efc_force
+        # each MjData / contact array read once, as Python floats (a view per access otherwise)
+        efc, frames, points = d.efc_force.tolist(), con.frame[:n].tolist(), con.pos[:n].tolist()
         bodyid = self._geom_body
         for i in range(n):
             g1, g2, adr = g1s[i], g2s[i], adrs[i]
@@ -322,8 +374,8 @@ class MuJoCoPlant(Plant):
                 continue
             robot_geom, sign = (g2, 1.0) if g1 == floor else (g1, -1.0)
             dim = dims[i]
-            f = efc[adr : adr + dim].tolist() + [0.0] * (6 - dim)
-            n0, n1, n2, t0, t1, t2, u0, u1, u2 = con.frame[i].tolist()
+            f = efc[adr : adr + dim] + [0.0] * (6 - dim)
+            n0, n1, n2, t0, t1, t2, u0, u1, u2 = frames[i]
             a, b, c = sign * f[0], sign * f[1], sign * f[2]
             e, g, h = sign * f[3], sign * f[4], sign * f[5]
             wrench = (
@@ -334,7 +386,7 @@ class MuJoCoPlant(Plant):
                 e * n1 + g * t1 + h * u1,
                 e * n2 + g * t2 + h * u2,
             )
-            out.append((bodyid[robot_geom], tuple(con.pos[i].tolist()), wrench))
+            out.append((bodyid[robot_geom], tuple(points[i]), wrench))
         return out
 
     _contacts: list[tuple[int, tuple[float, ...], tuple[float, ...]]] | None = None
@@ -376,17 +428,22 @@ class MuJoCoPlant(Plant):
         if floor < 0 or n == 0:
             return set()
         con = d.contact
+        pairs, adrs = con.geom[:n], con.efc_address[:n]
+        # the same contacts as at the last scan (geom pairs and constraint rows, byte for byte):
+        # the same links, without the scan
+        key = pairs.tobytes() + adrs.tobytes()
+        last = self._last_links
+        if last is not None and last[0] == key:
+            return set(last[1])
         bodyid, names = self._geom_body, self._body_name
         out = set()
-        for g1, g2, adr in zip(
-            con.geom1[:n].tolist(),
-            con.geom2[:n].tolist(),
-            con.efc_address[:n].tolist(),
-            strict=True,
-        ):
+        for (g1, g2), adr in zip(pairs.tolist(), adrs.tolist(), strict=True):
             if adr >= 0 and (g1 == floor or g2 == floor):
                 out.add(names[bodyid[g2 if g1 == floor else g1]])
+        self._last_links = (key, frozenset(out))
         return out
+
+    _last_links: tuple[bytes, frozenset[str]] | None = None
 
     @property
     def link_names(self) -> tuple[str, ...]:
@@ -402,7 +459,7 @@ class MuJoCoPlant(Plant):
         """World pose of the link's body frame (= its URDF frame: the import keeps link frames)."""
         b = self._body(link)
         self._kinematics()
-        return self.d.xpos[b].copy(), self.d.xmat[b].reshape(3, 3).copy()
+        return self._xpos[b].copy(), self._xmat[b].reshape(3, 3).copy()
 
     # -- the engine's own view of the robot (sim/agreement.py) -------------------------------
     def mass_and_com(self) -> tuple[float, np.ndarray]:
