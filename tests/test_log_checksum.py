@@ -157,6 +157,33 @@ def test_a_flip_in_a_series_no_command_reads_fails_at_open(tmp_path: Path) -> No
         assert log["control/joint_torques"].shape == (ROWS, 7)
 
 
+def test_a_log_verified_once_is_verified_again_when_its_file_changed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The reader verifies a log once per process while its file stays the same (the demo's
+    sections read each log several times): the second open of an unchanged log reads no dataset
+    again; a byte changed after that (however soon: the file's status-change time moves) is
+    found at the next open."""
+    import time
+
+    from balancectl.log import reader
+
+    path = tmp_path / "run.h5"
+    write_rows(path, ROWS, block_rows=BLOCK)
+    time.sleep(reader.VERIFIED_AGE_NS / 1e9 + 0.05)  # the log settled before its verification
+    calls: list[Path] = []
+    real = reader.verify_datasets
+    monkeypatch.setattr(reader, "verify_datasets", lambda f, p: calls.append(p) or real(f, p))
+    for _ in range(3):
+        with RunLog(path) as log:
+            assert log["control/joint_torques"].shape == (ROWS, 7)
+    assert calls == [path]
+    flip(path, "controller/I_H", n=8, chunk=11)
+    with pytest.raises(LogFormatError, match="Fletcher-32 checksum mismatch"):
+        RunLog(path)
+    assert calls == [path, path]
+
+
 def test_a_changed_byte_in_a_static_text_is_a_checksum_error(tmp_path: Path) -> None:
     """One bit of the URDF text (HDF5's global heap: no filter covers it) changed: the sha256
     the writer stored beside it no longer matches, and RunLog refuses the log."""

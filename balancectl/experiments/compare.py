@@ -27,7 +27,7 @@ import datetime as _dt
 import json
 import os
 import re
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -546,11 +546,12 @@ def compare_logs(
     formats: str | Iterable[str] = ("png",),
     labels: Sequence[str] | None = None,
     overrides: Sequence[tuple[str, ...]] | None = None,
-    figures: bool = True,
+    figures: bool | Collection[str] = True,
     log_y: bool | None = None,
 ) -> CompareResult:
     """Table (CSV, JSON) and overlay figures of finished logs (``log_y``: see
-    :func:`overlay_figures`)."""
+    :func:`overlay_figures`). ``figures``: all of them (True), none (False), or only those of
+    these stems (e.g. ``{"compare_errors"}``: the others are not drawn)."""
     from balancectl.analysis.plots import parse_formats, save_figures
 
     if not paths:
@@ -568,6 +569,8 @@ def compare_logs(
         figs = overlay_figures(
             [r.path for r in runs.entries], [r.label for r in runs.entries], log_y=log_y
         )
+        if figures is not True:
+            figs = {stem: fig for stem, fig in figs.items() if stem in figures}
         written += save_figures(figs, out, fmts)
     return CompareResult(runs, out, written)
 
@@ -581,7 +584,7 @@ def compare_scenario(
     force: bool = False,
     formats: str | Iterable[str] = ("png",),
     progress: ProgressFn | None = None,
-    figures: bool = True,
+    figures: bool | Collection[str] = True,
     on_plan: Callable[[list[Variant], int], None] | None = None,
     ensemble: int = 1,
     engine: BatchEngine | None = None,

@@ -25,6 +25,7 @@ import math
 import os
 import shutil
 import sys
+import time
 from collections.abc import Iterable
 from pathlib import Path
 from types import TracebackType
@@ -57,6 +58,22 @@ from balancectl.log.superblock import (
     rewrite_superblock,
 )
 
+# A log verified in this process is not verified again while its file is the same one, unchanged:
+# the same device, inode, size, modification and status-change times (ns) as when it was
+# verified, and both times older than the verification's start by VERIFIED_AGE_NS, so that a
+# change after the verification (which sets the status-change time, even through os.utime, to
+# the kernel's coarse clock, a few ms at most behind) cannot leave all five the same. A command
+# that reads one log several times (the demo's sections: table, claims, figures) reads every
+# dataset once.
+VERIFIED_AGE_NS = 100_000_000
+_VERIFIED: dict[str, tuple[int, ...]] = {}
+
+
+def _identity(path: Path) -> tuple[int, ...]:
+    st = os.stat(path)
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
 # h5py raises these for a damaged file (RuntimeError: "Can't decode global heap prefix", ...).
 _H5_ERRORS = (OSError, RuntimeError, KeyError, ValueError, TypeError)
 
@@ -69,11 +86,16 @@ class RunLog:
         byte anywhere in the log is an error before any number is used, not only in the series
         a command happens to read."""
         self.path = Path(path)
+        started = time.time_ns()
         self._file, repair_error = _open(self.path)
         # Why the crash log this was could not be repaired (it is then read as it is, in
         # SWMR-read mode, unchanged on disk); None when it needed no repair or was repaired.
         self.repair_error: str | None = repair_error
         try:
+            key = str(self.path.resolve())
+            identity = _identity(self.path)
+            if verify and _VERIFIED.get(key) == identity:
+                verify = False  # verified in this process, the same file since (_VERIFIED)
             self._check_format()  # first: a newer format may check its attributes otherwise
             if verify:
                 verify_attrs(self._file, self.path)
@@ -81,6 +103,9 @@ class RunLog:
             self._signals = _signal_names(self._file)
             if verify:
                 verify_datasets(self._file, self.path)
+                settled = max(identity[3], identity[4]) < started - VERIFIED_AGE_NS
+                if settled and not self._file.swmr_mode and repair_error is None:
+                    _VERIFIED[key] = identity
             self._n = _committed_rows(self._file, self._signals, self._t_end_mark)
             self._time: np.ndarray = self._file[schema.TIME][: self._n] if self._n else np.zeros(0)
         except _H5_ERRORS as exc:

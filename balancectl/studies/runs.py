@@ -40,7 +40,8 @@ class Section:
 @dataclass(frozen=True)
 class CompareSpec:
     """``balancectl compare scenarios/SCENARIO --vary VARY --set duration=... --set EXTRA...
-    [--ensemble N]`` of a section, into ``out/name``; ``duration`` [s] at scale 1."""
+    [--ensemble N]`` of a section, into ``out/name``; ``duration`` [s] at scale 1. ``figures``:
+    the stems of the compare's overlay figures the section shows (the only ones drawn)."""
 
     name: str
     scenario: str
@@ -48,6 +49,7 @@ class CompareSpec:
     duration: float
     extra: tuple[str, ...] = ()
     ensemble: int = 1
+    figures: tuple[str, ...] = ()
 
 
 def section_json(sec: Section) -> dict[str, Any]:
@@ -128,6 +130,7 @@ class DemoRuns:
             self.out / spec.name,
             force=True,
             formats=("png",),
+            figures=set(spec.figures),
             ensemble=spec.ensemble,
             engine=self.batch,
             reuse=True,

@@ -70,7 +70,14 @@ def judge(case: Case, variant: str, m: Measure) -> list[Claim]:
 
 def compare_spec(case: Case) -> CompareSpec:
     """The compare of ``case``."""
-    return CompareSpec(case.name, case.scenario, case.vary, case.duration, case.extra)
+    return CompareSpec(
+        case.name,
+        case.scenario,
+        case.vary,
+        case.duration,
+        case.extra,
+        figures=tuple(stem for stem, _ in case.figures),
+    )
 
 
 def compares(runs: DemoRuns) -> list[CompareSpec]:
