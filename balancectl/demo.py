@@ -74,10 +74,11 @@ def run_plan(all_runs: list[DemoRuns], batch: BatchEngine, reuse: bool) -> None:
                     owners.append((runs, spec.name))
     planned = plan.plan_runs(items)
     slots = batch.slots()
+    unique = {r.key.digest: r.estimate for r in planned}
     print(
-        f"[demo] plan: {len(planned)} runs, ~{sum(r.estimate for r in planned) / slots / 60:.1f}"
-        f" min on {slots} process(es) if none is in the cache"
-        + ("" if reuse else " (--fresh: the cache is not used)"),
+        f"[demo] plan: {len(planned)} runs ({len(planned) - len(unique)} the same run as another),"
+        f" ~{sum(unique.values()) / slots / 60:.1f} min on {slots} process(es) if none is in the"
+        " cache" + ("" if reuse else " (--fresh: the cache is not used)"),
         flush=True,
     )
     progress = plan.ProgressLine(planned, slots, "[demo]")

@@ -240,6 +240,39 @@ def test_a_plan_runs_longest_first_and_its_progress_line_counts_the_cache(tmp_pa
     assert lines[-1].startswith("[t] 3/3 runs (2 from the cache)")
 
 
+def test_a_run_planned_at_two_paths_is_simulated_once_and_both_logs_are_that_run(tmp_path):
+    """Two compares sharing a variant (the same resolved scenario: the same key) plan it twice:
+    the engine gets it once, the second path gets a copy of its log that the cache reuses as
+    that run, and a run whose key differs (another override) is simulated on its own."""
+    from balancectl.experiments.plan import ProgressLine
+
+    paper = ("duration=0.03", "controller.variant=corrected", "controller.postural=paper")
+    default = ("duration=0.03", "controller.variant=corrected")  # postural's default is paper
+    other = ("duration=0.03", "controller.variant=classical")
+    items = [
+        (ONE_FOOT, Variant((), paper, tmp_path / "a" / "run.h5")),
+        (ONE_FOOT, Variant((), default, tmp_path / "b" / "run.h5")),
+        (ONE_FOOT, Variant((), other, tmp_path / "c" / "run.h5")),
+    ]
+    runs = plan_runs(items)
+    assert runs[0].key == runs[1].key != runs[2].key
+    engine = _Recording()
+    outcomes = run_plan(runs, engine, reuse=True, progress=ProgressLine(runs, 1, "[t]"))
+    assert sorted(engine.order) == ["a", "c"]
+    assert [o.status for o in outcomes] == ["completed"] * 3
+    assert outcomes[1].same_as == tmp_path / "a" / "run.h5" and outcomes[0].same_as is None
+    for name in ("a", "b"):
+        assert cache.reusable(tmp_path / name / "run.h5", runs[0].key).ok
+    with RunLog(tmp_path / "a" / "run.h5") as a, RunLog(tmp_path / "b" / "run.h5") as b:
+        assert _same(a.metrics, b.metrics) and a.resolved_yaml == b.resolved_yaml
+    assert (tmp_path / "b" / "metrics.json").read_text() == (
+        tmp_path / "a" / "metrics.json"
+    ).read_text()
+    assert not list(tmp_path.rglob("*.copying"))
+    again = run_plan(runs, engine, reuse=True)
+    assert engine.order == [] and all(o.cached for o in again)
+
+
 def test_another_commit_or_diff_of_the_same_code_is_the_same_run(first):
     """The git commit and diff are not the key: a log whose commit and diff differ (a commit or
     an edit of README, docs/, tests/) but whose code digest is this code's is reused."""

@@ -93,11 +93,11 @@ class MomentumSettings(ControllerSettings):
         ),
     )
     postural: Literal["paper", "authors_matlab", "authors_simulink", "diagonal"] | None = Field(
-        default=None,
+        default="paper",
         description=(
             "The corrected variant's postural term (classical is always eq. 15c): 'paper' (the "
-            "default) = eq. (23) as printed; 'authors_matlab' = the custom MATLAB simulator's "
-            "form (mex-wholebodymodel, damped N_Lambda at q_j(0)); 'authors_simulink' = the "
+            "default; null means it too) = eq. (23) as printed; 'authors_matlab' = the custom "
+            "MATLAB simulator's form (mex-wholebodymodel, damped N_Lambda at q_j(0)); 'authors_simulink' = the "
             "Simulink torqueBalancing form (damped Lambda^+ everywhere; Python path only); "
             "'diagonal' = eq. (15c)'s gains with eq. (22)'s integral."
         ),

@@ -1,6 +1,7 @@
 """A plan of runs, of one scenario or of many: every run known before any starts, the ones the run
 cache (:mod:`.cache`) already holds taken from it, the others sent to one batch engine longest
-first, so that the last run to start is a short one and no core waits on a long run begun late.
+first, so that the last run to start is a short one and no core waits on a long run begun late;
+a run planned twice (two compares sharing a variant: the same key) is simulated once.
 
     from balancectl.experiments.plan import plan_runs, run_plan
     runs = plan_runs([(scenario, variant), ...])      # keys and estimates
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -77,8 +79,10 @@ def run_plan(
 ) -> list[VariantOutcome]:
     """Every planned run's outcome, in the order of ``runs``: with ``reuse``, a run whose log is
     reusable (:func:`.cache.reusable`) is taken from the cache (``outcome.cached``, reported
-    first); the others go to ``engine`` longest estimate first. With ``reuse`` a stale log at a
-    run's path is overwritten (it is the same run's place); without, that needs ``force``."""
+    first); the others go to ``engine`` longest estimate first, each run once: runs planned at
+    several paths with the same key are simulated at the first and copied to the others
+    (``outcome.same_as``). With ``reuse`` a stale log at a run's path is overwritten (it is the
+    same run's place); without, that needs ``force``."""
     outcomes: list[VariantOutcome | None] = [None] * len(runs)
     done = 0
 
@@ -97,6 +101,15 @@ def run_plan(
         else:
             todo.append(i)
     todo.sort(key=lambda i: -runs[i].estimate)  # stable: equal estimates keep the plan's order
+    # Planned runs with the same key are one run (a variant two compares share): it is simulated
+    # once, and its log is copied to the others' paths once it has ended (:func:`copy_log`).
+    first: dict[str, int] = {}
+    same: dict[int, list[int]] = {}
+    for i in todo:
+        leader = first.setdefault(runs[i].key.digest, i)
+        if leader != i:
+            same.setdefault(leader, []).append(i)
+    todo = [i for i in todo if first[runs[i].key.digest] == i]
     tasks = [
         Task(
             run_variant,
@@ -116,9 +129,35 @@ def run_plan(
         data = result.data or {"status": None, "error": result.error, "wall_time": math.nan}
         v = runs[todo[k]].variant
         report(todo[k], VariantOutcome(v, data["status"], data["error"], data["wall_time"]))
+        for j in same.get(todo[k], ()):
+            w, error = runs[j].variant, data["error"]
+            if data["status"] is not None:
+                try:
+                    copy_log(v.log_path, w.log_path)
+                except OSError as exc:
+                    error = f"{w.log_path}: cannot copy the log of the same run {v.log_path}: {exc}"
+            status = data["status"] if error is None else None
+            report(j, VariantOutcome(w, status, error, data["wall_time"], same_as=v.log_path))
 
     engine.run(tasks, record)
     return [o for o in outcomes if o is not None]
+
+
+def copy_log(src: Path, dst: Path) -> None:
+    """The log of a run (``run.h5`` and ``metrics.json`` beside it) at ``src``, copied to the
+    path ``dst`` of the same run (the same key: nothing in a log names its path), each file
+    whole or not at all (a copy beside it, renamed over it)."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    pairs = [(src, dst), (src.with_name("metrics.json"), dst.with_name("metrics.json"))]
+    for a, b in pairs:
+        if not a.is_file():
+            continue
+        part = b.with_name(b.name + ".copying")
+        try:
+            shutil.copy2(a, part)
+            os.replace(part, b)
+        finally:
+            part.unlink(missing_ok=True)
 
 
 class ProgressLine:
@@ -147,7 +186,7 @@ class ProgressLine:
         self.left_estimate -= est
         if outcome.cached:
             self.cached += 1
-        else:
+        elif outcome.same_as is None:  # a copy of another planned run's log took no time
             self.ran_estimate += est
         elapsed = time.perf_counter() - self.t0
         rate = elapsed / (self.ran_estimate / self.slots) if self.ran_estimate > 0 else 1.0
@@ -156,7 +195,8 @@ class ProgressLine:
         print(
             f"{self.prefix} {done}/{total} runs ({self.cached} from the cache), "
             f"{elapsed / 60:.1f} min, ~{left / 60:.1f} min left: {outcome.variant.log_path} "
-            f"{what}{' (cache)' if outcome.cached else ''}",
+            f"{what}{' (cache)' if outcome.cached else ''}"
+            + (f" (the same run as {outcome.same_as})" if outcome.same_as else ""),
             file=self.stream,
             flush=True,
         )

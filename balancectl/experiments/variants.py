@@ -53,6 +53,7 @@ class VariantOutcome:
     error: str | None = None
     wall_time: float = math.nan  # [s]
     cached: bool = False  # taken from the run cache (its log already there), not run
+    same_as: Path | None = None  # a copy of the log of this same run planned at another path
 
 
 def key_label(keys: Sequence[str], values: Sequence[Any]) -> str:
