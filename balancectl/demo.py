@@ -21,10 +21,10 @@ study's ``demo_compares``), the runs the run cache already holds are taken from 
 (:mod:`balancectl.experiments.cache`: a log at the run's path from the same resolved scenario,
 code and engine versions, ended by itself), the others go to one batch engine (a process per
 core) longest first, with one progress line per run for the whole plan (runs done / total, time
-left); then the sections are built from the logs (each study's ``demo_sections``, whose compares
-find every run in the cache). ``--fresh`` (``python -m balancectl.demo --fresh``) or
-``BALANCECTL_DEMO_FRESH=1`` runs every run again. index.md says, per section, how many of its runs
-came from the cache.
+left); then the sections are built from the logs on the same batch engine, a task per section
+(each study's ``demo_builds``, whose compares find every run in the cache). ``--fresh``
+(``python -m balancectl.demo --fresh``) or ``BALANCECTL_DEMO_FRESH=1`` runs every run again.
+index.md says, per section, how many of its runs came from the cache.
 """
 
 from __future__ import annotations
@@ -35,14 +35,15 @@ import sys
 import time
 from pathlib import Path
 
-from balancectl.experiments.engine import BatchEngine
+from balancectl.errors import BalancectlError
+from balancectl.experiments.engine import BatchEngine, Task, TaskResult
 from balancectl.paths import results_dir, scenarios_dir
 from balancectl.studies import kanamiya2018, nava2016
 from balancectl.studies.runs import DemoRuns, Section
 
 # The plant engines every claim is checked on.
 ENGINES = ("pybullet", "mujoco")
-# The studies (each with demo_compares and demo_sections), in the order of index.md.
+# The studies (each with demo_compares and demo_builds), in the order of index.md.
 STUDIES = (nava2016, kanamiya2018)
 
 
@@ -102,13 +103,44 @@ def model_section(out: Path, plants: list[str]) -> Section:
     )
 
 
-def study_sections(runs: DemoRuns) -> list[Section]:
-    """Every study's sections on ``runs.plant``."""
-    print(f"[demo] engine {runs.plant}", flush=True)
-    sections = [s for study in STUDIES for s in study.demo_sections(runs)]
-    for s in sections:
-        s.engine = runs.plant or ""
-    return sections
+def build_sections(all_runs: list[DemoRuns], batch: BatchEngine) -> list[list[Section]]:
+    """Every study's sections on each DemoRuns' engine, built from the plan's logs on the batch
+    engine (a task per section, :func:`balancectl.studies.runs.build_section`; the sections
+    reading most runs first); per DemoRuns, its sections in the studies' order. A section that
+    cannot be built stops the demo, naming it."""
+    from dataclasses import replace
+
+    from balancectl.studies.runs import build_section, section_from_json
+
+    tasks, names = [], []
+    for runs in all_runs:
+        worker_runs = replace(runs, batch=None)  # plain data: the plan's from_cache and run_keys
+        for study in STUDIES:
+            for name, build in study.demo_builds():
+                tasks.append(Task(build_section, (worker_runs, name, build), "section", "section"))
+                names.append((runs, name))
+    order = sorted(range(len(tasks)), key=lambda i: -len(names[i][0].run_keys.get(names[i][1], ())))
+    print(f"[demo] building {len(tasks)} sections on {batch.slots()} process(es)", flush=True)
+    t0 = time.perf_counter()
+
+    def done(k: int, result: TaskResult) -> None:
+        runs, name = names[order[k]]
+        what = "built" if result.error is None else f"failed: {result.error}"
+        print(f"[demo] {runs.plant}: section {name} {what} ({time.perf_counter() - t0:.0f} s)")
+
+    results = batch.run([tasks[i] for i in order], done)
+    by_task: dict[int, Section] = {}
+    for k, result in enumerate(results):
+        runs, name = names[order[k]]
+        if result.data is None:
+            raise BalancectlError(f"demo section {name} on {runs.plant}: {result.error}")
+        sec = section_from_json(result.data["section"])
+        sec.engine = runs.plant or ""
+        by_task[order[k]] = sec
+    out: list[list[Section]] = []
+    for runs in all_runs:
+        out.append([by_task[i] for i in range(len(tasks)) if names[i][0] is runs])
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -129,8 +161,9 @@ def main(argv: list[str] | None = None) -> int:
             where.mkdir(parents=True, exist_ok=True)
             all_runs.append(DemoRuns(where, plant, scale(), batch))
         run_plan(all_runs, batch, reuse=not fresh(argv))
-        for i, runs in enumerate(all_runs):
-            ran = study_sections(runs)
+        for i, (runs, ran) in enumerate(
+            zip(all_runs, build_sections(all_runs, batch), strict=True)
+        ):
             for s in ran if i > 0 else ():
                 s.title += f" — {runs.plant}"
             sections += ran

@@ -5,9 +5,11 @@ durations, on one batch engine for the whole demo, through the run cache) and th
 figures they take from the compare.
 
 A study says which runs its sections read (``demo_compares(runs)``: a CompareSpec per compare)
-apart from how a section is built from their logs (``demo_sections(runs)``), so that the demo can
-run every section's runs as one plan first (``balancectl/demo.py``); a section's compare then finds
-each of its runs in the run cache (:mod:`balancectl.experiments.cache`) and only reads the logs.
+apart from how a section is built from their logs (``demo_builds()``: a ``(name, build)`` per
+section, ``build(runs)`` a module-level function of plain data), so that the demo can run every
+section's runs as one plan first and then build the sections in worker processes, in parallel
+(``balancectl/demo.py``, :func:`build_section`); a section's compare finds each of its runs in
+the run cache (:mod:`balancectl.experiments.cache`) and only reads the logs.
 
 The plant engine is an argument (``DemoRuns.plant``), never a global: a section run on MuJoCo is
 the same code with ``plant="mujoco"``.
@@ -18,6 +20,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -128,6 +131,7 @@ class DemoRuns:
             [spec.vary],
             self.sets(spec.duration, spec.extra),
             self.out / spec.name,
+            workers=1,  # without a batch engine (a worker building a section): in this process
             force=True,
             formats=("png",),
             figures=set(spec.figures),
@@ -177,6 +181,16 @@ class DemoRuns:
         with RunLog(log_path) as log:
             figs = figures(log, only=["summary"])
             return save_figures({stem: figs["summary"]}, self.out / name, ["png"])[0]
+
+
+def build_section(
+    runs: DemoRuns, name: str, build: Callable[[DemoRuns], Section]
+) -> dict[str, Any]:
+    """The task of one demo section (in a worker of the demo's batch engine): ``build(runs)``
+    through :meth:`DemoRuns.section` (kept in, or read back from, ``section.json``), as plain
+    JSON data (:func:`section_json`). ``runs`` carries the plan's ``from_cache`` and
+    ``run_keys``, and no batch engine (a run missing from the cache runs in the worker)."""
+    return {"section": section_json(runs.section(name, partial(build, runs)))}
 
 
 def plant_label(log_path: Path) -> str:

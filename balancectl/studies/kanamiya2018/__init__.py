@@ -10,14 +10,17 @@ RAM/V controller (eq. 15) with its RAV inputs (eqs. 19-22), and the foot-roll re
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from balancectl.studies.runs import CompareSpec, DemoRuns, Section
 
 
-def demo_sections(runs: DemoRuns) -> list[Section]:
-    """The study's demo sections on ``runs`` (:class:`balancectl.studies.runs.DemoRuns`)."""
-    from balancectl.studies.kanamiya2018.sections import sections as run_sections
+def demo_builds() -> list[tuple[str, Callable[[DemoRuns], Section]]]:
+    """(name, build) of each demo section, in order: ``build(runs)`` makes the section from the
+    logs of the compare ``name`` (the demo builds them in worker processes, in parallel)."""
+    from balancectl.studies.kanamiya2018.sections import builds
 
-    return run_sections(runs)
+    return builds()
 
 
 def demo_compares(runs: DemoRuns) -> list[CompareSpec]:

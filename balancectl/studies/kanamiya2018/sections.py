@@ -4,6 +4,7 @@ claims judged on the ensemble; and a rendered replay of the collocated recovery.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
@@ -232,11 +233,11 @@ def foot_roll_section(case: Case, runs: DemoRuns) -> Section:
     return sec
 
 
-def sections(runs: DemoRuns) -> list[Section]:
-    """Every Kanamiya section, in order."""
-    first = runs.section(RAV_MODES.name, partial(rav_modes_section, runs))
-    rolls = [runs.section(c.name, partial(foot_roll_section, c, runs)) for c in FOOT_ROLL]
-    return [first, *rolls]
+def builds() -> list[tuple[str, Callable[[DemoRuns], Section]]]:
+    """(name, build) of every Kanamiya section, in order: ``build(runs)`` reads the logs of the
+    compare ``name`` and makes its section (the demo runs each in a worker process)."""
+    rolls = [(c.name, partial(foot_roll_section, c)) for c in FOOT_ROLL]
+    return [(RAV_MODES.name, rav_modes_section), *rolls]
 
 
 def replay_section(out: Path, log_path: Path, reuse: bool = False) -> Section:

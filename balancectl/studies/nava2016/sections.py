@@ -4,6 +4,7 @@ judged by their rules (:func:`sections`: built from the logs)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
@@ -119,6 +120,8 @@ def case_section(case: Case, runs: DemoRuns) -> Section:
     return sec
 
 
-def sections(runs: DemoRuns) -> list[Section]:
-    """Every Nava section (:data:`~.claims.CASES`), in order."""
-    return [runs.section(case.name, partial(case_section, case, runs)) for case in CASES]
+def builds() -> list[tuple[str, Callable[[DemoRuns], Section]]]:
+    """(name, build) of every Nava section (:data:`~.claims.CASES`), in order: ``build(runs)``
+    reads the logs of the compare ``name`` and makes its section (the demo runs each in a worker
+    process: module-level functions of plain data)."""
+    return [(case.name, partial(case_section, case)) for case in CASES]
