@@ -93,11 +93,25 @@ def run_plan(all_runs: list[DemoRuns], batch: BatchEngine, reuse: bool) -> None:
         runs.run_keys.setdefault(name, []).append(run.key.digest)
 
 
-def model_section(out: Path, plants: list[str]) -> Section:
+def model_section(out: Path, plants: list[str], reuse: bool) -> Section:
+    """``balancectl model info icub`` on each engine, kept in model_report.json, and beside it
+    (model_report.key) the code it was made by (the run cache's code key: the package's and
+    models' files, Python, the installed versions) and the engines; read back when that is the
+    code running now and ``reuse``."""
+    from balancectl.experiments.cache import current_code
     from balancectl.sim.report import format_report, model_report
 
-    report = model_report("icub", engines=tuple(plants))
-    (out / "model_report.json").write_text(json.dumps(report, indent=2))
+    store, key_file = out / "model_report.json", out / "model_report.key"
+    key = json.dumps([list(current_code()), plants])
+    report = None
+    if reuse and store.is_file() and key_file.is_file() and key_file.read_text() == key:
+        report = json.loads(store.read_text())
+        print("[demo] the model report is up to date", flush=True)
+    if report is None:
+        key_file.unlink(missing_ok=True)
+        report = model_report("icub", engines=tuple(plants))
+        store.write_text(json.dumps(report, indent=2))
+        key_file.write_text(key)
     return Section(
         "The model (`balancectl model info icub`)", "—", ["```\n" + format_report(report) + "\n```"]
     )
@@ -153,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     out = results_dir() / "demo"
     out.mkdir(parents=True, exist_ok=True)
     plants = engines()
-    sections = [model_section(out, plants)]
+    sections = [model_section(out, plants, reuse=not fresh(argv))]
     with LocalEngine() as batch:
         all_runs = []
         for i, plant in enumerate(plants):

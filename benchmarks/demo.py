@@ -1,15 +1,18 @@
-"""``make bench-demo``: the wall time of ``make demo`` (``python -m balancectl.demo``) cold
-(``--fresh``: every run simulated again) and warm (right after: every run from the run cache), on
-both engines and on PyBullet alone (``BALANCECTL_DEMO_ENGINES``), each in its own process as a user
-meets it. For each: the seconds, the runs from the cache (index.md's "N of M runs from the cache")
-and whether the warm demo's claims table (every verdict and measured figure) is the cold one's.
-Printed, and written to results/bench_demo.json with the load average before and after each
-demo (a shared machine's figures say little: measure on a quiet one).
+"""``make bench-demo``: the wall time of ``make demo`` (the demo, ``python -m balancectl.demo``,
+then the docs site it feeds) cold (``BALANCECTL_DEMO_FRESH=1``: every run simulated again) and
+warm (right after: every run from the run cache), on both engines and on PyBullet alone
+(``BALANCECTL_DEMO_ENGINES``), each ``make demo`` in its own process as a user meets it. For each:
+the seconds (and the demo's own part, from its last line), the runs from the cache (index.md's "N
+of M runs from the cache") and whether the warm demo's claims table (every verdict and measured
+figure) is the cold one's. Printed, and written to results/bench_demo.json with the commit, the
+load average before and after each demo (a shared machine's figures say little: measure on a
+quiet one) and the machine's core count; README's demo-time table is read from it
+(``tests/test_docs.py``).
 
     .venv/bin/python -m benchmarks.demo [--engines pybullet,mujoco --engines pybullet] [--scale 1]
 
-The demos write where ``make demo`` writes (results/demo/, or ``BALANCECTL_RESULTS``); their
-output goes to results/bench_demo_<engines>_<cold|warm>.log.
+The demos write where ``make demo`` writes (results/demo/); their output goes to
+results/bench_demo_<engines>_<cold|warm>.log.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from pathlib import Path
 
 from balancectl.paths import results_dir
 
+ROOT = Path(__file__).resolve().parents[1]
 ENGINE_SETS = ("pybullet,mujoco", "pybullet")
 TIMEOUT_S = 3 * 3600.0  # [s] per demo
 
@@ -50,27 +54,43 @@ def from_cache(index_md: Path) -> str:
 
 
 def one_demo(engines: str, scale: float, fresh: bool, log: Path) -> dict:
-    """Run one demo in a new process; its wall time [s], load averages, what index.md says."""
+    """Run ``make demo`` in a new process; its wall time [s] (and the demo's part), load
+    averages, what index.md says."""
     env = {**os.environ, "BALANCECTL_DEMO_ENGINES": engines, "BALANCECTL_DEMO_SCALE": f"{scale:g}"}
     env.pop("BALANCECTL_DEMO_FRESH", None)
-    cmd = [sys.executable, "-m", "balancectl.demo", *(["--fresh"] if fresh else [])]
+    if fresh:
+        env["BALANCECTL_DEMO_FRESH"] = "1"
+    cmd = ["make", "--no-print-directory", "demo"]
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     with log.open("w") as out:
         code = subprocess.run(
-            cmd, env=env, stdout=out, stderr=subprocess.STDOUT, timeout=TIMEOUT_S, check=False
+            cmd,
+            cwd=ROOT,
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            timeout=TIMEOUT_S,
+            check=False,
         ).returncode
     wall = time.perf_counter() - t0
     if code != 0:
         raise SystemExit(f"{' '.join(cmd)} (engines {engines}) exited {code}; see {log}")
     index = results_dir() / "demo" / "index.md"
+    found = re.search(r"index\.html in ([\d.]+) min", log.read_text())
     return {
         "seconds": round(wall, 2),
+        "demo_seconds": round(60 * float(found.group(1)), 1) if found else None,
         "load_average": {"start": load0, "end": os.getloadavg()[0]},
         "from_cache": from_cache(index),
         "claims": claims_rows(index),
         "log": str(log),
     }
+
+
+def _git(*args: str) -> str:
+    done = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False)
+    return done.stdout.strip()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,7 +105,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     out = results_dir()
     out.mkdir(parents=True, exist_ok=True)
-    figures: dict = {"cpu_count": os.cpu_count(), "scale": args.scale, "demo": {}}
+    figures: dict = {
+        "commit": _git("rev-parse", "--short", "HEAD"),
+        "dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
+        "cpu_count": os.cpu_count(),
+        "scale": args.scale,
+        "demo": {},
+    }
     for engines in args.engines or ENGINE_SETS:
         stem = engines.replace(",", "+")
         cold = one_demo(engines, args.scale, True, out / f"bench_demo_{stem}_cold.log")
@@ -93,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         same = cold.pop("claims") == warm.pop("claims")
         figures["demo"][engines] = {"cold": cold, "warm": warm, "warm_claims_identical": same}
         print(
-            f"make demo, engines {engines}, scale {args.scale:g}: cold (--fresh) "
+            f"make demo, engines {engines}, scale {args.scale:g}: cold (fresh) "
             f"{cold['seconds'] / 60:.2f} min (load {cold['load_average']['start']:.2f}), warm "
             f"{warm['seconds']:.1f} s ({warm['from_cache']}), claims identical: {same}",
             flush=True,

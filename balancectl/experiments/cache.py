@@ -93,9 +93,15 @@ class Reuse:
     status: str | None = None  # the log's status, when it opened
 
 
+# LibYAML's parser where PyYAML has it (the same safe constructors and resolvers, ~10x faster:
+# a warm demo reads 2 x 98 resolved scenarios); both sides of a key are read by the same one.
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def canonical_scenario(resolved_yaml: str) -> str:
     """The resolved scenario as canonical JSON (sorted keys): the same data, the same text."""
-    return json.dumps(yaml.safe_load(resolved_yaml), sort_keys=True, separators=(",", ":"))
+    data = yaml.load(resolved_yaml, Loader=_SAFE_LOADER)  # noqa: S506 (a safe loader)
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
 
 @functools.lru_cache(maxsize=1)
