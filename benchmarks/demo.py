@@ -88,6 +88,34 @@ def one_demo(engines: str, scale: float, fresh: bool, log: Path) -> dict:
     }
 
 
+def _duration(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min" if seconds >= 90 else f"{seconds:.0f} s"
+
+
+def readme_table(figures: dict) -> str:
+    """README's demo-time table from ``bench_demo.json``'s figures (what the bench prints last;
+    tests/test_docs.py holds README to it)."""
+    rows = [
+        f"Measured by `make bench-demo` at commit {figures['commit']}"
+        + (" (with uncommitted changes)" if figures["dirty"] else "")
+        + f", {figures['cpu_count']} cores, full scale:",
+        "",
+        "| `make demo` | engines | wall time | runs from the cache | claims as cold |"
+        " load average (1 min) at start, end |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for engines, demo in figures["demo"].items():
+        for kind in ("cold", "warm"):
+            d = demo[kind]
+            same = "—" if kind == "cold" else ("yes" if demo["warm_claims_identical"] else "**no**")
+            load = d["load_average"]
+            rows.append(
+                f"| {kind} | {engines.replace(',', ', ')} | {_duration(d['seconds'])} |"
+                f" {d['from_cache'] or 'none'} | {same} | {load['start']:.2f}, {load['end']:.2f} |"
+            )
+    return "\n".join(rows)
+
+
 def _git(*args: str) -> str:
     done = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False)
     return done.stdout.strip()
@@ -125,7 +153,8 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
     (out / "bench_demo.json").write_text(json.dumps(figures, indent=2) + "\n")
-    print(f"wrote {out / 'bench_demo.json'}")
+    print(f"wrote {out / 'bench_demo.json'}; README's demo-time table:\n")
+    print(readme_table(figures))
     return 0
 
 
