@@ -271,6 +271,12 @@ def test_a_run_planned_at_two_paths_is_simulated_once_and_both_logs_are_that_run
     assert not list(tmp_path.rglob("*.copying"))
     again = run_plan(runs, engine, reuse=True)
     assert engine.order == [] and all(o.cached for o in again)
+    (tmp_path / "a" / "run.h5").unlink()  # without --force the copy keeps an existing log
+    kept = (tmp_path / "b" / "run.h5").stat().st_mtime_ns
+    ran, refused = run_plan(runs[:2], engine)
+    assert ran.status == "completed" and refused.status is None
+    assert "exists; pass --force" in refused.error
+    assert (tmp_path / "b" / "run.h5").stat().st_mtime_ns == kept
 
 
 def test_another_commit_or_diff_of_the_same_code_is_the_same_run(first):

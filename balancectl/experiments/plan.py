@@ -131,7 +131,11 @@ def run_plan(
         report(todo[k], VariantOutcome(v, data["status"], data["error"], data["wall_time"]))
         for j in same.get(todo[k], ()):
             w, error = runs[j].variant, data["error"]
-            if data["status"] is not None:
+            if data["status"] is not None and w.log_path.exists() and not (force or reuse):
+                from balancectl.runner import LogExistsError
+
+                error = str(LogExistsError(w.log_path))  # as the run itself would say
+            elif data["status"] is not None:
                 try:
                     copy_log(v.log_path, w.log_path)
                 except OSError as exc:
