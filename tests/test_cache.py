@@ -20,7 +20,7 @@ from balancectl.cli import app
 from balancectl.experiments import cache, compare
 from balancectl.experiments.engine import LocalEngine
 from balancectl.experiments.plan import plan_runs, run_plan
-from balancectl.experiments.variants import Variant
+from balancectl.experiments.variants import Variant, VariantOutcome
 from balancectl.log import RunLog, provenance, schema
 from balancectl.scenario import load_scenario
 
@@ -277,6 +277,32 @@ def test_a_run_planned_at_two_paths_is_simulated_once_and_both_logs_are_that_run
     assert ran.status == "completed" and refused.status is None
     assert "exists; pass --force" in refused.error
     assert (tmp_path / "b" / "run.h5").stat().st_mtime_ns == kept
+
+
+def test_the_time_left_counts_each_distinct_run_once_at_the_pace_of_the_runs_done():
+    """The progress line's time left: the estimates of the distinct runs not done yet (a run
+    planned twice counts once, a copy takes no time) over the slots, times how long the runs
+    simulated so far took against their estimates (their own wall times)."""
+    import io
+
+    from balancectl.experiments.plan import PlannedRun, ProgressLine
+
+    def key(name: str) -> cache.RunKey:
+        return cache.RunKey(name, "code", "3.11", "", ())
+
+    def planned(name: str, estimate: float, k: str) -> PlannedRun:
+        return PlannedRun("s.yaml", Variant((), (), Path(name) / "run.h5"), estimate, key(k))
+
+    runs = [planned("a", 60.0, "A"), planned("b", 60.0, "A"), planned("c", 120.0, "C")]
+    runs.append(planned("d", 240.0, "D"))
+    out = io.StringIO()
+    line = ProgressLine(runs, 2, "[t]", out)
+    line(VariantOutcome(runs[0].variant, "completed", None, 90.0), 1, 4)  # 1.5x its estimate
+    assert out.getvalue().splitlines()[-1].split(", ~")[1].startswith("4.5 min left")  # 360/2*1.5
+    line(VariantOutcome(runs[1].variant, "completed", None, 90.0, same_as=Path("a/run.h5")), 2, 4)
+    assert out.getvalue().splitlines()[-1].split(", ~")[1].startswith("4.5 min left")
+    line(VariantOutcome(runs[2].variant, "completed", None, 120.0), 3, 4)  # 210 / 180 of pace
+    assert out.getvalue().splitlines()[-1].split(", ~")[1].startswith("2.3 min left")  # 120*7/6/60
 
 
 def test_another_commit_or_diff_of_the_same_code_is_the_same_run(first):

@@ -166,8 +166,9 @@ def copy_log(src: Path, dst: Path) -> None:
 
 class ProgressLine:
     """A progress line for a whole plan: ``[demo] 12/80 runs (30 from the cache), 3.2 min,
-    ~6.1 min left``; the time left is the estimate of the runs not done yet over the slots,
-    scaled by how the estimates of the runs done so far compare with the time they took."""
+    ~6.1 min left``; the time left is the estimate of the distinct runs not done yet over the
+    slots, scaled by how the runs simulated so far took against their estimates (each run's own
+    wall time: a figure that does not depend on how many ran side by side)."""
 
     def __init__(
         self,
@@ -176,25 +177,28 @@ class ProgressLine:
         prefix: str = "[plan]",
         stream: TextIO | None = None,
     ) -> None:
-        self.estimates = {r.variant.log_path: r.estimate for r in runs}
+        self.keys = {r.variant.log_path: r.key.digest for r in runs}
+        self.left = {r.key.digest: r.estimate for r in runs}  # [s] the distinct runs not done
+        self.estimates = {r.key.digest: r.estimate for r in runs}
         self.slots = max(1, slots)
         self.prefix = prefix
         self.stream = stream or sys.stdout
         self.t0 = time.perf_counter()
         self.cached = 0
         self.ran_estimate = 0.0  # [s] the estimates of the runs simulated so far
-        self.left_estimate = sum(self.estimates.values())
+        self.ran_wall = 0.0  # [s] and their wall times
 
     def __call__(self, outcome: VariantOutcome, done: int, total: int) -> None:
-        est = self.estimates.get(outcome.variant.log_path, 0.0)
-        self.left_estimate -= est
+        digest = self.keys.get(outcome.variant.log_path)
+        self.left.pop(digest, None)  # type: ignore[arg-type]
         if outcome.cached:
             self.cached += 1
-        elif outcome.same_as is None:  # a copy of another planned run's log took no time
-            self.ran_estimate += est
+        elif outcome.same_as is None and math.isfinite(outcome.wall_time):
+            self.ran_estimate += self.estimates.get(digest, 0.0)  # type: ignore[arg-type]
+            self.ran_wall += outcome.wall_time
         elapsed = time.perf_counter() - self.t0
-        rate = elapsed / (self.ran_estimate / self.slots) if self.ran_estimate > 0 else 1.0
-        left = max(0.0, self.left_estimate) / self.slots * rate
+        rate = self.ran_wall / self.ran_estimate if self.ran_estimate > 0 else 1.0
+        left = sum(self.left.values()) / self.slots * rate
         what = outcome.status or f"no log: {outcome.error}"
         print(
             f"{self.prefix} {done}/{total} runs ({self.cached} from the cache), "
