@@ -4,6 +4,7 @@ judged by their rules (:func:`sections`: built from the logs)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
@@ -70,7 +71,14 @@ def judge(case: Case, variant: str, m: Measure) -> list[Claim]:
 
 def compare_spec(case: Case) -> CompareSpec:
     """The compare of ``case``."""
-    return CompareSpec(case.name, case.scenario, case.vary, case.duration, case.extra)
+    return CompareSpec(
+        case.name,
+        case.scenario,
+        case.vary,
+        case.duration,
+        case.extra,
+        figures=tuple(stem for stem, _ in case.figures),
+    )
 
 
 def compares(runs: DemoRuns) -> list[CompareSpec]:
@@ -112,6 +120,8 @@ def case_section(case: Case, runs: DemoRuns) -> Section:
     return sec
 
 
-def sections(runs: DemoRuns) -> list[Section]:
-    """Every Nava section (:data:`~.claims.CASES`), in order."""
-    return [runs.section(case.name, partial(case_section, case, runs)) for case in CASES]
+def builds() -> list[tuple[str, Callable[[DemoRuns], Section]]]:
+    """(name, build) of every Nava section (:data:`~.claims.CASES`), in order: ``build(runs)``
+    reads the logs of the compare ``name`` and makes its section (the demo runs each in a worker
+    process: module-level functions of plain data)."""
+    return [(case.name, partial(case_section, case)) for case in CASES]
