@@ -283,7 +283,9 @@ class MuJoCoPlant(Plant):
         order = self._torque_order
         if order is not None and isinstance(tau, np.ndarray) and tau.dtype == np.float64:
             if tau.shape == order.shape:  # (anything else: the scatter's own error)
-                np.take(tau, order, out=self._qfrc_joints)
+                # the method, unbuffered (mode "clip": ``order`` holds valid indices only, so
+                # nothing is clipped): ~0.3 us, np.take(..., out=) buffers its output (~1.6 us)
+                tau.take(order, out=self._qfrc_joints, mode="clip")
                 return
         self._qfrc[self.idx_v] = tau
 
