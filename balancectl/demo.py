@@ -167,7 +167,9 @@ def main(argv: list[str] | None = None) -> int:
     out = results_dir() / "demo"
     out.mkdir(parents=True, exist_ok=True)
     plants = engines()
-    sections = [model_section(out, plants, reuse=not fresh(argv))]
+    # the model against every engine the demo knows, whichever it runs the claims on (4 s; the
+    # docs' engine page reads both: BALANCECTL_DEMO_ENGINES=pybullet make demo built no docs)
+    sections = [model_section(out, list(ENGINES), reuse=not fresh(argv))]
     with LocalEngine() as batch:
         all_runs = []
         for i, plant in enumerate(plants):

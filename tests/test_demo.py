@@ -58,3 +58,33 @@ def test_demo_writes_index_with_claims_and_figures(tmp_path, monkeypatch):
     assert again == [(n, n) for _, n in counts]
     assert [(p.stat().st_ino, p.stat().st_mtime_ns) for p in logs] == stamps
     assert [r for r in warm.splitlines() if r in rows] == rows
+
+
+def test_a_one_engine_demo_reports_the_model_on_every_engine(tmp_path, monkeypatch):
+    """``BALANCECTL_DEMO_ENGINES=pybullet make demo`` runs the claims on PyBullet alone, but its
+    model report still covers every engine of the demo: the docs' engine page reads each one's
+    agreement figures (``{demo}`model_report.json:agreement.<engine>...```), and a missing key
+    fails the docs build that ``make demo`` ends with. The runs and sections are left out here
+    (the test above runs them)."""
+    import json
+    import sys
+
+    from balancectl.paths import REPO_ROOT
+
+    monkeypatch.setenv("BALANCECTL_DEMO_ENGINES", "pybullet")
+    monkeypatch.setattr(demo, "results_dir", lambda: tmp_path)
+    monkeypatch.setattr(demo, "run_plan", lambda *args, **kw: None)
+    monkeypatch.setattr(demo, "build_sections", lambda all_runs, batch: [[] for _ in all_runs])
+    assert demo.main([]) == 0
+    report = json.loads((tmp_path / "demo" / "model_report.json").read_text())
+    assert sorted(report["agreement"]) == sorted(demo.ENGINES)
+    sys.path.insert(0, str(REPO_ROOT / "docs" / "_ext"))
+    import balancectl_docs as D
+
+    specs = re.findall(
+        r"\{demo\}`(model_report\.json:[^`]+)`", (REPO_ROOT / "docs/engines.md").read_text()
+    )
+    assert specs
+    for spec in specs:  # each renders a number (walk_key raises on a missing key)
+        text, path = D.demo_value(spec, tmp_path / "demo")
+        assert path is not None and re.search(r"\d", text), (spec, text)
