@@ -4,6 +4,7 @@ repository."""
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -388,6 +389,42 @@ def test_the_readme_scorecard_is_the_default_suites_table():
     )
     if output.is_file():
         assert _first_table(block["body"]) == _first_table(output.read_text())
+
+
+DEMO_TIME_BLOCK = re.compile(
+    r"<!-- demo-time: make bench-demo -->\n(?P<body>.*?)<!-- /demo-time -->", re.S
+)
+DEMO_TIME_ROW = re.compile(
+    r"\| (cold|warm) \| (pybullet, mujoco|pybullet) \| \d+(\.\d)? (min|s) \| (none|\d+ of \d+ runs"
+    r" from the cache) \| (—|yes|\*\*no\*\*) \| \d+\.\d\d, \d+\.\d\d \|"
+)
+
+
+def test_the_readme_demo_time_is_make_bench_demos_output():
+    """README's ``make demo`` times are the table ``make bench-demo`` prints (its
+    ``readme_table``): cold and warm on both engines and on PyBullet alone, each with its load
+    average. With that command's output at hand (``BALANCECTL_BENCH_DEMO_JSON``, or
+    results/bench_demo.json, at full scale), the block must be that output's, line for line."""
+    import os
+
+    from benchmarks.demo import readme_table
+
+    block = DEMO_TIME_BLOCK.search((ROOT / "README.md").read_text())
+    assert block, "README.md has no <!-- demo-time: make bench-demo --> ... block"
+    body = block["body"].strip()
+    rows = _first_table(body)
+    assert len(rows) == 6 and all(DEMO_TIME_ROW.fullmatch(r) for r in rows[2:]), rows
+    assert [r.split("|")[1:3] for r in rows[2:]] == [
+        [" cold ", " pybullet, mujoco "],
+        [" warm ", " pybullet, mujoco "],
+        [" cold ", " pybullet "],
+        [" warm ", " pybullet "],
+    ]
+    output = Path(os.environ.get("BALANCECTL_BENCH_DEMO_JSON", ROOT / "results/bench_demo.json"))
+    if output.is_file():
+        figures = json.loads(output.read_text())
+        if figures.get("scale") == 1 and len(figures.get("demo", {})) == 2:
+            assert body == readme_table(figures)
 
 
 def test_the_pages_say_when_demo_logs_come_from_other_code(tmp_path):
