@@ -91,11 +91,15 @@ def _compare(
     (both logs exist and have rows)."""
     command = ["sweep", STAND, "--grid"] if sweep else ["compare", STAND, "--vary"]
     scheduler = ["--scheduler", "dask"] if dask else []
+    # SIGINT may be ignored by whoever started pytest (a background job), and the command keeps
+    # an ignored SIGINT ignored (nohup's rule, balancectl/cli/signals.py): give the child the
+    # default disposition, so that SIGINT reaches it as Ctrl-C in a terminal (test_log_crash.py)
     proc = subprocess.Popen(
         [*CLI, *command, "seed=1,2", "--workers", "2", *scheduler, "--out", tmp_path],
         cwd=REPO_ROOT,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     if sweep:
         from balancectl.experiments.sweep import plan_sweep
