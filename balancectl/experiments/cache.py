@@ -149,25 +149,31 @@ def logged_key(log: Any) -> RunKey:
     )
 
 
-# Verdicts already reached in this process: (path, inode, mtime_ns, size, key digest) -> Reuse.
-# The demo checks a log when it plans its runs and again when a section reads them.
-_SEEN: dict[tuple, Reuse] = {}
+# Verdicts already reached in this process: (path, key digest) -> (the log's file identity,
+# Reuse), kept by the reader's rule for a file unchanged since it was judged
+# (:func:`balancectl.log.reader.settled`). The demo checks a log when it plans its runs and again
+# when a section reads them.
+_SEEN: dict[tuple[str, str], tuple[tuple[int, ...], Reuse]] = {}
 
 
 def reusable(log_path: str | os.PathLike[str], key: RunKey) -> Reuse:
     """Whether the log at ``log_path`` stands for the run of ``key`` (module docstring)."""
-    from balancectl.log.reader import RunLog
+    import time
+
+    from balancectl.log.reader import RunLog, file_identity, settled
 
     path = Path(log_path)
     if not key.code_sha256:
         return Reuse(False, "no code digest: this code cannot be told apart from another")
+    started = time.time_ns()
     try:
-        st = path.stat()
+        identity = file_identity(path)
     except OSError:
         return Reuse(False, "no log")
-    seen = (str(path.resolve()), st.st_ino, st.st_mtime_ns, st.st_size, key.digest)
-    if seen in _SEEN:
-        return _SEEN[seen]
+    seen = (str(path.resolve()), key.digest)
+    kept = _SEEN.get(seen)
+    if kept is not None and kept[0] == identity:
+        return kept[1]
     try:
         with RunLog(path) as log:
             verdict = _judge(log, key)
@@ -176,10 +182,11 @@ def reusable(log_path: str | os.PathLike[str], key: RunKey) -> Reuse:
     except OSError as exc:
         verdict = Reuse(False, f"unreadable: {exc}")
     try:
-        st = path.stat()  # opening a crash log repairs it (a new file): key the verdict on that
+        identity = file_identity(path)  # opening a crash log repairs it (a new file)
     except OSError:
         return verdict
-    _SEEN[(seen[0], st.st_ino, st.st_mtime_ns, st.st_size, key.digest)] = verdict
+    if settled(identity, started):
+        _SEEN[seen] = (identity, verdict)
     return verdict
 
 

@@ -178,8 +178,8 @@ class ProgressLine:
         stream: TextIO | None = None,
     ) -> None:
         self.keys = {r.variant.log_path: r.key.digest for r in runs}
-        self.left = {r.key.digest: r.estimate for r in runs}  # [s] the distinct runs not done
-        self.estimates = {r.key.digest: r.estimate for r in runs}
+        self.estimates = {r.key.digest: r.estimate for r in runs}  # [s] of each distinct run
+        self.left = dict(self.estimates)  # those not done yet
         self.slots = max(1, slots)
         self.prefix = prefix
         self.stream = stream or sys.stdout

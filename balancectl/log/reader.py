@@ -69,9 +69,18 @@ VERIFIED_AGE_NS = 100_000_000
 _VERIFIED: dict[str, tuple[int, ...]] = {}
 
 
-def _identity(path: Path) -> tuple[int, ...]:
+def file_identity(path: str | os.PathLike[str]) -> tuple[int, ...]:
+    """(device, inode, size, mtime, ctime [ns]) of ``path``: what stays the same while the file
+    does (OSError when it is not there)."""
     st = os.stat(path)
     return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
+def settled(identity: tuple[int, ...], started_ns: int) -> bool:
+    """Whether a file of ``identity`` (:func:`file_identity`) was last changed VERIFIED_AGE_NS or
+    more before ``started_ns``: then a judgement of it begun at ``started_ns`` may be kept while
+    its identity stays the same (a later change moves its ctime past ``started_ns``)."""
+    return max(identity[3], identity[4]) < started_ns - VERIFIED_AGE_NS
 
 
 # h5py raises these for a damaged file (RuntimeError: "Can't decode global heap prefix", ...).
@@ -93,7 +102,7 @@ class RunLog:
         self.repair_error: str | None = repair_error
         try:
             key = str(self.path.resolve())
-            identity = _identity(self.path)
+            identity = file_identity(self.path)
             if verify and _VERIFIED.get(key) == identity:
                 verify = False  # verified in this process, the same file since (_VERIFIED)
             self._check_format()  # first: a newer format may check its attributes otherwise
@@ -103,8 +112,7 @@ class RunLog:
             self._signals = _signal_names(self._file)
             if verify:
                 verify_datasets(self._file, self.path)
-                settled = max(identity[3], identity[4]) < started - VERIFIED_AGE_NS
-                if settled and not self._file.swmr_mode and repair_error is None:
+                if settled(identity, started) and not self._file.swmr_mode and not repair_error:
                     _VERIFIED[key] = identity
             self._n = _committed_rows(self._file, self._signals, self._t_end_mark)
             self._time: np.ndarray = self._file[schema.TIME][: self._n] if self._n else np.zeros(0)
